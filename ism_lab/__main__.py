@@ -1,0 +1,3 @@
+from ism_lab.cli import main
+
+raise SystemExit(main())

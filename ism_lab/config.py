@@ -1,0 +1,194 @@
+"""Configuration: pydantic models for the world, the ISM and an experiment, loaded from
+YAML in `static_configs/` and overridable with dotted keys (`world.n_packages=30`).
+
+Every number of SPEC.md is a default here, never a constant in code. Unknown keys, wrong
+types and out-of-range values are refused with a message that names the field and file.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ism_lab.errors import ConfigError
+from ism_lab.rl.config import PPOConfig  # pure data (no torch); lives beside the trainer
+
+MODES = ("local", "global", "shared")
+Mode = Literal["local", "global", "shared"]
+REPO_ROOT = Path(__file__).resolve().parent.parent
+STATIC_CONFIGS = REPO_ROOT / "static_configs"
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class RewardConfig(Strict):
+    """Paper Eq. 1 (the values; the rule lives in `ism_lab/world/rewards.py`)."""
+
+    package: float = 2.0
+    trash_cleaned: float = 0.2
+    robot_shot: float = -2.0
+    trash_touched: float = -2.0
+
+
+class LaserConfig(Strict):
+    length: float = Field(25.0, gt=0)
+    radius: float = Field(1.0, ge=0)
+    freeze_decisions: int = Field(40, ge=0, description="decisions a shot robot stays frozen")
+
+
+class SensingConfig(Strict):
+    size: float = Field(20.0, gt=0, description="side of the square sensing area")
+    cell: float = Field(2.0, gt=0, description="side of one cell of the local grid")
+
+    @model_validator(mode="after")
+    def _whole_cells(self) -> "SensingConfig":
+        cells = self.size / self.cell
+        if abs(cells - round(cells)) > 1e-9:
+            raise ValueError(f"size ({self.size}) must be a whole number of cells ({self.cell})")
+        return self
+
+    @property
+    def cells(self) -> int:
+        return int(round(self.size / self.cell))
+
+
+class WorldConfig(Strict):
+    floor: float = Field(100.0, gt=0, description="side of the square floor")
+    spawn_half: float = Field(45.0, gt=0, description="items and robots spawn in [-h, h]^2")
+    n_robots: int = Field(4, ge=1, le=64)
+    n_packages: int = Field(25, ge=0, le=1000)
+    n_trash: int = Field(10, ge=0, le=1000)
+    robot_size: float = Field(2.0, gt=0)
+    robot_mass: float = Field(10.0, gt=0)
+    item_radius: float = Field(0.75, gt=0)
+    physics_dt: float = Field(0.02, gt=0, le=0.1)
+    physics_steps_per_decision: int = Field(5, ge=1, le=50)
+    episode_length: int = Field(1000, ge=1, description="decisions per robot per episode")
+    accel: float = Field(2.0, ge=0, description="velocity change per physics step (units/s)")
+    max_speed: float = Field(5.0, gt=0)
+    drag: float = Field(1.0, ge=0, description="linear drag (1/s), slows a coasting robot")
+    turn_speed_deg: float = Field(300.0, ge=0)
+    laser_move_factor: float = Field(0.5, ge=0, le=1, description="movement scale while firing")
+    respawn_delay: float = Field(0.0, ge=0, description="seconds before a used item reappears")
+    laser: LaserConfig = LaserConfig()
+    rewards: RewardConfig = RewardConfig()
+    sensing: SensingConfig = SensingConfig()
+
+    @model_validator(mode="after")
+    def _fits(self) -> "WorldConfig":
+        if self.spawn_half >= self.floor / 2:
+            raise ValueError(f"spawn_half ({self.spawn_half}) must be inside the floor (< {self.floor / 2})")
+        if self.sensing.size > self.floor:
+            raise ValueError(f"sensing.size ({self.sensing.size}) is larger than the floor ({self.floor})")
+        return self
+
+    @property
+    def decision_dt(self) -> float:
+        return self.physics_dt * self.physics_steps_per_decision
+
+    @property
+    def turn_speed(self) -> float:
+        return math.radians(self.turn_speed_deg)
+
+
+class ISMConfig(Strict):
+    """Paper Sec. III-B: the Information Sharing Matrix."""
+
+    grid: int = Field(10, ge=1, le=100)
+    layers: list[Literal["robots", "packages", "trash"]] = ["robots", "packages", "trash"]
+
+    @model_validator(mode="after")
+    def _layers(self) -> "ISMConfig":
+        if not self.layers or len(set(self.layers)) != len(self.layers):
+            raise ValueError("layers must be a non-empty list without repeats")
+        return self
+
+
+class ExperimentConfig(Strict):
+    name: str = "default"
+    layout: str = "open"
+    mode: Mode = "shared"
+    seed: int = Field(0, ge=0)
+    world: WorldConfig = WorldConfig()
+    ism: ISMConfig = ISMConfig()
+    ppo: PPOConfig = PPOConfig()
+
+
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    lines = [f"invalid configuration in {source}:"]
+    for err in exc.errors():
+        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        lines.append(f"  {field}: {msg} (got {err.get('input')!r})" if err["type"] != "extra_forbidden"
+                     else f"  {field}: {msg}")
+    return "\n".join(lines)
+
+
+def read_yaml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of keys, got {type(data).__name__}")
+    return data
+
+
+def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
+    """Set dotted keys (`world.n_robots`) in a nested dict, creating levels as needed."""
+    for dotted, value in overrides.items():
+        node = data
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"override {dotted}: {part} is not a section")
+            node = child
+        node[parts[-1]] = value
+    return data
+
+
+def parse_set_option(items: list[str] | None) -> dict[str, Any]:
+    """`--set key=value` pairs; values are parsed as YAML scalars (numbers, bools, lists)."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. world.n_packages=30")
+        key, raw = item.split("=", 1)
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            out[key.strip()] = raw
+    return out
+
+
+def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
+    """Load an experiment YAML (default: static_configs/experiments/default.yaml)."""
+    path = Path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
+    data = apply_overrides(read_yaml(path), dict(overrides or {}))
+    try:
+        cfg = ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, str(path))) from None
+    from ism_lab.layouts import load_layout
+
+    load_layout(cfg.layout, floor=cfg.world.floor)  # refuse an unknown or broken layout early
+    return cfg
+
+
+def validate_section(model: type[BaseModel], data: dict, source: str):
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source)) from None

@@ -1,0 +1,11 @@
+"""Environment API: `BatchEnv` for training, `parallel_env` (PettingZoo) for everyone else."""
+
+from ism_lab.env.batch import ACTION_NVEC, BatchEnv
+
+__all__ = ["ACTION_NVEC", "BatchEnv", "parallel_env"]
+
+
+def parallel_env(*args, **kwargs):
+    from ism_lab.env.parallel import parallel_env as make
+
+    return make(*args, **kwargs)

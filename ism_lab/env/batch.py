@@ -1,0 +1,156 @@
+"""`BatchEnv`: E worlds x N robots, arrays in and arrays out, auto-reset, seeded.
+
+The observation of a robot is its local grid and own state (sensing.py) and, in the
+`global` and `shared` modes, the ISM the hub sends to every robot (ism.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ism_lab.config import MODES, ISMConfig, WorldConfig
+from ism_lab.errors import UserError
+from ism_lab.ism import count_layers, shared_item_masks
+from ism_lab.layouts import Layout, load_layout
+from ism_lab.sensing import LocalGridSensor
+from ism_lab.world import BatchWorld
+
+ACTION_NVEC = np.array([3, 3, 3, 2], dtype=np.int64)
+OWN_STATE = ("vel_forward", "vel_left", "frozen", "laser", "x", "y", "sin_heading", "cos_heading")
+
+
+def check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise UserError(f"unknown mode {mode!r}; use one of: {', '.join(MODES)}")
+    return mode
+
+
+class BatchEnv:
+    action_nvec = ACTION_NVEC
+
+    def __init__(self, world_cfg: WorldConfig, ism_cfg: ISMConfig, layout: str | Layout = "open",
+                 mode: str = "shared", n_envs: int = 1, n_robots: int | None = None, seed: int = 0):
+        self.world_cfg, self.ism_cfg = world_cfg, ism_cfg
+        self.mode = check_mode(mode)
+        self.layout = layout if isinstance(layout, Layout) else load_layout(layout, world_cfg.floor)
+        self.n_envs = n_envs
+        self.seed = seed
+        self.world = BatchWorld(world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed)
+        self._make_sensor()
+        self.grid_size = self.sensor.size_flat
+        self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.mode != "local" else 0
+        self.obs_dim = self.grid_size + len(OWN_STATE) + self.ism_size
+        self._last_ism: dict[str, np.ndarray] = {}
+
+    def _make_sensor(self) -> None:
+        s = self.world_cfg.sensing
+        self.sensor = LocalGridSensor(s.size, s.cell, self.layout.wall_distance_raster(), self.layout.thickness)
+
+    @property
+    def n_robots(self) -> int:
+        return self.world.n_robots
+
+    # ----- the API ----------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.seed = seed
+            self.world = BatchWorld(self.world_cfg, self.layout, self.n_envs, self.n_robots, seed)
+        else:
+            self.world.reset_worlds(np.ones(self.n_envs, dtype=bool))
+        return self.observe()
+
+    def step(self, actions):
+        actions = self.check_actions(actions)
+        ev = self.world.step(actions)
+        info = {"episodes": ev.episodes, "packages": ev.packages, "trash_cleaned": ev.trash_cleaned,
+                "robots_shot": ev.robots_shot, "trash_touched": ev.trash_touched}
+        if ev.done.any():
+            # Auto-reset: keep the last observation of each ended episode (for bootstrapping
+            # a truncated episode), then start the next one.
+            info["final_obs"] = self.observe()[ev.done]
+            self.world.reset_worlds(ev.done)
+        return self.observe(), ev.reward, ev.done, info
+
+    def check_actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions)
+        shape = (self.n_envs, self.n_robots, len(ACTION_NVEC))
+        if a.shape != shape:
+            raise UserError(f"actions must have shape {shape} (worlds, robots, branches), got {a.shape}")
+        if a.dtype.kind not in "iu":
+            if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+                a = a.astype(np.int64)
+            else:
+                raise UserError(f"actions must be integers, got dtype {a.dtype}")
+        if a.min(initial=0) < 0 or np.any(a >= ACTION_NVEC):
+            bad = np.argwhere((a < 0) | (a >= ACTION_NVEC))[0]
+            raise UserError(f"action value {int(a[tuple(bad)])} at {tuple(int(i) for i in bad)} is out of "
+                            f"range; branch sizes are {ACTION_NVEC.tolist()} (values 0..size-1)")
+        return a
+
+    # ----- observation ------------------------------------------------------------------
+    def observe(self) -> np.ndarray:
+        w = self.world
+        E, N = self.n_envs, self.n_robots
+        frozen = w.frozen_left > 0
+        grid, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, frozen, w.packages.pos, w.packages.active,
+                                                w.trash.pos, w.trash.active)
+        obs = np.empty((E, N, self.obs_dim), dtype=np.float32)
+        obs[..., : self.grid_size] = grid
+        own = obs[..., self.grid_size: self.grid_size + len(OWN_STATE)]
+        c, s = np.cos(w.angle), np.sin(w.angle)
+        vmax = self.world_cfg.max_speed
+        own[..., 0] = (w.vel[..., 0] * c + w.vel[..., 1] * s) / vmax
+        own[..., 1] = (-w.vel[..., 0] * s + w.vel[..., 1] * c) / vmax
+        own[..., 2] = frozen
+        own[..., 3] = w.laser_on
+        own[..., 4:6] = w.pos / (self.world_cfg.floor / 2)
+        own[..., 6] = s
+        own[..., 7] = c
+        if self.mode != "local":
+            ism = self.ism(self.mode, seen_p, seen_t)
+            obs[..., self.grid_size + len(OWN_STATE):] = ism.reshape(E, 1, -1)
+        return obs
+
+    def ism(self, mode: str, seen_p=None, seen_t=None) -> np.ndarray:
+        """The hub's matrix for every world (E, L, d, d), `global` or `shared`."""
+        w = self.world
+        pk, tr = w.packages, w.trash
+        if mode == "shared":
+            if seen_p is None:
+                _, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, w.frozen_left > 0, pk.pos, pk.active,
+                                                     tr.pos, tr.active)
+            pk_mask, tr_mask = shared_item_masks(seen_p), shared_item_masks(seen_t)
+        else:
+            pk_mask, tr_mask = pk.active, tr.active
+        by_name = {"robots": (w.pos, None), "packages": (pk.pos, pk_mask), "trash": (tr.pos, tr_mask)}
+        layers = [by_name[name] for name in self.ism_cfg.layers]
+        return count_layers(layers, self.n_envs, self.world_cfg.floor, self.ism_cfg.grid)
+
+    # ----- looking and live editing ------------------------------------------------------
+    def snapshot(self, e: int = 0) -> dict:
+        return self.world.snapshot(e)
+
+    def set_team_size(self, n: int) -> np.ndarray:
+        self.world.set_team_size(int(n))
+        return self.observe()
+
+    def set_layout(self, layout: str | Layout) -> np.ndarray:
+        self.layout = layout if isinstance(layout, Layout) else load_layout(layout, self.world_cfg.floor)
+        self.world.set_layout(self.layout)
+        self._make_sensor()
+        return self.observe()
+
+    def add_robot(self, e: int, xy, heading: float = 0.0) -> int:
+        return self.world.add_robot(e, xy, heading)
+
+    def remove_robot(self, e: int, index: int) -> None:
+        self.world.remove_robot(e, index)
+
+    def place_item(self, e: int, kind: str, xy) -> int:
+        return self.world.place_item(e, kind, xy)
+
+    def remove_nearest(self, e: int, xy):
+        return self.world.remove_nearest(e, xy)
+
+    def respawn_items(self, e: int) -> None:
+        self.world.respawn_items(e)

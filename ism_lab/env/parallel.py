@@ -1,0 +1,121 @@
+"""PettingZoo `ParallelEnv` over one world of a `BatchEnv`.
+
+    from ism_lab.env import parallel_env
+    env = parallel_env(layout="office", n_robots=5, mode="shared", seed=0)
+    observations, infos = env.reset()
+    observations, rewards, terminations, truncations, infos = env.step(actions)
+
+Agents are `robot_0` ... `robot_{N-1}`; an episode ends by truncation after
+`episode_length` decisions. `reset(options={"n_robots": k})` changes the team size.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ism_lab.config import ISMConfig, WorldConfig, load_experiment
+from ism_lab.env.batch import ACTION_NVEC, OWN_STATE, BatchEnv
+from ism_lab.errors import UserError
+
+
+class IsmParallelEnv(ParallelEnv):
+    metadata = {"name": "ism_lab_v0", "render_modes": []}
+
+    def __init__(self, world: WorldConfig, ism: ISMConfig, layout="open", n_robots: int = 4,
+                 mode: str = "shared", seed: int | None = None):
+        self._world_cfg, self._ism_cfg = world, ism
+        self._layout, self._mode = layout, mode
+        self._n_robots = n_robots
+        self._seed = 0 if seed is None else seed
+        self._env = BatchEnv(world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed)
+        self.render_mode = None
+        self._set_agents(n_robots)
+        self.agents = []
+
+    def _set_agents(self, n: int) -> None:
+        self.possible_agents = [f"robot_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+
+    @functools.lru_cache(maxsize=None)
+    def _obs_space(self) -> spaces.Box:
+        env = self._env
+        low = np.zeros(env.obs_dim, dtype=np.float32)
+        high = np.full(env.obs_dim, np.inf, dtype=np.float32)
+        own = slice(env.grid_size, env.grid_size + len(OWN_STATE))
+        low[own], high[own] = -np.inf, np.inf
+        return spaces.Box(low=low, high=high, dtype=np.float32)
+
+    def observation_space(self, agent):
+        return self._obs_space()
+
+    @functools.lru_cache(maxsize=None)
+    def _act_space(self) -> spaces.MultiDiscrete:
+        return spaces.MultiDiscrete(ACTION_NVEC)
+
+    def action_space(self, agent):
+        return self._act_space()
+
+    def reset(self, seed=None, options=None):
+        n = int((options or {}).get("n_robots", self._env.n_robots))
+        if seed is not None:
+            self._seed = seed
+            self._env = BatchEnv(self._world_cfg, self._ism_cfg, layout=self._layout, mode=self._mode,
+                                 n_envs=1, n_robots=n, seed=seed)
+            obs = self._env.observe()
+        elif n != self._env.n_robots:
+            obs = self._env.set_team_size(n)
+        else:
+            obs = self._env.reset()
+        self._set_agents(self._env.n_robots)
+        self.agents = list(self.possible_agents)
+        return self._obs_dict(obs), {a: {} for a in self.agents}
+
+    def _obs_dict(self, obs):
+        return {a: obs[0, self._index[a]] for a in self.agents}
+
+    def step(self, actions):
+        if not self.agents:
+            raise UserError("step() called after the episode ended; call reset() first")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise UserError(f"no action for {', '.join(missing)}")
+        batch = np.zeros((1, len(self.agents), len(ACTION_NVEC)), dtype=np.int64)
+        for a in self.agents:
+            batch[0, self._index[a]] = np.asarray(actions[a]).reshape(-1)[: len(ACTION_NVEC)] \
+                if np.asarray(actions[a]).size == len(ACTION_NVEC) else self._bad_action(a, actions[a])
+        obs, rew, done, info = self._env.step(batch)
+        agents = list(self.agents)
+        rewards = {a: float(rew[0, self._index[a]]) for a in agents}
+        terminations = {a: False for a in agents}
+        truncations = {a: bool(done[0]) for a in agents}
+        infos = {a: {} for a in agents}
+        if done[0]:
+            obs = info["final_obs"]  # the episode's last observation, not the next one's first
+            self.agents = []
+        observations = {a: obs[0, self._index[a]] for a in agents}
+        return observations, rewards, terminations, truncations, infos
+
+    def _bad_action(self, agent, action):
+        raise UserError(f"action for {agent} must have {len(ACTION_NVEC)} entries {ACTION_NVEC.tolist()}, "
+                        f"got {np.asarray(action).tolist()}")
+
+    def snapshot(self) -> dict:
+        return self._env.snapshot(0)
+
+    def state(self):
+        return self._env.ism("global")[0]
+
+    def close(self):
+        pass
+
+
+def parallel_env(layout: str = "open", n_robots: int = 4, mode: str = "shared", seed: int | None = 0,
+                 config: str | None = None, **world_overrides) -> IsmParallelEnv:
+    """Make the PettingZoo env. `config` is an experiment YAML (default: the default
+    experiment); keyword arguments override its `world` section (e.g. n_packages=30)."""
+    cfg = load_experiment(config, {f"world.{k}": v for k, v in world_overrides.items()})
+    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed)

@@ -1,0 +1,211 @@
+"""Layouts as data: YAML files in `static_configs/layouts/` (SPEC section 2).
+
+A layout is validated when loaded: walls inside the floor, no zero-length or overlapping
+walls, and every free region reachable from every other (a flood fill on a fine raster,
+with the clearance a robot needs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ism_lab.config import STATIC_CONFIGS, format_validation_error, read_yaml
+from ism_lab.errors import ConfigError
+
+LAYOUT_DIR = STATIC_CONFIGS / "layouts"
+RASTER_RES = 0.25  # units per raster cell: fine enough for 1-unit walls and 2-unit robots
+
+
+class LayoutFile(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str
+    thickness: float = Field(1.0, gt=0, le=10)
+    walls: list[tuple[tuple[float, float], tuple[float, float]]] = []
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Layout:
+    name: str
+    thickness: float
+    floor: float
+    interior: np.ndarray  # (W, 2, 2) interior wall segments
+    source: str = ""
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def walls(self) -> np.ndarray:
+        """All wall segments, the four outer walls first (W+4, 2, 2)."""
+        h = self.floor / 2
+        outer = np.array([[[-h, -h], [h, -h]], [[h, -h], [h, h]], [[h, h], [-h, h]], [[-h, h], [-h, -h]]])
+        return np.concatenate([outer, self.interior.reshape(-1, 2, 2)], axis=0)
+
+    def wall_distance_raster(self) -> tuple[np.ndarray, float, float]:
+        """Distance from each raster cell centre to the nearest wall centre line, on a
+        grid covering the floor plus a margin. Returns (dist [R, R], origin, res)."""
+        if "dist" not in self._cache:
+            margin = 10.0
+            lo = -self.floor / 2 - margin
+            n = int(round((self.floor + 2 * margin) / RASTER_RES))
+            centres = lo + (np.arange(n) + 0.5) * RASTER_RES
+            xs, ys = np.meshgrid(centres, centres, indexing="ij")
+            pts = np.stack([xs.ravel(), ys.ravel()], axis=1)
+            dist = segment_distance(pts, self.walls).min(axis=1).reshape(n, n)
+            outside = (np.abs(xs) > self.floor / 2) | (np.abs(ys) > self.floor / 2)
+            dist[outside] = 0.0  # beyond the outer walls counts as wall
+            self._cache["dist"] = (dist, lo, RASTER_RES)
+        return self._cache["dist"]
+
+    def free_mask(self, clearance: float) -> tuple[np.ndarray, float, float]:
+        """Raster cells whose centre is at least `clearance` from every wall surface."""
+        key = ("free", round(clearance, 6))
+        if key not in self._cache:
+            dist, lo, res = self.wall_distance_raster()
+            self._cache[key] = (dist >= clearance + self.thickness / 2, lo, res)
+        return self._cache[key]
+
+    def spawn_cells(self, clearance: float, half: float) -> np.ndarray:
+        """Centres of free raster cells inside the spawn square [-half, half]^2 (K, 2),
+        with room for a jitter of half a raster cell."""
+        key = ("spawn", round(clearance, 6), round(half, 6))
+        if key not in self._cache:
+            free, lo, res = self.free_mask(clearance + res_half_diag())
+            idx = np.argwhere(free)
+            centres = lo + (idx + 0.5) * res
+            inside = np.all(np.abs(centres) <= half - res / 2, axis=1)
+            self._cache[key] = centres[inside]
+        return self._cache[key]
+
+    def is_free(self, points: np.ndarray, clearance: float) -> np.ndarray:
+        """Exact check: each point (K, 2) is on the floor and `clearance` from walls."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        h = self.floor / 2
+        on_floor = np.all(np.abs(points) <= h - self.thickness / 2 - clearance, axis=1)
+        if len(self.interior) == 0:
+            return on_floor
+        d = segment_distance(points, self.interior.reshape(-1, 2, 2)).min(axis=1)
+        return on_floor & (d >= clearance + self.thickness / 2)
+
+
+def res_half_diag() -> float:
+    return RASTER_RES * 0.7072
+
+
+def segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """Distance from each point (K, 2) to each segment (W, 2, 2): (K, W)."""
+    a = segs[None, :, 0, :]
+    ab = segs[None, :, 1, :] - a
+    ap = points[:, None, :] - a
+    denom = np.maximum((ab * ab).sum(-1), 1e-12)
+    t = np.clip((ap * ab).sum(-1) / denom, 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+
+
+def available_layouts() -> list[str]:
+    return sorted(p.stem for p in LAYOUT_DIR.glob("*.yaml"))
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix in (".yaml", ".yml") or "/" in text:
+        if not path.is_file():
+            raise ConfigError(f"layout file not found: {path}")
+        return path
+    candidate = LAYOUT_DIR / f"{text}.yaml"
+    if not candidate.is_file():
+        raise ConfigError(f"unknown layout {text!r}; available: {', '.join(available_layouts())} "
+                          "(or give a path to a layout .yaml file)")
+    return candidate
+
+
+def load_layout(name_or_path: str | Path, floor: float = 100.0, robot_clearance: float = 1.0) -> Layout:
+    path = _resolve(name_or_path)
+    return _load_cached(str(path.resolve()), path.stat().st_mtime_ns, float(floor), float(robot_clearance))
+
+
+@lru_cache(maxsize=32)
+def _load_cached(path: str, _mtime: int, floor: float, robot_clearance: float) -> Layout:
+    data = read_yaml(path)
+    try:
+        spec = LayoutFile.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, path)) from None
+    walls = np.array(spec.walls, dtype=float).reshape(-1, 2, 2)
+    layout = Layout(spec.name, spec.thickness, floor, walls, source=path)
+    validate_layout(layout, robot_clearance, source=path)
+    return layout
+
+
+def validate_layout(layout: Layout, robot_clearance: float = 1.0, source: str = "layout") -> None:
+    h = layout.floor / 2
+    for i, seg in enumerate(layout.interior):
+        (x1, y1), (x2, y2) = seg
+        if np.any(np.abs(seg) > h + 1e-9):
+            raise ConfigError(f"{source}: wall {i} [[{x1}, {y1}], [{x2}, {y2}]] lies outside the floor "
+                              f"(coordinates must be within [-{h:g}, {h:g}])")
+        if np.hypot(x2 - x1, y2 - y1) < 1e-6:
+            raise ConfigError(f"{source}: wall {i} [[{x1}, {y1}], [{x2}, {y2}]] has zero length")
+    for i in range(len(layout.interior)):
+        for j in range(i + 1, len(layout.interior)):
+            if _collinear_overlap(layout.interior[i], layout.interior[j]):
+                raise ConfigError(f"{source}: walls {i} and {j} overlap (they lie on one line and share a stretch)")
+    _check_reachable(layout, robot_clearance, source)
+
+
+def _collinear_overlap(s1: np.ndarray, s2: np.ndarray) -> bool:
+    d1 = s1[1] - s1[0]
+    length = np.linalg.norm(d1)
+    u = d1 / length
+    for p in s2:
+        if abs(np.cross(u, p - s1[0])) > 1e-6:
+            return False
+    t = sorted([0.0, length])
+    t2 = sorted([float(np.dot(s2[0] - s1[0], u)), float(np.dot(s2[1] - s1[0], u))])
+    return min(t[1], t2[1]) - max(t[0], t2[0]) > 1e-6
+
+
+def _check_reachable(layout: Layout, robot_clearance: float, source: str) -> None:
+    """Flood fill over the cells a robot's centre can occupy; all must be connected."""
+    free, lo, res = layout.free_mask(robot_clearance)
+    total = int(free.sum())
+    if total == 0:
+        raise ConfigError(f"{source}: no free space left for robots")
+    labels = _label_components(free)
+    sizes = np.bincount(labels[free])
+    sizes = sizes[sizes > 0]
+    if len(sizes) > 1:
+        cut = total - sizes.max()
+        idx = np.argwhere(free & (labels != np.argmax(np.bincount(labels[free]))))[0]
+        where = lo + (idx + 0.5) * res
+        raise ConfigError(f"{source}: the walls cut off an area a robot cannot reach "
+                          f"({len(sizes)} separate regions; e.g. around ({where[0]:.1f}, {where[1]:.1f}), "
+                          f"{cut * res * res:.0f} square units in all)")
+
+
+def _label_components(mask: np.ndarray) -> np.ndarray:
+    """4-connected component labels by iterative min-propagation (numpy only)."""
+    n = mask.size
+    labels = np.where(mask, np.arange(n).reshape(mask.shape), n)
+    big = n
+    while True:
+        prev = labels
+        m = labels.copy()
+        m[1:, :] = np.minimum(m[1:, :], labels[:-1, :])
+        m[:-1, :] = np.minimum(m[:-1, :], labels[1:, :])
+        m[:, 1:] = np.minimum(m[:, 1:], labels[:, :-1])
+        m[:, :-1] = np.minimum(m[:, :-1], labels[:, 1:])
+        labels = np.where(mask, m, big)
+        # pointer jumping speeds convergence on long corridors
+        flat = labels.ravel()
+        valid = flat < big
+        flat[valid] = flat[flat[valid]]
+        labels = flat.reshape(mask.shape)
+        if np.array_equal(labels, prev):
+            return np.where(mask, labels, 0)

@@ -1,0 +1,98 @@
+"""What a robot observes (SPEC section 5).
+
+The sensing area is a square of side `size` centred on the robot that turns with it; an
+object is observed when its centre lies inside. Walls do not block sensing. The local
+observation is an egocentric grid over that square (rows along the robot's heading,
+columns to its left) with channels robots, frozen robots, packages, trash, walls.
+Everything is batched: robots (E, N, ...), objects (E, K, ...).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CHANNELS = ("robots", "frozen_robots", "packages", "trash", "walls")
+
+
+def to_robot_frame(robots: np.ndarray, headings: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Positions of points (E, K, 2) in each robot's frame (x forward, y left): (E, N, K, 2)."""
+    c = np.cos(headings)[..., None]
+    s = np.sin(headings)[..., None]
+    dx = points[:, None, :, 0] - robots[:, :, None, 0]
+    dy = points[:, None, :, 1] - robots[:, :, None, 1]
+    return np.stack([dx * c + dy * s, -dx * s + dy * c], axis=-1)
+
+
+def observed(rel: np.ndarray, size: float) -> np.ndarray:
+    """Which objects lie inside each robot's sensing square: rel (E, N, K, 2) -> (E, N, K)."""
+    half = size / 2
+    return (np.abs(rel[..., 0]) < half) & (np.abs(rel[..., 1]) < half)
+
+
+def observed_by(robots, headings, points, size: float, active=None) -> np.ndarray:
+    """(E, N, K) mask: robot n of world e observes object k (and it is on the floor)."""
+    seen = observed(to_robot_frame(robots, headings, points), size)
+    if active is not None:
+        seen &= active[:, None, :]
+    return seen
+
+
+class LocalGridSensor:
+    """Builds the egocentric local grid for every robot of a batch in a few numpy calls."""
+
+    def __init__(self, size: float, cell: float, wall_raster: tuple[np.ndarray, float, float], thickness: float):
+        self.size, self.cell = size, cell
+        self.cells = int(round(size / cell))
+        C = self.cells
+        centres = -size / 2 + (np.arange(C) + 0.5) * cell
+        gx, gy = np.meshgrid(centres, centres, indexing="ij")
+        self._cell_offsets = np.stack([gx.ravel(), gy.ravel()], axis=1)  # (C*C, 2), robot frame
+        dist, self._lo, self._res = wall_raster
+        # A cell shows a wall when a wall surface comes within half a cell of its centre.
+        self._wall = dist < (thickness / 2 + cell / 2)
+        self._wall_flat = self._wall.ravel()
+        self.shape = (len(CHANNELS), C, C)
+        self.size_flat = len(CHANNELS) * C * C
+
+    def _cell_index(self, rel: np.ndarray) -> np.ndarray:
+        idx = ((rel + self.size / 2) * (1.0 / self.cell)).astype(np.int64)  # rel inside: >= 0
+        np.clip(idx, 0, self.cells - 1, out=idx)
+        return idx[..., 0] * self.cells + idx[..., 1]
+
+    def grid(self, robots, headings, frozen, packages, package_active, trash, trash_active):
+        """Returns (grid (E, N, 5*C*C) float32, packages_seen (E, N, P), trash_seen (E, N, T))."""
+        E, N = headings.shape
+        P, T = packages.shape[1], trash.shape[1]
+        CC = self.cells * self.cells
+        per_robot = len(CHANNELS) * CC
+
+        # One transform for every object: robots, then packages, then trash.
+        points = np.concatenate([robots, packages, trash], axis=1)
+        active = np.concatenate([np.ones((E, N), dtype=bool), package_active, trash_active], axis=1)
+        seen = observed(to_robot_frame(robots, headings, points), self.size) & active[:, None, :]
+        seen[:, np.arange(N), np.arange(N)] = False  # a robot's own body is in its own state
+        e, n, k = np.nonzero(seen)
+        # Recompute the robot-frame position for the seen pairs only (a few percent).
+        c, s = np.cos(headings[e, n]), np.sin(headings[e, n])
+        dx, dy = points[e, k, 0] - robots[e, n, 0], points[e, k, 1] - robots[e, n, 1]
+        cell = self._cell_index(np.stack([dx * c + dy * s, -dx * s + dy * c], axis=-1))
+        channel = np.where(k < N, 0, np.where(k < N + P, 2, 3))
+        ids = (e * N + n) * per_robot + channel * CC + cell
+        is_frozen_robot = (k < N) & frozen[e, np.minimum(k, N - 1)]
+        parts = [ids, ids[is_frozen_robot] + CC]
+
+        # Walls: look each cell centre up in the layout's wall raster.
+        c, s = np.cos(headings)[..., None], np.sin(headings)[..., None]
+        ox, oy = self._cell_offsets[:, 0], self._cell_offsets[:, 1]
+        R = self._wall.shape[0]
+        inv = 1.0 / self._res
+        ix = ((robots[..., 0, None] + ox * c - oy * s - self._lo) * inv).astype(np.int64)
+        iy = ((robots[..., 1, None] + ox * s + oy * c - self._lo) * inv).astype(np.int64)
+        np.clip(ix, 0, R - 1, out=ix)
+        np.clip(iy, 0, R - 1, out=iy)
+        wall = np.take(self._wall_flat, ix * R + iy)                        # (E, N, C*C)
+        base = (np.arange(E * N, dtype=np.int64) * per_robot + 4 * CC).reshape(E, N, 1)
+        parts.append((base + np.arange(CC))[wall])
+
+        flat = np.bincount(np.concatenate(parts), minlength=E * N * per_robot)
+        return flat.reshape(E, N, per_robot).astype(np.float32), seen[..., N:N + P], seen[..., N + P:]

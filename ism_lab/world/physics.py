@@ -1,0 +1,136 @@
+"""Robots against walls and each other, on pymunk.
+
+All E worlds of a batch share ONE pymunk Space: world e is shifted by a tile offset far
+larger than the floor, so worlds never touch, and a single `space.step` advances them
+all with no per-world Python. Robots are the only dynamic bodies; velocities go in and
+poses come out through `pymunk.batch` as whole arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+
+TILE = 250.0  # distance between world origins; > floor + margins so worlds never interact
+
+_VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+_POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY
+_ALL = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+
+
+class RobotPhysics:
+    def __init__(self, n_envs: int, walls: np.ndarray, thickness: float, robot_size: float, robot_mass: float):
+        self.n_envs = n_envs
+        self.size = robot_size
+        self.mass = robot_mass
+        cols = max(1, int(math.ceil(math.sqrt(n_envs))))
+        e = np.arange(n_envs)
+        self.offsets = np.stack([(e % cols) * TILE, (e // cols) * TILE], axis=1).astype(np.float64)
+        self.space = pymunk.Space()
+        self.space.iterations = 10
+        self._walls: list[list[pymunk.Shape]] = [[] for _ in range(n_envs)]
+        self.set_walls(walls, thickness)
+        self.bodies: list[list[pymunk.Body]] = [[] for _ in range(n_envs)]
+        self._buf = pb.Buffer()
+        self._order: np.ndarray | None = None
+
+    # ----- building -------------------------------------------------------------------
+    def set_walls(self, walls: np.ndarray, thickness: float) -> None:
+        for shapes in self._walls:
+            if shapes:
+                self.space.remove(*shapes)
+        self._walls = []
+        for e in range(self.n_envs):
+            off = self.offsets[e]
+            shapes = []
+            for a, b in walls:
+                seg = pymunk.Segment(self.space.static_body, tuple(a + off), tuple(b + off), thickness / 2)
+                seg.friction = 0.0
+                shapes.append(seg)
+            self.space.add(*shapes)
+            self._walls.append(shapes)
+
+    def add_robot(self, e: int, pos, angle: float) -> None:
+        # Infinite moment: collisions never spin a robot, only the rotate action does.
+        body = pymunk.Body(self.mass, float("inf"))
+        body.position = tuple(np.asarray(pos, dtype=float) + self.offsets[e])
+        body.angle = float(angle)
+        shape = pymunk.Poly.create_box(body, (self.size, self.size))
+        shape.friction = 0.0
+        self.space.add(body, shape)
+        self.bodies[e].append(body)
+        self._order = None
+
+    def remove_robot(self, e: int, index: int) -> None:
+        body = self.bodies[e].pop(index)
+        self.space.remove(body, *body.shapes)
+        self._order = None
+
+    def clear_robots(self) -> None:
+        for e in range(self.n_envs):
+            while self.bodies[e]:
+                self.remove_robot(e, len(self.bodies[e]) - 1)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.bodies[0])
+
+    def _rows(self) -> np.ndarray:
+        """Row of each robot (e, i) in pymunk's body iteration order, cached until the
+        set of bodies changes."""
+        if self._order is None:
+            self._buf.clear()
+            pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, self._buf)
+            ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp)
+            row_of = {int(b): r for r, b in enumerate(ids)}
+            self._order = np.array([[row_of[b.id] for b in bodies] for bodies in self.bodies], dtype=np.int64)
+            self._n_rows = len(ids)
+        return self._order
+
+    # ----- stepping ---------------------------------------------------------------------
+    def velocities(self) -> np.ndarray:
+        rows = self._rows()
+        self._buf.clear()
+        pb.get_space_bodies(self.space, pb.BodyFields.VELOCITY, self._buf)
+        v = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        return v[rows]  # (E, N, 2)
+
+    def set_velocities(self, vel: np.ndarray, angvel: np.ndarray) -> None:
+        rows = self._rows()
+        data = np.zeros((self._n_rows, 3))
+        data[rows, :2] = vel
+        data[rows, 2] = angvel
+        buf = pb.Buffer()
+        buf.set_float_buf(data.ravel())
+        pb.set_space_bodies(self.space, _VEL, buf)
+
+    def step(self, dt: float) -> None:
+        self.space.step(dt)
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions (E, N, 2) in each world's own frame, angles (E, N), velocities (E, N, 2))."""
+        rows = self._rows()
+        self._buf.clear()
+        pb.get_space_bodies(self.space, _POSE, self._buf)
+        d = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 5)[rows]
+        return d[..., 0:2] - self.offsets[:, None, :], d[..., 2], d[..., 3:5]
+
+    def set_poses(self, pos: np.ndarray, angle: np.ndarray, vel: np.ndarray) -> None:
+        """Teleport every robot (E, N, ...) and set its velocity; spin stops."""
+        rows = self._rows()
+        self._buf.clear()
+        pb.get_space_bodies(self.space, _ALL, self._buf)
+        data = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
+        data[rows, 0:2] = pos + self.offsets[:, None, :]
+        data[rows, 2] = angle
+        data[rows, 3:5] = vel
+        data[rows, 5] = 0.0
+        buf = pb.Buffer()
+        buf.set_float_buf(data.ravel())
+        pb.set_space_bodies(self.space, _ALL, buf)
+        for bodies in self.bodies:
+            for b in bodies:
+                self.space.reindex_shapes_for_body(b)

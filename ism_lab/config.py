@@ -176,11 +176,13 @@ def parse_set_option(items: list[str] | None) -> dict[str, Any]:
 def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
     """Load an experiment YAML (default: static_configs/experiments/default.yaml)."""
     path = Path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
-    data = apply_overrides(read_yaml(path), dict(overrides or {}))
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    data = apply_overrides(read_yaml(path), overrides)
+    source = str(path) + (f" with overrides {', '.join(overrides)}" if overrides else "")
     try:
         cfg = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, str(path))) from None
+        raise ConfigError(format_validation_error(exc, source)) from None
     from ism_lab.layouts import load_layout
 
     load_layout(cfg.layout, floor=cfg.world.floor)  # refuse an unknown or broken layout early

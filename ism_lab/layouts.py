@@ -164,7 +164,8 @@ def _collinear_overlap(s1: np.ndarray, s2: np.ndarray) -> bool:
     length = np.linalg.norm(d1)
     u = d1 / length
     for p in s2:
-        if abs(np.cross(u, p - s1[0])) > 1e-6:
+        q = p - s1[0]
+        if abs(u[0] * q[1] - u[1] * q[0]) > 1e-6:
             return False
     t = sorted([0.0, length])
     t2 = sorted([float(np.dot(s2[0] - s1[0], u)), float(np.dot(s2[1] - s1[0], u))])

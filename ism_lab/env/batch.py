@@ -146,6 +146,9 @@ class BatchEnv:
     def remove_robot(self, e: int, index: int) -> None:
         self.world.remove_robot(e, index)
 
+    def place_robot(self, e: int, i: int, xy, heading: float = 0.0) -> None:
+        self.world.place_robot(e, i, xy, heading)
+
     def place_item(self, e: int, kind: str, xy) -> int:
         return self.world.place_item(e, kind, xy)
 

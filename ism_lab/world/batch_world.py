@@ -159,18 +159,22 @@ class BatchWorld:
         angvel = cfg.turn_speed * -rot * ~frozen  # rotate right = clockwise = negative angle
         dt = cfg.physics_dt
         keep = max(0.0, 1.0 - cfg.drag * dt)
+        force_scale = push * (cfg.robot_mass / dt)  # a velocity change of `push` per step
         for k in range(cfg.physics_steps_per_decision):
             a = self.angle + angvel * (dt * k)
             c, s = np.cos(a), np.sin(a)
+            force = np.empty(self.pos.shape)
+            force[..., 0] = force_scale * (fwd * c + side * s)   # right of heading (c, s) is (s, -c)
+            force[..., 1] = force_scale * (fwd * s - side * c)
             vel = self.physics.velocities() * keep
-            vel[..., 0] += push * (fwd * c + side * s)   # right of heading (c, s) is (s, -c)
-            vel[..., 1] += push * (fwd * s - side * c)
             speed = np.sqrt((vel * vel).sum(-1, keepdims=True))
-            vel *= np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-9))
+            vel *= np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-9))  # speed cap
             vel[frozen] = 0.0
-            self.physics.set_velocities(vel, angvel)
+            self.physics.drive(vel, angvel, force)
             self.physics.step(dt)
-        self.pos, angle, self.vel = self.physics.poses()
+        self.pos, angle, vel = self.physics.poses()
+        speed = np.sqrt((vel * vel).sum(-1, keepdims=True))
+        self.vel = vel * np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-9))  # as the next step sees it
         self.angle = (angle + np.pi) % (2 * np.pi) - np.pi
 
         # Items touched: packages are collected, trash is used up (both reappear).
@@ -289,6 +293,16 @@ class BatchWorld:
         if not self.layout.is_free(p[None], clearance)[0]:
             raise UserError(f"point ({p[0]:.1f}, {p[1]:.1f}) is inside or too close to a wall")
         return p
+
+    def place_robot(self, e: int, i: int, xy, heading: float = 0.0) -> None:
+        """Put robot i of world e at xy with a heading (radians), at rest."""
+        if not 0 <= i < self.n_robots:
+            raise UserError(f"no robot {i} (team of {self.n_robots})")
+        p = self.check_point(xy, self.robot_radius)
+        self.pos[e, i] = p
+        self.angle[e, i] = heading
+        self.vel[e, i] = 0.0
+        self.physics.set_poses(self.pos, self.angle, self.vel)
 
     def place_item(self, e: int, kind: str, xy) -> int:
         slots = self._slots(kind)

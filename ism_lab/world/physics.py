@@ -16,7 +16,7 @@ import pymunk.batch as pb
 
 TILE = 250.0  # distance between world origins; > floor + margins so worlds never interact
 
-_VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+_DRIVE = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY | pb.BodyFields.FORCE
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY
 _ALL = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
@@ -98,14 +98,19 @@ class RobotPhysics:
         v = np.frombuffer(self._buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         return v[rows]  # (E, N, 2)
 
-    def set_velocities(self, vel: np.ndarray, angvel: np.ndarray) -> None:
+    def drive(self, vel: np.ndarray, angvel: np.ndarray, force: np.ndarray) -> None:
+        """Set velocity, spin and force of every robot for the next physics step. The
+        push of an action goes in as a force, not a velocity: pymunk moves bodies with
+        their velocity *before* solving contacts, so a velocity aimed into a wall would
+        sink the robot into it; a force is cancelled by the contact in the same step."""
         rows = self._rows()
-        data = np.zeros((self._n_rows, 3))
-        data[rows, :2] = vel
+        data = np.zeros((self._n_rows, 5))
+        data[rows, 0:2] = vel
         data[rows, 2] = angvel
+        data[rows, 3:5] = force
         buf = pb.Buffer()
         buf.set_float_buf(data.ravel())
-        pb.set_space_bodies(self.space, _VEL, buf)
+        pb.set_space_bodies(self.space, _DRIVE, buf)
 
     def step(self, dt: float) -> None:
         self.space.step(dt)

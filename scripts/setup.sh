@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Set up ISM Lab in ./.venv (idempotent). With --test, also what the test suite needs:
+# the test extras and Debian's Chromium for the browser tests (Playwright drives it;
+# no browser download).
+#
+# Torch: pinned to the CPU build 2.13.0 by default (it installs from local disk on our
+# machines). GPU users: install your own torch into .venv first (or pass --keep-torch)
+# and this script leaves it alone.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+with_tests=0; keep_torch=0
+for arg in "$@"; do
+  case "$arg" in
+    --test) with_tests=1 ;;
+    --keep-torch) keep_torch=1 ;;
+    *) echo "setup.sh: unknown option $arg (use --test, --keep-torch)" >&2; exit 2 ;;
+  esac
+done
+py=${PYTHON:-python3}
+[ -x .venv/bin/python ] || "$py" -m venv .venv
+pip=(.venv/bin/python -m pip install -q --disable-pip-version-check)
+if [ "$keep_torch" = 0 ] && ! .venv/bin/python -c "import torch" 2>/dev/null; then
+  "${pip[@]}" "torch==2.13.0"
+fi
+if [ "$with_tests" = 1 ]; then
+  "${pip[@]}" -e ".[test]"
+  if ! command -v chromium >/dev/null 2>&1; then
+    if [ "$(id -u)" = 0 ]; then
+      export DEBIAN_FRONTEND=noninteractive
+      apt-get update -qq && apt-get install -y -qq chromium >/dev/null
+    else
+      sudo apt-get update -qq && sudo apt-get install -y -qq chromium >/dev/null
+    fi
+  fi
+else
+  "${pip[@]}" -e .
+fi
+echo "ISM Lab is set up in .venv ($(.venv/bin/python -c 'import torch; print("torch", torch.__version__)'))"

@@ -1,0 +1,32 @@
+import numpy as np
+import pytest
+
+from ism_lab.config import ISMConfig, WorldConfig
+from ism_lab.env import BatchEnv
+
+NONE = np.array([0, 0, 0, 0])
+FORWARD = np.array([1, 0, 0, 0])
+FIRE = np.array([0, 0, 0, 1])
+
+
+def staged_env(robots, packages=(), trash=(), layout="open", mode="shared", **world):
+    """One world with robots at given (x, y, heading) and exactly the given items."""
+    cfg = WorldConfig(n_robots=len(robots), n_packages=0, n_trash=0, **world)
+    env = BatchEnv(cfg, ISMConfig(), layout=layout, mode=mode, n_envs=1, n_robots=len(robots), seed=0)
+    for i, (x, y, h) in enumerate(robots):
+        env.place_robot(0, i, (x, y), h)
+    for p in packages:
+        env.place_item(0, "package", p)
+    for t in trash:
+        env.place_item(0, "trash", t)
+    return env
+
+
+def act(env, *per_robot):
+    """Actions for world 0, one 4-vector per robot."""
+    return np.array(per_robot, dtype=np.int64).reshape(1, env.n_robots, 4)
+
+
+@pytest.fixture
+def stage():
+    return staged_env

@@ -51,6 +51,7 @@ class LocalGridSensor:
         # A cell shows a wall when a wall surface comes within half a cell of its centre.
         self._wall = dist < (thickness / 2 + cell / 2)
         self._wall_flat = self._wall.ravel()
+        self._raster_offsets = (self._cell_offsets / self._res).astype(np.float32)
         self.shape = (len(CHANNELS), C, C)
         self.size_flat = len(CHANNELS) * C * C
 
@@ -66,31 +67,48 @@ class LocalGridSensor:
         CC = self.cells * self.cells
         per_robot = len(CHANNELS) * CC
 
-        # One transform for every object: robots, then packages, then trash.
+        # Every object (robots, then packages, then trash) against every robot. A cheap
+        # axis-aligned test on the square's circumscribed box keeps a few percent of the
+        # pairs; only those are rotated into the robot's frame.
         points = np.concatenate([robots, packages, trash], axis=1)
         active = np.concatenate([np.ones((E, N), dtype=bool), package_active, trash_active], axis=1)
-        seen = observed(to_robot_frame(robots, headings, points), self.size) & active[:, None, :]
-        seen[:, np.arange(N), np.arange(N)] = False  # a robot's own body is in its own state
-        e, n, k = np.nonzero(seen)
-        # Recompute the robot-frame position for the seen pairs only (a few percent).
+        reach = self.size / 2 * 1.4143
+        dx = points[:, None, :, 0] - robots[:, :, None, 0]
+        dy = points[:, None, :, 1] - robots[:, :, None, 1]
+        near = (np.abs(dx) < reach) & (np.abs(dy) < reach) & active[:, None, :]
+        near[:, np.arange(N), np.arange(N)] = False  # a robot's own body is in its own state
+        e, n, k = np.nonzero(near)
         c, s = np.cos(headings[e, n]), np.sin(headings[e, n])
-        dx, dy = points[e, k, 0] - robots[e, n, 0], points[e, k, 1] - robots[e, n, 1]
-        cell = self._cell_index(np.stack([dx * c + dy * s, -dx * s + dy * c], axis=-1))
+        ddx, ddy = dx[e, n, k], dy[e, n, k]
+        rel = np.stack([ddx * c + ddy * s, -ddx * s + ddy * c], axis=-1)
+        inside = observed(rel, self.size)
+        e, n, k, rel = e[inside], n[inside], k[inside], rel[inside]
+        seen = np.zeros(near.shape, dtype=bool)
+        seen[e, n, k] = True
+        cell = self._cell_index(rel)
         channel = np.where(k < N, 0, np.where(k < N + P, 2, 3))
         ids = (e * N + n) * per_robot + channel * CC + cell
         is_frozen_robot = (k < N) & frozen[e, np.minimum(k, N - 1)]
         parts = [ids, ids[is_frozen_robot] + CC]
 
-        # Walls: look each cell centre up in the layout's wall raster.
-        c, s = np.cos(headings)[..., None], np.sin(headings)[..., None]
-        ox, oy = self._cell_offsets[:, 0], self._cell_offsets[:, 1]
-        R = self._wall.shape[0]
+        # Walls: look each cell centre up in the layout's wall raster (float32 raster
+        # coordinates: a fraction of a raster cell of error is far below a grid cell).
         inv = 1.0 / self._res
-        ix = ((robots[..., 0, None] + ox * c - oy * s - self._lo) * inv).astype(np.int64)
-        iy = ((robots[..., 1, None] + ox * s + oy * c - self._lo) * inv).astype(np.int64)
+        c, s = np.cos(headings).astype(np.float32)[..., None], np.sin(headings).astype(np.float32)[..., None]
+        cx = ((robots[..., 0] - self._lo) * inv).astype(np.float32)[..., None]
+        cy = ((robots[..., 1] - self._lo) * inv).astype(np.float32)[..., None]
+        ox, oy = self._raster_offsets[:, 0], self._raster_offsets[:, 1]
+        fx = cx + ox * c
+        fx -= oy * s
+        fy = cy + ox * s
+        fy += oy * c
+        R = self._wall.shape[0]
+        ix, iy = fx.astype(np.int32), fy.astype(np.int32)
         np.clip(ix, 0, R - 1, out=ix)
         np.clip(iy, 0, R - 1, out=iy)
-        wall = np.take(self._wall_flat, ix * R + iy)                        # (E, N, C*C)
+        ix *= R
+        ix += iy
+        wall = np.take(self._wall_flat, ix)                                 # (E, N, C*C)
         base = (np.arange(E * N, dtype=np.int64) * per_robot + 4 * CC).reshape(E, N, 1)
         parts.append((base + np.arange(CC))[wall])
 

@@ -1,0 +1,68 @@
+"""`ism-lab reproduce`: the paper's Tables I and II as a sweep on Ray, then REPORT.md.
+
+    ism-lab reproduce                                   # static_configs/experiments/paper.yaml
+    ism-lab reproduce --seeds 3 --layouts open          # a part; rerun with more to add the rest
+    ism-lab reproduce --ray-address 10.0.0.5:6379       # the same sweep on an existing cluster
+    ism-lab reproduce --quick                           # the whole pipeline in a minute or two
+
+The output folder (--out, default runs/reproduce/<config name>) is the sweep's state: run
+the same command again after a stop and finished trials are kept, interrupted ones
+resume from their last checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ism_lab.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="sweep layouts x modes x seeds on Ray and write REPORT.md",
+                       description=__doc__.split("\n")[0], epilog="\n".join(__doc__.split("\n")[2:]),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", metavar="YAML", help="sweep config (default: static_configs/experiments/paper.yaml)")
+    p.add_argument("--quick", action="store_true",
+                   help="tiny budget end to end (static_configs/experiments/paper_quick.yaml)")
+    p.add_argument("--seeds", type=int, metavar="K", help="seeds per layout and mode (0 .. K-1)")
+    p.add_argument("--steps", type=int, metavar="N", help="agent steps per trial (robot decisions)")
+    p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size in evaluation")
+    p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
+    p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared")
+    p.add_argument("--ray-address", metavar="ADDR",
+                   help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); default: a local Ray")
+    p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/reproduce/<config name>)")
+    p.add_argument("--report-only", action="store_true",
+                   help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs)")
+    p.set_defaults(func=run_reproduce)
+
+
+def run_reproduce(args) -> int:
+    from ism_lab.report import write_report
+    from ism_lab.sweep import run_sweep
+    from ism_lab.sweep_config import load_sweep
+
+    if args.cpus is not None and args.cpus < 1:
+        raise UserError(f"--cpus must be at least 1 (got {args.cpus})")
+    if args.cpus is not None and args.ray_address:
+        raise UserError("--cpus sizes the local Ray; a cluster given by --ray-address has its own CPUs")
+    sweep = load_sweep(args.config, quick=args.quick, seeds=args.seeds, steps=args.steps, layouts=args.layouts,
+                       modes=args.modes, eval_steps=args.eval_steps)
+    out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
+    if args.ray_address:
+        from ism_lab.cluster import check_address
+
+        check_address(args.ray_address)  # before anything is written
+    if args.report_only:
+        print(f"report: {write_report(out)}")
+        return 0
+    result = run_sweep(sweep, out, address=args.ray_address, cpus=args.cpus)
+    report = write_report(out)
+    print(f"report: {report}")
+    if result.failed:
+        print(f"{len(result.failed)} task(s) failed: {', '.join(result.failed)}; the report leaves them out; "
+              "see error.txt in their folders, then run the same command again")
+        return 1
+    return 0

@@ -1,0 +1,367 @@
+"""The sweep: every (layout x mode x seed) trained with the trial config's team (4
+robots in the paper) and evaluated with every team size, plus the scripted baselines,
+each as one Ray task, mirrored into an output folder:
+
+    OUT/sweep.json                     what was asked for, and every invocation (when, where)
+    OUT/runs/<layout>_<mode>_seed<s>/  a run folder (ism_lab.runs) + eval.json + task.json
+    OUT/baselines/<layout>_seed<s>/    eval.json of the random and greedy policies
+
+The output folder is the only state. A rerun plans from it: a trial with its policy and
+a matching evaluation is skipped, one with a checkpoint resumes from it (the trainer's
+resume), one with a policy but no evaluation is only evaluated. Tasks stream their
+checkpoints back as they are written, so an interrupted sweep loses at most one
+checkpoint interval of each running trial, on whatever node it ran.
+
+Baselines: the scripted policies read only the local part of an observation, so their
+results do not depend on the mode; they are evaluated once per (layout, seed) on the same
+worlds as that seed's trained policies (evaluation seed = eval.seed_offset + seed).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import re
+import shutil
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ism_lab.config import ExperimentConfig, validate_section
+from ism_lab.errors import UserError
+from ism_lab.progress import Progress
+from ism_lab.runs import RunDir, atomic_write_text
+from ism_lab.sweep_config import Sweep, layout_stem, threads_per_task
+from ism_lab.trial import EVAL_FILE, pack_folder, read_json, run_task, write_files
+
+SWEEP_FILE = "sweep.json"
+TASK_FILE = "task.json"
+HEARTBEAT_S = 60.0   # a status line at least this often while tasks run
+
+
+@dataclass
+class Task:
+    kind: str                       # "trial" | "baseline"
+    name: str
+    layout: str
+    mode: str | None                # None for baselines
+    seed: int
+    folder: Path
+    config: ExperimentConfig
+    eval_spec: dict
+    action: str = "fresh"           # skip | fresh | resume | eval
+    steps_done: int = 0             # training steps the output folder already holds
+    host: str = ""                  # the node it ran on
+
+    @property
+    def steps_total(self) -> int:
+        return self.config.ppo.max_steps if self.kind == "trial" else 0
+
+
+def trial_name(layout: str, mode: str, seed: int) -> str:
+    return f"{layout_stem(layout)}_{mode}_seed{seed}"
+
+
+def baseline_name(layout: str, seed: int) -> str:
+    return f"{layout_stem(layout)}_seed{seed}"
+
+
+def eval_spec(sweep: Sweep, seed: int, trained: bool) -> dict:
+    e = sweep.config.eval
+    return {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
+            "sampled": e.sampled if trained else False, "baselines": [] if trained else list(e.baselines)}
+
+
+# ----------------------------------------------------------------------------- planning
+
+def tasks_of(sweep: Sweep, out: Path) -> list[Task]:
+    """Every task of the sweep (not yet planned), trials first: they are the long ones,
+    so the baselines fill the cores at the end."""
+    out = Path(out)
+    c = sweep.config
+    tasks = []
+    for layout in c.layouts:
+        for mode in c.modes:
+            for seed in sweep.seeds:
+                name = trial_name(layout, mode, seed)
+                tasks.append(Task("trial", name, layout, mode, seed, out / "runs" / name,
+                                  sweep.trial_config(layout, mode, seed), eval_spec(sweep, seed, True)))
+    if c.eval.baselines:
+        for layout in c.layouts:
+            for seed in sweep.seeds:
+                name = baseline_name(layout, seed)
+                # the scripted policies read only the local grid: evaluate them in local mode
+                tasks.append(Task("baseline", name, layout, None, seed, out / "baselines" / name,
+                                  sweep.trial_config(layout, "local", seed), eval_spec(sweep, seed, False)))
+    return tasks
+
+
+def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str]:
+    keys = []
+    for k in sorted(set(saved) | set(wanted)):
+        a, b = saved.get(k), wanted.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            keys += _config_differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            keys.append(f"{prefix}{k} ({a!r} there, {b!r} now)")
+    return keys
+
+
+def _plan_trial(task: Task) -> str:
+    run = RunDir(task.folder.name, task.folder.parent)
+    if not run.exists():
+        return "fresh"
+    saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+    wanted = task.config
+    # both through the current model, so a default added to the code since is no difference;
+    # the length may grow (the trainer's resume extends a run), nothing else may change
+    saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
+    saved_d["ppo"]["max_steps"] = wanted_d["ppo"]["max_steps"] = None
+    diffs = _config_differences(saved_d, wanted_d)
+    if diffs:
+        raise UserError(f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
+                        "a sweep only continues its own trials: choose another --out")
+    if saved.ppo.max_steps > wanted.ppo.max_steps:
+        raise UserError(f"{task.folder} is a trial of {saved.ppo.max_steps} steps, more than the "
+                        f"{wanted.ppo.max_steps} asked for; a report must not mix budgets: choose another --out "
+                        "or the same --steps")
+    summary = run.read_summary()
+    task.steps_done = int(summary.get("steps") or 0)
+    trained = (summary.get("status") == "completed" and run.policy_path.is_file()
+               and task.steps_done >= wanted.ppo.max_steps)
+    if trained:
+        record = read_json(task.folder / EVAL_FILE)
+        if record.get("spec") == task.eval_spec and record.get("policy_steps") == task.steps_done:
+            return "skip"
+        return "eval"
+    if run.checkpoints():
+        task.steps_done = int(run.checkpoints()[-1].stem.split("_")[-1])
+        return "resume"
+    task.steps_done = 0
+    return "fresh"  # a start that never reached its first checkpoint: nothing worth keeping
+
+
+def plan(sweep: Sweep, out: Path) -> list[Task]:
+    tasks = tasks_of(sweep, out)
+    for t in tasks:
+        if t.kind == "trial":
+            t.action = _plan_trial(t)
+        else:
+            record = read_json(t.folder / EVAL_FILE)
+            t.action = "skip" if record.get("spec") == t.eval_spec else "fresh"
+    return tasks
+
+
+def payload(task: Task, threads: int) -> dict:
+    """The task as plain values for a Ray worker (see ism_lab.trial.run_task)."""
+    if task.action == "fresh" and task.folder.exists():
+        shutil.rmtree(task.folder)  # a start that left no checkpoint (or stale baselines)
+    files = {}
+    if task.action in ("resume", "eval"):
+        files = pack_folder(task.folder, checkpoints=task.action == "resume")
+        files.pop(EVAL_FILE, None)
+    train = {"fresh": "fresh", "resume": "resume"}.get(task.action) if task.kind == "trial" else None
+    return {"kind": task.kind, "name": task.name, "config": task.config.model_dump(mode="json"), "train": train,
+            "eval": task.eval_spec, "files": files, "threads": threads}
+
+
+# ----------------------------------------------------------------------------- the output folder
+
+class OutputLock:
+    """One sweep per output folder at a time: two would write the same run folders."""
+
+    def __init__(self, out: Path):
+        self.path = Path(out) / ".reproduce.lock"
+        self.fd = None
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fd = open(self.path, "w")
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.fd.close()
+            raise UserError(f"another `ism-lab reproduce` is running on {self.path.parent}; wait for it or "
+                            "choose another --out") from None
+        return self
+
+    def __exit__(self, *exc):
+        fcntl.flock(self.fd, fcntl.LOCK_UN)
+        self.fd.close()
+
+
+def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
+    """Write sweep.json (the sweep as asked for now) and append this invocation; returns
+    its index, for `finish_invocation`."""
+    path = Path(out) / SWEEP_FILE
+    old = read_json(path)
+    invocations = old.get("invocations", [])
+    invocations.append(info)
+    atomic_write_text(path, json.dumps({**sweep.describe(), "invocations": invocations}, indent=1) + "\n")
+    return len(invocations) - 1
+
+
+def finish_invocation(out: Path, index: int, **info) -> None:
+    path = Path(out) / SWEEP_FILE
+    data = read_json(path)
+    data["invocations"][index].update(info)
+    atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+# ----------------------------------------------------------------------------- the driver
+
+@dataclass
+class SweepResult:
+    planned: dict[str, int]
+    failed: list[str] = field(default_factory=list)
+    cluster: dict | None = None
+    wall_s: float = 0.0
+
+
+def _echo(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def _finished_line(task: Task) -> str:
+    if task.kind == "baseline":
+        return f"finished baselines {task.name}"
+    rewards = [r["avg_reward"] for r in RunDir(task.folder.name, task.folder.parent).read_metrics()
+               if r["avg_reward"] == r["avg_reward"]]
+    shown = f"max avg reward {max(rewards):.1f}, last {rewards[-1]:.1f}" if rewards else "no episode ended"
+    return f"finished {task.name}: {shown}"
+
+
+def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int | None = None,
+              echo=_echo, heartbeat_s: float = HEARTBEAT_S) -> SweepResult:
+    """Plan from the output folder, run what is left on Ray, mirror results into it."""
+    from ism_lab.cluster import connect, describe_machine, shutdown
+
+    out = Path(out)
+    t_start = time.time()
+    with OutputLock(out):
+        tasks = plan(sweep, out)
+        counts = {a: sum(t.action == a for t in tasks) for a in ("skip", "fresh", "resume", "eval")}
+        result = SweepResult(planned=counts)
+        todo = [t for t in tasks if t.action != "skip"]
+        echo(f"{len(tasks)} tasks into {out}: {counts['skip']} finished before, {counts['fresh']} to start, "
+             f"{counts['resume']} to resume from a checkpoint, {counts['eval']} to evaluate only")
+        index = record_invocation(out, sweep, {"started": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+                                               "argv": sys.argv, "machine": describe_machine(),
+                                               "planned": counts})
+        if not todo:
+            finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
+            return result
+
+        import ray
+
+        threads = threads_per_task(sweep)
+        previous_term = _term_as_interrupt()
+        try:
+            result.cluster = connect(address, cpus, out)
+            slots = max(1, result.cluster["cpus"] // threads)
+            echo(f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} node(s), "
+                 f"{threads} CPU(s) per task: {slots} at a time")
+            progress = Progress(slots=slots)
+            for t in tasks:
+                progress.add(t.name, t.kind, t.steps_total, t.steps_done, skipped=t.action == "skip")
+            # max_retries=0: a retry would restart from the files the task was first given,
+            # not from its newest checkpoint; a rerun of the sweep does that instead
+            remote = ray.remote(num_cpus=threads, max_retries=0)(run_task)
+            streams = {remote.options(name=f"ism-lab {t.name}").remote(payload(t, threads)): t for t in todo}
+            _drive(streams, progress, result, echo, heartbeat_s)
+        except KeyboardInterrupt:
+            echo("interrupted: finished tasks and the last checkpoint of each running one are kept in "
+                 f"{out}; run the same command again to resume")
+            finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), interrupted=True)
+            raise
+        finally:
+            shutdown()
+            if previous_term is not _NOT_INSTALLED:
+                signal.signal(signal.SIGTERM, previous_term or signal.SIG_DFL)
+        result.wall_s = time.time() - t_start
+        finish_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed,
+                          cluster=result.cluster)
+    return result
+
+
+def _drive(streams: dict, progress: Progress, result: SweepResult, echo, heartbeat_s: float) -> None:
+    """Take every task's events as they come, mirror them, print the status line when
+    it changes (and every heartbeat_s), until every task has ended."""
+    import ray
+
+    last_line = 0.0
+    while streams:
+        ready, _ = ray.wait(list(streams), num_returns=1, timeout=1.0)
+        changed = False
+        for stream in ready:
+            task = streams[stream]
+            try:
+                event = ray.get(next(stream))
+            except StopIteration:
+                del streams[stream]
+                continue
+            except Exception as exc:  # the task raised, or its worker died
+                del streams[stream]
+                _record_failure(task, exc)
+                result.failed.append(task.name)
+                progress.update(task.name, {"event": "failed"})
+                echo(f"failed {task.name}: {_short(task, exc)} (details in {task.folder / 'error.txt'})")
+                changed = True
+                continue
+            changed |= _apply(task, event, progress, echo)
+        if changed or time.monotonic() - last_line >= heartbeat_s:
+            echo(progress.line())
+            last_line = time.monotonic()
+
+
+_NOT_INSTALLED = object()
+
+
+def _term_as_interrupt():
+    """A SIGTERM (a closed session, `kill`) stops the sweep like Ctrl+C: the local Ray is
+    shut down and the invocation recorded, instead of orphaning Ray's processes."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        return _NOT_INSTALLED
+
+
+def _apply(task: Task, event: dict, progress: Progress, echo) -> bool:
+    """Mirror a task's event into the output folder; True when the status line changed."""
+    kind = event.get("event")
+    if kind == "started":
+        task.host = event.get("host", "")
+        echo(f"started {task.name} ({task.action}) on {task.host}")
+    if kind in ("files", "finished"):
+        write_files(task.folder, event["files"])
+    changed = progress.update(task.name, event)
+    if kind == "finished":
+        info = {"host": task.host, "action": task.action, "train_s": event.get("train_s"),
+                "eval_s": event.get("eval_s"), "finished": time.strftime("%Y-%m-%d %H:%M:%S %z")}
+        atomic_write_text(task.folder / TASK_FILE, json.dumps(info, indent=1) + "\n")
+        (task.folder / "error.txt").unlink(missing_ok=True)
+        echo(_finished_line(task))
+    return changed
+
+
+def _local_paths(task: Task, text: str) -> str:
+    """A task names files in its own temporary copy of the run folder; name ours."""
+    return re.sub(r"\S*/ism-lab-task-[^/\s]+/" + re.escape(task.name), str(task.folder), text)
+
+
+def _short(task: Task, exc: Exception) -> str:
+    cause = getattr(exc, "cause", None) or exc
+    text = str(cause).strip().splitlines()
+    return _local_paths(task, f"{type(cause).__name__}: {text[-1] if text else ''}")[:400]
+
+
+def _record_failure(task: Task, exc: Exception) -> None:
+    task.folder.mkdir(parents=True, exist_ok=True)
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    atomic_write_text(task.folder / "error.txt", _local_paths(task, text))

@@ -1,0 +1,163 @@
+"""What a sweep runs: a YAML file (static_configs/experiments/paper.yaml) naming a base
+experiment, the overrides every trial shares, the layouts x modes x seeds to train, how
+to evaluate and how to report. Command-line flags replace parts of it.
+
+Every trial's ExperimentConfig is the base experiment with the shared overrides plus its
+own layout, mode and seed, loaded through `ism_lab.config.load_experiment`, so a sweep
+trial is exactly what `ism-lab train` would train with the same settings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment, read_yaml,
+                            validate_section)
+from ism_lab.errors import UserError
+
+QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
+PAPER_CONFIG = STATIC_CONFIGS / "experiments" / "paper.yaml"
+
+
+class EvalSection(Strict):
+    robots: list[int] = Field([3, 4, 5], min_length=1, description="team sizes a policy trained with 4 runs with")
+    steps: int = Field(50_000, ge=1, description="team decision steps per team size (ism_lab.evaluate's unit)")
+    n_envs: int = Field(50, ge=1, description="parallel worlds the steps are spread over")
+    sampled: bool = Field(True, description="also evaluate with sampled actions (ML-Agents' default inference)")
+    baselines: list[Literal["random", "greedy"]] = ["random", "greedy"]
+    seed_offset: int = Field(100_000, ge=0, description="evaluation worlds of seed s use seed_offset + s")
+
+    @field_validator("robots")
+    @classmethod
+    def _robots(cls, v: list[int]) -> list[int]:
+        if any(n < 1 for n in v):
+            raise ValueError("every team size must be at least 1")
+        return sorted(set(v))
+
+
+class ReportSection(Strict):
+    final_windows: int = Field(3, ge=1, description="final reward = mean of the last K windows with episodes")
+    bootstrap_samples: int = Field(10_000, ge=100)
+    confidence: float = Field(0.95, gt=0, lt=1)
+    actions: Literal["sampled", "deterministic"] = Field("sampled", description="trained-policy rows of Table II")
+
+
+class SweepConfig(Strict):
+    name: str = "paper"
+    experiment: str = Field("default.yaml", description="base experiment YAML, relative to this file")
+    overrides: dict[str, Any] = {}
+    layouts: list[str] = Field(["open", "simple_walls", "office"], min_length=1)
+    modes: list[Mode] = Field(list(MODES), min_length=1)
+    seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
+    first_seed: int = Field(0, ge=0)
+    eval: EvalSection = EvalSection()
+    report: ReportSection = ReportSection()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "SweepConfig":
+        if self.report.actions == "sampled" and not self.eval.sampled:
+            raise ValueError("report.actions is 'sampled' but eval.sampled is false")
+        for key in ("layout", "mode", "seed"):
+            if key in self.overrides:
+                raise ValueError(f"overrides may not set {key!r}: the sweep sets it per trial")
+        return self
+
+
+def layout_stem(layout: str) -> str:
+    return Path(layout).stem
+
+
+@dataclass
+class Sweep:
+    """A resolved sweep: the config after command-line changes, ready to make trials."""
+
+    config: SweepConfig
+    source: Path
+    experiment_path: Path
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.config.first_seed, self.config.first_seed + self.config.seeds))
+
+    def trial_config(self, layout: str, mode: str, seed: int) -> ExperimentConfig:
+        overrides = {**self.config.overrides, "name": self.config.name, "layout": layout, "mode": mode,
+                     "seed": seed}
+        return load_experiment(self.experiment_path, overrides=overrides)
+
+    @property
+    def max_steps(self) -> int:
+        return self.trial_config(self.config.layouts[0], self.config.modes[0], self.seeds[0]).ppo.max_steps
+
+    def describe(self) -> dict:
+        """Everything that decides the numbers, for sweep.json and the report."""
+        return {"name": self.config.name, "config_file": str(self.source),
+                "experiment_file": str(self.experiment_path), "sweep": self.config.model_dump(mode="json"),
+                "seeds_list": self.seeds, "max_steps": self.max_steps,
+                "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0],
+                                                self.seeds[0]).model_dump(mode="json")}
+
+
+def _resolve_experiment(source: Path, experiment: str) -> Path:
+    path = Path(experiment)
+    if not path.is_absolute() and (source.parent / path).is_file():
+        return source.parent / path
+    return path
+
+
+def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: int | None = None,
+               steps: int | None = None, layouts: list[str] | None = None, modes: list[str] | None = None,
+               eval_steps: int | None = None) -> Sweep:
+    """Read a sweep file (default paper.yaml; --quick: paper_quick.yaml) and apply the
+    command-line changes; refuse bad input with one clear message before anything runs."""
+    if quick and path is not None:
+        raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
+    source = Path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
+    data = read_yaml(source)
+    if seeds is not None:
+        if seeds < 1:
+            raise UserError(f"--seeds must be at least 1 (got {seeds})")
+        data["seeds"] = seeds
+    if steps is not None:
+        if steps < 1:
+            raise UserError(f"--steps must be at least 1 (got {steps})")
+        data["overrides"] = {**(data.get("overrides") or {}), "ppo.max_steps": steps}
+    if eval_steps is not None:
+        if eval_steps < 1:
+            raise UserError(f"--eval-steps must be at least 1 (got {eval_steps})")
+        data["eval"] = {**(data.get("eval") or {}), "steps": eval_steps}
+    if modes:
+        bad = [m for m in modes if m not in MODES]
+        if bad:
+            raise UserError(f"unknown mode {bad[0]!r}; use one of: {', '.join(MODES)}")
+        data["modes"] = list(dict.fromkeys(modes))
+    if layouts:
+        data["layouts"] = list(dict.fromkeys(layouts))
+    cfg = validate_section(SweepConfig, data, str(source))
+    sweep = Sweep(cfg, source, _resolve_experiment(source, cfg.experiment))
+
+    from ism_lab.layouts import load_layout
+
+    stems: dict[str, str] = {}
+    for layout in cfg.layouts:
+        load_layout(layout)  # an unknown layout: the one message that lists the available ones
+        stem = layout_stem(layout)
+        if stem in stems:
+            raise UserError(f"layouts {stems[stem]!r} and {layout!r} have the same name {stem!r}; "
+                            "run folders are named by it, so rename one file")
+        stems[stem] = layout
+    # the whole experiment once, so a bad base file or override fails here, not in a task
+    first = sweep.trial_config(cfg.layouts[0], cfg.modes[0], sweep.seeds[0])
+    if first.ppo.torch_threads is None:
+        # a trial declares the CPUs it uses to Ray, so the number of threads must be known
+        cfg.overrides = {**cfg.overrides, "ppo.torch_threads": 1}
+    return sweep
+
+
+def threads_per_task(sweep: Sweep) -> int:
+    cfg = sweep.trial_config(sweep.config.layouts[0], sweep.config.modes[0], sweep.seeds[0])
+    return int(cfg.ppo.torch_threads or 1)
+

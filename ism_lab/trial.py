@@ -1,0 +1,199 @@
+"""What one task of a sweep does, wherever it runs (a Ray worker on this machine or on
+another node): train a (layout, mode, seed) with the trainer, then evaluate the policy
+with several team sizes; or evaluate the scripted baselines.
+
+A task gets everything as values (the resolved config, the run folder's files as bytes
+to resume from) and gives everything back as values: it yields event dicts, and the
+files it writes go back as bytes, so the driver can mirror them into its output folder
+without any shared filesystem. Its own run folder is a temporary directory.
+
+Events: {"event": "started", host, pid} | {"event": "progress", phase, steps/done, ...} |
+{"event": "files", files} (a new checkpoint: the whole folder, newest checkpoint only) |
+{"event": "finished", files, train_s, eval_s}.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path, PurePosixPath
+from typing import Iterator
+
+from ism_lab.errors import UserError
+from ism_lab.runs import RunDir, atomic_write_bytes, atomic_write_text
+
+EVAL_FILE = "eval.json"
+PROGRESS_EVERY_S = 5.0   # a running trial reports its step count at most this often
+
+
+# ----------------------------------------------------------------------------- files as bytes
+
+def read_json(path: Path) -> dict:
+    """A JSON file the sweep wrote, or {} when it is missing or torn."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def pack_folder(folder: Path, checkpoints: bool = True) -> dict[str, bytes]:
+    """Every file of a run folder as {relative posix path: bytes}; of the checkpoints only
+    the newest (the one a resume starts from), or none."""
+    folder = Path(folder)
+    out: dict[str, bytes] = {}
+    if not folder.is_dir():
+        return out
+    ckpts = sorted(folder.glob("checkpoints/ckpt_*.pt"))
+    keep = {ckpts[-1]} if (checkpoints and ckpts) else set()
+    for path in sorted(folder.rglob("*")):
+        if not path.is_file() or path.name.startswith("."):
+            continue  # atomic writes' temp files
+        if path.parent.name == "checkpoints" and path not in keep:
+            continue
+        out[path.relative_to(folder).as_posix()] = path.read_bytes()
+    return out
+
+
+def safe_relpath(rel: str) -> PurePosixPath:
+    """Refuse a path that would land outside the folder (the bytes may come from a node
+    the driver does not control)."""
+    p = PurePosixPath(rel)
+    if p.is_absolute() or not p.parts or any(part in ("..", "") for part in p.parts):
+        raise UserError(f"refusing a file path from a task that leaves its run folder: {rel!r}")
+    return p
+
+
+def write_files(folder: Path, files: dict[str, bytes]) -> None:
+    """Write shipped files into `folder` atomically; when they hold a checkpoint, older
+    checkpoints there go (the folder keeps only the one a resume needs)."""
+    folder = Path(folder)
+    for rel, data in files.items():
+        atomic_write_bytes(folder / safe_relpath(rel), data)
+    shipped = {folder / rel for rel in files if rel.startswith("checkpoints/")}
+    if shipped:
+        for old in (folder / "checkpoints").glob("ckpt_*.pt"):
+            if old not in shipped:
+                old.unlink(missing_ok=True)
+
+
+# ----------------------------------------------------------------------------- the trainer, streaming
+
+class StreamingRunDir(RunDir):
+    """A RunDir that also reports what the trainer writes: its step count as it goes and
+    the whole folder at every checkpoint (the trainer's own hooks, no change to it)."""
+
+    def __init__(self, name: str, root: Path, notify):
+        super().__init__(name, root)
+        self._notify = notify
+        self._last_progress = 0.0
+
+    def append_metrics(self, row: dict) -> None:
+        super().append_metrics(row)
+        now = time.monotonic()
+        if now - self._last_progress >= PROGRESS_EVERY_S:
+            self._last_progress = now
+            self._notify({"event": "progress", "phase": "train", "steps": int(row["steps"]),
+                          "avg_reward": row.get("avg_reward")})
+
+    def save_checkpoint(self, state: dict, keep: int) -> Path:
+        path = super().save_checkpoint(state, keep)
+        self._notify({"event": "files", "steps": int(state["steps"]), "files": pack_folder(self.path)})
+        return path
+
+
+_DONE = object()
+
+
+def _train(task: dict, folder: Path) -> Iterator[dict]:
+    """Run the trainer in a thread and pass on what it reports as it reports it (a
+    generator cannot yield from inside the trainer's callbacks)."""
+    from ism_lab.config import ExperimentConfig, validate_section
+    from ism_lab.rl.ppo import train
+
+    cfg = validate_section(ExperimentConfig, task["config"], f"trial {task['name']}")
+    events: queue.Queue = queue.Queue()
+    run = StreamingRunDir(folder.name, folder.parent, events.put)
+    resume = task["train"] == "resume"
+    if not resume:
+        run.create(task["config"])
+    outcome: dict = {}
+
+    def body():
+        try:
+            outcome["summary"] = train(cfg, run, resume=resume, progress=False,
+                                       config_to_write=task["config"] if resume else None)
+        except BaseException as exc:  # handed to the generator, which raises it
+            outcome["error"] = exc
+        finally:
+            events.put(_DONE)
+
+    thread = threading.Thread(target=body, name=f"train-{task['name']}", daemon=True)
+    thread.start()
+    while (event := events.get()) is not _DONE:
+        yield event
+    thread.join()
+    if "error" in outcome:
+        raise outcome["error"]
+    if outcome["summary"]["status"] != "completed":
+        raise RuntimeError(f"training of {task['name']} ended with status {outcome['summary']['status']!r}")
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
+    from ism_lab.config import ExperimentConfig, validate_section
+    from ism_lab.evaluate import evaluate_policies, load_run
+
+    spec = task["eval"]
+    if task["kind"] == "trial":
+        cfg, net, record = load_run(folder.name, root=folder.parent)
+        policy_steps = int(record["steps"])
+        total = len(spec["robots"]) * (2 if spec["sampled"] else 1)
+    else:
+        cfg = validate_section(ExperimentConfig, task["config"], f"baselines {task['name']}")
+        net, policy_steps = None, None
+        total = len(spec["robots"]) * len(spec["baselines"])
+    t0 = time.perf_counter()
+    rows = []
+    for row in evaluate_policies(cfg, net, robots=spec["robots"], steps=spec["steps"], layout=cfg.layout,
+                                 mode=cfg.mode, seed=spec["seed"], n_envs=spec["n_envs"],
+                                 baselines=spec["baselines"], sampled=spec["sampled"]):
+        rows.append(row)
+        yield {"event": "progress", "phase": "eval", "done": len(rows), "total": total}
+    record = {"spec": spec, "policy_steps": policy_steps, "episode_length": cfg.world.episode_length,
+              "wall_s": round(time.perf_counter() - t0, 3), "rows": rows}
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / EVAL_FILE, json.dumps(record, indent=1) + "\n")
+
+
+# ----------------------------------------------------------------------------- the task
+
+def run_task(task: dict) -> Iterator[dict]:
+    """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep`:
+    kind ("trial" | "baseline"), name, config (an ExperimentConfig as a dict), train
+    (None | "fresh" | "resume"), eval (the evaluation spec), files (the run folder's
+    files to start from), threads (torch CPU threads: what the task declared to Ray)."""
+    import torch
+
+    torch.set_num_threads(int(task["threads"]))
+    yield {"event": "started", "host": socket.gethostname(), "pid": os.getpid()}
+    times = {"train_s": 0.0, "eval_s": 0.0}
+    with tempfile.TemporaryDirectory(prefix="ism-lab-task-") as tmp:
+        folder = Path(tmp) / task["name"]
+        folder.mkdir()
+        write_files(folder, task["files"])
+        if task.get("train"):
+            t0 = time.perf_counter()
+            yield from _train(task, folder)
+            times["train_s"] = round(time.perf_counter() - t0, 3)
+        t0 = time.perf_counter()
+        yield from _evaluate(task, folder)
+        times["eval_s"] = round(time.perf_counter() - t0, 3)
+        # an evaluation-only task did not get (and need not send back) the checkpoint
+        files = pack_folder(folder, checkpoints=bool(task.get("train")))
+    yield {"event": "finished", "files": files, **times}

@@ -1,0 +1,212 @@
+"""`ism-lab reproduce`: the sweep plans from its output folder (skip, resume, evaluate
+only), refuses bad input with one message, and --quick runs the whole pipeline on a local
+Ray: every number of the report traceable to the run folder it came from, and a rerun
+retrains nothing."""
+
+import csv
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ism_lab.cli import main
+from ism_lab.errors import UserError
+from ism_lab.rl.ppo import train
+from ism_lab.runs import RunDir
+from ism_lab.sweep import plan, trial_name
+from ism_lab.sweep_config import load_sweep
+from ism_lab.trial import safe_relpath, write_files
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def make_trial(sweep, out, layout, mode, seed, stop_at=None):
+    """A trial folder as a sweep leaves it: trained to the end, or interrupted at a
+    checkpoint (the trainer's own stop)."""
+    cfg = sweep.trial_config(layout, mode, seed)
+    run = RunDir(trial_name(layout, mode, seed), Path(out) / "runs")
+    run.create(cfg.model_dump(mode="json"))
+    train(cfg, run, progress=False, stop_at=stop_at)
+    if stop_at is not None:  # keep only the checkpoint a stop leaves, as the mirror does
+        for ckpt in run.checkpoints()[:-1]:
+            ckpt.unlink()
+    return run
+
+
+# ----------------------------------------------------------------------------- bad input
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--layouts", "nowhere"], "unknown layout 'nowhere'; available:"),
+    (["--modes", "local", "hybrid"], "unknown mode 'hybrid'"),
+    (["--seeds", "0"], "--seeds must be at least 1"),
+    (["--steps", "-5"], "--steps must be at least 1"),
+    (["--ray-address", "not an address"], "bad --ray-address"),
+    (["--ray-address", "127.0.0.1:1"], "cannot reach a Ray cluster at 127.0.0.1:1"),
+    (["--config", "static_configs/experiments/paper.yaml"], "either --quick or --config"),
+])
+def test_bad_input_is_one_clear_message(argv, needle, capsys, tmp_path):
+    assert main(["reproduce", "--quick", "--out", str(tmp_path / "out"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()   # refused before anything was written
+
+
+def test_a_config_that_does_not_validate_names_the_field(tmp_path, capsys):
+    bad = tmp_path / "sweep.yaml"
+    bad.write_text("name: x\nexperiment: %s\nseeds: 2\neval: {steps: 0}\n" % (REPO / "static_configs/experiments/default.yaml"))
+    assert main(["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "eval.steps" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- planning
+
+def test_plan_skips_resumes_and_refuses_another_config(tmp_path):
+    sweep = load_sweep(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1)
+    out = tmp_path / "out"
+    assert {t.action for t in plan(sweep, out)} == {"fresh"}
+    make_trial(sweep, out, "open", "local", 0, stop_at=2048)
+    make_trial(sweep, out, "open", "shared", 0)
+    actions = {t.name: (t.action, t.steps_done) for t in plan(sweep, out)}
+    assert actions["open_local_seed0"] == ("resume", 2048)
+    assert actions["open_shared_seed0"] == ("eval", 4096)    # trained, never evaluated
+    assert actions["open_seed0"] == ("fresh", 0)             # the baselines
+    # a longer run continues the same trials; a shorter one or another config is refused
+    longer = load_sweep(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1, steps=8192)
+    assert {t.name: t.action for t in plan(longer, out)}["open_shared_seed0"] == "resume"
+    with pytest.raises(UserError, match="more than the 1024 asked for"):
+        plan(load_sweep(quick=True, layouts=["open"], modes=["shared"], seeds=1, steps=1024), out)
+    other = tmp_path / "other.yaml"
+    other.write_text((REPO / "static_configs/experiments/paper_quick.yaml").read_text()
+                     .replace("ppo.batch_size: 256", "ppo.batch_size: 128")
+                     .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}"))
+    with pytest.raises(UserError, match=r"another config \(ppo.batch_size \(256 there, 128 now\)"):
+        plan(load_sweep(other, layouts=["open"], modes=["local"], seeds=1), out)
+
+
+def test_files_from_a_task_stay_in_their_folder(tmp_path):
+    for bad in ("../escape.txt", "/etc/passwd", "a/../../b", ""):
+        with pytest.raises(UserError):
+            safe_relpath(bad)
+    folder = tmp_path / "run"
+    write_files(folder, {"checkpoints/ckpt_000000000512.pt": b"a", "metrics.csv": b"x"})
+    write_files(folder, {"checkpoints/ckpt_000000001024.pt": b"b"})
+    assert sorted(p.name for p in (folder / "checkpoints").iterdir()) == ["ckpt_000000001024.pt"]
+    assert (folder / "metrics.csv").read_bytes() == b"x"
+
+
+# ----------------------------------------------------------------------------- the quick pipeline
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def rewards(run_folder):
+    return [float(r["avg_reward"]) for r in read_csv(run_folder / "metrics.csv") if r["avg_reward"] != ""]
+
+
+def digest(folder):
+    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def reproduce(*args):
+    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", *args],
+                         capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return res.stdout
+
+
+@pytest.mark.slow
+def test_quick_reproduce_end_to_end_and_rerun(tmp_path):
+    out = tmp_path / "out"
+    sweep = load_sweep(quick=True)
+    # what an earlier, interrupted sweep leaves behind: one trial stopped at its first
+    # checkpoint, one trained but not yet evaluated
+    stopped = make_trial(sweep, out, "open", "global", 1, stop_at=2048)
+    before_stop = read_csv(stopped.metrics_csv)
+    make_trial(sweep, out, "office", "shared", 0)
+
+    log = reproduce("--out", str(out))
+    assert "16 tasks" in log and "1 to resume from a checkpoint, 1 to evaluate only" in log
+    assert "ETA" in log and "done 16/16" in log
+
+    # the interrupted trial resumed from its checkpoint, keeping what it had
+    assert "resumed from ckpt_000000002048.pt" in (stopped.path / "train.log").read_text()
+    after = read_csv(stopped.metrics_csv)
+    assert after[:len(before_stop)] == before_stop and after[-1]["steps"] == "4096"
+
+    # ----- Table I: every number from the run folders named in its row
+    cfg = sweep.config
+    k = cfg.report.final_windows
+    t1 = read_csv(out / "tables" / "table1.csv")
+    assert {(r["layout"], r["method"]) for r in t1} == {(l, m) for l in cfg.layouts for m in cfg.modes}
+    report = (out / "REPORT.md").read_text()
+    for row in t1:
+        folders = [out / p for p in row["paths"].split(";")]
+        assert len(folders) == cfg.seeds and all((f / "summary.json").is_file() for f in folders)
+        per_run = [rewards(f) for f in folders]
+        assert float(row["max_avg_reward"]) == pytest.approx(max(max(r) for r in per_run))
+        finals = [sum(r[-k:]) / len(r[-k:]) for r in per_run]
+        mean = sum(finals) / len(finals)
+        assert float(row["final_avg_reward_mean"]) == pytest.approx(mean)
+        assert float(row["final_avg_reward_mean_low"]) <= mean <= float(row["final_avg_reward_mean_high"])
+        assert f"| {row['layout']} | {row['method_name']} | {float(row['max_avg_reward']):.1f} |" in report
+
+    # ----- Table II: per-episode team numbers from each folder's eval.json
+    t2 = read_csv(out / "tables" / "table2.csv")
+    assert {int(r["n_robots"]) for r in t2} == {3, 4, 5}
+    for row in t2:
+        vals = []
+        for p in row["paths"].split(";"):
+            record = json.loads((out / p / "eval.json").read_text())
+            policy = "trained" if row["method"] in cfg.modes else row["method"]
+            (hit,) = [r for r in record["rows"] if r["policy"] == policy and r["actions"] == row["actions"]
+                      and r["n_robots"] == int(row["n_robots"])]
+            vals.append(hit["team_score"] / (hit["steps"] / record["episode_length"]))
+        assert float(row["team_score_per_episode"]) == pytest.approx(sum(vals) / len(vals))
+        if row["method"] != "local" and row["inc_pct_vs_local"] != "":
+            (local,) = [r for r in t2 if r["method"] == "local" and r["layout"] == row["layout"]
+                        and r["n_robots"] == row["n_robots"] and r["actions"] == (
+                            row["actions"] if row["method"] in cfg.modes else cfg.report.actions)]
+            base = float(local["team_score_per_episode"])
+            assert float(row["inc_pct_vs_local"]) == pytest.approx(100 * (sum(vals) / len(vals) - base) / base)
+    baseline_rows = [r for r in t2 if r["method"] in ("random", "greedy")]
+    assert baseline_rows and all(r["paths"].startswith("baselines/") for r in baseline_rows)
+
+    # ----- the same numbers in results.json, the figures, and what was run
+    results = json.loads((out / "results.json").read_text())
+    assert [r["max_avg_reward"] for r in results["table1"]] == pytest.approx([float(r["max_avg_reward"]) for r in t1])
+    assert len(results["runs"]) == 12 and not results["missing"]
+    for name in ("fig3_training_curves.png", "fig4_score_per_robot.png"):
+        png = (out / "figures" / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    assert "4,096 agent steps" in report and "seeds 0, 1: 12 trials, 12 trained to the end" in report
+    assert "paper_quick.yaml" in report and "## The claim, checked" in report
+
+    # ----- a rerun retrains nothing, starts no Ray, and changes no run folder
+    runs_before = {d: digest(out / d) for d in ("runs", "baselines")}
+    log = reproduce("--out", str(out))
+    assert "16 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
+    assert {d: digest(out / d) for d in ("runs", "baselines")} == runs_before
+    assert len(json.loads((out / "sweep.json").read_text())["invocations"]) == 2
+
+
+@pytest.mark.slow
+def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path):
+    out = tmp_path / "out"
+    sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
+    run = make_trial(sweep, out, "open", "local", 0, stop_at=2048)
+    run.checkpoints()[-1].write_bytes(b"not a checkpoint")
+    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", "--layouts", "open",
+                          "--modes", "local", "--seeds", "1", "--out", str(out)],
+                         capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert "failed open_local_seed0" in res.stdout and "1 task(s) failed: open_local_seed0" in res.stdout
+    assert f"checkpoint {run.path}/checkpoints/" in res.stdout   # our copy named, not the task's
+    assert "is corrupt" in (run.path / "error.txt").read_text()
+    assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]   # the rest ran
+    assert "not finished: open_local_seed0" in (out / "REPORT.md").read_text()

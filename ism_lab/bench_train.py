@@ -1,0 +1,122 @@
+"""`ism-lab bench train`: end-to-end PPO throughput (collection + updates, the real
+training loop with its run folder, checkpoint and metrics) in agent steps per second,
+with the experiment's hyperparameters (the ML-Agents defaults unless overridden)."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+
+
+def add_train_bench_args(p) -> None:
+    p.add_argument("--config", default=None, help="experiment YAML (default: static_configs/experiments/default.yaml)")
+    p.add_argument("--layout", default=None, help="layout (default: the config's)")
+    p.add_argument("--mode", default=None, help="local | global | shared (default: the config's)")
+    p.add_argument("--robots", type=int, default=None, help="robots per team (default: the config's)")
+    p.add_argument("--device", default=None, help="auto | cpu | cuda")
+    p.add_argument("--seconds", type=float, default=15.0, help="how long to train (whole updates; default 15)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items", help="any config key")
+    p.add_argument("--json", action="store_true", help='print {"mode", "n_robots", "agent_steps_per_s", ...}')
+    p.add_argument("--networks", action="store_true",
+                   help="instead: PPO-update and inference throughput of candidate networks on synthetic "
+                        "808-input batches (how the default network was chosen)")
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch threads for --networks")
+
+
+# (label, hidden_units, num_layers, shared_trunk)
+CANDIDATES = [("2x128 shared trunk", 128, 2, True), ("2x128 separate critic", 128, 2, False),
+              ("1x256 shared trunk", 256, 1, True), ("1x256 separate critic", 256, 1, False),
+              ("2x64 shared trunk", 64, 2, True)]
+
+
+def network_bench(threads: int, seconds: float, obs_dim: int = 808) -> list[dict]:
+    """Samples/s of one full PPO update (the real ppo_update: GAE, 3 epochs of minibatch
+    1024, Adam, clipping) over a 10240-step buffer, and of acting on 160 robots."""
+    import time
+
+    import torch
+
+    from ism_lab.rl.config import PPOConfig
+    from ism_lab.rl.networks import ActorCritic, MultiCategorical
+    from ism_lab.rl.normalise import RunningMeanStd
+    from ism_lab.rl.ppo import ppo_update
+    from ism_lab.rl.rollout import Rollout
+
+    torch.set_num_threads(threads)
+    pc = PPOConfig()
+    nvec = [3, 3, 3, 2]
+    T, A = pc.time_horizon, pc.buffer_size // pc.time_horizon
+    g = torch.Generator().manual_seed(0)
+    buf = Rollout.allocate(T, A, obs_dim, len(nvec), "cpu")
+    # sparse non-negative counts, like the grid and ISM channels
+    buf.obs.copy_((torch.rand(T, A, obs_dim, generator=g) < 0.05).float())
+    buf.actions.copy_(torch.stack([torch.randint(0, n, (T, A), generator=g) for n in nvec], -1))
+    buf.logprobs.fill_(-4.0)
+    buf.rewards.copy_(torch.randn(T, A, generator=g) * 0.1)
+    buf.next_value = torch.zeros(A)
+    dist = MultiCategorical(nvec)
+    out = []
+    for label, hidden, layers, shared in CANDIDATES:
+        net = ActorCritic(obs_dim, nvec, hidden, layers, shared)
+        opt = torch.optim.Adam(net.parameters(), lr=pc.learning_rate, eps=pc.adam_eps)
+        norm = RunningMeanStd()
+        ppo_update(net, opt, dist, norm, buf, pc, 0.2, 5e-3)  # warm-up
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds or n == 0:
+            ppo_update(net, opt, dist, norm, buf, pc, 0.2, 5e-3)
+            n += 1
+        update_s = (time.perf_counter() - t0) / n
+        x = buf.obs[0, :160]
+        with torch.inference_mode():
+            k, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds / 4 or k == 0:
+                dist.sample(net(x)[0])
+                k += 1
+            act_ms = (time.perf_counter() - t0) / k * 1e3
+        out.append({"network": label, "threads": threads, "params": sum(p.numel() for p in net.parameters()),
+                    "update_s": round(update_s, 4),
+                    "train_samples_per_s": round(pc.num_epoch * pc.buffer_size / update_s),
+                    "update_bound_agent_steps_per_s": round(pc.buffer_size / update_s),
+                    "act_160_robots_ms": round(act_ms, 3)})
+    return out
+
+
+def run_train_bench(args) -> int:
+    from ism_lab.commands.train import cli_overrides
+    from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
+    from ism_lab.rl.ppo import train
+    from ism_lab.runs import RunDir
+
+    if args.seconds <= 0:
+        raise UserError("--seconds must be positive")
+    if args.networks:
+        for threads in args.threads:
+            for row in network_bench(threads, min(args.seconds, 3.0)):
+                print(json.dumps(row) if args.json else
+                      f"{row['network']:<22} {row['threads']} thr  {row['params']:>7} params  update "
+                      f"{row['update_s']:.3f} s/10240 steps = {row['train_samples_per_s']:>7} samples/s "
+                      f"(caps training at {row['update_bound_agent_steps_per_s']:>6} steps/s); "
+                      f"act 160 robots {row['act_160_robots_ms']:.2f} ms")
+        return 0
+    args.steps, args.seed = None, None
+    cfg = load_experiment(args.config, overrides=cli_overrides(args))
+    with tempfile.TemporaryDirectory(prefix="ism-lab-bench-") as tmp:
+        run = RunDir("bench", root=tmp)
+        run.create(cfg.model_dump(mode="json"))
+        result = train(cfg, run, progress=False, time_limit=args.seconds)
+    session = result["session"]
+    out = {"mode": cfg.mode, "n_robots": cfg.world.n_robots, "agent_steps_per_s": round(result["steps_per_s"], 1),
+           "layout": cfg.layout, "steps": result["steps"], "seconds": result["wall_time"],
+           "updates": result["updates"], "n_envs": result["n_envs"], "batch_steps": result["batch_steps"],
+           "collect_s": session["collect_s"], "update_s": session["update_s"],
+           "device": result["device"], "torch_threads": result["torch_threads"]}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        share = out["update_s"] / max(out["collect_s"] + out["update_s"], 1e-9)
+        print(f"train {cfg.mode} {cfg.layout} {cfg.world.n_robots} robots, {out['n_envs']} worlds: "
+              f"{out['agent_steps_per_s']:.0f} agent steps/s end to end ({out['steps']} steps in "
+              f"{out['seconds']:.1f} s; {out['updates']} updates of {out['batch_steps']} steps; "
+              f"{share:.0%} of the time in PPO updates; {out['device']}, {out['torch_threads']} threads)")
+    return 0

@@ -1,0 +1,41 @@
+"""`ism-lab eval --run runs/NAME --robots 3 4 5 --steps 50000`: the trained policy
+(deterministic and sampled actions) next to the random and greedy baselines, per team
+size. Steps are team decision steps (each robot decides that many times), so every team
+size gets the same simulated time."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate a trained policy against random and greedy baselines",
+                       description=__doc__)
+    p.add_argument("--run", required=True, metavar="runs/NAME", help="the run folder to evaluate")
+    p.add_argument("--robots", type=int, nargs="+", default=[3, 4, 5], metavar="N", help="team sizes (default 3 4 5)")
+    p.add_argument("--steps", type=int, default=50_000, help="team decision steps per team size (default 50000)")
+    p.add_argument("--layout", help="layout to evaluate on (default: the run's)")
+    p.add_argument("--seed", type=int, default=0, help="world seed (the same worlds for every policy)")
+    p.add_argument("--envs", type=int, default=10, help="parallel worlds the steps are spread over")
+    p.add_argument("--no-baselines", action="store_true", help="only the trained policy")
+    p.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
+    p.set_defaults(func=run_eval)
+
+
+def run_eval(args) -> int:
+    from ism_lab.errors import UserError
+    from ism_lab.evaluate import evaluate_run, format_table
+
+    if args.steps < 1 or args.envs < 1 or any(n < 1 for n in args.robots):
+        raise UserError("--steps, --envs and --robots must be at least 1")
+    rows = []
+    for row in evaluate_run(args.run, robots=args.robots, steps=args.steps, layout=args.layout, seed=args.seed,
+                            n_envs=args.envs, baselines=() if args.no_baselines else ("random", "greedy")):
+        rows.append(row)
+        if args.json:
+            print(json.dumps(row), flush=True)
+    if not args.json:
+        print(format_table(rows))
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,27 @@
+"""`ism-lab export-onnx --run runs/NAME`: the run's policy as ONNX (runs/NAME/policy.onnx)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export-onnx", help="write a trained policy as an ONNX model", description=__doc__)
+    p.add_argument("--run", required=True, metavar="runs/NAME", help="the run folder to export")
+    p.add_argument("--out", metavar="FILE", help="output file (default: runs/NAME/policy.onnx)")
+    p.set_defaults(func=run_export)
+
+
+def run_export(args) -> int:
+    from pathlib import Path
+
+    from ism_lab.evaluate import load_run
+    from ism_lab.rl.export import export_onnx
+    from ism_lab.runs import RunDir
+
+    cfg, net, record = load_run(args.run)
+    out = Path(args.out) if args.out else RunDir(args.run).onnx_path
+    meta = {"mode": cfg.mode, "layout": cfg.layout, "steps": record.get("steps", ""),
+            "outputs": "logits: per-branch logits, concatenated; actions: argmax of each branch"}
+    export_onnx(net, out, meta)
+    print(f"wrote {out} (input 'obs' [batch, {net.obs_dim}] float32; outputs 'logits' "
+          f"[batch, {sum(net.nvec)}], 'actions' [batch, {len(net.nvec)}] int64)")
+    return 0

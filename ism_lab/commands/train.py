@@ -1,0 +1,123 @@
+"""`ism-lab train`: headless PPO training into a run folder under runs/.
+
+    ism-lab train --config static_configs/experiments/default.yaml --layout office \\
+        --mode shared --robots 4 --steps 2500000 --seed 0 --run-dir runs/office_shared
+    ism-lab train --run-dir runs/office_shared --resume        # continue after a stop
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ism_lab.errors import UserError
+
+# CLI flag -> dotted config key
+OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "steps": "ppo.max_steps",
+             "seed": "seed", "device": "ppo.device"}
+# what a resumed run may change: its length and where it runs, nothing that alters the problem
+RESUME_MAY_CHANGE = {"steps", "device"}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train a PPO team policy (headless)",
+                       description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_experiment_args(p)
+    p.add_argument("--run-dir", metavar="runs/NAME", help="run folder (a name under runs/); default from the config")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_train)
+
+
+def add_experiment_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
+    p.add_argument("--layout", help="layout name in static_configs/layouts/ or a layout file")
+    p.add_argument("--mode", help="local | global | shared")
+    p.add_argument("--robots", type=int, metavar="N", help="robots per team")
+    p.add_argument("--steps", type=int, metavar="N", help="agent steps to train (robot decisions, summed)")
+    p.add_argument("--seed", type=int, metavar="S")
+    p.add_argument("--device", help="auto | cpu | cuda")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
+                   help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
+
+
+def cli_overrides(args) -> dict:
+    from ism_lab.config import MODES, parse_set_option
+
+    if args.mode is not None and args.mode not in MODES:
+        raise UserError(f"unknown mode {args.mode!r}; use one of: {', '.join(MODES)}")
+    if args.device is not None and args.device not in ("auto", "cpu", "cuda"):
+        raise UserError(f"unknown device {args.device!r}; use auto, cpu or cuda")
+    for flag in ("robots", "steps"):
+        if getattr(args, flag) is not None and getattr(args, flag) < 1:
+            raise UserError(f"--{flag} must be at least 1 (got {getattr(args, flag)})")
+    out = parse_set_option(getattr(args, "set_items", None))
+    for flag, key in OVERRIDES.items():
+        value = getattr(args, flag, None)
+        if value is not None:
+            out[key] = value
+    return out
+
+
+def load_config(args):
+    from ism_lab.config import load_experiment
+
+    return load_experiment(args.config, overrides=cli_overrides(args))
+
+
+def default_run_name(cfg) -> str:
+    layout = Path(cfg.layout).stem
+    return f"{cfg.name}_{layout}_{cfg.mode}_{cfg.world.n_robots}r_seed{cfg.seed}"
+
+
+def resume_config(run, args):
+    """The run's own config; only --steps and --device may differ from it."""
+    from ism_lab.config import ExperimentConfig, apply_overrides, validate_section
+
+    data = run.read_config()
+    saved = validate_section(ExperimentConfig, data, str(run.config_path))
+    changes = {k: v for k, v in cli_overrides(args).items()}
+    refused = []
+    for flag, key in OVERRIDES.items():
+        if flag in RESUME_MAY_CHANGE or key not in changes:
+            continue
+        node = saved
+        for part in key.split("."):
+            node = getattr(node, part)
+        if node != changes[key]:
+            refused.append(f"--{flag} {changes[key]} (the run has {node})")
+    extra = [k for k in changes if k not in {OVERRIDES[f] for f in OVERRIDES}]
+    if refused or extra or args.config:
+        what = refused + [f"--set {k}" for k in extra] + (["--config"] if args.config else [])
+        raise UserError(f"cannot change {', '.join(what)} when resuming {run.path}; a resumed run keeps its "
+                        "config (only --steps and --device may change); start a new --run-dir instead")
+    allowed = {OVERRIDES[f]: changes[OVERRIDES[f]] for f in RESUME_MAY_CHANGE if OVERRIDES[f] in changes}
+    return validate_section(ExperimentConfig, apply_overrides(data, allowed), str(run.config_path))
+
+
+def run_train(args) -> int:
+    from ism_lab.rl.ppo import resolve_device, train
+    from ism_lab.runs import RunDir
+
+    if args.resume:
+        if not args.run_dir:
+            raise UserError("--resume needs --run-dir runs/NAME (the run to continue)")
+        run = RunDir(args.run_dir)
+        if not run.path.is_dir():
+            raise UserError(f"no run at {run.path} to resume")
+        cfg = resume_config(run, args)
+        run.load_last_checkpoint()  # refuse a missing or corrupt checkpoint before anything else
+        result = train(cfg, run, resume=True, progress=not args.quiet,
+                       config_to_write=cfg.model_dump(mode="json"))
+    else:
+        cfg = load_config(args)
+        run = RunDir(args.run_dir or default_run_name(cfg))
+        resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
+        run.create(cfg.model_dump(mode="json"))
+        result = train(cfg, run, progress=not args.quiet)
+    reward = result.get("final_avg_reward")
+    shown = f"{reward:.2f}" if isinstance(reward, float) and math.isfinite(reward) else "n/a (no episode ended yet)"
+    print(f"{result['status']}: {result['steps']} steps in {result['wall_time']:.0f} s "
+          f"({result['steps_per_s'] or 0:.0f} steps/s), final average reward {shown}; run folder {run.path}")
+    return 0

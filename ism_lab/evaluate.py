@@ -1,0 +1,155 @@
+"""Evaluating policies (SPEC section 7, Table II): a trained run's policy next to the
+random and greedy baselines, for several team sizes.
+
+Steps here are team decision steps: every robot of the team decides `steps` times (the
+simulated time is the same for every team size, so team scores compare fairly). They
+are spread over `n_envs` parallel worlds. Counts are totals over the whole evaluation:
+packages collected, trash cleaned, team score (the Eq. 1 reward summed over the team),
+score per robot = team score / robots.
+
+The functions are plain (config in, dicts out) so a sweep can call them directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ism_lab.errors import UserError
+
+RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "packages", "trash",
+               "team_score", "score_per_robot", "robots_shot", "trash_touched", "episode_reward")
+
+
+@dataclass
+class TrainedPolicy:
+    """A trained network as a batch policy: obs [E, N, D] -> actions [E, N, branches]."""
+
+    net: torch.nn.Module
+    deterministic: bool = True
+    name: str = "trained"
+
+    def __post_init__(self):
+        from ism_lab.rl.networks import MultiCategorical
+
+        self.net.eval()
+        self.dist = MultiCategorical(self.net.nvec)
+
+    @torch.inference_mode()
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        E, N, D = obs.shape
+        logits, _ = self.net(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D))
+        return self.dist.sample(logits, deterministic=self.deterministic).reshape(E, N, -1).numpy()
+
+
+def load_run(run_name: str, root=None):
+    """(ExperimentConfig, network, policy record) of a run folder; clear errors only."""
+    from ism_lab.config import ExperimentConfig, validate_section
+    from ism_lab.rl.networks import ActorCritic
+    from ism_lab.runs import RunDir
+
+    run = RunDir(run_name, root)
+    if not run.path.is_dir():
+        raise UserError(f"no run at {run.path}")
+    cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+    record = run.load_policy()
+    try:
+        net = ActorCritic.from_spec(record["spec"])
+        net.load_state_dict(record["model"])
+    except (KeyError, TypeError, RuntimeError) as exc:
+        raise UserError(f"the policy in {run.path} is corrupt ({type(exc).__name__}: {str(exc)[:200]})") from None
+    return cfg, net, record
+
+
+def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps: int,
+                   seed: int = 0, n_envs: int = 10) -> dict:
+    """Run `policy` for `steps` team decision steps and total what happened."""
+    from ism_lab.env import BatchEnv
+
+    n_envs = max(1, min(n_envs, steps))
+    per_world = math.ceil(steps / n_envs)
+    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed)
+    net = getattr(policy, "net", None)
+    if net is not None and env.obs_dim != net.obs_dim:
+        raise UserError(f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "
+                        f"{env.obs_dim}; evaluate it in the mode it was trained in")
+    obs = env.reset()
+    tot = {"reward": 0.0, "packages": 0.0, "trash_cleaned": 0.0, "robots_shot": 0.0, "trash_touched": 0.0}
+    for _ in range(per_world):
+        obs, rew, _done, info = env.step(policy(obs))
+        tot["reward"] += float(np.sum(rew, dtype=np.float64))
+        for k in ("packages", "trash_cleaned", "robots_shot", "trash_touched"):
+            tot[k] += float(np.sum(info[k], dtype=np.float64))
+    # Eq. 1 rewards are multiples of 0.2 summed in float32 by the env: round off the noise
+    tot = {k: round(v, 4) for k, v in tot.items()}
+    done_steps = per_world * n_envs
+    return {"n_robots": n_robots, "layout": str(layout), "mode": mode, "steps": done_steps,
+            "packages": tot["packages"], "trash": tot["trash_cleaned"], "team_score": tot["reward"],
+            "score_per_robot": round(tot["reward"] / n_robots, 4), "robots_shot": tot["robots_shot"],
+            "trash_touched": tot["trash_touched"],
+            # per robot per episode: the unit of the training curve's average reward
+            "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4)}
+
+
+def scripted_policy(name: str, cfg, seed: int):
+    from ism_lab.policies import make_scripted
+
+    return make_scripted(name, seed=seed, cells=cfg.world.sensing.cells, cell=cfg.world.sensing.cell)
+
+
+def evaluate_policies(cfg, net=None, *, robots=(3, 4, 5), steps: int = 50_000, layout: str | None = None,
+                      mode: str | None = None, seed: int = 0, n_envs: int = 10,
+                      baselines=("random", "greedy"), sampled: bool = True):
+    """Yield one result dict per (policy, team size): the trained net (deterministic, and
+    sampled if asked) and each baseline, all on the same seeded worlds."""
+    layout = layout or cfg.layout
+    mode = mode or cfg.mode
+    for n in robots:
+        runs = []
+        if net is not None:
+            runs.append(("trained", "deterministic", TrainedPolicy(net, deterministic=True)))
+            if sampled:
+                torch.manual_seed(seed)
+                runs.append(("trained", "sampled", TrainedPolicy(net, deterministic=False)))
+        for name in baselines:
+            runs.append((name, "scripted", scripted_policy(name, cfg, seed)))
+        for name, actions, policy in runs:
+            res = rollout_totals(policy, cfg, layout=layout, mode=mode, n_robots=int(n), steps=steps,
+                                 seed=seed, n_envs=n_envs)
+            yield {"policy": name, "actions": actions, **res}
+
+
+def evaluate_run(run_name: str, *, robots=(3, 4, 5), steps: int = 50_000, layout: str | None = None,
+                 seed: int = 0, n_envs: int = 10, baselines=("random", "greedy"), sampled: bool = True,
+                 root=None):
+    """Evaluate a run folder's policy (its own mode; any layout and team size)."""
+    cfg, net, _ = load_run(run_name, root)
+    if layout is not None:
+        from ism_lab.layouts import load_layout
+
+        load_layout(layout, floor=cfg.world.floor)  # unknown layout: one clear message
+    yield from evaluate_policies(cfg, net, robots=robots, steps=steps, layout=layout, seed=seed,
+                                 n_envs=n_envs, baselines=baselines, sampled=sampled)
+
+
+def format_table(rows: list[dict]) -> str:
+    head = f"{'policy':<8} {'actions':<13} {'robots':>6} {'packages':>9} {'trash':>7} {'team score':>11} " \
+           f"{'per robot':>10} {'per episode':>12}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['policy']:<8} {r['actions']:<13} {r['n_robots']:>6} {r['packages']:>9.0f} "
+                     f"{r['trash']:>7.0f} {r['team_score']:>11.1f} {r['score_per_robot']:>10.1f} "
+                     f"{r['episode_reward']:>12.2f}")
+    return "\n".join(lines)
+
+
+def write_json_lines(rows, path: Path) -> None:
+    import json
+
+    from ism_lab.runs import atomic_write_text
+
+    atomic_write_text(Path(path), "".join(json.dumps(r) + "\n" for r in rows))

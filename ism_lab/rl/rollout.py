@@ -1,0 +1,149 @@
+"""Collecting experience: n_envs worlds x n_robots robots x time_horizon steps.
+
+Every robot is one "agent" row of the buffer (A = n_envs * n_robots); all rows go through
+the same network, which is parameter sharing. The buffer is preallocated once and
+overwritten every update, so collection allocates nothing per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.normalise import RunningMeanStd
+
+EPISODE_KEYS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
+
+
+@dataclass
+class Rollout:
+    """One update's worth of experience, time-major: [T, A, ...]."""
+
+    obs: torch.Tensor        # float32 [T, A, obs_dim]
+    actions: torch.Tensor    # int64 [T, A, branches]
+    logprobs: torch.Tensor   # float32 [T, A]
+    values: torch.Tensor     # float32 [T, A], real return units
+    rewards: torch.Tensor    # float32 [T, A], after time-limit bootstrapping (see collect)
+    dones: torch.Tensor      # float32 [T, A], 1 where the robot's episode ended at step t
+    next_value: torch.Tensor | None = None  # float32 [A], V(obs after the last step)
+    finite: bool = True      # False when an observation or reward was NaN/Inf
+
+    @classmethod
+    def allocate(cls, horizon: int, agents: int, obs_dim: int, branches: int, device) -> "Rollout":
+        f = dict(dtype=torch.float32, device=device)
+        return cls(obs=torch.zeros((horizon, agents, obs_dim), **f),
+                   actions=torch.zeros((horizon, agents, branches), dtype=torch.int64, device=device),
+                   logprobs=torch.zeros((horizon, agents), **f), values=torch.zeros((horizon, agents), **f),
+                   rewards=torch.zeros((horizon, agents), **f), dones=torch.zeros((horizon, agents), **f))
+
+
+@dataclass
+class EpisodeLog:
+    """Robot-episodes that ended (from the env's info["episodes"]) and per-step rewards,
+    accumulated until the trainer closes a summary window."""
+
+    episodes: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in EPISODE_KEYS})
+    step_reward_sum: float = 0.0
+    agent_steps: int = 0
+
+    def add_step(self, rewards: np.ndarray, info: dict) -> None:
+        self.step_reward_sum += float(rewards.sum())
+        self.agent_steps += rewards.size
+        ended = info.get("episodes") if info else None
+        if ended:
+            for k in EPISODE_KEYS:
+                if k in ended:
+                    self.episodes[k].append(np.asarray(ended[k], dtype=np.float64).ravel())
+
+    def merge(self, other: "EpisodeLog") -> None:
+        for k in EPISODE_KEYS:
+            self.episodes[k].extend(other.episodes[k])
+        self.step_reward_sum += other.step_reward_sum
+        self.agent_steps += other.agent_steps
+
+    def take(self) -> dict[str, float]:
+        """Window statistics (NaN where no episode ended), then start a new window."""
+        out: dict[str, float] = {}
+        for k in EPISODE_KEYS:
+            vals = np.concatenate(self.episodes[k]) if self.episodes[k] else np.zeros(0)
+            out[k] = float(vals.mean()) if vals.size else float("nan")
+        out["episodes"] = float(sum(len(v) for v in self.episodes["reward"]))
+        out["step_reward"] = self.step_reward_sum / self.agent_steps if self.agent_steps else float("nan")
+        self.episodes = {k: [] for k in EPISODE_KEYS}
+        self.step_reward_sum, self.agent_steps = 0.0, 0
+        return out
+
+
+class Collector:
+    """Owns the batch of worlds and the last observation; `collect` fills a Rollout."""
+
+    def __init__(self, env, net: ActorCritic, value_norm: RunningMeanStd, gamma: float, device):
+        self.env, self.net, self.value_norm, self.gamma = env, net, value_norm, gamma
+        self.device = device
+        self.dist = MultiCategorical(env.action_nvec, device=device)
+        self.n_envs, self.n_robots = env.n_envs, env.n_robots
+        self.obs = self._to_torch(env.reset())
+        self.log = EpisodeLog()
+
+    def _to_torch(self, obs: np.ndarray) -> torch.Tensor:
+        # [E, N, D] -> [E*N, D]: robot-major rows, no copy on CPU
+        return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(-1, obs.shape[-1]).to(self.device)
+
+    @torch.inference_mode()
+    def _act(self, obs: torch.Tensor):
+        logits, value_n = self.net(obs)
+        actions = self.dist.sample(logits)
+        logprob, _ = self.dist.log_prob_entropy(logits, actions)
+        return actions, logprob, self.value_norm.denormalise(value_n)
+
+    @torch.inference_mode()
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.value_norm.denormalise(self.net(obs)[1])
+
+    def collect(self, buf: Rollout) -> Rollout:
+        buf.finite = True
+        horizon = buf.obs.shape[0]
+        for t in range(horizon):
+            obs = self.obs
+            if not torch.isfinite(obs).all():
+                # Act on a cleaned copy so collection can go on; the update is skipped.
+                buf.finite = False
+                obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+            actions, logprob, value = self._act(obs)
+            buf.obs[t] = obs
+            buf.actions[t] = actions
+            buf.logprobs[t] = logprob
+            buf.values[t] = value
+
+            env_actions = actions.reshape(self.n_envs, self.n_robots, -1).cpu().numpy()
+            next_obs, rew, done, info = self.env.step(env_actions)
+            rew = np.asarray(rew, dtype=np.float32)
+            if not np.isfinite(rew).all():
+                buf.finite = False
+                rew = np.nan_to_num(rew, nan=0.0, posinf=0.0, neginf=0.0)
+            self.log.add_step(rew, info)
+            self.obs = self._to_torch(next_obs)
+
+            rew_t = torch.from_numpy(rew).reshape(-1).to(self.device)
+            done_t = torch.from_numpy(np.repeat(np.asarray(done, dtype=np.float32), self.n_robots)).to(self.device)
+            if done_t.any():
+                # Episodes end only by the time limit (SPEC 3), which is a truncation, not a
+                # terminal state: add gamma * V(s_T) to the last reward and cut the trace there
+                # (as ML-Agents does for interrupted episodes). The env auto-resets and reports
+                # s_T as info["final_obs"]; without it the new episode's first observation is a
+                # close stand-in, because items keep running across episodes.
+                final = info.get("final_obs") if info else None
+                boot_obs = self.obs
+                if final is not None:  # [k, N, D] for the k worlds that ended
+                    full = np.asarray(next_obs, dtype=np.float32).copy()
+                    full[np.asarray(done, dtype=bool)] = final
+                    boot_obs = self._to_torch(full)
+                boot = self.value(torch.nan_to_num(boot_obs))
+                rew_t = rew_t + self.gamma * boot * done_t
+            buf.rewards[t] = rew_t
+            buf.dones[t] = done_t
+        buf.next_value = self.value(torch.nan_to_num(self.obs))
+        return buf

@@ -1,0 +1,335 @@
+"""Run folders: `runs/<name>/` holds everything one training run writes.
+
+    config.yaml          the resolved experiment config (what `--resume` and `eval` rebuild from)
+    metrics.csv          one row per summary window (appended; columns in METRIC_COLUMNS)
+    metrics.jsonl        the same rows as JSON lines
+    events.out.tfevents* TensorBoard, with ML-Agents' tag names
+    checkpoints/ckpt_<steps>.pt   every `checkpoint_interval` agent steps, newest few kept
+    policy.pt            the final policy (network spec + weights)
+    summary.json         status, steps, wall time, final and best average reward
+    train.log            warnings (skipped updates, interrupts, resumes)
+
+Whole-file writes are atomic (temp file in the same folder, fsync, os.replace, fsync of
+the folder), so a crash or Ctrl+C never leaves a half-written checkpoint or summary.
+Checkpoints hold only tensors and plain Python values, so they load with
+`torch.load(weights_only=True)`, which executes no code.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import re
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ism_lab.errors import UserError
+
+RUNS_ROOT = Path("runs")
+CHECKPOINT_FORMAT = "ism-lab-ppo-checkpoint/1"
+POLICY_FORMAT = "ism-lab-ppo-policy/1"
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+
+METRIC_COLUMNS = [
+    "steps", "wall_time", "avg_reward", "episode_length", "packages", "trash_cleaned",
+    "robots_shot", "trash_touched", "episodes", "step_reward", "policy_loss", "value_loss",
+    "entropy", "approx_kl", "clip_fraction", "learning_rate", "beta", "epsilon",
+    "skipped_updates", "steps_per_s",
+]
+# metrics column -> TensorBoard tag (the names ML-Agents writes, so existing dashboards work)
+TB_TAGS = {
+    "avg_reward": "Environment/Cumulative Reward",
+    "episode_length": "Environment/Episode Length",
+    "entropy": "Policy/Entropy",
+    "learning_rate": "Policy/Learning Rate",
+    "policy_loss": "Losses/Policy Loss",
+    "value_loss": "Losses/Value Loss",
+    "beta": "Policy/Beta",
+    "epsilon": "Policy/Epsilon",
+    "packages": "Environment/Packages",
+    "trash_cleaned": "Environment/Trash Cleaned",
+    "step_reward": "Environment/Step Reward",
+    "steps_per_s": "Performance/Steps Per Second",
+}
+
+
+def check_run_name(name: str) -> str:
+    """A run name is one plain folder name under runs/: no `..`, no slashes, no absolute
+    paths. `runs/NAME` is accepted and means NAME."""
+    raw = str(name).strip()
+    if raw.startswith(f"{RUNS_ROOT.as_posix()}/"):
+        raw = raw[len(RUNS_ROOT.as_posix()) + 1:]
+    raw = raw.rstrip("/")
+    if not raw or ".." in raw or "/" in raw or "\\" in raw or not _NAME_RE.match(raw):
+        raise UserError(f"invalid run name {name!r}: use one folder name under runs/ made of letters, "
+                        "digits, '.', '_' or '-' (no '..', no slashes), e.g. --run-dir runs/open_shared_4")
+    return raw
+
+
+# ----------------------------------------------------------------------------- atomic files
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _file_mode() -> int:
+    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, _file_mode())
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_torch_save(path: Path, obj: Any) -> None:
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_torch_file(path: Path, what: str) -> dict:
+    """torch.load with weights_only=True; any failure becomes one clear UserError."""
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{what} not found: {path}")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # truncated, not a torch file, or holds code objects
+        text = str(exc).strip()
+        first = text.splitlines()[0].split(". ")[0].rstrip(".") if text else type(exc).__name__
+        raise UserError(f"{what} {path} is corrupt or not an ism-lab file ({first[:160]})") from None
+    if not isinstance(obj, dict):
+        raise UserError(f"{what} {path} is not an ism-lab file (top level is {type(obj).__name__})")
+    return obj
+
+
+def _clean(value: Any) -> Any:
+    """JSON/CSV value: NaN and Inf become None (empty cell), numpy scalars plain floats."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# ----------------------------------------------------------------------------- the run folder
+
+class RunDir:
+    def __init__(self, name: str, root: Path | str | None = None):
+        self.name = check_run_name(name)
+        self.root = Path(root) if root is not None else RUNS_ROOT
+        self.path = self.root / self.name
+        self._tb = None
+
+    # paths
+    @property
+    def config_path(self) -> Path: return self.path / "config.yaml"
+    @property
+    def metrics_csv(self) -> Path: return self.path / "metrics.csv"
+    @property
+    def metrics_jsonl(self) -> Path: return self.path / "metrics.jsonl"
+    @property
+    def checkpoint_dir(self) -> Path: return self.path / "checkpoints"
+    @property
+    def policy_path(self) -> Path: return self.path / "policy.pt"
+    @property
+    def summary_path(self) -> Path: return self.path / "summary.json"
+    @property
+    def onnx_path(self) -> Path: return self.path / "policy.onnx"
+
+    def exists(self) -> bool:
+        return self.config_path.is_file()
+
+    # creation and config
+    def create(self, config_dict: dict) -> None:
+        """A new run; refuses to touch an existing one."""
+        if self.path.exists() and any(self.path.iterdir()):
+            raise UserError(f"run folder {self.path} already exists; pass --resume to continue it "
+                            "or choose another --run-dir")
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.checkpoint_dir.mkdir(exist_ok=True)
+        self.write_config(config_dict)
+
+    def write_config(self, config_dict: dict) -> None:
+        atomic_write_text(self.config_path, yaml.safe_dump(config_dict, sort_keys=False))
+
+    def read_config(self) -> dict:
+        if not self.config_path.is_file():
+            raise UserError(f"no run at {self.path} (missing {self.config_path.name})")
+        try:
+            data = yaml.safe_load(self.config_path.read_text())
+        except yaml.YAMLError as exc:
+            raise UserError(f"{self.config_path} is corrupt: {str(exc).splitlines()[0]}") from None
+        if not isinstance(data, dict):
+            raise UserError(f"{self.config_path} is corrupt: not a mapping")
+        return data
+
+    # metrics
+    def append_metrics(self, row: dict) -> None:
+        """One summary window: a CSV row, a JSON line and TensorBoard scalars."""
+        clean = {k: _clean(row.get(k)) for k in METRIC_COLUMNS}
+        new_file = not self.metrics_csv.is_file()
+        with open(self.metrics_csv, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)
+            if new_file:
+                w.writeheader()
+            w.writerow({k: ("" if v is None else v) for k, v in clean.items()})
+            f.flush()
+            os.fsync(f.fileno())
+        with open(self.metrics_jsonl, "a") as f:
+            f.write(json.dumps(clean) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        if self._tb is not None:
+            step = int(row["steps"])
+            for col, tag in TB_TAGS.items():
+                v = clean.get(col)
+                if v is not None:
+                    self._tb.add_scalar(tag, float(v), step)
+            self._tb.flush()
+
+    def read_metrics(self) -> list[dict]:
+        if not self.metrics_csv.is_file():
+            return []
+        with open(self.metrics_csv, newline="") as f:
+            rows = list(csv.DictReader(f))
+        return [{k: (float(v) if v not in ("", None) else float("nan")) for k, v in r.items()} for r in rows]
+
+    def truncate_metrics(self, steps: int) -> None:
+        """Drop rows past `steps` (a resumed run recomputes them), atomically."""
+        if self.metrics_csv.is_file():
+            with open(self.metrics_csv, newline="") as f:
+                reader = csv.DictReader(f)
+                keep = [r for r in reader if r.get("steps") and float(r["steps"]) <= steps]
+            out = io.StringIO()
+            w = csv.DictWriter(out, fieldnames=METRIC_COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(keep)
+            atomic_write_text(self.metrics_csv, out.getvalue())
+        if self.metrics_jsonl.is_file():
+            lines = []
+            for line in self.metrics_jsonl.read_text().splitlines():
+                try:
+                    if float(json.loads(line)["steps"]) <= steps:
+                        lines.append(line)
+                except (ValueError, KeyError, TypeError):
+                    continue  # a torn last line from a crash
+            atomic_write_text(self.metrics_jsonl, "".join(l + "\n" for l in lines))
+
+    def open_tensorboard(self, purge_step: int | None = None) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        # purge_step makes TensorBoard drop events a resumed run is about to rewrite
+        self._tb = SummaryWriter(log_dir=str(self.path), purge_step=purge_step)
+
+    def close(self) -> None:
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None
+
+    def log(self, message: str) -> None:
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        with open(self.path / "train.log", "a") as f:
+            f.write(f"{stamp} {message}\n")
+
+    # checkpoints
+    def checkpoint_path(self, steps: int) -> Path:
+        return self.checkpoint_dir / f"ckpt_{steps:012d}.pt"
+
+    def checkpoints(self) -> list[Path]:
+        """Oldest first (the zero-padded step count sorts as text)."""
+        if not self.checkpoint_dir.is_dir():
+            return []
+        return sorted(self.checkpoint_dir.glob("ckpt_*.pt"))
+
+    def save_checkpoint(self, state: dict, keep: int) -> Path:
+        path = self.checkpoint_path(int(state["steps"]))
+        atomic_torch_save(path, {"format": CHECKPOINT_FORMAT, **state})
+        for old in self.checkpoints()[:-keep]:
+            old.unlink(missing_ok=True)
+        return path
+
+    def load_last_checkpoint(self) -> tuple[dict, Path]:
+        found = self.checkpoints()
+        if not found:
+            raise UserError(f"run {self.path} has no checkpoint to resume from ({self.checkpoint_dir} is empty)")
+        hint = (f"; to resume from the previous one ({found[-2].name}), move this file out of "
+                f"{self.checkpoint_dir}") if len(found) > 1 else ""
+        try:
+            state = load_torch_file(found[-1], "checkpoint")
+        except UserError as exc:
+            raise UserError(f"{exc}{hint}") from None
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise UserError(f"checkpoint {found[-1]} is not an ism-lab PPO checkpoint "
+                            f"(format {state.get('format')!r}){hint}")
+        return state, found[-1]
+
+    # final policy and summary
+    def save_policy(self, policy: dict) -> None:
+        atomic_torch_save(self.policy_path, {"format": POLICY_FORMAT, **policy})
+
+    def load_policy(self) -> dict:
+        """The final policy, or the newest checkpoint of an unfinished run."""
+        if self.policy_path.is_file():
+            data = load_torch_file(self.policy_path, "policy")
+            if data.get("format") != POLICY_FORMAT:
+                raise UserError(f"{self.policy_path} is not an ism-lab policy (format {data.get('format')!r})")
+            return data
+        if self.checkpoints():
+            return self.load_last_checkpoint()[0]
+        if not self.path.is_dir():
+            raise UserError(f"no run at {self.path}")
+        raise UserError(f"run {self.path} has no policy.pt and no checkpoint yet")
+
+    def write_summary(self, summary: dict) -> None:
+        atomic_write_text(self.summary_path, json.dumps({k: _clean(v) for k, v in summary.items()}, indent=2) + "\n")
+
+    def read_summary(self) -> dict:
+        if not self.summary_path.is_file():
+            return {}
+        try:
+            return json.loads(self.summary_path.read_text())
+        except json.JSONDecodeError:
+            return {}

@@ -145,6 +145,12 @@ def load_torch_file(path: Path, what: str) -> dict:
     return obj
 
 
+def _complete(row: dict) -> bool:
+    """A CSV row with every column: a line torn by a crash mid-write has fewer (or a
+    partial last value, which the caller's float() refuses)."""
+    return None not in row and all(v is not None for v in row.values()) and bool(row.get("steps"))
+
+
 def _clean(value: Any) -> Any:
     """JSON/CSV value: NaN and Inf become None (empty cell), numpy scalars plain floats."""
     if hasattr(value, "item"):
@@ -234,15 +240,21 @@ class RunDir:
         if not self.metrics_csv.is_file():
             return []
         with open(self.metrics_csv, newline="") as f:
-            rows = list(csv.DictReader(f))
-        return [{k: (float(v) if v not in ("", None) else float("nan")) for k, v in r.items()} for r in rows]
+            rows = [r for r in csv.DictReader(f) if _complete(r)]
+        out = []
+        for r in rows:
+            try:
+                out.append({k: (float(v) if v != "" else float("nan")) for k, v in r.items()})
+            except ValueError:
+                continue  # a torn line (a crash mid-write) is not a window
+        return out
 
     def truncate_metrics(self, steps: int) -> None:
         """Drop rows past `steps` (a resumed run recomputes them), atomically."""
         if self.metrics_csv.is_file():
             with open(self.metrics_csv, newline="") as f:
                 reader = csv.DictReader(f)
-                keep = [r for r in reader if r.get("steps") and float(r["steps"]) <= steps]
+                keep = [r for r in reader if _complete(r) and float(r["steps"]) <= steps]
             out = io.StringIO()
             w = csv.DictWriter(out, fieldnames=METRIC_COLUMNS, extrasaction="ignore")
             w.writeheader()

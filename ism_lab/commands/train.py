@@ -71,6 +71,16 @@ def default_run_name(cfg) -> str:
     return f"{cfg.name}_{layout}_{cfg.mode}_{cfg.world.n_robots}r_seed{cfg.seed}"
 
 
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def resume_config(run, args):
     """The run's own config; only --steps and --device may differ from it."""
     from ism_lab.config import ExperimentConfig, apply_overrides, validate_section
@@ -78,18 +88,26 @@ def resume_config(run, args):
     data = run.read_config()
     saved = validate_section(ExperimentConfig, data, str(run.config_path))
     changes = {k: v for k, v in cli_overrides(args).items()}
+    may_change = {OVERRIDES[f] for f in RESUME_MAY_CHANGE}
+    # Repeating the run's own values is fine (rerunning the same command with --resume);
+    # only a value that differs from the saved config is refused.
+    saved_flat = _flatten(saved.model_dump(mode="json"))
     refused = []
-    for flag, key in OVERRIDES.items():
-        if flag in RESUME_MAY_CHANGE or key not in changes:
+    for key, value in changes.items():
+        if key in may_change:
             continue
-        node = saved
-        for part in key.split("."):
-            node = getattr(node, part)
-        if node != changes[key]:
-            refused.append(f"--{flag} {changes[key]} (the run has {node})")
-    extra = [k for k in changes if k not in {OVERRIDES[f] for f in OVERRIDES}]
-    if refused or extra or args.config:
-        what = refused + [f"--set {k}" for k in extra] + (["--config"] if args.config else [])
+        flag = next((f"--{f}" for f, k in OVERRIDES.items() if k == key), f"--set {key}")
+        if key not in saved_flat:
+            refused.append(f"{flag} (no such key)")
+        elif saved_flat[key] != value:
+            refused.append(f"{flag} {value} (the run has {saved_flat[key]})")
+    if args.config:  # the same config file again is fine; one that differs is not
+        given = _flatten(load_config(args).model_dump(mode="json"))
+        refused += [f"--config {args.config}: {k} {given[k]} (the run has {v})"
+                    for k, v in saved_flat.items() if k not in may_change and given.get(k) != v
+                    and k not in changes]
+    if refused:
+        what = refused
         raise UserError(f"cannot change {', '.join(what)} when resuming {run.path}; a resumed run keeps its "
                         "config (only --steps and --device may change); start a new --run-dir instead")
     allowed = {OVERRIDES[f]: changes[OVERRIDES[f]] for f in RESUME_MAY_CHANGE if OVERRIDES[f] in changes}

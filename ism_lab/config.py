@@ -24,7 +24,7 @@ STATIC_CONFIGS = REPO_ROOT / "static_configs"
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class RewardConfig(Strict):

@@ -22,7 +22,7 @@ RASTER_RES = 0.25  # units per raster cell: fine enough for 1-unit walls and 2-u
 
 
 class LayoutFile(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     name: str
     thickness: float = Field(1.0, gt=0, le=10)
     walls: list[tuple[tuple[float, float], tuple[float, float]]] = []

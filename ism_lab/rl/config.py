@@ -13,7 +13,7 @@ Schedule = Literal["linear", "constant"]
 
 
 class PPOConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
     # --- run length and bookkeeping (counted in agent steps: robot decisions, SPEC 7) ---
     max_steps: int = Field(2_500_000, ge=1, description="agent steps (robot decisions summed over robots and worlds)")

@@ -59,7 +59,7 @@ class SensingConfig(Strict):
 
 
 class WorldConfig(Strict):
-    floor: float = Field(100.0, gt=0, description="side of the square floor")
+    floor: float = Field(100.0, gt=0, le=400, description="side of the square floor (the wall raster grows with its square)")
     spawn_half: float = Field(45.0, gt=0, description="items and robots spawn in [-h, h]^2")
     n_robots: int = Field(4, ge=1, le=64)
     n_packages: int = Field(25, ge=0, le=1000)

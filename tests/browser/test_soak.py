@@ -1,0 +1,30 @@
+"""The soak command's short version: dashboard + real training + browser clients that
+come and go; no errors, training never stalls, the report is complete."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from tests.dashboard_helpers import write_tiny_experiment
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.mark.skipif(not shutil.which("chromium"), reason="needs Debian's chromium")
+def test_short_soak_has_no_errors_and_training_never_stalls(tmp_path):
+    exp = write_tiny_experiment(tmp_path)
+    out = tmp_path / "soak.json"
+    r = subprocess.run([sys.executable, "-m", "ism_lab", "soak", "--minutes", "0.8", "--clients", "2",
+                        "--experiment", str(exp), "--hold", "8", "--warmup", "10", "--json", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "result: OK" in r.stdout
+    report = json.loads(out.read_text())
+    assert report["clients_opened"] >= 3 and report["clients_closed"] == report["clients_opened"]
+    assert report["actions"] + len(report["client_timeouts"]) >= 3
+    assert not report["server_errors"] and not report["client_errors"]
+    assert not report["stalled"] and report["steps_end"] > report["steps_start"]
+    assert report["memory_start_mb"] > 50 and report["samples"]

@@ -143,3 +143,32 @@ def test_cuda_asked_for_where_there_is_none(capsys, tmp_path, monkeypatch):
     fails_cleanly(capsys, ["train", "--steps", "256", "--quiet", "--device", "cuda", "--run-dir", "c"],
                   "no CUDA device")
     assert not (tmp_path / "runs" / "c").exists()
+
+
+def test_random_bytes_as_a_checkpoint(capsys, run_copy):
+    import os
+
+    last = sorted((run_copy / "checkpoints").glob("*.pt"))[-1]
+    last.write_bytes(os.urandom(4096))
+    before = fingerprint(run_copy)
+    fails_cleanly(capsys, ["train", "--run-dir", "runs/r", "--resume"], last.name)
+    fails_cleanly(capsys, ["eval", "--run", "runs/r", "--robots", "2", "--steps", "10"])
+    assert fingerprint(run_copy) == before
+
+
+class _Boom:
+    """A pickle that would run code when loaded: torch.load(weights_only=True) refuses it."""
+
+    def __reduce__(self):
+        return (Path("/tmp/ism_lab_pwned").touch, ())
+
+
+def test_a_checkpoint_that_runs_code_is_refused_without_running_it(capsys, run_copy):
+    import torch
+
+    marker = Path("/tmp/ism_lab_pwned")
+    marker.unlink(missing_ok=True)
+    last = sorted((run_copy / "checkpoints").glob("*.pt"))[-1]
+    torch.save({"model": _Boom()}, last)
+    fails_cleanly(capsys, ["train", "--run-dir", "runs/r", "--resume"], last.name)
+    assert not marker.exists()

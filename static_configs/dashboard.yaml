@@ -17,4 +17,4 @@ scene_hz: 30                  # scene sync rate (browser updates per second)
 ism_hz: 5                     # heatmap refresh rate
 plot_hz: 2                    # plots and status refresh rate
 weights_every_s: 2.0          # how often a trainer sends its policy to the live world
-trainer_threads: null         # torch threads per trainer process (null: as `ism-lab train`)
+trainer_threads: null         # torch threads of the training mode (null: the experiment's ppo.torch_threads, as `ism-lab train`)

@@ -1,0 +1,78 @@
+"""`ism-lab serve`: the live experiment dashboard in the browser.
+
+    ism-lab serve                                   # http://127.0.0.1:8080
+    ism-lab serve --config static_configs/dashboard.yaml --port 8090
+    ism-lab serve --host 0.0.0.0 --allow-remote     # reachable from other machines
+
+Opening the printed URL shows training already running (open warehouse, 4 robots,
+ISM-Shared by default). Ctrl+C stops it; every trainer saves a checkpoint first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from ism_lab.errors import UserError
+
+LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="live dashboard: train and watch in the browser",
+                       description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", metavar="YAML", help="dashboard config (default: static_configs/dashboard.yaml)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if busy)")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="required to bind anything but 127.0.0.1/localhost")
+    p.add_argument("--mode", help="mode on screen at start: local | global | shared")
+    p.add_argument("--layout", help="layout at start (name or layout file)")
+    p.add_argument("--robots", type=int, metavar="N", help="team size at start (1 to 16)")
+    p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config)")
+    p.set_defaults(func=run_serve)
+
+
+def check_host(host: str, allow_remote: bool) -> None:
+    """Anyone who can reach the port can drive training, save files and read run
+    folders: binding beyond this machine has to be asked for explicitly."""
+    if host in LOCAL_HOSTS:
+        return
+    if not allow_remote:
+        raise UserError(f"--host {host} would let other machines reach the dashboard; pass --allow-remote "
+                        "as well if that is what you want (default: 127.0.0.1)")
+    print(f"ism-lab serve: WARNING: binding {host}: anyone who can reach this port can control "
+          "training and write files in the run folders. There is no login.", file=sys.stderr, flush=True)
+
+
+def _stop_like_ctrl_c(signum, frame) -> None:
+    """SIGTERM (a service manager, `kill`) stops as cleanly as Ctrl+C."""
+    raise KeyboardInterrupt
+
+
+def run_serve(args) -> int:
+    from ism_lab.dashboard.settings import load_dashboard_config
+
+    if not 0 < args.port < 65536:
+        raise UserError(f"--port must be 1..65535 (got {args.port})")
+    check_host(args.host, args.allow_remote)
+    overrides = {k: v for k, v in {"mode": args.mode, "layout": args.layout, "team_size": args.robots,
+                                   "runs_dir": args.runs_dir}.items() if v is not None}
+    cfg = load_dashboard_config(args.config, overrides)
+
+    from ism_lab.dashboard.server import Dashboard
+
+    dash = Dashboard(cfg, host=args.host, port=args.port)
+    signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
+    dash.start()
+    if dash.port != args.port:
+        print(f"ism-lab serve: port {args.port} is busy, using {dash.port}", flush=True)
+    print(f"ism-lab serve: dashboard at {dash.url}  (Ctrl+C to stop)", flush=True)
+    try:
+        dash.wait()
+    except KeyboardInterrupt:
+        print("ism-lab serve: stopping (trainers save a checkpoint)...", flush=True)
+    finally:
+        dash.stop()
+    return 0

@@ -1,0 +1,143 @@
+"""The world on screen: one `BatchEnv` world (separate from every training batch) run
+by the latest policy of the selected mode. Only the dashboard loop thread touches it.
+
+Its robots act with the policy each trainer last sent (weights copied into a local
+network), so the picture shows what the mode has learned so far, at watch speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ism_lab.env import BatchEnv
+from ism_lab.rl.networks import ActorCritic, MultiCategorical
+
+
+class LiveWorld:
+    def __init__(self, exp_cfg, layout: str, mode: str, n_robots: int, seed: int) -> None:
+        # A 4 x 808 forward pass gains nothing from threads, and a second intra-op
+        # thread would only contend with the trainer processes for the cores.
+        torch.set_num_threads(1)
+        self.cfg = exp_cfg
+        self.env = BatchEnv(exp_cfg.world, exp_cfg.ism, layout=layout, mode=mode, n_envs=1,
+                            n_robots=n_robots, seed=seed)
+        self.layout_name = layout
+        self.obs = self.env.reset()
+        self.dist = MultiCategorical(self.env.action_nvec)
+        self.nets: dict[str, ActorCritic] = {}
+        self.weights_step: dict[str, int] = {}
+        self.decisions = 0
+        self._before: dict | None = None  # for `view`; dropped by every edit (no glide across one)
+
+    @property
+    def mode(self) -> str:
+        return self.env.mode
+
+    @property
+    def n_robots(self) -> int:
+        return self.env.n_robots
+
+    @property
+    def thickness(self) -> float:
+        return float(self.env.layout.thickness)
+
+    # -- policies ----------------------------------------------------------------------
+    def _net(self, mode: str) -> ActorCritic:
+        """The mode's network; a fresh (untrained) one until its trainer sends weights."""
+        if mode not in self.nets:
+            ppo = self.cfg.ppo
+            obs_dim = self.env.obs_dim if mode == self.mode else _obs_dim(self.env, mode)
+            self.nets[mode] = ActorCritic(obs_dim, self.env.action_nvec, ppo.hidden_units, ppo.num_layers,
+                                          ppo.shared_trunk).eval()
+        return self.nets[mode]
+
+    def load_weights(self, mode: str, spec: dict, state: dict, step: int) -> None:
+        net = self.nets.get(mode)
+        if net is None or net.spec() != spec:
+            net = ActorCritic.from_spec(spec).eval()
+            self.nets[mode] = net
+        net.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()})
+        self.weights_step[mode] = int(step)
+
+    # -- running -------------------------------------------------------------------------
+    def step(self, decisions: int) -> None:
+        net = self._net(self.mode)  # outside inference mode: its weights get loaded into later
+        with torch.inference_mode():
+            for k in range(decisions):
+                if k == decisions - 1:
+                    self._before = self.env.snapshot(0)  # the state the last decision started from
+                x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
+                logits, _ = net(torch.nan_to_num(x))
+                actions = self.dist.sample(logits).reshape(1, self.n_robots, -1).numpy()
+                self.obs, _, _, _ = self.env.step(actions)
+                self.decisions += 1
+
+    def snapshot(self) -> dict:
+        return self.env.snapshot(0)
+
+    def view(self, alpha: float) -> dict:
+        """The snapshot to draw, `alpha` (0..1) of the way from the state before the last
+        decision to the current one. The world moves in 0.1 s decisions, i.e. 10 times a
+        second at real time; gliding the robots between them is what makes a 30 Hz scene
+        smooth (at the price of showing the world one decision late)."""
+        snap = self.env.snapshot(0)
+        before = self._before
+        if before is None or len(before["robots"]) != len(snap["robots"]):
+            return snap
+        a = float(np.clip(alpha, 0.0, 1.0))
+        move = snap["robots"] - before["robots"]
+        jump = np.linalg.norm(move, axis=1) > 5.0  # re-placed at an episode start: no glide
+        turn = (snap["headings"] - before["headings"] + np.pi) % (2 * np.pi) - np.pi
+        robots = np.where(jump[:, None], snap["robots"], before["robots"] + a * move)
+        headings = np.where(jump, snap["headings"], before["headings"] + a * turn)
+        return {**snap, "robots": robots, "headings": headings}
+
+    # -- live changes (each raises UserError on a bad request) ----------------------------
+    def set_mode(self, mode: str) -> None:
+        """Same world, other policy: a mode only changes what the robots observe (the ISM
+        part of the observation), so the running world moves into an env of the new mode."""
+        if mode == self.mode:
+            return
+        env = BatchEnv(self.cfg.world, self.cfg.ism, layout=self.env.layout, mode=mode, n_envs=1,
+                       n_robots=self.n_robots, seed=self.env.seed)
+        env.world = self.env.world  # keep robots, items and clock where they are
+        self.env = env
+        self.obs = env.observe()
+        self._before = None
+
+    def set_team_size(self, n: int) -> None:
+        self.obs = self.env.set_team_size(n)
+        self._before = None
+
+    def set_layout(self, layout: str) -> None:
+        self.obs = self.env.set_layout(layout)
+        self.layout_name = layout
+        self._before = None
+
+    def reset(self, seed: int) -> None:
+        self.obs = self.env.reset(seed=seed)
+        self._before = None
+
+    def place(self, kind: str, xy) -> None:
+        if kind == "robot":
+            self.env.add_robot(0, xy, heading=float(np.random.uniform(-np.pi, np.pi)))
+        else:
+            self.env.place_item(0, kind, xy)
+        self.obs = self.env.observe()
+        self._before = None
+
+    def remove_nearest(self, xy):
+        removed = self.env.remove_nearest(0, xy)
+        self.obs = self.env.observe()
+        self._before = None
+        return removed
+
+    def respawn_items(self) -> None:
+        self.env.respawn_items(0)
+        self.obs = self.env.observe()
+
+
+def _obs_dim(env: BatchEnv, mode: str) -> int:
+    ism = 0 if mode == "local" else len(env.ism_cfg.layers) * env.ism_cfg.grid ** 2
+    return env.grid_size + (env.obs_dim - env.grid_size - env.ism_size) + ism

@@ -1,0 +1,145 @@
+"""The GUI controls, built once. Callbacks only put a command on the dashboard's queue
+(they run concurrently in viser's thread pool); the loop thread applies it, validates
+it, and writes the resulting state back into the controls with `show_state`.
+
+A value the loop writes back reaches callbacks with `event.client is None`; those are
+ignored, so reflecting state never echoes into a new command.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import viser
+
+from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+
+SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
+TOOLS = {"Place package": "package", "Place trash": "trash", "Place robot": "robot",
+         "Remove nearest": "remove"}
+OVERLAYS = {"Off": None, "ISM-Global": "global", "ISM-Shared": "shared"}
+OVERLAY_LAYERS = ("packages", "trash", "robots")
+NO_CHECKPOINT = "(no checkpoint yet)"
+
+Submit = Callable[..., None]  # submit(name, client=None, **args)
+
+
+def _label_of(table: dict, value) -> str:
+    return next(k for k, v in table.items() if v == value)
+
+
+class Panels:
+    def __init__(self, server: viser.ViserServer, submit: Submit, state) -> None:
+        gui = server.gui
+        self.gui_main = gui.main_panel
+        self._submit = submit
+        gui.configure_theme(control_width="medium", show_logo=False, show_share_button=False)
+        gui.set_panel_label("ISM Lab")
+
+        # Always visible above the tabs: what is training and how far it got.
+        self.status = gui.add_markdown("Starting...")
+        self.progress = gui.add_progress_bar(0.0, animated=False)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Train", viser.Icon.PLAYER_PLAY):
+            self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS.values()),
+                                         initial_value=MODE_LABELS[state.mode],
+                                         hint="Each mode has its own policy and run folder")
+            self.team = gui.add_number("Team size", state.team_size, step=1,
+                                       hint=f"1 to {MAX_TEAM} robots; the current policy continues")
+            self.layout = gui.add_dropdown("Layout", tuple(LAYOUT_LABELS.values()),
+                                           initial_value=LAYOUT_LABELS.get(state.layout, "open"))
+            self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=_label_of(SPEEDS, state.speed)
+                                          if state.speed in SPEEDS.values() else "1x (real time)")
+            self.pause = gui.add_button("Pause training", icon=viser.Icon.PLAYER_PAUSE)
+            self.train_all = gui.add_checkbox("Train all modes", state.train_all,
+                                              hint="Off: only the mode on screen trains. On: all three share the CPU")
+            with gui.add_folder("Runs and checkpoints"):
+                self.seed = gui.add_number("Seed", state.seed, step=1, hint="Seed of the next new run and the live world")
+                self.new_run = gui.add_button("Start new run", hint="A fresh policy and run folder for this mode")
+                self.save = gui.add_button("Save checkpoint", icon=viser.Icon.DEVICE_FLOPPY)
+                self.ckpt = gui.add_dropdown("Checkpoint", (NO_CHECKPOINT,))
+                self.load = gui.add_button("Load checkpoint", icon=viser.Icon.FOLDER_OPEN)
+                self.run_info = gui.add_markdown("")
+        with tabs.add_tab("World", viser.Icon.CLICK):
+            self.tool = gui.add_dropdown("Click tool", tuple(TOOLS), initial_value=_label_of(TOOLS, state.tool))
+            gui.add_markdown("Click on the floor to use the tool on the live world.")
+            self.respawn = gui.add_button("Respawn all items", icon=viser.Icon.REFRESH)
+            self.overlay = gui.add_dropdown("Floor overlay", tuple(OVERLAYS), initial_value="Off")
+            self.overlay_layer = gui.add_dropdown("Overlay layer", OVERLAY_LAYERS, initial_value="packages")
+            self.world_info = gui.add_markdown("")
+        with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
+            gui.add_markdown("Writes the run summary (JSON, Markdown tables, metrics CSV, curves PNG) "
+                             "into the run folder and offers it as a download.")
+            self.export = gui.add_button("Export run summary", icon=viser.Icon.FILE_EXPORT)
+            self.export_info = gui.add_markdown("")
+
+        # The ISM heatmaps and the plots live in a second, movable panel so they can
+        # be watched next to the scene while the controls stay on the right.
+        self.analysis = gui.add_panel()
+        self.ism_tab = self.analysis.add_tab("ISM", viser.Icon.GRID_DOTS)
+        self.plots_tab = self.analysis.add_tab("Plots", viser.Icon.CHART_LINE)
+        self._wire()
+
+    def place(self) -> None:
+        """Dock the panels (after their content exists, so widths are known)."""
+        self.gui_main.dock_right()
+        self.analysis.dock_left()
+        self.analysis.set_width(400)
+
+    # -- callbacks: enqueue only ---------------------------------------------------------
+    def _wire(self) -> None:
+        def on(handle, name: str, convert: Callable = lambda v: v) -> None:
+            @handle.on_update
+            def _(event: viser.GuiEvent) -> None:
+                if event.client is None:  # the loop reflecting state, not a user
+                    return
+                self._submit(name, event.client, value=convert(event.target.value))
+
+        inv_mode = {v: k for k, v in MODE_LABELS.items()}
+        inv_layout = {v: k for k, v in LAYOUT_LABELS.items()}
+        on(self.mode, "mode", lambda v: inv_mode[v])
+        on(self.team, "team_size")
+        on(self.layout, "layout", lambda v: inv_layout.get(v, v))
+        on(self.speed, "speed", lambda v: SPEEDS[v])
+        on(self.seed, "seed")
+        on(self.train_all, "train_all")
+        on(self.tool, "tool", lambda v: TOOLS[v])
+        on(self.overlay, "overlay", lambda v: OVERLAYS[v])
+        on(self.overlay_layer, "overlay_layer")
+        on(self.ckpt, "select_checkpoint")
+
+        def button(handle, name: str) -> None:
+            @handle.on_click
+            def _(event: viser.GuiEvent) -> None:
+                self._submit(name, event.client)
+
+        button(self.pause, "toggle_pause")
+        button(self.new_run, "new_run")
+        button(self.save, "save")
+        button(self.load, "load")
+        button(self.respawn, "respawn")
+        button(self.export, "export")
+
+    # -- the loop writes state back ------------------------------------------------------
+    def show_state(self, state) -> None:
+        """Make every control show the server's state (after a command was applied or
+        refused). Assignments of an unchanged value send nothing."""
+        self.mode.value = MODE_LABELS[state.mode]
+        self.team.value = state.team_size
+        self.layout.value = LAYOUT_LABELS.get(state.layout, state.layout)
+        self.speed.value = _label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
+        self.seed.value = state.seed
+        self.train_all.value = state.train_all
+        self.tool.value = _label_of(TOOLS, state.tool)
+        self.overlay.value = _label_of(OVERLAYS, state.overlay)
+        self.overlay_layer.value = state.overlay_layer
+        if state.paused:
+            self.pause.label, self.pause.icon = "Resume training", viser.Icon.PLAYER_PLAY
+        else:
+            self.pause.label, self.pause.icon = "Pause training", viser.Icon.PLAYER_PAUSE
+
+    def show_checkpoints(self, names: list[str], selected: str | None) -> None:
+        options = tuple(names) if names else (NO_CHECKPOINT,)
+        if tuple(self.ckpt.options) != options:
+            self.ckpt.options = options
+        self.ckpt.value = selected if selected in options else options[-1]

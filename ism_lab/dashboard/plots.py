@@ -1,0 +1,103 @@
+"""Live uPlot charts: average reward of every mode on one chart (the paper's Fig. 3,
+growing as it trains), packages and trash per episode, and the PPO losses."""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+
+from ism_lab.dashboard.history import History
+from ism_lab.dashboard.settings import MODE_LABELS
+
+MODE_COLORS = {"local": "#7f7f7f", "global": "#1f77b4", "shared": "#d62728"}
+RESAMPLE = 300  # points per curve on the shared x axis
+
+
+def _x_series(label: str = "steps") -> uplot.Series:
+    return uplot.Series(label=label)
+
+
+def _line(label: str, color: str, scale: str = "y") -> uplot.Series:
+    return uplot.Series(label=label, stroke=color, width=2, scale=scale, points={"show": False})
+
+
+def resample(x: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Curve `y(x)` on `grid`, NaN (a gap in uPlot) outside the range it covers, so
+    modes trained to different steps share one x axis."""
+    out = np.full(len(grid), np.nan)
+    if len(x) == 0:
+        return out
+    inside = (grid >= x[0]) & (grid <= x[-1])
+    out[inside] = np.interp(grid[inside], x, y)
+    if len(x) == 1:
+        out[np.argmin(np.abs(grid - x[0]))] = y[0]
+    return out
+
+
+class Plots:
+    def __init__(self, gui: viser.GuiApi, modes: tuple[str, ...]) -> None:
+        self.modes = modes
+        empty = np.zeros(0)
+        axes = (uplot.Axis(label="steps"), uplot.Axis(label="average reward"))
+        self.reward = gui.add_uplot(
+            (empty,) * (1 + len(modes)),
+            (_x_series(),) + tuple(_line(MODE_LABELS[m], MODE_COLORS[m]) for m in modes),
+            title="Average reward vs steps (Fig. 3)", scales={"x": uplot.Scale(time=False)},
+            axes=axes, aspect=1.4)
+        self.items = gui.add_uplot(
+            (empty,) * 3, (_x_series(), _line("packages", "#e0a000"), _line("trash cleaned", "#d62728")),
+            title="Packages and trash per robot-episode", scales={"x": uplot.Scale(time=False)}, aspect=1.8)
+        self.losses = gui.add_uplot(
+            (empty,) * 4,
+            (_x_series(), _line("policy loss", "#1f77b4"), _line("entropy", "#2ca02c"),
+             _line("value loss", "#ff7f0e", scale="v")),
+            title="Losses and entropy",
+            scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True), "v": uplot.Scale(auto=True)},
+            axes=(uplot.Axis(), uplot.Axis(scale="y"), uplot.Axis(scale="v", side=1, grid={"show": False})),
+            aspect=1.8)
+        self.updates = 0
+
+    def update(self, history: History, selected: str) -> None:
+        with history.lock:
+            curves = {m: history.modes[m].series("avg_reward") for m in self.modes}
+            sel = history.modes[selected]
+            items = [sel.series(k) for k in ("packages", "trash")]
+            losses = [sel.series(k) for k in ("policy_loss", "entropy", "value_loss")]
+        top = max((float(x[-1]) for x, _ in curves.values() if len(x)), default=0.0)
+        if top > 0:
+            grid = np.linspace(0.0, top, RESAMPLE)
+            data = (grid,) + tuple(resample(*curves[m], grid) for m in self.modes)
+            self.reward.data = data
+            self.reward.scales = {"x": _X, "y": _range(data[1:])}
+        data = _aligned(items)
+        self.items.data = data
+        self.items.scales = {"x": _X, "y": _range(data[1:])}
+        data = _aligned(losses)
+        self.losses.data = data
+        self.losses.scales = {"x": _X, "y": _range(data[1:3]), "v": _range(data[3:])}
+        self.updates += 1
+
+
+_X = uplot.Scale(time=False)
+
+
+def _range(series) -> uplot.Scale:
+    """An explicit y range from the finite values: uPlot's auto-range turns into NaN
+    (an empty chart) as soon as one value is NaN, and NaN is how gaps reach it."""
+    vals = np.concatenate([np.asarray(v, np.float64).ravel() for v in series]) if len(series) else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return uplot.Scale(auto=False, range=(0.0, 1.0))
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = max((hi - lo) * 0.08, abs(hi) * 0.05, 1e-3)
+    return uplot.Scale(auto=False, range=(lo - pad, hi + pad))
+
+
+def _aligned(series: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:
+    """Series of one trainer share their steps; align on the first one's x."""
+    x = series[0][0]
+    ys = []
+    for sx, sy in series:
+        ys.append(sy if len(sx) == len(x) and np.array_equal(sx, x) else resample(sx, sy, x))
+    return (x, *ys)

@@ -1,0 +1,203 @@
+"""Draws a world snapshot (SPEC section 9) into the viser scene.
+
+Every kind of object is ONE batched-mesh node whose instances are the objects, so a
+frame is a handful of array assignments inside `server.atomic()` (the browser applies
+them together) instead of hundreds of per-object messages. viser drops assignments of
+unchanged arrays, so walls, parked items and the overlay cost nothing between changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from ism_lab.dashboard import meshes
+
+# Colours (RGB). Robots are the paper's blue cubes; frozen ones turn grey.
+ROBOT = (35, 85, 220)
+FROZEN = (165, 165, 175)
+HEADING = (255, 255, 255)
+PACKAGE = (235, 170, 30)
+TRASH = (215, 35, 35)
+WALL = (70, 75, 85)
+FLOOR = (228, 228, 232)
+SENSING = (35, 85, 220)
+LASER = (240, 40, 200)
+LAYER_COLORS = {"robots": ROBOT, "packages": PACKAGE, "trash": TRASH}
+WALL_HEIGHT = 3.0
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Sizes from the world config, so the picture matches the physics."""
+
+    floor: float = 100.0
+    robot_size: float = 2.0
+    item_radius: float = 0.75
+    sensing: float = 20.0
+    laser_length: float = 25.0
+    laser_radius: float = 1.0
+    grid: int = 10
+
+    @classmethod
+    def from_config(cls, world, ism) -> "Geometry":
+        return cls(floor=world.floor, robot_size=world.robot_size, item_radius=world.item_radius,
+                   sensing=world.sensing.size, laser_length=world.laser.length,
+                   laser_radius=world.laser.radius, grid=ism.grid)
+
+
+class _Batch:
+    """One batched-mesh node: its instances are all objects of one kind."""
+
+    def __init__(self, scene: viser.SceneApi, name: str, mesh, color, **kwargs) -> None:
+        v, f = mesh
+        self.handle = scene.add_batched_meshes_simple(
+            name, v, f, batched_wxyzs=np.zeros((0, 4), np.float32),
+            batched_positions=np.zeros((0, 3), np.float32), batched_colors=color, **kwargs)
+        self.count = 0
+
+    def set(self, **arrays: np.ndarray) -> None:
+        """Assign per-instance arrays (the caller holds `server.atomic()`, so a change
+        of instance count lands in one piece). viser sends only arrays that differ
+        from what the browser has, so parked items and walls cost nothing per frame."""
+        for name in ("batched_positions", "batched_wxyzs", "batched_scales", "batched_colors",
+                     "batched_opacities"):
+            if name in arrays:
+                setattr(self.handle, name, arrays[name])
+        self.count = len(arrays.get("batched_positions", np.zeros((self.count, 3))))
+        visible = self.count > 0
+        if self.handle.visible != visible:
+            self.handle.visible = visible
+
+
+class SceneView:
+    def __init__(self, server: viser.ViserServer, geom: Geometry) -> None:
+        self.server = server
+        self.geom = geom
+        scene = server.scene
+        self.frames = 0  # scene updates sent, for the status line and the benchmarks
+        scene.set_up_direction("+z")
+        # Top-down on the whole floor: high enough that a 75-degree (vertical) view holds
+        # it all even in a canvas only 3/4 as wide as tall (two docked side panels).
+        height = geom.floor * 0.5 / (np.tan(np.radians(37.5)) * 0.75) * 1.06
+        server.initial_camera.position = (0.0, 0.0, height)
+        server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        server.initial_camera.up = (0.0, 1.0, 0.0)
+        # Plain lights, no environment map and no shadows: true colours from above, and
+        # far less work for a browser without a GPU (software WebGL).
+        scene.configure_environment_map(None)
+        scene.configure_default_lights(enabled=False, cast_shadow=False)
+        scene.add_light_ambient("/light/ambient", intensity=1.1)
+        scene.add_light_directional("/light/sun", intensity=1.6, cast_shadow=False,
+                                    wxyz=(0.97, 0.17, -0.17, 0.0))
+        scene.add_box("/floor", color=FLOOR, dimensions=(geom.floor, geom.floor, 0.2),
+                      position=(0.0, 0.0, -0.1), cast_shadow=False, receive_shadow=False)
+        box, flat = meshes.unit_box(), dict(cast_shadow=False, receive_shadow=False)
+        self.walls = _Batch(scene, "/walls", box, WALL, **flat)
+        self.overlay = _Batch(scene, "/ism_overlay", meshes.flat_tile(), (255, 255, 255),
+                              opacity=1.0, side="double", **flat)
+        border = 0.25 / geom.sensing  # a quarter unit wide, whatever the square's size
+        self.sensing = _Batch(scene, "/sensing", meshes.square_frame(border), SENSING,
+                              opacity=0.55, side="double", **flat)
+        self.robots = _Batch(scene, "/robots", box, ROBOT, **flat)
+        self.heading = _Batch(scene, "/heading", box, HEADING, **flat)
+        self.packages = _Batch(scene, "/packages", meshes.cylinder(), PACKAGE, **flat)
+        self.trash = _Batch(scene, "/trash", meshes.octahedron_sphere(), TRASH, flat_shading=True, **flat)
+        self.lasers = _Batch(scene, "/lasers", box, LASER, opacity=0.6, **flat)
+        self._wall_key: bytes | None = None
+
+    # -- walls only change with the layout ---------------------------------------
+    def _walls_arrays(self, walls: np.ndarray, thickness: float) -> dict[str, np.ndarray]:
+        walls = np.asarray(walls, np.float64).reshape(-1, 2, 2)
+        a, b = walls[:, 0], walls[:, 1]
+        d = b - a
+        length = np.hypot(d[:, 0], d[:, 1])
+        mid = (a + b) / 2
+        n = len(walls)
+        pos = np.column_stack([mid, np.full(n, WALL_HEIGHT / 2)]).astype(np.float32)
+        # + thickness so that walls meeting at a corner close it
+        scales = np.column_stack([length + thickness, np.full(n, thickness), np.full(n, WALL_HEIGHT)])
+        return dict(batched_positions=pos, batched_wxyzs=meshes.yaw_quaternions(np.arctan2(d[:, 1], d[:, 0])),
+                    batched_scales=scales.astype(np.float32))
+
+    # -- one frame -----------------------------------------------------------------
+    def draw(self, snap: dict, thickness: float, overlay: np.ndarray | None = None,
+             overlay_layer: str = "packages") -> None:
+        """Send one frame. `overlay` is a (grid, grid) array of ISM counts to lay on the
+        floor, or None to hide it."""
+        g = self.geom
+        robots = np.asarray(snap["robots"], np.float64).reshape(-1, 2)
+        headings = np.asarray(snap["headings"], np.float64).reshape(-1)
+        frozen = np.asarray(snap["frozen"], bool).reshape(-1)
+        lasers = np.asarray(snap["lasers"], bool).reshape(-1)
+        n = len(robots)
+        q = meshes.yaw_quaternions(headings)
+        fwd = np.column_stack([np.cos(headings), np.sin(headings)])
+        s = g.robot_size
+
+        with self.server.atomic():
+            key = np.asarray(snap["walls"], np.float64).tobytes() + np.float64(thickness).tobytes()
+            if key != self._wall_key:
+                self.walls.set(**self._walls_arrays(snap["walls"], thickness))
+                self._wall_key = key
+
+            colors = np.where(frozen[:, None], np.array(FROZEN, np.uint8), np.array(ROBOT, np.uint8)).astype(np.uint8)
+            self.robots.set(batched_positions=_xyz(robots, s / 2), batched_wxyzs=q,
+                            batched_scales=np.full((n, 3), s, np.float32), batched_colors=colors)
+            # A white stripe on the roof from the centre to the front: the heading.
+            self.heading.set(batched_positions=_xyz(robots + fwd * s / 4, s + 0.1), batched_wxyzs=q,
+                             batched_scales=np.tile(np.array([s / 2, s / 4, 0.2], np.float32), (n, 1)))
+            self.sensing.set(batched_positions=_xyz(robots, 0.06), batched_wxyzs=q,
+                             batched_scales=np.full((n, 3), g.sensing, np.float32))
+
+            r = g.item_radius
+            packages = np.asarray(snap["packages"], np.float64).reshape(-1, 2)
+            trash = np.asarray(snap["trash"], np.float64).reshape(-1, 2)
+            self.packages.set(batched_positions=_xyz(packages, r / 2), batched_wxyzs=_ident(len(packages)),
+                              batched_scales=np.tile(np.array([r, r, r], np.float32), (len(packages), 1)))
+            self.trash.set(batched_positions=_xyz(trash, r), batched_wxyzs=_ident(len(trash)),
+                           batched_scales=np.full((len(trash), 3), r, np.float32))
+
+            # Beams from the robot's front to the first thing they hit (`laser_lengths`
+            # when the snapshot has it, else the full range); a frozen robot cannot fire.
+            lengths = np.asarray(snap.get("laser_lengths", np.full(n, g.laser_length)), np.float64).reshape(-1)
+            firing = lasers & ~frozen & (lengths > 0.05)
+            L = lengths[firing]
+            start = robots[firing] + fwd[firing] * s / 2
+            scales = np.column_stack([L, np.full(len(L), g.laser_radius), np.full(len(L), 0.3)])
+            self.lasers.set(batched_positions=_xyz(start + fwd[firing] * L[:, None] / 2, s / 2),
+                            batched_wxyzs=q[firing], batched_scales=scales.astype(np.float32))
+            self._draw_overlay(overlay, overlay_layer)
+        self.frames += 1
+
+    def _draw_overlay(self, counts: np.ndarray | None, layer: str) -> None:
+        if counts is None:
+            self.overlay.set(batched_positions=np.zeros((0, 3), np.float32),
+                             batched_wxyzs=np.zeros((0, 4), np.float32))
+            return
+        d = counts.shape[0]
+        cell = self.geom.floor / d
+        centres = -self.geom.floor / 2 + (np.arange(d) + 0.5) * cell
+        # row = x cell, column = y cell (SPEC section 6), so index [i, j] sits at (x_i, y_j)
+        xs, ys = np.meshgrid(centres, centres, indexing="ij")
+        pos = np.column_stack([xs.ravel(), ys.ravel(), np.full(d * d, 0.03)]).astype(np.float32)
+        level = counts.ravel() / max(float(counts.max()), 1.0)
+        base = np.array(LAYER_COLORS.get(layer, PACKAGE), np.float64)
+        colors = (255 - (255 - base)[None, :] * level[:, None]).astype(np.uint8)
+        # Empty cells stay faintly visible so the grid itself reads on the floor.
+        opacities = (0.12 + 0.6 * level).astype(np.float32)
+        self.overlay.set(batched_positions=pos, batched_wxyzs=_ident(d * d),
+                         batched_scales=np.tile(np.array([cell * 0.94, cell * 0.94, 1.0], np.float32), (d * d, 1)),
+                         batched_colors=colors, batched_opacities=opacities)
+
+
+def _xyz(xy: np.ndarray, z: float) -> np.ndarray:
+    return np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
+
+
+def _ident(n: int) -> np.ndarray:
+    q = np.zeros((n, 4), np.float32)
+    q[:, 0] = 1.0
+    return q

@@ -1,0 +1,475 @@
+"""The dashboard server: a viser GUI, a live world and the per-mode trainers, tied
+together by ONE loop thread.
+
+GUI callbacks (viser runs them concurrently in a thread pool) only put commands on a
+queue; the loop applies them in order between frames, so the live world, the state
+and the trainers are only ever touched by one thread and need no locks. Each tick it:
+applies commands, reads the trainers' messages, advances the live world at watch
+speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import viser
+from viser import _messages as viser_messages  # pinned viser 1.1.1: see the share tunnel below
+
+from ism_lab.config import MODES, load_experiment
+from ism_lab.dashboard import export as export_mod
+from ism_lab.dashboard.history import History
+from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms
+from ism_lab.dashboard.live_world import LiveWorld
+from ism_lab.dashboard.panels import Panels
+from ism_lab.dashboard.plots import Plots
+from ism_lab.dashboard.scene import Geometry, SceneView
+from ism_lab.dashboard.settings import MAX_TEAM, MODE_LABELS, DashboardConfig
+from ism_lab.dashboard.status import status_markdown
+from ism_lab.dashboard.trainers import TrainerPool
+from ism_lab.errors import UserError
+from ism_lab.layouts import load_layout
+
+DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulated time
+MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
+
+
+@dataclass
+class LiveState:
+    """What the user set; the single source the controls are drawn from."""
+
+    mode: str
+    layout: str
+    team_size: int
+    seed: int
+    paused: bool = False
+    train_all: bool = False
+    speed: float = 1.0
+    tool: str = "package"
+    overlay: str | None = None
+    overlay_layer: str = "packages"
+    checkpoint: str | None = None
+
+
+@dataclass
+class Command:
+    name: str
+    client: viser.ClientHandle | None
+    args: dict
+
+
+class Dashboard:
+    def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
+                 start_trainers: bool = True) -> None:
+        self.cfg = cfg
+        self.state = LiveState(mode=cfg.mode, layout=cfg.layout, team_size=cfg.team_size, seed=cfg.seed,
+                               train_all=cfg.train_all_modes, speed=cfg.watch_speed)
+        load_layout(cfg.layout)  # refuse a bad layout before anything starts
+        self.exp = load_experiment(cfg.resolve(cfg.experiment), overrides={
+            "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
+            "ppo.max_steps": cfg.target_steps})
+        self.runs_root = cfg.resolve(cfg.runs_dir)
+        self.history = History(MODES)
+        self.commands: queue.Queue[Command] = queue.Queue()
+        self.live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
+        self.geom = Geometry.from_config(self.exp.world, self.exp.ism)
+        self.checkpoint_paths: dict[str, dict[str, str]] = {m: {} for m in MODES}
+        self.isms: dict[str, np.ndarray] | None = None
+        self.errors: list[str] = []  # unexpected exceptions in the loop (shown, logged, survived)
+        self.last_export: Path | None = None
+        self.notices: list[tuple[str, bool]] = []
+        self.last_click: tuple[float, float] | None = None  # floor point of the latest click
+
+        self.server = viser.ViserServer(host=host, port=port, label="ISM Lab", verbose=False)
+        self.host = host
+        self.port = self.server.get_port()  # a busy port silently becomes the next free one
+        # No public share tunnel (share.viser.studio): it would publish the controls to
+        # anyone, which is what binding to 127.0.0.1 and --allow-remote guard against.
+        # The button is hidden (panels.py) and a client's request for one is ignored.
+        self.server._websock_server.unregister_handler(viser_messages.ShareUrlRequest)
+        self.scene = SceneView(self.server, self.geom)
+        self.panels = Panels(self.server, self.submit, self.state)
+        with self.panels.ism_tab:
+            self.ism_panel = IsmPanel(self.server.gui, self.exp.ism.grid)
+        with self.panels.plots_tab:
+            self.plots = Plots(self.server.gui, MODES)
+        self.panels.place()
+        self.server.scene.on_click()(self._on_click)
+
+        self.trainers = TrainerPool(MODES, self._trainer_spec, cfg.trainer_threads or self.exp.ppo.torch_threads)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="ism-lab-dashboard", daemon=True)
+        self.ticks = 0
+        self._frame_times: list[float] = []
+        self._draw()
+        if start_trainers:
+            self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+            for mode in cfg.start_modes:
+                self.trainers.ensure(mode)  # starts paused unless it is meant to train
+
+    @property
+    def url(self) -> str:
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        return f"http://{host}:{self.port}"
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def start(self) -> "Dashboard":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(10)
+        self.trainers.stop()
+        self.server.stop()
+
+    def wait(self) -> None:
+        while self._thread.is_alive():
+            self._thread.join(0.5)
+
+    # -- commands ---------------------------------------------------------------------------
+    def submit(self, name: str, client: viser.ClientHandle | None = None, **args) -> None:
+        """Thread-safe: what GUI callbacks (and tests) call."""
+        self.commands.put(Command(name, client, args))
+
+    def _on_click(self, event) -> None:
+        self.submit("click", event.client, origin=event.ray_origin, direction=event.ray_direction)
+
+    def notify(self, client, text: str, error: bool = False, title: str | None = None) -> None:
+        """A notification in one browser (or every browser when `client` is None)."""
+        self.notices = (self.notices + [(text, error)])[-50:]  # also for tests and describe()
+        targets = self.server.get_clients()
+        if client is not None:
+            cid = client if isinstance(client, int) else client.client_id
+            targets = {cid: targets[cid]} if cid in targets else {}
+        for c in targets.values():
+            try:
+                c.add_notification(title or ("Not possible" if error else "ISM Lab"), text,
+                                   auto_close_seconds=6.0, color="red" if error else "blue")
+            except Exception:  # noqa: BLE001 - a browser that just closed
+                pass
+
+    def _apply(self, cmd: Command) -> None:
+        handler = getattr(self, f"_cmd_{cmd.name}", None)
+        if handler is None:
+            raise UserError(f"unknown command {cmd.name!r}")
+        handler(cmd.client, **cmd.args)
+
+    def _event(self, modes, **event) -> None:
+        """Record a live change in the run folder(s) with each run's current step (a
+        trainer not started yet has no run to record it in; it starts with the change)."""
+        for mode in modes:
+            proc = self.trainers.procs.get(mode)
+            if proc is not None:
+                proc.send("event", **event)
+
+    def _cmd_mode(self, client, value) -> None:
+        if value not in MODES:
+            raise UserError(f"unknown mode {value!r}; use one of {', '.join(MODES)}")
+        if value == self.state.mode:
+            return
+        previous = self.state.mode
+        self.state.mode = value
+        self.live.set_mode(value)
+        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+        self._event(MODES, kind="mode", shown=value, previous=previous)
+        self._show_checkpoints()
+
+    def _cmd_team_size(self, client, value) -> None:
+        try:
+            n = float(value)
+        except (TypeError, ValueError):
+            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}") from None
+        if not math.isfinite(n) or n != int(n) or not 1 <= n <= MAX_TEAM:
+            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}")
+        n = int(n)
+        if n == self.state.team_size and n == self.live.n_robots:
+            return
+        self.live.set_team_size(n)
+        self.state.team_size = n
+        self.trainers.broadcast("configure", team_size=n)
+        self._event(MODES, kind="team_size", value=n)
+
+    def _cmd_layout(self, client, value) -> None:
+        load_layout(value, floor=self.exp.world.floor)  # UserError for an unknown or broken one
+        if value == self.state.layout:
+            return
+        self.live.set_layout(value)
+        self.state.layout = value
+        self.trainers.broadcast("configure", layout=value)
+        self._event(MODES, kind="layout", value=value)
+
+    def _cmd_toggle_pause(self, client) -> None:
+        self._cmd_pause(client, not self.state.paused)
+
+    def _cmd_pause(self, client, value: bool = True) -> None:
+        self.state.paused = bool(value)
+        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+        self._event([self.state.mode], kind="pause" if self.state.paused else "resume")
+
+    def _cmd_train_all(self, client, value) -> None:
+        self.state.train_all = bool(value)
+        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+
+    def _cmd_speed(self, client, value) -> None:
+        v = float(value)
+        if not 0 < v <= 64:
+            raise UserError(f"watch speed must be between 0 and 64 times real time, got {value!r}")
+        self.state.speed = v
+
+    def _cmd_seed(self, client, value) -> None:
+        try:
+            s = float(value)
+        except (TypeError, ValueError):
+            raise UserError(f"seed must be a whole number >= 0, got {value!r}") from None
+        if not math.isfinite(s) or s != int(s) or s < 0 or s >= 2**31:
+            raise UserError(f"seed must be a whole number from 0 to 2^31-1, got {value!r}")
+        self.state.seed = int(s)
+        self.live.reset(self.state.seed)
+        self._event([self.state.mode], kind="seed", value=self.state.seed)
+
+    def _cmd_new_run(self, client) -> None:
+        self.trainers.send(self.state.mode, "new_run", seed=self.state.seed, client=_cid(client))
+        self.history.replace(self.state.mode, [])
+
+    def _cmd_save(self, client) -> None:
+        self.trainers.send(self.state.mode, "save", client=_cid(client))
+
+    def _cmd_select_checkpoint(self, client, value) -> None:
+        self.state.checkpoint = value
+
+    def _cmd_load(self, client, path: str | None = None) -> None:
+        label = path or self.state.checkpoint
+        full = self.checkpoint_paths[self.state.mode].get(label, label)
+        if not full or not Path(full).is_file():
+            raise UserError("no checkpoint selected: save one first, then pick it in the list")
+        self.trainers.send(self.state.mode, "load", path=full, client=_cid(client))
+
+    def _cmd_tool(self, client, value) -> None:
+        if value not in ("package", "trash", "robot", "remove"):
+            raise UserError(f"unknown tool {value!r}")
+        self.state.tool = value
+
+    def _cmd_overlay(self, client, value) -> None:
+        self.state.overlay = value if value in ("global", "shared") else None
+
+    def _cmd_overlay_layer(self, client, value) -> None:
+        if value not in ("robots", "packages", "trash"):
+            raise UserError(f"unknown ISM layer {value!r}")
+        self.state.overlay_layer = value
+
+    def _cmd_click(self, client, origin, direction, tool: str | None = None) -> None:
+        xy = floor_point(origin, direction)
+        self.last_click = (float(xy[0]), float(xy[1]))
+        tool = tool or self.state.tool
+        h = self.geom.floor / 2
+        if abs(xy[0]) > h or abs(xy[1]) > h:
+            raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
+        if tool == "remove":
+            removed = self.live.remove_nearest(xy)
+            if removed is None:
+                raise UserError("nothing to remove")
+            self._event([self.state.mode], kind="remove", object=removed[0], x=round(xy[0], 2), y=round(xy[1], 2))
+            return
+        if tool == "robot" and self.live.n_robots >= MAX_TEAM:
+            raise UserError(f"the live world already has {MAX_TEAM} robots (the most the dashboard runs)")
+        self.live.place(tool, xy)
+        self._event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2), y=round(xy[1], 2))
+
+    def _cmd_respawn(self, client) -> None:
+        self.live.respawn_items()
+        self._event([self.state.mode], kind="respawn_items")
+
+    def _cmd_export(self, client) -> None:
+        info = self.trainers.info[self.state.mode]
+        if not info.run_path:
+            raise UserError("the trainer of this mode has not started its run yet; try again in a moment")
+        snap = self.live.snapshot()
+        args = dict(run_name=info.run, run_path=Path(info.run_path), history=self.history,
+                    settings={k: v for k, v in asdict(self.state).items()}, selected=self.state.mode,
+                    live={"robots": len(snap["robots"]), "packages": len(snap["packages"]),
+                          "trash": len(snap["trash"])},
+                    runs_by_mode={m: self.trainers.info[m].run for m in MODES})
+        # Matplotlib takes a second or so: off the loop thread, so the scene keeps moving.
+        threading.Thread(target=self._export, args=(client, args), daemon=True).start()
+
+    def _export(self, client, args: dict) -> None:
+        try:
+            folder, data = export_mod.export_summary(**args)
+        except Exception as exc:  # noqa: BLE001
+            self.notify(client, f"export failed: {exc}", error=True)
+            return
+        self.last_export = folder
+        self.submit("_exported", None, folder=str(folder))
+        name = f"{args['run_name']}_summary.zip"
+        targets = [client] if client is not None else list(self.server.get_clients().values())
+        for c in targets:
+            try:
+                c.send_file_download(name, data, save_immediately=True)
+            except Exception:  # noqa: BLE001 - the browser left meanwhile
+                pass
+        self.notify(client, f"Wrote {len(export_mod.FILES)} files to {folder}", title="Exported")
+
+    def _cmd__exported(self, client, folder: str) -> None:
+        self.panels.export_info.content = f"Last export: `{folder}`"
+
+    # -- trainer messages -------------------------------------------------------------------
+    def _on_trainer(self, mode: str, kind: str, msg: dict) -> None:
+        info = self.trainers.info[mode]
+        if kind == "ready":
+            info.run, info.run_path = msg["run"], msg["run_path"]
+        elif kind == "status":
+            info.status = msg
+            info.run, info.run_path = msg["run"], msg["run_path"]
+        elif kind == "metrics":
+            self.history.add_metrics(mode, msg["row"])
+        elif kind == "history":
+            self.history.replace(mode, msg["rows"])
+        elif kind == "weights":
+            self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
+        elif kind == "checkpoints":
+            info.checkpoints = msg["items"]
+            if mode == self.state.mode:
+                self._show_checkpoints(select=msg.get("saved"))
+        elif kind == "notice":
+            self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
+        elif kind == "error":
+            info.error = msg["text"]
+            self.errors = (self.errors + [f"trainer {mode}: {msg['text']}"])[-20:]
+            print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
+            self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
+
+    def _show_checkpoints(self, select: str | None = None) -> None:
+        mode = self.state.mode
+        paths = self.trainers.info[mode].checkpoints
+        labels = {f"{Path(p).parent.parent.name}/{Path(p).stem}": p for p in paths}
+        self.checkpoint_paths[mode] = labels
+        chosen = next((k for k, v in labels.items() if v == select), None) or (list(labels)[-1] if labels else None)
+        self.panels.show_checkpoints(list(labels), chosen)
+        self.state.checkpoint = chosen
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _trainer_spec(self, mode: str) -> dict:
+        exp = self.exp.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
+                                          "world": self.exp.world.model_copy(
+                                              update={"n_robots": self.state.team_size})})
+        return {"experiment": exp.model_dump(mode="json"), "runs_root": str(self.runs_root),
+                "weights_every_s": self.cfg.weights_every_s}
+
+    def _loop(self) -> None:
+        period = 1.0 / self.cfg.scene_hz
+        next_ism = next_plot = 0.0
+        owed = 0.0  # live-world decisions due but not yet taken
+        last = time.perf_counter()
+        while not self._stop.is_set():
+            t0 = time.perf_counter()
+            try:
+                self._drain_commands()
+                for mode, kind, msg in self.trainers.poll():
+                    self._on_trainer(mode, kind, msg)
+                owed = min(owed + (t0 - last) * DECISIONS_PER_S * self.state.speed, MAX_DECISIONS_PER_TICK)
+                last = t0
+                steps = int(owed)
+                if steps:
+                    self.live.step(steps)
+                    owed -= steps
+                if t0 >= next_ism:
+                    self.isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
+                                             sensing=self.geom.sensing)
+                    self.ism_panel.update(self.isms)
+                    next_ism = t0 + 1.0 / self.cfg.ism_hz
+                self._draw(alpha=owed)
+                if t0 >= next_plot:
+                    self.plots.update(self.history, self.state.mode)
+                    self._update_status()
+                    next_plot = t0 + 1.0 / self.cfg.plot_hz
+            except Exception as exc:  # noqa: BLE001 - the server must survive a bug in one frame
+                self._error(f"{type(exc).__name__}: {exc}")
+                time.sleep(0.2)
+            self.ticks += 1
+            time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+
+    def _error(self, text: str) -> None:
+        """An unexpected exception: printed once per distinct message, kept (the last
+        few) for `describe`, and survived."""
+        if text not in self.errors:
+            traceback.print_exc()
+        self.errors = (self.errors + [text])[-20:]
+
+    def _drain_commands(self) -> None:
+        changed = False
+        while True:
+            try:
+                cmd = self.commands.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                self._apply(cmd)
+            except UserError as exc:
+                self.notify(cmd.client, str(exc), error=True)
+            except Exception as exc:  # noqa: BLE001
+                self._error(f"{cmd.name}: {type(exc).__name__}: {exc}")
+                self.notify(cmd.client, f"{cmd.name} failed: {exc}", error=True)
+            changed = True
+        if changed:
+            # Also after a refused command: puts a rejected value back in the control.
+            self.panels.show_state(self.state)
+
+    def _draw(self, alpha: float = 1.0) -> None:
+        """`alpha`: how far the live world is into its next decision (robots glide)."""
+        overlay = None
+        if self.state.overlay and self.isms is not None:
+            layer = ("robots", "packages", "trash").index(self.state.overlay_layer)
+            overlay = self.isms[self.state.overlay][layer]
+        self.scene.draw(self.live.view(alpha), self.live.thickness, overlay, self.state.overlay_layer)
+        now = time.perf_counter()
+        self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
+
+    @property
+    def scene_rate(self) -> float:
+        """Scene frames sent per second over the last two seconds."""
+        times = self._frame_times
+        return (len(times) - 1) / (times[-1] - times[0]) if len(times) > 2 else 0.0
+
+    def _update_status(self) -> None:
+        mode = self.state.mode
+        info = self.trainers.info[mode]
+        snap = self.live.snapshot()
+        text, progress = status_markdown(
+            mode=mode, status=info.status, error=info.error, paused=self.state.paused,
+            train_all=self.state.train_all, target=self.cfg.target_steps, scene_rate=self.scene_rate,
+            live=(len(snap["robots"]), len(snap["packages"]), len(snap["trash"])),
+            others={m: self.trainers.info[m].status.get("steps") for m in MODES if m != mode})
+        self.panels.status.content = text
+        self.panels.progress.value = progress
+        self.panels.run_info.content = f"Run folder: `{info.run_path or '(starting)'}`"
+
+    def describe(self) -> dict:
+        """The server's state, for tests and the CLI: plain values only."""
+        snap = self.live.snapshot()
+        return {"state": asdict(self.state), "live_mode": self.live.mode, "live_robots": len(snap["robots"]),
+                "live_packages": snap["packages"].copy(), "live_trash": snap["trash"].copy(),
+                "layout_walls": len(snap["walls"]), "scene_frames": self.scene.frames,
+                "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
+                "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
+                "notices": list(self.notices)}
+
+
+def floor_point(origin, direction) -> np.ndarray:
+    """Where a click's ray meets the floor plane z = 0: o + (-o_z / d_z) d."""
+    o = np.asarray(origin, np.float64)
+    d = np.asarray(direction, np.float64)
+    if d[2] >= -1e-9:
+        raise UserError("that click does not point at the floor (turn the camera towards the floor)")
+    return (o + (-o[2] / d[2]) * d)[:2]
+
+
+def _cid(client) -> int | None:
+    return None if client is None else client.client_id

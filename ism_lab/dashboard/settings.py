@@ -1,0 +1,49 @@
+"""`static_configs/dashboard.yaml`: what `ism-lab serve` starts with and how fast it
+refreshes. Validated like every other config (unknown keys and bad values refused)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+
+from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Strict, read_yaml, validate_section
+
+DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
+MAX_TEAM = 16  # SPEC section 1: any N from 1 to at least 16; the GUI offers exactly that
+
+# GUI labels <-> config names of the modes, in the order the GUI lists them.
+MODE_LABELS = {"local": "Local", "global": "ISM-Global", "shared": "ISM-Shared"}
+LAYOUT_LABELS = {"open": "open", "simple_walls": "simple walls", "office": "office"}
+
+
+class DashboardConfig(Strict):
+    experiment: str = "static_configs/experiments/default.yaml"
+    runs_dir: str = "runs/dashboard"
+    mode: Literal["local", "global", "shared"] = "shared"
+    layout: str = "open"
+    team_size: int = Field(4, ge=1, le=MAX_TEAM)
+    seed: int = Field(0, ge=0)
+    target_steps: int = Field(2_500_000, ge=1)
+    train_all_modes: bool = False
+    start_modes: list[Literal["local", "global", "shared"]] = ["shared"]
+    watch_speed: float = Field(1.0, gt=0, le=64)
+    scene_hz: float = Field(30.0, gt=0, le=120)
+    ism_hz: float = Field(5.0, gt=0, le=60)
+    plot_hz: float = Field(2.0, gt=0, le=30)
+    weights_every_s: float = Field(2.0, gt=0)
+    trainer_threads: int | None = Field(None, ge=1)
+
+    def resolve(self, path: str) -> Path:
+        """Relative paths in the file are relative to the repository root, so the
+        same file works from any working directory."""
+        p = Path(path)
+        return p if p.is_absolute() else REPO_ROOT / p
+
+
+def load_dashboard_config(path: str | Path | None = None, overrides: dict | None = None) -> DashboardConfig:
+    path = Path(path) if path else DEFAULT_PATH
+    data = read_yaml(path)
+    data.update(overrides or {})
+    return validate_section(DashboardConfig, data, str(path))

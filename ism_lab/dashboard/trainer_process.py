@@ -1,0 +1,210 @@
+"""A mode's trainer in its own process, so training and the GUI never share a Python
+interpreter (no GIL contention, and a trainer crash cannot take the server down).
+
+    dashboard --commands--> trainer      pause, resume, configure, new_run, save, load,
+                                         event, threads, probe, stop
+    dashboard <--messages-- trainer      ready, status, metrics, weights, history,
+                                         checkpoints, notice, probe, error
+
+Both directions are multiprocessing queues of (kind, dict) tuples; everything in them
+is plain Python and numpy. The child imports neither viser nor the GUI modules.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import time
+import traceback
+from pathlib import Path
+
+STATUS_EVERY_S = 0.5
+
+
+# ----------------------------------------------------------------------------- child side
+
+def _child(spec: dict, commands, messages) -> None:
+    import sys
+
+    import torch
+
+    from ism_lab.config import ExperimentConfig
+    from ism_lab.dashboard.training_session import TrainingSession
+    from ism_lab.errors import UserError
+    from ism_lab.rl import ppo
+
+    def send(kind: str, **payload) -> None:
+        messages.put((kind, payload))
+
+    try:
+        cfg = ExperimentConfig.model_validate(spec["experiment"])
+        ppo.set_threads(spec.get("threads") or cfg.ppo.torch_threads)
+        session = TrainingSession(cfg, Path(spec["runs_root"]))
+    except Exception as exc:  # noqa: BLE001 - reported to the GUI, the process ends
+        send("error", text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
+        return
+
+    running = bool(spec.get("running", True))
+    last_weights = last_status = 0.0
+    weights_every = float(spec.get("weights_every_s", 2.0))
+
+    def status() -> None:
+        c = session.counters
+        send("status", steps=c.steps, wall_time=c.wall_time, episodes_total=session.episodes_total,
+             steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None, running=running and not session.completed,
+             completed=session.completed, run=session.run.name, run_path=str(session.run.path),
+             team_size=session.cfg.world.n_robots, layout=session.cfg.layout, threads=torch.get_num_threads())
+
+    def checkpoints(saved: Path | None = None) -> None:
+        items = [str(p) for p in session.checkpoints()]
+        send("checkpoints", items=items, saved=str(saved) if saved else None)
+
+    def history() -> None:
+        send("history", rows=session.run.read_metrics())
+
+    def weights() -> None:
+        send("weights", **session.weights())
+
+    send("ready", run=session.run.name, run_path=str(session.run.path))
+    weights()
+    status()
+    checkpoints()
+
+    def handle(kind: str, args: dict) -> bool:
+        """Apply one command; False means stop the process."""
+        nonlocal running
+        client = args.pop("client", None)
+        try:
+            if kind == "stop":
+                return False
+            if kind == "pause":
+                running = False
+            elif kind == "resume":
+                if not running:
+                    session.resume_clock()
+                running = True
+            elif kind == "configure":
+                session.configure(**args)
+            elif kind == "event":
+                session.record_event(args)
+            elif kind == "threads":
+                torch.set_num_threads(max(1, int(args["n"])))
+            elif kind == "new_run":
+                session.new_run(int(args.get("seed", 0)))
+                history()
+                weights()
+                send("notice", client=client, text=f"New run {session.run.name}")
+            elif kind == "save":
+                path = session.save_checkpoint()
+                session.write_summary("running")
+                checkpoints(path)
+                send("notice", client=client, text=f"Saved {path.parent.parent.name}/{path.name}")
+            elif kind == "load":
+                run = session.load_checkpoint(args["path"])
+                history()
+                weights()
+                checkpoints()
+                send("notice", client=client, text=f"Loaded {Path(args['path']).name}: run {run.name} "
+                                                    f"continues at {session.counters.steps} steps")
+            elif kind == "probe":
+                send("probe", client=client, modules=sorted(m for m in ("viser", "pymunk", "torch")
+                                                            if m in sys.modules))
+            status()
+        except UserError as exc:
+            send("notice", client=client, text=str(exc), error=True)
+        return True
+
+    try:
+        alive = True
+        while alive:
+            idle = not running or session.completed
+            try:
+                # Block while there is nothing to train; otherwise just look.
+                item = commands.get(timeout=0.25) if idle else commands.get_nowait()
+            except queue.Empty:
+                item = None
+            while item is not None and alive:
+                alive = handle(*item)
+                try:
+                    item = commands.get_nowait()
+                except queue.Empty:
+                    item = None
+            if not alive:
+                break
+            now = time.monotonic()
+            if running and not session.completed:
+                row = session.update()
+                if row is not None:
+                    send("metrics", row=row)
+                if session.completed:
+                    send("notice", client=None, text=f"{session.cfg.mode}: reached {session.counters.steps} "
+                                                     "steps; training finished (start a new run to go on)")
+                    checkpoints()
+                now = time.monotonic()
+                if now - last_weights >= weights_every:
+                    weights()
+                    last_weights = now
+            if now - last_status >= STATUS_EVERY_S:
+                status()
+                last_status = now
+        session.close("stopped")
+        status()
+    except Exception as exc:  # noqa: BLE001
+        send("error", text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
+
+
+# ----------------------------------------------------------------------------- parent side
+
+class TrainerProcess:
+    """Parent-side handle of one mode's trainer process."""
+
+    def __init__(self, mode: str, spec: dict) -> None:
+        # spawn, not fork: the parent runs viser's threads and torch, neither fork-safe
+        ctx = mp.get_context("spawn")
+        self.mode = mode
+        self.commands = ctx.Queue()
+        self.messages = ctx.Queue()
+        self.process = ctx.Process(target=_child, args=(spec, self.commands, self.messages),
+                                   name=f"ism-lab-trainer-{mode}", daemon=True)
+        self.process.start()
+
+    def send(self, command: str, **args) -> None:
+        self.commands.put((command, args))
+
+    def poll(self, limit: int = 1000) -> list[tuple[str, dict]]:
+        out = []
+        for _ in range(limit):
+            try:
+                out.append(self.messages.get_nowait())
+            except queue.Empty:
+                break
+        return out
+
+    @property
+    def alive(self) -> bool:
+        return self.process.is_alive()
+
+    def stop(self, timeout: float = 30.0) -> list[tuple[str, dict]]:
+        """Ask the trainer to finish (it saves a checkpoint), then make sure it is gone.
+        Returns the messages it sent meanwhile.
+
+        The queue is drained while waiting: a child cannot exit while its queue's
+        feeder thread still holds data for a full pipe, so not reading would turn a
+        clean stop into a kill (and a kill mid-message leaves a torn one behind,
+        which is why nothing is read after a terminate)."""
+        out: list[tuple[str, dict]] = []
+        if self.process.is_alive():
+            self.send("stop")
+            end = time.monotonic() + timeout
+            while self.process.is_alive() and time.monotonic() < end:
+                out += self.poll()
+                self.process.join(0.05)
+            if not self.process.is_alive():
+                out += self.poll(100_000)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(5)
+        for q in (self.commands, self.messages):
+            q.cancel_join_thread()  # never block our own exit on a dead reader
+            q.close()
+        return out

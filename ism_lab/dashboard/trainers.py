@@ -1,0 +1,104 @@
+"""The three modes' trainers and how they share the CPU.
+
+Default: only the mode on screen trains; the others' processes wait (blocked on their
+command queue, using no CPU) with network, optimiser and step count kept in memory, so
+switching back continues where that mode stopped. "Train all modes" lets all three
+run at once, each with a share of the cores (torch threads = cores / running).
+A mode's process starts the first time it is needed.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from ism_lab.dashboard.trainer_process import TrainerProcess
+
+
+@dataclass
+class TrainerInfo:
+    """What the dashboard last heard from one trainer."""
+
+    status: dict = field(default_factory=dict)
+    checkpoints: list[str] = field(default_factory=list)
+    run: str | None = None
+    run_path: str | None = None
+    error: str | None = None
+
+
+class TrainerPool:
+    def __init__(self, modes: tuple[str, ...], make_spec, threads: int | None) -> None:
+        """`make_spec(mode)` -> the child's start spec (experiment dict with the current
+        team and layout, runs folder, seed). `threads`: torch threads of a trainer that
+        trains alone (the experiment's ppo.torch_threads, as `ism-lab train` uses;
+        None: all cores)."""
+        self.modes = modes
+        self.make_spec = make_spec
+        self.procs: dict[str, TrainerProcess] = {}
+        self.info = {m: TrainerInfo() for m in modes}
+        self.selected: str | None = None
+        self.paused = False
+        self.train_all = False
+        try:
+            self.cores = len(os.sched_getaffinity(0))
+        except AttributeError:
+            self.cores = os.cpu_count() or 1
+        self.solo_threads = threads or self.cores
+
+    def ensure(self, mode: str) -> TrainerProcess:
+        proc = self.procs.get(mode)
+        if proc is None or not proc.alive:
+            spec = self.make_spec(mode)
+            spec["running"] = self._should_run(mode)
+            spec["threads"] = self._threads()
+            proc = TrainerProcess(mode, spec)
+            self.procs[mode] = proc
+            self.info[mode].error = None
+        return proc
+
+    def _should_run(self, mode: str) -> bool:
+        return not self.paused and (self.train_all or mode == self.selected)
+
+    def _threads(self) -> int:
+        """Alone, a trainer gets what `ism-lab train` would use; three at once share
+        the cores instead of each spawning threads for all of them."""
+        if not self.train_all:
+            return self.solo_threads
+        return max(1, min(self.solo_threads, self.cores // len(self.modes)))
+
+    def apply(self, selected: str, paused: bool, train_all: bool) -> None:
+        """Start, pause and resume processes so the set that trains matches the state."""
+        self.selected, self.paused, self.train_all = selected, paused, train_all
+        wanted = self.modes if train_all else (selected,)
+        for mode in wanted:
+            self.ensure(mode)
+        threads = self._threads()
+        for mode, proc in self.procs.items():
+            proc.send("threads", n=threads)
+            proc.send("resume" if self._should_run(mode) else "pause")
+
+    def send(self, mode: str, command: str, **args) -> None:
+        self.ensure(mode).send(command, **args)
+
+    def broadcast(self, command: str, **args) -> None:
+        """To every started trainer (one not started yet gets the settings at start)."""
+        for proc in self.procs.values():
+            proc.send(command, **args)
+
+    def poll(self) -> list[tuple[str, str, dict]]:
+        out = []
+        for mode, proc in list(self.procs.items()):
+            for kind, payload in proc.poll():
+                out.append((mode, kind, payload))
+            if not proc.alive and self.info[mode].error is None:
+                self.info[mode].error = f"trainer process ended (exit code {proc.process.exitcode})"
+                out.append((mode, "error", {"text": self.info[mode].error}))
+        return out
+
+    def stop(self) -> None:
+        for proc in self.procs.values():
+            if proc.alive:
+                proc.send("stop")
+        for proc in self.procs.values():
+            proc.stop()
+        self.procs.clear()

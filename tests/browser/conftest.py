@@ -1,0 +1,86 @@
+"""Playwright fixtures: Debian's Chromium, headless with software WebGL, against a real
+dashboard on 127.0.0.1 (real trainer processes, tiny PPO config).
+
+Software WebGL draws few frames per second, so these tests check state and content,
+never frame rates (tests/browser/measure_dashboard.py measures those)."""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+import pytest
+
+from tests.dashboard_helpers import dashboard_config, free_port, wait_for
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
+VIEWPORT = {"width": 1600, "height": 1000}
+
+
+@pytest.fixture(scope="session")
+def chromium():
+    sync_api = pytest.importorskip("playwright.sync_api")
+    if not shutil.which(CHROMIUM):
+        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
+
+
+@pytest.fixture(scope="module")
+def dash(tmp_path_factory):
+    from ism_lab.dashboard.server import Dashboard
+
+    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("browser")), host="127.0.0.1", port=free_port())
+    d.start()
+    yield d
+    d.stop()
+
+
+def open_dashboard(browser, dash, **context_args):
+    """A fresh browser context (own camera, own downloads) with the dashboard loaded."""
+    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True, **context_args)
+    page = context.new_page()
+    before = set(dash.server.get_clients())
+    page.goto(dash.url)
+    # generous: on a loaded 2-core machine a software-WebGL page can take a while
+    page.get_by_text("Connecting...").wait_for(state="detached", timeout=120_000)
+    page.get_by_text("ISM Lab").first.wait_for(timeout=60_000)
+    new = wait_for(lambda: set(dash.server.get_clients()) - before, timeout=120, what="the browser to connect")
+    page.client_id = min(new)  # the server's id for this browser (ids start at 0)
+    return page
+
+
+@pytest.fixture
+def page(chromium, dash):
+    p = open_dashboard(chromium, dash)
+    yield p
+    p.context.close()
+
+
+def select(page, label: str, option: str) -> None:
+    """Pick `option` in the dropdown labelled `label` (a Mantine select)."""
+    page.get_by_role("combobox", name=label).click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def set_number(page, label: str, value) -> None:
+    box = page.get_by_label(label, exact=True)
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def tab(page, name: str) -> None:
+    page.get_by_role("tab", name=name).click()
+
+
+def scene_canvas(page):
+    canvas = page.locator("canvas").first
+    canvas.wait_for()
+    return canvas
+
+
+def settle(seconds: float = 0.3) -> None:
+    time.sleep(seconds)

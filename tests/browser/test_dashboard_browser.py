@@ -1,0 +1,139 @@
+"""The dashboard driven through a real Chromium: the page loads with its controls,
+controls change the server's state, a floor click places a package where clicked,
+bad input gets a notification, export downloads the files, the scene is drawn, and
+several browsers (each with its own camera) come and go without harm."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab
+from tests.dashboard_helpers import wait_for
+
+pytestmark = pytest.mark.browser
+
+
+def test_page_loads_with_its_controls(page):
+    for label in ("Mode", "Layout", "Watch speed"):
+        assert page.get_by_role("combobox", name=label).is_visible()
+    assert page.get_by_label("Team size", exact=True).input_value() == "4"
+    assert page.get_by_role("combobox", name="Mode").input_value() == "ISM-Shared"
+    for button in ("Pause training", "Start new run", "Save checkpoint", "Load checkpoint"):
+        assert page.get_by_role("button", name=button).count() == 1
+    for name in ("Train", "World", "Export", "ISM", "Plots"):
+        assert page.get_by_role("tab", name=name).count() == 1
+    assert page.get_by_text("ISM-Global (everything in the world)").is_visible()
+    assert page.get_by_text("ISM-Shared (what the robots saw)").is_visible()
+    page.get_by_text("steps/s").first.wait_for()
+    tab(page, "Plots")
+    page.get_by_text("Average reward vs steps (Fig. 3)").wait_for()
+    page.get_by_text("Losses and entropy").wait_for()
+
+
+def test_mode_team_size_and_layout_change_the_server(page, dash):
+    select(page, "Mode", "ISM-Global")
+    wait_for(lambda: dash.state.mode == "global" and dash.live.mode == "global", what="mode to switch")
+    wait_for(lambda: dash.trainers.info["global"].status.get("running"), what="ISM-Global to train")
+
+    set_number(page, "Team size", 7)
+    wait_for(lambda: dash.state.team_size == 7 and dash.live.n_robots == 7, what="team of 7")
+
+    # Out of range: a notification in the browser, the value goes back, nothing else changes.
+    set_number(page, "Team size", 40)
+    page.get_by_text("team size must be a whole number from 1 to 16").first.wait_for()
+    wait_for(lambda: page.get_by_label("Team size", exact=True).input_value() == "7", what="the field to reset")
+    assert dash.state.team_size == 7 and dash.live.n_robots == 7
+
+    select(page, "Layout", "office")
+    wait_for(lambda: dash.state.layout == "office" and len(dash.live.snapshot()["walls"]) == 11,
+             what="the office layout")
+    select(page, "Layout", "open")
+    select(page, "Mode", "ISM-Shared")
+    wait_for(lambda: dash.state.mode == "shared" and dash.state.layout == "open", what="back to the default")
+
+
+def floor_click(page, dash, fx: float, fy: float):
+    """Click the scene at fractions (fx, fy) of the canvas; the floor point the server
+    computed from the browser's ray."""
+    box = scene_canvas(page).bounding_box()
+    dash.last_click = None
+    page.mouse.click(box["x"] + fx * box["width"], box["y"] + fy * box["height"])
+    return wait_for(lambda: dash.last_click, what="the click to reach the server")
+
+
+def test_floor_click_places_a_package_where_clicked(page, dash):
+    tab(page, "World")
+    select(page, "Click tool", "Place package")
+    wait_for(lambda: dash.state.tool == "package", what="the tool")
+    # The camera looks straight down on the floor's centre, x to the right, y up.
+    x, y = floor_click(page, dash, 0.5, 0.5)
+    assert abs(x) < 3 and abs(y) < 3
+    wait_for(lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x, y], axis=1)) < 1e-6,
+             what="a package at the clicked point")
+    x2, y2 = floor_click(page, dash, 0.35, 0.35)
+    assert x2 < -5 and y2 > 5
+    wait_for(lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x2, y2], axis=1)) < 1e-6,
+             what="a second package")
+    # Above the floor's top edge: refused with a notification, nothing placed.
+    n = len(dash.live.snapshot()["packages"])
+    _, y3 = floor_click(page, dash, 0.5, 0.02)
+    assert y3 > 50
+    page.get_by_text("is outside the floor").first.wait_for()
+    assert len(dash.live.snapshot()["packages"]) <= n
+
+
+def test_export_writes_the_files_and_downloads_them(page, dash):
+    wait_for(lambda: dash.history.modes["shared"].rows, what="some metrics")
+    tab(page, "Export")
+    with page.expect_download(timeout=60_000) as info:
+        page.get_by_role("button", name="Export run summary").click()
+    download = info.value
+    data = Path(download.path()).read_bytes()
+    names = zipfile.ZipFile(io.BytesIO(data)).namelist()
+    assert sorted(Path(n).name for n in names) == ["curves.png", "metrics.csv", "summary.json", "summary.md"]
+    folder = Path(dash.trainers.info["shared"].run_path) / "export"
+    assert sorted(p.name for p in folder.iterdir()) == ["curves.png", "metrics.csv", "summary.json", "summary.md"]
+    page.get_by_text("Last export:").wait_for()
+
+
+def test_scene_screenshot_is_not_blank(page):
+    canvas = scene_canvas(page)
+    page.wait_for_timeout(2000)  # software WebGL: give it a few frames
+    img = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB")).astype(int)
+    assert img.std() > 10
+    colours = {tuple(c) for c in img.reshape(-1, 3)[:: 7]}
+    assert len(colours) > 50
+    blue = (img[..., 2] > 150) & (img[..., 0] < 90) & (img[..., 1] < 140)  # the robots
+    red = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)  # the trash
+    assert blue.sum() > 30 and red.sum() > 10
+
+
+def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
+    other = open_dashboard(chromium, dash)
+    clients = dash.server.get_clients()
+    assert {page.client_id, other.client_id} <= set(clients)
+    # Zoom in the second browser only.
+    box = scene_canvas(other).bounding_box()
+    other.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    for _ in range(5):
+        other.mouse.wheel(0, -400)
+        other.wait_for_timeout(100)
+    cam = lambda cid: np.asarray(dash.server.get_clients()[cid].camera.position)
+    wait_for(lambda: np.linalg.norm(cam(other.client_id) - cam(page.client_id)) > 1.0, what="cameras to differ")
+
+    # The second browser goes away mid-stream: the server and the first browser go on.
+    frames, errors = dash.scene.frames, list(dash.errors)
+    other.context.close()
+    wait_for(lambda: other.client_id not in dash.server.get_clients(), what="the disconnect")
+    wait_for(lambda: dash.scene.frames > frames + 30, what="more scene frames")
+    assert dash.errors == errors and dash._thread.is_alive()
+    steps = dash.trainers.info["shared"].status["steps"]
+    wait_for(lambda: dash.trainers.info["shared"].status["steps"] > steps, what="training to go on")
+    set_number(page, "Team size", 5)
+    wait_for(lambda: dash.state.team_size == 5, what="the first browser to still drive the server")

@@ -1,0 +1,48 @@
+"""Shared by the dashboard tests: a tiny experiment (updates of 512 agent steps, a
+small network) so real trainer processes produce metrics, weights and checkpoints in
+seconds, and a dashboard config pointing at it with runs in a temporary folder."""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+import yaml
+
+TINY_PPO = {"buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs": 4, "num_epoch": 1,
+            "summary_freq": 512, "checkpoint_interval": 10_000_000, "hidden_units": 32, "num_layers": 1,
+            "torch_threads": 1}
+
+
+def write_tiny_experiment(folder: Path) -> Path:
+    path = Path(folder) / "tiny_experiment.yaml"
+    path.write_text(yaml.safe_dump({"name": "dashboard-test", "layout": "open", "mode": "shared", "seed": 0,
+                                    "world": {}, "ism": {}, "ppo": TINY_PPO}))
+    return path
+
+
+def dashboard_config(folder: Path, **overrides):
+    from ism_lab.dashboard.settings import DashboardConfig
+
+    data = {"experiment": str(write_tiny_experiment(folder)), "runs_dir": str(Path(folder) / "runs"),
+            "weights_every_s": 0.5, "target_steps": 10_000_000}
+    data.update(overrides)
+    return DashboardConfig(**data)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(predicate, timeout: float = 60.0, every: float = 0.1, what: str = "condition"):
+    """Poll until `predicate()` is truthy; return its value or fail with `what`."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")

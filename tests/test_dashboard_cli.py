@@ -1,0 +1,62 @@
+"""`ism-lab serve` as a user runs it: local by default, remote only when asked, the
+printed URL serves the GUI, and SIGTERM stops it cleanly with a checkpoint saved."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ism_lab.cli import main
+from ism_lab.commands.serve import check_host
+from ism_lab.errors import UserError
+from tests.dashboard_helpers import free_port, wait_for, write_tiny_experiment
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_binding_beyond_localhost_needs_allow_remote(capsys):
+    check_host("127.0.0.1", False)
+    check_host("localhost", False)
+    with pytest.raises(UserError, match="--allow-remote"):
+        check_host("0.0.0.0", False)
+    check_host("0.0.0.0", True)
+    assert "anyone who can reach this port can control training" in capsys.readouterr().err
+    assert main(["serve", "--host", "0.0.0.0"]) == 2
+    assert "pass --allow-remote" in capsys.readouterr().err
+    assert main(["serve", "--robots", "17"]) == 2
+    assert "team_size" in capsys.readouterr().err
+
+
+def test_serve_prints_its_url_serves_the_gui_and_stops_on_sigterm(tmp_path):
+    cfg = tmp_path / "dashboard.yaml"
+    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
+                                   "runs_dir": str(tmp_path / "runs")}))
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(port)],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines: list[str] = []
+    try:
+        def url():
+            line = proc.stdout.readline()
+            lines.append(line)
+            return line.split("dashboard at ")[1].split()[0] if "dashboard at " in line else None
+        address = wait_for(url, timeout=90, what="the URL line")
+        assert address == f"http://127.0.0.1:{port}"
+        html = urllib.request.urlopen(address, timeout=30).read().decode()
+        assert "<html" in html.lower()
+        wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), what="training to run")
+        time.sleep(0.5)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 0, "".join(lines) + out
+    assert "stopping" in out
+    run = next((tmp_path / "runs").glob("shared_open_*"))
+    assert list((run / "checkpoints").glob("ckpt_*.pt")) and "stopped" in (run / "summary.json").read_text()

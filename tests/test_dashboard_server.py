@@ -1,0 +1,145 @@
+"""The dashboard server without a browser: commands go through the same queue the GUI
+callbacks use, a real live world and real trainer processes (tiny PPO config) answer,
+and bad input is refused without harming anything."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ism_lab.dashboard.server import Command, Dashboard
+from ism_lab.errors import UserError
+from tests.dashboard_helpers import dashboard_config, free_port, wait_for
+
+
+@pytest.fixture(scope="module")
+def dash(tmp_path_factory):
+    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("dash")), host="127.0.0.1", port=free_port())
+    d.start()
+    wait_for(lambda: d.trainers.info["shared"].status.get("steps", 0) > 0, what="the ISM-Shared trainer")
+    yield d
+    d.stop()
+
+
+def settle(d: Dashboard) -> None:
+    """Wait until the loop has applied everything submitted so far."""
+    wait_for(lambda: d.commands.empty(), what="the command queue to drain")
+    ticks = d.ticks
+    wait_for(lambda: d.ticks > ticks + 1, what="a loop tick")
+
+
+def clear_spot(snap) -> tuple[float, float]:
+    """A point of the open floor with no robot or item within 4 units (so a robot can
+    go there, and it is the nearest object to remove again)."""
+    things = np.concatenate([snap["robots"], snap["packages"], snap["trash"]])
+    for x in np.linspace(-40, 40, 9):
+        for y in np.linspace(-40, 40, 9):
+            if np.min(np.linalg.norm(things - [x, y], axis=1)) > 4:
+                return float(x), float(y)
+    raise AssertionError("no clear spot on the floor")
+
+
+def refused(d: Dashboard, name: str, **args) -> str:
+    with pytest.raises(UserError) as err:
+        d._apply(Command(name, None, args))
+    return str(err.value)
+
+
+def test_starts_training_the_default_on_a_local_port(dash):
+    assert dash.url.startswith("http://127.0.0.1:") and dash.server.get_host() == "127.0.0.1"
+    s = dash.describe()
+    assert s["state"]["mode"] == "shared" and s["live_robots"] == 4 and s["layout_walls"] == 4
+    assert s["trainers"]["shared"]["running"] and s["scene_frames"] > 0
+
+
+def test_bad_input_is_refused_and_changes_nothing(dash):
+    before = dash.describe()
+    for bad in (0, 17, 2.5, "many", float("nan")):
+        assert "team size must be a whole number from 1 to 16" in refused(dash, "team_size", value=bad)
+    assert "outside the floor" in refused(dash, "click", origin=(70.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
+    # (49.6, 0) is inside the east outer wall (1 unit thick, centred on x = 50)
+    assert "wall" in refused(dash, "click", origin=(49.6, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
+    assert "does not point at the floor" in refused(dash, "click", origin=(0, 0, 80.0), direction=(0, 0.1, 1.0))
+    assert "unknown layout" in refused(dash, "layout", value="castle")
+    assert "unknown mode" in refused(dash, "mode", value="telepathy")
+    # The same requests through the queue, as the GUI sends them: survived, nothing changed.
+    dash.submit("team_size", value=40)
+    dash.submit("click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, 1.0))
+    dash.submit("no_such_command")
+    settle(dash)
+    after = dash.describe()
+    assert after["state"] == before["state"] and after["live_robots"] == before["live_robots"]
+    assert after["errors"] == [] and dash._thread.is_alive()
+
+
+def test_click_places_and_removes_items_where_clicked(dash):
+    dash.submit("tool", value="package")
+    dash.submit("click", origin=(10.0, -20.0, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    pk = dash.describe()["live_packages"]
+    assert np.min(np.linalg.norm(pk - [10.0, -20.0], axis=1)) < 1e-6
+    dash.submit("tool", value="trash")
+    dash.submit("click", origin=(-15.0, 5.0, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    assert np.min(np.linalg.norm(dash.describe()["live_trash"] - [-15.0, 5.0], axis=1)) < 1e-6
+    dash.submit("tool", value="robot")
+    n = dash.live.n_robots
+    spot = clear_spot(dash.live.snapshot())
+    dash.submit("click", origin=(*spot, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    assert dash.live.n_robots == n + 1, dash.notices[-3:]
+    dash.submit("tool", value="remove")
+    dash.submit("click", origin=(*spot, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    assert dash.live.n_robots == n
+    dash.submit("respawn")
+    settle(dash)
+    assert not (np.linalg.norm(dash.describe()["live_packages"] - [10.0, -20.0], axis=1) < 1e-6).any()
+    run = Path(dash.trainers.info["shared"].run_path)
+    events = wait_for(lambda: [json.loads(l) for l in (run / "events.jsonl").read_text().splitlines()]
+                      if (run / "events.jsonl").is_file() else None, what="events.jsonl")
+    kinds = [(e["kind"], e.get("object")) for e in events]
+    assert ("place", "package") in kinds and ("remove", "robot") in kinds and ("respawn_items", None) in kinds
+
+
+def test_team_size_layout_and_mode_act_live_and_are_recorded(dash):
+    dash.submit("team_size", value=6)
+    dash.submit("layout", value="simple_walls")
+    settle(dash)
+    s = dash.describe()
+    assert s["state"]["team_size"] == 6 and s["live_robots"] == 6 and s["layout_walls"] == 6
+    wait_for(lambda: dash.trainers.info["shared"].status.get("team_size") == 6
+             and dash.trainers.info["shared"].status.get("layout") == "simple_walls", what="the trainer to follow")
+
+    # Switching mode: same world on screen, other policy; the new mode trains, the old one waits.
+    robots = dash.live.snapshot()["robots"]
+    dash.submit("mode", value="local")
+    settle(dash)
+    assert dash.live.mode == "local" and dash.live.n_robots == 6
+    assert np.abs(dash.live.snapshot()["robots"] - robots).max() < 5.0  # moved on, not re-spawned
+    wait_for(lambda: dash.trainers.info["local"].status.get("running"), what="the Local trainer to start")
+    wait_for(lambda: dash.trainers.info["local"].status.get("team_size") == 6, what="Local to start with 6")
+    wait_for(lambda: not dash.trainers.info["shared"].status.get("running"), what="ISM-Shared to wait")
+    shared_steps = dash.trainers.info["shared"].status["steps"]
+    wait_for(lambda: "local" in dash.live.weights_step, what="Local weights in the live world")
+    dash.submit("mode", value="shared")
+    settle(dash)
+    wait_for(lambda: dash.trainers.info["shared"].status.get("running"), what="ISM-Shared to resume")
+    wait_for(lambda: dash.trainers.info["shared"].status["steps"] > shared_steps, what="ISM-Shared to go on")
+    # It kept its progress: the run folder and the step count are the same ones.
+    run = Path(dash.trainers.info["shared"].run_path)
+    events = [json.loads(l) for l in (run / "events.jsonl").read_text().splitlines()]
+    kinds = [e["kind"] for e in events]
+    assert {"team_size", "layout", "mode"} <= set(kinds)
+    mode_events = [e for e in events if e["kind"] == "mode"]
+    assert mode_events[-2]["shown"] == "local" and mode_events[-1]["shown"] == "shared"
+    assert all(e["step"] <= dash.trainers.info["shared"].status["steps"] for e in events)
+
+
+def test_metrics_reach_the_history_and_export(dash):
+    wait_for(lambda: dash.history.modes["shared"].rows, what="metrics rows")
+    dash.submit("export")
+    folder = wait_for(lambda: dash.last_export, what="the export")
+    assert sorted(p.name for p in folder.iterdir()) == ["curves.png", "metrics.csv", "summary.json", "summary.md"]
+    assert folder.parent == Path(dash.trainers.info["shared"].run_path)

@@ -1,0 +1,100 @@
+"""The per-mode trainer process, driven through its queues like the dashboard does:
+real training (tiny config), weights and metrics out, live changes in, and the run
+folder written so the ordinary commands can use it."""
+
+import json
+import time
+from pathlib import Path
+
+from ism_lab.config import load_experiment
+from ism_lab.dashboard.trainer_process import TrainerProcess
+from ism_lab.runs import RunDir
+from tests.dashboard_helpers import wait_for, write_tiny_experiment
+
+
+class Inbox:
+    """Everything a trainer sent, in arrival order."""
+
+    def __init__(self, proc: TrainerProcess):
+        self.proc, self.log = proc, []
+
+    def mark(self) -> int:
+        self.log += self.proc.poll()
+        return len(self.log)
+
+    def wait(self, kind, pred=lambda m: True, since: int = 0, timeout=60.0):
+        """The first `kind` message at or after position `since` that satisfies pred."""
+        def found():
+            self.mark()
+            for k, m in self.log[since:]:
+                assert k != "error", m
+                if k == kind and pred(m):
+                    return m
+            return None
+        return wait_for(found, timeout, what=f"a {kind!r} message")
+
+
+def test_trainer_process_trains_and_takes_live_changes(tmp_path):
+    exp = load_experiment(write_tiny_experiment(tmp_path), overrides={"mode": "global"})
+    proc = TrainerProcess("global", {"experiment": exp.model_dump(mode="json"), "runs_root": str(tmp_path / "runs"),
+                                     "weights_every_s": 0.0, "running": True})
+    box = Inbox(proc)
+    try:
+        ready = box.wait("ready")
+        run = Path(ready["run_path"])
+        assert run.parent == tmp_path / "runs" and run.name.startswith("global_open_")
+
+        # The trainer never loads the GUI stack.
+        proc.send("probe")
+        probe = box.wait("probe")
+        assert "viser" not in probe["modules"] and "torch" in probe["modules"]
+
+        row = box.wait("metrics")["row"]
+        assert row["steps"] >= 512 and "avg_reward" in row
+        w = box.wait("weights", lambda m: m["steps"] > 0)
+        assert w["spec"]["obs_dim"] == 808 and w["state"]["actor_head.weight"].shape == (11, 32)
+
+        # A live change is applied between updates and recorded with its step.
+        proc.send("configure", team_size=6)
+        proc.send("event", kind="team_size", value=6)
+        changed = box.wait("status", lambda m: m["team_size"] == 6)
+        box.wait("status", lambda m: m["steps"] >= changed["steps"] + 768, since=box.mark())  # 6 x 4 x 32
+        events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+        assert events[-1]["kind"] == "team_size" and events[-1]["value"] == 6 and events[-1]["step"] >= 512
+        assert RunDir(run.name, root=run.parent).read_config()["world"]["n_robots"] == 6
+
+        # Pause really stops the steps.
+        proc.send("pause")
+        paused = box.wait("status", lambda m: not m["running"], since=box.mark())
+        time.sleep(1.0)
+        later = box.wait("status", since=box.mark())
+        assert later["steps"] == paused["steps"] and not later["running"]
+
+        at = box.mark()
+        proc.send("save", client=7)
+        saved = box.wait("checkpoints", lambda m: m["saved"], since=at)
+        assert Path(saved["saved"]).is_file() and saved["saved"] in saved["items"]
+        assert box.wait("notice", since=at)["client"] == 7
+
+        at = box.mark()
+        proc.send("new_run", seed=3)
+        fresh = box.wait("status", lambda m: m["run"] != run.name, since=at)
+        assert fresh["steps"] == 0 and box.wait("history", since=at)["rows"] == []
+
+        # Loading the saved checkpoint resumes the first run at its step.
+        at = box.mark()
+        proc.send("load", path=saved["saved"])
+        back = box.wait("status", lambda m: m["run"] == run.name, since=at)
+        assert back["steps"] == paused["steps"]
+        assert len(box.wait("history", since=at)["rows"]) >= 1
+
+        at = box.mark()
+        proc.send("load", path=str(tmp_path / "nope.pt"), client=1)
+        assert box.wait("notice", lambda m: m.get("error"), since=at)["text"].startswith("checkpoint not found")
+        assert proc.alive
+    finally:
+        proc.stop()
+    assert not proc.alive
+    # Stopping keeps what was learned, as `ism-lab train` does on Ctrl+C.
+    second = RunDir(run.name, root=run.parent)
+    assert second.checkpoints() and second.read_summary()["status"] == "stopped"

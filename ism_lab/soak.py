@@ -169,7 +169,8 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
     if runs_dir is None:
         tmp = tempfile.mkdtemp(prefix="ism-lab-soak-")
         runs_dir = tmp
-    overrides = {"runs_dir": runs_dir}
+    # Training must outlast the soak: no finishing at the config's target steps.
+    overrides = {"runs_dir": runs_dir, "target_steps": 10**12}
     if experiment:
         overrides["experiment"] = experiment
     cfg = load_dashboard_config(config, overrides)

@@ -143,3 +143,7 @@ def test_metrics_reach_the_history_and_export(dash):
     folder = wait_for(lambda: dash.last_export, what="the export")
     assert sorted(p.name for p in folder.iterdir()) == ["curves.png", "metrics.csv", "summary.json", "summary.md"]
     assert folder.parent == Path(dash.trainers.info["shared"].run_path)
+    # The views refreshed with real metrics (plots, status, heatmaps) without a single error.
+    updates = dash.plots.updates
+    wait_for(lambda: dash.plots.updates > updates + 1, what="plot refreshes")
+    assert dash.describe()["errors"] == [] and "steps/s" in dash.panels.status.content

@@ -14,7 +14,7 @@ from ism_lab.dashboard.export import FILES, export_summary
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.ism_panel import CELL_PX, GAP_PX, heatmap_strip
 from ism_lab.dashboard.plots import resample
-from ism_lab.dashboard.server import floor_point
+from ism_lab.dashboard.actions import floor_point
 from ism_lab.dashboard.settings import load_dashboard_config
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.errors import ConfigError, UserError
@@ -63,6 +63,17 @@ def test_resample_leaves_gaps_outside_a_curve():
     y = resample(np.array([0.0, 50.0]), np.array([1.0, 2.0]), grid)
     assert np.allclose(y[:6], np.linspace(1, 2, 6)) and np.isnan(y[6:]).all()
     assert np.isnan(resample(np.zeros(0), np.zeros(0), grid)).all()
+
+
+def test_chart_ranges_are_explicit_round_and_ignore_gaps():
+    from ism_lab.dashboard.plots import _range
+
+    y = _range([np.array([-10.5, np.nan, -1.0]), np.array([np.nan])])
+    assert y["auto"] is False and y["range"] == (-12.5, 0.0)
+    assert _range([np.array([0.0, 327_680.0])], pad=False)["range"] == (0.0, 500_000.0)
+    lo, hi = _range([np.array([3.0])])["range"]
+    assert lo < 3.0 < hi
+    assert _range([np.array([np.nan])])["range"] == (0.0, 1.0)
 
 
 def test_status_line_reports_progress_and_eta():

@@ -69,29 +69,41 @@ class Plots:
             grid = np.linspace(0.0, top, RESAMPLE)
             data = (grid,) + tuple(resample(*curves[m], grid) for m in self.modes)
             self.reward.data = data
-            self.reward.scales = {"x": _X, "y": _range(data[1:])}
+            self.reward.scales = {"x": _range([grid], pad=False), "y": _range(data[1:])}
         data = _aligned(items)
         self.items.data = data
-        self.items.scales = {"x": _X, "y": _range(data[1:])}
+        self.items.scales = {"x": _range(data[:1], pad=False), "y": _range(data[1:])}
         data = _aligned(losses)
         self.losses.data = data
-        self.losses.scales = {"x": _X, "y": _range(data[1:3]), "v": _range(data[3:])}
+        self.losses.scales = {"x": _range(data[:1], pad=False), "y": _range(data[1:3]), "v": _range(data[3:])}
         self.updates += 1
 
 
-_X = uplot.Scale(time=False)
+def _range(series, pad: bool = True) -> uplot.Scale:
+    """An explicit, rounded range from the finite values.
 
-
-def _range(series) -> uplot.Scale:
-    """An explicit y range from the finite values: uPlot's auto-range turns into NaN
-    (an empty chart) as soon as one value is NaN, and NaN is how gaps reach it."""
+    Explicit, because uPlot's own auto-ranging goes wrong here: a NaN (how gaps reach
+    it) turns a y range into NaN, and a chart created empty never re-ranges its x axis
+    when data arrives (viser 1.1.1). Rounded to "nice" steps, because the browser
+    rebuilds a chart whenever its scales change: this way that happens only when a
+    curve crosses a step, not on every refresh. `pad=False` (steps): start at 0."""
     vals = np.concatenate([np.asarray(v, np.float64).ravel() for v in series]) if len(series) else np.zeros(0)
     vals = vals[np.isfinite(vals)]
     if vals.size == 0:
-        return uplot.Scale(auto=False, range=(0.0, 1.0))
+        return uplot.Scale(time=False, auto=False, range=(0.0, 1.0))
     lo, hi = float(vals.min()), float(vals.max())
-    pad = max((hi - lo) * 0.08, abs(hi) * 0.05, 1e-3)
-    return uplot.Scale(auto=False, range=(lo - pad, hi + pad))
+    if not pad:
+        return uplot.Scale(time=False, auto=False, range=(min(lo, 0.0), _nice(max(hi, 1.0))))
+    step = _nice(max(hi - lo, abs(hi) * 0.1, 1e-3) / 4)
+    # at least a quarter step of room on each side, so no curve runs along the border
+    return uplot.Scale(time=False, auto=False, range=(float(np.floor(lo / step - 0.25) * step),
+                                                       float(np.ceil(hi / step + 0.25) * step)))
+
+
+def _nice(x: float) -> float:
+    """The smallest of 1, 2, 2.5, 5 (times a power of ten) that is >= x."""
+    p = 10.0 ** np.floor(np.log10(x))
+    return float(next(m * p for m in (1, 2, 2.5, 5, 10) if m * p >= x * (1 - 1e-12)))
 
 
 def _aligned(series: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:

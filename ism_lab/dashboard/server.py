@@ -10,7 +10,6 @@ speed, and sends a scene frame; the ISM panel and the plots refresh at lower rat
 
 from __future__ import annotations
 
-import math
 import queue
 import threading
 import time
@@ -23,14 +22,14 @@ import viser
 from viser import _messages as viser_messages  # pinned viser 1.1.1: see the share tunnel below
 
 from ism_lab.config import MODES, load_experiment
-from ism_lab.dashboard import export as export_mod
+from ism_lab.dashboard.actions import Actions
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms
 from ism_lab.dashboard.live_world import LiveWorld
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
 from ism_lab.dashboard.scene import Geometry, SceneView
-from ism_lab.dashboard.settings import MAX_TEAM, MODE_LABELS, DashboardConfig
+from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainers import TrainerPool
 from ism_lab.errors import UserError
@@ -64,7 +63,7 @@ class Command:
     args: dict
 
 
-class Dashboard:
+class Dashboard(Actions):
     def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
                  start_trainers: bool = True) -> None:
         self.cfg = cfg
@@ -162,164 +161,6 @@ class Dashboard:
             raise UserError(f"unknown command {cmd.name!r}")
         handler(cmd.client, **cmd.args)
 
-    def _event(self, modes, **event) -> None:
-        """Record a live change in the run folder(s) with each run's current step (a
-        trainer not started yet has no run to record it in; it starts with the change)."""
-        for mode in modes:
-            proc = self.trainers.procs.get(mode)
-            if proc is not None:
-                proc.send("event", **event)
-
-    def _cmd_mode(self, client, value) -> None:
-        if value not in MODES:
-            raise UserError(f"unknown mode {value!r}; use one of {', '.join(MODES)}")
-        if value == self.state.mode:
-            return
-        previous = self.state.mode
-        self.state.mode = value
-        self.live.set_mode(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
-        self._event(MODES, kind="mode", shown=value, previous=previous)
-        self._show_checkpoints()
-
-    def _cmd_team_size(self, client, value) -> None:
-        try:
-            n = float(value)
-        except (TypeError, ValueError):
-            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}") from None
-        if not math.isfinite(n) or n != int(n) or not 1 <= n <= MAX_TEAM:
-            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}")
-        n = int(n)
-        if n == self.state.team_size and n == self.live.n_robots:
-            return
-        self.live.set_team_size(n)
-        self.state.team_size = n
-        self.trainers.broadcast("configure", team_size=n)
-        self._event(MODES, kind="team_size", value=n)
-
-    def _cmd_layout(self, client, value) -> None:
-        load_layout(value, floor=self.exp.world.floor)  # UserError for an unknown or broken one
-        if value == self.state.layout:
-            return
-        self.live.set_layout(value)
-        self.state.layout = value
-        self.trainers.broadcast("configure", layout=value)
-        self._event(MODES, kind="layout", value=value)
-
-    def _cmd_toggle_pause(self, client) -> None:
-        self._cmd_pause(client, not self.state.paused)
-
-    def _cmd_pause(self, client, value: bool = True) -> None:
-        self.state.paused = bool(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
-        self._event([self.state.mode], kind="pause" if self.state.paused else "resume")
-
-    def _cmd_train_all(self, client, value) -> None:
-        self.state.train_all = bool(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
-
-    def _cmd_speed(self, client, value) -> None:
-        v = float(value)
-        if not 0 < v <= 64:
-            raise UserError(f"watch speed must be between 0 and 64 times real time, got {value!r}")
-        self.state.speed = v
-
-    def _cmd_seed(self, client, value) -> None:
-        try:
-            s = float(value)
-        except (TypeError, ValueError):
-            raise UserError(f"seed must be a whole number >= 0, got {value!r}") from None
-        if not math.isfinite(s) or s != int(s) or s < 0 or s >= 2**31:
-            raise UserError(f"seed must be a whole number from 0 to 2^31-1, got {value!r}")
-        self.state.seed = int(s)
-        self.live.reset(self.state.seed)
-        self._event([self.state.mode], kind="seed", value=self.state.seed)
-
-    def _cmd_new_run(self, client) -> None:
-        self.trainers.send(self.state.mode, "new_run", seed=self.state.seed, client=_cid(client))
-        self.history.replace(self.state.mode, [])
-
-    def _cmd_save(self, client) -> None:
-        self.trainers.send(self.state.mode, "save", client=_cid(client))
-
-    def _cmd_select_checkpoint(self, client, value) -> None:
-        self.state.checkpoint = value
-
-    def _cmd_load(self, client, path: str | None = None) -> None:
-        label = path or self.state.checkpoint
-        full = self.checkpoint_paths[self.state.mode].get(label, label)
-        if not full or not Path(full).is_file():
-            raise UserError("no checkpoint selected: save one first, then pick it in the list")
-        self.trainers.send(self.state.mode, "load", path=full, client=_cid(client))
-
-    def _cmd_tool(self, client, value) -> None:
-        if value not in ("package", "trash", "robot", "remove"):
-            raise UserError(f"unknown tool {value!r}")
-        self.state.tool = value
-
-    def _cmd_overlay(self, client, value) -> None:
-        self.state.overlay = value if value in ("global", "shared") else None
-
-    def _cmd_overlay_layer(self, client, value) -> None:
-        if value not in ("robots", "packages", "trash"):
-            raise UserError(f"unknown ISM layer {value!r}")
-        self.state.overlay_layer = value
-
-    def _cmd_click(self, client, origin, direction, tool: str | None = None) -> None:
-        xy = floor_point(origin, direction)
-        self.last_click = (float(xy[0]), float(xy[1]))
-        tool = tool or self.state.tool
-        h = self.geom.floor / 2
-        if abs(xy[0]) > h or abs(xy[1]) > h:
-            raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
-        if tool == "remove":
-            removed = self.live.remove_nearest(xy)
-            if removed is None:
-                raise UserError("nothing to remove")
-            self._event([self.state.mode], kind="remove", object=removed[0], x=round(xy[0], 2), y=round(xy[1], 2))
-            return
-        if tool == "robot" and self.live.n_robots >= MAX_TEAM:
-            raise UserError(f"the live world already has {MAX_TEAM} robots (the most the dashboard runs)")
-        self.live.place(tool, xy)
-        self._event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2), y=round(xy[1], 2))
-
-    def _cmd_respawn(self, client) -> None:
-        self.live.respawn_items()
-        self._event([self.state.mode], kind="respawn_items")
-
-    def _cmd_export(self, client) -> None:
-        info = self.trainers.info[self.state.mode]
-        if not info.run_path:
-            raise UserError("the trainer of this mode has not started its run yet; try again in a moment")
-        snap = self.live.snapshot()
-        args = dict(run_name=info.run, run_path=Path(info.run_path), history=self.history,
-                    settings={k: v for k, v in asdict(self.state).items()}, selected=self.state.mode,
-                    live={"robots": len(snap["robots"]), "packages": len(snap["packages"]),
-                          "trash": len(snap["trash"])},
-                    runs_by_mode={m: self.trainers.info[m].run for m in MODES})
-        # Matplotlib takes a second or so: off the loop thread, so the scene keeps moving.
-        threading.Thread(target=self._export, args=(client, args), daemon=True).start()
-
-    def _export(self, client, args: dict) -> None:
-        try:
-            folder, data = export_mod.export_summary(**args)
-        except Exception as exc:  # noqa: BLE001
-            self.notify(client, f"export failed: {exc}", error=True)
-            return
-        self.last_export = folder
-        self.submit("_exported", None, folder=str(folder))
-        name = f"{args['run_name']}_summary.zip"
-        targets = [client] if client is not None else list(self.server.get_clients().values())
-        for c in targets:
-            try:
-                c.send_file_download(name, data, save_immediately=True)
-            except Exception:  # noqa: BLE001 - the browser left meanwhile
-                pass
-        self.notify(client, f"Wrote {len(export_mod.FILES)} files to {folder}", title="Exported")
-
-    def _cmd__exported(self, client, folder: str) -> None:
-        self.panels.export_info.content = f"Last export: `{folder}`"
-
     # -- trainer messages -------------------------------------------------------------------
     def _on_trainer(self, mode: str, kind: str, msg: dict) -> None:
         info = self.trainers.info[mode]
@@ -380,21 +221,31 @@ class Dashboard:
                 if steps:
                     self.live.step(steps)
                     owed -= steps
-                if t0 >= next_ism:
-                    self.isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
-                                             sensing=self.geom.sensing)
-                    self.ism_panel.update(self.isms)
-                    next_ism = t0 + 1.0 / self.cfg.ism_hz
-                self._draw(alpha=owed)
-                if t0 >= next_plot:
-                    self.plots.update(self.history, self.state.mode)
-                    self._update_status()
-                    next_plot = t0 + 1.0 / self.cfg.plot_hz
             except Exception as exc:  # noqa: BLE001 - the server must survive a bug in one frame
                 self._error(f"{type(exc).__name__}: {exc}")
                 time.sleep(0.2)
+            # Each view on its own: a failing panel must not freeze the scene or the others.
+            if t0 >= next_ism:
+                self._guarded(self._update_isms)
+                next_ism = t0 + 1.0 / self.cfg.ism_hz
+            self._guarded(self._draw, owed)
+            if t0 >= next_plot:
+                self._guarded(self.plots.update, self.history, self.state.mode)
+                self._guarded(self._update_status)
+                next_plot = t0 + 1.0 / self.cfg.plot_hz
             self.ticks += 1
             time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+
+    def _guarded(self, fn, *args) -> None:
+        try:
+            fn(*args)
+        except Exception as exc:  # noqa: BLE001
+            self._error(f"{getattr(fn, '__name__', fn)}: {type(exc).__name__}: {exc}")
+
+    def _update_isms(self) -> None:
+        self.isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
+                                 sensing=self.geom.sensing)
+        self.ism_panel.update(self.isms)
 
     def _error(self, text: str) -> None:
         """An unexpected exception: printed once per distinct message, kept (the last
@@ -460,16 +311,3 @@ class Dashboard:
                 "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
                 "notices": list(self.notices)}
-
-
-def floor_point(origin, direction) -> np.ndarray:
-    """Where a click's ray meets the floor plane z = 0: o + (-o_z / d_z) d."""
-    o = np.asarray(origin, np.float64)
-    d = np.asarray(direction, np.float64)
-    if d[2] >= -1e-9:
-        raise UserError("that click does not point at the floor (turn the camera towards the floor)")
-    return (o + (-o[2] / d[2]) * d)[:2]
-
-
-def _cid(client) -> int | None:
-    return None if client is None else client.client_id

@@ -13,8 +13,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab
-from tests.dashboard_helpers import wait_for
+pytest.importorskip("playwright.sync_api")
+from playwright.sync_api import Error as PlaywrightError  # noqa: E402
+
+from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab  # noqa: E402
+from tests.dashboard_helpers import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
 
@@ -86,6 +89,27 @@ def test_floor_click_places_a_package_where_clicked(page, dash):
     assert y3 > 50
     page.get_by_text("is outside the floor").first.wait_for()
     assert len(dash.live.snapshot()["packages"]) <= n
+
+
+def test_plots_draw_the_reward_curve(page, dash):
+    wait_for(lambda: dash.history.modes["shared"].series("avg_reward")[0].size >= 2, timeout=120,
+             what="two average-reward points (robot-episodes ending)")
+    tab(page, "Plots")
+    chart = page.locator(".uplot").first  # the reward chart, built first
+    chart.get_by_text("Average reward vs steps (Fig. 3)").wait_for()
+    page.wait_for_timeout(1500)  # a plot refresh (2 Hz) after the tab is shown
+
+    def shared_line_pixels():
+        try:
+            shot = chart.screenshot()
+        except PlaywrightError:  # the browser rebuilds a chart when its axes change
+            return 0
+        img = np.asarray(Image.open(io.BytesIO(shot)).convert("RGB")).astype(int)
+        # ISM-Shared's colour, #d62728 (the legend's marker is a few pixels of it too)
+        return int((np.abs(img - [214, 39, 40]).sum(-1) < 60).sum())
+
+    # the legend marker alone is about 50 such pixels; a drawn curve adds well over 100
+    wait_for(lambda: shared_line_pixels() > 120, timeout=30, what="the ISM-Shared curve on the chart")
 
 
 def test_export_writes_the_files_and_downloads_them(page, dash):

@@ -1,6 +1,7 @@
 """Shared by the dashboard tests: a tiny experiment (updates of 512 agent steps, a
-small network) so real trainer processes produce metrics, weights and checkpoints in
-seconds, and a dashboard config pointing at it with runs in a temporary folder."""
+small network, short episodes) so real trainer processes produce metrics, weights and
+checkpoints in seconds, and a dashboard config pointing at it with runs in a
+temporary folder."""
 
 from __future__ import annotations
 
@@ -17,8 +18,10 @@ TINY_PPO = {"buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs":
 
 def write_tiny_experiment(folder: Path) -> Path:
     path = Path(folder) / "tiny_experiment.yaml"
+    # Short episodes (200 decisions, not 1000) so robot-episodes end, and average
+    # rewards appear, within seconds.
     path.write_text(yaml.safe_dump({"name": "dashboard-test", "layout": "open", "mode": "shared", "seed": 0,
-                                    "world": {}, "ism": {}, "ppo": TINY_PPO}))
+                                    "world": {"episode_length": 200}, "ism": {}, "ppo": TINY_PPO}))
     return path
 
 

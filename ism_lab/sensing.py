@@ -63,7 +63,7 @@ class LocalGridSensor:
     def grid(self, robots, headings, frozen, packages, package_active, trash, trash_active):
         """Returns (grid (E, N, 5*C*C) float32, packages_seen (E, N, P), trash_seen (E, N, T))."""
         E, N = headings.shape
-        P, T = packages.shape[1], trash.shape[1]
+        P = packages.shape[1]
         CC = self.cells * self.cells
         per_robot = len(CHANNELS) * CC
 

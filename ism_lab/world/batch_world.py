@@ -41,6 +41,15 @@ def _action_signs(actions: np.ndarray):
     return sign[actions[..., 0]], sign[actions[..., 1]], sign[actions[..., 2]], actions[..., 3] == 1
 
 
+def _nearest_per_item(e: np.ndarray, k: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Indices into the (world e, item k, distance d) claims that win: per item, the
+    claim with the smallest distance."""
+    order = np.lexsort((d, k, e))
+    key = e[order] * (int(k.max(initial=0)) + 1) + k[order]
+    _, first = np.unique(key, return_index=True)
+    return order[first]
+
+
 class BatchWorld:
     def __init__(self, cfg: WorldConfig, layout: Layout, n_envs: int, n_robots: int, seed: int = 0):
         if n_envs < 1:
@@ -151,7 +160,6 @@ class BatchWorld:
     # ----- one decision ------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepEvents:
         cfg = self.cfg
-        E, N = self.n_envs, self.n_robots
         frozen = self.frozen_left > 0
         fwd, side, rot, fire = _action_signs(actions)
         fire &= ~frozen
@@ -235,11 +243,7 @@ class BatchWorld:
         if not hit.any():
             return counts
         e, n, k, d = e[hit], n[hit], k[hit], d2[e[hit], n[hit], k[hit]]
-        # One item, several robots touching it: the nearest robot takes it.
-        order = np.lexsort((d, k, e))
-        key = e[order] * (slots.pos.shape[1] + 1) + k[order]
-        _, first = np.unique(key, return_index=True)
-        win = order[first]
+        win = _nearest_per_item(e, k, d)  # one item, several robots touching it: the nearest takes it
         np.add.at(counts, (e[win], n[win]), 1.0)
         taken = np.zeros(slots.alive.shape, dtype=bool)
         taken[e[win], k[win]] = True
@@ -254,10 +258,7 @@ class BatchWorld:
         if len(e_idx) == 0:
             return counts
         t_idx = target[e_idx, i_idx]
-        order = np.lexsort((dist[e_idx, i_idx], t_idx, e_idx))
-        key = e_idx[order] * (self.trash.pos.shape[1] + 1) + t_idx[order]
-        _, first = np.unique(key, return_index=True)
-        win = order[first]
+        win = _nearest_per_item(e_idx, t_idx, dist[e_idx, i_idx])
         counts[e_idx[win], i_idx[win]] = 1.0
         taken = np.zeros(self.trash.alive.shape, dtype=bool)
         taken[e_idx[win], t_idx[win]] = True

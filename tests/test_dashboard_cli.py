@@ -60,3 +60,49 @@ def test_serve_prints_its_url_serves_the_gui_and_stops_on_sigterm(tmp_path):
     assert "stopping" in out
     run = next((tmp_path / "runs").glob("shared_open_*"))
     assert list((run / "checkpoints").glob("ckpt_*.pt")) and "stopped" in (run / "summary.json").read_text()
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for p in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                    kids.append(int(p))
+        except (OSError, ValueError, IndexError):
+            continue
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(tmp_path):
+    """kill -9 of `ism-lab serve` leaves no orphan trainer burning the CPU: the trainer
+    notices, saves and exits; the run can be resumed from what it saved."""
+    cfg = tmp_path / "dashboard.yaml"
+    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
+                                   "runs_dir": str(tmp_path / "runs")}))
+    proc = subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
+                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120,
+                 what="training to run")
+        # the trainer is the server's child that is in a session of its own
+        trainer = wait_for(lambda: [k for k in _children(proc.pid) if os.getsid(k) == k], what="the trainer")[0]
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(30)
+    try:
+        wait_for(lambda: not _alive(trainer), timeout=60, what="the orphaned trainer to exit")
+    finally:
+        if _alive(trainer):
+            os.kill(trainer, signal.SIGKILL)
+    run = next((tmp_path / "runs").glob("shared_open_*"))
+    assert list((run / "checkpoints").glob("ckpt_*.pt"))
+    assert "stopped" in (run / "summary.json").read_text()

@@ -24,7 +24,18 @@ STATUS_EVERY_S = 0.5
 # ----------------------------------------------------------------------------- child side
 
 def _child(spec: dict, commands, messages) -> None:
+    import os
     import sys
+
+    # A session of its own. The terminal's Ctrl+C then reaches only the server, which
+    # stops us cleanly (a checkpoint, not a KeyboardInterrupt mid-write). And where the
+    # kernel shares CPU time between sessions (autogroup, on by default in desktop Linux)
+    # the trainer gets a share of its own instead of half of the terminal's: with a
+    # software-rendered browser on the same two cores that lifted training from 70% to
+    # about 80% of headless (tests/browser/measure_dashboard.py).
+    parent = os.getppid()
+    if hasattr(os, "setsid"):
+        os.setsid()
 
     import torch
 
@@ -130,6 +141,8 @@ def _child(spec: dict, commands, messages) -> None:
                 except queue.Empty:
                     item = None
             if not alive:
+                break
+            if os.getppid() != parent:  # the server died without stopping us (kill -9)
                 break
             now = time.monotonic()
             if running and not session.completed:

@@ -155,7 +155,7 @@ class WireClient:
         self._thread.join(5)
 
 
-def measure(window: float, rounds: int, nice: int, wire: bool = False) -> list[dict]:
+def measure(window: float, rounds: int, nice: int, wire: bool = False, overrides: dict | None = None) -> list[dict]:
     from playwright.sync_api import sync_playwright
 
     from ism_lab.dashboard.server import Dashboard
@@ -163,7 +163,7 @@ def measure(window: float, rounds: int, nice: int, wire: bool = False) -> list[d
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
-        dash = Dashboard(load_dashboard_config(overrides={"runs_dir": tmp}), port=free_port()).start()
+        dash = Dashboard(load_dashboard_config(overrides={"runs_dir": tmp, **(overrides or {})}), port=free_port()).start()
         chromium = p.chromium.launch(executable_path=chromium_path(nice), args=CHROMIUM_ARGS)
         try:
             status = lambda: dict(dash.trainers.info["shared"].status)
@@ -229,11 +229,15 @@ def main() -> None:
     ap.add_argument("--no-bench", action="store_true", help="skip the headless reference runs")
     ap.add_argument("--wire-client", action="store_true",
                     help="connect a non-rendering websocket client instead of Chromium (a remote browser)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a dashboard setting (static_configs/dashboard.yaml), e.g. scene_hz=20")
     args = ap.parse_args()
+    from ism_lab.config import parse_set_option
+    overrides = parse_set_option(args.set)
     before = None if args.no_bench else bench(args.window)
     if before:
         print(f"headless bench train: {before:.0f} agent steps/s", flush=True)
-    rows = measure(args.window, args.rounds, args.nice_browser, args.wire_client)
+    rows = measure(args.window, args.rounds, args.nice_browser, args.wire_client, overrides)
     after = None if args.no_bench else bench(args.window)
     if after:
         print(f"headless bench train again: {after:.0f} agent steps/s", flush=True)

@@ -29,7 +29,12 @@ STALL_S = 90.0  # training that adds no step for this long has stalled
 def rss_mb(pid: int) -> float:
     """Resident memory (MB) of a process and its descendants, from /proc, leaving out the
     browser side (Playwright's driver and Chromium): the soak measures the server."""
-    total, seen, todo = 0.0, set(), [pid]
+    return sum(memory_by_process(pid).values())
+
+
+def memory_by_process(pid: int) -> dict[int, float]:
+    """{pid: resident MB} of a process and its descendants, browsers left out."""
+    out, seen, todo = {}, set(), [pid]
     while todo:
         p = todo.pop()
         if p in seen:
@@ -41,12 +46,12 @@ def rss_mb(pid: int) -> float:
                 continue
             for line in Path(f"/proc/{p}/status").read_text().splitlines():
                 if line.startswith("VmRSS:"):
-                    total += int(line.split()[1]) / 1024
+                    out[p] = int(line.split()[1]) / 1024
             for task in Path(f"/proc/{p}/task").iterdir():
                 todo.extend(int(k) for k in (task / "children").read_text().split())
         except (FileNotFoundError, ProcessLookupError, PermissionError):
             continue
-    return total
+    return out
 
 
 def _free_port() -> int:
@@ -72,7 +77,7 @@ class SoakReport:
     server_errors: list = field(default_factory=list)
     client_errors: list = field(default_factory=list)     # errors in the pages' JavaScript
     client_timeouts: list = field(default_factory=list)   # a GUI action that took > 30 s (a loaded machine)
-    samples: list = field(default_factory=list)  # (elapsed s, memory MB, trainer steps)
+    samples: list = field(default_factory=list)  # (elapsed s, memory MB, of it the server's MB, trainer steps)
 
     @property
     def ok(self) -> bool:
@@ -120,8 +125,10 @@ class _Clients:
             box.press("Enter")
         elif choice == 1:
             self._select(page, "Watch speed", self.rng.choice(["1x", "2x", "4x"]))
-        elif choice == 2:
+        elif choice == 2:  # the button lives in the World tab; come back to Train after
+            page.get_by_role("tab", name="World").click()
             page.get_by_role("button", name="Respawn all items").click()
+            page.get_by_role("tab", name="Train").click()
         elif choice == 3:
             self._select(page, "Layout", self.rng.choice(["open", "simple walls", "office"]))
         else:
@@ -148,7 +155,7 @@ class _Clients:
 
 
 def run_soak(seconds: float, clients: int = 3, config: str | None = None, experiment: str | None = None,
-             hold_s: float = 20.0, warmup_s: float = 30.0, sample_s: float = 10.0, seed: int = 0,
+             hold_s: float = 20.0, warmup_s: float = 120.0, sample_s: float = 10.0, seed: int = 0,
              runs_dir: str | None = None, log=print) -> SoakReport:
     try:
         from playwright.sync_api import Error as PlaywrightError
@@ -187,9 +194,12 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
             pool = _Clients(browser, dash.url, rng, report)
-            # Warm-up: one client, training starts; memory is measured from here on.
+            # Warm-up: one client, training starts and every code path runs once (updates,
+            # metrics rows, a checkpoint); memory growth is measured from its end.
             page = pool.connect()
-            while time.monotonic() - start < warmup_s:
+            while time.monotonic() - start < warmup_s or steps() == 0:
+                if time.monotonic() - start > warmup_s + 600:
+                    raise UserError("the soak's trainer made no step in 10 minutes")
                 time.sleep(1.0)
             report.memory_start_mb = report.memory_max_mb = rss_mb(os.getpid())
             report.steps_start = last_steps = steps()
@@ -216,11 +226,14 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
                     last_steps, last_progress = s, now
                 report.longest_stall_s = max(report.longest_stall_s, now - last_progress)
                 if now - t_sample >= sample_s:
-                    mem = rss_mb(os.getpid())
+                    parts = memory_by_process(os.getpid())
+                    mem = sum(parts.values())
+                    server = parts.get(os.getpid(), 0.0)
                     report.memory_max_mb = max(report.memory_max_mb, mem)
-                    report.samples.append((round(now - start, 1), round(mem, 1), s))
+                    report.samples.append((round(now - start, 1), round(mem, 1), round(server, 1), s))
                     t_sample = now
-                    log(f"  +{now - start:5.0f} s  memory {mem:6.0f} MB  steps {s:,}  clients {len(pool.open)}")
+                    log(f"  +{now - start:5.0f} s  memory {mem:6.0f} MB (server {server:.0f}, trainers "
+                        f"{mem - server:.0f})  steps {s:,}  clients {len(pool.open)}")
             pool.close_all()
             browser.close()
         report.memory_end_mb = rss_mb(os.getpid())

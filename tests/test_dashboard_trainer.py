@@ -98,3 +98,23 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
     # Stopping keeps what was learned, as `ism-lab train` does on Ctrl+C.
     second = RunDir(run.name, root=run.parent)
     assert second.checkpoints() and second.read_summary()["status"] == "stopped"
+
+
+def test_live_changes_free_the_old_worlds_at_once(tmp_path):
+    """Hours of team-size and layout changes must not pile up old worlds: each rebuild
+    frees the previous batch right away, down to its pymunk bodies (they sit in
+    reference cycles that Python's collector would reach only much later; the soak
+    measured 110 MB of trainer growth over 40 changes before this)."""
+    import weakref
+
+    from ism_lab.dashboard.training_session import TrainingSession
+
+    session = TrainingSession(load_experiment(write_tiny_experiment(tmp_path)), tmp_path / "runs")
+    session.update()
+    for change in ({"team_size": 3}, {"layout": "office"}, {"team_size": 6, "layout": "simple_walls"}):
+        old = [weakref.ref(x) for x in (session.env, session.buf, session.env.world.physics.bodies[0][0])]
+        session.configure(**change)
+        assert [r() for r in old] == [None, None, None], change
+        session.update()
+    assert (session.cfg.world.n_robots, session.cfg.layout) == (6, "simple_walls")
+    session.close("stopped")

@@ -21,6 +21,7 @@ import torch
 
 from ism_lab.config import ExperimentConfig
 from ism_lab.errors import UserError
+from ism_lab.memory import release_memory
 from ism_lab.rl import ppo
 from ism_lab.rl.networks import ActorCritic
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
@@ -59,6 +60,9 @@ class TrainingSession:
         """Worlds, collector and buffer for the current team and layout; keeps the network.
         The batch keeps about `buffer_size` agent steps per update whatever the team."""
         n_robots = self.cfg.world.n_robots
+        if getattr(self, "env", None) is not None:  # a live change: drop the old worlds first
+            self.env = self.collector = self.buf = None
+            release_memory()
         self.n_envs = self.pc.envs_for(n_robots)
         self.env = ppo.make_env(self.cfg, self.n_envs, ppo.env_seed(self.cfg.seed, self.counters.steps))
         if self.net is None:

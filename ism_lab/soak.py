@@ -4,7 +4,8 @@ its trainer processes, errors, and whether training ever stalled.
 
 Clients are real headless Chromium pages (Playwright driving Debian's /usr/bin/chromium)
 on 127.0.0.1; each opens the dashboard, does a few things a user does (team size, layout,
-watch speed, respawn, a floor click), holds on a while, and closes.
+watch speed, respawn, a floor click), holds on a while, and closes. A warm-up with the
+same churn comes first; growth is what the memory adds after it.
 Goal over 30 minutes: memory growth under 50 MB, no errors, training never stalls.
 """
 
@@ -14,15 +15,14 @@ import json
 import os
 import random
 import shutil
-import socket
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ism_lab.errors import UserError
+from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, require_playwright_and_chromium
 
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
 STALL_S = 90.0  # training that adds no step for this long has stalled
 
 
@@ -54,12 +54,6 @@ def memory_by_process(pid: int) -> dict[int, float]:
     return out
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @dataclass
 class SoakReport:
     seconds: float = 0.0
@@ -86,8 +80,8 @@ class SoakReport:
     def summary(self) -> str:
         lines = [f"soak: {self.seconds:.0f} s, {self.clients_opened} browser clients opened, "
                  f"{self.clients_closed} closed, {self.actions} actions",
-                 f"memory (server + trainers): {self.memory_start_mb:.0f} MB after warm-up -> "
-                 f"{self.memory_end_mb:.0f} MB at the end (max {self.memory_max_mb:.0f}); "
+                 f"memory (server + trainers, median of a minute): {self.memory_start_mb:.0f} MB after the "
+                 f"warm-up -> {self.memory_end_mb:.0f} MB at the end (max {self.memory_max_mb:.0f}); "
                  f"growth {self.memory_growth_mb:+.1f} MB (goal < 50 MB over 30 min)",
                  f"training: {self.steps_start:,} -> {self.steps_end:,} agent steps; longest gap without "
                  f"progress {self.longest_stall_s:.0f} s ({'STALLED' if self.stalled else 'never stalled'})",
@@ -157,15 +151,10 @@ class _Clients:
 def run_soak(seconds: float, clients: int = 3, config: str | None = None, experiment: str | None = None,
              hold_s: float = 20.0, warmup_s: float = 120.0, sample_s: float = 10.0, seed: int = 0,
              runs_dir: str | None = None, log=print) -> SoakReport:
-    try:
-        from playwright.sync_api import Error as PlaywrightError
-        from playwright.sync_api import TimeoutError as PlaywrightTimeout
-        from playwright.sync_api import sync_playwright
-    except ModuleNotFoundError:
-        raise UserError("the soak drives browsers: pip install playwright (and apt-get install chromium)") from None
-    chromium = shutil.which("chromium") or "/usr/bin/chromium"
-    if not Path(chromium).exists():
-        raise UserError("no Chromium found: apt-get install chromium")
+    require_playwright_and_chromium("the soak")
+    from playwright.sync_api import Error as PlaywrightError
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+    from playwright.sync_api import sync_playwright
     if seconds <= 0 or clients < 1:
         raise UserError("--minutes must be positive and --clients at least 1")
 
@@ -181,7 +170,7 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
     if experiment:
         overrides["experiment"] = experiment
     cfg = load_dashboard_config(config, overrides)
-    dash = Dashboard(cfg, host="127.0.0.1", port=_free_port()).start()
+    dash = Dashboard(cfg, host="127.0.0.1", port=free_port()).start()
     report = SoakReport()
     rng = random.Random(seed)
     mode = cfg.mode
@@ -192,25 +181,19 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
     start = time.monotonic()
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
             pool = _Clients(browser, dash.url, rng, report)
-            # Warm-up: one client, training starts and every code path runs once (updates,
-            # metrics rows, a checkpoint); memory growth is measured from its end.
-            page = pool.connect()
-            while time.monotonic() - start < warmup_s or steps() == 0:
-                if time.monotonic() - start > warmup_s + 600:
-                    raise UserError("the soak's trainer made no step in 10 minutes")
-                time.sleep(1.0)
-            report.memory_start_mb = report.memory_max_mb = rss_mb(os.getpid())
-            report.steps_start = last_steps = steps()
-            last_progress = t_sample = time.monotonic()
-            end = start + seconds
-            log(f"soak: dashboard at {dash.url}, {clients} clients, until +{seconds:.0f} s; "
-                f"memory after warm-up {report.memory_start_mb:.0f} MB")
-            while time.monotonic() < end:
+            log(f"soak: dashboard at {dash.url}, {clients} clients, {warmup_s:.0f} s of warm-up, then until "
+                f"+{seconds + warmup_s:.0f} s")
+            last_steps, last_progress, t_sample = 0, start, -1e9
+            warm_until = start + warmup_s
+            end = None  # set when the warm-up is over
+
+            def churn() -> None:
+                """Clients come, act and go, exactly alike in the warm-up and after it."""
                 try:
                     if len(pool.open) < clients:
-                        page = pool.connect()
+                        pool.connect()
                     for page, _ in list(pool.open):
                         pool.act(page)
                     if pool.open and time.monotonic() - pool.open[0][1] > hold_s:
@@ -220,34 +203,56 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
                 except PlaywrightError as exc:
                     report.client_errors.append(f"client: {str(exc).splitlines()[0]}")
                 time.sleep(rng.uniform(0.5, 2.0))
+
+            while end is None or time.monotonic() < end:
+                churn()
                 now = time.monotonic()
                 s = steps()
                 if s > last_steps:
                     last_steps, last_progress = s, now
-                report.longest_stall_s = max(report.longest_stall_s, now - last_progress)
+                if end is not None:
+                    report.longest_stall_s = max(report.longest_stall_s, now - last_progress)
                 if now - t_sample >= sample_s:
                     parts = memory_by_process(os.getpid())
                     mem = sum(parts.values())
                     server = parts.get(os.getpid(), 0.0)
-                    report.memory_max_mb = max(report.memory_max_mb, mem)
+                    if end is not None:
+                        report.memory_max_mb = max(report.memory_max_mb, mem)
                     report.samples.append((round(now - start, 1), round(mem, 1), round(server, 1), s))
                     t_sample = now
                     log(f"  +{now - start:5.0f} s  memory {mem:6.0f} MB (server {server:.0f}, trainers "
                         f"{mem - server:.0f})  steps {s:,}  clients {len(pool.open)}")
+                # The warm-up (same churn) ends once training runs: every code path has
+                # run (updates, metrics rows, a checkpoint, clients coming and going).
+                if end is None and now >= warm_until and s > 0:
+                    end = now + seconds
+                    report.memory_start_mb = _settled(report.samples, now - start)
+                    report.memory_max_mb = report.memory_start_mb
+                    report.steps_start, last_progress = s, now
+                    log(f"  warm-up over: memory {report.memory_start_mb:.0f} MB (median of its last minute)")
+                elif end is None and now > warm_until + 600:
+                    raise UserError("the soak's trainer made no step in 10 minutes")
+            report.memory_end_mb = _settled(report.samples, time.monotonic() - start)
             pool.close_all()
             browser.close()
-        report.memory_end_mb = rss_mb(os.getpid())
-        report.memory_max_mb = max(report.memory_max_mb, report.memory_end_mb)
         report.memory_growth_mb = report.memory_end_mb - report.memory_start_mb
         report.steps_end = steps()
         report.stalled = report.longest_stall_s > STALL_S or report.steps_end <= report.steps_start
         report.server_errors = list(dash.describe()["errors"])
-        report.seconds = time.monotonic() - start
+        report.seconds = time.monotonic() - start - warmup_s
     finally:
         dash.stop()
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
     return report
+
+
+def _settled(samples: list, at: float, span: float = 60.0) -> float:
+    """Memory at time `at`: the median of the samples of the minute before it. A single
+    reading swings by tens of MB with garbage collection and pages loading; growth is
+    what stays."""
+    recent = [m for t, m, *_ in samples if at - span <= t <= at] or [samples[-1][1]]
+    return float(sorted(recent)[len(recent) // 2])
 
 
 def write_report(report: SoakReport, path: str | Path) -> None:

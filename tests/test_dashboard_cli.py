@@ -1,6 +1,7 @@
 """`ism-lab serve` as a user runs it: local by default, remote only when asked, the
 printed URL serves the GUI, and SIGTERM stops it cleanly with a checkpoint saved."""
 
+import json
 import os
 import signal
 import subprocess
@@ -84,10 +85,11 @@ def _alive(pid: int) -> bool:
 
 def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(tmp_path):
     """kill -9 of `ism-lab serve` leaves no orphan trainer burning the CPU: the trainer
-    notices, saves and exits; the run can be resumed from what it saved."""
+    notices, saves and exits, even when its messages had filled the pipe to the server
+    (a hung server, then killed); the run can be resumed from what it saved."""
     cfg = tmp_path / "dashboard.yaml"
     cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
-                                   "runs_dir": str(tmp_path / "runs")}))
+                                   "runs_dir": str(tmp_path / "runs"), "weights_every_s": 0.2}))
     proc = subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -95,6 +97,8 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
                  what="training to run")
         # the trainer is the server's child that is in a session of its own
         trainer = wait_for(lambda: [k for k in _children(proc.pid) if os.getsid(k) == k], what="the trainer")[0]
+        os.kill(proc.pid, signal.SIGSTOP)  # hung: reads nothing while the trainer sends weights
+        time.sleep(3)
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(30)
@@ -106,3 +110,22 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
     run = next((tmp_path / "runs").glob("shared_open_*"))
     assert list((run / "checkpoints").glob("ckpt_*.pt"))
     assert "stopped" in (run / "summary.json").read_text()
+
+
+def test_bench_dashboard_measures_training_with_and_without_a_viewer(tmp_path):
+    """`ism-lab bench dashboard` (the figure behind "training keeps 80% of headless with a
+    viewer"): windows without and with a viewer, each with the trainer's steps/s and what
+    the viewer received; refuses bad flags with a message."""
+    out = tmp_path / "bench.json"
+    r = subprocess.run([sys.executable, "-m", "ism_lab", "bench", "dashboard", "--viewer", "wire", "--window", "3",
+                        "--rounds", "1", "--no-reference", "--set", f"experiment={write_tiny_experiment(tmp_path)}",
+                        "--json", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "median train steps/s: no viewer" in r.stdout
+    report = json.loads(out.read_text())
+    without, with_viewer = report["windows"]
+    assert without["viewer"] is None and with_viewer["viewer"] == "wire"
+    assert without["train_steps_per_s"] > 0 and with_viewer["train_steps_per_s"] > 0
+    assert with_viewer["viewer_scene_updates_per_s"] > 1  # the scene really streamed to it
+    assert report["summary"]["one_viewer_vs_no_viewer"] > 0
+    assert main(["bench", "dashboard", "--rounds", "0"]) == 2

@@ -23,7 +23,7 @@ def run(args) -> int:
     from ism_lab.soak import run_soak, write_report
 
     report = run_soak(args.minutes * 60, clients=args.clients, config=args.config, experiment=args.experiment,
-                      hold_s=args.hold, warmup_s=args.warmup)
+                      hold_s=args.hold, warmup_s=args.warmup, log=lambda line: print(line, flush=True))
     print(report.summary(), flush=True)
     if args.json:
         write_report(report, args.json)

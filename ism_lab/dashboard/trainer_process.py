@@ -32,7 +32,7 @@ def _child(spec: dict, commands, messages) -> None:
     # kernel shares CPU time between sessions (autogroup, on by default in desktop Linux)
     # the trainer gets a share of its own instead of half of the terminal's: with a
     # software-rendered browser on the same two cores that lifted training from 70% to
-    # about 80% of headless (tests/browser/measure_dashboard.py).
+    # about 80% of headless (`ism-lab bench dashboard`).
     parent = os.getppid()
     if hasattr(os, "setsid"):
         os.setsid()
@@ -142,8 +142,13 @@ def _child(spec: dict, commands, messages) -> None:
                     item = None
             if not alive:
                 break
-            if os.getppid() != parent:  # the server died without stopping us (kill -9)
-                break
+            if os.getppid() != parent:
+                # The server died without stopping us (kill -9): keep what was learned
+                # and go. Nobody reads our messages any more, so do not wait at exit for
+                # them to be flushed (a full pipe would hold this process forever).
+                messages.cancel_join_thread()
+                session.close("stopped")
+                return
             now = time.monotonic()
             if running and not session.completed:
                 row = session.update()

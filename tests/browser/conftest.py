@@ -2,7 +2,7 @@
 dashboard on 127.0.0.1 (real trainer processes, tiny PPO config).
 
 Software WebGL draws few frames per second, so these tests check state and content,
-never frame rates (tests/browser/measure_dashboard.py measures those)."""
+never frame rates (`ism-lab bench dashboard` measures those)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ import pytest
 
 from tests.dashboard_helpers import dashboard_config, free_port, wait_for
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
+from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path
+
+CHROMIUM = chromium_path()
 VIEWPORT = {"width": 1600, "height": 1000}
 
 

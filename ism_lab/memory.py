@@ -4,7 +4,9 @@ A long dashboard session rebuilds its worlds on every team-size or layout change
 old worlds sit in reference cycles (pymunk bodies and their space) that Python's cyclic
 collector reaches only after many more allocations, and the freed numpy and torch
 buffers stay in glibc's heap: measured, a trainer grew 110 MB over 40 rebuilds without
-this and stayed flat with it (`ism-lab soak` reports the server's and trainers' memory).
+this. Even without rebuilds the heap creeps (20 MB over 300 updates, all of it
+returned by one malloc_trim), so the trainer also releases at every checkpoint.
+`ism-lab soak` reports the server's and the trainers' memory.
 """
 
 from __future__ import annotations
@@ -14,18 +16,36 @@ import ctypes.util
 import gc
 
 _libc = None
+M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter number
+
+
+def _glibc():
+    global _libc
+    if _libc is None:
+        try:
+            _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+            _libc.malloc_trim.argtypes = [ctypes.c_size_t]
+            _libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+        except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to tune
+            _libc = False
+    return _libc
+
+
+def big_blocks_outside_the_heap(threshold: int = 1 << 20) -> None:
+    """Serve every allocation of `threshold` bytes or more (rollout buffers, world arrays,
+    minibatches) with its own mapping, returned to the OS when freed. glibc otherwise
+    raises this threshold as big blocks come and go and then carves them from the heap,
+    where blocks of changing sizes leave holes that keep the process growing (measured:
+    a long-running trainer's creep roughly halved, at no cost in steps/s)."""
+    libc = _glibc()
+    if libc:
+        libc.mallopt(M_MMAP_THRESHOLD, int(threshold))
 
 
 def release_memory() -> None:
     """Collect cycles now and return free heap pages to the OS (glibc's malloc_trim;
     a no-op elsewhere). Costs a fraction of a second: call it on rare events only."""
-    global _libc
     gc.collect()
-    if _libc is None:
-        try:
-            _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-            _libc.malloc_trim.argtypes = [ctypes.c_size_t]
-        except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to trim
-            _libc = False
-    if _libc:
-        _libc.malloc_trim(0)
+    libc = _glibc()
+    if libc:
+        libc.malloc_trim(0)

@@ -169,6 +169,7 @@ class TrainingSession:
         if due:
             self.save_checkpoint()
             self.write_summary("running")
+            release_memory()  # what hours of updates and live changes left free in the heap
         if c.steps >= pc.max_steps:
             self.completed = True
             self.run.save_policy(ppo.policy_record(self.boundary, self.meta))

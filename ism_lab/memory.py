@@ -16,7 +16,6 @@ import ctypes.util
 import gc
 
 _libc = None
-M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter number
 
 
 def _glibc():
@@ -25,21 +24,9 @@ def _glibc():
         try:
             _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
             _libc.malloc_trim.argtypes = [ctypes.c_size_t]
-            _libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
         except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to tune
             _libc = False
     return _libc
-
-
-def big_blocks_outside_the_heap(threshold: int = 1 << 20) -> None:
-    """Serve every allocation of `threshold` bytes or more (rollout buffers, world arrays,
-    minibatches) with its own mapping, returned to the OS when freed. glibc otherwise
-    raises this threshold as big blocks come and go and then carves them from the heap,
-    where blocks of changing sizes leave holes that keep the process growing (measured:
-    a long-running trainer's creep roughly halved, at no cost in steps/s)."""
-    libc = _glibc()
-    if libc:
-        libc.mallopt(M_MMAP_THRESHOLD, int(threshold))
 
 
 def release_memory() -> None:

@@ -170,9 +170,6 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
     if experiment:
         overrides["experiment"] = experiment
     cfg = load_dashboard_config(config, overrides)
-    from ism_lab.memory import big_blocks_outside_the_heap
-
-    big_blocks_outside_the_heap()  # as `ism-lab serve` does
     dash = Dashboard(cfg, host="127.0.0.1", port=free_port()).start()
     report = SoakReport()
     rng = random.Random(seed)

@@ -62,9 +62,6 @@ def run_serve(args) -> int:
     cfg = load_dashboard_config(args.config, overrides)
 
     from ism_lab.dashboard.server import Dashboard
-    from ism_lab.memory import big_blocks_outside_the_heap
-
-    big_blocks_outside_the_heap()  # a server runs for hours: see ism_lab/memory.py
     dash = Dashboard(cfg, host=args.host, port=args.port)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
     dash.start()

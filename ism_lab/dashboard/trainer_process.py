@@ -36,9 +36,6 @@ def _child(spec: dict, commands, messages) -> None:
     parent = os.getppid()
     if hasattr(os, "setsid"):
         os.setsid()
-    from ism_lab.memory import big_blocks_outside_the_heap
-
-    big_blocks_outside_the_heap()  # a trainer runs for hours: see ism_lab/memory.py
 
     import torch
 

@@ -242,7 +242,7 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
 def summarise(rows: list[dict], reference: list[float]) -> dict:
     def med(connected: bool, key: str) -> float | None:
         vals = [r[key] for r in rows if (r["viewer"] is not None) == connected and r.get(key) is not None]
-        return statistics.median(vals) if vals else None
+        return round(statistics.median(vals), 2) if vals else None
 
     on, off = med(True, "train_steps_per_s"), med(False, "train_steps_per_s")
     out = {"viewer": next((r["viewer"] for r in rows if r["viewer"]), None),

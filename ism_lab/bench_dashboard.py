@@ -155,20 +155,10 @@ class WireViewer:
 
 # ----------------------------------------------------------------------------- windows
 
-def _poll(fn, timeout: float, every: float = 0.02):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = fn()
-        if value:
-            return value
-        time.sleep(every)
-    raise TimeoutError(f"no trainer update within {timeout:.0f} s")
-
-
 def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: dict, log=print) -> list[dict]:
     from ism_lab.dashboard.server import Dashboard
     from ism_lab.dashboard.settings import load_dashboard_config
-    from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port
+    from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, wait_for
 
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -183,7 +173,7 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                 browser = playwright.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
             mode = cfg.mode
             status = lambda: dict(dash.trainers.info[mode].status)  # noqa: E731
-            _poll(lambda: status().get("steps", 0) > 0, 300)
+            wait_for(lambda: status().get("steps", 0) > 0, 300, what="the first update")
             trainer_pid = dash.trainers.procs[mode].process.pid
             for r in range(rounds):
                 for connected in (False, True):
@@ -205,12 +195,14 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                     viewer_cpu = (wire.cpu if wire else lambda: descendants_cpu(os.getpid(), "chrom"))
                     # from one update boundary to another (the status sent after an update)
                     s0 = status()
-                    first = _poll(lambda: status() if status()["steps"] > s0["steps"] else None, 300)
+                    first = wait_for(lambda: status() if status()["steps"] > s0["steps"] else None, 300, 0.02,
+                                     "a trainer update")
                     t0, c0 = time.monotonic(), (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())
                     page_t0 = page.evaluate("performance.now()") if page else 0.0
                     time.sleep(window)
                     s1 = status()
-                    last = _poll(lambda: status() if status()["steps"] > s1["steps"] else None, 300)
+                    last = wait_for(lambda: status() if status()["steps"] > s1["steps"] else None, 300, 0.02,
+                                    "a trainer update")
                     el = time.monotonic() - t0
                     c1 = (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())
                     row = {"round": r, "viewer": viewer if connected else None,

@@ -1,11 +1,13 @@
 """Headless Chromium for the tools that drive real browsers (`ism-lab soak`,
 `ism-lab bench dashboard`, the browser tests): Debian's /usr/bin/chromium through
-Playwright, with software WebGL (SwiftShader), since these machines have no GPU."""
+Playwright, with software WebGL (SwiftShader), since these machines have no GPU.
+Also what they all need around a live dashboard: a free local port, and polling."""
 
 from __future__ import annotations
 
 import shutil
 import socket
+import time
 from pathlib import Path
 
 from ism_lab.errors import UserError
@@ -31,3 +33,15 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def wait_for(predicate, timeout: float = 60.0, every: float = 0.1, what: str = "condition"):
+    """Poll until `predicate()` is truthy; return its value, or raise TimeoutError
+    naming `what`."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")

@@ -26,14 +26,9 @@ from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, re
 STALL_S = 90.0  # training that adds no step for this long has stalled
 
 
-def rss_mb(pid: int) -> float:
-    """Resident memory (MB) of a process and its descendants, from /proc, leaving out the
-    browser side (Playwright's driver and Chromium): the soak measures the server."""
-    return sum(memory_by_process(pid).values())
-
-
 def memory_by_process(pid: int) -> dict[int, float]:
-    """{pid: resident MB} of a process and its descendants, browsers left out."""
+    """{pid: resident MB} of a process and its descendants, from /proc, leaving out the
+    browser side (Playwright's driver and Chromium): the soak measures the server."""
     out, seen, todo = {}, set(), [pid]
     while todo:
         p = todo.pop()

@@ -5,11 +5,11 @@ temporary folder."""
 
 from __future__ import annotations
 
-import socket
-import time
 from pathlib import Path
 
 import yaml
+
+from ism_lab.headless_browser import free_port, wait_for  # noqa: F401 - shared by the dashboard tests
 
 TINY_PPO = {"buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs": 4, "num_epoch": 1,
             "summary_freq": 512, "checkpoint_interval": 10_000_000, "hidden_units": 32, "num_layers": 1,
@@ -32,20 +32,3 @@ def dashboard_config(folder: Path, **overrides):
             "weights_every_s": 0.5, "target_steps": 10_000_000}
     data.update(overrides)
     return DashboardConfig(**data)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(predicate, timeout: float = 60.0, every: float = 0.1, what: str = "condition"):
-    """Poll until `predicate()` is truthy; return its value or fail with `what`."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")

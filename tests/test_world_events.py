@@ -1,6 +1,12 @@
 """Eq. 1 events, the laser, freezing, walls and respawns in staged scenes with real physics."""
 
+from pathlib import Path
+
 import numpy as np
+import pytest
+
+from ism_lab.memory import release_memory
+from ism_lab.world.physics import RobotPhysics
 
 from conftest import FIRE, FORWARD, NONE, act, staged_env
 
@@ -146,3 +152,35 @@ def test_item_counts_stay_constant_under_respawn():
             on_floor = np.concatenate([w.packages.pos[w.packages.active], w.trash.pos[w.trash.active]])
             assert env.layout.is_free(on_floor, cfg.item_radius * 0.99).all()
         assert consumed > 0
+
+
+def _resident_mb() -> float:
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads resident memory from /proc")
+def test_a_long_run_of_physics_steps_does_not_grow_memory():
+    """A dashboard runs for hours: stepping must not leak. pymunk 7.3 never frees a
+    batch buffer's C arrays, so one new buffer per step leaked about 150 bytes a step
+    (+4.5 MB over these steps; a 30-minute soak's trainer grew by 100 MB)."""
+    physics = RobotPhysics(n_envs=4, walls=np.zeros((0, 2, 2)), thickness=1.0, robot_size=1.0, robot_mass=1.0)
+    for e in range(4):
+        for i in range(5):
+            physics.add_robot(e, (3.0 * i + 2, 2.0), 0.0)
+    vel, ang, force = np.zeros((4, 5, 2)), np.zeros((4, 5)), np.ones((4, 5, 2))
+
+    def run(n):
+        for _ in range(n):
+            physics.drive(vel, ang, force)
+            physics.step(0.02)
+        pos, angle, v = physics.poses()
+        physics.set_poses(pos, angle, v)
+        release_memory()
+        return _resident_mb()
+
+    before = run(2_000)  # warm: numpy and pymunk caches
+    after = run(30_000)
+    assert after - before < 1.5, f"resident memory grew {after - before:.1f} MB over 30,000 physics steps"

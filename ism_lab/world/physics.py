@@ -34,7 +34,13 @@ class RobotPhysics:
         self._walls: list[list[pymunk.Shape]] = [[] for _ in range(n_envs)]
         self.set_walls(walls, thickness)
         self.bodies: list[list[pymunk.Body]] = [[] for _ in range(n_envs)]
+        # Two pymunk buffers for the life of the space, one to read into and one that points
+        # at our arrays to write from. Never a new one per call: pymunk 7.3's batch.Buffer
+        # never frees the C arrays it allocates (about 150 bytes each), and a buffer per
+        # physics step grew a long dashboard session's trainer by 100 MB in 30 minutes.
+        # The write buffer is never read into: pymunk would realloc our numpy memory.
         self._buf = pb.Buffer()
+        self._write = pb.Buffer()
         self._order: np.ndarray | None = None
 
     # ----- building -------------------------------------------------------------------
@@ -108,9 +114,11 @@ class RobotPhysics:
         data[rows, 0:2] = vel
         data[rows, 2] = angvel
         data[rows, 3:5] = force
-        buf = pb.Buffer()
-        buf.set_float_buf(data.ravel())
-        pb.set_space_bodies(self.space, _DRIVE, buf)
+        self._set_bodies(_DRIVE, data)
+
+    def _set_bodies(self, fields, data: np.ndarray) -> None:
+        self._write.set_float_buf(data.ravel())  # keeps `data` alive until the next call
+        pb.set_space_bodies(self.space, fields, self._write)
 
     def step(self, dt: float) -> None:
         self.space.step(dt)
@@ -133,9 +141,7 @@ class RobotPhysics:
         data[rows, 2] = angle
         data[rows, 3:5] = vel
         data[rows, 5] = 0.0
-        buf = pb.Buffer()
-        buf.set_float_buf(data.ravel())
-        pb.set_space_bodies(self.space, _ALL, buf)
+        self._set_bodies(_ALL, data)
         for bodies in self.bodies:
             for b in bodies:
                 self.space.reindex_shapes_for_body(b)

@@ -4,8 +4,10 @@ A long dashboard session rebuilds its worlds on every team-size or layout change
 old worlds sit in reference cycles (pymunk bodies and their space) that Python's cyclic
 collector reaches only after many more allocations, and the freed numpy and torch
 buffers stay in glibc's heap: measured, a trainer grew 110 MB over 40 rebuilds without
-this. Even without rebuilds the heap creeps (20 MB over 300 updates, all of it
-returned by one malloc_trim), so the trainer also releases at every checkpoint.
+this. The trainer also releases at every checkpoint (every ~25 s at the default
+settings), so that its resident size follows what it uses rather than the high-water
+mark of a window of updates. (The slow creep between rebuilds that a 30-minute soak
+showed was a real leak, not the heap: see `ism_lab/world/physics.py`.)
 `ism-lab soak` reports the server's and the trainers' memory.
 """
 

@@ -59,6 +59,8 @@ class SoakReport:
     memory_end_mb: float = 0.0
     memory_max_mb: float = 0.0
     memory_growth_mb: float = 0.0
+    server_growth_mb: float = 0.0    # the two parts of memory_growth_mb, by the same rule
+    trainers_growth_mb: float = 0.0
     steps_start: int = 0
     steps_end: int = 0
     longest_stall_s: float = 0.0
@@ -77,7 +79,8 @@ class SoakReport:
                  f"{self.clients_closed} closed, {self.actions} actions",
                  f"memory (server + trainers, median of a minute): {self.memory_start_mb:.0f} MB after the "
                  f"warm-up -> {self.memory_end_mb:.0f} MB at the end (max {self.memory_max_mb:.0f}); "
-                 f"growth {self.memory_growth_mb:+.1f} MB (goal < 50 MB over 30 min)",
+                 f"growth {self.memory_growth_mb:+.1f} MB (server {self.server_growth_mb:+.1f}, trainers "
+                 f"{self.trainers_growth_mb:+.1f}; goal < 50 MB over 30 min)",
                  f"training: {self.steps_start:,} -> {self.steps_end:,} agent steps; longest gap without "
                  f"progress {self.longest_stall_s:.0f} s ({'STALLED' if self.stalled else 'never stalled'})",
                  f"errors: {len(self.server_errors)} on the server, {len(self.client_errors)} in the browsers; "
@@ -144,7 +147,7 @@ class _Clients:
 
 
 def run_soak(seconds: float, clients: int = 3, config: str | None = None, experiment: str | None = None,
-             hold_s: float = 20.0, warmup_s: float = 120.0, sample_s: float = 10.0, seed: int = 0,
+             hold_s: float = 20.0, warmup_s: float = 180.0, sample_s: float = 10.0, seed: int = 0,
              runs_dir: str | None = None, log=print) -> SoakReport:
     require_playwright_and_chromium("the soak")
     from playwright.sync_api import Error as PlaywrightError
@@ -221,13 +224,17 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
                 # run (updates, metrics rows, a checkpoint, clients coming and going).
                 if end is None and now >= warm_until and s > 0:
                     end = now + seconds
-                    report.memory_start_mb = _settled(report.samples, now - start)
+                    start_parts = _settled_parts(report.samples, now - start)
+                    report.memory_start_mb = start_parts[0]
                     report.memory_max_mb = report.memory_start_mb
                     report.steps_start, last_progress = s, now
                     log(f"  warm-up over: memory {report.memory_start_mb:.0f} MB (median of its last minute)")
                 elif end is None and now > warm_until + 600:
                     raise UserError("the soak's trainer made no step in 10 minutes")
-            report.memory_end_mb = _settled(report.samples, time.monotonic() - start)
+            end_parts = _settled_parts(report.samples, time.monotonic() - start)
+            report.memory_end_mb = end_parts[0]
+            report.server_growth_mb = end_parts[1] - start_parts[1]
+            report.trainers_growth_mb = end_parts[2] - start_parts[2]
             pool.close_all()
             browser.close()
         report.memory_growth_mb = report.memory_end_mb - report.memory_start_mb
@@ -242,12 +249,16 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
     return report
 
 
-def _settled(samples: list, at: float, span: float = 60.0) -> float:
-    """Memory at time `at`: the median of the samples of the minute before it. A single
-    reading swings by tens of MB with garbage collection and pages loading; growth is
-    what stays."""
-    recent = [m for t, m, *_ in samples if at - span <= t <= at] or [samples[-1][1]]
-    return float(sorted(recent)[len(recent) // 2])
+def _settled_parts(samples: list, at: float, span: float = 60.0) -> tuple[float, float, float]:
+    """Memory at time `at` (total, server, trainers): each the median of the samples of
+    the minute before it. A single reading swings by tens of MB with garbage collection
+    and a rollout buffer that may or may not be live; growth is what stays."""
+    recent = [(m, srv) for t, m, srv, _ in samples if at - span <= t <= at] or [samples[-1][1:3]]
+
+    def median(values):
+        return float(sorted(values)[len(values) // 2])
+
+    return median([m for m, _ in recent]), median([srv for _, srv in recent]), median([m - srv for m, srv in recent])
 
 
 def write_report(report: SoakReport, path: str | Path) -> None:

@@ -12,9 +12,10 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="YAML", help="dashboard config (default: static_configs/dashboard.yaml)")
     p.add_argument("--experiment", metavar="YAML", help="experiment the trainers use (default: the dashboard's)")
     p.add_argument("--hold", type=float, default=20.0, help="seconds a client stays before it disconnects")
-    p.add_argument("--warmup", type=float, default=120.0,
-                   help="seconds of training before memory is first measured (default 120: past the first "
-                        "checkpoint of the default experiment)")
+    p.add_argument("--warmup", type=float, default=180.0,
+                   help="seconds of training before memory is first measured (default 180: past the first "
+                        "checkpoint of the default experiment and the first minutes' settling; in 30-minute "
+                        "runs the server dropped 38 MB at about 140 s and the trainer levelled at about 170 s)")
     p.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     p.set_defaults(func=run)
 

@@ -28,3 +28,6 @@ def test_short_soak_has_no_errors_and_training_never_stalls(tmp_path):
     assert not report["server_errors"] and not report["client_errors"]
     assert not report["stalled"] and report["steps_end"] > report["steps_start"]
     assert report["memory_start_mb"] > 50 and report["samples"]
+    # the growth is told apart: the server's and the trainers' (by the same rule)
+    assert report["memory_growth_mb"] == pytest.approx(report["memory_end_mb"] - report["memory_start_mb"])
+    assert {"server_growth_mb", "trainers_growth_mb"} <= report.keys()

@@ -32,6 +32,7 @@ from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainers import TrainerPool
+from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
 
@@ -85,6 +86,7 @@ class Dashboard(Actions):
         self.notices: list[tuple[str, bool]] = []
         self.last_click: tuple[float, float] | None = None  # floor point of the latest click
 
+        install_viser_fixes()  # a thread race in viser's message buffers (see viser_fixes.py)
         self.server = viser.ViserServer(host=host, port=port, label="ISM Lab", verbose=False)
         self.host = host
         self.port = self.server.get_port()  # a busy port silently becomes the next free one

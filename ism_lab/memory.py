@@ -20,21 +20,16 @@ import gc
 _libc = None
 
 
-def _glibc():
+def release_memory() -> None:
+    """Collect cycles now and return free heap pages to the OS (glibc's malloc_trim;
+    a no-op elsewhere). Costs a fraction of a second: call it on rare events only."""
     global _libc
+    gc.collect()
     if _libc is None:
         try:
             _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
             _libc.malloc_trim.argtypes = [ctypes.c_size_t]
-        except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to tune
+        except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to trim
             _libc = False
-    return _libc
-
-
-def release_memory() -> None:
-    """Collect cycles now and return free heap pages to the OS (glibc's malloc_trim;
-    a no-op elsewhere). Costs a fraction of a second: call it on rare events only."""
-    gc.collect()
-    libc = _glibc()
-    if libc:
-        libc.malloc_trim(0)
+    if _libc:
+        _libc.malloc_trim(0)

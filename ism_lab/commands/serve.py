@@ -62,6 +62,7 @@ def run_serve(args) -> int:
     cfg = load_dashboard_config(args.config, overrides)
 
     from ism_lab.dashboard.server import Dashboard
+
     dash = Dashboard(cfg, host=args.host, port=args.port)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
     dash.start()

@@ -42,11 +42,11 @@ class LoopSafeEvent(asyncio.Event):
             pass
 
     def _wake(self) -> None:
-        """On the loop: wake whoever waits now, even if the flag was raised earlier."""
-        if self._value:
-            for fut in self._waiters:
-                if not fut.done():
-                    fut.set_result(True)
+        """On the loop: wake whoever waits now, whatever the flag says by then (another
+        send loop may have cleared it; a needless wake-up only makes a loop look again)."""
+        for fut in self._waiters:
+            if not fut.done():
+                fut.set_result(True)
 
 
 _installed = False

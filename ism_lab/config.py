@@ -37,8 +37,8 @@ class RewardConfig(Strict):
 
 
 class LaserConfig(Strict):
-    length: float = Field(25.0, gt=0)
-    radius: float = Field(1.0, ge=0)
+    length: float = Field(25.0, gt=0, description="how far the beam's sphere travels from the robot's front")
+    radius: float = Field(2.0, ge=0, description="radius of the beam's sphere (FoodCollector's SphereCast: 2)")
     freeze_decisions: int = Field(40, ge=0, description="decisions a shot robot stays frozen")
 
 
@@ -70,11 +70,20 @@ class WorldConfig(Strict):
     physics_dt: float = Field(0.02, gt=0, le=0.1)
     physics_steps_per_decision: int = Field(5, ge=1, le=50)
     episode_length: int = Field(1000, ge=1, description="decisions per robot per episode")
-    accel: float = Field(2.0, ge=0, description="velocity change per physics step (units/s)")
-    max_speed: float = Field(5.0, gt=0)
-    drag: float = Field(1.0, ge=0, description="linear drag (1/s), slows a coasting robot")
+    # Movement, per physics step, as FoodCollector's MoveAgent (SPEC section 3):
+    #   firing: v *= laser_velocity_factor, push *= laser_move_factor; frozen: v *= frozen_velocity_factor
+    #   if |v| > slowdown_speed: v *= slowdown_factor
+    #   v = (v + accel * direction) * (1 - drag * physics_dt)         [then max_speed, if set]
+    accel: float = Field(2.0, ge=0, description="velocity change per physics step along the action's direction (units/s)")
+    drag: float = Field(0.5, ge=0, description="linear drag (1/s): v *= 1 - drag * physics_dt every physics step")
+    slowdown_speed: float = Field(5.0, ge=0, description="above this speed the soft slow-down acts (units/s)")
+    slowdown_factor: float = Field(0.95, gt=0, le=1, description="v *= this every physics step while faster than slowdown_speed")
+    max_speed: float | None = Field(None, gt=0, description="hard speed cap (units/s); null: none, as FoodCollector")
+    laser_move_factor: float = Field(0.5, ge=0, le=1, description="push scale while firing")
+    laser_velocity_factor: float = Field(0.75, ge=0, le=1, description="v *= this every physics step while firing")
+    frozen_velocity_factor: float = Field(1.0, ge=0, le=1,
+                                          description="v *= this every physics step while frozen (1: coast, 0: stop at once)")
     turn_speed_deg: float = Field(300.0, ge=0)
-    laser_move_factor: float = Field(0.5, ge=0, le=1, description="movement scale while firing")
     respawn_delay: float = Field(0.0, ge=0, description="seconds before a used item reappears")
     laser: LaserConfig = LaserConfig()
     rewards: RewardConfig = RewardConfig()
@@ -95,6 +104,18 @@ class WorldConfig(Strict):
     @property
     def turn_speed(self) -> float:
         return math.radians(self.turn_speed_deg)
+
+    @property
+    def top_speed(self) -> float:
+        """Steady speed straight ahead at full push: the fixed point of one physics step
+        (about 33 units/s with the defaults). Observations give velocity in this unit."""
+        keep = max(0.0, 1.0 - self.drag * self.physics_dt)
+        free = keep * self.accel / (1.0 - keep) if keep < 1.0 else math.inf
+        if free > self.slowdown_speed and self.slowdown_factor < 1.0:
+            # slowed every step above slowdown_speed; if that pulls it below, it hovers there
+            free = max(keep * self.accel / (1.0 - keep * self.slowdown_factor), self.slowdown_speed)
+        top = free if self.max_speed is None else min(free, self.max_speed)
+        return top if math.isfinite(top) and top > 0 else 1.0
 
 
 class ISMConfig(Strict):

@@ -60,12 +60,36 @@ class LocalGridSensor:
         np.clip(idx, 0, self.cells - 1, out=idx)
         return idx[..., 0] * self.cells + idx[..., 1]
 
-    def grid(self, robots, headings, frozen, packages, package_active, trash, trash_active):
-        """Returns (grid (E, N, 5*C*C) float32, packages_seen (E, N, P), trash_seen (E, N, T))."""
+    def grid(self, robots, headings, frozen, packages, package_active, trash, trash_active, out=None):
+        """Returns (grid (E, N, 5*C*C) float32, packages_seen (E, N, P), trash_seen (E, N, T)).
+        `out`: an (E, N, 5*C*C) float32 array (a view into the observation is fine) that
+        the grid is written into and returned as the grid."""
         E, N = headings.shape
         P = packages.shape[1]
         CC = self.cells * self.cells
         per_robot = len(CHANNELS) * CC
+        if out is None:
+            out = np.empty((E, N, per_robot), dtype=np.float32)
+
+        # Walls: look each cell centre up in the layout's wall raster (float32 raster
+        # coordinates: a fraction of a raster cell of error is far below a grid cell).
+        inv = 1.0 / self._res
+        c, s = np.cos(headings).astype(np.float32)[..., None], np.sin(headings).astype(np.float32)[..., None]
+        cx = ((robots[..., 0] - self._lo) * inv).astype(np.float32)[..., None]
+        cy = ((robots[..., 1] - self._lo) * inv).astype(np.float32)[..., None]
+        ox, oy = self._raster_offsets[:, 0], self._raster_offsets[:, 1]
+        fx = cx + ox * c
+        fx -= oy * s
+        fy = cy + ox * s
+        fy += oy * c
+        R = self._wall.shape[0]
+        ix, iy = fx.astype(np.int32), fy.astype(np.int32)
+        np.clip(ix, 0, R - 1, out=ix)
+        np.clip(iy, 0, R - 1, out=iy)
+        ix *= R
+        ix += iy
+        out[..., : 4 * CC] = 0.0
+        out[..., 4 * CC:] = np.take(self._wall_flat, ix)                           # (E, N, C*C)
 
         # Every object (robots, then packages, then trash) against every robot. A cheap
         # axis-aligned test on the square's circumscribed box keeps a few percent of the
@@ -87,30 +111,8 @@ class LocalGridSensor:
         seen[e, n, k] = True
         cell = self._cell_index(rel)
         channel = np.where(k < N, 0, np.where(k < N + P, 2, 3))
-        ids = (e * N + n) * per_robot + channel * CC + cell
+        col = channel * CC + cell
         is_frozen_robot = (k < N) & frozen[e, np.minimum(k, N - 1)]
-        parts = [ids, ids[is_frozen_robot] + CC]
-
-        # Walls: look each cell centre up in the layout's wall raster (float32 raster
-        # coordinates: a fraction of a raster cell of error is far below a grid cell).
-        inv = 1.0 / self._res
-        c, s = np.cos(headings).astype(np.float32)[..., None], np.sin(headings).astype(np.float32)[..., None]
-        cx = ((robots[..., 0] - self._lo) * inv).astype(np.float32)[..., None]
-        cy = ((robots[..., 1] - self._lo) * inv).astype(np.float32)[..., None]
-        ox, oy = self._raster_offsets[:, 0], self._raster_offsets[:, 1]
-        fx = cx + ox * c
-        fx -= oy * s
-        fy = cy + ox * s
-        fy += oy * c
-        R = self._wall.shape[0]
-        ix, iy = fx.astype(np.int32), fy.astype(np.int32)
-        np.clip(ix, 0, R - 1, out=ix)
-        np.clip(iy, 0, R - 1, out=iy)
-        ix *= R
-        ix += iy
-        wall = np.take(self._wall_flat, ix)                                 # (E, N, C*C)
-        base = (np.arange(E * N, dtype=np.int64) * per_robot + 4 * CC).reshape(E, N, 1)
-        parts.append((base + np.arange(CC))[wall])
-
-        flat = np.bincount(np.concatenate(parts), minlength=E * N * per_robot)
-        return flat.reshape(E, N, per_robot).astype(np.float32), seen[..., N:N + P], seen[..., N + P:]
+        np.add.at(out, (e, n, col), 1.0)
+        np.add.at(out, (e[is_frozen_robot], n[is_frozen_robot], col[is_frozen_robot] + CC), 1.0)
+        return out, seen[..., N:N + P], seen[..., N + P:]

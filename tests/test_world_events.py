@@ -119,12 +119,7 @@ def test_robots_collide_with_each_other():
     assert np.linalg.norm(a - b) >= 1.95
 
 
-def test_movement_speed_and_turn_rate_follow_the_config():
-    env = staged_env([(0.0, 0.0, 0.0)])
-    for _ in range(20):
-        env.step(act(env, FORWARD))
-    speed = np.linalg.norm(env.world.vel[0, 0])
-    assert 4.5 <= speed <= 5.0 + 1e-9
+def test_turn_rate_follows_the_config():
     env = staged_env([(0.0, 0.0, 0.0)])
     env.step(act(env, [0, 0, 2, 0]))  # rotate left for one decision: 300 deg/s * 0.1 s
     assert np.isclose(env.snapshot()["headings"][0], np.radians(30.0), atol=1e-6)

@@ -1,8 +1,8 @@
 """Environment API: `BatchEnv` for training, `parallel_env` (PettingZoo) for everyone else."""
 
-from ism_lab.env.batch import ACTION_NVEC, BatchEnv
+from ism_lab.env.batch import ACTION_NVEC, BatchEnv, observation_layout
 
-__all__ = ["ACTION_NVEC", "BatchEnv", "parallel_env"]
+__all__ = ["ACTION_NVEC", "BatchEnv", "observation_layout", "parallel_env"]
 
 
 def parallel_env(*args, **kwargs):

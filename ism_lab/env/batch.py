@@ -12,11 +12,20 @@ from ism_lab.config import MODES, ISMConfig, WorldConfig
 from ism_lab.errors import UserError
 from ism_lab.ism import count_layers, shared_item_masks
 from ism_lab.layouts import Layout, load_layout
-from ism_lab.sensing import LocalGridSensor
+from ism_lab.sensing import CHANNELS, LocalGridSensor
 from ism_lab.world import BatchWorld
 
 ACTION_NVEC = np.array([3, 3, 3, 2], dtype=np.int64)
 OWN_STATE = ("vel_forward", "vel_left", "frozen", "laser", "x", "y", "sin_heading", "cos_heading")
+
+
+def observation_layout(world_cfg: WorldConfig, ism_cfg: ISMConfig, mode: str) -> dict:
+    """How a robot's observation vector is laid out: the local grid (channels, cells,
+    cells), the own state's length, then the ISM (layers, d, d) or None in local mode.
+    The cnn encoder reads the two images back out of the flat vector with it."""
+    cells = world_cfg.sensing.cells
+    ism = [len(ism_cfg.layers), ism_cfg.grid, ism_cfg.grid] if check_mode(mode) != "local" else None
+    return {"grid": [len(CHANNELS), cells, cells], "own": len(OWN_STATE), "ism": ism}
 
 
 def check_mode(mode: str) -> str:
@@ -40,6 +49,7 @@ class BatchEnv:
         self.grid_size = self.sensor.size_flat
         self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.mode != "local" else 0
         self.obs_dim = self.grid_size + len(OWN_STATE) + self.ism_size
+        self.obs_layout = observation_layout(world_cfg, ism_cfg, self.mode)
         self._last_ism: dict[str, np.ndarray] = {}
 
     def _make_sensor(self) -> None:
@@ -92,13 +102,12 @@ class BatchEnv:
         w = self.world
         E, N = self.n_envs, self.n_robots
         frozen = w.frozen_left > 0
-        grid, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, frozen, w.packages.pos, w.packages.active,
-                                                w.trash.pos, w.trash.active)
         obs = np.empty((E, N, self.obs_dim), dtype=np.float32)
-        obs[..., : self.grid_size] = grid
+        _, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, frozen, w.packages.pos, w.packages.active,
+                                             w.trash.pos, w.trash.active, out=obs[..., : self.grid_size])
         own = obs[..., self.grid_size: self.grid_size + len(OWN_STATE)]
         c, s = np.cos(w.angle), np.sin(w.angle)
-        vmax = self.world_cfg.max_speed
+        vmax = self.world_cfg.top_speed
         own[..., 0] = (w.vel[..., 0] * c + w.vel[..., 1] * s) / vmax
         own[..., 1] = (-w.vel[..., 0] * s + w.vel[..., 1] * c) / vmax
         own[..., 2] = frozen

@@ -1,8 +1,10 @@
 """A batch of E worlds stepped together: one decision of every robot in every world.
 
-Physics (robots vs walls and each other) runs in pymunk (`physics.py`); everything else
-runs in numpy over all worlds at once: pickups by distance, the laser (`laser.py`),
-Eq. 1 rewards (`rewards.py`), respawns (`items.py`) and per-robot episode bookkeeping.
+Physics (robots vs walls and each other) runs in pymunk (`physics.py`), driven by
+FoodCollector's movement rule (`motion.py`) with walls guarded at speed (`wall_guard.py`);
+everything else runs in numpy over all worlds at once: pickups swept over the decision
+(`touch.py`), the laser (`laser.py`), Eq. 1 rewards (`rewards.py`), respawns (`items.py`)
+and per-robot episode bookkeeping.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ import numpy as np
 from ism_lab.config import WorldConfig
 from ism_lab.errors import UserError
 from ism_lab.layouts import Layout
-from ism_lab.world import laser
+from ism_lab.world import laser, motion, touch
 from ism_lab.world.items import ItemSlots, sample_free
 from ism_lab.world.physics import RobotPhysics
+from ism_lab.world.wall_guard import WallGuard
 from ism_lab.world.rewards import eq1_reward
 
 EPISODE_STATS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
@@ -61,6 +64,7 @@ class BatchWorld:
         self.rng = np.random.default_rng(seed)
         self._set_layout(layout)
         self.physics = RobotPhysics(n_envs, self.walls, layout.thickness, cfg.robot_size, cfg.robot_mass)
+        self.wall_guard = WallGuard(self.walls, layout.thickness, cfg.robot_size / 2)
         self.packages = ItemSlots(n_envs, cfg.n_packages)
         self.trash = ItemSlots(n_envs, cfg.n_trash)
         self._build_team(n_robots)
@@ -111,6 +115,7 @@ class BatchWorld:
         """Swap the walls of every world, then start fresh episodes with new items."""
         self._set_layout(layout)
         self.physics.set_walls(self.walls, layout.thickness)
+        self.wall_guard = WallGuard(self.walls, layout.thickness, self.cfg.robot_size / 2)
         for slots in (self.packages, self.trash):
             slots.pos[:] = self._sample_item_points(slots.pos.shape[:2])
             slots.timer[:] = 0
@@ -163,38 +168,20 @@ class BatchWorld:
         frozen = self.frozen_left > 0
         fwd, side, rot, fire = _action_signs(actions)
         fire &= ~frozen
-        push = cfg.accel * np.where(fire, cfg.laser_move_factor, 1.0) * ~frozen
         angvel = cfg.turn_speed * -rot * ~frozen  # rotate right = clockwise = negative angle
-        dt = cfg.physics_dt
-        keep = max(0.0, 1.0 - cfg.drag * dt)
-        force_scale = push * (cfg.robot_mass / dt)  # a velocity change of `push` per step
-        for k in range(cfg.physics_steps_per_decision):
-            a = self.angle + angvel * (dt * k)
-            c, s = np.cos(a), np.sin(a)
-            force = np.empty(self.pos.shape)
-            force[..., 0] = force_scale * (fwd * c + side * s)   # right of heading (c, s) is (s, -c)
-            force[..., 1] = force_scale * (fwd * s - side * c)
-            vel = self.physics.velocities() * keep
-            speed = np.sqrt((vel * vel).sum(-1, keepdims=True))
-            vel *= np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-9))  # speed cap
-            vel[frozen] = 0.0
-            self.physics.drive(vel, angvel, force)
-            self.physics.step(dt)
-        self.pos, angle, vel = self.physics.poses()
-        speed = np.sqrt((vel * vel).sum(-1, keepdims=True))
-        self.vel = vel * np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-9))  # as the next step sees it
-        self.angle = (angle + np.pi) % (2 * np.pi) - np.pi
+        path, headings = self._move(fwd, side, angvel, fire, frozen)
 
-        # Items touched: packages are collected, trash is used up (both reappear).
-        packages = self._touch(self.packages)
-        trash_touched = self._touch(self.trash)
+        # Items touched at any moment of the decision: packages are collected, trash is
+        # used up (both reappear).
+        packages = self._touch(self.packages, path, headings)
+        trash_touched = self._touch(self.trash, path, headings)
 
         # The laser acts once per decision on the first thing along the beam.
         heading = np.stack([np.cos(self.angle), np.sin(self.angle)], axis=-1)
         origin = self.pos + heading * (cfg.robot_size / 2)
         kind, target, dist = laser.fire(origin, heading, fire, self.pos, cfg.robot_size / 2,
                                         self.trash.pos, self.trash.active, cfg.item_radius,
-                                        self.walls, cfg.laser.length, cfg.laser.radius)
+                                        self.walls, self.layout.thickness / 2, cfg.laser.length, cfg.laser.radius)
         self.laser_on = fire
         self.laser_length = np.where(fire, dist, 0.0)
         trash_cleaned = self._clean(kind, target, dist)
@@ -220,30 +207,48 @@ class BatchWorld:
         episodes = {k: v[done].ravel().copy() for k, v in st.items()}
         return StepEvents(reward, packages, trash_cleaned, robots_shot, trash_touched, done, episodes)
 
-    def _touch(self, slots: ItemSlots) -> np.ndarray:
-        """Items whose circle touches a robot's square are consumed by the nearest such
-        robot. Returns the count per robot (E, N)."""
+    def _move(self, fwd, side, angvel, fire, frozen) -> tuple[np.ndarray, np.ndarray]:
+        """The decision's physics steps (motion.py's MoveAgent on each). Returns where
+        every robot was when each step began and where it ended (S+1, E, N, 2), and its
+        headings then (S+1, E, N), for the swept touch test."""
+        cfg = self.cfg
+        dt, S = cfg.physics_dt, cfg.physics_steps_per_decision
         E, N = self.n_envs, self.n_robots
-        counts = np.zeros((E, N))
+        path = np.empty((S + 1, E, N, 2))
+        headings = np.empty((S + 1, E, N))
+        force_scale = cfg.robot_mass / dt  # a velocity change per step, as a force
+        pos, angle, vel = self.pos, self.angle, self.physics.velocities()
+        # walls a robot could reach this decision: its speed now plus what S pushes add
+        near = self.wall_guard.near(pos, vel, cfg.decision_dt, extra_speed=cfg.accel * S + 10.0)
+        move = motion.MoveAgent(cfg, angle, angvel, fwd, side, fire, frozen)
+        for k in range(S):
+            if k:
+                pos, angle, vel = self.physics.poses()
+            path[k], headings[k] = pos, angle
+            v, dv = move.step(k, vel)
+            v = self.wall_guard.limit(near, pos, angle, v, dt)
+            self.physics.drive(v, angvel, dv * force_scale)
+            self.physics.step(dt)
+        self.pos, angle, vel = self.physics.poses()
+        self.angle = (angle + np.pi) % (2 * np.pi) - np.pi
+        path[S], headings[S] = self.pos, self.angle
+        if cfg.max_speed is not None:  # as the next step will move
+            speed = np.sqrt((vel * vel).sum(-1, keepdims=True))
+            vel = vel * np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-12))
+        self.vel = vel
+        return path, headings
+
+    def _touch(self, slots: ItemSlots, path: np.ndarray, headings: np.ndarray) -> np.ndarray:
+        """Items whose circle the robot's square met during the decision are consumed by
+        the robot that touched first (the nearer on a tie). Returns the count per robot (E, N)."""
+        counts = np.zeros((self.n_envs, self.n_robots))
         if slots.pos.shape[1] == 0:
             return counts
-        h, r = self.cfg.robot_size / 2, self.cfg.item_radius
-        dx = slots.pos[:, None, :, 0] - self.pos[:, :, None, 0]                 # (E, N, K)
-        dy = slots.pos[:, None, :, 1] - self.pos[:, :, None, 1]
-        d2 = dx * dx + dy * dy
-        near = (d2 < (h * 1.4143 + r) ** 2) & slots.active[:, None, :]       # circle around the square
-        if not near.any():
+        e, n, k, key = touch.swept_contacts(path, headings, slots.pos, slots.active,
+                                            self.cfg.robot_size / 2, self.cfg.item_radius)
+        if len(e) == 0:
             return counts
-        e, n, k = np.nonzero(near)
-        c, s = np.cos(self.angle[e, n]), np.sin(self.angle[e, n])
-        lx = dx[e, n, k] * c + dy[e, n, k] * s
-        ly = -dx[e, n, k] * s + dy[e, n, k] * c
-        gap = np.hypot(np.maximum(np.abs(lx) - h, 0.0), np.maximum(np.abs(ly) - h, 0.0))
-        hit = gap < r
-        if not hit.any():
-            return counts
-        e, n, k, d = e[hit], n[hit], k[hit], d2[e[hit], n[hit], k[hit]]
-        win = _nearest_per_item(e, k, d)  # one item, several robots touching it: the nearest takes it
+        win = _nearest_per_item(e, k, key)
         np.add.at(counts, (e[win], n[win]), 1.0)
         taken = np.zeros(slots.alive.shape, dtype=bool)
         taken[e[win], k[win]] = True

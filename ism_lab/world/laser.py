@@ -1,6 +1,7 @@
-"""The laser: a beam of length L and radius r from each firing robot's front along its
-heading (SPEC section 3). The first thing it meets decides: a trash is cleaned, a robot
-is hit, a wall stops it. Vectorised over all worlds and robots."""
+"""The laser: a sphere of radius r (2) cast a distance L (25) from each firing robot's
+front along its heading, as FoodCollector's `Physics.SphereCast` (SPEC section 3). The
+first thing the sphere meets decides: a trash is cleaned, a robot is hit, a wall stops
+it. Vectorised over all worlds and robots."""
 
 from __future__ import annotations
 
@@ -10,36 +11,67 @@ NOTHING, TRASH, ROBOT, WALL = 0, 1, 2, 3
 
 
 def _circle_hits(origin, direction, centres, radius, length):
-    """Distance along each beam to where it first meets each circle, inf if it misses.
+    """Distance the beam's sphere travels before it first meets each circle (radius = the
+    circle's + the beam's), inf if it misses. A circle the sphere already overlaps where
+    the beam starts is hit at distance 0 if it lies ahead of the origin, never if behind.
     origin, direction (M, 2); centres (M, K, 2) -> (M, K)."""
     rel = centres - origin[:, None, :]
     along = rel[..., 0] * direction[:, None, 0] + rel[..., 1] * direction[:, None, 1]
     perp = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
     reach = radius * radius - perp * perp
     entry = along - np.sqrt(np.maximum(reach, 0.0))
-    hit = (reach > 0) & (along > -radius) & (entry <= length)
+    hit = (reach > 0) & (entry <= length) & ((entry >= 0) | (along >= 0))
     return np.where(hit, np.maximum(entry, 0.0), np.inf)
 
 
-def _wall_hits(origin, direction, walls, length):
-    """Distance along each beam's centre line to the nearest wall segment, inf if none.
-    origin, direction (M, 2); walls (W, 2, 2) shared by all worlds -> (M,)."""
-    a = walls[:, 0, :]
-    s = walls[:, 1, :] - a
-    ox, oy = origin[:, 0, None], origin[:, 1, None]
-    dx, dy = direction[:, 0, None], direction[:, 1, None]
-    denom = dx * s[:, 1] - dy * s[:, 0]
-    qx, qy = a[:, 0] - ox, a[:, 1] - oy
+def _capsule_entry(ox, oy, dx, dy, walls, radius):
+    """Distance along each ray to where it first comes within `radius` of each wall's
+    centre segment (0 if it starts that close), inf if never. Rays from (ox, oy) along
+    the unit (dx, dy), each (M, 1); walls (W, 2, 2) -> (M, W). With rays (K,) and
+    walls (K, 2, 2): ray k against wall k -> (K,)."""
+    ax, ay = walls[:, 0, 0], walls[:, 0, 1]
+    bx, by = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
+    seg_len = np.maximum(np.sqrt(bx * bx + by * by), 1e-12)
+    ux, uy = bx / seg_len, by / seg_len
+    qx, qy = ox - ax, oy - ay                                                    # (M, W)
+    # the flat sides: |p| shrinks to radius while 0 <= s <= length
+    p0 = qx * uy - qy * ux
+    dp = dx * uy - dy * ux
+    ap0 = np.abs(p0)
+    closing = -np.sign(p0) * dp
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (qx * s[:, 1] - qy * s[:, 0]) / denom   # along the beam
-        u = (qx * dy - qy * dx) / denom             # along the wall, 0..1 on the segment
-    ok = (np.abs(denom) > 1e-12) & (t >= 0) & (t <= length) & (u >= 0) & (u <= 1)
-    return np.where(ok, t, np.inf).min(axis=-1, initial=np.inf)
+        t_side = np.where(ap0 <= radius, 0.0, (ap0 - radius) / closing)
+    s_at = qx * ux + qy * uy + t_side * (dx * ux + dy * uy)
+    best = np.where((t_side >= 0) & (s_at >= 0) & (s_at <= seg_len), t_side, np.inf)
+    # the round ends: the ray against a circle of `radius` around each end
+    for ex, ey in ((qx, qy), (qx - bx, qy - by)):
+        along = -(ex * dx + ey * dy)
+        c2 = ex * ex + ey * ey - radius * radius
+        disc = along * along - c2
+        t = np.where(c2 <= 0, 0.0, along - np.sqrt(np.maximum(disc, 0.0)))
+        best = np.where((disc >= 0) & (t >= 0) & (t < best), t, best)
+    return best
+
+
+def _wall_hits(origin, direction, walls, beam_radius, wall_half, length):
+    """Distance the beam's sphere travels before it meets a wall, inf if none within
+    `length`. A wall the sphere already touches where the beam starts (a robot beside
+    or facing a wall) stops the beam only where the beam's centre line runs into it.
+    origin, direction (M, 2); walls (W, 2, 2) shared by all worlds -> (M,)."""
+    if len(walls) == 0:
+        return np.full(len(origin), np.inf)
+    ox, oy, dx, dy = origin[:, :1], origin[:, 1:], direction[:, :1], direction[:, 1:]
+    t = _capsule_entry(ox, oy, dx, dy, walls, beam_radius + wall_half)
+    m, w = np.nonzero(t == 0.0)
+    if len(m):
+        t[m, w] = _capsule_entry(ox[m, 0], oy[m, 0], dx[m, 0], dy[m, 0], walls[w], wall_half)  # pairwise
+    t[t > length] = np.inf
+    return t.min(axis=-1)
 
 
 def fire(origin: np.ndarray, direction: np.ndarray, firing: np.ndarray, robots: np.ndarray,
          robot_radius: float, trash: np.ndarray, trash_active: np.ndarray, item_radius: float,
-         walls: np.ndarray, length: float, beam_radius: float):
+         walls: np.ndarray, wall_half: float, length: float, beam_radius: float):
     """Cast the beam of every firing robot (only those: most robots hold fire most of the
     time). Returns (kind (E, N) of NOTHING/TRASH/ROBOT/WALL, target index (E, N),
     distance along the beam to what stopped it (E, N), `length` if nothing did)."""
@@ -55,7 +87,7 @@ def fire(origin: np.ndarray, direction: np.ndarray, firing: np.ndarray, robots: 
     d_trash = np.where(trash_active[e], d_trash, np.inf)
     d_robot = _circle_hits(o, d, robots[e], robot_radius + beam_radius, length)
     d_robot[np.arange(len(e)), i] = np.inf  # a robot never shoots itself
-    d_wall = _wall_hits(o, d, walls, length)
+    d_wall = _wall_hits(o, d, walls, beam_radius, wall_half, length)
 
     t_best = d_trash.min(axis=-1, initial=np.inf)
     r_best = d_robot.min(axis=-1, initial=np.inf)

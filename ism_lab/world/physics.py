@@ -31,6 +31,9 @@ class RobotPhysics:
         self.offsets = np.stack([(e % cols) * TILE, (e // cols) * TILE], axis=1).astype(np.float64)
         self.space = pymunk.Space()
         self.space.iterations = 10
+        # Overlap pymunk leaves between bodies at rest (its default is 0.1): robots pressed
+        # together or against a wall (see wall_guard.py) stay within 0.02 of touching.
+        self.space.collision_slop = 0.02
         self._walls: list[list[pymunk.Shape]] = [[] for _ in range(n_envs)]
         self.set_walls(walls, thickness)
         self.bodies: list[list[pymunk.Body]] = [[] for _ in range(n_envs)]

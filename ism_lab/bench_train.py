@@ -18,24 +18,26 @@ def add_train_bench_args(p) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items", help="any config key")
     p.add_argument("--json", action="store_true", help='print {"mode", "n_robots", "agent_steps_per_s", ...}')
     p.add_argument("--networks", action="store_true",
-                   help="instead: PPO-update and inference throughput of candidate networks on synthetic "
-                        "808-input batches (how the default network was chosen)")
+                   help="instead: PPO-update and inference throughput of candidate networks (mlp and cnn) "
+                        "on synthetic ISM-Shared observations (how the default network was chosen)")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch threads for --networks")
 
 
-# (label, hidden_units, num_layers, shared_trunk)
-CANDIDATES = [("2x128 shared trunk", 128, 2, True), ("2x128 separate critic", 128, 2, False),
-              ("1x256 shared trunk", 256, 1, True), ("1x256 separate critic", 256, 1, False),
-              ("2x64 shared trunk", 64, 2, True)]
+# (label, hidden_units, num_layers, shared_trunk, encoder)
+CANDIDATES = [("2x128 shared trunk", 128, 2, True, "mlp"), ("2x128 separate critic", 128, 2, False, "mlp"),
+              ("1x256 shared trunk", 256, 1, True, "mlp"), ("1x256 separate critic", 256, 1, False, "mlp"),
+              ("2x64 shared trunk", 64, 2, True, "mlp"), ("cnn, 2x128 shared trunk", 128, 2, True, "cnn")]
 
 
-def network_bench(threads: int, seconds: float, obs_dim: int = 808) -> list[dict]:
+def network_bench(threads: int, seconds: float) -> list[dict]:
     """Samples/s of one full PPO update (the real ppo_update: GAE, 3 epochs of minibatch
     1024, Adam, clipping) over a 10240-step buffer, and of acting on 160 robots."""
     import time
 
     import torch
 
+    from ism_lab.config import ISMConfig, WorldConfig
+    from ism_lab.env import observation_layout
     from ism_lab.rl.config import PPOConfig
     from ism_lab.rl.networks import ActorCritic, MultiCategorical
     from ism_lab.rl.normalise import RunningMeanStd
@@ -45,6 +47,8 @@ def network_bench(threads: int, seconds: float, obs_dim: int = 808) -> list[dict
     torch.set_num_threads(threads)
     pc = PPOConfig()
     nvec = [3, 3, 3, 2]
+    layout = observation_layout(WorldConfig(), ISMConfig(), "shared")
+    obs_dim = ActorCritic.for_env(pc, layout, nvec).obs_dim
     T, A = pc.time_horizon, pc.buffer_size // pc.time_horizon
     g = torch.Generator().manual_seed(0)
     buf = Rollout.allocate(T, A, obs_dim, len(nvec), "cpu")
@@ -56,8 +60,9 @@ def network_bench(threads: int, seconds: float, obs_dim: int = 808) -> list[dict
     buf.next_value = torch.zeros(A)
     dist = MultiCategorical(nvec)
     out = []
-    for label, hidden, layers, shared in CANDIDATES:
-        net = ActorCritic(obs_dim, nvec, hidden, layers, shared)
+    for label, hidden, layers, shared, encoder in CANDIDATES:
+        net = ActorCritic.for_env(pc.model_copy(update={"hidden_units": hidden, "num_layers": layers,
+                                                        "shared_trunk": shared, "encoder": encoder}), layout, nvec)
         opt = torch.optim.Adam(net.parameters(), lr=pc.learning_rate, eps=pc.adam_eps)
         norm = RunningMeanStd()
         ppo_update(net, opt, dist, norm, buf, pc, 0.2, 5e-3)  # warm-up

@@ -61,7 +61,7 @@ class SweepConfig(Strict):
     def _consistent(self) -> "SweepConfig":
         if self.report.actions == "sampled" and not self.eval.sampled:
             raise ValueError("report.actions is 'sampled' but eval.sampled is false")
-        for key in ("layout", "mode", "seed"):
+        for key in ("name", "layout", "mode", "seed"):
             if key in self.overrides:
                 raise ValueError(f"overrides may not set {key!r}: the sweep sets it per trial")
         return self
@@ -110,9 +110,10 @@ def _resolve_experiment(source: Path, experiment: str) -> Path:
 
 def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: int | None = None,
                steps: int | None = None, layouts: list[str] | None = None, modes: list[str] | None = None,
-               eval_steps: int | None = None) -> Sweep:
+               eval_steps: int | None = None, overrides: dict | None = None) -> Sweep:
     """Read a sweep file (default paper.yaml; --quick: paper_quick.yaml) and apply the
-    command-line changes; refuse bad input with one clear message before anything runs."""
+    command-line changes (`overrides`: experiment keys for every trial, on top of the
+    file's); refuse bad input with one clear message before anything runs."""
     if quick and path is not None:
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
     source = Path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
@@ -125,6 +126,8 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         if steps < 1:
             raise UserError(f"--steps must be at least 1 (got {steps})")
         data["overrides"] = {**(data.get("overrides") or {}), "ppo.max_steps": steps}
+    if overrides:
+        data["overrides"] = {**(data.get("overrides") or {}), **overrides}
     if eval_steps is not None:
         if eval_steps < 1:
             raise UserError(f"--eval-steps must be at least 1 (got {eval_steps})")

@@ -4,6 +4,7 @@
     ism-lab reproduce --seeds 3 --layouts open          # a part; rerun with more to add the rest
     ism-lab reproduce --ray-address 10.0.0.5:6379       # the same sweep on an existing cluster
     ism-lab reproduce --quick                           # the whole pipeline in a minute or two
+    ism-lab reproduce --set ppo.encoder=cnn --out runs/reproduce/paper_cnn   # a variant
 
 The output folder (--out, default runs/reproduce/<config name>) is the sweep's state: run
 the same command again after a stop and finished trials are kept, interrupted ones
@@ -30,6 +31,8 @@ def register(sub) -> None:
     p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size in evaluation")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
     p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
+                   help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
     p.add_argument("--ray-address", metavar="ADDR",
                    help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); default: a local Ray")
     p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
@@ -48,8 +51,10 @@ def run_reproduce(args) -> int:
         raise UserError(f"--cpus must be at least 1 (got {args.cpus})")
     if args.cpus is not None and args.ray_address:
         raise UserError("--cpus sizes the local Ray; a cluster given by --ray-address has its own CPUs")
+    from ism_lab.config import parse_set_option
+
     sweep = load_sweep(args.config, quick=args.quick, seeds=args.seeds, steps=args.steps, layouts=args.layouts,
-                       modes=args.modes, eval_steps=args.eval_steps)
+                       modes=args.modes, eval_steps=args.eval_steps, overrides=parse_set_option(args.set_items))
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.ray_address:
         from ism_lab.cluster import check_address

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ism_lab.env import BatchEnv
+from ism_lab.env import BatchEnv, observation_layout
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 
 
@@ -46,10 +46,8 @@ class LiveWorld:
     def _net(self, mode: str) -> ActorCritic:
         """The mode's network; a fresh (untrained) one until its trainer sends weights."""
         if mode not in self.nets:
-            ppo = self.cfg.ppo
-            obs_dim = self.env.obs_dim if mode == self.mode else _obs_dim(self.env, mode)
-            self.nets[mode] = ActorCritic(obs_dim, self.env.action_nvec, ppo.hidden_units, ppo.num_layers,
-                                          ppo.shared_trunk).eval()
+            layout = observation_layout(self.env.world_cfg, self.env.ism_cfg, mode)
+            self.nets[mode] = ActorCritic.for_env(self.cfg.ppo, layout, self.env.action_nvec).eval()
         return self.nets[mode]
 
     def load_weights(self, mode: str, spec: dict, state: dict, step: int) -> None:
@@ -137,7 +135,3 @@ class LiveWorld:
         self.env.respawn_items(0)
         self.obs = self.env.observe()
 
-
-def _obs_dim(env: BatchEnv, mode: str) -> int:
-    ism = 0 if mode == "local" else len(env.ism_cfg.layers) * env.ism_cfg.grid ** 2
-    return env.grid_size + (env.obs_dim - env.grid_size - env.ism_size) + ism

@@ -66,8 +66,7 @@ class TrainingSession:
         self.n_envs = self.pc.envs_for(n_robots)
         self.env = ppo.make_env(self.cfg, self.n_envs, ppo.env_seed(self.cfg.seed, self.counters.steps))
         if self.net is None:
-            self.net = ActorCritic(int(self.env.obs_dim), [int(v) for v in self.env.action_nvec],
-                                   self.pc.hidden_units, self.pc.num_layers, self.pc.shared_trunk).to(self.dev)
+            self.net = ActorCritic.for_env(self.pc, self.env.obs_layout, self.env.action_nvec).to(self.dev)
         self.collector = Collector(self.env, self.net, self.value_norm, self.pc.gamma, self.dev)
         self.batch_steps = self.n_envs * n_robots * self.pc.time_horizon
         self.buf = Rollout.allocate(self.pc.time_horizon, self.n_envs * n_robots, int(self.env.obs_dim),

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 Schedule = Literal["linear", "constant"]
 
@@ -49,6 +49,10 @@ class PPOConfig(BaseModel):
     normalize_value: bool = Field(True, description="learn the value of normalised returns (running mean/std)")
 
     # --- network: one actor-critic shared by all robots ---
+    encoder: Literal["mlp", "cnn"] = Field("mlp", description="mlp: the flat observation; cnn: conv stacks over "
+                                                               "the local grid and the ISM (ism_lab/rl/networks.py)")
+    cnn_channels: list[PositiveInt] = Field([16, 32], min_length=2, max_length=2, description="channels of the two convolutions")
+    cnn_features: int = Field(64, ge=1, description="features each conv stack hands the trunk")
     hidden_units: int = Field(128, ge=1)
     num_layers: int = Field(2, ge=1)
     shared_trunk: bool = Field(True, description="actor and critic share the hidden layers (half the compute)")

@@ -27,7 +27,7 @@ import torch
 
 from ism_lab.errors import UserError
 from ism_lab.rl.config import PPOConfig
-from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.networks import ActorCritic, MultiCategorical, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
 
@@ -266,7 +266,7 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
     env = make_env(cfg, n_envs, env_seed(cfg.seed, ckpt["steps"] if ckpt else 0))
     obs_dim, nvec = int(env.obs_dim), [int(v) for v in env.action_nvec]
 
-    net = ActorCritic(obs_dim, nvec, pc.hidden_units, pc.num_layers, pc.shared_trunk).to(dev)
+    net = ActorCritic.for_env(pc, env.obs_layout, nvec).to(dev)
     optimizer = torch.optim.Adam(net.parameters(), lr=pc.learning_rate, eps=pc.adam_eps)
     value_norm = make_value_norm(pc)
     counters = Counters(next_summary=pc.summary_freq, next_checkpoint=pc.checkpoint_interval)
@@ -277,7 +277,7 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
             raise UserError(f"checkpoint {ckpt_path} was trained on observations of size {spec.get('obs_dim')}, "
                             f"but mode {cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
                             "own mode and ISM settings")
-        if spec != net.spec():
+        if not same_network(spec, net.spec()):
             raise UserError(f"checkpoint {ckpt_path} holds a network {spec} that does not match the "
                             f"config's {net.spec()}")
         try:

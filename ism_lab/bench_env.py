@@ -15,11 +15,12 @@ from ism_lab.config import MODES, load_experiment
 
 
 def _worker(args) -> dict:
-    config, layout, mode, n_envs, n_robots, seconds, seed = args
+    config, overrides, layout, mode, n_envs, n_robots, seconds, seed = args
     from ism_lab.env import BatchEnv
 
-    cfg = load_experiment(config)
-    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed)
+    cfg = load_experiment(config, overrides)
+    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
+                   comm=cfg.comm)
     rng = np.random.default_rng(seed)
     # Pre-drawn actions: the benchmark measures the simulator, not the random generator.
     actions = rng.integers(0, env.action_nvec, size=(64, n_envs, n_robots, 4))
@@ -43,6 +44,8 @@ def add_env_bench_args(p) -> None:
     p.add_argument("--robots", type=int, default=4)
     p.add_argument("--procs", type=int, default=os.cpu_count() or 1, help="processes (one batch each)")
     p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
+                   help="any experiment key, e.g. --set comm.drop=0.5 --set comm.delay=5 (repeatable)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
 
@@ -54,10 +57,13 @@ def run_env_bench(args) -> int:
             raise UserError(f"{name} must be at least {low}")
     if args.seconds <= 0:
         raise UserError("--seconds must be positive")
-    load_experiment(args.config, {"layout": args.layout})  # fail fast on bad config/layout
+    from ism_lab.config import parse_set_option
+
+    overrides = parse_set_option(args.set_items)
+    load_experiment(args.config, {**overrides, "layout": args.layout})  # fail fast on bad config/layout
     ctx = mp.get_context("fork")
     for mode in args.modes:
-        jobs = [(args.config, args.layout, mode, args.envs, args.robots, args.seconds, 1000 + i)
+        jobs = [(args.config, overrides, args.layout, mode, args.envs, args.robots, args.seconds, 1000 + i)
                 for i in range(args.procs)]
         if args.procs == 1:
             results = [_worker(jobs[0])]

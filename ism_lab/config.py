@@ -14,7 +14,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ism_lab.errors import ConfigError
+from ism_lab.errors import ConfigError, UserError
 from ism_lab.rl.config import PPOConfig  # pure data (no torch); lives beside the trainer
 
 MODES = ("local", "global", "shared")
@@ -45,6 +45,8 @@ class LaserConfig(Strict):
 class SensingConfig(Strict):
     size: float = Field(20.0, gt=0, description="side of the square sensing area")
     cell: float = Field(2.0, gt=0, description="side of one cell of the local grid")
+    occlusion: bool = Field(False, description="walls block the view: an object whose line of sight from the "
+                                               "robot's centre crosses a wall is not observed (the paper: off)")
 
     @model_validator(mode="after")
     def _whole_cells(self) -> "SensingConfig":
@@ -131,6 +133,38 @@ class ISMConfig(Strict):
         return self
 
 
+class CommConfig(Strict):
+    """The network between the robots and the hub of ISM-Shared (`ism_lab/hub.py`). The
+    default is a perfect network: every robot's upload arrives at once and every robot
+    gets the hub's matrix back, which is the paper's ISM-Shared."""
+
+    drop: float = Field(0.0, ge=0, le=1, description="probability that a robot's upload is lost")
+    delay: int = Field(0, ge=0, le=1000, description="decisions an upload takes to reach the hub")
+    offline: list[int] = Field([], description="robots that never upload or receive (indices 0..N-1)")
+    broadcast_drop: float = Field(0.0, ge=0, le=1,
+                                  description="probability that the hub's matrix does not reach a robot (it keeps its last)")
+    max_age: int | None = Field(None, ge=0, description="decisions after which the hub forgets an upload; null: never")
+
+    @model_validator(mode="after")
+    def _offline(self) -> "CommConfig":
+        if any(i < 0 for i in self.offline):
+            raise ValueError(f"offline robots are indices 0..N-1, got {self.offline}")
+        if len(set(self.offline)) != len(self.offline):
+            raise ValueError(f"offline lists a robot twice: {self.offline}")
+        return self
+
+    @property
+    def perfect(self) -> bool:
+        return self.drop == 0 and self.delay == 0 and not self.offline and self.broadcast_drop == 0
+
+    def check_team(self, n_robots: int) -> None:
+        """Refuse offline robots the team does not have."""
+        missing = [i for i in self.offline if i >= n_robots]
+        if missing:
+            raise UserError(f"comm.offline names robot {missing[0]}, but the team has {n_robots} robots "
+                            f"(0..{n_robots - 1})")
+
+
 class ExperimentConfig(Strict):
     name: str = "default"
     layout: str = "open"
@@ -138,7 +172,16 @@ class ExperimentConfig(Strict):
     seed: int = Field(0, ge=0)
     world: WorldConfig = WorldConfig()
     ism: ISMConfig = ISMConfig()
+    comm: CommConfig = CommConfig()
     ppo: PPOConfig = PPOConfig()
+
+    @model_validator(mode="after")
+    def _team(self) -> "ExperimentConfig":
+        missing = [i for i in self.comm.offline if i >= self.world.n_robots]
+        if missing:
+            raise ValueError(f"comm.offline names robot {missing[0]}, but world.n_robots is {self.world.n_robots} "
+                             f"(robots 0..{self.world.n_robots - 1})")
+        return self
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:

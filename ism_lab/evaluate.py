@@ -72,7 +72,8 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
 
     n_envs = max(1, min(n_envs, steps))
     per_world = math.ceil(steps / n_envs)
-    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed)
+    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
+                   comm=cfg.comm)
     net = getattr(policy, "net", None)
     if net is not None and env.obs_dim != net.obs_dim:
         raise UserError(f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "

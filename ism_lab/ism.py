@@ -64,12 +64,13 @@ def ism_global(robots, packages, trash, *, floor: float = 100.0, grid: int = 10)
 
 
 def ism_shared(robots, headings, packages, trash, *, floor: float = 100.0, grid: int = 10,
-               sensing: float = 20.0) -> np.ndarray:
+               sensing: float = 20.0, walls=None) -> np.ndarray:
     """ISM-Shared (Algorithm 1): all robots (each reports its own position), and the
-    packages and trash inside at least one robot's sensing square, each counted once."""
+    packages and trash inside at least one robot's sensing square, each counted once.
+    `walls` (W, 2, 2): with occlusion, an item behind a wall from a robot is not its to report."""
     r = _as_points(robots)
     h = np.asarray(headings, dtype=np.float64).reshape(1, -1)
     p, t = _as_points(packages), _as_points(trash)
-    seen_p = shared_item_masks(observed_by(r, h, p, sensing))
-    seen_t = shared_item_masks(observed_by(r, h, t, sensing))
+    seen_p = shared_item_masks(observed_by(r, h, p, sensing, walls=walls))
+    seen_t = shared_item_masks(observed_by(r, h, t, sensing, walls=walls))
     return count_layers([(r, None), (p, seen_p), (t, seen_t)], 1, floor, grid)[0]

@@ -1,7 +1,10 @@
 """What a robot observes (SPEC section 5).
 
 The sensing area is a square of side `size` centred on the robot that turns with it; an
-object is observed when its centre lies inside. Walls do not block sensing. The local
+object is observed when its centre lies inside. Walls do not block sensing (as in the
+paper and the ML-Agents grid sensor), unless `sensing.occlusion` is on: then an object
+whose line of sight from the robot's centre crosses a wall's centre line is not
+observed (`line_of_sight`). The local
 observation is an egocentric grid over that square (rows along the robot's heading,
 columns to its left) with channels robots, frozen robots, packages, trash, walls.
 Everything is batched: robots (E, N, ...), objects (E, K, ...).
@@ -29,19 +32,44 @@ def observed(rel: np.ndarray, size: float) -> np.ndarray:
     return (np.abs(rel[..., 0]) < half) & (np.abs(rel[..., 1]) < half)
 
 
-def observed_by(robots, headings, points, size: float, active=None) -> np.ndarray:
-    """(E, N, K) mask: robot n of world e observes object k (and it is on the floor)."""
+def observed_by(robots, headings, points, size: float, active=None, walls=None) -> np.ndarray:
+    """(E, N, K) mask: robot n of world e observes object k (and it is on the floor; and,
+    given walls (W, 2, 2), no wall stands between them)."""
     seen = observed(to_robot_frame(robots, headings, points), size)
     if active is not None:
         seen &= active[:, None, :]
+    if walls is not None:
+        e, n, k = np.nonzero(seen)
+        seen[e, n, k] = line_of_sight(robots[e, n], points[e, k], np.asarray(walls, dtype=np.float64))
     return seen
 
 
-class LocalGridSensor:
-    """Builds the egocentric local grid for every robot of a batch in a few numpy calls."""
+def line_of_sight(a: np.ndarray, b: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """For each pair of points a, b (M, 2): True unless the segment between them crosses
+    one of the wall centre segments (W, 2, 2) -> (M,)."""
+    if len(walls) == 0 or len(a) == 0:
+        return np.ones(len(a), dtype=bool)
+    px, py = a[:, :1], a[:, 1:]
+    rx, ry = b[:, :1] - px, b[:, 1:] - py                                # sight line, (M, 1)
+    qx, qy = walls[:, 0, 0], walls[:, 0, 1]
+    sx, sy = walls[:, 1, 0] - qx, walls[:, 1, 1] - qy                    # walls, (W,)
+    denom = rx * sy - ry * sx
+    wx, wy = qx - px, qy - py
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (wx * sy - wy * sx) / denom                                  # along the sight line
+        u = (wx * ry - wy * rx) / denom                                  # along the wall
+    crosses = (np.abs(denom) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    return ~crosses.any(axis=1)
 
-    def __init__(self, size: float, cell: float, wall_raster: tuple[np.ndarray, float, float], thickness: float):
+
+class LocalGridSensor:
+    """Builds the egocentric local grid for every robot of a batch in a few numpy calls.
+    `walls` (W, 2, 2): given, walls block the view (occlusion); None: they do not."""
+
+    def __init__(self, size: float, cell: float, wall_raster: tuple[np.ndarray, float, float], thickness: float,
+                 walls: np.ndarray | None = None):
         self.size, self.cell = size, cell
+        self.walls = walls
         self.cells = int(round(size / cell))
         C = self.cells
         centres = -size / 2 + (np.arange(C) + 0.5) * cell
@@ -107,6 +135,9 @@ class LocalGridSensor:
         rel = np.stack([ddx * c + ddy * s, -ddx * s + ddy * c], axis=-1)
         inside = observed(rel, self.size)
         e, n, k, rel = e[inside], n[inside], k[inside], rel[inside]
+        if self.walls is not None:
+            clear = line_of_sight(robots[e, n], points[e, k], self.walls)
+            e, n, k, rel = e[clear], n[clear], k[clear], rel[clear]
         seen = np.zeros(near.shape, dtype=bool)
         seen[e, n, k] = True
         cell = self._cell_index(rel)

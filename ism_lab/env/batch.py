@@ -1,15 +1,18 @@
 """`BatchEnv`: E worlds x N robots, arrays in and arrays out, auto-reset, seeded.
 
 The observation of a robot is its local grid and own state (sensing.py) and, in the
-`global` and `shared` modes, the ISM the hub sends to every robot (ism.py).
+`global` and `shared` modes, the ISM the hub sends to every robot (ism.py). In `shared`
+mode over an imperfect network (`comm`), the matrix comes through `hub.py`, and each
+robot acts on the last one it received.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ism_lab.config import MODES, ISMConfig, WorldConfig
+from ism_lab.config import MODES, CommConfig, ISMConfig, WorldConfig
 from ism_lab.errors import UserError
+from ism_lab.hub import Hub
 from ism_lab.ism import count_layers, shared_item_masks
 from ism_lab.layouts import Layout, load_layout
 from ism_lab.sensing import CHANNELS, LocalGridSensor
@@ -38,8 +41,10 @@ class BatchEnv:
     action_nvec = ACTION_NVEC
 
     def __init__(self, world_cfg: WorldConfig, ism_cfg: ISMConfig, layout: str | Layout = "open",
-                 mode: str = "shared", n_envs: int = 1, n_robots: int | None = None, seed: int = 0):
+                 mode: str = "shared", n_envs: int = 1, n_robots: int | None = None, seed: int = 0,
+                 comm: CommConfig | None = None):
         self.world_cfg, self.ism_cfg = world_cfg, ism_cfg
+        self.comm = comm or CommConfig()
         self.mode = check_mode(mode)
         self.layout = layout if isinstance(layout, Layout) else load_layout(layout, world_cfg.floor)
         self.n_envs = n_envs
@@ -50,11 +55,41 @@ class BatchEnv:
         self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.mode != "local" else 0
         self.obs_dim = self.grid_size + len(OWN_STATE) + self.ism_size
         self.obs_layout = observation_layout(world_cfg, ism_cfg, self.mode)
-        self._last_ism: dict[str, np.ndarray] = {}
+        self.hub: Hub | None = None
+        self._make_hub()
 
     def _make_sensor(self) -> None:
         s = self.world_cfg.sensing
-        self.sensor = LocalGridSensor(s.size, s.cell, self.layout.wall_distance_raster(), self.layout.thickness)
+        self.sensor = LocalGridSensor(s.size, s.cell, self.layout.wall_distance_raster(), self.layout.thickness,
+                                      walls=self.layout.walls if s.occlusion else None)
+
+    def _make_hub(self) -> None:
+        """A fresh hub when ISM-Shared runs over an imperfect network (none otherwise: the
+        perfect network's matrix is computed directly, the same numbers)."""
+        self.comm.check_team(self.n_robots)
+        if self.mode != "shared" or self.comm.perfect:
+            self.hub = None
+            return
+        w = self.world
+        seed = int(np.random.SeedSequence([self.seed, 0x4855_4221]).generate_state(1)[0])
+        self.hub = Hub(self.comm, self.ism_cfg, self.world_cfg.floor, self.world_cfg.sensing.size, self.n_envs,
+                       self.n_robots, w.packages.pos.shape[1], w.trash.pos.shape[1], seed=seed)
+
+    def set_occlusion(self, on: bool) -> np.ndarray:
+        """Walls block the view from now on (or stop blocking it): a live change."""
+        sensing = self.world_cfg.sensing.model_copy(update={"occlusion": bool(on)})
+        self.world_cfg = self.world_cfg.model_copy(update={"sensing": sensing})
+        self.world.cfg = self.world_cfg
+        self._make_sensor()
+        return self.observe()
+
+    def set_comm(self, comm: CommConfig) -> np.ndarray:
+        """A new network model for the running worlds (a live change): the hub starts
+        afresh. Refused, with nothing changed, if it names a robot the team lacks."""
+        comm.check_team(self.n_robots)
+        self.comm = comm
+        self._make_hub()
+        return self.observe(tick=True)
 
     @property
     def n_robots(self) -> int:
@@ -67,7 +102,8 @@ class BatchEnv:
             self.world = BatchWorld(self.world_cfg, self.layout, self.n_envs, self.n_robots, seed)
         else:
             self.world.reset_worlds(np.ones(self.n_envs, dtype=bool))
-        return self.observe()
+        self._make_hub()
+        return self.observe(tick=True)
 
     def step(self, actions):
         actions = self.check_actions(actions)
@@ -77,9 +113,10 @@ class BatchEnv:
         if ev.done.any():
             # Auto-reset: keep the last observation of each ended episode (for bootstrapping
             # a truncated episode), then start the next one.
+            # (Through a hub, its matrices from the decision before: the bootstrap's input.)
             info["final_obs"] = self.observe()[ev.done]
             self.world.reset_worlds(ev.done)
-        return self.observe(), ev.reward, ev.done, info
+        return self.observe(tick=True), ev.reward, ev.done, info
 
     def check_actions(self, actions) -> np.ndarray:
         a = np.asarray(actions)
@@ -98,7 +135,10 @@ class BatchEnv:
         return a
 
     # ----- observation ------------------------------------------------------------------
-    def observe(self) -> np.ndarray:
+    def observe(self, tick: bool = False) -> np.ndarray:
+        """Every robot's observation of the worlds as they are (E, N, obs_dim). `tick`: this
+        is a new decision's observation, so a hub takes this decision's uploads first (the
+        env's own reset and step do that; looking again, e.g. after a live edit, does not)."""
         w = self.world
         E, N = self.n_envs, self.n_robots
         frozen = w.frozen_left > 0
@@ -115,13 +155,27 @@ class BatchEnv:
         own[..., 4:6] = w.pos / (self.world_cfg.floor / 2)
         own[..., 6] = s
         own[..., 7] = c
-        if self.mode != "local":
+        if self.hub is not None:
+            if tick:
+                self._tick_hub(seen_p, seen_t)
+            obs[..., self.grid_size + len(OWN_STATE):] = self.hub.received.reshape(E, N, -1)
+        elif self.mode != "local":
             ism = self.ism(self.mode, seen_p, seen_t)
             obs[..., self.grid_size + len(OWN_STATE):] = ism.reshape(E, 1, -1)
         return obs
 
+    def _tick_hub(self, seen_p, seen_t) -> None:
+        w = self.world
+        if self.hub.kinds != {"packages": w.packages.pos.shape[1], "trash": w.trash.pos.shape[1]}:
+            self._make_hub()  # the dashboard added item slots: a hub sized for them
+        self.hub.tick(w.pos, w.angle, {"packages": seen_p, "trash": seen_t},
+                      {"packages": w.packages.pos, "trash": w.trash.pos})
+
     def ism(self, mode: str, seen_p=None, seen_t=None) -> np.ndarray:
-        """The hub's matrix for every world (E, L, d, d), `global` or `shared`."""
+        """The hub's matrix for every world (E, L, d, d), `global` or `shared` (over an
+        imperfect network: what the hub holds now)."""
+        if mode == "shared" and self.hub is not None:
+            return self.hub.matrix
         w = self.world
         pk, tr = w.packages, w.trash
         if mode == "shared":
@@ -140,20 +194,27 @@ class BatchEnv:
         return self.world.snapshot(e)
 
     def set_team_size(self, n: int) -> np.ndarray:
+        self.comm.check_team(int(n))
         self.world.set_team_size(int(n))
-        return self.observe()
+        self._make_hub()
+        return self.observe(tick=True)
 
     def set_layout(self, layout: str | Layout) -> np.ndarray:
         self.layout = layout if isinstance(layout, Layout) else load_layout(layout, self.world_cfg.floor)
         self.world.set_layout(self.layout)
         self._make_sensor()
-        return self.observe()
+        self._make_hub()
+        return self.observe(tick=True)
 
     def add_robot(self, e: int, xy, heading: float = 0.0) -> int:
-        return self.world.add_robot(e, xy, heading)
+        i = self.world.add_robot(e, xy, heading)
+        self._make_hub()
+        return i
 
     def remove_robot(self, e: int, index: int) -> None:
+        self.comm.check_team(self.n_robots - 1)
         self.world.remove_robot(e, index)
+        self._make_hub()
 
     def place_robot(self, e: int, i: int, xy, heading: float = 0.0) -> None:
         self.world.place_robot(e, i, xy, heading)

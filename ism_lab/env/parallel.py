@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ism_lab.config import ISMConfig, WorldConfig, load_experiment
+from ism_lab.config import CommConfig, ISMConfig, WorldConfig, load_experiment
 from ism_lab.env.batch import ACTION_NVEC, OWN_STATE, BatchEnv
 from ism_lab.errors import UserError
 
@@ -26,12 +26,13 @@ class IsmParallelEnv(ParallelEnv):
     metadata = {"name": "ism_lab_v0", "render_modes": []}
 
     def __init__(self, world: WorldConfig, ism: ISMConfig, layout="open", n_robots: int = 4,
-                 mode: str = "shared", seed: int | None = None):
-        self._world_cfg, self._ism_cfg = world, ism
+                 mode: str = "shared", seed: int | None = None, comm: CommConfig | None = None):
+        self._world_cfg, self._ism_cfg, self._comm = world, ism, comm
         self._layout, self._mode = layout, mode
         self._n_robots = n_robots
         self._seed = 0 if seed is None else seed
-        self._env = BatchEnv(world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed)
+        self._env = BatchEnv(world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed,
+                             comm=comm)
         self.render_mode = None
         self._set_agents(n_robots)
         self.agents = []
@@ -63,7 +64,7 @@ class IsmParallelEnv(ParallelEnv):
         n = int((options or {}).get("n_robots", self._env.n_robots))
         if seed is not None:
             self._seed = seed
-            self._env = BatchEnv(self._world_cfg, self._ism_cfg, layout=self._layout, mode=self._mode,
+            self._env = BatchEnv(self._world_cfg, self._ism_cfg, layout=self._layout, mode=self._mode, comm=self._comm,
                                  n_envs=1, n_robots=n, seed=seed)
             obs = self._env.observe()
         elif n != self._env.n_robots:
@@ -116,6 +117,7 @@ class IsmParallelEnv(ParallelEnv):
 def parallel_env(layout: str = "open", n_robots: int = 4, mode: str = "shared", seed: int | None = 0,
                  config: str | None = None, **world_overrides) -> IsmParallelEnv:
     """Make the PettingZoo env. `config` is an experiment YAML (default: the default
-    experiment); keyword arguments override its `world` section (e.g. n_packages=30)."""
+    experiment); keyword arguments override its `world` section (e.g. n_packages=30).
+    Its `comm` section is the network of ISM-Shared."""
     cfg = load_experiment(config, {f"world.{k}": v for k, v in world_overrides.items()})
-    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed)
+    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed, comm=cfg.comm)

@@ -76,7 +76,7 @@ def make_env(cfg, n_envs: int, seed: int):
     from ism_lab.env import BatchEnv
 
     return BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
-                    n_robots=cfg.world.n_robots, seed=seed)
+                    n_robots=cfg.world.n_robots, seed=seed, comm=cfg.comm)
 
 
 # ----------------------------------------------------------------------------- GAE

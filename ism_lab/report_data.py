@@ -46,6 +46,7 @@ class SweepData:
     sweep: dict                                  # sweep.json
     runs: list[dict] = field(default_factory=list)
     evals: list[dict] = field(default_factory=list)
+    conditions: list[dict] = field(default_factory=list)   # evaluations under other settings
     curves: dict = field(default_factory=dict)   # (layout, mode) -> {seed: [(steps, avg_reward)]}
     missing: list[str] = field(default_factory=list)
 
@@ -119,6 +120,10 @@ def load(out: Path) -> SweepData:
                 if evaluated:
                     data.evals += _eval_rows(record, {"layout": stem, "method": mode, "seed": seed,
                                                       "source": "trained"}, rel)
+                    data.conditions += [{**row, "condition": c["condition"], "set": c["set"]} for c, row in zip(
+                        record.get("conditions", []),
+                        _eval_rows({**record, "rows": record.get("conditions", [])},
+                                   {"layout": stem, "method": mode, "seed": seed, "source": "trained"}, rel))]
         for seed in sweep["seeds_list"]:
             if not cfg["eval"]["baselines"]:
                 break

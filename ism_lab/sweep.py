@@ -30,6 +30,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ism_lab.conditions import applies_to
 from ism_lab.config import ExperimentConfig, validate_section
 from ism_lab.errors import UserError
 from ism_lab.progress import Progress
@@ -69,10 +70,15 @@ def baseline_name(layout: str, seed: int) -> str:
     return f"{layout_stem(layout)}_seed{seed}"
 
 
-def eval_spec(sweep: Sweep, seed: int, trained: bool) -> dict:
+def eval_spec(sweep: Sweep, seed: int, trained: bool, mode: str | None = None) -> dict:
     e = sweep.config.eval
-    return {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
+    spec = {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
             "sampled": e.sampled if trained else False, "baselines": [] if trained else list(e.baselines)}
+    cond = sweep.config.conditions
+    if trained and cond is not None and applies_to(cond.model_dump(mode="json"), mode):
+        spec["conditions"] = cond.model_dump(mode="json")
+        spec["condition_actions"] = sweep.config.report.actions
+    return spec
 
 
 # ----------------------------------------------------------------------------- planning
@@ -88,7 +94,7 @@ def tasks_of(sweep: Sweep, out: Path) -> list[Task]:
             for seed in sweep.seeds:
                 name = trial_name(layout, mode, seed)
                 tasks.append(Task("trial", name, layout, mode, seed, out / "runs" / name,
-                                  sweep.trial_config(layout, mode, seed), eval_spec(sweep, seed, True)))
+                                  sweep.trial_config(layout, mode, seed), eval_spec(sweep, seed, True, mode)))
     if c.eval.baselines:
         for layout in c.layouts:
             for seed in sweep.seeds:
@@ -110,6 +116,37 @@ def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str
     return keys
 
 
+def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> list[str]:
+    """What differs between two trials' configs, leaving out what does not change the
+    training: its length (a resume extends a run) and the sweep's name (a label)."""
+    saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
+    for d in (saved_d, wanted_d):
+        d["ppo"]["max_steps"] = d["name"] = None
+    return _config_differences(saved_d, wanted_d)
+
+
+def reuse_trials(tasks: list[Task], source: Path) -> list[str]:
+    """Copy into the output folder the trials another sweep's output folder `source`
+    already trained to the end with the same config, so only their evaluation runs here.
+    Returns the names copied."""
+    copied = []
+    for task in tasks:
+        other = Path(source) / task.folder.relative_to(task.folder.parent.parent)
+        if task.kind != "trial" or task.folder.exists() or not other.is_dir():
+            continue
+        run = RunDir(other.name, other.parent)
+        summary = run.read_summary()
+        if summary.get("status") != "completed" or not run.policy_path.is_file() \
+                or int(summary.get("steps") or 0) != task.config.ppo.max_steps:
+            continue
+        saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+        if _training_differences(saved, task.config):
+            continue
+        shutil.copytree(other, task.folder, ignore=shutil.ignore_patterns(".*"))
+        copied.append(task.name)
+    return copied
+
+
 def _plan_trial(task: Task) -> str:
     run = RunDir(task.folder.name, task.folder.parent)
     if not run.exists():
@@ -118,9 +155,7 @@ def _plan_trial(task: Task) -> str:
     wanted = task.config
     # both through the current model, so a default added to the code since is no difference;
     # the length may grow (the trainer's resume extends a run), nothing else may change
-    saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
-    saved_d["ppo"]["max_steps"] = wanted_d["ppo"]["max_steps"] = None
-    diffs = _config_differences(saved_d, wanted_d)
+    diffs = _training_differences(saved, wanted)
     if diffs:
         raise UserError(f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
                         "a sweep only continues its own trials: choose another --out")
@@ -235,13 +270,17 @@ def _finished_line(task: Task) -> str:
 
 
 def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int | None = None,
-              echo=_echo, heartbeat_s: float = HEARTBEAT_S) -> SweepResult:
-    """Plan from the output folder, run what is left on Ray, mirror results into it."""
+              echo=_echo, heartbeat_s: float = HEARTBEAT_S, reuse: Path | None = None) -> SweepResult:
+    """Plan from the output folder, run what is left on Ray, mirror results into it.
+    `reuse`: another sweep's output folder to take finished trials from (`reuse_trials`)."""
     from ism_lab.cluster import connect, describe_machine, shutdown
 
     out = Path(out)
     t_start = time.time()
     with OutputLock(out):
+        if reuse is not None:
+            copied = reuse_trials(tasks_of(sweep, out), Path(reuse))
+            echo(f"took {len(copied)} trained trial(s) from {reuse}; they are only evaluated here")
         tasks = plan(sweep, out)
         counts = {a: sum(t.action == a for t in tasks) for a in ("skip", "fresh", "resume", "eval")}
         result = SweepResult(planned=counts)

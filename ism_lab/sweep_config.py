@@ -17,6 +17,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment, read_yaml,
                             validate_section)
+from ism_lab.conditions import ConditionsSection, condition_config, expand
 from ism_lab.errors import UserError
 
 QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
@@ -55,6 +56,7 @@ class SweepConfig(Strict):
     seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
     first_seed: int = Field(0, ge=0)
     eval: EvalSection = EvalSection()
+    conditions: ConditionsSection | None = None
     report: ReportSection = ReportSection()
 
     @model_validator(mode="after")
@@ -154,6 +156,9 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         stems[stem] = layout
     # the whole experiment once, so a bad base file or override fails here, not in a task
     first = sweep.trial_config(cfg.layouts[0], cfg.modes[0], sweep.seeds[0])
+    for cond in expand(cfg.conditions):  # and every evaluation condition
+        c = condition_config(first, {**cond["set"], "world.n_robots": cfg.conditions.robots})
+        load_layout(c.layout, floor=c.world.floor)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known
         cfg.overrides = {**cfg.overrides, "ppo.torch_threads": 1}

@@ -146,6 +146,7 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 # ----------------------------------------------------------------------------- evaluation
 
 def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
+    from ism_lab.conditions import expand, run_conditions
     from ism_lab.config import ExperimentConfig, validate_section
     from ism_lab.evaluate import evaluate_policies, load_run
 
@@ -158,6 +159,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
         cfg = validate_section(ExperimentConfig, task["config"], f"baselines {task['name']}")
         net, policy_steps = None, None
         total = len(spec["robots"]) * len(spec["baselines"])
+    total += len(expand(spec.get("conditions")))
     t0 = time.perf_counter()
     rows = []
     for row in evaluate_policies(cfg, net, robots=spec["robots"], steps=spec["steps"], layout=cfg.layout,
@@ -165,8 +167,15 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
                                  baselines=spec["baselines"], sampled=spec["sampled"]):
         rows.append(row)
         yield {"event": "progress", "phase": "eval", "done": len(rows), "total": total}
+    if spec.get("conditions"):
+        conditions = []
+        for row in run_conditions(cfg, net, spec, deterministic=spec["condition_actions"] == "deterministic"):
+            conditions.append(row)
+            yield {"event": "progress", "phase": "eval", "done": len(rows) + len(conditions), "total": total}
     record = {"spec": spec, "policy_steps": policy_steps, "episode_length": cfg.world.episode_length,
               "wall_s": round(time.perf_counter() - t0, 3), "rows": rows}
+    if spec.get("conditions"):
+        record["conditions"] = conditions
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / EVAL_FILE, json.dumps(record, indent=1) + "\n")
 

@@ -37,6 +37,9 @@ def register(sub) -> None:
                    help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); default: a local Ray")
     p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: runs/reproduce/<config name>)")
+    p.add_argument("--reuse", metavar="DIR",
+                   help="another sweep's output folder: trials it trained with the same config are copied, "
+                        "not trained again (e.g. evaluate the paper sweep's policies under new conditions)")
     p.add_argument("--report-only", action="store_true",
                    help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs)")
     p.set_defaults(func=run_reproduce)
@@ -63,7 +66,10 @@ def run_reproduce(args) -> int:
     if args.report_only:
         print(f"report: {write_report(out)}")
         return 0
-    result = run_sweep(sweep, out, address=args.ray_address, cpus=args.cpus)
+    if args.reuse and not (Path(args.reuse) / "runs").is_dir():
+        raise UserError(f"--reuse {args.reuse}: no sweep output folder there (no runs/ folder)")
+    result = run_sweep(sweep, out, address=args.ray_address, cpus=args.cpus,
+                       reuse=Path(args.reuse) if args.reuse else None)
     report = write_report(out)
     print(f"report: {report}")
     if result.failed:

@@ -1,0 +1,165 @@
+"""The report's part for evaluation conditions (`ism_lab/conditions.py`): how the trained
+policies fare when they run under other settings than they were trained with.
+
+* `condition_table`: one row per (layout trained on, mode, condition): the score per
+  robot and episode (the training curve's unit), mean over seeds with a bootstrap
+  interval, and its change against the same policies under their own training settings.
+* `transfer_table`: when the grid varies `layout`: trained on (rows) x evaluated on
+  (columns), per mode.
+* `fig_network`: when the grid varies `comm.drop`: score against the drop rate, one
+  line per other setting (e.g. delay), a band for the interval, with Local-MARL and
+  ISM-Global of the same layout as reference bands (the network is ISM-Shared's only).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ism_lab.report_data import METHOD_NAMES, SweepData
+from ism_lab.stats import bootstrap_ci
+
+SCORE = "score_per_robot_per_episode"
+
+
+def _boot(data: SweepData) -> dict:
+    r = data.config["report"]
+    return {"confidence": r["confidence"], "n_boot": r["bootstrap_samples"]}
+
+
+def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> dict[int, float]:
+    """Seed -> score of the trials under their own training settings (the ordinary
+    evaluation, the report's actions), with the team size the conditions use."""
+    actions = data.config["report"]["actions"]
+    return {e["seed"]: e[SCORE] for e in data.evals
+            if e["layout"] == layout and e["method"] == mode and e["source"] == "trained"
+            and e["n_robots"] == robots and e["actions"] == actions}
+
+
+def condition_table(data: SweepData) -> list[dict]:
+    section = data.config.get("conditions") or {}
+    robots = section.get("robots", 4)
+    rows = []
+    names = list(dict.fromkeys(c["condition"] for c in data.conditions))
+    for layout in data.layouts:
+        for mode in data.modes:
+            base = own_setting_scores(data, layout, mode, robots)
+            for name in names:
+                got = [c for c in data.conditions if c["layout"] == layout and c["method"] == mode
+                       and c["condition"] == name]
+                if not got:
+                    continue
+                by_seed = {c["seed"]: c[SCORE] for c in got}
+                est = bootstrap_ci(list(by_seed.values()), **_boot(data))
+                seeds = sorted(set(by_seed) & set(base))   # the same policies: paired by seed
+                change = bootstrap_ci([by_seed[s] - base[s] for s in seeds], **_boot(data)) if seeds else None
+                rows.append({"layout": layout, "method": mode, "condition": name, "set": got[0]["set"],
+                             "robots": robots, "seeds": len(by_seed), **est.as_dict("score"),
+                             **(change.as_dict("vs_own") if change else {}),
+                             "paths": sorted({c["path"] for c in got})})
+    return rows
+
+
+def transfer_table(data: SweepData, rows: list[dict]) -> list[dict]:
+    """Rows of condition_table whose condition sets `layout`, as trained x evaluated on."""
+    out = []
+    for r in rows:
+        if "layout" in r["set"]:
+            out.append({"trained_on": r["layout"], "evaluated_on": Path(str(r["set"]["layout"])).stem,
+                        "method": r["method"], **{k: v for k, v in r.items() if k.startswith(("score", "vs_own"))}})
+    return out
+
+
+def _fmt(r: dict, key: str) -> str:
+    v = r.get(key)
+    if v is None or not np.isfinite(v):
+        return "—"
+    lo, hi = r.get(f"{key}_low"), r.get(f"{key}_high")
+    band = f" [{lo:.1f}, {hi:.1f}]" if lo is not None and np.isfinite(lo) and np.isfinite(hi) else ""
+    return f"{v:.1f}{band}"
+
+
+def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]:
+    if not rows:
+        return []
+    section = data.config["conditions"]
+    grid = ", ".join(f"`{k}` in {v}" for k, v in section["grid"].items())
+    modes = ", ".join(METHOD_NAMES[m] for m in (section.get("modes") or data.modes))
+    lines = ["## Evaluation conditions", "",
+             f"Every trained policy of {modes} also ran under each combination of {grid}, with "
+             f"{section['robots']} robots ({data.config['eval']['steps']:,} team decision steps on the evaluation "
+             f"worlds, {data.config['report']['actions']} actions). Score per robot and episode, mean over seeds "
+             "[95% bootstrap interval]; *vs own*: the change against the same policies under their own training "
+             "settings (seeds paired).", ""]
+    transfer = transfer_table(data, rows)
+    if transfer:
+        lines += _transfer_md(transfer)
+    if figure:
+        lines += [f"![score against drop rate]({figure})", ""]
+    lines += ["| layout | method | condition | seeds | score [95% CI] | vs own [95% CI] |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['seeds']} | "
+                     f"{_fmt(r, 'score')} | {_fmt(r, 'vs_own')} |")
+    return lines + [""]
+
+
+def _transfer_md(transfer: list[dict]) -> list[str]:
+    lines = []
+    evaluated = list(dict.fromkeys(t["evaluated_on"] for t in transfer))
+    for method in dict.fromkeys(t["method"] for t in transfer):
+        lines += [f"**Layout transfer, {METHOD_NAMES[method]}** (rows: trained on; columns: evaluated on):", "",
+                  "| trained on | " + " | ".join(evaluated) + " |", "| --- |" + " --- |" * len(evaluated)]
+        for trained in dict.fromkeys(t["trained_on"] for t in transfer):
+            cells = []
+            for ev in evaluated:
+                hit = [t for t in transfer if t["method"] == method and t["trained_on"] == trained
+                       and t["evaluated_on"] == ev]
+                cells.append(_fmt(hit[0], "score") if hit else "—")
+            lines.append(f"| {trained} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
+    """Score against comm.drop (see module docstring); None when the grid has no drop."""
+    grid = (data.config.get("conditions") or {}).get("grid", {})
+    if "comm.drop" not in grid:
+        return None
+    from ism_lab.report_figures import COLORS, _plt, _save
+
+    plt = _plt()
+    robots = data.config["conditions"]["robots"]
+    others = [k for k in grid if k != "comm.drop"]
+    layouts = [lay for lay in data.layouts if any(r["layout"] == lay for r in rows)]
+    fig, axes = plt.subplots(1, len(layouts), figsize=(5 * len(layouts), 3.8), dpi=120, squeeze=False)
+    drops = sorted(grid["comm.drop"])
+    for ax, layout in zip(axes[0], layouts):
+        for mode in ("local", "global"):
+            base = list(own_setting_scores(data, layout, mode, robots).values())
+            if base:
+                est = bootstrap_ci(base, **_boot(data))
+                ax.axhspan(est.low, est.high, color=COLORS[mode], alpha=0.15, lw=0)
+                ax.axhline(est.value, color=COLORS[mode], lw=1.2, ls="--", label=f"{METHOD_NAMES[mode]} (own setting)")
+        series: dict[tuple, list[dict]] = {}
+        for r in rows:
+            if r["layout"] == layout and r["method"] == "shared":
+                series.setdefault(tuple((k, r["set"].get(k)) for k in others), []).append(r)
+        for i, (key, pts) in enumerate(series.items()):
+            pts = sorted(pts, key=lambda r: r["set"]["comm.drop"])
+            x = [r["set"]["comm.drop"] for r in pts]
+            label = ", ".join(f"{k.split('.')[-1]} {v}" for k, v in key) or "ISM-Shared"
+            color = plt.cm.viridis(i / max(len(series) - 1, 1)) if len(series) > 1 else COLORS["shared"]
+            ax.plot(x, [r["score"] for r in pts], "o-", color=color, lw=1.5, ms=3, label=f"ISM-Shared, {label}")
+            ax.fill_between(x, [r["score_low"] for r in pts], [r["score_high"] for r in pts], color=color,
+                            alpha=0.2, lw=0)
+        ax.set_xticks(drops)
+        ax.set_title(layout)
+        ax.set_xlabel("upload drop rate (comm.drop)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel(f"score per robot-episode ({robots} robots)")
+    axes[0][-1].legend(loc="best", fontsize=7)
+    conf = data.config["report"]["confidence"]
+    fig.suptitle(f"ISM-Shared over a lossy network: mean over seeds, {conf:.0%} bootstrap band")
+    return _save(fig, path, plt)

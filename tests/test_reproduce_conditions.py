@@ -1,0 +1,104 @@
+"""Sweeps with evaluation conditions (`conditions:`, ism_lab/conditions.py) and
+`--reuse`: trained policies of another sweep evaluated under a grid of network faults
+and on other layouts, with tables and a figure in REPORT.md, nothing trained twice."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ism_lab.cli import main
+from ism_lab.errors import UserError
+from ism_lab.sweep import plan
+from ism_lab.sweep_config import load_sweep
+
+from test_reproduce import make_trial
+
+REPO = Path(__file__).resolve().parent.parent
+QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
+
+
+def sweep_file(tmp_path, conditions: str, name="cond") -> Path:
+    text = QUICK.read_text().replace("name: paper_quick", f"name: {name}").replace(
+        "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    f = tmp_path / f"{name}.yaml"
+    f.write_text(text + conditions)
+    return f
+
+
+GRID = """
+conditions:
+  grid:
+    comm.drop: [0.0, 0.9]
+    comm.delay: [0, 3]
+  modes: [shared]
+  robots: 3
+"""
+
+
+def test_bad_conditions_are_refused_before_anything_runs(tmp_path):
+    for text, needle in (("\nconditions: {grid: {ppo.beta: [0.1]}}\n", "conditions cannot change 'ppo.beta'"),
+                         ("\nconditions: {grid: {comm.drop: [1.5]}}\n", "comm.drop"),
+                         ("\nconditions: {grid: {layout: [nowhere]}}\n", "unknown layout 'nowhere'"),
+                         ("\nconditions: {grid: {comm.delay: []}}\n", "lists no values")):
+        with pytest.raises(UserError, match=needle):
+            load_sweep(sweep_file(tmp_path, text))
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
+    # another sweep's trained trials (the quick budget), never trained again here
+    source = tmp_path / "paper"
+    trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1)
+    for mode in ("local", "shared"):
+        make_trial(trained, source, "office", mode, 0)
+    f = sweep_file(tmp_path, GRID + "  \n")
+    out = tmp_path / "cond"
+    sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1)
+    assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
+    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--config", str(f), "--layouts", "office",
+                          "--modes", "local", "shared", "--seeds", "1", "--cpus", "2", "--reuse", str(source),
+                          "--out", str(out)], capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "took 2 trained trial(s)" in res.stdout and "2 to evaluate only" in res.stdout
+    assert "office_shared_seed0 (fresh)" not in res.stdout and "office_local_seed0 (fresh)" not in res.stdout
+    shared = json.loads((out / "runs" / "office_shared_seed0" / "eval.json").read_text())
+    local = json.loads((out / "runs" / "office_local_seed0" / "eval.json").read_text())
+    assert "conditions" not in local                           # the network is ISM-Shared's
+    got = {(c["set"]["comm.drop"], c["set"]["comm.delay"]): c for c in shared["conditions"]}
+    assert set(got) == {(0.0, 0), (0.0, 3), (0.9, 0), (0.9, 3)} and all(c["n_robots"] == 3 for c in got.values())
+    # the policies came from the source, byte for byte
+    assert (out / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() == \
+        (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
+
+    rows = read_csv(out / "tables" / "conditions.csv")
+    assert len(rows) == 4 and {r["method"] for r in rows} == {"shared"}
+    report = (out / "REPORT.md").read_text()
+    assert "## Evaluation conditions" in report and "comm.drop=0.9, comm.delay=3" in report
+    png = (out / "figures" / "network.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    # a rerun has nothing left to do
+    assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
+                 "--seeds", "1", "--out", str(out), "--report-only"]) == 0
+    assert all(t.action == "skip" for t in plan(sweep, out))
+
+
+@pytest.mark.slow
+def test_a_layout_grid_gives_the_transfer_table(tmp_path):
+    source = tmp_path / "paper"
+    trained = load_sweep(quick=True, layouts=["open"], modes=["shared"], seeds=1)
+    make_trial(trained, source, "open", "shared", 0)
+    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer")
+    out = tmp_path / "transfer"
+    assert main(["reproduce", "--config", str(f), "--layouts", "open", "--modes", "shared", "--seeds", "1",
+                 "--cpus", "1", "--reuse", str(source), "--out", str(out)]) == 0
+    report = (out / "REPORT.md").read_text()
+    assert "**Layout transfer, ISM-Shared**" in report and "| trained on | open | office |" in report

@@ -1,12 +1,14 @@
 """Evaluation conditions of a sweep: every trained policy of the chosen modes, run again
-under other settings than it was trained with. A sweep file's `conditions:` section:
+under other settings than it was trained with. A sweep file's `conditions:` section is
+one group or a list of them:
 
     conditions:
-      grid:                        # every combination is one condition
-        comm.drop: [0, 0.25, 0.5, 0.75, 0.9]
-        comm.delay: [0, 5, 20]
-      modes: [shared]              # which trials get them (default: every mode)
-      robots: 4                    # team size they run with
+      - grid:                      # every combination is one condition
+          comm.drop: [0, 0.25, 0.5, 0.75, 0.9]
+          comm.delay: [0, 5, 20]
+        modes: [shared]            # which trials get them (default: every mode)
+        robots: 4                  # team size they run with
+      - grid: {layout: [open, simple_walls, office, warehouse_aisles]}
 
 A condition is a set of experiment keys (dotted, as `--set` takes them: `comm.*`,
 `world.*`, `ism.*`, `layout`) laid over the trial's own config; the policy, its mode and
@@ -45,17 +47,24 @@ class ConditionsSection(Strict):
         return grid
 
 
-def expand(section: ConditionsSection | dict | None) -> list[dict]:
-    """Every condition of the grid as {"name", "set": {key: value}}, in grid order."""
-    if section is None:
+def groups(sections) -> list[ConditionsSection]:
+    """The condition groups of a sweep config or an evaluation spec (None, one, or a list)."""
+    if sections is None:
         return []
-    if isinstance(section, dict):
-        section = ConditionsSection.model_validate(section)
-    keys = list(section.grid)
+    if isinstance(sections, (dict, ConditionsSection)):
+        sections = [sections]
+    return [s if isinstance(s, ConditionsSection) else ConditionsSection.model_validate(s) for s in sections]
+
+
+def expand(sections) -> list[dict]:
+    """Every condition of every group as {"name", "set": {key: value}, "robots", "modes"},
+    in grid order."""
     out = []
-    for values in itertools.product(*(section.grid[k] for k in keys)):
-        settings = dict(zip(keys, values))
-        out.append({"name": name_of(settings), "set": settings})
+    for section in groups(sections):
+        keys = list(section.grid)
+        for values in itertools.product(*(section.grid[k] for k in keys)):
+            settings = dict(zip(keys, values))
+            out.append({"name": name_of(settings), "set": settings, "robots": section.robots, "modes": section.modes})
     return out
 
 
@@ -63,8 +72,9 @@ def name_of(settings: dict) -> str:
     return ", ".join(f"{k}={json.dumps(v) if not isinstance(v, str) else v}" for k, v in settings.items())
 
 
-def applies_to(section: dict | None, mode: str) -> bool:
-    return bool(section) and (section.get("modes") is None or mode in section["modes"])
+def for_mode(sections, mode: str) -> list[dict]:
+    """The groups (as plain dicts) that a trial of `mode` is evaluated under."""
+    return [g.model_dump(mode="json") for g in groups(sections) if g.modes is None or mode in g.modes]
 
 
 def condition_config(cfg, settings: dict):
@@ -83,13 +93,12 @@ def run_conditions(cfg, net, spec: dict, deterministic: bool):
     from ism_lab.evaluate import TrainedPolicy, rollout_totals
     from ism_lab.layouts import load_layout
 
-    section = spec["conditions"]
-    for cond in expand(section):
-        c = condition_config(cfg, {**cond["set"], "world.n_robots": section["robots"]})
+    for cond in expand(spec["conditions"]):
+        c = condition_config(cfg, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)   # an unknown layout: one clear message
         torch.manual_seed(spec["seed"])
         policy = TrainedPolicy(net, deterministic=deterministic)
-        row = rollout_totals(policy, c, layout=c.layout, mode=cfg.mode, n_robots=section["robots"],
+        row = rollout_totals(policy, c, layout=c.layout, mode=cfg.mode, n_robots=cond["robots"],
                              steps=spec["steps"], seed=spec["seed"], n_envs=spec["n_envs"])
         yield {"condition": cond["name"], "set": cond["set"], "policy": "trained",
                "actions": "deterministic" if deterministic else "sampled", **row}

@@ -38,18 +38,17 @@ def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> 
 
 
 def condition_table(data: SweepData) -> list[dict]:
-    section = data.config.get("conditions") or {}
-    robots = section.get("robots", 4)
     rows = []
     names = list(dict.fromkeys(c["condition"] for c in data.conditions))
     for layout in data.layouts:
         for mode in data.modes:
-            base = own_setting_scores(data, layout, mode, robots)
             for name in names:
                 got = [c for c in data.conditions if c["layout"] == layout and c["method"] == mode
                        and c["condition"] == name]
                 if not got:
                     continue
+                robots = got[0]["n_robots"]
+                base = own_setting_scores(data, layout, mode, robots)
                 by_seed = {c["seed"]: c[SCORE] for c in got}
                 est = bootstrap_ci(list(by_seed.values()), **_boot(data))
                 seeds = sorted(set(by_seed) & set(base))   # the same policies: paired by seed
@@ -83,15 +82,16 @@ def _fmt(r: dict, key: str) -> str:
 def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]:
     if not rows:
         return []
-    section = data.config["conditions"]
-    grid = ", ".join(f"`{k}` in {v}" for k, v in section["grid"].items())
-    modes = ", ".join(METHOD_NAMES[m] for m in (section.get("modes") or data.modes))
-    lines = ["## Evaluation conditions", "",
-             f"Every trained policy of {modes} also ran under each combination of {grid}, with "
-             f"{section['robots']} robots ({data.config['eval']['steps']:,} team decision steps on the evaluation "
-             f"worlds, {data.config['report']['actions']} actions). Score per robot and episode, mean over seeds "
-             "[95% bootstrap interval]; *vs own*: the change against the same policies under their own training "
-             "settings (seeds paired).", ""]
+    lines = ["## Evaluation conditions", ""]
+    for section in data.config["conditions"]:
+        grid = ", ".join(f"`{k}` in {v}" for k, v in section["grid"].items())
+        modes = ", ".join(METHOD_NAMES[m] for m in (section.get("modes") or data.modes))
+        lines.append(f"- every trained policy of {modes} under each combination of {grid}, with "
+                     f"{section['robots']} robots")
+    lines += ["", f"Each condition: {data.config['eval']['steps']:,} team decision steps on the evaluation worlds, "
+              f"{data.config['report']['actions']} actions. Score per robot and episode, mean over seeds "
+              "[95% bootstrap interval]; *vs own*: the change against the same policies under their own training "
+              "settings (paired by seed).", ""]
     transfer = transfer_table(data, rows)
     if transfer:
         lines += _transfer_md(transfer)
@@ -124,13 +124,14 @@ def _transfer_md(transfer: list[dict]) -> list[str]:
 
 def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     """Score against comm.drop (see module docstring); None when the grid has no drop."""
-    grid = (data.config.get("conditions") or {}).get("grid", {})
-    if "comm.drop" not in grid:
+    section = next((g for g in data.config.get("conditions") or [] if "comm.drop" in g["grid"]), None)
+    if section is None:
         return None
     from ism_lab.report_figures import COLORS, _plt, _save
 
     plt = _plt()
-    robots = data.config["conditions"]["robots"]
+    grid, robots = section["grid"], section["robots"]
+    rows = [r for r in rows if set(r["set"]) == set(grid)]
     others = [k for k in grid if k != "comm.drop"]
     layouts = [lay for lay in data.layouts if any(r["layout"] == lay for r in rows)]
     fig, axes = plt.subplots(1, len(layouts), figsize=(5 * len(layouts), 3.8), dpi=120, squeeze=False)

@@ -30,7 +30,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ism_lab.conditions import applies_to
+from ism_lab.conditions import for_mode
 from ism_lab.config import ExperimentConfig, validate_section
 from ism_lab.errors import UserError
 from ism_lab.progress import Progress
@@ -74,9 +74,9 @@ def eval_spec(sweep: Sweep, seed: int, trained: bool, mode: str | None = None) -
     e = sweep.config.eval
     spec = {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
             "sampled": e.sampled if trained else False, "baselines": [] if trained else list(e.baselines)}
-    cond = sweep.config.conditions
-    if trained and cond is not None and applies_to(cond.model_dump(mode="json"), mode):
-        spec["conditions"] = cond.model_dump(mode="json")
+    cond = for_mode(sweep.config.conditions, mode) if trained else []
+    if cond:
+        spec["conditions"] = cond
         spec["condition_actions"] = sweep.config.report.actions
     return spec
 
@@ -118,10 +118,13 @@ def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str
 
 def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> list[str]:
     """What differs between two trials' configs, leaving out what does not change the
-    training: its length (a resume extends a run) and the sweep's name (a label)."""
+    training: its length (a resume extends a run), the sweep's name (a label), and the
+    network (`comm`) of a mode other than ISM-Shared, which has no radio."""
     saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
     for d in (saved_d, wanted_d):
         d["ppo"]["max_steps"] = d["name"] = None
+        if d["mode"] != "shared":
+            d["comm"] = None
     return _config_differences(saved_d, wanted_d)
 
 

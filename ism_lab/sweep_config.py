@@ -56,8 +56,13 @@ class SweepConfig(Strict):
     seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
     first_seed: int = Field(0, ge=0)
     eval: EvalSection = EvalSection()
-    conditions: ConditionsSection | None = None
+    conditions: list[ConditionsSection] = Field([], description="evaluation conditions (ism_lab/conditions.py)")
     report: ReportSection = ReportSection()
+
+    @field_validator("conditions", mode="before")
+    @classmethod
+    def _one_or_more(cls, v):
+        return [v] if isinstance(v, dict) else (v or [])
 
     @model_validator(mode="after")
     def _consistent(self) -> "SweepConfig":
@@ -157,7 +162,7 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     # the whole experiment once, so a bad base file or override fails here, not in a task
     first = sweep.trial_config(cfg.layouts[0], cfg.modes[0], sweep.seeds[0])
     for cond in expand(cfg.conditions):  # and every evaluation condition
-        c = condition_config(first, {**cond["set"], "world.n_robots": cfg.conditions.robots})
+        c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known

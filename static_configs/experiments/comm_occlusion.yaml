@@ -1,0 +1,33 @@
+# (c) Walls that block the view, trained with: the office (the layout where walls hide
+# most), every mode trained with world.sensing.occlusion on, evaluated with it on (their
+# own setting) and off. The same policies trained without occlusion (the paper sweep's)
+# are evaluated with it on in comm_network.yaml.
+#   ism-lab reproduce --config static_configs/experiments/comm_occlusion.yaml \
+#       --out runs/reproduce/comm_occlusion
+name: comm_occlusion
+experiment: default.yaml
+overrides:
+  world.n_robots: 4
+  ppo.max_steps: 2500000
+  ppo.torch_threads: 1
+  world.sensing.occlusion: true
+layouts: [office]
+modes: [local, global, shared]
+seeds: 5
+first_seed: 0
+eval:
+  robots: [4]
+  steps: 50000
+  n_envs: 50
+  sampled: true
+  baselines: []
+  seed_offset: 100000
+conditions:
+  - grid:
+      world.sensing.occlusion: [false]
+    robots: 4
+report:
+  final_windows: 3
+  bootstrap_samples: 10000
+  confidence: 0.95
+  actions: sampled

@@ -1,0 +1,35 @@
+# (b) Does training over a lossy network buy robustness? ISM-Shared trained while half
+# of the uploads are lost (comm.drop 0.5), evaluated over the same grid of drop rates and
+# delays as comm_network.yaml's perfect-network policies. Local-MARL and ISM-Global have
+# no radio: theirs are the paper sweep's trials (--reuse), the reference lines.
+#   ism-lab reproduce --config static_configs/experiments/comm_trained_drop.yaml \
+#       --reuse runs/reproduce/paper --out runs/reproduce/comm_trained_drop
+name: comm_trained_drop
+experiment: default.yaml
+overrides:
+  world.n_robots: 4
+  ppo.max_steps: 2500000
+  ppo.torch_threads: 1
+  comm.drop: 0.5                # trained over a network that loses half the uploads
+layouts: [open, simple_walls, office]
+modes: [local, global, shared]
+seeds: 5
+first_seed: 0
+eval:
+  robots: [4]                   # the own-setting reference for every condition
+  steps: 50000
+  n_envs: 50
+  sampled: true
+  baselines: []
+  seed_offset: 100000
+conditions:
+  - grid:
+      comm.drop: [0.0, 0.25, 0.5, 0.75, 0.9]
+      comm.delay: [0, 5, 20]
+    modes: [shared]
+    robots: 4
+report:
+  final_windows: 3
+  bootstrap_samples: 10000
+  confidence: 0.95
+  actions: sampled

@@ -14,13 +14,15 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+# REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
+from ism_lab.config_files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
+                                 validate_section)
 from ism_lab.errors import ConfigError
+from ism_lab.layouts import load_layout
 from ism_lab.rl.config import PPOConfig  # pure data (no torch); lives beside the trainer
 
 MODES = ("local", "global", "shared")
 Mode = Literal["local", "global", "shared"]
-REPO_ROOT = Path(__file__).resolve().parent.parent
-STATIC_CONFIGS = REPO_ROOT / "static_configs"
 
 
 class Strict(BaseModel):
@@ -141,31 +143,6 @@ class ExperimentConfig(Strict):
     ppo: PPOConfig = PPOConfig()
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    lines = [f"invalid configuration in {source}:"]
-    for err in exc.errors():
-        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"]
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        lines.append(f"  {field}: {msg} (got {err.get('input')!r})" if err["type"] != "extra_forbidden"
-                     else f"  {field}: {msg}")
-    return "\n".join(lines)
-
-
-def read_yaml(path: str | Path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path} is not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the top level must be a mapping of keys, got {type(data).__name__}")
-    return data
-
-
 def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
     """Set dotted keys (`world.n_robots`) in a nested dict, creating levels as needed."""
     for dotted, value in overrides.items():
@@ -204,14 +181,6 @@ def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | 
         cfg = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
-    from ism_lab.layouts import load_layout
-
     load_layout(cfg.layout, floor=cfg.world.floor)  # refuse an unknown or broken layout early
     return cfg
 
-
-def validate_section(model: type[BaseModel], data: dict, source: str):
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None

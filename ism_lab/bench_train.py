@@ -87,9 +87,9 @@ def network_bench(threads: int, seconds: float) -> list[dict]:
 
 
 def run_train_bench(args) -> int:
-    from ism_lab.commands.train import cli_overrides
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
+    from ism_lab.experiment_flags import experiment_overrides
     from ism_lab.rl.ppo import train
     from ism_lab.runs import RunDir
 
@@ -104,8 +104,7 @@ def run_train_bench(args) -> int:
                       f"(caps training at {row['update_bound_agent_steps_per_s']:>6} steps/s); "
                       f"act 160 robots {row['act_160_robots_ms']:.2f} ms")
         return 0
-    args.steps, args.seed = None, None
-    cfg = load_experiment(args.config, overrides=cli_overrides(args))
+    cfg = load_experiment(args.config, overrides=experiment_overrides(args))
     with tempfile.TemporaryDirectory(prefix="ism-lab-bench-") as tmp:
         run = RunDir("bench", root=tmp)
         run.create(cfg.model_dump(mode="json"))

@@ -12,10 +12,8 @@ import math
 from pathlib import Path
 
 from ism_lab.errors import UserError
+from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, experiment_overrides
 
-# CLI flag -> dotted config key
-OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "steps": "ppo.max_steps",
-             "seed": "seed", "device": "ppo.device"}
 # what a resumed run may change: its length and where it runs, nothing that alters the problem
 RESUME_MAY_CHANGE = {"steps", "device"}
 
@@ -30,40 +28,10 @@ def register(sub) -> None:
     p.set_defaults(func=run_train)
 
 
-def add_experiment_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
-    p.add_argument("--layout", help="layout name in static_configs/layouts/ or a layout file")
-    p.add_argument("--mode", help="local | global | shared")
-    p.add_argument("--robots", type=int, metavar="N", help="robots per team")
-    p.add_argument("--steps", type=int, metavar="N", help="agent steps to train (robot decisions, summed)")
-    p.add_argument("--seed", type=int, metavar="S")
-    p.add_argument("--device", help="auto | cpu | cuda")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
-
-
-def cli_overrides(args) -> dict:
-    from ism_lab.config import MODES, parse_set_option
-
-    if args.mode is not None and args.mode not in MODES:
-        raise UserError(f"unknown mode {args.mode!r}; use one of: {', '.join(MODES)}")
-    if args.device is not None and args.device not in ("auto", "cpu", "cuda"):
-        raise UserError(f"unknown device {args.device!r}; use auto, cpu or cuda")
-    for flag in ("robots", "steps"):
-        if getattr(args, flag) is not None and getattr(args, flag) < 1:
-            raise UserError(f"--{flag} must be at least 1 (got {getattr(args, flag)})")
-    out = parse_set_option(getattr(args, "set_items", None))
-    for flag, key in OVERRIDES.items():
-        value = getattr(args, flag, None)
-        if value is not None:
-            out[key] = value
-    return out
-
-
 def load_config(args):
     from ism_lab.config import load_experiment
 
-    return load_experiment(args.config, overrides=cli_overrides(args))
+    return load_experiment(args.config, overrides=experiment_overrides(args))
 
 
 def default_run_name(cfg) -> str:
@@ -87,7 +55,7 @@ def resume_config(run, args):
 
     data = run.read_config()
     saved = validate_section(ExperimentConfig, data, str(run.config_path))
-    changes = {k: v for k, v in cli_overrides(args).items()}
+    changes = {k: v for k, v in experiment_overrides(args).items()}
     may_change = {OVERRIDES[f] for f in RESUME_MAY_CHANGE}
     # Repeating the run's own values is fine (rerunning the same command with --resume);
     # only a value that differs from the saved config is refused.

@@ -24,7 +24,7 @@ import json
 import math
 from pathlib import Path
 
-from ism_lab.progress import fmt_duration
+from ism_lab.sweep.progress import fmt_duration
 from ism_lab.report_data import METHOD_NAMES, SweepData, load, paper_numbers
 from ism_lab.runs import atomic_write_text
 from ism_lab.stats import NAN_ESTIMATE, Estimate, bootstrap_ci, difference_ci, iqm_ci, percent_increase

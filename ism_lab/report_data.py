@@ -19,8 +19,9 @@ import yaml
 
 from ism_lab.config import STATIC_CONFIGS
 from ism_lab.runs import RunDir
-from ism_lab.sweep import TASK_FILE, baseline_name, trial_name
-from ism_lab.trial import EVAL_FILE, read_json
+from ism_lab.sweep.driver import TASK_FILE
+from ism_lab.sweep.plan import baseline_name, trial_name
+from ism_lab.sweep.trial import EVAL_FILE, read_json
 
 PAPER_NUMBERS = STATIC_CONFIGS / "reference" / "ism_marl_paper.yaml"
 METHOD_NAMES = {"local": "Local-MARL", "global": "ISM-Global", "shared": "ISM-Shared",

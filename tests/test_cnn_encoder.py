@@ -112,7 +112,7 @@ def test_the_dashboard_trains_and_shows_a_cnn_policy(tmp_path):
 
 
 def test_a_sweep_task_trains_and_evaluates_a_cnn(tmp_path):
-    from ism_lab.trial import run_task
+    from ism_lab.sweep.trial import run_task
 
     cfg = load_experiment(None, overrides={**TINY, "ppo.max_steps": 512, "layout": "office"})
     task = {"kind": "trial", "name": "office_shared_seed0", "config": cfg.model_dump(mode="json"),

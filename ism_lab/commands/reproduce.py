@@ -44,8 +44,8 @@ def register(sub) -> None:
 
 def run_reproduce(args) -> int:
     from ism_lab.report import write_report
-    from ism_lab.sweep import run_sweep
-    from ism_lab.sweep_config import load_sweep
+    from ism_lab.sweep.driver import run_sweep
+    from ism_lab.sweep.config import load_sweep
 
     if args.cpus is not None and args.cpus < 1:
         raise UserError(f"--cpus must be at least 1 (got {args.cpus})")
@@ -57,7 +57,7 @@ def run_reproduce(args) -> int:
                        modes=args.modes, eval_steps=args.eval_steps, overrides=parse_set_option(args.set_items))
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.ray_address:
-        from ism_lab.cluster import check_address
+        from ism_lab.sweep.cluster import check_address
 
         check_address(args.ray_address)  # before anything is written
     if args.report_only:

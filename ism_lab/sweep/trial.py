@@ -174,7 +174,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
 # ----------------------------------------------------------------------------- the task
 
 def run_task(task: dict) -> Iterator[dict]:
-    """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep`:
+    """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep.plan.payload`:
     kind ("trial" | "baseline"), name, config (an ExperimentConfig as a dict), train
     (None | "fresh" | "resume"), eval (the evaluation spec), files (the run folder's
     files to start from), threads (torch CPU threads: what the task declared to Ray)."""

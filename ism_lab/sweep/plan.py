@@ -1,0 +1,149 @@
+"""Planning a sweep from its output folder: every (layout x mode x seed) trial and every
+(layout x seed) baseline evaluation becomes a Task, and what the folder already holds
+decides its action.
+
+A trial with its policy and a matching evaluation is skipped, one with a checkpoint
+resumes from it (the trainer's resume), one with a policy but no evaluation is only
+evaluated; anything else starts fresh. A folder trained with another config, or for more
+steps than asked for, is refused: a report must not mix them.
+
+Baselines: the scripted policies read only the local part of an observation, so their
+results do not depend on the mode; they are evaluated once per (layout, seed) on the same
+worlds as that seed's trained policies (evaluation seed = eval.seed_offset + seed).
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from ism_lab.config import ExperimentConfig, validate_section
+from ism_lab.errors import UserError
+from ism_lab.runs import RunDir
+from ism_lab.sweep.config import Sweep, layout_stem
+from ism_lab.sweep.trial import EVAL_FILE, pack_folder, read_json
+
+
+@dataclass
+class Task:
+    kind: str                       # "trial" | "baseline"
+    name: str
+    layout: str
+    mode: str | None                # None for baselines
+    seed: int
+    folder: Path
+    config: ExperimentConfig
+    eval_spec: dict
+    action: str = "fresh"           # skip | fresh | resume | eval
+    steps_done: int = 0             # training steps the output folder already holds
+    host: str = ""                  # the node it ran on
+
+    @property
+    def steps_total(self) -> int:
+        return self.config.ppo.max_steps if self.kind == "trial" else 0
+
+
+def trial_name(layout: str, mode: str, seed: int) -> str:
+    return f"{layout_stem(layout)}_{mode}_seed{seed}"
+
+
+def baseline_name(layout: str, seed: int) -> str:
+    return f"{layout_stem(layout)}_seed{seed}"
+
+
+def eval_spec(sweep: Sweep, seed: int, trained: bool) -> dict:
+    e = sweep.config.eval
+    return {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
+            "sampled": e.sampled if trained else False, "baselines": [] if trained else list(e.baselines)}
+
+
+def tasks_of(sweep: Sweep, out: Path) -> list[Task]:
+    """Every task of the sweep (not yet planned), trials first: they are the long ones,
+    so the baselines fill the cores at the end."""
+    out = Path(out)
+    c = sweep.config
+    tasks = []
+    for layout in c.layouts:
+        for mode in c.modes:
+            for seed in sweep.seeds:
+                name = trial_name(layout, mode, seed)
+                tasks.append(Task("trial", name, layout, mode, seed, out / "runs" / name,
+                                  sweep.trial_config(layout, mode, seed), eval_spec(sweep, seed, True)))
+    if c.eval.baselines:
+        for layout in c.layouts:
+            for seed in sweep.seeds:
+                name = baseline_name(layout, seed)
+                # the scripted policies read only the local grid: evaluate them in local mode
+                tasks.append(Task("baseline", name, layout, None, seed, out / "baselines" / name,
+                                  sweep.trial_config(layout, "local", seed), eval_spec(sweep, seed, False)))
+    return tasks
+
+
+def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str]:
+    keys = []
+    for k in sorted(set(saved) | set(wanted)):
+        a, b = saved.get(k), wanted.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            keys += _config_differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            keys.append(f"{prefix}{k} ({a!r} there, {b!r} now)")
+    return keys
+
+
+def _plan_trial(task: Task) -> str:
+    run = RunDir(task.folder.name, task.folder.parent)
+    if not run.exists():
+        return "fresh"
+    saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+    wanted = task.config
+    # both through the current model, so a default added to the code since is no difference;
+    # the length may grow (the trainer's resume extends a run), nothing else may change
+    saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
+    saved_d["ppo"]["max_steps"] = wanted_d["ppo"]["max_steps"] = None
+    diffs = _config_differences(saved_d, wanted_d)
+    if diffs:
+        raise UserError(f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
+                        "a sweep only continues its own trials: choose another --out")
+    if saved.ppo.max_steps > wanted.ppo.max_steps:
+        raise UserError(f"{task.folder} is a trial of {saved.ppo.max_steps} steps, more than the "
+                        f"{wanted.ppo.max_steps} asked for; a report must not mix budgets: choose another --out "
+                        "or the same --steps")
+    summary = run.read_summary()
+    task.steps_done = int(summary.get("steps") or 0)
+    trained = (summary.get("status") == "completed" and run.policy_path.is_file()
+               and task.steps_done >= wanted.ppo.max_steps)
+    if trained:
+        record = read_json(task.folder / EVAL_FILE)
+        if record.get("spec") == task.eval_spec and record.get("policy_steps") == task.steps_done:
+            return "skip"
+        return "eval"
+    if run.checkpoints():
+        task.steps_done = int(run.checkpoints()[-1].stem.split("_")[-1])
+        return "resume"
+    task.steps_done = 0
+    return "fresh"  # a start that never reached its first checkpoint: nothing worth keeping
+
+
+def plan(sweep: Sweep, out: Path) -> list[Task]:
+    tasks = tasks_of(sweep, out)
+    for t in tasks:
+        if t.kind == "trial":
+            t.action = _plan_trial(t)
+        else:
+            record = read_json(t.folder / EVAL_FILE)
+            t.action = "skip" if record.get("spec") == t.eval_spec else "fresh"
+    return tasks
+
+
+def payload(task: Task, threads: int) -> dict:
+    """The task as plain values for a Ray worker (see ism_lab.sweep.trial.run_task)."""
+    if task.action == "fresh" and task.folder.exists():
+        shutil.rmtree(task.folder)  # a start that left no checkpoint (or stale baselines)
+    files = {}
+    if task.action in ("resume", "eval"):
+        files = pack_folder(task.folder, checkpoints=task.action == "resume")
+        files.pop(EVAL_FILE, None)
+    train = {"fresh": "fresh", "resume": "resume"}.get(task.action) if task.kind == "trial" else None
+    return {"kind": task.kind, "name": task.name, "config": task.config.model_dump(mode="json"), "train": train,
+            "eval": task.eval_spec, "files": files, "threads": threads}

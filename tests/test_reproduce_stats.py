@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ism_lab.sweep.progress import Progress, fmt_duration
-from ism_lab.stats import bootstrap_ci, difference_ci, iqm, iqm_ci, percent_increase
+from ism_lab.report.stats import bootstrap_ci, difference_ci, iqm, iqm_ci, percent_increase
 
 
 # ----------------------------------------------------------------------------- bootstrap

@@ -43,7 +43,7 @@ def register(sub) -> None:
 
 
 def run_reproduce(args) -> int:
-    from ism_lab.report import write_report
+    from ism_lab.report.write import write_report
     from ism_lab.sweep.driver import run_sweep
     from ism_lab.sweep.config import load_sweep
 

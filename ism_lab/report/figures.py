@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ism_lab.report_data import METHOD_NAMES, SweepData
-from ism_lab.stats import bootstrap_ci
+from ism_lab.report.data import METHOD_NAMES, SweepData
+from ism_lab.report.stats import bootstrap_ci
 
 COLORS = {"local": "C0", "global": "C1", "shared": "C2", "random": "0.6", "greedy": "0.35"}
 BAND_BOOTSTRAP = 2000  # resamples per point of a band: enough for a picture

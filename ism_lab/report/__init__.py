@@ -1,0 +1,11 @@
+"""The report of a sweep's output folder (`ism-lab reproduce`, `--report-only`): the
+paper's Table I and Table II beside statistics over seeds that hold up, its Fig. 3 and
+Fig. 4, and CSV / JSON of every number with the run folder it came from.
+
+    data.py      the numbers, read back from the run folders; the paper's own numbers
+    stats.py     bootstrap intervals, interquartile mean, % increase
+    tables.py    Table I, Table II, the claim checked (rows of plain values)
+    figures.py   Fig. 3 and Fig. 4
+    markdown.py  REPORT.md as text
+    write.py     write_report(out): all of it into the output folder
+"""

@@ -1,0 +1,160 @@
+"""REPORT.md as text: what was run, the claim checked, Table I and Table II beside the
+paper's numbers, the figures and the notes on the paper's numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from ism_lab.report.data import METHOD_NAMES, SweepData
+from ism_lab.sweep.progress import fmt_duration
+
+
+def f(x, nd: int = 1) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{nd}f}"
+
+
+def ci(row: dict, key: str, nd: int = 1) -> str:
+    v, lo, hi, n = row.get(key), row.get(f"{key}_low"), row.get(f"{key}_high"), row.get(f"{key}_n")
+    if v is None or not math.isfinite(v):
+        return "—"
+    if not n or n < 2:
+        return f(v, nd)
+    if lo is None or not math.isfinite(lo):
+        return f"{f(v, nd)} [no finite interval]"
+    return f"{f(v, nd)} [{f(lo, nd)}, {f(hi, nd)}]"
+
+
+def _what_was_run(data: SweepData) -> list[str]:
+    s, cfg = data.sweep, data.config
+    exp = s["experiment"]
+    invocations = s.get("invocations", [])
+    # the machine of the last invocation that ran something (a rerun that only rebuilt
+    # the report may have been elsewhere)
+    ran = [i for i in invocations if any(v for k, v in i.get("planned", {}).items() if k != "skip")]
+    last = (ran or invocations or [{}])[-1]
+    m = last.get("machine", {})
+    trials = len(cfg["layouts"]) * len(cfg["modes"]) * len(s["seeds_list"])
+    train_s = [r["wall_time_s"] for r in data.runs if r.get("wall_time_s")]
+    rates = [r["steps_per_s"] for r in data.runs if r.get("steps_per_s")]
+    wall = sum(i.get("wall_s") or 0 for i in invocations)
+    e = cfg["eval"]
+    clusters = sorted({(i.get("cluster") or {}).get("where", "") for i in invocations} - {""})
+    hosts = sorted({r["host"] for r in data.runs if r.get("host")})
+    lines = [
+        "## What was run", "",
+        f"- Sweep config: `{s['config_file']}` (name `{cfg['name']}`), base experiment `{s['experiment_file']}`"
+        f" with overrides `{json.dumps(cfg['overrides'])}`; the full resolved experiment is in `sweep.json`.",
+        f"- Layouts {', '.join(data.layouts)}; modes {', '.join(METHOD_NAMES[x] for x in data.modes)}; "
+        f"seeds {', '.join(map(str, s['seeds_list']))}: {trials} trials, {len(data.runs)} trained to the end"
+        + (f"; not finished: {', '.join(data.missing)}" if data.missing else "") + ".",
+        f"- Training: {exp['world']['n_robots']} robots, {s['max_steps']:,} agent steps (robot decisions) per "
+        f"trial, episodes of {exp['world']['episode_length']} decisions, PPO buffer {exp['ppo']['buffer_size']}, "
+        f"batch {exp['ppo']['batch_size']}, lr {exp['ppo']['learning_rate']} (linear decay), "
+        f"{exp['ppo']['num_layers']} x {exp['ppo']['hidden_units']} hidden, summary window "
+        f"{exp['ppo']['summary_freq']:,} steps.",
+        f"- Evaluation: teams of {', '.join(map(str, e['robots']))} robots, {e['steps']:,} team decision steps each "
+        f"over {e['n_envs']} worlds ({e['steps'] / exp['world']['episode_length']:g} episodes), trained policies "
+        f"with {'deterministic and sampled' if e['sampled'] else 'deterministic'} actions, baselines "
+        f"{', '.join(e['baselines']) or 'none'} once per layout and seed (they read only the local grid, so the "
+        f"mode does not matter to them) on the same worlds (seed {e['seed_offset']} + s).",
+        f"- Wall time: {fmt_duration(wall)} over {len(invocations)} invocation(s); training took "
+        f"{fmt_duration(sum(train_s))} of task time in all, {fmt_duration(sum(train_s) / max(len(train_s), 1))} and "
+        f"{sum(rates) / max(len(rates), 1):,.0f} agent steps/s per trial on average.",
+        f"- Machine (last invocation that ran tasks): {m.get('host', '?')}, {m.get('cpu', '?')}, {m.get('cpu_count', '?')} cores, "
+        f"{m.get('memory_gib', '?')} GiB; Python {m.get('python', '?')}, torch {m.get('torch', '?')}, "
+        f"ray {m.get('ray', '?')}, numpy {m.get('numpy', '?')}; git {str(m.get('git_commit'))[:12]}"
+        f"{' (with uncommitted changes)' if m.get('git_dirty') else ''}."
+        + (f" Ran on: {'; '.join(clusters)}" if clusters else "")
+        + (f" (nodes {', '.join(hosts)})." if hosts else ""),
+        "",
+    ]
+    return lines
+
+
+def _claims_md(data: SweepData, cl: list[dict]) -> list[str]:
+    n = len(data.sweep["seeds_list"])
+    lines = ["## The claim, checked", "",
+             "The paper: ISM-Global and ISM-Shared beat Local-MARL in all three scenes and transfer to unseen "
+             "team sizes. Below, each comparison with a 95% bootstrap interval over seeds (seeds of the two "
+             "methods resampled independently); *higher* / *lower* only when the interval excludes zero.", ""]
+    if not cl:
+        return lines + ["(no Local-MARL runs in this sweep: nothing to compare with)", ""]
+    for kind, title in (("training", "Training (final average reward, method minus Local)"),
+                        ("evaluation", "Evaluation with the training team size (team score per episode, "
+                                       "method minus Local)"),
+                        ("transfer", "Transfer to unseen team sizes (team score per episode, method minus Local)")):
+        rows = [c for c in cl if c["claim"] == kind]
+        if not rows:
+            continue
+        won = sum("higher" in c["verdict"] for c in rows)
+        lost = sum("lower" in c["verdict"] for c in rows)
+        lines += [f"**{title}**: higher in {won}, lower in {lost}, not resolved in {len(rows) - won - lost} of "
+                  f"{len(rows)} comparisons.", "",
+                  "| layout | method | robots | difference [95% CI] | inc % vs Local [95% CI] | verdict |",
+                  "| --- | --- | --- | --- | --- | --- |"]
+        for c in rows:
+            lines.append(f"| {c['layout']} | {METHOD_NAMES[c['method']]} | {c['n_robots'] or ''} | "
+                         f"{ci(c, 'difference')} | {ci(c, 'inc_pct') if 'inc_pct' in c else ''} | {c['verdict']} |")
+        lines.append("")
+    lines += [f"With {n} seed(s) per method a percentile bootstrap interval is optimistic (it cannot show "
+              "variation the seeds did not); treat *not resolved* as the honest answer when seeds are few.", ""]
+    return lines
+
+
+def _table1_md(t1: list[dict]) -> list[str]:
+    lines = ["## Table I: average reward during training (4 robots)", "",
+             "*Max* is the paper's statistic: the highest summary window of the best run (a maximum over "
+             "seeds and windows, biased upwards, more so with more seeds). Beside it: each run's final average "
+             "reward (mean of its last windows with ended episodes) as the mean over seeds with a 95% bootstrap "
+             "interval, and the interquartile mean (IQM) over seeds (Agarwal et al. 2021) with its interval.", "",
+             "| layout | method | max (paper's statistic) | paper | mean of per-run max | final, mean [95% CI] "
+             "| final, IQM [95% CI] | seeds |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in t1:
+        lines.append(f"| {r['layout']} | {r['method_name']} | {f(r['max_avg_reward'])} "
+                     f"| {f(r['paper_max_avg_reward'], 0)} | {ci(r, 'max_avg_reward_mean')} "
+                     f"| {ci(r, 'final_avg_reward_mean')} | {ci(r, 'final_avg_reward_iqm')} | {r['n_seeds']} |")
+    return lines + [""]
+
+
+def _table2_md(t2: list[dict], actions: str) -> list[str]:
+    lines = [f"## Table II: evaluation with 3, 4 and 5 robots (trained with 4; {actions} actions)", "",
+             "Per episode of the whole team (evaluation totals / episodes), mean over seeds [95% CI]. *inc* is "
+             "the % increase of the mean team score over Local-MARL's, with a bootstrap interval. *Best seed* "
+             "is what the paper shows: the policy of the run with the highest training maximum.", "",
+             "| robots | layout | method | packages | trash | team score [95% CI] | inc % vs Local [95% CI] "
+             "| best seed: score (inc %) | paper: packages, trash, inc % |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in t2:
+        if r["actions"] not in (actions, "scripted"):
+            continue
+        best = (f"{f(r['best_seed_team_score_per_episode'])} ({f(r['best_seed_inc_pct_vs_local'])})"
+                if r["best_seed"] is not None else "")
+        paper = (f"{f(r['paper_packages'], 2)}, {f(r['paper_trash'], 2)}, {f(r['paper_inc_pct'], 2)}"
+                 if r["paper_packages"] is not None else "")
+        lines.append(f"| {r['n_robots']} | {r['layout']} | {r['method_name']} | {ci(r, 'packages_per_episode')} "
+                     f"| {ci(r, 'trash_per_episode')} | {ci(r, 'team_score_per_episode')} "
+                     f"| {ci(r, 'inc_pct_vs_local')} | {best} | {paper} |")
+    return lines + ["", "The paper's Table II has no 4-robot rows; its text gives 4-robot scores per robot "
+                    "(Fig. 4), drawn in the figure below. `tables/table2.csv` also holds the other action kind.", ""]
+
+
+def render(data: SweepData, t1, t2, cl, paper: dict) -> str:
+    lines = [f"# ISM-MARL reproduction: `{data.config['name']}`", "",
+             "Generated by `ism-lab reproduce` from the run folders in this directory; every number is in "
+             "`results.json` and `tables/*.csv`, each row with the run folder it came from (`path`).", ""]
+    lines += _what_was_run(data)
+    lines += _claims_md(data, cl)
+    lines += _table1_md(t1)
+    lines += _table2_md(t2, data.config["report"]["actions"])
+    lines += ["## Figures", "",
+              "Fig. 3 (training curves; mean over seeds with a pointwise 95% bootstrap band; dashed: the "
+              "baselines' 4-robot score per robot-episode):", "", "![Fig. 3](figures/fig3_training_curves.png)", "",
+              "Fig. 4 (average score per robot and episode by team size, mean over seeds with 95% intervals; "
+              "x: the paper's 4-robot values):", "", "![Fig. 4](figures/fig4_score_per_robot.png)", "",
+              "## Notes on the paper's numbers", ""]
+    lines += [f"- {note}" for note in paper.get("notes", [])]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,79 @@
+"""Writing a sweep's report into its output folder:
+
+    OUT/REPORT.md
+    OUT/results.json                 everything below, plus the sweep and its invocations
+    OUT/tables/runs.csv              one row per trained run (path column: its folder)
+    OUT/tables/evaluations.csv       one row per (policy, team size, actions, seed)
+    OUT/tables/table1.csv            per layout x method
+    OUT/tables/table2.csv            per team size x layout x method x actions
+    OUT/tables/claims.csv            ISM vs Local, training and transfer, with verdicts
+    OUT/figures/fig3_training_curves.png, fig4_score_per_robot.png
+
+Everything is recomputed from the run folders on every call, so the report of a rerun,
+or of a sweep still running (`ism-lab reproduce --report-only`), is always current.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+from ism_lab.report.data import load, paper_numbers
+from ism_lab.report.markdown import render
+from ism_lab.report.tables import claims, table1, table2
+from ism_lab.runs import atomic_write_text
+
+
+def _clean(value):
+    """A CSV / JSON value: NaN and Inf are missing (empty cell, null), numpy scalars plain."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    if rows:
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        w = csv.DictWriter(buf, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: "" if _clean(r.get(k)) is None else _clean(r.get(k)) for k in cols})
+    return buf.getvalue()
+
+
+def _json_clean(obj):
+    if isinstance(obj, dict):
+        return {str(k): _json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_clean(v) for v in obj]
+    return _clean(obj)
+
+
+def write_report(out: Path) -> Path:
+    """Recompute every table and figure from the run folders in `out`; returns REPORT.md."""
+    from ism_lab.report.figures import fig3_training_curves, fig4_score_per_robot
+
+    out = Path(out)
+    data = load(out)
+    paper = paper_numbers()
+    t1, t2 = table1(data, paper), table2(data, paper)
+    cl = claims(data, t2)
+    tables = out / "tables"
+    tables.mkdir(parents=True, exist_ok=True)
+    for name, rows in (("runs", data.runs), ("evaluations", data.evals), ("table1", t1), ("table2", t2),
+                       ("claims", cl)):
+        atomic_write_text(tables / f"{name}.csv", _csv(rows))
+    fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
+    fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
+    results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
+               "claims": cl, "missing": data.missing, "paper": paper}
+    atomic_write_text(out / "results.json", json.dumps(_json_clean(results), indent=1) + "\n")
+    path = out / "REPORT.md"
+    atomic_write_text(path, render(data, t1, t2, cl, paper))
+    return path

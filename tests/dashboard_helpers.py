@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-from ism_lab.headless_browser import free_port, wait_for  # noqa: F401 - shared by the dashboard tests
+from ism_lab.bench.headless_browser import free_port, wait_for  # noqa: F401 - shared by the dashboard tests
 
 TINY_PPO = {"buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs": 4, "num_epoch": 1,
             "summary_freq": 512, "checkpoint_interval": 10_000_000, "hidden_units": 32, "num_layers": 1,

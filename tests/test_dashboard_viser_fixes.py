@@ -10,7 +10,7 @@ import viser
 import websockets.sync.client
 
 from ism_lab.dashboard.viser_fixes import install
-from ism_lab.headless_browser import free_port, wait_for
+from ism_lab.bench.headless_browser import free_port, wait_for
 
 
 class _RecordingDeque(collections.deque):

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ism_lab.soak import run_soak, write_report
+    from ism_lab.bench.soak import run_soak, write_report
 
     report = run_soak(args.minutes * 60, clients=args.clients, config=args.config, experiment=args.experiment,
                       hold_s=args.hold, warmup_s=args.warmup, log=lambda line: print(line, flush=True))

@@ -13,7 +13,7 @@ import pytest
 
 from tests.dashboard_helpers import dashboard_config, free_port, wait_for
 
-from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path
+from ism_lab.bench.headless_browser import CHROMIUM_ARGS, chromium_path
 
 CHROMIUM = chromium_path()
 VIEWPORT = {"width": 1600, "height": 1000}

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ism_lab.errors import UserError
-from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, require_playwright_and_chromium
+from ism_lab.bench.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, require_playwright_and_chromium
 
 STALL_S = 90.0  # training that adds no step for this long has stalled
 

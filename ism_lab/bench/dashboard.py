@@ -158,7 +158,7 @@ class WireViewer:
 def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: dict, log=print) -> list[dict]:
     from ism_lab.dashboard.server import Dashboard
     from ism_lab.dashboard.settings import load_dashboard_config
-    from ism_lab.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, wait_for
+    from ism_lab.bench.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, wait_for
 
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -253,7 +253,7 @@ def summarise(rows: list[dict], reference: list[float]) -> dict:
 def run_dashboard_bench(args) -> int:
     from ism_lab.config import parse_set_option
     from ism_lab.errors import UserError
-    from ism_lab.headless_browser import require_playwright_and_chromium
+    from ism_lab.bench.headless_browser import require_playwright_and_chromium
 
     if args.window <= 0 or args.rounds < 1:
         raise UserError("--window must be positive and --rounds at least 1")

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ism_lab.memory import release_memory
+from ism_lab.dashboard.memory import release_memory
 from ism_lab.world.physics import RobotPhysics
 
 from conftest import FIRE, FORWARD, NONE, act, staged_env

@@ -21,7 +21,7 @@ import torch
 
 from ism_lab.config import ExperimentConfig
 from ism_lab.errors import UserError
-from ism_lab.memory import release_memory
+from ism_lab.dashboard.memory import release_memory
 from ism_lab.rl import ppo
 from ism_lab.rl.networks import ActorCritic
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout

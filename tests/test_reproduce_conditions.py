@@ -1,4 +1,4 @@
-"""Sweeps with evaluation conditions (`conditions:`, ism_lab/conditions.py) and
+"""Sweeps with evaluation conditions (`conditions:`, ism_lab/sweep/conditions.py) and
 `--reuse`: trained policies of another sweep evaluated under a grid of network faults
 and on other layouts, with tables and a figure in REPORT.md, nothing trained twice."""
 
@@ -12,8 +12,8 @@ import pytest
 
 from ism_lab.cli import main
 from ism_lab.errors import UserError
-from ism_lab.sweep import plan
-from ism_lab.sweep_config import load_sweep
+from ism_lab.sweep.config import load_sweep
+from ism_lab.sweep.plan import plan
 
 from test_reproduce import make_trial
 

@@ -146,7 +146,7 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 # ----------------------------------------------------------------------------- evaluation
 
 def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
-    from ism_lab.conditions import expand, run_conditions
+    from ism_lab.sweep.conditions import expand, run_conditions
     from ism_lab.config import ExperimentConfig, validate_section
     from ism_lab.evaluate import evaluate_policies, load_run
 
@@ -183,7 +183,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
 # ----------------------------------------------------------------------------- the task
 
 def run_task(task: dict) -> Iterator[dict]:
-    """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep`:
+    """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep.plan.payload`:
     kind ("trial" | "baseline"), name, config (an ExperimentConfig as a dict), train
     (None | "fresh" | "resume"), eval (the evaluation spec), files (the run folder's
     files to start from), threads (torch CPU threads: what the task declared to Ray)."""

@@ -1,4 +1,4 @@
-"""The report's part for evaluation conditions (`ism_lab/conditions.py`): how the trained
+"""The report's part for evaluation conditions (`ism_lab/sweep/conditions.py`): how the trained
 policies fare when they run under other settings than they were trained with.
 
 * `condition_table`: one row per (layout trained on, mode, condition): the score per
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ism_lab.report_data import METHOD_NAMES, SweepData
-from ism_lab.stats import bootstrap_ci
+from ism_lab.report.data import METHOD_NAMES, SweepData
+from ism_lab.report.stats import bootstrap_ci
 
 SCORE = "score_per_robot_per_episode"
 
@@ -127,7 +127,7 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     section = next((g for g in data.config.get("conditions") or [] if "comm.drop" in g["grid"]), None)
     if section is None:
         return None
-    from ism_lab.report_figures import COLORS, _plt, _save
+    from ism_lab.report.figures import COLORS, _plt, _save
 
     plt = _plt()
     grid, robots = section["grid"], section["robots"]

@@ -17,7 +17,7 @@ from pydantic import Field, field_validator, model_validator
 
 from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment, read_yaml,
                             validate_section)
-from ism_lab.conditions import ConditionsSection, condition_config, expand
+from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
 from ism_lab.errors import UserError
 
 QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
@@ -56,7 +56,7 @@ class SweepConfig(Strict):
     seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
     first_seed: int = Field(0, ge=0)
     eval: EvalSection = EvalSection()
-    conditions: list[ConditionsSection] = Field([], description="evaluation conditions (ism_lab/conditions.py)")
+    conditions: list[ConditionsSection] = Field([], description="evaluation conditions (ism_lab/sweep/conditions.py)")
     report: ReportSection = ReportSection()
 
     @field_validator("conditions", mode="before")

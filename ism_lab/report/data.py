@@ -24,6 +24,7 @@ from ism_lab.sweep.plan import baseline_name, trial_name
 from ism_lab.sweep.trial import EVAL_FILE, read_json
 
 PAPER_NUMBERS = STATIC_CONFIGS / "reference" / "ism_marl_paper.yaml"
+SLOW_WORLD_NUMBERS = STATIC_CONFIGS / "reference" / "slow_robots_results.yaml"
 METHOD_NAMES = {"local": "Local-MARL", "global": "ISM-Global", "shared": "ISM-Shared",
                 "random": "random", "greedy": "greedy"}
 
@@ -139,4 +140,8 @@ def load(out: Path) -> SweepData:
 
 
 def paper_numbers() -> dict:
-    return yaml.safe_load(PAPER_NUMBERS.read_text())
+    """The paper's numbers, and under "slow_world" this lab's earlier results in the
+    slow-robot world (robots capped at 5 units/s), to print beside a sweep's."""
+    paper = yaml.safe_load(PAPER_NUMBERS.read_text())
+    paper["slow_world"] = yaml.safe_load(SLOW_WORLD_NUMBERS.read_text())
+    return paper

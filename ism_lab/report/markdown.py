@@ -109,14 +109,19 @@ def _table1_md(t1: list[dict]) -> list[str]:
              "*Max* is the paper's statistic: the highest summary window of the best run (a maximum over "
              "seeds and windows, biased upwards, more so with more seeds). Beside it: each run's final average "
              "reward (mean of its last windows with ended episodes) as the mean over seeds with a 95% bootstrap "
-             "interval, and the interquartile mean (IQM) over seeds (Agarwal et al. 2021) with its interval.", "",
+             "interval, and the interquartile mean (IQM) over seeds (Agarwal et al. 2021) with its interval. "
+             "*Slow robots*: this lab's earlier world, robots capped at 5 units/s (3 seeds, commit 17926b6; "
+             "`static_configs/reference/slow_robots_results.yaml`): max, and final mean [95% CI].", "",
              "| layout | method | max (paper's statistic) | paper | mean of per-run max | final, mean [95% CI] "
-             "| final, IQM [95% CI] | seeds |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| final, IQM [95% CI] | seeds | slow robots: max; final |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in t1:
+        slow = (f"{f(r['slow_world_max_avg_reward'])}; {ci(r, 'slow_world_final_avg_reward')}"
+                if r.get("slow_world_max_avg_reward") is not None else "")
         lines.append(f"| {r['layout']} | {r['method_name']} | {f(r['max_avg_reward'])} "
                      f"| {f(r['paper_max_avg_reward'], 0)} | {ci(r, 'max_avg_reward_mean')} "
-                     f"| {ci(r, 'final_avg_reward_mean')} | {ci(r, 'final_avg_reward_iqm')} | {r['n_seeds']} |")
+                     f"| {ci(r, 'final_avg_reward_mean')} | {ci(r, 'final_avg_reward_iqm')} | {r['n_seeds']} "
+                     f"| {slow} |")
     return lines + [""]
 
 
@@ -124,10 +129,11 @@ def _table2_md(t2: list[dict], actions: str) -> list[str]:
     lines = [f"## Table II: evaluation with 3, 4 and 5 robots (trained with 4; {actions} actions)", "",
              "Per episode of the whole team (evaluation totals / episodes), mean over seeds [95% CI]. *inc* is "
              "the % increase of the mean team score over Local-MARL's, with a bootstrap interval. *Best seed* "
-             "is what the paper shows: the policy of the run with the highest training maximum.", "",
+             "is what the paper shows: the policy of the run with the highest training maximum. *Slow robots*: "
+             "the earlier world's team score [95% CI] (see Table I).", "",
              "| robots | layout | method | packages | trash | team score [95% CI] | inc % vs Local [95% CI] "
-             "| best seed: score (inc %) | paper: packages, trash, inc % |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| best seed: score (inc %) | paper: packages, trash, inc % | slow robots: team score |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in t2:
         if r["actions"] not in (actions, "scripted"):
             continue
@@ -137,7 +143,8 @@ def _table2_md(t2: list[dict], actions: str) -> list[str]:
                  if r["paper_packages"] is not None else "")
         lines.append(f"| {r['n_robots']} | {r['layout']} | {r['method_name']} | {ci(r, 'packages_per_episode')} "
                      f"| {ci(r, 'trash_per_episode')} | {ci(r, 'team_score_per_episode')} "
-                     f"| {ci(r, 'inc_pct_vs_local')} | {best} | {paper} |")
+                     f"| {ci(r, 'inc_pct_vs_local')} | {best} | {paper} "
+                     f"| {ci(r, 'slow_world_team_score') if r.get('slow_world_team_score') is not None else ''} |")
     return lines + ["", "The paper's Table II has no 4-robot rows; its text gives 4-robot scores per robot "
                     "(Fig. 4), drawn in the figure below. `tables/table2.csv` also holds the other action kind.", ""]
 

@@ -26,6 +26,14 @@ def _paper(paper: dict, *keys):
     return node
 
 
+def _triple(values, prefix: str) -> dict:
+    """A reference [mean, low, high] (over the slow world's 3 seeds) as the columns `ci()`
+    reads (empty if there is none)."""
+    if not values:
+        return {}
+    return {prefix: values[0], f"{prefix}_low": values[1], f"{prefix}_high": values[2], f"{prefix}_n": 3}
+
+
 def table1(data: SweepData, paper: dict) -> list[dict]:
     rcfg = data.config["report"]
     rows = []
@@ -45,6 +53,8 @@ def table1(data: SweepData, paper: dict) -> list[dict]:
                 **bootstrap_ci(finals, **_boot(rcfg)).as_dict("final_avg_reward_mean"),
                 **iqm_ci(finals, **_boot(rcfg)).as_dict("final_avg_reward_iqm"),
                 "paper_max_avg_reward": _paper(paper, "table1", layout, mode),
+                "slow_world_max_avg_reward": _paper(paper, "slow_world", "table1", layout, mode, "max"),
+                **_triple(_paper(paper, "slow_world", "table1", layout, mode, "final"), "slow_world_final_avg_reward"),
                 "paths": ";".join(r["path"] for r in runs)})
     return rows
 
@@ -93,6 +103,8 @@ def table2(data: SweepData, paper: dict) -> list[dict]:
                     p = _paper(paper, "table2", n, layout, method) or [None, None, None]
                     row.update({"paper_packages": p[0], "paper_trash": p[1], "paper_inc_pct": p[2],
                                 "paper_score_per_robot": _paper(paper, "fig4_per_robot", n, layout, method),
+                                **_triple(_paper(paper, "slow_world", "table2_team_score", n, layout, method),
+                                          "slow_world_team_score"),
                                 "paths": ";".join(e["path"] for e in sel)})
                     rows.append(row)
     return rows

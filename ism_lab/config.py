@@ -127,6 +127,10 @@ class ISMConfig(Strict):
 
     grid: int = Field(10, ge=1, le=100)
     layers: list[Literal["robots", "packages", "trash"]] = ["robots", "packages", "trash"]
+    # What the robots get of the counts (an ablation; the paper gives them the counts):
+    # min(counts * scale, clip). clip 1: only "something is there".
+    scale: float = Field(1.0, gt=0, description="the counts are multiplied by this in the observation")
+    clip: float | None = Field(None, gt=0, description="and capped at this (null: not capped)")
 
     @model_validator(mode="after")
     def _layers(self) -> "ISMConfig":

@@ -121,3 +121,19 @@ def test_pettingzoo_multi_step_determinism_and_team_size():
     env = parallel_env(n_robots=3)
     obs, _ = env.reset(options={"n_robots": 6})
     assert len(env.agents) == 6 and obs["robot_5"].shape == env.observation_space("robot_5").shape
+
+
+def test_the_ism_can_reach_the_robots_scaled_or_clipped():
+    from ism_lab.config import ISMConfig, WorldConfig
+
+    def ism_part(**ism):
+        env = BatchEnv(WorldConfig(), ISMConfig(**ism), layout="open", mode="global", n_envs=2, n_robots=4, seed=1)
+        return env.reset()[..., 508:], env.ism("global")
+
+    counts, matrix = ism_part()
+    assert counts.max() > 1 and np.array_equal(counts[:, 0], matrix.reshape(2, -1))   # the paper's counts
+    scaled, _ = ism_part(scale=0.25)
+    np.testing.assert_allclose(scaled, counts * 0.25)
+    presence, matrix = ism_part(clip=1.0)
+    np.testing.assert_array_equal(presence, np.minimum(counts, 1.0))
+    assert matrix.max() > 1                                     # the hub's matrix itself is unchanged

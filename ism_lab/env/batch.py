@@ -158,11 +158,20 @@ class BatchEnv:
         if self.hub is not None:
             if tick:
                 self._tick_hub(seen_p, seen_t)
-            obs[..., self.grid_size + len(OWN_STATE):] = self.hub.received.reshape(E, N, -1)
+            obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(self.hub.received).reshape(E, N, -1)
         elif self.mode != "local":
             ism = self.ism(self.mode, seen_p, seen_t)
-            obs[..., self.grid_size + len(OWN_STATE):] = ism.reshape(E, 1, -1)
+            obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(ism).reshape(E, 1, -1)
         return obs
+
+    def _as_seen(self, counts: np.ndarray) -> np.ndarray:
+        """The matrix as the robots get it: min(counts * ism.scale, ism.clip)."""
+        c = self.ism_cfg
+        if c.scale != 1.0:
+            counts = counts * np.float32(c.scale)
+        if c.clip is not None:
+            counts = np.minimum(counts, np.float32(c.clip))
+        return counts
 
     def _tick_hub(self, seen_p, seen_t) -> None:
         w = self.world

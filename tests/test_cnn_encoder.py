@@ -1,16 +1,14 @@
-"""`ppo.encoder: cnn` everywhere a policy is used: train, resume, evaluate, ONNX export
-(checked with onnxruntime), the dashboard's trainer and live world, and a sweep task."""
+"""`ppo.encoder: cnn` everywhere a policy is used: train, resume, evaluate, the dashboard's
+trainer and live world, and a sweep task (ONNX export: tests/test_onnx_export.py)."""
 
 import numpy as np
-import onnxruntime as ort
 import pytest
 import torch
 
-from ism_lab.cli import main
 from ism_lab.config import ISMConfig, WorldConfig, load_experiment
-from ism_lab.env import BatchEnv, observation_layout
+from ism_lab.env import observation_layout
 from ism_lab.errors import UserError
-from ism_lab.evaluate import evaluate_run, load_run
+from ism_lab.evaluate import evaluate_run
 from ism_lab.rl.config import PPOConfig
 from ism_lab.rl.networks import ActorCritic, GridEncoder, same_network
 from ism_lab.rl.ppo import train
@@ -75,25 +73,10 @@ def test_cnn_trains_resumes_and_refuses_another_encoder(in_tmp):
         train(mlp, run, resume=True, progress=False)
 
 
-def test_cnn_policy_evaluates_and_exports_to_onnx(in_tmp, capsys):
-    cfg, run, _ = trained("cnn_eval", 512)
+def test_cnn_policy_evaluates(in_tmp):
+    trained("cnn_eval", 512)
     rows = list(evaluate_run("cnn_eval", robots=(2, 3), steps=100, n_envs=2, baselines=()))
     assert {r["n_robots"] for r in rows} == {2, 3} and all(np.isfinite(r["team_score"]) for r in rows)
-
-    assert main(["export-onnx", "--run", "runs/cnn_eval"]) == 0
-    env = BatchEnv(cfg.world, cfg.ism, layout="office", mode="shared", n_envs=3, n_robots=2, seed=1)
-    obs = env.reset()
-    rng = np.random.default_rng(0)
-    for _ in range(15):
-        obs, *_ = env.step(rng.integers(0, env.action_nvec, size=(3, 2, 4)))
-    flat = obs.reshape(-1, obs.shape[-1]).astype(np.float32)
-    _, net, _ = load_run("cnn_eval")
-    with torch.no_grad():
-        ref = net(torch.from_numpy(flat))[0].numpy()
-    session = ort.InferenceSession(str(run.onnx_path), providers=["CPUExecutionProvider"])
-    for batch in (flat, flat[:1]):
-        logits, _ = session.run(["logits", "actions"], {"obs": batch})
-        np.testing.assert_allclose(logits, ref[: len(batch)], rtol=1e-4, atol=1e-5)
 
 
 def test_the_dashboard_trains_and_shows_a_cnn_policy(tmp_path):

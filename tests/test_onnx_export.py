@@ -1,8 +1,10 @@
-"""`ism-lab export-onnx`: onnxruntime gives the torch policy's logits on real observations."""
+"""`ism-lab export-onnx`: onnxruntime gives the torch policy's logits on real observations,
+for both encoders (mlp and cnn)."""
 
 import numpy as np
 import onnx
 import onnxruntime as ort
+import pytest
 import torch
 
 from ism_lab.cli import main
@@ -13,10 +15,11 @@ from ism_lab.rl.ppo import train
 from ism_lab.runs import RunDir
 
 
-def test_onnx_logits_match_torch(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("encoder", ["mlp", "cnn"])
+def test_onnx_logits_match_torch(tmp_path, monkeypatch, capsys, encoder):
     monkeypatch.chdir(tmp_path)
     overrides = {"world.n_robots": 3, "mode": "shared", "ppo.n_envs": 2, "ppo.time_horizon": 32,
-                 "ppo.batch_size": 96, "ppo.max_steps": 384}
+                 "ppo.batch_size": 96, "ppo.max_steps": 384, "ppo.encoder": encoder}
     cfg = load_experiment(None, overrides=overrides)
     run = RunDir("onnx")
     run.create(cfg.model_dump(mode="json"))

@@ -22,7 +22,8 @@ import torch
 from ism_lab.errors import UserError
 
 RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "packages", "trash",
-               "team_score", "score_per_robot", "robots_shot", "trash_touched", "episode_reward")
+               "team_score", "score_per_robot", "robots_shot", "trash_touched", "coverage_packages",
+               "coverage_trash", "episode_reward")
 
 
 @dataclass
@@ -80,11 +81,15 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
                         f"{env.obs_dim}; evaluate it in the mode it was trained in")
     obs = env.reset()
     tot = {"reward": 0.0, "packages": 0.0, "trash_cleaned": 0.0, "robots_shot": 0.0, "trash_touched": 0.0}
+    seen = {"packages": [0, 0], "trash": [0, 0]}   # items the team observes, items on the floor
     for _ in range(per_world):
         obs, rew, _done, info = env.step(policy(obs))
         tot["reward"] += float(np.sum(rew, dtype=np.float64))
         for k in ("packages", "trash_cleaned", "robots_shot", "trash_touched"):
             tot[k] += float(np.sum(info[k], dtype=np.float64))
+        for kind, slots in (("packages", env.world.packages), ("trash", env.world.trash)):
+            seen[kind][0] += int(env.seen[kind].any(axis=1).sum())
+            seen[kind][1] += int(slots.active.sum())
     # Eq. 1 rewards are multiples of 0.2 summed in float32 by the env: round off the noise
     tot = {k: round(v, 4) for k, v in tot.items()}
     done_steps = per_world * n_envs
@@ -92,6 +97,10 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
             "packages": tot["packages"], "trash": tot["trash_cleaned"], "team_score": tot["reward"],
             "score_per_robot": round(tot["reward"] / n_robots, 4), "robots_shot": tot["robots_shot"],
             "trash_touched": tot["trash_touched"],
+            # what ISM-Shared holds of what ISM-Global holds: the share of the items on the
+            # floor that at least one robot observes, over the whole evaluation
+            "coverage_packages": round(seen["packages"][0] / max(seen["packages"][1], 1), 4),
+            "coverage_trash": round(seen["trash"][0] / max(seen["trash"][1], 1), 4),
             # per robot per episode: the unit of the training curve's average reward
             "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4)}
 

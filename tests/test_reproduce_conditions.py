@@ -83,6 +83,10 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     assert len(rows) == 4 and {r["method"] for r in rows} == {"shared"}
     report = (out / "REPORT.md").read_text()
     assert "## Evaluation conditions" in report and "comm.drop=0.9, comm.delay=3" in report
+    # what the team observes: the share of the items at least one robot sees, per method
+    cov = read_csv(out / "tables" / "coverage.csv")
+    assert {r["method"] for r in cov} == {"local", "shared"}
+    assert all(0 < float(r["coverage_packages_pct"]) < 100 for r in cov) and "### What the team observes" in report
     png = (out / "figures" / "network.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     # a rerun has nothing left to do

@@ -145,6 +145,7 @@ class BatchEnv:
         obs = np.empty((E, N, self.obs_dim), dtype=np.float32)
         _, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, frozen, w.packages.pos, w.packages.active,
                                              w.trash.pos, w.trash.active, out=obs[..., : self.grid_size])
+        self.seen = {"packages": seen_p, "trash": seen_t}   # (E, N, K): what each robot observes now
         own = obs[..., self.grid_size: self.grid_size + len(OWN_STATE)]
         c, s = np.cos(w.angle), np.sin(w.angle)
         vmax = self.world_cfg.top_speed

@@ -81,7 +81,9 @@ def _eval_rows(record: dict, base: dict, path: str) -> list[dict]:
                      "robots_shot": r["robots_shot"], "trash_touched": r["trash_touched"],
                      "packages_per_episode": r["packages"] / episodes, "trash_per_episode": r["trash"] / episodes,
                      "team_score_per_episode": r["team_score"] / episodes,
-                     "score_per_robot_per_episode": r["episode_reward"], "path": path})
+                     "score_per_robot_per_episode": r["episode_reward"],
+                     "coverage_packages": r.get("coverage_packages"), "coverage_trash": r.get("coverage_trash"),
+                     "path": path})
     return rows
 
 

@@ -110,6 +110,27 @@ def table2(data: SweepData, paper: dict) -> list[dict]:
     return rows
 
 
+def coverage_table(data: SweepData) -> list[dict]:
+    """Per layout and method: the share of the packages and trash on the floor that at
+    least one robot of the team observes (what ISM-Shared holds of ISM-Global's items),
+    from the trained policies' evaluations, mean over seeds. Empty for sweeps evaluated
+    before the evaluation measured it."""
+    rcfg = data.config["report"]
+    robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
+    rows = []
+    for layout in data.layouts:
+        for mode in data.modes:
+            sel = [e for e in data.evals if e["layout"] == layout and e["method"] == mode and e["n_robots"] == robots
+                   and e["actions"] == rcfg["actions"] and e.get("coverage_packages") is not None]
+            if sel:
+                rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
+                             **bootstrap_ci([e["coverage_packages"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                                 "coverage_packages_pct"),
+                             **bootstrap_ci([e["coverage_trash"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                                 "coverage_trash_pct")})
+    return rows
+
+
 def _verdict(est: Estimate, what: str) -> str:
     if est.n == 0 or not math.isfinite(est.value):
         return "no data"

@@ -7,6 +7,7 @@
     OUT/tables/table1.csv            per layout x method
     OUT/tables/table2.csv            per team size x layout x method x actions
     OUT/tables/claims.csv            ISM vs Local, training and transfer, with verdicts
+    OUT/tables/coverage.csv          per layout x method: the share of the items the team observes
     OUT/tables/conditions.csv        per layout x method x evaluation condition (if the sweep has any)
     OUT/figures/fig3_training_curves.png, fig4_score_per_robot.png, network.png (conditions on comm.drop)
 
@@ -25,7 +26,7 @@ from pathlib import Path
 from ism_lab.report import conditions
 from ism_lab.report.data import load, paper_numbers
 from ism_lab.report.markdown import render
-from ism_lab.report.tables import claims, table1, table2
+from ism_lab.report.tables import claims, coverage_table, table1, table2
 from ism_lab.runs import atomic_write_text
 
 
@@ -66,10 +67,11 @@ def write_report(out: Path) -> Path:
     paper = paper_numbers()
     t1, t2 = table1(data, paper), table2(data, paper)
     cl = claims(data, t2)
+    cov = coverage_table(data)
     tables = out / "tables"
     tables.mkdir(parents=True, exist_ok=True)
     for name, rows in (("runs", data.runs), ("evaluations", data.evals), ("table1", t1), ("table2", t2),
-                       ("claims", cl)):
+                       ("claims", cl), ("coverage", cov)):
         atomic_write_text(tables / f"{name}.csv", _csv(rows))
     fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
     fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
@@ -78,9 +80,9 @@ def write_report(out: Path) -> Path:
         atomic_write_text(tables / "conditions.csv", _csv(cond))
     fig = conditions.fig_network(data, cond, out / "figures" / "network.png")
     results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
-               "claims": cl, "conditions": cond, "missing": data.missing, "paper": paper}
+               "claims": cl, "coverage": cov, "conditions": cond, "missing": data.missing, "paper": paper}
     atomic_write_text(out / "results.json", json.dumps(_json_clean(results), indent=1) + "\n")
     path = out / "REPORT.md"
     cond_md = conditions.markdown(data, cond, fig.relative_to(out).as_posix() if fig else None)
-    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md))
+    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov))
     return path

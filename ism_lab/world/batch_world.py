@@ -19,8 +19,8 @@ from ism_lab.layouts import Layout
 from ism_lab.world import laser, motion, touch
 from ism_lab.world.items import ItemSlots, sample_free
 from ism_lab.world.physics import RobotPhysics
-from ism_lab.world.wall_guard import WallGuard
 from ism_lab.world.rewards import eq1_reward
+from ism_lab.world.wall_guard import WallGuard
 
 EPISODE_STATS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
 
@@ -219,7 +219,7 @@ class BatchWorld:
         force_scale = cfg.robot_mass / dt  # a velocity change per step, as a force
         pos, angle, vel = self.pos, self.angle, self.physics.velocities()
         # walls a robot could reach this decision: its speed now plus what S pushes add
-        near = self.wall_guard.near(pos, vel, cfg.decision_dt, extra_speed=cfg.accel * S + 10.0)
+        near = self.wall_guard.near(pos, vel, cfg.decision_dt, extra_speed=cfg.accel * S)
         move = motion.MoveAgent(cfg, angle, angvel, fwd, side, fire, frozen)
         for k in range(S):
             if k:

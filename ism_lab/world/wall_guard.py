@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 CONTACT_DEPTH = 0.02   # how far into a wall a step may end: enough for pymunk to see the contact
+SHOVE_SPEED = 10.0     # units/s a robot may gain within a decision from being shoved by another
 _CORNER_X = np.array([1.0, 1.0, -1.0, -1.0])
 _CORNER_Y = np.array([1.0, -1.0, 1.0, -1.0])
 
@@ -46,7 +47,7 @@ class WallGuard:
         t = np.clip((qx * self.bx + qy * self.by) / self.len2, 0.0, 1.0)
         qx -= t * self.bx
         qy -= t * self.by
-        reach = self._reach + (np.sqrt(vx * vx + vy * vy) + extra_speed) * duration
+        reach = self._reach + (np.sqrt(vx * vx + vy * vy) + extra_speed + SHOVE_SPEED) * duration
         m, j = np.nonzero(qx * qx + qy * qy < (reach * reach)[:, None])
         if len(m) == 0:
             return None

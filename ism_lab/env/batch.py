@@ -112,8 +112,9 @@ class BatchEnv:
                 "robots_shot": ev.robots_shot, "trash_touched": ev.trash_touched}
         if ev.done.any():
             # Auto-reset: keep the last observation of each ended episode (for bootstrapping
-            # a truncated episode), then start the next one.
-            # (Through a hub, its matrices from the decision before: the bootstrap's input.)
+            # a truncated episode), then start the next one. (With a hub, that observation
+            # holds the matrices of the decision before: the hub takes this decision's
+            # uploads once, below, after the reset.)
             info["final_obs"] = self.observe()[ev.done]
             self.world.reset_worlds(ev.done)
         return self.observe(tick=True), ev.reward, ev.done, info

@@ -37,6 +37,8 @@ ppo:
   normalize_advantage: true
   normalize_value: true
   # network: one actor-critic shared by every robot of the team
+  encoder: cnn                # conv stacks over the local grid and the ISM (docs/ppo.md; chosen by the pilot in docs/RESULTS.md)
+  cnn_channels: [8, 16]       # half of ML-Agents' widths: 1.9x the train speed of [16, 32] on CPU (docs/RESULTS.md)
   hidden_units: 128
   num_layers: 2
   shared_trunk: true

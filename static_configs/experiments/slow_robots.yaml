@@ -19,4 +19,5 @@ world:
   frozen_velocity_factor: 0.0
   laser: {radius: 1.0}
 ism: {}
-ppo: {}
+ppo:
+  encoder: mlp                # the network of those results (before encoders existed)

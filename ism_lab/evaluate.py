@@ -47,12 +47,14 @@ class TrainedPolicy:
 
 
 def load_run(run_name: str, root=None):
-    """(ExperimentConfig, network, policy record) of a run folder; clear errors only."""
+    """(ExperimentConfig, network, policy record) of a run folder; clear errors only.
+    With `root`, `run_name` is one folder name under it; without, any path the command
+    line gave (`RunDir.from_cli`)."""
     from ism_lab.config import ExperimentConfig, validate_section
     from ism_lab.rl.networks import ActorCritic
     from ism_lab.runs import RunDir
 
-    run = RunDir(run_name, root)
+    run = RunDir(run_name, root) if root is not None else RunDir.from_cli(run_name)
     if not run.path.is_dir():
         raise UserError(f"no run at {run.path}")
     cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))

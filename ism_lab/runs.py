@@ -62,7 +62,9 @@ TB_TAGS = {
 
 def check_run_name(name: str) -> str:
     """A run name is one plain folder name under runs/: no `..`, no slashes, no absolute
-    paths. `runs/NAME` is accepted and means NAME."""
+    paths. `runs/NAME` is accepted and means NAME. The rule for names that come from a
+    browser (the dashboard) or from another node (a sweep's tasks); the command line
+    takes any path instead (`RunDir.from_cli`)."""
     raw = str(name).strip()
     if raw.startswith(f"{RUNS_ROOT.as_posix()}/"):
         raw = raw[len(RUNS_ROOT.as_posix()) + 1:]
@@ -164,10 +166,27 @@ def _clean(value: Any) -> Any:
 
 class RunDir:
     def __init__(self, name: str, root: Path | str | None = None):
+        """The run `name` under `root` (default runs/); the name must pass check_run_name."""
         self.name = check_run_name(name)
         self.root = Path(root) if root is not None else RUNS_ROOT
         self.path = self.root / self.name
         self._tb = None
+
+    @classmethod
+    def from_cli(cls, text: str | Path) -> "RunDir":
+        """The run folder a command line names (`train --run-dir`, `eval --run`,
+        `export-onnx --run`). The user owns their disk, so a path is taken as typed
+        (`/scratch/exp1`, `../runs/a`), as ML-Agents takes --results-dir; a bare name
+        without a slash is a folder under runs/, as it always was."""
+        raw = str(text).strip()
+        bare = "/" not in raw and raw not in (".", "..") and not raw.startswith("~")
+        path = RUNS_ROOT / raw if bare else Path(raw).expanduser()
+        if not raw or not path.resolve().name:
+            raise UserError(f"{str(text)!r} is not a run folder: give a path (e.g. /scratch/exp1, runs/open_shared) "
+                            "or a name under runs/")
+        run = cls.__new__(cls)
+        run.name, run.root, run.path, run._tb = path.resolve().name, path.parent, path, None
+        return run
 
     # paths
     @property

@@ -12,7 +12,8 @@ import sys
 def register(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a trained policy against random and greedy baselines",
                        description=__doc__)
-    p.add_argument("--run", required=True, metavar="runs/NAME", help="the run folder to evaluate")
+    p.add_argument("--run", required=True, metavar="DIR",
+                   help="the run folder to evaluate: any path, or a bare name under runs/")
     p.add_argument("--robots", type=int, nargs="+", default=[3, 4, 5], metavar="N", help="team sizes (default 3 4 5)")
     p.add_argument("--steps", type=int, default=50_000, help="team decision steps per team size (default 50000)")
     p.add_argument("--layout", help="layout to evaluate on (default: the run's)")

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 def register(sub) -> None:
     p = sub.add_parser("export-onnx", help="write a trained policy as an ONNX model", description=__doc__)
-    p.add_argument("--run", required=True, metavar="runs/NAME", help="the run folder to export")
-    p.add_argument("--out", metavar="FILE", help="output file (default: runs/NAME/policy.onnx)")
+    p.add_argument("--run", required=True, metavar="DIR",
+                   help="the run folder to export: any path, or a bare name under runs/")
+    p.add_argument("--out", metavar="FILE", help="output file (default: DIR/policy.onnx)")
     p.set_defaults(func=run_export)
 
 
@@ -18,7 +19,7 @@ def run_export(args) -> int:
     from ism_lab.runs import RunDir
 
     cfg, net, record = load_run(args.run)
-    out = Path(args.out) if args.out else RunDir(args.run).onnx_path
+    out = Path(args.out) if args.out else RunDir.from_cli(args.run).onnx_path
     meta = {"mode": cfg.mode, "layout": cfg.layout, "steps": record.get("steps", ""),
             "outputs": "logits: per-branch logits, concatenated; actions: argmax of each branch"}
     export_onnx(net, out, meta)

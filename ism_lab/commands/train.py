@@ -22,7 +22,9 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train a PPO team policy (headless)",
                        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     add_experiment_args(p)
-    p.add_argument("--run-dir", metavar="runs/NAME", help="run folder (a name under runs/); default from the config")
+    p.add_argument("--run-dir", metavar="DIR",
+                   help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
+                        "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
@@ -88,8 +90,8 @@ def run_train(args) -> int:
 
     if args.resume:
         if not args.run_dir:
-            raise UserError("--resume needs --run-dir runs/NAME (the run to continue)")
-        run = RunDir(args.run_dir)
+            raise UserError("--resume needs --run-dir DIR (the run folder to continue)")
+        run = RunDir.from_cli(args.run_dir)
         if not run.path.is_dir():
             raise UserError(f"no run at {run.path} to resume")
         cfg = resume_config(run, args)
@@ -98,7 +100,7 @@ def run_train(args) -> int:
                        config_to_write=cfg.model_dump(mode="json"))
     else:
         cfg = load_config(args)
-        run = RunDir(args.run_dir or default_run_name(cfg))
+        run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=not args.quiet)

@@ -203,15 +203,20 @@ class TrainingSession:
 
     def load_checkpoint(self, path: str | Path) -> RunDir:
         """Resume the run the checkpoint belongs to, from that checkpoint (its metrics past
-        that step are dropped, as `ism-lab train --resume` does)."""
+        that step are dropped, as `ism-lab train --resume` does). The path comes from a
+        browser, so it must be a checkpoint of a run in this dashboard's runs folder."""
         path = Path(path)
+        folder = path.parent.parent
+        if path.parent.name != "checkpoints" or folder.parent.resolve() != self.root.resolve():
+            raise UserError(f"{path} is not a checkpoint of a run in {self.root}: the dashboard loads only "
+                            "its own runs' checkpoints")
+        run = RunDir(folder.name, root=self.root)  # and the run's name follows the runs folder's rule
         state = load_torch_file(path, "checkpoint")
         if state.get("format") != CHECKPOINT_FORMAT:
             raise UserError(f"{path.name} is not an ism-lab PPO checkpoint")
         if state.get("spec") != self.net.spec():
             raise UserError(f"{path.name} holds a network {state.get('spec')} that does not fit mode "
                             f"{self.cfg.mode!r} (needs {self.net.spec()})")
-        run = RunDir(path.parent.parent.name, root=path.parent.parent.parent)
         if run.path.resolve() != self.run.path.resolve():
             self.close("stopped")
             self.run = run

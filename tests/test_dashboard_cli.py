@@ -112,6 +112,106 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
     assert "stopped" in (run / "summary.json").read_text()
 
 
+def _serve(tmp_path: Path) -> subprocess.Popen:
+    cfg = tmp_path / "dashboard.yaml"
+    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
+                                   "runs_dir": str(tmp_path / "runs"), "weights_every_s": 0.2}))
+    return subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
+                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _trainers(pid: int) -> list[int]:
+    """The server's trainer processes: its spawned children (not the resource tracker)."""
+    out = []
+    for kid in _children(pid):
+        try:
+            cmd = Path(f"/proc/{kid}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmd:
+            out.append(kid)
+    return out
+
+
+def _all_gone(pids: set[int], what: str) -> None:
+    try:
+        wait_for(lambda: not any(_alive(p) for p in pids), timeout=90, what=what)
+    finally:
+        for p in pids:
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+def test_sigterm_then_sigkill_a_second_later_leaves_no_process(tmp_path):
+    """A service manager's stop: SIGTERM, and SIGKILL when the server has not gone
+    within a second. Whatever the trainer was doing then (saving, sending, exiting),
+    nothing the server started stays behind."""
+    proc = _serve(tmp_path)
+    started = set()
+    try:
+        wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120,
+                 what="training to run")
+        started = set(_children(proc.pid))
+        assert _trainers(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        time.sleep(1.0)
+    finally:
+        started |= set(_children(proc.pid))
+        proc.kill()
+        proc.wait(30)
+    _all_gone(started, "every process of the killed server to exit")
+
+
+def test_sigkill_before_the_trainer_is_up_leaves_no_process(tmp_path):
+    """Killed while its trainer is still starting (importing torch): the trainer must
+    not take the init process for its server and train on forever."""
+    proc = _serve(tmp_path)
+    try:
+        trainer = wait_for(lambda: _trainers(proc.pid), timeout=120, every=0.02, what="the trainer to be spawned")[0]
+        started = set(_children(proc.pid)) | {trainer}
+    finally:
+        proc.kill()
+        proc.wait(30)
+    _all_gone(started, "the trainer of a server killed at its start to exit")
+
+
+# Drives one real trainer process the way the server does, reading none of its messages
+# (a server stuck in its own stop), then sends "stop" and dies a second later.
+STOP_THEN_DIE = """
+import os, signal, sys, time
+from pathlib import Path
+from ism_lab.config import load_experiment
+from ism_lab.dashboard.trainer_process import TrainerProcess
+exp = load_experiment(sys.argv[1])
+trainer = TrainerProcess("shared", {"experiment": exp.model_dump(mode="json"), "runs_root": sys.argv[2],
+                                    "weights_every_s": 0.0, "running": True})
+print(trainer.process.pid, flush=True)
+while not list(Path(sys.argv[2]).glob("*/metrics.csv")):
+    time.sleep(0.1)
+time.sleep(1.0)   # more weights than the pipe holds are waiting to be sent
+trainer.send("stop")
+time.sleep(1.0)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_a_trainer_told_to_stop_whose_server_then_dies_exits(tmp_path):
+    """The orphan the issue found: the trainer had its stop command and saved, but at
+    exit waited forever to flush messages into a pipe nobody would read again."""
+    runs = tmp_path / "runs"
+    driver = subprocess.Popen([sys.executable, "-c", STOP_THEN_DIE, str(write_tiny_experiment(tmp_path)), str(runs)],
+                              cwd=REPO, stdout=subprocess.PIPE, text=True)
+    trainer = int(driver.stdout.readline())
+    try:
+        assert driver.wait(180) == -signal.SIGKILL
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    _all_gone({trainer}, "the stopped trainer of a dead server to exit")
+    run = next(runs.glob("shared_open_*"))
+    assert list((run / "checkpoints").glob("ckpt_*.pt")) and "stopped" in (run / "summary.json").read_text()
+
+
 def test_bench_dashboard_measures_training_with_and_without_a_viewer(tmp_path):
     """`ism-lab bench dashboard` (the figure behind "training keeps 80% of headless with a
     viewer"): windows without and with a viewer, each with the trainer's steps/s and what

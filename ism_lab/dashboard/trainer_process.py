@@ -8,23 +8,59 @@ interpreter (no GIL contention, and a trainer crash cannot take the server down)
 
 Both directions are multiprocessing queues of (kind, dict) tuples; everything in them
 is plain Python and numpy. The child imports neither viser nor the GUI modules.
+
+A trainer never outlives its server, however the server ends (Ctrl+C, SIGTERM, SIGKILL
+at any moment, even before the trainer is up): a watchdog thread in the child sees the
+server go and makes sure the process ends (see `_watch_parent`).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
+import threading
 import time
 import traceback
 from pathlib import Path
 
 STATUS_EVERY_S = 0.5
+PARENT_POLL_S = 0.2      # how often the watchdog looks for the server
+ORPHAN_GRACE_S = 60.0    # time an orphaned trainer gets to save its checkpoint and go
+
+
+def _watch_parent(parent: int, messages, finished: threading.Event) -> None:
+    """The child's watchdog (a daemon thread): once the server is gone, the trainer's
+    main loop saves a checkpoint and returns. What can still hold the process is its
+    message queue: at exit, multiprocessing waits for the queue's feeder thread to
+    write out what was sent, and with nobody reading (the child holds the pipe's read
+    end itself, so the writes never fail) that wait never ends. Such a trainer sat
+    stopped for good, holding 340 MB, after a SIGTERM and a SIGKILL one second later.
+    So: never wait for that flush, and if the process is still there once the main
+    loop has finished (or after ORPHAN_GRACE_S, whatever it is doing), end it."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    messages.cancel_join_thread()  # for an exit still to come
+    finished.wait(ORPHAN_GRACE_S)
+    os._exit(0 if finished.is_set() else 1)
 
 
 # ----------------------------------------------------------------------------- child side
 
 def _child(spec: dict, commands, messages) -> None:
-    import os
+    # The server that started us, from the spec: if it died before this line ran, our
+    # parent is already someone else, and os.getppid() would not tell.
+    parent = int(spec.get("parent_pid") or os.getppid())
+    finished = threading.Event()
+    threading.Thread(target=_watch_parent, args=(parent, messages, finished), name="watch-server",
+                     daemon=True).start()
+    try:
+        _train_until_stopped(spec, commands, messages, parent)
+    finally:
+        finished.set()
+
+
+def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
     import sys
 
     # A session of its own. The terminal's Ctrl+C then reaches only the server, which
@@ -33,7 +69,6 @@ def _child(spec: dict, commands, messages) -> None:
     # the trainer gets a share of its own instead of half of the terminal's: with a
     # software-rendered browser on the same two cores that lifted training from 70% to
     # about 80% of headless (`ism-lab bench dashboard`).
-    parent = os.getppid()
     if hasattr(os, "setsid"):
         os.setsid()
 
@@ -180,6 +215,7 @@ class TrainerProcess:
         # spawn, not fork: the parent runs viser's threads and torch, neither fork-safe
         ctx = mp.get_context("spawn")
         self.mode = mode
+        spec = {**spec, "parent_pid": os.getpid()}
         self.commands = ctx.Queue()
         self.messages = ctx.Queue()
         self.process = ctx.Process(target=_child, args=(spec, self.commands, self.messages),

@@ -7,6 +7,7 @@ import json
 import math
 
 from ism_lab.report.data import METHOD_NAMES, SweepData
+from ism_lab.sweep.config import portable_name
 from ism_lab.sweep.progress import fmt_duration
 
 
@@ -45,7 +46,8 @@ def _what_was_run(data: SweepData) -> list[str]:
     hosts = sorted({r["host"] for r in data.runs if r.get("host")})
     lines = [
         "## What was run", "",
-        f"- Sweep config: `{s['config_file']}` (name `{cfg['name']}`), base experiment `{s['experiment_file']}`"
+        f"- Sweep config: `{portable_name(s['config_file'], data.out)}` (name `{cfg['name']}`), base experiment "
+        f"`{portable_name(s['experiment_file'], data.out)}`"
         f" with overrides `{json.dumps(cfg['overrides'])}`; the full resolved experiment is in `sweep.json`.",
         f"- Layouts {', '.join(data.layouts)}; modes {', '.join(METHOD_NAMES[x] for x in data.modes)}; "
         f"seeds {', '.join(map(str, s['seeds_list']))}: {trials} trials, {len(data.runs)} trained to the end"

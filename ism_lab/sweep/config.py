@@ -15,8 +15,8 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment, read_yaml,
-                            validate_section)
+from ism_lab.config import (MODES, REPO_ROOT, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
+                            read_yaml, validate_section)
 from ism_lab.errors import UserError
 
 QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
@@ -71,6 +71,32 @@ def layout_stem(layout: str) -> str:
     return Path(layout).stem
 
 
+def portable_name(path: str | Path, out: str | Path) -> str:
+    """How a report names a file: relative to the repository (`static_configs/...`) or
+    to the output folder, never by where this machine keeps them. A file outside both
+    goes by its name alone (its content is in sweep.json either way)."""
+    path = Path(path).expanduser()
+    full = path.resolve() if path.is_absolute() or path.exists() else (REPO_ROOT / path).resolve()
+    for base in (Path(out).resolve(), REPO_ROOT):
+        try:
+            return full.relative_to(base).as_posix()
+        except ValueError:
+            continue
+    return full.name
+
+
+def _portable(value, out: str | Path):
+    """A description with every absolute path of an existing file in it (a user's own
+    sweep file may name its experiment or a layout that way) named by portable_name."""
+    if isinstance(value, dict):
+        return {k: _portable(v, out) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_portable(v, out) for v in value]
+    if isinstance(value, str) and value.startswith("/") and Path(value).exists():
+        return portable_name(value, out)
+    return value
+
+
 @dataclass
 class Sweep:
     """A resolved sweep: the config after command-line changes, ready to make trials."""
@@ -92,13 +118,15 @@ class Sweep:
     def max_steps(self) -> int:
         return self.trial_config(self.config.layouts[0], self.config.modes[0], self.seeds[0]).ppo.max_steps
 
-    def describe(self) -> dict:
-        """Everything that decides the numbers, for sweep.json and the report."""
-        return {"name": self.config.name, "config_file": str(self.source),
-                "experiment_file": str(self.experiment_path), "sweep": self.config.model_dump(mode="json"),
-                "seeds_list": self.seeds, "max_steps": self.max_steps,
-                "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0],
-                                                self.seeds[0]).model_dump(mode="json")}
+    def describe(self, out: str | Path) -> dict:
+        """Everything that decides the numbers, for sweep.json and the report (files named
+        relative to the repository or the output folder `out`)."""
+        return _portable({"name": self.config.name, "config_file": portable_name(self.source, out),
+                          "experiment_file": portable_name(self.experiment_path, out),
+                          "sweep": self.config.model_dump(mode="json"),
+                          "seeds_list": self.seeds, "max_steps": self.max_steps,
+                          "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0],
+                                                          self.seeds[0]).model_dump(mode="json")}, out)
 
 
 def _resolve_experiment(source: Path, experiment: str) -> Path:

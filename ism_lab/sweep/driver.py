@@ -66,7 +66,7 @@ def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
     old = read_json(path)
     invocations = old.get("invocations", [])
     invocations.append(info)
-    atomic_write_text(path, json.dumps({**sweep.describe(), "invocations": invocations}, indent=1) + "\n")
+    atomic_write_text(path, json.dumps({**sweep.describe(out), "invocations": invocations}, indent=1) + "\n")
     return len(invocations) - 1
 
 
@@ -115,7 +115,8 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         echo(f"{len(tasks)} tasks into {out}: {counts['skip']} finished before, {counts['fresh']} to start, "
              f"{counts['resume']} to resume from a checkpoint, {counts['eval']} to evaluate only")
         index = record_invocation(out, sweep, {"started": time.strftime("%Y-%m-%d %H:%M:%S %z"),
-                                               "argv": sys.argv, "machine": describe_machine(),
+                                               # the command as typed, not where its script lives
+                                               "argv": ["ism-lab", *sys.argv[1:]], "machine": describe_machine(),
                                                "planned": counts})
         if not todo:
             finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])

@@ -11,9 +11,24 @@ from ism_lab.errors import UserError
 
 COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "bench", "soak"]
 
+DESCRIPTION = """\
+ISM Lab: information sharing for cooperative multi-robot reinforcement learning. A team
+of robots learns with PPO to collect packages and clean trash, with the Information
+Sharing Matrix (ISM-Global, ISM-Shared) or without it (Local)."""
+
+EPILOG = """\
+examples:
+  ism-lab serve                                   train and watch in the browser
+  ism-lab train --mode shared --run-dir runs/a    headless training into a run folder
+  ism-lab eval --run runs/a                       the policy against random and greedy
+  ism-lab reproduce --quick                       the paper's sweep and REPORT.md, tiny budget
+
+Run `ism-lab COMMAND --help` for a command's options."""
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ism-lab", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="ism-lab", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         try:

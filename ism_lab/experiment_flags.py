@@ -18,12 +18,13 @@ OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "st
 
 def add_experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
-    p.add_argument("--layout", help="layout name in static_configs/layouts/ or a layout file")
-    p.add_argument("--mode", help="local | global | shared")
-    p.add_argument("--robots", type=int, metavar="N", help="robots per team")
-    p.add_argument("--steps", type=int, metavar="N", help="agent steps to train (robot decisions, summed)")
-    p.add_argument("--seed", type=int, metavar="S")
-    p.add_argument("--device", help="auto | cpu | cuda")
+    p.add_argument("--layout", help="layout: a name in static_configs/layouts/ or a layout file (default: the config's)")
+    p.add_argument("--mode", help="local | global | shared (default: the config's)")
+    p.add_argument("--robots", type=int, metavar="N", help="robots per team (default: the config's)")
+    p.add_argument("--steps", type=int, metavar="N",
+                   help="agent steps to train: robot decisions, summed over the team (default: the config's)")
+    p.add_argument("--seed", type=int, metavar="S", help="seed of the worlds and the network (default: the config's)")
+    p.add_argument("--device", help="auto | cpu | cuda (default: the config's)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
 

@@ -54,12 +54,13 @@ COUNTER = """
 
 
 def add_dashboard_bench_args(p) -> None:
-    p.add_argument("--window", type=float, default=20.0, help="seconds per window (default 20)")
-    p.add_argument("--rounds", type=int, default=3, help="windows without and with a viewer (default 3)")
+    p.add_argument("--window", type=float, default=20.0, metavar="S", help="seconds per window (default 20)")
+    p.add_argument("--rounds", type=int, default=3, metavar="N",
+                   help="pairs of windows, without and then with a viewer (default 3)")
     p.add_argument("--viewer", choices=("chromium", "wire"), default="chromium",
                    help="chromium: a headless Chromium page on this machine (default); wire: a non-rendering "
                         "websocket client, like a browser on another computer")
-    p.add_argument("--viewport", default="1600x1000", help="Chromium's window, WIDTHxHEIGHT (default 1600x1000)")
+    p.add_argument("--viewport", default="1600x1000", metavar="WxH", help="Chromium's window size (default 1600x1000)")
     p.add_argument("--no-reference", action="store_true", help="skip the headless `bench train` runs")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="set_items",
                    help="a dashboard setting (static_configs/dashboard.yaml), e.g. scene_hz=20")

@@ -1,5 +1,6 @@
 """`ism-lab bench env`: agent decisions per second of the batch simulator with random
-actions, per observation mode, using one batch of worlds per process."""
+actions, per observation mode, using one batch of worlds per process; with `--peer`,
+a peer simulator measured the same way in the same run (`ism_lab.bench.peers`)."""
 
 from __future__ import annotations
 
@@ -36,14 +37,29 @@ def _worker(args) -> dict:
 
 
 def add_env_bench_args(p) -> None:
-    p.add_argument("--config", default=None, help="experiment YAML (default: static_configs/experiments/default.yaml)")
-    p.add_argument("--layout", default="office")
-    p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
-    p.add_argument("--envs", type=int, default=256, help="worlds per process")
-    p.add_argument("--robots", type=int, default=4)
-    p.add_argument("--procs", type=int, default=os.cpu_count() or 1, help="processes (one batch each)")
-    p.add_argument("--seconds", type=float, default=5.0)
+    from ism_lab.bench.peers import PEERS
+
+    p.add_argument("--config", metavar="YAML", default=None,
+                   help="experiment config (default: static_configs/experiments/default.yaml)")
+    p.add_argument("--layout", default="office", help="layout name or file (default office)")
+    p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE",
+                   help="local | global | shared (default: all three)")
+    p.add_argument("--envs", type=int, default=256, metavar="N", help="worlds per process (default 256)")
+    p.add_argument("--robots", type=int, default=4, metavar="N", help="robots per world (default 4)")
+    p.add_argument("--procs", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="processes, one batch of worlds each (default: one per core)")
+    p.add_argument("--seconds", type=float, default=5.0, metavar="S", help="measured time per mode (default 5)")
+    p.add_argument("--peer", choices=PEERS,
+                   help="also measure a peer simulator the same way and print the ratio: vmas (VMAS's "
+                        'discovery scenario; needs pip install -e ".[peers]")')
     p.add_argument("--json", action="store_true", help="one JSON object per line")
+
+
+def _measure(worker, jobs: list, procs: int) -> list[dict]:
+    if procs == 1:
+        return [worker(jobs[0])]
+    with mp.get_context("fork").Pool(procs) as pool:
+        return pool.map(worker, jobs)
 
 
 def run_env_bench(args) -> int:
@@ -55,16 +71,18 @@ def run_env_bench(args) -> int:
     if args.seconds <= 0:
         raise UserError("--seconds must be positive")
     load_experiment(args.config, {"layout": args.layout})  # fail fast on bad config/layout
-    ctx = mp.get_context("fork")
+    peer_version = None
+    if args.peer:
+        from ism_lab.bench import peers
+
+        peer_version = peers.require(args.peer)  # before anything is measured
+    ours = {}
     for mode in args.modes:
         jobs = [(args.config, args.layout, mode, args.envs, args.robots, args.seconds, 1000 + i)
                 for i in range(args.procs)]
-        if args.procs == 1:
-            results = [_worker(jobs[0])]
-        else:
-            with ctx.Pool(args.procs) as pool:
-                results = pool.map(_worker, jobs)
+        results = _measure(_worker, jobs, args.procs)
         rate = sum(r["decisions"] / r["elapsed"] for r in results)
+        ours[mode] = rate
         row = {"mode": mode, "layout": args.layout, "n_envs": args.envs, "n_robots": args.robots,
                "procs": args.procs, "agent_steps_per_s": round(rate),
                "peak_rss_mb_per_proc": round(max(r["peak_rss_mb"] for r in results), 1)}
@@ -74,4 +92,29 @@ def run_env_bench(args) -> int:
             print(f"{mode:>7}: {rate:>10,.0f} agent decisions/s  ({args.procs} proc x {args.envs} worlds x "
                   f"{args.robots} robots, {args.layout}; peak memory {row['peak_rss_mb_per_proc']:.0f} MB/proc)",
                   flush=True)
+    if args.peer:
+        _peer_bench(args, peer_version, ours)
     return 0
+
+
+def _peer_bench(args, version: str, ours: dict[str, float]) -> None:
+    """The peer on the same processes, worlds per process, team size and time; then
+    both figures side by side as a ratio."""
+    from ism_lab.bench import peers
+
+    jobs = [(args.envs, args.robots, args.seconds, 1000 + i) for i in range(args.procs)]
+    results = _measure(peers.WORKERS[args.peer], jobs, args.procs)
+    rate = sum(r["decisions"] / r["elapsed"] for r in results)
+    ratios = {mode: round(ours_rate / rate, 2) for mode, ours_rate in ours.items()}
+    row = {"peer": args.peer, "version": version, "scenario": peers.SCENARIO[args.peer], "n_envs": args.envs,
+           "n_agents": args.robots, "procs": args.procs, "torch_threads_per_proc": 1,
+           "agent_steps_per_s": round(rate),
+           "peak_rss_mb_per_proc": round(max(r["peak_rss_mb"] for r in results), 1),
+           "ours_agent_steps_per_s": {mode: round(v) for mode, v in ours.items()}, "ours_over_peer": ratios}
+    if args.json:
+        print(json.dumps(row), flush=True)
+        return
+    print(f"{args.peer:>7}: {rate:>10,.0f} agent steps/s      ({args.peer.upper()} {version} "
+          f"{peers.SCENARIO[args.peer]}, {args.procs} proc x {args.envs} worlds x {args.robots} agents, "
+          f"1 torch thread each; peak memory {row['peak_rss_mb_per_proc']:.0f} MB/proc)", flush=True)
+    print(f"ours / {args.peer}: " + ", ".join(f"{mode} {ratio:,.1f}x" for mode, ratio in ratios.items()), flush=True)

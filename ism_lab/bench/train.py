@@ -9,18 +9,22 @@ import tempfile
 
 
 def add_train_bench_args(p) -> None:
-    p.add_argument("--config", default=None, help="experiment YAML (default: static_configs/experiments/default.yaml)")
+    p.add_argument("--config", metavar="YAML", default=None,
+                   help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument("--mode", default=None, help="local | global | shared (default: the config's)")
-    p.add_argument("--robots", type=int, default=None, help="robots per team (default: the config's)")
-    p.add_argument("--device", default=None, help="auto | cpu | cuda")
-    p.add_argument("--seconds", type=float, default=15.0, help="how long to train (whole updates; default 15)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items", help="any config key")
+    p.add_argument("--robots", type=int, default=None, metavar="N", help="robots per team (default: the config's)")
+    p.add_argument("--device", default=None, help="auto | cpu | cuda (default: the config's)")
+    p.add_argument("--seconds", type=float, default=15.0, metavar="S",
+                   help="how long to train, in whole updates (default 15)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
+                   help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
     p.add_argument("--json", action="store_true", help='print {"mode", "n_robots", "agent_steps_per_s", ...}')
     p.add_argument("--networks", action="store_true",
                    help="instead: PPO-update and inference throughput of candidate networks (mlp and cnn) "
                         "on synthetic ISM-Shared observations (how the default network was chosen)")
-    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch threads for --networks")
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], metavar="N",
+                   help="torch threads for --networks (default 1 2)")
 
 
 # (label, hidden_units, num_layers, shared_trunk, encoder)

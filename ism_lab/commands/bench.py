@@ -4,22 +4,28 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="measure simulator, training or dashboard throughput")
+    p = sub.add_parser("bench", help="measure the simulator, training or the dashboard (figures, printed)",
+                       description="Performance figures of this machine, printed (no test asserts a speed).")
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
+    from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
+    from ism_lab.bench.train import add_train_bench_args, run_train_bench
 
-    env = kinds.add_parser("env", help="simulator: agent decisions per second per mode")
+    env = kinds.add_parser("env", help="simulator: agent decisions per second per mode (--peer vmas: beside VMAS)",
+                           description="Agent decisions per second of the batch simulator with random actions, per "
+                                       "observation mode, one batch of worlds per process. --peer measures a peer "
+                                       "simulator the same way in the same run and prints the ratio.")
     add_env_bench_args(env)
     env.set_defaults(func=run_env_bench)
-    try:
-        from ism_lab.bench.train import add_train_bench_args, run_train_bench
-    except ModuleNotFoundError:
-        return
-    train = kinds.add_parser("train", help="end-to-end PPO training: agent steps per second")
+    train = kinds.add_parser("train", help="PPO end to end: agent steps per second",
+                             description="End-to-end PPO throughput: the real training loop (collection, "
+                                         "updates, run folder, checkpoints) for --seconds, in agent steps per "
+                                         "second, with the experiment's hyperparameters.")
     add_train_bench_args(train)
     train.set_defaults(func=run_train_bench)
-    from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
-
-    dash = kinds.add_parser("dashboard", help="training speed of `ism-lab serve` with a viewer connected, vs headless")
+    dash = kinds.add_parser("dashboard", help="training speed of `ism-lab serve` with a viewer connected, vs headless",
+                            description="Training speed of `ism-lab serve` in windows without and with a viewer "
+                                        "connected (--rounds times, alternating), against headless `ism-lab bench "
+                                        "train` before and after.")
     add_dashboard_bench_args(dash)
     dash.set_defaults(func=run_dashboard_bench)

@@ -5,20 +5,30 @@ size gets the same simulated time."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
+
+DESCRIPTION = """\
+Evaluate a run's policy, with deterministic and with sampled actions, beside the random
+and greedy baselines, for each team size. Steps are team decision steps (every robot
+decides that many times), so each team size gets the same simulated time, on the same
+worlds for every policy."""
 
 
 def register(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a trained policy against random and greedy baselines",
-                       description=__doc__)
+                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example:\n  ism-lab eval --run runs/open_shared --robots 3 4 5 --steps 50000 --json")
     p.add_argument("--run", required=True, metavar="DIR",
                    help="the run folder to evaluate: any path, or a bare name under runs/")
     p.add_argument("--robots", type=int, nargs="+", default=[3, 4, 5], metavar="N", help="team sizes (default 3 4 5)")
-    p.add_argument("--steps", type=int, default=50_000, help="team decision steps per team size (default 50000)")
+    p.add_argument("--steps", type=int, default=50_000, metavar="N",
+                   help="team decision steps per team size (default 50000)")
     p.add_argument("--layout", help="layout to evaluate on (default: the run's)")
-    p.add_argument("--seed", type=int, default=0, help="world seed (the same worlds for every policy)")
-    p.add_argument("--envs", type=int, default=10, help="parallel worlds the steps are spread over")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the worlds (default 0)")
+    p.add_argument("--envs", type=int, default=10, metavar="N",
+                   help="parallel worlds the steps are spread over (default 10)")
     p.add_argument("--no-baselines", action="store_true", help="only the trained policy")
     p.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
     p.set_defaults(func=run_eval)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("export-onnx", help="write a trained policy as an ONNX model", description=__doc__)
+    p = sub.add_parser("export-onnx", help="write a trained policy as an ONNX model",
+                       description="Write a run's policy as an ONNX model (input 'obs', outputs 'logits' and "
+                                   "'actions'), e.g. for Unity's inference engine.")
     p.add_argument("--run", required=True, metavar="DIR",
                    help="the run folder to export: any path, or a bare name under runs/")
     p.add_argument("--out", metavar="FILE", help="output file (default: DIR/policy.onnx)")

@@ -3,7 +3,7 @@
     ism-lab reproduce                                   # static_configs/experiments/paper.yaml
     ism-lab reproduce --seeds 3 --layouts open          # a part; rerun with more to add the rest
     ism-lab reproduce --ray-address 10.0.0.5:6379       # the same sweep on an existing cluster
-    ism-lab reproduce --quick                           # the whole pipeline in a minute or two
+    ism-lab reproduce --quick                           # the whole pipeline in a few minutes
     ism-lab reproduce --set ppo.encoder=cnn --out runs/reproduce/paper_cnn   # a variant
 
 The output folder (--out, default runs/reproduce/<config name>) is the sweep's state: run
@@ -20,15 +20,18 @@ from ism_lab.errors import UserError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="sweep layouts x modes x seeds on Ray and write REPORT.md",
-                       description=__doc__.split("\n")[0], epilog="\n".join(__doc__.split("\n")[2:]),
+    p = sub.add_parser("reproduce", help="the paper's sweep (layouts x modes x seeds) on Ray, then REPORT.md",
+                       description="The paper's Tables I and II as a sweep on Ray (one trial per layout, mode\n"
+                                   "and seed, each evaluated with every team size), then REPORT.md.",
+                       epilog="examples:\n" + "\n".join(__doc__.split("\n")[2:]),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", metavar="YAML", help="sweep config (default: static_configs/experiments/paper.yaml)")
     p.add_argument("--quick", action="store_true",
                    help="tiny budget end to end (static_configs/experiments/paper_quick.yaml)")
-    p.add_argument("--seeds", type=int, metavar="K", help="seeds per layout and mode (0 .. K-1)")
-    p.add_argument("--steps", type=int, metavar="N", help="agent steps per trial (robot decisions)")
-    p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size in evaluation")
+    p.add_argument("--seeds", type=int, metavar="K", help="seeds per layout and mode (seeds 0 .. K-1)")
+    p.add_argument("--steps", type=int, metavar="N",
+                   help="agent steps per trial: robot decisions, summed over the team")
+    p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size when evaluating")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
     p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
@@ -36,7 +39,7 @@ def register(sub) -> None:
     p.add_argument("--ray-address", metavar="ADDR",
                    help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); default: a local Ray")
     p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: runs/reproduce/<config name>)")
+    p.add_argument("--out", metavar="DIR", help="output folder, any path (default: runs/reproduce/<config name>)")
     p.add_argument("--report-only", action="store_true",
                    help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs)")
     p.set_defaults(func=run_reproduce)

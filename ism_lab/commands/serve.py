@@ -17,20 +17,32 @@ import sys
 from ism_lab.errors import UserError
 
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
+DESCRIPTION = """\
+The live experiment dashboard in the browser. Opening the printed URL shows training
+already running (open warehouse, 4 robots, ISM-Shared by default); every control acts
+while it runs. Ctrl+C or SIGTERM stops it, and every trainer saves a checkpoint first."""
+EXAMPLES = """\
+examples:
+  ism-lab serve                                   # http://127.0.0.1:8080
+  ism-lab serve --config static_configs/dashboard.yaml --port 8090
+  ism-lab serve --mode local --layout office --robots 6 --runs-dir runs/demo
+  ism-lab serve --host 0.0.0.0 --allow-remote     # reachable from other machines (no login!)"""
 
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="live dashboard: train and watch in the browser",
-                       description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", metavar="YAML", help="dashboard config (default: static_configs/dashboard.yaml)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; the next free one if busy)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1: this machine only; anything else needs --allow-remote)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; if it is busy, the next free one)")
     p.add_argument("--allow-remote", action="store_true",
-                   help="required to bind anything but 127.0.0.1/localhost")
-    p.add_argument("--mode", help="mode on screen at start: local | global | shared")
-    p.add_argument("--layout", help="layout at start (name or layout file)")
-    p.add_argument("--robots", type=int, metavar="N", help="team size at start (1 to 16)")
-    p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config)")
+                   help="let --host reach beyond this machine; there is no login, so anyone who reaches the port "
+                        "controls training")
+    p.add_argument("--mode", help="mode on screen at start: local | global | shared (default from the config: shared)")
+    p.add_argument("--layout", help="layout at start: a name or a layout file (default from the config: open)")
+    p.add_argument("--robots", type=int, metavar="N", help="team size at start, 1 to 16 (default from the config: 4)")
+    p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config: runs/dashboard)")
     p.set_defaults(func=run_serve)
 
 

@@ -14,18 +14,28 @@ from pathlib import Path
 from ism_lab.errors import UserError
 from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, experiment_overrides
 
+DESCRIPTION = """\
+Train one PPO policy shared by a team of robots, headless. The run folder gets the
+resolved config, metrics (CSV, JSON lines, TensorBoard), checkpoints and the final
+policy. Ctrl+C stops with a checkpoint; --resume continues from the last one."""
+EXAMPLES = """\
+examples:
+  ism-lab train --layout office --mode shared --robots 4 --steps 2500000 --run-dir runs/office_shared
+  ism-lab train --run-dir runs/office_shared --resume              # continue after a stop
+  ism-lab train --run-dir /scratch/exp1 --set ppo.encoder=cnn      # any folder, any config key"""
 # what a resumed run may change: its length and where it runs, nothing that alters the problem
 RESUME_MAY_CHANGE = {"steps", "device"}
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train a PPO team policy (headless)",
-                       description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser("train", help="train a team policy with PPO, headless, into a run folder",
+                       description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_experiment_args(p)
     p.add_argument("--run-dir", metavar="DIR",
                    help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
                         "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --run-dir from its last checkpoint (only --steps and --device may change)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
 

@@ -71,7 +71,8 @@ def connect(address: str | None, cpus: int | None, out: Path) -> dict:
     resources = ray.cluster_resources()
     nodes = [n for n in ray.nodes() if n.get("Alive")]
     return {"where": where, "address": address, "cpus": int(resources.get("CPU", 0)), "nodes": len(nodes),
-            "hosts": sorted({n.get("NodeManagerHostname", "?") for n in nodes})}
+            "hosts": sorted({n.get("NodeManagerHostname", "?") for n in nodes}),
+            "node_ids": sorted(n["NodeID"] for n in nodes)}
 
 
 def shutdown() -> None:

@@ -203,13 +203,13 @@ def _apply(task: Task, event: dict, progress: Progress, echo) -> bool:
     """Mirror a task's event into the output folder; True when the status line changed."""
     kind = event.get("event")
     if kind == "started":
-        task.host = event.get("host", "")
+        task.host, task.node = event.get("host", ""), event.get("node")
         echo(f"started {task.name} ({task.action}) on {task.host}")
     if kind in ("files", "finished"):
         write_files(task.folder, event["files"])
     changed = progress.update(task.name, event)
     if kind == "finished":
-        info = {"host": task.host, "action": task.action, "train_s": event.get("train_s"),
+        info = {"host": task.host, "node": task.node, "action": task.action, "train_s": event.get("train_s"),
                 "eval_s": event.get("eval_s"), "finished": time.strftime("%Y-%m-%d %H:%M:%S %z")}
         atomic_write_text(task.folder / TASK_FILE, json.dumps(info, indent=1) + "\n")
         (task.folder / "error.txt").unlink(missing_ok=True)

@@ -37,7 +37,8 @@ class Task:
     eval_spec: dict
     action: str = "fresh"           # skip | fresh | resume | eval
     steps_done: int = 0             # training steps the output folder already holds
-    host: str = ""                  # the node it ran on
+    host: str = ""                  # the machine it ran on
+    node: str | None = None         # the Ray node it ran on
 
     @property
     def steps_total(self) -> int:

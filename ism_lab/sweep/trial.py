@@ -7,7 +7,7 @@ to resume from) and gives everything back as values: it yields event dicts, and 
 files it writes go back as bytes, so the driver can mirror them into its output folder
 without any shared filesystem. Its own run folder is a temporary directory.
 
-Events: {"event": "started", host, pid} | {"event": "progress", phase, steps/done, ...} |
+Events: {"event": "started", host, node, pid} | {"event": "progress", phase, steps/done, ...} |
 {"event": "files", files} (a new checkpoint: the whole folder, newest checkpoint only) |
 {"event": "finished", files, train_s, eval_s}.
 """
@@ -173,6 +173,17 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
 
 # ----------------------------------------------------------------------------- the task
 
+def _ray_node_id() -> str | None:
+    """The Ray node this task runs on (two nodes may share a host name), or None
+    outside Ray."""
+    try:
+        import ray
+
+        return ray.get_runtime_context().get_node_id() if ray.is_initialized() else None
+    except Exception:  # noqa: BLE001 - only a label for task.json
+        return None
+
+
 def run_task(task: dict) -> Iterator[dict]:
     """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep.plan.payload`:
     kind ("trial" | "baseline"), name, config (an ExperimentConfig as a dict), train
@@ -181,7 +192,7 @@ def run_task(task: dict) -> Iterator[dict]:
     import torch
 
     torch.set_num_threads(int(task["threads"]))
-    yield {"event": "started", "host": socket.gethostname(), "pid": os.getpid()}
+    yield {"event": "started", "host": socket.gethostname(), "node": _ray_node_id(), "pid": os.getpid()}
     times = {"train_s": 0.0, "eval_s": 0.0}
     with tempfile.TemporaryDirectory(prefix="ism-lab-task-") as tmp:
         folder = Path(tmp) / task["name"]

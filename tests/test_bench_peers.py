@@ -1,0 +1,41 @@
+"""`ism-lab bench env --peer vmas`: VMAS's discovery scenario measured in the same run
+as our simulator, both figures and their ratio printed; without the optional extra,
+one message naming the pip command. (Figures are printed, never asserted.)"""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+BENCH = ["bench", "env", "--peer", "vmas", "--modes", "local", "--envs", "8", "--procs", "1", "--seconds", "0.3"]
+
+
+def run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("vmas") is None, reason='needs the peers extra: pip install -e ".[peers]"')
+def test_peer_vmas_is_measured_beside_ours_with_the_ratio():
+    r = run(f"import sys; from ism_lab.cli import main; sys.exit(main({BENCH + ['--json']!r}))")
+    assert r.returncode == 0, r.stderr
+    ours, peer = [json.loads(line) for line in r.stdout.splitlines()]
+    assert ours["mode"] == "local" and ours["n_envs"] == 8 and ours["agent_steps_per_s"] > 0
+    assert peer["peer"] == "vmas" and peer["scenario"] == "discovery" and peer["version"]
+    assert (peer["n_envs"], peer["n_agents"], peer["procs"]) == (8, 4, 1) and peer["agent_steps_per_s"] > 0
+    assert peer["ours_over_peer"]["local"] == pytest.approx(ours["agent_steps_per_s"] / peer["agent_steps_per_s"],
+                                                            rel=0.01)
+    text = run(f"import sys; from ism_lab.cli import main; sys.exit(main({BENCH!r}))")
+    assert text.returncode == 0, text.stderr
+    assert "agent decisions/s" in text.stdout and "VMAS" in text.stdout and "ours / vmas: local " in text.stdout
+
+
+def test_without_the_extra_the_flag_names_the_pip_command():
+    # vmas made unimportable in this process, as in an install without the extra
+    r = run(f"import sys; sys.modules['vmas'] = None; from ism_lab.cli import main; sys.exit(main({BENCH!r}))")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert 'needs VMAS, an optional extra: pip install -e ".[peers]"' in r.stderr
+    assert r.stdout == ""  # refused before anything was measured

@@ -14,16 +14,28 @@ from pathlib import Path
 from ism_lab.errors import UserError
 from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, experiment_overrides
 
+DESCRIPTION = """\
+Train one PPO policy shared by a team of robots, headless. The run folder gets the
+resolved config, metrics (CSV, JSON lines, TensorBoard), checkpoints and the final
+policy. Ctrl+C stops with a checkpoint; --resume continues from the last one."""
+EXAMPLES = """\
+examples:
+  ism-lab train --layout office --mode shared --robots 4 --steps 2500000 --run-dir runs/office_shared
+  ism-lab train --run-dir runs/office_shared --resume              # continue after a stop
+  ism-lab train --run-dir /scratch/exp1 --set ppo.encoder=cnn      # any folder, any config key"""
 # what a resumed run may change: its length and where it runs, nothing that alters the problem
 RESUME_MAY_CHANGE = {"steps", "device"}
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train a PPO team policy (headless)",
-                       description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser("train", help="train a team policy with PPO, headless, into a run folder",
+                       description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_experiment_args(p)
-    p.add_argument("--run-dir", metavar="runs/NAME", help="run folder (a name under runs/); default from the config")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its last checkpoint")
+    p.add_argument("--run-dir", metavar="DIR",
+                   help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
+                        "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --run-dir from its last checkpoint (only --steps and --device may change)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
 
@@ -88,8 +100,8 @@ def run_train(args) -> int:
 
     if args.resume:
         if not args.run_dir:
-            raise UserError("--resume needs --run-dir runs/NAME (the run to continue)")
-        run = RunDir(args.run_dir)
+            raise UserError("--resume needs --run-dir DIR (the run folder to continue)")
+        run = RunDir.from_cli(args.run_dir)
         if not run.path.is_dir():
             raise UserError(f"no run at {run.path} to resume")
         cfg = resume_config(run, args)
@@ -98,7 +110,7 @@ def run_train(args) -> int:
                        config_to_write=cfg.model_dump(mode="json"))
     else:
         cfg = load_config(args)
-        run = RunDir(args.run_dir or default_run_name(cfg))
+        run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=not args.quiet)

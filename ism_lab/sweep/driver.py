@@ -66,7 +66,7 @@ def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
     old = read_json(path)
     invocations = old.get("invocations", [])
     invocations.append(info)
-    atomic_write_text(path, json.dumps({**sweep.describe(), "invocations": invocations}, indent=1) + "\n")
+    atomic_write_text(path, json.dumps({**sweep.describe(out), "invocations": invocations}, indent=1) + "\n")
     return len(invocations) - 1
 
 
@@ -119,7 +119,8 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         echo(f"{len(tasks)} tasks into {out}: {counts['skip']} finished before, {counts['fresh']} to start, "
              f"{counts['resume']} to resume from a checkpoint, {counts['eval']} to evaluate only")
         index = record_invocation(out, sweep, {"started": time.strftime("%Y-%m-%d %H:%M:%S %z"),
-                                               "argv": sys.argv, "machine": describe_machine(),
+                                               # the command as typed, not where its script lives
+                                               "argv": ["ism-lab", *sys.argv[1:]], "machine": describe_machine(),
                                                "planned": counts})
         if not todo:
             finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
@@ -206,13 +207,13 @@ def _apply(task: Task, event: dict, progress: Progress, echo) -> bool:
     """Mirror a task's event into the output folder; True when the status line changed."""
     kind = event.get("event")
     if kind == "started":
-        task.host = event.get("host", "")
+        task.host, task.node = event.get("host", ""), event.get("node")
         echo(f"started {task.name} ({task.action}) on {task.host}")
     if kind in ("files", "finished"):
         write_files(task.folder, event["files"])
     changed = progress.update(task.name, event)
     if kind == "finished":
-        info = {"host": task.host, "action": task.action, "train_s": event.get("train_s"),
+        info = {"host": task.host, "node": task.node, "action": task.action, "train_s": event.get("train_s"),
                 "eval_s": event.get("eval_s"), "finished": time.strftime("%Y-%m-%d %H:%M:%S %z")}
         atomic_write_text(task.folder / TASK_FILE, json.dumps(info, indent=1) + "\n")
         (task.folder / "error.txt").unlink(missing_ok=True)

@@ -146,3 +146,16 @@ def test_a_live_change_to_an_impossible_network_changes_nothing():
     assert env.hub is hub and env.comm.drop == 0.25
     with pytest.raises(UserError, match="offline"):
         BatchEnv(WorldConfig(), ISMConfig(), n_envs=1, n_robots=4, comm=CommConfig(offline=[2])).set_team_size(2)
+
+
+def test_removing_a_robot_keeps_the_offline_marks_on_the_same_robots():
+    # robots 1 and 3 are silent; robot 0 leaves (the dashboard's remove tool): the silent
+    # ones are now robots 0 and 2, and the hub, sized for the new team, goes on
+    env = BatchEnv(WorldConfig(), ISMConfig(), n_envs=1, n_robots=4, seed=0, comm=CommConfig(offline=[1, 3]))
+    env.reset()
+    gone = env.remove_nearest(0, env.world.pos[0, 0])
+    assert gone == ("robot", 0) and env.comm.offline == [0, 2] and env.hub.N == 3
+    env.step(np.zeros((1, 3, 4), np.int64))
+    env.remove_robot(0, 2)                                      # a silent robot leaves: its mark too
+    assert env.comm.offline == [0] and env.hub.N == 2
+    env.step(np.zeros((1, 2, 4), np.int64))

@@ -212,9 +212,8 @@ class BatchEnv:
         return i
 
     def remove_robot(self, e: int, index: int) -> None:
-        self.comm.check_team(self.n_robots - 1)
         self.world.remove_robot(e, index)
-        self._make_hub()
+        self._robot_left(index)
 
     def place_robot(self, e: int, i: int, xy, heading: float = 0.0) -> None:
         self.world.place_robot(e, i, xy, heading)
@@ -223,7 +222,19 @@ class BatchEnv:
         return self.world.place_item(e, kind, xy)
 
     def remove_nearest(self, e: int, xy):
-        return self.world.remove_nearest(e, xy)
+        removed = self.world.remove_nearest(e, xy)
+        if removed is not None and removed[0] == "robot":
+            self._robot_left(removed[1])
+        return removed
+
+    def _robot_left(self, index: int) -> None:
+        """Robot `index` is gone and the ones after it moved down one place: their offline
+        marks move with them (the removed robot's leaves with it), and the hub restarts for
+        the smaller team (its arrays are per robot)."""
+        offline = [i - (i > index) for i in self.comm.offline if i != index]
+        if offline != self.comm.offline:
+            self.comm = self.comm.model_copy(update={"offline": offline})
+        self._make_hub()
 
     def respawn_items(self, e: int) -> None:
         self.world.respawn_items(e)

@@ -118,3 +118,41 @@ def test_live_changes_free_the_old_worlds_at_once(tmp_path):
         session.update()
     assert (session.cfg.world.n_robots, session.cfg.layout) == (6, "simple_walls")
     session.close("stopped")
+
+
+def test_a_network_or_occlusion_change_reaches_the_training_worlds(tmp_path):
+    """The trainer's worlds take the new network and view in place (the episodes go on);
+    a bad one, or one that does not fit the team, is refused and changes nothing; with a
+    new team, the network comes in the same rebuild."""
+    import pytest
+
+    from ism_lab.config import CommConfig
+    from ism_lab.dashboard.training_session import TrainingSession
+    from ism_lab.errors import UserError
+
+    session = TrainingSession(load_experiment(write_tiny_experiment(tmp_path)), tmp_path / "runs")
+    session.update()
+    env, clock = session.env, session.env.world.t.copy()
+    assert env.hub is None and not env.world_cfg.sensing.occlusion
+    lossy = {"drop": 0.4, "delay": 3, "offline": [2], "broadcast_drop": 0.1, "max_age": 50}
+    session.configure(comm=lossy, occlusion=True)
+    assert session.env is env and (env.world.t == clock).all() and clock.any()  # same worlds, not reset
+    assert env.comm == CommConfig(**lossy) and env.hub is not None and env.hub.comm.delay == 3
+    assert env.world_cfg.sensing.occlusion and env.sensor.walls is not None
+    session.update()
+    config = RunDir(session.run.name, root=session.root).read_config()
+    assert config["comm"] == lossy and config["world"]["sensing"]["occlusion"] is True
+
+    for bad, needle in (({**lossy, "drop": 2}, "comm"), ({**lossy, "offline": [7]}, "robot 7")):
+        with pytest.raises(UserError, match=needle):
+            session.configure(comm=bad, occlusion=False)
+        assert session.env is env and env.comm == CommConfig(**lossy) and env.world_cfg.sensing.occlusion
+    with pytest.raises(UserError, match="robot 2"):
+        session.configure(team_size=2)  # robot 2 offline: the dashboard drops the mark first
+    assert session.cfg.world.n_robots == 4 and session.env is env
+
+    session.configure(team_size=2, comm={**lossy, "offline": [1]})
+    assert session.env.n_robots == 2 and session.env.comm.offline == [1] and session.env.hub.N == 2
+    assert session.env.world_cfg.sensing.occlusion  # kept through the rebuild
+    session.update()
+    session.close("stopped")

@@ -64,7 +64,10 @@ def _child(spec: dict, commands, messages) -> None:
         send("status", steps=c.steps, wall_time=c.wall_time, episodes_total=session.episodes_total,
              steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None, running=running and not session.completed,
              completed=session.completed, run=session.run.name, run_path=str(session.run.path),
-             team_size=session.cfg.world.n_robots, layout=session.cfg.layout, threads=torch.get_num_threads())
+             team_size=session.cfg.world.n_robots, layout=session.cfg.layout, threads=torch.get_num_threads(),
+             # what the training worlds run with (not just the config): tests and the GUI read it
+             comm=session.env.comm.model_dump(mode="json"), occlusion=session.env.world_cfg.sensing.occlusion,
+             hub=session.env.hub is not None)
 
     def checkpoints(saved: Path | None = None) -> None:
         items = [str(p) for p in session.checkpoints()]

@@ -103,19 +103,43 @@ class TrainingSession:
         self.window_start = (self.counters.steps, self.t_last)
 
     # -- live changes ---------------------------------------------------------------------
-    def configure(self, team_size: int | None = None, layout: str | None = None) -> None:
-        update = {}
+    def configure(self, team_size: int | None = None, layout: str | None = None, comm: dict | None = None,
+                  occlusion: bool | None = None) -> None:
+        """Live changes, all checked before any is made (a refusal changes nothing). A new
+        team or layout rebuilds the worlds; a new network or occlusion alone retargets the
+        running worlds, so their episodes go on."""
+        from ism_lab.config import CommConfig, validate_section
+
+        update, world = {}, self.cfg.world
         if layout is not None and layout != self.cfg.layout:
             from ism_lab.layouts import load_layout
 
             load_layout(layout, floor=self.cfg.world.floor)  # refuse a bad layout before changing anything
             update["layout"] = layout
-        if team_size is not None and int(team_size) != self.cfg.world.n_robots:
-            update["world"] = self.cfg.world.model_copy(update={"n_robots": int(team_size)})
+        if team_size is not None and int(team_size) != world.n_robots:
+            world = world.model_copy(update={"n_robots": int(team_size)})
+        if occlusion is not None and bool(occlusion) != world.sensing.occlusion:
+            sensing = world.sensing.model_copy(update={"occlusion": bool(occlusion)})
+            world = world.model_copy(update={"sensing": sensing})
+        if world is not self.cfg.world:
+            update["world"] = world
+        if comm is not None:
+            new_comm = validate_section(CommConfig, comm, "comm")
+            if new_comm != self.cfg.comm:
+                update["comm"] = new_comm
         if not update:
             return
-        self.cfg = self.cfg.model_copy(update=update)
-        self._build_env()
+        cfg = self.cfg.model_copy(update=update)
+        cfg.comm.check_team(cfg.world.n_robots)
+        rebuild = "layout" in update or cfg.world.n_robots != self.cfg.world.n_robots
+        self.cfg = cfg
+        if rebuild:
+            self._build_env()
+        else:
+            if cfg.world.sensing.occlusion != self.env.world_cfg.sensing.occlusion:
+                self.collector.replace_obs(self.env.set_occlusion(cfg.world.sensing.occlusion))
+            if cfg.comm != self.env.comm:
+                self.collector.replace_obs(self.env.set_comm(cfg.comm))
         self.run.write_config(self.cfg.model_dump(mode="json"))  # what eval/resume rebuild from
 
     def record_event(self, event: dict) -> None:
@@ -254,6 +278,7 @@ class TrainingSession:
             "steps_per_s": c.steps / c.wall_time if c.wall_time > 0 else None,
             "final_avg_reward": self.last, "best_avg_reward": self.best, "device": str(self.dev),
             "n_envs": self.n_envs, "batch_steps": self.batch_steps, "source": "ism-lab serve", **self.meta,
+            "comm": self.cfg.comm.model_dump(mode="json"), "occlusion": self.cfg.world.sensing.occlusion,
             "checkpoint": ckpts[-1].name if ckpts else None})
 
     def close(self, status: str) -> None:

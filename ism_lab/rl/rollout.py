@@ -88,6 +88,10 @@ class Collector:
         self.obs = self._to_torch(env.reset())
         self.log = EpisodeLog()
 
+    def replace_obs(self, obs: np.ndarray) -> None:
+        """The env was changed in place (a live change): act next on its new observation."""
+        self.obs = self._to_torch(obs)
+
     def _to_torch(self, obs: np.ndarray) -> torch.Tensor:
         # [E, N, D] -> [E*N, D]: robot-major rows, no copy on CPU
         return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(-1, obs.shape[-1]).to(self.device)

@@ -21,7 +21,7 @@ class LiveWorld:
         torch.set_num_threads(1)
         self.cfg = exp_cfg
         self.env = BatchEnv(exp_cfg.world, exp_cfg.ism, layout=layout, mode=mode, n_envs=1,
-                            n_robots=n_robots, seed=seed)
+                            n_robots=n_robots, seed=seed, comm=exp_cfg.comm)
         self.layout_name = layout
         self.obs = self.env.reset()
         self.dist = MultiCategorical(self.env.action_nvec)
@@ -41,6 +41,29 @@ class LiveWorld:
     @property
     def thickness(self) -> float:
         return float(self.env.layout.thickness)
+
+    @property
+    def occlusion(self) -> bool:
+        return bool(self.env.world_cfg.sensing.occlusion)
+
+    def offline_mask(self) -> np.ndarray:
+        """(n_robots,) bool: the robots the network marks offline (silent to the hub)."""
+        mask = np.zeros(self.n_robots, dtype=bool)
+        mask[[i for i in self.env.comm.offline if i < self.n_robots]] = True
+        return mask
+
+    def hub_view(self) -> dict | None:
+        """What the hub of ISM-Shared holds now, for the ISM panel; None when there is no
+        hub (another mode on screen, or a perfect network: then ISM-Shared is Algorithm 1
+        on the snapshot). matrix (L, d, d) in `layers` order; ages (d, d) in decisions,
+        inf where no held upload covered the cell."""
+        hub = self.env.hub
+        if hub is None:
+            return None
+        held = getattr(hub, "valid", None)  # set by the hub's first tick
+        return {"matrix": np.array(self.env.ism("shared")[0]), "layers": list(self.env.ism_cfg.layers),
+                "ages": hub.ages(0), "held": int(held[0].sum()) if held is not None else 0,
+                "robots": self.n_robots, "comm": self.env.comm.model_dump(mode="json")}
 
     # -- policies ----------------------------------------------------------------------
     def _net(self, mode: str) -> ActorCritic:
@@ -97,8 +120,9 @@ class LiveWorld:
         part of the observation), so the running world moves into an env of the new mode."""
         if mode == self.mode:
             return
-        env = BatchEnv(self.cfg.world, self.cfg.ism, layout=self.env.layout, mode=mode, n_envs=1,
-                       n_robots=self.n_robots, seed=self.env.seed)
+        # the running env's world config and network: they carry the live changes
+        env = BatchEnv(self.env.world_cfg, self.cfg.ism, layout=self.env.layout, mode=mode, n_envs=1,
+                       n_robots=self.n_robots, seed=self.env.seed, comm=self.env.comm)
         env.world = self.env.world  # keep robots, items and clock where they are
         self.env = env
         self.obs = env.observe()
@@ -112,6 +136,14 @@ class LiveWorld:
         self.obs = self.env.set_layout(layout)
         self.layout_name = layout
         self._before = None
+
+    def set_comm(self, comm) -> None:
+        """A new network (the hub restarts); raises UserError, changing nothing, for an
+        offline robot the live world lacks."""
+        self.obs = self.env.set_comm(comm)
+
+    def set_occlusion(self, on: bool) -> None:
+        self.obs = self.env.set_occlusion(on)
 
     def reset(self, seed: int) -> None:
         self.obs = self.env.reset(seed=seed)

@@ -15,9 +15,13 @@ import viser
 
 from ism_lab.dashboard import meshes
 
-# Colours (RGB). Robots are the paper's blue cubes; frozen ones turn grey.
+# Colours (RGB). Robots are the paper's blue cubes; frozen ones turn grey. A robot the
+# network marks offline (its radio off: it uploads nothing, gets no matrix) is drawn
+# near-black, over frozen grey, with a grey sensing square: it still sees, but shares nothing.
 ROBOT = (35, 85, 220)
 FROZEN = (165, 165, 175)
+OFFLINE = (25, 25, 30)
+OFFLINE_SENSING = (140, 140, 150)
 HEADING = (255, 255, 255)
 PACKAGE = (235, 170, 30)
 TRASH = (215, 35, 35)
@@ -124,9 +128,9 @@ class SceneView:
 
     # -- one frame -----------------------------------------------------------------
     def draw(self, snap: dict, thickness: float, overlay: np.ndarray | None = None,
-             overlay_layer: str = "packages") -> None:
+             overlay_layer: str = "packages", offline: np.ndarray | None = None) -> None:
         """Send one frame. `overlay` is a (grid, grid) array of ISM counts to lay on the
-        floor, or None to hide it."""
+        floor, or None to hide it; `offline` (n,) bool marks the robots that are offline."""
         g = self.geom
         robots = np.asarray(snap["robots"], np.float64).reshape(-1, 2)
         headings = np.asarray(snap["headings"], np.float64).reshape(-1)
@@ -143,14 +147,18 @@ class SceneView:
                 self.walls.set(**self._walls_arrays(snap["walls"], thickness))
                 self._wall_key = key
 
-            colors = np.where(frozen[:, None], np.array(FROZEN, np.uint8), np.array(ROBOT, np.uint8)).astype(np.uint8)
+            off = np.zeros(n, bool) if offline is None or len(offline) != n else np.asarray(offline, bool)
+            colors = np.where(frozen[:, None], np.array(FROZEN, np.uint8), np.array(ROBOT, np.uint8))
+            colors = np.where(off[:, None], np.array(OFFLINE, np.uint8), colors).astype(np.uint8)
             self.robots.set(batched_positions=_xyz(robots, s / 2), batched_wxyzs=q,
                             batched_scales=np.full((n, 3), s, np.float32), batched_colors=colors)
             # A white stripe on the roof from the centre to the front: the heading.
             self.heading.set(batched_positions=_xyz(robots + fwd * s / 4, s + 0.1), batched_wxyzs=q,
                              batched_scales=np.tile(np.array([s / 2, s / 4, 0.2], np.float32), (n, 1)))
+            frame = np.where(off[:, None], np.array(OFFLINE_SENSING, np.uint8), np.array(SENSING, np.uint8))
             self.sensing.set(batched_positions=_xyz(robots, 0.06), batched_wxyzs=q,
-                             batched_scales=np.full((n, 3), g.sensing, np.float32))
+                             batched_scales=np.full((n, 3), g.sensing, np.float32),
+                             batched_colors=frame.astype(np.uint8))
 
             r = g.item_radius
             packages = np.asarray(snap["packages"], np.float64).reshape(-1, 2)

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ism_lab.config import MODES
+from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard import export as export_mod
+from ism_lab.dashboard.network import format_offline, offline_after_team
 from ism_lab.dashboard.settings import MAX_TEAM
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
@@ -53,10 +54,29 @@ class Actions:
         n = int(n)
         if n == self.state.team_size and n == self.live.n_robots:
             return
-        self.live.set_team_size(n)
+        # Robots that leave the team take their offline marks with them (network.py).
+        old_comm = self.live.env.comm
+        comm, left = offline_after_team(CommConfig(**self.state.comm), n)
+        if left:
+            self.live.set_comm(comm)  # a subset of the marks: fits the current team too
+        try:
+            self.live.set_team_size(n)
+        except Exception:
+            if left:
+                self.live.set_comm(old_comm)  # as it was: never half-changed
+            raise
         self.state.team_size = n
-        self.trainers.broadcast("configure", team_size=n)
-        self._event(MODES, kind="team_size", value=n)
+        if left:
+            self.state.comm = comm.model_dump(mode="json")
+            # one message: the trainer rebuilds once, for the new team with its network
+            self.trainers.broadcast("configure", team_size=n, comm=self.state.comm)
+            self._event(MODES, kind="team_size", value=n, offline=comm.offline, offline_left=left)
+            self.notify(client, f"robot{'s' if len(left) > 1 else ''} {format_offline(left)} left the team, so "
+                                f"{'they are' if len(left) > 1 else 'it is'} no longer marked offline"
+                                + (f" (still offline: {format_offline(comm.offline)})" if comm.offline else ""))
+        else:
+            self.trainers.broadcast("configure", team_size=n)
+            self._event(MODES, kind="team_size", value=n)
 
     def _cmd_layout(self, client, value) -> None:
         load_layout(value, floor=self.exp.world.floor)  # UserError for an unknown or broken one
@@ -114,7 +134,7 @@ class Actions:
         self.trainers.send(self.state.mode, "load", path=full, client=_cid(client))
 
     def _cmd_tool(self, client, value) -> None:
-        if value not in ("package", "trash", "robot", "remove"):
+        if value not in ("package", "trash", "robot", "remove", "offline"):
             raise UserError(f"unknown tool {value!r}")
         self.state.tool = value
 
@@ -133,11 +153,16 @@ class Actions:
         h = self.geom.floor / 2
         if abs(xy[0]) > h or abs(xy[1]) > h:
             raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
+        if tool == "offline":
+            self._toggle_offline(client, xy)
+            return
         if tool == "remove":
             removed = self.live.remove_nearest(xy)
             if removed is None:
                 raise UserError("nothing to remove")
             self._event([self.state.mode], kind="remove", object=removed[0], x=round(xy[0], 2), y=round(xy[1], 2))
+            if removed[0] == "robot":
+                self._follow_live_comm(reason=f"robot {removed[1]} removed")
             return
         if tool == "robot" and self.live.n_robots >= MAX_TEAM:
             raise UserError(f"the live world already has {MAX_TEAM} robots (the most the dashboard runs)")

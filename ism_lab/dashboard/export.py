@@ -1,7 +1,8 @@
 """Export: the run summary written into the run folder (`export/` inside it) and
 zipped for the browser to download.
 
-    export/summary.json   settings, the per-mode table, the live changes (events)
+    export/summary.json   settings (with the network, `comm`, and occlusion), the per-mode
+                          table, the live changes (events)
     export/summary.md     the same tables in Markdown
     export/metrics.csv    every metrics row the dashboard holds, all modes, long format
     export/curves.png     average reward vs steps (all modes, live changes marked),
@@ -23,6 +24,7 @@ matplotlib.use("Agg")  # no display in a server; never opens a window
 from matplotlib.figure import Figure  # noqa: E402
 
 from ism_lab.dashboard.history import FIELDS, History  # noqa: E402
+from ism_lab.dashboard.network import describe_comm  # noqa: E402
 from ism_lab.dashboard.plots import MODE_COLORS  # noqa: E402
 from ism_lab.dashboard.settings import MODE_LABELS  # noqa: E402
 from ism_lab.runs import atomic_write_bytes  # noqa: E402
@@ -67,6 +69,11 @@ def markdown(summary: dict) -> str:
         lines.append(f"| {MODE_LABELS[r['mode']]} | {_fmt(r['steps'])} | {_fmt(r['episodes'])} | "
                      f"{_fmt(r['avg_reward'])} | {_fmt(r['max_avg_reward'])}{at} | {_fmt(r['packages_per_episode'])} | "
                      f"{_fmt(r['trash_per_episode'])} | {_fmt(r['steps_per_s'], 0)} | {r.get('run') or '-'} |")
+    st = summary["settings"]
+    if "comm" in st:
+        lines += ["", "## Network and sensing", "",
+                  f"ISM-Shared's network: {describe_comm(st['comm'])}. "
+                  f"Walls block the view: **{'on' if st.get('occlusion') else 'off'}**."]
     lines += ["", "## Live world", "", "| robots | packages | trash |", "| ---: | ---: | ---: |",
               f"| {summary['live']['robots']} | {summary['live']['packages']} | {summary['live']['trash']} |", ""]
     lines += ["## Live changes in this run (events.jsonl)", ""]
@@ -102,7 +109,7 @@ def curves_png(history: History, selected: str, events: list[dict]) -> bytes:
         if len(x):
             ax_r.plot(x, y, color=MODE_COLORS[mode], label=MODE_LABELS[mode])
     for e in events:
-        if e.get("kind") in ("team_size", "layout", "mode"):
+        if e.get("kind") in ("team_size", "layout", "mode", "comm", "occlusion"):
             ax_r.axvline(e.get("step", 0), color="0.6", lw=0.8, ls="--")
     ax_r.set(title="Average reward vs steps", xlabel="steps", ylabel="average reward")
     for k, (x, y) in items.items():

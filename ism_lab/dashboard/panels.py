@@ -12,11 +12,13 @@ from typing import Callable
 
 import viser
 
+from ism_lab.dashboard import network
 from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.errors import UserError
 
 SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
 TOOLS = {"Place package": "package", "Place trash": "trash", "Place robot": "robot",
-         "Remove nearest": "remove"}
+         "Remove nearest": "remove", "Robot offline / online": "offline"}
 OVERLAYS = {"Off": None, "ISM-Global": "global", "ISM-Shared": "shared"}
 OVERLAY_LAYERS = ("packages", "trash", "robots")
 NO_CHECKPOINT = "(no checkpoint yet)"
@@ -67,6 +69,29 @@ class Panels:
             self.overlay = gui.add_dropdown("Floor overlay", tuple(OVERLAYS), initial_value="Off")
             self.overlay_layer = gui.add_dropdown("Overlay layer", OVERLAY_LAYERS, initial_value="packages")
             self.world_info = gui.add_markdown("")
+        with tabs.add_tab("Network", viser.Icon.ANTENNA):
+            gui.add_markdown("How ISM-Shared's uploads reach the hub and its matrix comes back "
+                             "(the other modes use no radio). Changes act on the live world and "
+                             "every mode's training at once.")
+            c = state.comm
+            self.drop = gui.add_number("Upload drop", c["drop"], step=0.05,
+                                       hint="Probability (0 to 1) that a robot's upload to the hub is lost")
+            self.delay = gui.add_number("Upload delay", c["delay"], step=1,
+                                        hint="Decisions (0.1 s each) an upload takes to reach the hub")
+            self.broadcast_drop = gui.add_number("Broadcast drop", c["broadcast_drop"], step=0.05,
+                                                 hint="Probability (0 to 1) that the hub's matrix does not "
+                                                      "reach a robot (it acts on the last one it got)")
+            self.max_age = gui.add_text("Max age", network.format_max_age(c["max_age"]),
+                                        hint="Decisions after which the hub forgets an upload; empty: never")
+            self.offline = gui.add_text("Offline robots", network.format_offline(c["offline"]),
+                                        hint="Robot numbers 0..N-1, e.g. 1, 3: they upload nothing and get "
+                                             "no matrix (or click them with the World tab's tool)")
+            self.perfect = gui.add_button("Perfect network", icon=viser.Icon.ANTENNA_BARS_5,
+                                          hint="Back to the paper's ISM-Shared: nothing lost, late or offline")
+            self.network_info = gui.add_markdown("")
+            self.occlusion = gui.add_checkbox("Walls block the view", state.occlusion,
+                                              hint="Occlusion: a robot does not see (nor upload) what a wall "
+                                                   "hides from it. All modes")
         with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
             gui.add_markdown("Writes the run summary (JSON, Markdown tables, metrics CSV, curves PNG) "
                              "into the run folder and offers it as a download.")
@@ -107,6 +132,18 @@ class Panels:
         on(self.overlay, "overlay", lambda v: OVERLAYS[v])
         on(self.overlay_layer, "overlay_layer")
         on(self.ckpt, "select_checkpoint")
+        on(self.occlusion, "occlusion")
+
+        def comm_field(handle, key: str) -> None:
+            @handle.on_update
+            def _(event: viser.GuiEvent) -> None:
+                if event.client is None:
+                    return
+                self._submit("comm", event.client, **{key: event.target.value})
+
+        for handle, key in ((self.drop, "drop"), (self.delay, "delay"), (self.broadcast_drop, "broadcast_drop"),
+                            (self.max_age, "max_age"), (self.offline, "offline")):
+            comm_field(handle, key)
 
         def button(handle, name: str) -> None:
             @handle.on_click
@@ -119,6 +156,7 @@ class Panels:
         button(self.load, "load")
         button(self.respawn, "respawn")
         button(self.export, "export")
+        button(self.perfect, "perfect_network")
 
     # -- the loop writes state back ------------------------------------------------------
     def show_state(self, state) -> None:
@@ -133,10 +171,32 @@ class Panels:
         self.tool.value = _label_of(TOOLS, state.tool)
         self.overlay.value = _label_of(OVERLAYS, state.overlay)
         self.overlay_layer.value = state.overlay_layer
+        self._show_network(state)
         if state.paused:
             self.pause.label, self.pause.icon = "Resume training", viser.Icon.PLAYER_PLAY
         else:
             self.pause.label, self.pause.icon = "Pause training", viser.Icon.PLAYER_PAUSE
+
+    def _show_network(self, state) -> None:
+        c = state.comm
+        self.drop.value = c["drop"]
+        self.delay.value = c["delay"]
+        self.broadcast_drop.value = c["broadcast_drop"]
+        # Text fields send every keystroke: leave a text that already means the state
+        # ("1," while typing "1, 3"), rewrite one that does not (a refused value).
+        for handle, parse, fmt, value in ((self.max_age, network.max_age, network.format_max_age, c["max_age"]),
+                                          (self.offline, network.offline, network.format_offline, c["offline"])):
+            try:
+                same = parse(handle.value) == value
+            except UserError:
+                same = False
+            if not same:
+                handle.value = fmt(value)
+        self.occlusion.value = state.occlusion
+        note = "" if state.mode == "shared" else (
+            f"\n\nThe mode on screen, {MODE_LABELS[state.mode]}, uses no radio: the network acts on "
+            "ISM-Shared's training, and shows in the live world once ISM-Shared is on screen.")
+        self.network_info.content = f"Network: {network.describe_comm(c)}.{note}"
 
     def show_checkpoints(self, names: list[str], selected: str | None) -> None:
         options = tuple(names) if names else (NO_CHECKPOINT,)

@@ -14,18 +14,19 @@ import queue
 import threading
 import time
 import traceback
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import viser
 from viser import _messages as viser_messages  # pinned viser 1.1.1: see the share tunnel below
 
-from ism_lab.config import MODES, load_experiment
+from ism_lab.config import MODES, CommConfig, load_experiment
 from ism_lab.dashboard.actions import Actions
 from ism_lab.dashboard.history import History
-from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms
+from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms, in_panel_order
 from ism_lab.dashboard.live_world import LiveWorld
+from ism_lab.dashboard.network import NetworkActions
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
 from ism_lab.dashboard.scene import Geometry, SceneView
@@ -55,6 +56,9 @@ class LiveState:
     overlay: str | None = None
     overlay_layer: str = "packages"
     checkpoint: str | None = None
+    # ISM-Shared's network (CommConfig as plain values) and whether walls block the view
+    comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
+    occlusion: bool = False
 
 
 @dataclass
@@ -64,7 +68,7 @@ class Command:
     args: dict
 
 
-class Dashboard(Actions):
+class Dashboard(Actions, NetworkActions):
     def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
                  start_trainers: bool = True) -> None:
         self.cfg = cfg
@@ -75,6 +79,9 @@ class Dashboard(Actions):
             "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
             "ppo.max_steps": cfg.target_steps})
         self.runs_root = cfg.resolve(cfg.runs_dir)
+        # the experiment's network and occlusion are where the controls start
+        self.state.comm = self.exp.comm.model_dump(mode="json")
+        self.state.occlusion = self.exp.world.sensing.occlusion
         self.history = History(MODES)
         self.commands: queue.Queue[Command] = queue.Queue()
         self.live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
@@ -200,9 +207,10 @@ class Dashboard(Actions):
 
     # -- the loop ---------------------------------------------------------------------------
     def _trainer_spec(self, mode: str) -> dict:
+        sensing = self.exp.world.sensing.model_copy(update={"occlusion": self.state.occlusion})
+        world = self.exp.world.model_copy(update={"n_robots": self.state.team_size, "sensing": sensing})
         exp = self.exp.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
-                                          "world": self.exp.world.model_copy(
-                                              update={"n_robots": self.state.team_size})})
+                                          "world": world, "comm": CommConfig(**self.state.comm)})
         return {"experiment": exp.model_dump(mode="json"), "runs_root": str(self.runs_root),
                 "weights_every_s": self.cfg.weights_every_s}
 
@@ -245,9 +253,13 @@ class Dashboard(Actions):
             self._error(f"{getattr(fn, '__name__', fn)}: {type(exc).__name__}: {exc}")
 
     def _update_isms(self) -> None:
-        self.isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
-                                 sensing=self.geom.sensing)
-        self.ism_panel.update(self.isms)
+        isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
+                            sensing=self.geom.sensing)
+        hub = self.live.hub_view()
+        if hub is not None:  # over a lossy network ISM-Shared is what the hub holds
+            isms["shared"] = in_panel_order(hub["matrix"], hub["layers"])
+        self.isms = isms
+        self.ism_panel.update(isms, hub)
 
     def _error(self, text: str) -> None:
         """An unexpected exception: printed once per distinct message, kept (the last
@@ -281,7 +293,8 @@ class Dashboard(Actions):
         if self.state.overlay and self.isms is not None:
             layer = ("robots", "packages", "trash").index(self.state.overlay_layer)
             overlay = self.isms[self.state.overlay][layer]
-        self.scene.draw(self.live.view(alpha), self.live.thickness, overlay, self.state.overlay_layer)
+        self.scene.draw(self.live.view(alpha), self.live.thickness, overlay, self.state.overlay_layer,
+                        offline=self.live.offline_mask())
         now = time.perf_counter()
         self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
 
@@ -312,4 +325,5 @@ class Dashboard(Actions):
                 "layout_walls": len(snap["walls"]), "scene_frames": self.scene.frames,
                 "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
-                "notices": list(self.notices)}
+                "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
+                "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None}

@@ -73,6 +73,12 @@ def set_number(page, label: str, value) -> None:
     box.press("Enter")
 
 
+def text_input(page, label: str):
+    """The text field labelled `label` (viser gives text inputs no id for their label,
+    so get_by_label cannot find them: the input beside the label instead)."""
+    return page.locator(f"xpath=//label[normalize-space()='{label}']/ancestor::*[.//input][1]//input")
+
+
 def tab(page, name: str) -> None:
     page.get_by_role("tab", name=name).click()
 

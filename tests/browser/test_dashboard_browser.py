@@ -16,7 +16,7 @@ from PIL import Image
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 
-from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab  # noqa: E402
+from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab, text_input  # noqa: E402
 from tests.dashboard_helpers import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
@@ -161,3 +161,77 @@ def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
     wait_for(lambda: dash.trainers.info["shared"].status["steps"] > steps, what="training to go on")
     set_number(page, "Team size", 5)
     wait_for(lambda: dash.state.team_size == 5, what="the first browser to still drive the server")
+
+
+# -- the Network tab (ISM-Shared over a lossy network; occlusion) ----------------------
+# In this module, after the others, to share its dashboard (a second one would cost half
+# a minute on two loaded cores); each test leaves the network perfect again.
+
+def _grey_pixels(img: np.ndarray) -> int:
+    """Neutral mid-grey pixels: the ISM panel's age hatching (its cell lines are 215,
+    its tints are coloured), none on a perfect network."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    grey = (np.abs(r - g) < 14) & (np.abs(g - b) < 14) & (r > 40) & (r < 212)  # cell lines: 215
+    return int(grey.sum())
+
+
+def _shot(locator) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(locator.screenshot())).convert("RGB")).astype(int)
+
+
+def test_network_controls_act_and_the_ism_panel_shows_the_hub(page, dash):
+    from ism_lab.dashboard.ism_panel import HUB_LABEL, SHARED_LABEL
+
+    shared = page.get_by_text(SHARED_LABEL).locator("xpath=following-sibling::*[1]//img")
+    page.wait_for_timeout(1000)
+    before = _grey_pixels(_shot(shared))
+    tab(page, "Network")
+    set_number(page, "Upload drop", 0.5)
+    wait_for(lambda: dash.state.comm["drop"] == 0.5 and dash.live.env.hub is not None, what="drop 0.5 on the server")
+    wait_for(lambda: dash.trainers.info["shared"].status.get("comm", {}).get("drop") == 0.5, what="the trainer")
+    page.get_by_text(HUB_LABEL).wait_for()
+    page.get_by_text("Hub: holds uploads of").first.wait_for()
+    held = page.get_by_text(HUB_LABEL).locator("xpath=following-sibling::*[1]//img")
+    wait_for(lambda: _grey_pixels(_shot(held)) > before + 2000, what="hatched (aged) cells in ISM-Shared")
+
+    # A bad value: a notification, the field goes back, nothing changes.
+    set_number(page, "Upload drop", 1.5)
+    page.get_by_text("upload drop must be a probability from 0 to 1").first.wait_for()
+    wait_for(lambda: page.get_by_label("Upload drop", exact=True).input_value() in ("0.5", "0.50"),
+             what="the field to reset")
+    assert dash.state.comm["drop"] == 0.5
+    set_number(page, "Upload delay", 3)
+    wait_for(lambda: dash.state.comm["delay"] == 3, what="delay 3")
+    text_input(page, "Max age").fill("40")
+    wait_for(lambda: dash.state.comm["max_age"] == 40, what="max age 40")
+
+    page.get_by_role("checkbox", name="Walls block the view").check()
+    wait_for(lambda: dash.state.occlusion and dash.live.occlusion, what="occlusion on")
+    page.get_by_role("button", name="Perfect network").click()
+    page.get_by_role("checkbox", name="Walls block the view").uncheck()
+    wait_for(lambda: dash.state.comm["drop"] == 0 and dash.live.env.hub is None and not dash.state.occlusion,
+             what="back to a perfect network")
+    page.get_by_text(SHARED_LABEL).wait_for()
+    assert text_input(page, "Max age").input_value() == ""
+
+
+def test_an_offline_robot_is_drawn_dark(page, dash):
+    from ism_lab.dashboard.scene import OFFLINE
+
+    canvas = scene_canvas(page)
+    page.wait_for_timeout(1500)
+    dark = lambda img: int((img.max(axis=-1) < 70).sum())  # nothing else in the scene is this dark
+    before = dark(_shot(canvas))
+    tab(page, "Network")
+    text_input(page, "Offline robots").fill("0, 2")
+    wait_for(lambda: dash.state.comm["offline"] == [0, 2], what="robots 0 and 2 offline")
+    wait_for(lambda: np.asarray(dash.scene.robots.handle.batched_colors)[[0, 2]].tolist() == [list(OFFLINE)] * 2,
+             what="their scene colour")
+    wait_for(lambda: dark(_shot(canvas)) > before + 250, what="two dark robots on screen")
+    # A robot the team does not have: refused in the browser, the text goes back.
+    text_input(page, "Offline robots").fill("0, 9")
+    page.get_by_text("robot 9 does not exist").first.wait_for()
+    wait_for(lambda: text_input(page, "Offline robots").input_value() == "0, 2", what="the text")
+    assert dash.state.comm["offline"] == [0, 2]
+    page.get_by_role("button", name="Perfect network").click()
+    wait_for(lambda: dash.state.comm["offline"] == [] and dash.live.env.hub is None, what="everyone online")

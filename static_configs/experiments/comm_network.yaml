@@ -15,7 +15,7 @@ overrides:
   ppo.torch_threads: 1
 layouts: [open, simple_walls, office]
 modes: [local, global, shared]
-seeds: 5
+seeds: 3                        # seeds 0-2 of the paper sweep (--seeds 5 for all of them)
 first_seed: 0
 eval:
   robots: [4]                   # the own-setting reference for every condition

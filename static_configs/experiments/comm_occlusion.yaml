@@ -12,8 +12,8 @@ overrides:
   ppo.torch_threads: 1
   world.sensing.occlusion: true
 layouts: [office]
-modes: [local, global, shared]
-seeds: 5
+modes: [local, shared]          # the two a deployment without a ceiling camera chooses between
+seeds: 3
 first_seed: 0
 eval:
   robots: [4]

@@ -11,9 +11,9 @@ overrides:
   ppo.max_steps: 2500000
   ppo.torch_threads: 1
   comm.drop: 0.5                # trained over a network that loses half the uploads
-layouts: [open, simple_walls, office]
+layouts: [office]               # the layout where walls hide most (ISM-Shared holds the least there)
 modes: [local, global, shared]
-seeds: 5
+seeds: 3                        # seeds 0-2 (the paper sweep's first three)
 first_seed: 0
 eval:
   robots: [4]                   # the own-setting reference for every condition

@@ -19,8 +19,8 @@ seeds: 3                        # seeds 0-2 of the paper sweep (--seeds 5 for al
 first_seed: 0
 eval:
   robots: [4]                   # the own-setting reference for every condition
-  steps: 50000
-  n_envs: 50
+  steps: 20000                  # 20 episodes per condition and trial (intervals are over seeds)
+  n_envs: 20
   sampled: true
   baselines: []
   seed_offset: 100000

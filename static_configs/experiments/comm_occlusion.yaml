@@ -17,8 +17,8 @@ seeds: 3
 first_seed: 0
 eval:
   robots: [4]
-  steps: 50000
-  n_envs: 50
+  steps: 20000                  # 20 episodes per condition and trial (intervals are over seeds)
+  n_envs: 20
   sampled: true
   baselines: []
   seed_offset: 100000

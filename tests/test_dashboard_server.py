@@ -97,10 +97,15 @@ def test_click_places_and_removes_items_where_clicked(dash):
     settle(dash)
     assert not (np.linalg.norm(dash.describe()["live_packages"] - [10.0, -20.0], axis=1) < 1e-6).any()
     run = Path(dash.trainers.info["shared"].run_path)
-    events = wait_for(lambda: [json.loads(l) for l in (run / "events.jsonl").read_text().splitlines()]
-                      if (run / "events.jsonl").is_file() else None, what="events.jsonl")
-    kinds = [(e["kind"], e.get("object")) for e in events]
-    assert ("place", "package") in kinds and ("remove", "robot") in kinds and ("respawn_items", None) in kinds
+    wanted = {("place", "package"), ("remove", "robot"), ("respawn_items", None)}
+
+    def logged():  # the trainer appends them as they reach it: wait for all three
+        if not (run / "events.jsonl").is_file():
+            return None
+        kinds = {(e["kind"], e.get("object")) for e in map(json.loads, (run / "events.jsonl").read_text().splitlines())}
+        return kinds if wanted <= kinds else None
+
+    assert wanted <= wait_for(logged, what="the place, remove and respawn events in events.jsonl")
 
 
 def test_team_size_layout_and_mode_act_live_and_are_recorded(dash):

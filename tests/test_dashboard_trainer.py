@@ -89,8 +89,12 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         assert len(box.wait("history", since=at)["rows"]) >= 1
 
         at = box.mark()
-        proc.send("load", path=str(tmp_path / "nope.pt"), client=1)
+        proc.send("load", path=str(run / "checkpoints" / "nope.pt"), client=1)
         assert box.wait("notice", lambda m: m.get("error"), since=at)["text"].startswith("checkpoint not found")
+        at = box.mark()  # a browser names only the dashboard's own runs
+        proc.send("load", path=str(tmp_path / "nope.pt"), client=1)
+        assert "the dashboard loads only its own runs' checkpoints" in box.wait(
+            "notice", lambda m: m.get("error"), since=at)["text"]
         assert proc.alive
     finally:
         proc.stop()

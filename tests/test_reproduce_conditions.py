@@ -56,16 +56,19 @@ def read_csv(path):
 @pytest.mark.slow
 def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     # another sweep's trained trials (the quick budget), never trained again here
+    # (3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
+    # paper's 2.5 M end at 2,508,800)
     source = tmp_path / "paper"
-    trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1)
+    trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
     f = sweep_file(tmp_path, GRID + "  \n")
     out = tmp_path / "cond"
-    sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1)
+    sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
     res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--config", str(f), "--layouts", "office",
-                          "--modes", "local", "shared", "--seeds", "1", "--cpus", "2", "--reuse", str(source),
+                          "--modes", "local", "shared", "--seeds", "1", "--steps", "3000", "--cpus", "2",
+                          "--reuse", str(source),
                           "--out", str(out)], capture_output=True, text=True, timeout=600, cwd=REPO)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "took 2 trained trial(s)" in res.stdout and "2 to evaluate only" in res.stdout

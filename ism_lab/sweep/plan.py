@@ -122,11 +122,13 @@ def reuse_trials(tasks: list[Task], source: Path) -> list[str]:
             continue
         run = RunDir(other.name, other.parent)
         summary = run.read_summary()
+        # a run ends at the first whole update past max_steps (2.5 M steps are 245 updates
+        # of 10240, 2,508,800 steps), so its budget is its config's, not its step count
         if summary.get("status") != "completed" or not run.policy_path.is_file() \
-                or int(summary.get("steps") or 0) != task.config.ppo.max_steps:
+                or int(summary.get("steps") or 0) < task.config.ppo.max_steps:
             continue
         saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
-        if _training_differences(saved, task.config):
+        if saved.ppo.max_steps != task.config.ppo.max_steps or _training_differences(saved, task.config):
             continue
         shutil.copytree(other, task.folder, ignore=shutil.ignore_patterns(".*"))
         copied.append(task.name)

@@ -32,3 +32,17 @@ def dashboard_config(folder: Path, **overrides):
             "weights_every_s": 0.5, "target_steps": 10_000_000}
     data.update(overrides)
     return DashboardConfig(**data)
+
+
+def running_dashboard(folder: Path):
+    """A started dashboard on a free local port whose ISM-Shared trainer has taken its
+    first steps; stopped when the generator is closed (a pytest fixture's yield)."""
+    from ism_lab.dashboard.server import Dashboard
+
+    d = Dashboard(dashboard_config(folder), host="127.0.0.1", port=free_port())
+    d.start()
+    try:
+        wait_for(lambda: d.trainers.info["shared"].status.get("steps", 0) > 0, what="the ISM-Shared trainer")
+        yield d
+    finally:
+        d.stop()

@@ -14,7 +14,7 @@ import pytest
 from ism_lab.dashboard.ism_panel import HUB_LABEL, SHARED_LABEL, in_panel_order
 from ism_lab.dashboard.scene import OFFLINE, OFFLINE_SENSING, ROBOT, SENSING
 from ism_lab.dashboard.server import Dashboard
-from tests.dashboard_helpers import dashboard_config, free_port, wait_for
+from tests.dashboard_helpers import running_dashboard, wait_for
 from tests.test_dashboard_server import refused, settle
 
 PERFECT = {"drop": 0.0, "delay": 0, "offline": [], "broadcast_drop": 0.0, "max_age": None}
@@ -22,11 +22,7 @@ PERFECT = {"drop": 0.0, "delay": 0, "offline": [], "broadcast_drop": 0.0, "max_a
 
 @pytest.fixture(scope="module")
 def dash(tmp_path_factory):
-    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("network")), host="127.0.0.1", port=free_port())
-    d.start()
-    wait_for(lambda: d.trainers.info["shared"].status.get("steps", 0) > 0, what="the ISM-Shared trainer")
-    yield d
-    d.stop()
+    yield from running_dashboard(tmp_path_factory.mktemp("network"))
 
 
 def events(d: Dashboard, kind: str) -> list[dict]:

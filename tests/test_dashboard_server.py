@@ -10,16 +10,12 @@ import pytest
 
 from ism_lab.dashboard.server import Command, Dashboard
 from ism_lab.errors import UserError
-from tests.dashboard_helpers import dashboard_config, free_port, wait_for
+from tests.dashboard_helpers import running_dashboard, wait_for
 
 
 @pytest.fixture(scope="module")
 def dash(tmp_path_factory):
-    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("dash")), host="127.0.0.1", port=free_port())
-    d.start()
-    wait_for(lambda: d.trainers.info["shared"].status.get("steps", 0) > 0, what="the ISM-Shared trainer")
-    yield d
-    d.stop()
+    yield from running_dashboard(tmp_path_factory.mktemp("dash"))
 
 
 def settle(d: Dashboard) -> None:

@@ -7,11 +7,10 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import resource
-import time
 
 import numpy as np
 
+from ism_lab.bench.timing import time_steps
 from ism_lab.config import MODES, load_experiment
 
 
@@ -23,18 +22,9 @@ def _worker(args) -> dict:
     env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
                    comm=cfg.comm)
     rng = np.random.default_rng(seed)
-    # Pre-drawn actions: the benchmark measures the simulator, not the random generator.
     actions = rng.integers(0, env.action_nvec, size=(64, n_envs, n_robots, 4))
     env.reset()
-    for i in range(5):
-        env.step(actions[i])
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        env.step(actions[steps % 64])
-        steps += 1
-    elapsed = time.perf_counter() - start
-    return {"decisions": steps * n_envs * n_robots, "elapsed": elapsed,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return time_steps(env.step, actions, seconds, n_envs * n_robots)
 
 
 def add_env_bench_args(p) -> None:

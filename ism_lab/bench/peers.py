@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import importlib.metadata
 import importlib.util
-import resource
-import time
 
+from ism_lab.bench.timing import time_steps
 from ism_lab.errors import UserError
 
 PEERS = ("vmas",)
@@ -52,17 +51,8 @@ def vmas_worker(job: tuple) -> dict:
     env = vmas.make_env(scenario="discovery", num_envs=n_envs, device="cpu", continuous_actions=False,
                         n_agents=n_agents, n_targets=VMAS_TARGETS, seed=seed)
     env.reset()
-    # pre-drawn, as for ours: the benchmark measures the simulator, not the generator
     actions = [[env.get_random_action(agent) for agent in env.agents] for _ in range(64)]
-    for i in range(5):
-        env.step(actions[i])
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        env.step(actions[steps % 64])
-        steps += 1
-    elapsed = time.perf_counter() - start
-    return {"decisions": steps * n_envs * n_agents, "elapsed": elapsed,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return time_steps(env.step, actions, seconds, n_envs * n_agents)
 
 
 WORKERS = {"vmas": vmas_worker}

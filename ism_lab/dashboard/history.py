@@ -24,7 +24,7 @@ class ModeHistory:
         self.episodes_total = 0
 
     def add(self, row: dict) -> None:
-        clean = {k: _num(row.get(k)) for k in FIELDS}
+        clean = {k: finite_number(row.get(k)) for k in FIELDS}
         self.rows.append(clean)
         self.last = clean
         self.episodes_total += int(clean["episodes"] or 0)
@@ -96,9 +96,8 @@ class History:
             return [{"mode": m, **r} for m, h in self.modes.items() for r in h.rows]
 
 
-def _num(v):
-    if v is None:
-        return None
+def finite_number(v) -> float | None:
+    """`v` as a finite float, or None (missing, not a number, NaN or infinite)."""
     try:
         f = float(v)
     except (TypeError, ValueError):

@@ -10,12 +10,12 @@ the way to "1, 3"), strict about everything else.
 
 from __future__ import annotations
 
-import math
 import re
 
 import numpy as np
 
 from ism_lab.config import MODES, CommConfig
+from ism_lab.dashboard.history import finite_number
 from ism_lab.errors import UserError
 
 COMM_FIELDS = ("drop", "delay", "broadcast_drop", "max_age", "offline")
@@ -25,13 +25,8 @@ MAX_DELAY = 1000  # CommConfig's bound
 # ----------------------------------------------------------------------------- parsing
 
 def _number(value) -> float | None:
-    if isinstance(value, bool):
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
+    # a GUI's true/false is not a number here, though float() would take it
+    return None if isinstance(value, bool) else finite_number(value)
 
 
 def probability(label: str, value) -> float:

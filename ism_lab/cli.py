@@ -9,7 +9,7 @@ import sys
 
 from ism_lab.errors import UserError
 
-COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "bench", "soak"]
+COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "compare", "bench", "soak"]
 
 DESCRIPTION = """\
 ISM Lab: information sharing for cooperative multi-robot reinforcement learning. A team

@@ -1,6 +1,7 @@
 """Sweeps with evaluation conditions (`conditions:`, ism_lab/sweep/conditions.py) and
 `--reuse`: trained policies of another sweep evaluated under a grid of network faults
-and on other layouts, with tables and a figure in REPORT.md, nothing trained twice."""
+and on other layouts, with tables and a figure in REPORT.md, nothing trained twice; and
+`ism-lab compare`: two sweeps' policies under the same conditions, side by side."""
 
 import csv
 import json
@@ -29,13 +30,16 @@ def sweep_file(tmp_path, conditions: str, name="cond") -> Path:
     return f
 
 
-GRID = """
+GRID_AND_OCCLUSION = """
 conditions:
-  grid:
-    comm.drop: [0.0, 0.9]
-    comm.delay: [0, 3]
-  modes: [shared]
-  robots: 3
+  - grid:
+      comm.drop: [0.0, 0.9]
+      comm.delay: [0, 3]
+    modes: [shared]
+    robots: 3
+  - grid:
+      world.sensing.occlusion: [true]
+    robots: 3
 """
 
 
@@ -62,7 +66,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
-    f = sweep_file(tmp_path, GRID + "  \n")
+    f = sweep_file(tmp_path, GRID_AND_OCCLUSION)
     out = tmp_path / "cond"
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
@@ -75,15 +79,16 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     assert "office_shared_seed0 (fresh)" not in res.stdout and "office_local_seed0 (fresh)" not in res.stdout
     shared = json.loads((out / "runs" / "office_shared_seed0" / "eval.json").read_text())
     local = json.loads((out / "runs" / "office_local_seed0" / "eval.json").read_text())
-    assert "conditions" not in local                           # the network is ISM-Shared's
-    got = {(c["set"]["comm.drop"], c["set"]["comm.delay"]): c for c in shared["conditions"]}
+    # the network is ISM-Shared's: Local runs only the occlusion condition
+    assert [c["set"] for c in local["conditions"]] == [{"world.sensing.occlusion": True}]
+    got = {(c["set"]["comm.drop"], c["set"]["comm.delay"]): c for c in shared["conditions"] if "comm.drop" in c["set"]}
     assert set(got) == {(0.0, 0), (0.0, 3), (0.9, 0), (0.9, 3)} and all(c["n_robots"] == 3 for c in got.values())
     # the policies came from the source, byte for byte
     assert (out / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() == \
         (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
 
     rows = read_csv(out / "tables" / "conditions.csv")
-    assert len(rows) == 4 and {r["method"] for r in rows} == {"shared"}
+    assert len(rows) == 6 and {r["method"] for r in rows if "comm.drop" in r["condition"]} == {"shared"}
     report = (out / "REPORT.md").read_text()
     assert "## Evaluation conditions" in report and "comm.drop=0.9, comm.delay=3" in report
     # what the team observes: the share of the items at least one robot sees, per method
@@ -96,6 +101,39 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
                  "--seeds", "1", "--out", str(out), "--report-only"]) == 0
     assert all(t.action == "skip" for t in plan(sweep, out))
+
+    # the same conditions on ISM-Shared trained over a lossy network (Local has no radio:
+    # its policy is the source's again), then `ism-lab compare` the two sweeps
+    lossy = tmp_path / "cond_drop"
+    assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
+                 "--seeds", "1", "--steps", "3000", "--cpus", "2", "--set", "comm.drop=0.5",
+                 "--reuse", str(source), "--out", str(lossy)]) == 0
+    assert (lossy / "runs" / "office_local_seed0" / "policy.pt").read_bytes() == \
+        (source / "runs" / "office_local_seed0" / "policy.pt").read_bytes()
+    assert (lossy / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() != \
+        (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
+    assert main(["compare", str(out), str(lossy)]) == 0
+    cmp_dir = lossy / "compare_cond"
+    rows = read_csv(cmp_dir / "compare.csv")
+    # Local's policies are the same in both sweeps: no row for them; ISM-Shared's 5 conditions
+    assert {r["method"] for r in rows} == {"shared"} and len(rows) == 5
+    other = json.loads((lossy / "runs" / "office_shared_seed0" / "eval.json").read_text())
+    for r in rows:
+        base_score = next(c["episode_reward"] for c in shared["conditions"] if c["condition"] == r["condition"])
+        other_score = next(c["episode_reward"] for c in other["conditions"] if c["condition"] == r["condition"])
+        assert float(r["difference"]) == pytest.approx(other_score - base_score)
+    text = (cmp_dir / "COMPARE.md").read_text()
+    assert "comm.drop=0.5" in text and "| office | ISM-Shared | comm.drop=0.9, comm.delay=3 | 1 / 1 |" in text
+    assert (cmp_dir / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["compare", str(out), str(out)]) == 2      # one sweep against itself says nothing
+    assert not (out / "compare_cond").exists()
+
+
+def test_compare_refuses_what_is_not_two_sweeps(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["compare", str(tmp_path / "empty"), str(tmp_path / "empty")]) == 2
+    assert "holds no sweep (no sweep.json)" in capsys.readouterr().err
+    assert list((tmp_path / "empty").iterdir()) == []
 
 
 @pytest.mark.slow

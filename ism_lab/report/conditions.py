@@ -70,7 +70,7 @@ def transfer_table(data: SweepData, rows: list[dict]) -> list[dict]:
     return out
 
 
-def _fmt(r: dict, key: str) -> str:
+def fmt(r: dict, key: str) -> str:
     v = r.get(key)
     if v is None or not np.isfinite(v):
         return "—"
@@ -101,7 +101,7 @@ def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]
               "| --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['seeds']} | "
-                     f"{_fmt(r, 'score')} | {_fmt(r, 'vs_own')} |")
+                     f"{fmt(r, 'score')} | {fmt(r, 'vs_own')} |")
     return lines + [""]
 
 
@@ -116,7 +116,7 @@ def _transfer_md(transfer: list[dict]) -> list[str]:
             for ev in evaluated:
                 hit = [t for t in transfer if t["method"] == method and t["trained_on"] == trained
                        and t["evaluated_on"] == ev]
-                cells.append(_fmt(hit[0], "score") if hit else "—")
+                cells.append(fmt(hit[0], "score") if hit else "—")
             lines.append(f"| {trained} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines

@@ -39,7 +39,7 @@ def _clean(value):
     return value
 
 
-def _csv(rows: list[dict]) -> str:
+def csv_text(rows: list[dict]) -> str:
     buf = io.StringIO()
     if rows:
         cols = list(dict.fromkeys(k for r in rows for k in r))
@@ -72,12 +72,12 @@ def write_report(out: Path) -> Path:
     tables.mkdir(parents=True, exist_ok=True)
     for name, rows in (("runs", data.runs), ("evaluations", data.evals), ("table1", t1), ("table2", t2),
                        ("claims", cl), ("coverage", cov)):
-        atomic_write_text(tables / f"{name}.csv", _csv(rows))
+        atomic_write_text(tables / f"{name}.csv", csv_text(rows))
     fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
     fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
     cond = conditions.condition_table(data)
     if cond:
-        atomic_write_text(tables / "conditions.csv", _csv(cond))
+        atomic_write_text(tables / "conditions.csv", csv_text(cond))
     fig = conditions.fig_network(data, cond, out / "figures" / "network.png")
     results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
                "claims": cl, "coverage": cov, "conditions": cond, "missing": data.missing, "paper": paper}

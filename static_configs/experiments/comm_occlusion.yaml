@@ -1,7 +1,9 @@
 # (c) Walls that block the view, trained with: the office (the layout where walls hide
 # most), every mode trained with world.sensing.occlusion on, evaluated with it on (their
-# own setting) and off. The same policies trained without occlusion (the paper sweep's)
-# are evaluated with it on in comm_network.yaml.
+# own setting) and off. The same modes trained without occlusion (the paper sweep's)
+# are evaluated with it on in comm_network.yaml; the condition `occlusion: true` (their
+# own setting again) is here so that `ism-lab compare` pairs the two:
+#   ism-lab compare runs/reproduce/comm_network runs/reproduce/comm_occlusion
 #   ism-lab reproduce --config static_configs/experiments/comm_occlusion.yaml \
 #       --out runs/reproduce/comm_occlusion
 name: comm_occlusion
@@ -24,7 +26,7 @@ eval:
   seed_offset: 100000
 conditions:
   - grid:
-      world.sensing.occlusion: [false]
+      world.sensing.occlusion: [true, false]
     robots: 4
 report:
   final_windows: 3

@@ -11,7 +11,7 @@ overrides:
   ppo.max_steps: 2500000
   ppo.torch_threads: 1
   comm.drop: 0.5                # trained over a network that loses half the uploads
-layouts: [office]               # the layout where walls hide most (ISM-Shared holds the least there)
+layouts: [open, simple_walls, office]   # as comm_network.yaml's perfect-network policies
 modes: [local, global, shared]
 seeds: 3                        # seeds 0-2 (the paper sweep's first three)
 first_seed: 0

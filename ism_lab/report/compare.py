@@ -49,15 +49,19 @@ def _policies(data: SweepData, layout: str, mode: str) -> set[str]:
 
 
 def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
-    """One row per (layout, mode, condition) both sweeps evaluated, with different policies."""
+    """One row per (layout, mode, condition, team size) both sweeps evaluated, with
+    different policies."""
     boot = {"confidence": other.config["report"]["confidence"], "n_boot": other.config["report"]["bootstrap_samples"]}
     sides: dict[tuple, dict[str, dict[int, dict]]] = {}
     for which, data in (("base", base), ("other", other)):
         for c in data.conditions:
-            sides.setdefault((c["layout"], c["method"], c["condition"]), {}).setdefault(which, {})[c["seed"]] = c
+            key = (c["layout"], c["method"], c["condition"], c["n_robots"])
+            sides.setdefault(key, {}).setdefault(which, {})[c["seed"]] = c
+    shared = {(layout, mode): bool(_policies(base, layout, mode) & _policies(other, layout, mode))
+              for layout, mode, _, _ in sides}
     rows = []
-    for (layout, mode, condition), got in sides.items():
-        if len(got) < 2 or _policies(base, layout, mode) & _policies(other, layout, mode):
+    for (layout, mode, condition, _), got in sides.items():
+        if len(got) < 2 or shared[layout, mode]:
             continue
         a = [c[SCORE] for c in got["base"].values()]
         b = [c[SCORE] for c in got["other"].values()]

@@ -32,12 +32,23 @@ from ism_lab.runs import RunDir, atomic_write_text
 SCORE = conditions.SCORE
 
 
+def _resolved(data: SweepData, key: str):
+    """A dotted key's value in the sweep's resolved experiment (sweep.json), e.g. comm.drop."""
+    value = data.sweep.get("experiment") or {}
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else None
+    return value
+
+
 def label(data: SweepData, other: SweepData) -> str:
-    """A sweep's name and the training overrides in which it differs from the other one."""
+    """A sweep's name and its values of the training overrides in which the two differ."""
     mine, theirs = data.config.get("overrides") or {}, other.config.get("overrides") or {}
-    diff = {k: v for k, v in mine.items() if theirs.get(k) != v}
-    diff.update({k: "default" for k in theirs if k not in mine})
-    return data.config["name"] + (f" ({', '.join(f'{k}={v}' for k, v in diff.items())})" if diff else "")
+    def value(d: SweepData, overrides: dict, key: str):
+        return overrides[key] if key in overrides else _resolved(d, key)
+
+    keys = [k for k in dict.fromkeys([*mine, *theirs]) if value(data, mine, k) != value(other, theirs, k)]
+    values = [f"{k}={value(data, mine, k)}" for k in keys]
+    return data.config["name"] + (f" ({', '.join(values)})" if values else "")
 
 
 def _policies(data: SweepData, layout: str, mode: str) -> set[str]:

@@ -20,6 +20,7 @@ are left out: a difference there says nothing.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 from pathlib import Path
@@ -40,6 +41,11 @@ def _resolved(data: SweepData, key: str):
     return value
 
 
+def _yaml_value(v) -> str:
+    """As a sweep file writes it: true, null, 0.5 (the condition names' spelling)."""
+    return json.dumps(v) if isinstance(v, bool) or v is None else str(v)
+
+
 def label(data: SweepData, other: SweepData) -> str:
     """A sweep's name and its values of the training overrides in which the two differ."""
     mine, theirs = data.config.get("overrides") or {}, other.config.get("overrides") or {}
@@ -47,7 +53,7 @@ def label(data: SweepData, other: SweepData) -> str:
         return overrides[key] if key in overrides else _resolved(d, key)
 
     keys = [k for k in dict.fromkeys([*mine, *theirs]) if value(data, mine, k) != value(other, theirs, k)]
-    values = [f"{k}={value(data, mine, k)}" for k in keys]
+    values = [f"{k}={_yaml_value(value(data, mine, k))}" for k in keys]
     return data.config["name"] + (f" ({', '.join(values)})" if values else "")
 
 

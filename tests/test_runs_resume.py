@@ -154,3 +154,24 @@ def test_ctrl_c_saves_a_checkpoint_and_the_metrics(in_tmp):
     target = summary["steps"] + 512
     assert main(["train", "--run-dir", "runs/ctrlc", "--resume", "--steps", str(target), "--quiet"]) == 0
     assert json.loads(run.summary_path.read_text())["steps"] == target
+
+
+def test_a_ctrl_c_that_lands_in_a_finalizer_still_stops_training():
+    # Python swallows a KeyboardInterrupt raised inside __del__ ("Exception ignored"), so
+    # training holds Ctrl+C as a flag and raises it itself at its next check
+    from ism_lab.rl.ctrl_c import CtrlC
+
+    class SignalsWhileCollected:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, inside the finalizer
+
+    ctrl_c = CtrlC().install()
+    try:
+        SignalsWhileCollected()
+        assert ctrl_c.pressed
+        with pytest.raises(KeyboardInterrupt):
+            ctrl_c.check()
+    finally:
+        ctrl_c.uninstall()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -27,6 +27,7 @@ import torch
 
 from ism_lab.errors import UserError
 from ism_lab.rl.config import PPOConfig
+from ism_lab.rl.ctrl_c import CtrlC
 from ism_lab.rl.networks import ActorCritic, MultiCategorical, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
@@ -355,9 +356,11 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
     timing = {"collect_s": 0.0, "update_s": 0.0}
     t_last = t_begin = time.perf_counter()
     summary("running")
+    ctrl_c = CtrlC().install()  # a Ctrl+C is raised at the checks below, never lost
     try:
         while counters.steps < pc.max_steps and (stop_at is None or counters.steps < stop_at) \
                 and (time_limit is None or time.perf_counter() - t_begin < time_limit):
+            ctrl_c.check()
             # 1. anneal: ML-Agents decays from the step count at the start of the update
             lr = decayed(pc.learning_rate_schedule, pc.learning_rate, pc.learning_rate_min, counters.steps, pc.max_steps)
             clip = decayed(pc.epsilon_schedule, pc.epsilon, pc.epsilon_min, counters.steps, pc.max_steps)
@@ -369,6 +372,7 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
             collector.log = EpisodeLog()
             t0 = time.perf_counter()
             collector.collect(buf)
+            ctrl_c.check()
             t1 = time.perf_counter()
 
             # 3-4. GAE and the clipped-objective epochs (skipped on NaN/Inf)
@@ -421,6 +425,7 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
         run.close()
         raise
     finally:
+        ctrl_c.uninstall()
         bar.close()
 
     if counters.steps > window_start[0] or window_updates:

@@ -1,3 +1,5 @@
+import signal
+
 import numpy as np
 import pytest
 
@@ -30,3 +32,15 @@ def act(env, *per_robot):
 @pytest.fixture
 def stage():
     return staged_env
+
+
+@pytest.fixture(autouse=True)
+def python_default_ctrl_c():
+    """Every test starts with Python's own SIGINT handler, as `ism-lab` started from a
+    terminal has it. A library used by an earlier test in this process (Ray's driver,
+    a server) may leave another handler, or SIGINT ignored, which the subprocesses a
+    test starts would inherit (an ignored SIGINT survives exec): a Ctrl+C test then
+    waits for a process that cannot hear it."""
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield

@@ -4,10 +4,10 @@ under a condition than training another way (a perfect network, `comm_network.ya
 
     ism-lab compare BASE OTHER        # writes OTHER/compare_<BASE's folder name>/
 
-Each sweep's condition table (`conditions.condition_table`) is computed as in its own
-report; the rows both sweeps have (same layout trained on, mode and condition) are
-paired, and the difference OTHER - BASE gets a bootstrap interval that resamples the
-two sweeps' seeds independently (they are separate training runs). Rows where both
+Each sweep's per-seed condition scores (`SweepData.conditions`, what its own report's
+condition table summarises) are paired on layout trained on, mode, condition and team
+size, and the difference OTHER - BASE gets a bootstrap interval that resamples the two
+sweeps' seeds independently (they are separate training runs). Rows where both
 sweeps hold the very same policies (a mode `--reuse` copied from one sweep into both)
 are left out: a difference there says nothing.
 
@@ -47,13 +47,10 @@ def _yaml_value(v) -> str:
 
 
 def label(data: SweepData, other: SweepData) -> str:
-    """A sweep's name and its values of the training overrides in which the two differ."""
-    mine, theirs = data.config.get("overrides") or {}, other.config.get("overrides") or {}
-    def value(d: SweepData, overrides: dict, key: str):
-        return overrides[key] if key in overrides else _resolved(d, key)
-
-    keys = [k for k in dict.fromkeys([*mine, *theirs]) if value(data, mine, k) != value(other, theirs, k)]
-    values = [f"{k}={_yaml_value(value(data, mine, k))}" for k in keys]
+    """A sweep's name and its values of the training overrides in which the two differ
+    (read from the resolved experiments, so a default on one side shows its value)."""
+    keys = dict.fromkeys([*(data.config.get("overrides") or {}), *(other.config.get("overrides") or {})])
+    values = [f"{k}={_yaml_value(_resolved(data, k))}" for k in keys if _resolved(data, k) != _resolved(other, k)]
     return data.config["name"] + (f" ({', '.join(values)})" if values else "")
 
 

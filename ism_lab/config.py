@@ -15,11 +15,11 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 # REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
-from ism_lab.config_files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
+from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
                                  validate_section)
 from ism_lab.errors import ConfigError, UserError
 from ism_lab.layouts import load_layout
-from ism_lab.rl.config import PPOConfig  # pure data (no torch); lives beside the trainer
+from ism_lab.ppo_config import PPOConfig  # the ppo: section, in a file of its own (pure data, no torch)
 
 MODES = ("local", "global", "shared")
 Mode = Literal["local", "global", "shared"]
@@ -140,7 +140,7 @@ class ISMConfig(Strict):
 
 
 class CommConfig(Strict):
-    """The network between the robots and the hub of ISM-Shared (`ism_lab/hub.py`). The
+    """The network between the robots and the hub of ISM-Shared (`ism_lab/ism/hub.py`). The
     default is a perfect network: every robot's upload arrives at once and every robot
     gets the hub's matrix back, which is the paper's ISM-Shared."""
 

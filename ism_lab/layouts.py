@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ism_lab.config_files import STATIC_CONFIGS, format_validation_error, read_yaml
+from ism_lab.files import STATIC_CONFIGS, format_validation_error, read_yaml
 from ism_lab.errors import ConfigError
 
 LAYOUT_DIR = STATIC_CONFIGS / "layouts"

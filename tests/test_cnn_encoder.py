@@ -8,11 +8,11 @@ import torch
 from ism_lab.config import ISMConfig, WorldConfig, load_experiment
 from ism_lab.env import observation_layout
 from ism_lab.errors import UserError
-from ism_lab.evaluate import evaluate_run
-from ism_lab.rl.config import PPOConfig
+from ism_lab.rl.evaluate import evaluate_run
+from ism_lab.ppo_config import PPOConfig
 from ism_lab.rl.networks import ActorCritic, GridEncoder, same_network
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 TINY = {"world.n_robots": 2, "mode": "shared", "world.episode_length": 100, "ppo.n_envs": 4,
         "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512, "ppo.checkpoint_interval": 512,

@@ -68,7 +68,7 @@ def test_kill_9_then_resume_loses_at_most_one_checkpoint_interval(tmp_path):
 
 
 def test_a_half_written_metrics_line_is_ignored_and_dropped_on_resume(tmp_path, monkeypatch):
-    from ism_lab.runs import RunDir
+    from ism_lab.rl.runs import RunDir
 
     monkeypatch.chdir(tmp_path)
     run = RunDir("torn")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ism_lab.config import load_experiment
 from ism_lab.dashboard.trainer_process import TrainerProcess
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 from tests.dashboard_helpers import wait_for, write_tiny_experiment
 
 

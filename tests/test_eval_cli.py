@@ -6,9 +6,9 @@ import pytest
 
 from ism_lab.cli import main
 from ism_lab.config import load_experiment
-from ism_lab.evaluate import evaluate_policies, rollout_totals, scripted_policy
+from ism_lab.rl.evaluate import evaluate_policies, rollout_totals, scripted_policy
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 TINY = {"world.n_robots": 2, "mode": "shared", "world.episode_length": 100, "ppo.n_envs": 4,
         "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512, "ppo.max_steps": 512}

@@ -8,7 +8,7 @@ import pytest
 from ism_lab.config import CommConfig, ISMConfig, WorldConfig, load_experiment
 from ism_lab.env import BatchEnv
 from ism_lab.errors import ConfigError, UserError
-from ism_lab.hub import Hub
+from ism_lab.ism.hub import Hub
 
 ISM_SLICE = slice(508, 808)
 

@@ -10,12 +10,12 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ism_lab"
 # Lowest first. A module belongs to the entry that names it or the package it is in
 # (the longest such name); "ism_lab" stands for the package's own __init__.py only.
 LAYERS = [
-    ("data", ["ism_lab", "ism_lab.errors", "ism_lab.config_files", "ism_lab.layouts", "ism_lab.config",
-              "ism_lab.rl.config", "ism_lab.experiment_flags"]),  # rl/config.py: the PPO section, data only
+    ("data", ["ism_lab", "ism_lab.errors", "ism_lab.files", "ism_lab.layouts", "ism_lab.config",
+              "ism_lab.ppo_config", "ism_lab.experiment_flags"]),
     ("world", ["ism_lab.world"]),
-    ("sensing and ISM", ["ism_lab.sensing", "ism_lab.ism", "ism_lab.hub"]),
+    ("sensing and ISM", ["ism_lab.ism"]),
     ("environment API", ["ism_lab.env"]),
-    ("learning", ["ism_lab.policies", "ism_lab.rl", "ism_lab.runs", "ism_lab.evaluate", "ism_lab.plots"]),
+    ("learning", ["ism_lab.policies", "ism_lab.rl"]),
     ("sweep", ["ism_lab.sweep"]),
     ("report", ["ism_lab.report"]),
     ("dashboard", ["ism_lab.dashboard"]),
@@ -106,3 +106,12 @@ def test_the_check_sees_lazy_imports():
     # old config -> layouts circle
     assert "ism_lab.sweep.driver" in GRAPH["ism_lab.commands.reproduce"]
     assert "ism_lab.layouts" in GRAPH["ism_lab.config"] and "ism_lab.config" not in GRAPH["ism_lab.layouts"]
+
+
+def test_the_root_holds_the_data_layer_and_the_entry_points_only():
+    # each layer above the data has a folder of its own, so the root reads as the map
+    root_modules = sorted(p.stem for p in PACKAGE.glob("*.py"))
+    assert len(root_modules) <= 10, f"{len(root_modules)} modules in ism_lab/: {root_modules}"
+    for name in root_modules:
+        module = "ism_lab" if name == "__init__" else f"ism_lab.{name}"
+        assert layer_of(module) in (0, len(LAYERS) - 1), f"{module} belongs in its layer's folder"

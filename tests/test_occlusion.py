@@ -7,7 +7,7 @@ import numpy as np
 
 from ism_lab.config import CommConfig
 from ism_lab.ism import ism_shared
-from ism_lab.sensing import CHANNELS
+from ism_lab.ism.sensing import CHANNELS
 
 from conftest import staged_env
 

@@ -10,9 +10,9 @@ import torch
 from ism_lab.cli import main
 from ism_lab.config import load_experiment
 from ism_lab.env import BatchEnv
-from ism_lab.evaluate import load_run
+from ism_lab.rl.evaluate import load_run
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 
 @pytest.mark.parametrize("encoder", ["mlp", "cnn"])

@@ -9,13 +9,13 @@ import torch
 
 from ism_lab.config import load_experiment
 from ism_lab.env import BatchEnv
-from ism_lab.evaluate import rollout_totals
+from ism_lab.rl.evaluate import rollout_totals
 from ism_lab.policies import RandomPolicy
 from ism_lab.rl import ppo as ppo_mod
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 from ism_lab.rl.ppo import compute_gae, decayed, train
 from ism_lab.rl.rollout import Rollout
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 # A few hundred agent steps per update so trainer tests take a second or two.
 TINY = {"world.n_robots": 2, "mode": "local", "world.episode_length": 100, "ppo.n_envs": 4,

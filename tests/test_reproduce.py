@@ -15,7 +15,7 @@ import pytest
 from ism_lab.cli import main
 from ism_lab.errors import UserError
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.plan import plan, trial_name
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.trial import safe_relpath, write_files

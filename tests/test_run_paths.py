@@ -11,7 +11,7 @@ import pytest
 from ism_lab.cli import main
 from ism_lab.config import load_experiment
 from ism_lab.errors import UserError
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 from tests.dashboard_helpers import write_tiny_experiment
 
 TINY = ["--robots", "2", "--mode", "shared", "--set", "world.episode_length=100", "--set", "ppo.n_envs=2",

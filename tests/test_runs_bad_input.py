@@ -10,7 +10,7 @@ import yaml
 from ism_lab.cli import main
 from ism_lab.config import load_experiment
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 TINY = {"world.n_robots": 2, "mode": "shared", "world.episode_length": 100, "ppo.n_envs": 2,
         "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 128,

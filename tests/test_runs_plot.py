@@ -1,9 +1,9 @@
 """The training-curve helper on a real run's metrics.csv."""
 
 from ism_lab.config import load_experiment
-from ism_lab.plots import plot_training_curve
+from ism_lab.report.training_curve import plot_training_curve
 from ism_lab.rl.ppo import train
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 
 
 def test_plot_training_curve(tmp_path):

@@ -18,7 +18,7 @@ from ism_lab.cli import main
 from ism_lab.config import ExperimentConfig, load_experiment
 from ism_lab.errors import UserError
 from ism_lab.rl.ppo import decayed, train
-from ism_lab.runs import METRIC_COLUMNS, RunDir, check_run_name
+from ism_lab.rl.runs import METRIC_COLUMNS, RunDir, check_run_name
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = {"world.n_robots": 2, "mode": "local", "world.episode_length": 100, "ppo.n_envs": 4,

@@ -42,7 +42,7 @@ def network_bench(threads: int, seconds: float) -> list[dict]:
 
     from ism_lab.config import ISMConfig, WorldConfig
     from ism_lab.env import observation_layout
-    from ism_lab.rl.config import PPOConfig
+    from ism_lab.ppo_config import PPOConfig
     from ism_lab.rl.networks import ActorCritic, MultiCategorical
     from ism_lab.rl.normalise import RunningMeanStd
     from ism_lab.rl.ppo import ppo_update
@@ -95,7 +95,7 @@ def run_train_bench(args) -> int:
     from ism_lab.errors import UserError
     from ism_lab.experiment_flags import experiment_overrides
     from ism_lab.rl.ppo import train
-    from ism_lab.runs import RunDir
+    from ism_lab.rl.runs import RunDir
 
     if args.seconds <= 0:
         raise UserError("--seconds must be positive")

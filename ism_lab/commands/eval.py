@@ -36,7 +36,7 @@ def register(sub) -> None:
 
 def run_eval(args) -> int:
     from ism_lab.errors import UserError
-    from ism_lab.evaluate import evaluate_run, format_table
+    from ism_lab.rl.evaluate import evaluate_run, format_table
 
     if args.steps < 1 or args.envs < 1 or any(n < 1 for n in args.robots):
         raise UserError("--steps, --envs and --robots must be at least 1")

@@ -16,9 +16,9 @@ def register(sub) -> None:
 def run_export(args) -> int:
     from pathlib import Path
 
-    from ism_lab.evaluate import load_run
+    from ism_lab.rl.evaluate import load_run
     from ism_lab.rl.export import export_onnx
-    from ism_lab.runs import RunDir
+    from ism_lab.rl.runs import RunDir
 
     cfg, net, record = load_run(args.run)
     out = Path(args.out) if args.out else RunDir.from_cli(args.run).onnx_path

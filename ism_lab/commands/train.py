@@ -96,7 +96,7 @@ def resume_config(run, args):
 
 def run_train(args) -> int:
     from ism_lab.rl.ppo import resolve_device, train
-    from ism_lab.runs import RunDir
+    from ism_lab.rl.runs import RunDir
 
     if args.resume:
         if not args.run_dir:

@@ -27,7 +27,7 @@ from ism_lab.dashboard.history import FIELDS, History  # noqa: E402
 from ism_lab.dashboard.network import describe_comm  # noqa: E402
 from ism_lab.dashboard.plots import MODE_COLORS  # noqa: E402
 from ism_lab.dashboard.settings import MODE_LABELS  # noqa: E402
-from ism_lab.runs import atomic_write_bytes  # noqa: E402
+from ism_lab.files import atomic_write_bytes  # noqa: E402
 
 FILES = ("summary.json", "summary.md", "metrics.csv", "curves.png")
 

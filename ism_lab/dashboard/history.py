@@ -44,7 +44,7 @@ class ModeHistory:
         return a[:, 0], a[:, 1]
 
 
-# metrics.csv column (ism_lab.runs.METRIC_COLUMNS) -> history field
+# metrics.csv column (ism_lab.rl.runs.METRIC_COLUMNS) -> history field
 FROM_METRICS = {"steps": "step", "wall_time": "elapsed", "steps_per_s": "steps_per_s", "episodes": "episodes",
                 "avg_reward": "avg_reward", "packages": "packages", "trash_cleaned": "trash",
                 "policy_loss": "policy_loss", "value_loss": "value_loss", "entropy": "entropy"}

@@ -25,7 +25,7 @@ from ism_lab.dashboard.memory import release_memory
 from ism_lab.rl import ppo
 from ism_lab.rl.networks import ActorCritic
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
-from ism_lab.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
+from ism_lab.rl.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
 
 
 def new_run_name(root: Path, mode: str, layout: str) -> str:

@@ -1,8 +1,8 @@
 """`BatchEnv`: E worlds x N robots, arrays in and arrays out, auto-reset, seeded.
 
-The observation of a robot is its local grid and own state (sensing.py) and, in the
-`global` and `shared` modes, the ISM the hub sends to every robot (ism.py). In `shared`
-mode over an imperfect network (`comm`), the matrix comes through `hub.py`, and each
+The observation of a robot is its local grid and own state (`ism/sensing.py`) and, in the
+`global` and `shared` modes, the ISM the hub sends to every robot (`ism/matrix.py`). In `shared`
+mode over an imperfect network (`comm`), the matrix comes through `ism/hub.py`, and each
 robot acts on the last one it received.
 """
 
@@ -12,10 +12,10 @@ import numpy as np
 
 from ism_lab.config import MODES, CommConfig, ISMConfig, WorldConfig
 from ism_lab.errors import UserError
-from ism_lab.hub import Hub
+from ism_lab.ism.hub import Hub
 from ism_lab.ism import count_layers, shared_item_masks
 from ism_lab.layouts import Layout, load_layout
-from ism_lab.sensing import CHANNELS, LocalGridSensor
+from ism_lab.ism.sensing import CHANNELS, LocalGridSensor
 from ism_lab.world import BatchWorld
 
 ACTION_NVEC = np.array([3, 3, 3, 2], dtype=np.int64)

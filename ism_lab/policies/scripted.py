@@ -13,7 +13,7 @@ import numpy as np
 
 from ism_lab.env.batch import ACTION_NVEC
 from ism_lab.errors import UserError
-from ism_lab.sensing import CHANNELS
+from ism_lab.ism.sensing import CHANNELS
 
 # action branch values (see world/batch_world.py)
 NONE, FORWARD, RIGHT, LEFT = 0, 1, 1, 2

@@ -9,4 +9,6 @@ Fig. 4, and CSV / JSON of every number with the run folder it came from.
     conditions.py  the evaluation conditions: tables, layout transfer, score against drop rate
     markdown.py  REPORT.md as text
     write.py     write_report(out): all of it into the output folder
+    compare.py   two sweeps' policies under the same conditions (ism-lab compare)
+    training_curve.py  one run's training curve (SPEC 7, the paper's Fig. 3)
 """

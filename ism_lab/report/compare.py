@@ -28,7 +28,8 @@ from pathlib import Path
 from ism_lab.report import conditions
 from ism_lab.report.data import METHOD_NAMES, SweepData, load
 from ism_lab.report.stats import bootstrap_ci, difference_ci
-from ism_lab.runs import RunDir, atomic_write_text
+from ism_lab.files import atomic_write_text
+from ism_lab.rl.runs import RunDir
 
 SCORE = conditions.SCORE
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import yaml
 
 from ism_lab.config import STATIC_CONFIGS
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.driver import TASK_FILE
 from ism_lab.sweep.plan import baseline_name, trial_name
 from ism_lab.sweep.trial import EVAL_FILE, read_json

@@ -20,23 +20,13 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 
 from ism_lab.report import conditions
 from ism_lab.report.data import load, paper_numbers
 from ism_lab.report.markdown import render
 from ism_lab.report.tables import claims, coverage_table, table1, table2
-from ism_lab.runs import atomic_write_text
-
-
-def _clean(value):
-    """A CSV / JSON value: NaN and Inf are missing (empty cell, null), numpy scalars plain."""
-    if hasattr(value, "item"):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from ism_lab.files import atomic_write_text, json_ready, json_value
 
 
 def csv_text(rows: list[dict]) -> str:
@@ -46,16 +36,8 @@ def csv_text(rows: list[dict]) -> str:
         w = csv.DictWriter(buf, fieldnames=cols)
         w.writeheader()
         for r in rows:
-            w.writerow({k: "" if _clean(r.get(k)) is None else _clean(r.get(k)) for k in cols})
+            w.writerow({k: "" if json_value(r.get(k)) is None else json_value(r.get(k)) for k in cols})
     return buf.getvalue()
-
-
-def _json_clean(obj):
-    if isinstance(obj, dict):
-        return {str(k): _json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_clean(v) for v in obj]
-    return _clean(obj)
 
 
 def write_report(out: Path) -> Path:
@@ -81,7 +63,7 @@ def write_report(out: Path) -> Path:
     fig = conditions.fig_network(data, cond, out / "figures" / "network.png")
     results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
                "claims": cl, "coverage": cov, "conditions": cond, "missing": data.missing, "paper": paper}
-    atomic_write_text(out / "results.json", json.dumps(_json_clean(results), indent=1) + "\n")
+    atomic_write_text(out / "results.json", json.dumps(json_ready(results), indent=1) + "\n")
     path = out / "REPORT.md"
     cond_md = conditions.markdown(data, cond, fig.relative_to(out).as_posix() if fig else None)
     atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov))

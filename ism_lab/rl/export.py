@@ -33,7 +33,7 @@ class OnnxPolicy(nn.Module):
 def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> Path:
     import onnx
 
-    from ism_lab.runs import atomic_write_bytes
+    from ism_lab.files import atomic_write_bytes
 
     module = OnnxPolicy(net).eval()
     example = torch.zeros(1, net.obs_dim)

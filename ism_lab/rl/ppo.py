@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from ism_lab.errors import UserError
-from ism_lab.rl.config import PPOConfig
+from ism_lab.ppo_config import PPOConfig
 from ism_lab.rl.ctrl_c import CtrlC
 from ism_lab.rl.networks import ActorCritic, MultiCategorical, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
@@ -236,7 +236,7 @@ def policy_record(state: dict, meta: dict) -> dict:
 def train(cfg, run, *, resume: bool = False, device: str | None = None, progress: bool = True,
           stop_at: int | None = None, time_limit: float | None = None,
           config_to_write: dict | None = None) -> dict:
-    """Train (or resume) the run in `run` (a `ism_lab.runs.RunDir` whose config.yaml is
+    """Train (or resume) the run in `run` (a `ism_lab.rl.runs.RunDir` whose config.yaml is
     already written). `cfg` is the ExperimentConfig.
 
     stop_at / time_limit: end early, at the first update boundary past that many agent

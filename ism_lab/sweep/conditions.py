@@ -87,10 +87,10 @@ def condition_config(cfg, settings: dict):
 
 def run_conditions(cfg, net, spec: dict, deterministic: bool):
     """Yield one result row per condition for a trained network (see module docstring):
-    the row of `ism_lab.evaluate.rollout_totals` with the condition's name and settings."""
+    the row of `ism_lab.rl.evaluate.rollout_totals` with the condition's name and settings."""
     import torch
 
-    from ism_lab.evaluate import TrainedPolicy, rollout_totals
+    from ism_lab.rl.evaluate import TrainedPolicy, rollout_totals
     from ism_lab.layouts import load_layout
 
     for cond in expand(spec["conditions"]):

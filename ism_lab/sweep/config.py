@@ -26,7 +26,7 @@ PAPER_CONFIG = STATIC_CONFIGS / "experiments" / "paper.yaml"
 
 class EvalSection(Strict):
     robots: list[int] = Field([3, 4, 5], min_length=1, description="team sizes a policy trained with 4 runs with")
-    steps: int = Field(50_000, ge=1, description="team decision steps per team size (ism_lab.evaluate's unit)")
+    steps: int = Field(50_000, ge=1, description="team decision steps per team size (ism_lab.rl.evaluate's unit)")
     n_envs: int = Field(50, ge=1, description="parallel worlds the steps are spread over")
     sampled: bool = Field(True, description="also evaluate with sampled actions (ML-Agents' default inference)")
     baselines: list[Literal["random", "greedy"]] = ["random", "greedy"]

@@ -2,7 +2,7 @@
 tasks send back into the output folder on this machine:
 
     OUT/sweep.json                     what was asked for, and every invocation (when, where)
-    OUT/runs/<layout>_<mode>_seed<s>/  a run folder (ism_lab.runs) + eval.json + task.json
+    OUT/runs/<layout>_<mode>_seed<s>/  a run folder (ism_lab.rl.runs) + eval.json + task.json
     OUT/baselines/<layout>_seed<s>/    eval.json of the random and greedy policies
 
 The output folder is the only state: a rerun plans from it (`ism_lab.sweep.plan`).
@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ism_lab.errors import UserError
-from ism_lab.runs import RunDir, atomic_write_text
+from ism_lab.files import atomic_write_text
+from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.config import Sweep, threads_per_task
 from ism_lab.sweep.plan import Task, payload, plan, reuse_trials, tasks_of
 from ism_lab.sweep.progress import Progress

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ism_lab.config import ExperimentConfig, validate_section
 from ism_lab.errors import UserError
-from ism_lab.runs import RunDir
+from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.conditions import for_mode
 from ism_lab.sweep.config import Sweep, layout_stem
 from ism_lab.sweep.trial import EVAL_FILE, pack_folder, read_json

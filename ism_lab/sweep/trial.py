@@ -25,7 +25,8 @@ from pathlib import Path, PurePosixPath
 from typing import Iterator
 
 from ism_lab.errors import UserError
-from ism_lab.runs import RunDir, atomic_write_bytes, atomic_write_text
+from ism_lab.files import atomic_write_bytes, atomic_write_text
+from ism_lab.rl.runs import RunDir
 
 EVAL_FILE = "eval.json"
 PROGRESS_EVERY_S = 5.0   # a running trial reports its step count at most this often
@@ -148,7 +149,7 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     from ism_lab.sweep.conditions import expand, run_conditions
     from ism_lab.config import ExperimentConfig, validate_section
-    from ism_lab.evaluate import evaluate_policies, load_run
+    from ism_lab.rl.evaluate import evaluate_policies, load_run
 
     spec = task["eval"]
     if task["kind"] == "trial":

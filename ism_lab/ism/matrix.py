@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ism_lab.sensing import observed_by
+from ism_lab.ism.sensing import observed_by
 
 LAYER_NAMES = ("robots", "packages", "trash")
 

@@ -53,7 +53,7 @@ def load_run(run_name: str, root=None):
     line gave (`RunDir.from_cli`)."""
     from ism_lab.config import ExperimentConfig, validate_section
     from ism_lab.rl.networks import ActorCritic
-    from ism_lab.runs import RunDir
+    from ism_lab.rl.runs import RunDir
 
     run = RunDir(run_name, root) if root is not None else RunDir.from_cli(run_name)
     if not run.path.is_dir():
@@ -162,6 +162,6 @@ def format_table(rows: list[dict]) -> str:
 def write_json_lines(rows, path: Path) -> None:
     import json
 
-    from ism_lab.runs import atomic_write_text
+    from ism_lab.files import atomic_write_text
 
     atomic_write_text(Path(path), "".join(json.dumps(r) + "\n" for r in rows))

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ism_lab.config import CommConfig, ISMConfig
-from ism_lab.ism import count_layers, ism_cell
+from ism_lab.ism.matrix import count_layers, ism_cell
 
 
 class Hub:

@@ -20,17 +20,15 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 import re
-import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
 import yaml
 
 from ism_lab.errors import UserError
+from ism_lab.files import atomic_torch_save, atomic_write_text, json_value, read_yaml
 
 RUNS_ROOT = Path("runs")
 CHECKPOINT_FORMAT = "ism-lab-ppo-checkpoint/1"
@@ -75,60 +73,6 @@ def check_run_name(name: str) -> str:
     return raw
 
 
-# ----------------------------------------------------------------------------- atomic files
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _file_mode() -> int:
-    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, _file_mode())
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    _fsync_dir(path.parent)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
-
-
-def atomic_torch_save(path: Path, obj: Any) -> None:
-    import torch
-
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    atomic_write_bytes(path, buf.getvalue())
-
-
 def load_torch_file(path: Path, what: str) -> dict:
     """torch.load with weights_only=True; any failure becomes one clear UserError."""
     import torch
@@ -151,15 +95,6 @@ def _complete(row: dict) -> bool:
     """A CSV row with every column: a line torn by a crash mid-write has fewer (or a
     partial last value, which the caller's float() refuses)."""
     return None not in row and all(v is not None for v in row.values()) and bool(row.get("steps"))
-
-
-def _clean(value: Any) -> Any:
-    """JSON/CSV value: NaN and Inf become None (empty cell), numpy scalars plain floats."""
-    if hasattr(value, "item"):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 # ----------------------------------------------------------------------------- the run folder
@@ -223,18 +158,12 @@ class RunDir:
     def read_config(self) -> dict:
         if not self.config_path.is_file():
             raise UserError(f"no run at {self.path} (missing {self.config_path.name})")
-        try:
-            data = yaml.safe_load(self.config_path.read_text())
-        except yaml.YAMLError as exc:
-            raise UserError(f"{self.config_path} is corrupt: {str(exc).splitlines()[0]}") from None
-        if not isinstance(data, dict):
-            raise UserError(f"{self.config_path} is corrupt: not a mapping")
-        return data
+        return read_yaml(self.config_path)
 
     # metrics
     def append_metrics(self, row: dict) -> None:
         """One summary window: a CSV row, a JSON line and TensorBoard scalars."""
-        clean = {k: _clean(row.get(k)) for k in METRIC_COLUMNS}
+        clean = {k: json_value(row.get(k)) for k in METRIC_COLUMNS}
         new_file = not self.metrics_csv.is_file()
         with open(self.metrics_csv, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=METRIC_COLUMNS)
@@ -355,7 +284,7 @@ class RunDir:
         raise UserError(f"run {self.path} has no policy.pt and no checkpoint yet")
 
     def write_summary(self, summary: dict) -> None:
-        atomic_write_text(self.summary_path, json.dumps({k: _clean(v) for k, v in summary.items()}, indent=2) + "\n")
+        atomic_write_text(self.summary_path, json.dumps({k: json_value(v) for k, v in summary.items()}, indent=2) + "\n")
 
     def read_summary(self) -> dict:
         if not self.summary_path.is_file():

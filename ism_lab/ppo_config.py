@@ -1,6 +1,6 @@
 """`PPOConfig`: every PPO hyperparameter, with the ML-Agents FoodCollector trainer's
-values as defaults (SPEC section 7). Pure data: no torch import here, because
-`ism_lab.config` imports this module to validate the `ppo:` section of an experiment.
+values as defaults (SPEC section 7). The data layer, like `ism_lab.config`, which
+imports it to validate the `ppo:` section of an experiment: pure data, no torch.
 """
 
 from __future__ import annotations

@@ -86,9 +86,9 @@ def test_the_dashboard_trains_and_shows_a_cnn_policy(tmp_path):
     cfg = load_experiment(None, overrides={**TINY, "ppo.max_steps": 10_000})
     session = TrainingSession(cfg, tmp_path / "runs")
     session.update()
-    assert session.net.spec()["encoder"] == "cnn" and session.counters.steps > 0
+    assert session.trainer.net.spec()["encoder"] == "cnn" and session.counters.steps > 0
     live = LiveWorld(cfg, layout="open", mode="shared", n_robots=3, seed=0)
-    live.load_weights("shared", session.net.spec(), session.net.state_dict(), session.counters.steps)
+    live.load_weights("shared", session.trainer.net.spec(), session.trainer.net.state_dict(), session.counters.steps)
     live.step(3)
     assert live.decisions == 3 and live.nets["shared"].encoder_name == "cnn"
     session.close("stopped")

@@ -116,7 +116,7 @@ def test_live_changes_free_the_old_worlds_at_once(tmp_path):
     session = TrainingSession(load_experiment(write_tiny_experiment(tmp_path)), tmp_path / "runs")
     session.update()
     for change in ({"team_size": 3}, {"layout": "office"}, {"team_size": 6, "layout": "simple_walls"}):
-        old = [weakref.ref(x) for x in (session.env, session.buf, session.env.world.physics.bodies[0][0])]
+        old = [weakref.ref(x) for x in (session.env, session.trainer.buf, session.env.world.physics.bodies[0][0])]
         session.configure(**change)
         assert [r() for r in old] == [None, None, None], change
         session.update()

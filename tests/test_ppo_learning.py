@@ -11,9 +11,10 @@ from ism_lab.config import load_experiment
 from ism_lab.env import BatchEnv
 from ism_lab.rl.evaluate import rollout_totals
 from ism_lab.policies import RandomPolicy
-from ism_lab.rl import ppo as ppo_mod
+from ism_lab.rl import trainer as trainer_mod
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
-from ism_lab.rl.ppo import compute_gae, decayed, train
+from ism_lab.rl.ppo import train
+from ism_lab.rl.update import compute_gae, decayed, ppo_update
 from ism_lab.rl.rollout import Rollout
 from ism_lab.rl.runs import RunDir
 
@@ -171,7 +172,7 @@ def test_nan_observation_skips_the_update_and_never_reaches_a_checkpoint(tmp_pat
         return PoisonedEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
                            n_robots=cfg.world.n_robots, seed=seed)
 
-    monkeypatch.setattr(ppo_mod, "make_env", make_poisoned)
+    monkeypatch.setattr(trainer_mod, "make_env", make_poisoned)
     cfg, run = make_run(tmp_path, "nan", {**TINY, "ppo.max_steps": 1536})
     result = train(cfg, run, progress=False)
     assert result["status"] == "completed"
@@ -194,11 +195,11 @@ def test_nan_loss_leaves_the_network_as_it_was():
     norm = RunningMeanStd()
     collector = Collector(env, net, norm, 0.99, "cpu")
     buf = collector.collect(Rollout.allocate(16, 4, env.obs_dim, 4, "cpu"))
-    before = ppo_mod.snapshot(net, opt, norm, ppo_mod.Counters())
+    before = trainer_mod.snapshot(net, opt, norm, trainer_mod.Counters())
     buf.rewards[3, 1] = float("inf")
-    assert ppo_mod.ppo_update(net, opt, collector.dist, norm, buf, cfg.ppo, 0.2, 0.0) is None
-    ppo_mod.restore(before, net, opt, norm, with_rng=False)
+    assert ppo_update(net, opt, collector.dist, norm, buf, cfg.ppo, 0.2, 0.0) is None
+    trainer_mod.restore(before, net, opt, norm, with_rng=False)
     for k, v in net.state_dict().items():
         assert torch.equal(v, before["model"][k])
     buf.rewards[3, 1] = 0.0
-    assert ppo_mod.ppo_update(net, opt, collector.dist, norm, buf, cfg.ppo, 0.2, 0.0) is not None
+    assert ppo_update(net, opt, collector.dist, norm, buf, cfg.ppo, 0.2, 0.0) is not None

@@ -17,7 +17,8 @@ import yaml
 from ism_lab.cli import main
 from ism_lab.config import ExperimentConfig, load_experiment
 from ism_lab.errors import UserError
-from ism_lab.rl.ppo import decayed, train
+from ism_lab.rl.ppo import train
+from ism_lab.rl.update import decayed
 from ism_lab.rl.runs import METRIC_COLUMNS, RunDir, check_run_name
 
 REPO = Path(__file__).resolve().parent.parent

@@ -45,7 +45,7 @@ def network_bench(threads: int, seconds: float) -> list[dict]:
     from ism_lab.ppo_config import PPOConfig
     from ism_lab.rl.networks import ActorCritic, MultiCategorical
     from ism_lab.rl.normalise import RunningMeanStd
-    from ism_lab.rl.ppo import ppo_update
+    from ism_lab.rl.update import ppo_update
     from ism_lab.rl.rollout import Rollout
 
     torch.set_num_threads(threads)

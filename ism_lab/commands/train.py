@@ -95,7 +95,8 @@ def resume_config(run, args):
 
 
 def run_train(args) -> int:
-    from ism_lab.rl.ppo import resolve_device, train
+    from ism_lab.rl.ppo import train
+    from ism_lab.rl.trainer import resolve_device
     from ism_lab.rl.runs import RunDir
 
     if args.resume:

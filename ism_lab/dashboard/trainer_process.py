@@ -77,14 +77,14 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
     from ism_lab.config import ExperimentConfig
     from ism_lab.dashboard.training_session import TrainingSession
     from ism_lab.errors import UserError
-    from ism_lab.rl import ppo
+    from ism_lab.rl.trainer import set_threads
 
     def send(kind: str, **payload) -> None:
         messages.put((kind, payload))
 
     try:
         cfg = ExperimentConfig.model_validate(spec["experiment"])
-        ppo.set_threads(spec.get("threads") or cfg.ppo.torch_threads)
+        set_threads(spec.get("threads") or cfg.ppo.torch_threads)
         session = TrainingSession(cfg, Path(spec["runs_root"]))
     except Exception as exc:  # noqa: BLE001 - reported to the GUI, the process ends
         send("error", text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())

@@ -1,0 +1,400 @@
+"""One training run, driven one update at a time: the one trainer of `ism-lab train` (through
+`ppo.train`, the loop with the progress bar and Ctrl+C), of every sweep trial, and of the
+dashboard, which changes the team, layout, network and occlusion between updates.
+
+    trainer = Trainer(cfg, run)                        a new run in `run` (config.yaml written)
+    trainer = Trainer(cfg, run, checkpoint=(state, p)) go on from a checkpoint (`--resume`, Load)
+    row = trainer.update()          collect and learn once; the metrics row when a window closed
+    trainer.reconfigure(team_size=6, layout="office", comm={...}, occlusion=True)
+    trainer.save_checkpoint(); trainer.rewind(); summary = trainer.close("stopped")
+
+It owns what a run holds: the worlds, network, optimiser, value normalisation, collector
+and buffer, the annealing, the counters, the NaN guard, the metrics windows, the summary,
+the checkpoints and the final policy. It knows nothing of progress bars, signals or viser.
+
+Steps are agent steps: robot decisions summed over robots and worlds (ML-Agents). A NaN/Inf
+in an observation, reward, loss or gradient skips the whole update (the network and
+optimiser are put back as they were before it), is logged, and so never reaches a
+checkpoint.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ism_lab.errors import UserError
+from ism_lab.rl.networks import ActorCritic, same_network
+from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
+from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
+from ism_lab.rl.runs import RunDir
+from ism_lab.rl.update import UpdateStats, decayed, ppo_update
+
+LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
+
+
+# ----------------------------------------------------------------------------- process settings
+
+def resolve_device(name: str | None) -> torch.device:
+    name = name or "auto"
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise UserError("--device cuda: no CUDA device is available to torch here (use --device cpu or auto)")
+    if name not in ("cpu", "cuda"):
+        raise UserError(f"unknown device {name!r}: use auto, cpu or cuda")
+    return torch.device(name)
+
+
+def set_threads(n: int | None) -> None:
+    """Use every core this process may run on unless the config says otherwise."""
+    if n is None:
+        try:
+            n = len(os.sched_getaffinity(0))
+        except AttributeError:
+            n = os.cpu_count() or 1
+    torch.set_num_threads(max(1, int(n)))
+
+
+def env_seed(seed: int, steps: int) -> int:
+    """World seed for a run (steps = 0) or for a resume at `steps`: fresh, but reproducible."""
+    return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0])
+
+
+def make_env(cfg, n_envs: int, seed: int):
+    from ism_lab.env import BatchEnv
+
+    return BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
+                    n_robots=cfg.world.n_robots, seed=seed, comm=cfg.comm)
+
+
+# ----------------------------------------------------------------------------- what a checkpoint holds
+
+@dataclass
+class Counters:
+    steps: int = 0            # agent steps so far
+    updates: int = 0
+    skipped_updates: int = 0
+    wall_time: float = 0.0    # seconds of training, summed over resumes
+    next_summary: int = 0
+    next_checkpoint: int = 0
+
+
+def snapshot(net, optimizer, value_norm, counters: Counters) -> dict:
+    """Everything a checkpoint holds, as deep copies of plain tensors and numbers (so
+    `torch.load(weights_only=True)` can read it back and it stays valid while training
+    goes on)."""
+    np_state = np.random.get_state()
+    return {
+        "spec": net.spec(),
+        "model": copy.deepcopy(net.state_dict()),
+        "optimizer": copy.deepcopy(optimizer.state_dict()),
+        "value_norm": value_norm.state_dict(),
+        "counters": dict(vars(counters)),
+        "steps": counters.steps,
+        "rng": {
+            "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            # numpy's legacy global state, as tensors (ndarrays are refused by weights_only)
+            "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *map(float, np_state[2:])],
+        },
+    }
+
+
+def restore(state: dict, net, optimizer, value_norm, with_rng: bool) -> None:
+    net.load_state_dict(state["model"])
+    optimizer.load_state_dict(state["optimizer"])
+    value_norm.load_state_dict(state["value_norm"])
+    if with_rng:
+        rng = state["rng"]
+        torch.set_rng_state(rng["torch"])
+        if rng.get("cuda") and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(rng["cuda"])
+        name, keys, pos, has_gauss, cached = rng["numpy"]
+        np.random.set_state((name, keys.numpy().astype(np.uint32), int(pos), int(has_gauss), float(cached)))
+
+
+def policy_record(state: dict, meta: dict) -> dict:
+    """What policy.pt holds: enough to rebuild and run the network, nothing to resume."""
+    return {"spec": state["spec"], "model": state["model"], "value_norm": state["value_norm"],
+            "steps": state["steps"], **meta}
+
+
+# ----------------------------------------------------------------------------- the trainer
+
+class Trainer:
+    def __init__(self, cfg, run: RunDir, *, device: str | None = None,
+                 checkpoint: tuple[dict, Path] | None = None, config_to_write: dict | None = None,
+                 source: str = "ism-lab train") -> None:
+        """Build the run in `run` (a RunDir whose config.yaml is already written) from the
+        ExperimentConfig `cfg`, or continue it from `checkpoint` = (state, path): then every
+        check is made before anything is written, and `config_to_write` (a resume that
+        extends the steps, a dashboard that goes on with its own settings) goes to
+        config.yaml only once they have passed. `source` is the summary's "source"."""
+        self.cfg, self.pc, self.run, self.source = cfg, cfg.ppo, run, source
+        self.dev = resolve_device(device or self.pc.device)
+
+        # seeding: torch drives actions and minibatch order, numpy is seeded for any helper
+        # that uses the global generator, the worlds get their own seed
+        torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed % 2**32)
+        state, ckpt_path = checkpoint if checkpoint is not None else (None, None)
+
+        self.n_envs = self.pc.envs_for(cfg.world.n_robots)
+        self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, state["steps"] if state else 0))
+        self.net = ActorCritic.for_env(self.pc, self.env.obs_layout, self.env.action_nvec).to(self.dev)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.pc.learning_rate, eps=self.pc.adam_eps)
+        self.value_norm = RunningMeanStd() if self.pc.normalize_value else IdentityNorm()
+        self.counters = Counters(next_summary=self.pc.summary_freq, next_checkpoint=self.pc.checkpoint_interval)
+        if state is not None:
+            self._restore_checkpoint(state, ckpt_path)
+        if config_to_write is not None:
+            run.write_config(config_to_write)
+        if state is not None:
+            run.truncate_metrics(self.counters.steps)
+            run.log(f"resumed from {ckpt_path.name} at {self.counters.steps} steps")
+
+        self._build_collector()
+        self.window = EpisodeLog()                   # robot-episodes since the last metrics row
+        self.window_updates: list[UpdateStats] = []
+        self.lr = self.clip = self.beta = float("nan")  # this update's annealed values
+        self.timing = {"collect_s": 0.0, "update_s": 0.0}
+        self.skipped: str | None = None              # why the last update was skipped, if it was
+        self.checkpointed: Path | None = None        # the checkpoint the last update saved, if any
+        self.final_avg = self.best_avg = float("nan")
+        self.episodes_total = 0
+        for row in run.read_metrics():
+            r = row.get("avg_reward", float("nan"))
+            if math.isfinite(r):
+                self.final_avg, self.best_avg = r, r if not math.isfinite(self.best_avg) else max(self.best_avg, r)
+            if math.isfinite(row.get("episodes", float("nan"))):
+                self.episodes_total += int(row["episodes"])
+        run.open_tensorboard(purge_step=self.counters.steps + 1 if state is not None else None)
+        self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)  # last whole update
+        self.completed = self.counters.steps >= self.pc.max_steps
+        self.closed = False
+        self.start_clock()
+        self.write_summary("running")
+
+    def _restore_checkpoint(self, state: dict, path: Path) -> None:
+        spec, obs_dim = state.get("spec", {}), int(self.env.obs_dim)
+        if spec.get("obs_dim") != obs_dim:
+            raise UserError(f"checkpoint {path} was trained on observations of size {spec.get('obs_dim')}, "
+                            f"but mode {self.cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
+                            "own mode and ISM settings")
+        if not same_network(spec, self.net.spec()):
+            raise UserError(f"checkpoint {path} holds a network {spec} that does not match the "
+                            f"config's {self.net.spec()}")
+        try:
+            restore(state, self.net, self.optimizer, self.value_norm, with_rng=True)
+            self.counters = Counters(**state["counters"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+            raise UserError(f"checkpoint {path} is corrupt ({type(exc).__name__}: {exc})") from None
+
+    def _build_collector(self) -> None:
+        """Collector and buffer for the current worlds: about `buffer_size` agent steps per
+        update whatever the team."""
+        n_agents = self.n_envs * self.cfg.world.n_robots
+        self.batch_steps = n_agents * self.pc.time_horizon
+        self.collector = Collector(self.env, self.net, self.value_norm, self.pc.gamma, self.dev)
+        self.buf = Rollout.allocate(self.pc.time_horizon, n_agents, int(self.env.obs_dim),
+                                    len(self.env.action_nvec), self.dev)
+
+    @property
+    def meta(self) -> dict:
+        """What the policy and every checkpoint say about the problem they were trained on."""
+        return {"mode": self.cfg.mode, "layout": self.cfg.layout, "n_robots": self.cfg.world.n_robots,
+                "obs_dim": int(self.env.obs_dim), "seed": self.cfg.seed, "config_name": self.cfg.name}
+
+    def start_clock(self) -> None:
+        """From now on is training time (wall_time, steps/s); a pause before it is not."""
+        self.t_last = time.perf_counter()
+        self.window_start = (self.counters.steps, self.t_last)
+
+    # -- one update ----------------------------------------------------------------------------
+    def update(self, after_collect=None) -> dict | None:
+        """Collect one batch with the current policy and learn from it. Returns the metrics
+        row when a summary window closed, else None. `after_collect()` runs between the
+        two (where `ism-lab train` raises a pending Ctrl+C)."""
+        pc, c = self.pc, self.counters
+
+        # 1. anneal: ML-Agents decays from the step count at the start of the update
+        self.lr = decayed(pc.learning_rate_schedule, pc.learning_rate, pc.learning_rate_min, c.steps, pc.max_steps)
+        self.clip = decayed(pc.epsilon_schedule, pc.epsilon, pc.epsilon_min, c.steps, pc.max_steps)
+        self.beta = decayed(pc.beta_schedule, pc.beta, pc.beta_min, c.steps, pc.max_steps)
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.lr
+
+        # 2. collect n_envs * n_robots * horizon agent steps with the current policy
+        self.collector.log = EpisodeLog()
+        t0 = time.perf_counter()
+        self.collector.collect(self.buf)
+        t1 = time.perf_counter()
+        if after_collect is not None:
+            after_collect()
+
+        # 3-4. GAE and the clipped-objective epochs (skipped on NaN/Inf)
+        stats = None
+        if self.buf.finite:
+            stats = ppo_update(self.net, self.optimizer, self.collector.dist, self.value_norm, self.buf, pc,
+                               self.clip, self.beta)
+        self.skipped = None
+        if stats is None:
+            restore(self.boundary, self.net, self.optimizer, self.value_norm, with_rng=False)
+            c.skipped_updates += 1
+            why = "observation or reward" if not self.buf.finite else "loss or gradient"
+            self.skipped = f"skipped update at {c.steps} steps: NaN/Inf in {why}"
+            self.run.log(self.skipped)
+        else:
+            self.window_updates.append(stats)
+            c.updates += 1
+
+        now = time.perf_counter()
+        self.timing["collect_s"] += t1 - t0
+        self.timing["update_s"] += now - t1
+        c.wall_time += now - self.t_last
+        self.t_last = now
+        c.steps += self.batch_steps
+        self.window.merge(self.collector.log)  # only now: an interrupted rollout never reaches the metrics
+        self.episodes_total += sum(len(v) for v in self.collector.log.episodes["reward"])
+
+        # 5. bookkeeping at update boundaries
+        row = None
+        if c.steps >= c.next_summary:
+            row = self._close_window()
+            c.next_summary = (c.steps // pc.summary_freq + 1) * pc.summary_freq
+        due = c.steps >= c.next_checkpoint
+        if due:
+            c.next_checkpoint = (c.steps // pc.checkpoint_interval + 1) * pc.checkpoint_interval
+        self.boundary = snapshot(self.net, self.optimizer, self.value_norm, c)
+        self.checkpointed = None
+        if due:
+            self.checkpointed = self.save_checkpoint()
+            self.write_summary("running")
+        self.completed = c.steps >= pc.max_steps
+        return row
+
+    def _close_window(self) -> dict:
+        """The metrics row of the window since the last one (appended to the run's files)."""
+        c, ep, now = self.counters, self.window.take(), time.perf_counter()
+        row = {"steps": c.steps, "wall_time": round(c.wall_time, 3),
+               "avg_reward": ep["reward"], "episode_length": ep["length"],
+               "packages": ep["packages"], "trash_cleaned": ep["trash_cleaned"],
+               "robots_shot": ep["robots_shot"], "trash_touched": ep["trash_touched"],
+               "episodes": ep["episodes"], "step_reward": ep["step_reward"],
+               "learning_rate": self.lr, "beta": self.beta, "epsilon": self.clip,
+               "skipped_updates": c.skipped_updates,
+               "steps_per_s": (c.steps - self.window_start[0]) / max(now - self.window_start[1], 1e-9)}
+        for k in LOSS_COLUMNS:
+            vals = [getattr(u, k) for u in self.window_updates]
+            row[k] = float(np.mean(vals)) if vals else float("nan")
+        self.run.append_metrics(row)
+        self.window_updates.clear()
+        self.window_start = (c.steps, now)
+        if math.isfinite(row["avg_reward"]):
+            self.final_avg = row["avg_reward"]
+            self.best_avg = row["avg_reward"] if not math.isfinite(self.best_avg) else max(self.best_avg, row["avg_reward"])
+        return row
+
+    # -- live changes --------------------------------------------------------------------------
+    def reconfigure(self, team_size: int | None = None, layout: str | None = None, comm: dict | None = None,
+                    occlusion: bool | None = None) -> bool:
+        """Live changes between updates, all checked before any is made (a refusal changes
+        nothing). A new team or layout rebuilds the worlds (the network and optimiser go
+        on); a new network or occlusion alone retargets the running worlds, so their
+        episodes go on. Returns whether the worlds were rebuilt."""
+        from ism_lab.config import CommConfig, validate_section
+        from ism_lab.layouts import load_layout
+
+        update, world = {}, self.cfg.world
+        if layout is not None and layout != self.cfg.layout:
+            load_layout(layout, floor=world.floor)  # refuse a bad layout before changing anything
+            update["layout"] = layout
+        if team_size is not None and int(team_size) != world.n_robots:
+            world = world.model_copy(update={"n_robots": int(team_size)})
+        if occlusion is not None and bool(occlusion) != world.sensing.occlusion:
+            world = world.model_copy(update={"sensing": world.sensing.model_copy(update={"occlusion": bool(occlusion)})})
+        if world is not self.cfg.world:
+            update["world"] = world
+        if comm is not None:
+            new_comm = validate_section(CommConfig, comm, "comm")
+            if new_comm != self.cfg.comm:
+                update["comm"] = new_comm
+        if not update:
+            return False
+        cfg = self.cfg.model_copy(update=update)
+        cfg.comm.check_team(cfg.world.n_robots)
+        rebuild = "layout" in update or cfg.world.n_robots != self.cfg.world.n_robots
+        self.cfg = cfg
+        if rebuild:
+            self.env = self.collector = self.buf = None  # drop the old worlds before building the new
+            self.n_envs = self.pc.envs_for(cfg.world.n_robots)
+            self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, self.counters.steps))
+            self._build_collector()
+        else:
+            if cfg.world.sensing.occlusion != self.env.world_cfg.sensing.occlusion:
+                self.collector.replace_obs(self.env.set_occlusion(cfg.world.sensing.occlusion))
+            if cfg.comm != self.env.comm:
+                self.collector.replace_obs(self.env.set_comm(cfg.comm))
+        self.run.write_config(cfg.model_dump(mode="json"))  # what eval and resume rebuild from
+        return rebuild
+
+    # -- checkpoints, summary, the end ---------------------------------------------------------
+    def save_checkpoint(self) -> Path:
+        """The state at the last whole update, as `--resume` reads it."""
+        return self.run.save_checkpoint({**self.boundary, **self.meta}, keep=self.pc.keep_checkpoints)
+
+    def rewind(self) -> None:
+        """Back to the last whole update (an update may have been cut in half by a Ctrl+C),
+        random generators included: exactly the state a periodic checkpoint takes there."""
+        restore(self.boundary, self.net, self.optimizer, self.value_norm, with_rng=True)
+        self.counters = Counters(**self.boundary["counters"])
+        self.completed = self.counters.steps >= self.pc.max_steps
+
+    def write_summary(self, status: str) -> dict:
+        c = self.counters
+        ckpts = self.run.checkpoints()
+        out = {"status": status, "name": self.run.name, "steps": c.steps, "updates": c.updates,
+               "skipped_updates": c.skipped_updates, "wall_time": round(c.wall_time, 3),
+               "steps_per_s": c.steps / c.wall_time if c.wall_time > 0 else None,
+               "final_avg_reward": self.final_avg, "best_avg_reward": self.best_avg, "device": str(self.dev),
+               "n_envs": self.n_envs, "batch_steps": self.batch_steps, "torch_threads": torch.get_num_threads(),
+               "session": {k: round(v, 3) for k, v in self.timing.items()}, "source": self.source, **self.meta,
+               "comm": self.cfg.comm.model_dump(mode="json"), "occlusion": self.cfg.world.sensing.occlusion,
+               "checkpoint": ckpts[-1].name if ckpts else None}
+        self.run.write_summary(out)
+        return out
+
+    def close(self, status: str) -> dict:
+        """Keep what was learned: the partial window, a checkpoint, the policy (a completed
+        run) and the summary ("completed" once max_steps is reached, else `status`).
+        Returns the summary. The trainer is done with its run folder after this."""
+        if self.counters.steps > self.window_start[0] or self.window_updates:
+            self._close_window()
+        self.save_checkpoint()
+        if self.completed:
+            self.run.save_policy(policy_record(self.boundary, self.meta))
+        summary = self.write_summary("completed" if self.completed else status)
+        self.run.close()
+        self.closed = True
+        return summary
+
+    def fail(self, exc: BaseException) -> None:
+        """Something went wrong mid-run (a bug, out of memory): say so in the run folder;
+        the last periodic checkpoint stays the resume point."""
+        self.run.log(f"failed at {self.counters.steps} steps: {type(exc).__name__}: {exc}")
+        self.write_summary("failed")
+        self.run.close()
+        self.closed = True
+
+    def weights(self) -> dict:
+        """The current policy's weights as numpy arrays (for a viewer in another process)."""
+        return {"spec": self.net.spec(), "steps": self.counters.steps,
+                "state": {k: v.detach().cpu().numpy().copy() for k, v in self.net.state_dict().items()}}

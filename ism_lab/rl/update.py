@@ -1,0 +1,128 @@
+"""The PPO update (SPEC section 7), CleanRL-style: what one batch of decisions teaches.
+
+    decayed      the annealing of learning rate, clip range and entropy coefficient
+    compute_gae  generalised advantage estimation over the [T, A] rollout
+    ppo_update   num_epoch passes of shuffled minibatches of the clipped objective
+
+A NaN/Inf in the advantages, the loss or the gradient makes `ppo_update` return None
+before the step that would spread it; the trainer then puts the network back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ism_lab.ppo_config import PPOConfig
+from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.normalise import RunningMeanStd
+from ism_lab.rl.rollout import Rollout
+
+
+def decayed(schedule: str, initial: float, minimum: float, step: int, max_steps: int) -> float:
+    """ML-Agents' DecayedValue: linear from `initial` at step 0 to `minimum` at max_steps."""
+    if schedule == "constant":
+        return initial
+    frac = min(max(step / max_steps, 0.0), 1.0)
+    return (initial - minimum) * (1.0 - frac) + minimum
+
+
+# ----------------------------------------------------------------------------- GAE
+
+def compute_gae(buf: Rollout, gamma: float, lambd: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation over the [T, A] rollout (real return units).
+    A done at step t cuts the trace after t (its bootstrap is already in the reward)."""
+    horizon = buf.rewards.shape[0]
+    advantages = torch.zeros_like(buf.rewards)
+    last = torch.zeros_like(buf.next_value)
+    for t in reversed(range(horizon)):
+        next_values = buf.next_value if t == horizon - 1 else buf.values[t + 1]
+        nonterminal = 1.0 - buf.dones[t]
+        delta = buf.rewards[t] + gamma * next_values * nonterminal - buf.values[t]
+        last = delta + gamma * lambd * nonterminal * last
+        advantages[t] = last
+    return advantages, advantages + buf.values
+
+
+# ----------------------------------------------------------------------------- the update
+
+@dataclass
+class UpdateStats:
+    policy_loss: float
+    value_loss: float
+    entropy: float
+    approx_kl: float
+    clip_fraction: float
+
+
+def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCategorical,
+               value_norm: RunningMeanStd, buf: Rollout, cfg: PPOConfig,
+               clip: float, beta: float) -> UpdateStats | None:
+    """num_epoch passes over the rollout in shuffled minibatches of batch_size.
+    Returns None (and changes nothing the caller cannot restore) on a NaN/Inf."""
+    advantages, returns = compute_gae(buf, cfg.gamma, cfg.lambd)
+    if not (torch.isfinite(advantages).all() and torch.isfinite(returns).all()):
+        return None
+
+    # flatten time and agents: every robot-step is one sample
+    b_obs = buf.obs.reshape(-1, buf.obs.shape[-1])
+    b_actions = buf.actions.reshape(-1, buf.actions.shape[-1])
+    b_logprobs = buf.logprobs.reshape(-1)
+    b_advantages = advantages.reshape(-1)
+    b_returns = returns.reshape(-1)
+    b_values = buf.values.reshape(-1)
+
+    # value normalisation: the critic regresses returns in running-std units
+    value_norm.update(b_returns)
+    b_returns_n = value_norm.normalise(b_returns)
+    b_values_n = value_norm.normalise(b_values)
+
+    n = b_obs.shape[0]
+    sums = np.zeros(5)
+    count = 0
+    for _epoch in range(cfg.num_epoch):
+        perm = torch.randperm(n, device=b_obs.device)
+        for start in range(0, n, cfg.batch_size):
+            idx = perm[start:start + cfg.batch_size]
+            logits, new_value_n = net(b_obs[idx])
+            new_logprob, entropy = dist.log_prob_entropy(logits, b_actions[idx])
+            logratio = new_logprob - b_logprobs[idx]
+            ratio = logratio.exp()
+
+            mb_adv = b_advantages[idx]
+            if cfg.normalize_advantage:
+                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+
+            # clipped surrogate objective
+            pg_loss = torch.max(-mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
+
+            # value loss, clipped around the rollout's prediction (ML-Agents, CleanRL)
+            target = b_returns_n[idx]
+            v_loss_unclipped = (new_value_n - target) ** 2
+            if cfg.clip_value_loss:
+                old = b_values_n[idx]
+                v_clipped = old + torch.clamp(new_value_n - old, -clip, clip)
+                v_loss = torch.max(v_loss_unclipped, (v_clipped - target) ** 2).mean()
+            else:
+                v_loss = v_loss_unclipped.mean()
+
+            entropy_mean = entropy.mean()
+            loss = pg_loss + cfg.value_coef * v_loss - beta * entropy_mean
+            if not torch.isfinite(loss):
+                return None
+
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+            if not torch.isfinite(grad_norm):
+                return None
+            optimizer.step()
+
+            with torch.no_grad():
+                approx_kl = ((ratio - 1) - logratio).mean()
+                clip_frac = ((ratio - 1.0).abs() > clip).float().mean()
+            sums += [pg_loss.item(), v_loss.item(), entropy_mean.item(), approx_kl.item(), clip_frac.item()]
+            count += 1
+    return UpdateStats(*(sums / max(count, 1)))

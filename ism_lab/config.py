@@ -22,6 +22,7 @@ from ism_lab.layouts import load_layout
 from ism_lab.rl.config import PPOConfig  # pure data (no torch); lives beside the trainer
 
 MODES = ("local", "global", "shared")
+MAX_TEAM = 64  # robots a world holds at most; the world refuses a bigger team from any edit too
 Mode = Literal["local", "global", "shared"]
 
 
@@ -65,7 +66,7 @@ class SensingConfig(Strict):
 class WorldConfig(Strict):
     floor: float = Field(100.0, gt=0, le=400, description="side of the square floor (the wall raster grows with its square)")
     spawn_half: float = Field(45.0, gt=0, description="items and robots spawn in [-h, h]^2")
-    n_robots: int = Field(4, ge=1, le=64)
+    n_robots: int = Field(4, ge=1, le=MAX_TEAM)
     n_packages: int = Field(25, ge=0, le=1000)
     n_trash: int = Field(10, ge=0, le=1000)
     robot_size: float = Field(2.0, gt=0)

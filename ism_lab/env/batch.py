@@ -16,7 +16,7 @@ from ism_lab.hub import Hub
 from ism_lab.ism import count_layers, shared_item_masks
 from ism_lab.layouts import Layout, load_layout
 from ism_lab.sensing import CHANNELS, LocalGridSensor
-from ism_lab.world import BatchWorld
+from ism_lab.world import BatchWorld, editing
 
 ACTION_NVEC = np.array([3, 3, 3, 2], dtype=np.int64)
 OWN_STATE = ("vel_forward", "vel_left", "frozen", "laser", "x", "y", "sin_heading", "cos_heading")
@@ -218,22 +218,22 @@ class BatchEnv:
         return self.observe(tick=True)
 
     def add_robot(self, e: int, xy, heading: float = 0.0) -> int:
-        i = self.world.add_robot(e, xy, heading)
+        i = editing.add_robot(self.world, e, xy, heading)
         self._make_hub()
         return i
 
     def remove_robot(self, e: int, index: int) -> None:
-        self.world.remove_robot(e, index)
+        editing.remove_robot(self.world, e, index)
         self._robot_left(index)
 
     def place_robot(self, e: int, i: int, xy, heading: float = 0.0) -> None:
-        self.world.place_robot(e, i, xy, heading)
+        editing.place_robot(self.world, e, i, xy, heading)
 
     def place_item(self, e: int, kind: str, xy) -> int:
-        return self.world.place_item(e, kind, xy)
+        return editing.place_item(self.world, e, kind, xy)
 
     def remove_nearest(self, e: int, xy):
-        removed = self.world.remove_nearest(e, xy)
+        removed = editing.remove_nearest(self.world, e, xy)
         if removed is not None and removed[0] == "robot":
             self._robot_left(removed[1])
         return removed
@@ -248,4 +248,4 @@ class BatchEnv:
         self._make_hub()
 
     def respawn_items(self, e: int) -> None:
-        self.world.respawn_items(e)
+        editing.respawn_items(self.world, e)

@@ -5,6 +5,8 @@ it. Vectorised over all worlds and robots."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 NOTHING, TRASH, ROBOT, WALL = 0, 1, 2, 3
@@ -69,25 +71,65 @@ def _wall_hits(origin, direction, walls, beam_radius, wall_half, length):
     return t.min(axis=-1)
 
 
-def fire(origin: np.ndarray, direction: np.ndarray, firing: np.ndarray, robots: np.ndarray,
-         robot_radius: float, trash: np.ndarray, trash_active: np.ndarray, item_radius: float,
-         walls: np.ndarray, wall_half: float, length: float, beam_radius: float):
+@dataclass(frozen=True)
+class Beams:
+    """One decision's beams, one per robot (E, N); only the `firing` ones are cast."""
+
+    origin: np.ndarray      # (E, N, 2) the middle of the robot's front
+    direction: np.ndarray   # (E, N, 2) its heading, a unit vector
+    firing: np.ndarray      # (E, N)
+    length: float           # L: how far the sphere travels
+    radius: float           # r: the sphere's radius
+
+    @classmethod
+    def ahead_of(cls, pos, angle, half_size: float, firing, length: float, radius: float) -> "Beams":
+        """Beams of robots with square bodies of half side `half_size` at pos (E, N, 2) heading angle (E, N)."""
+        heading = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+        return cls(pos + heading * half_size, heading, firing, length, radius)
+
+
+@dataclass(frozen=True)
+class Targets:
+    """What a beam can meet: robots and trash of its own world, seen as circles, and the
+    walls, the same segments in every world, seen as capsules."""
+
+    robots: np.ndarray        # (E, N, 2)
+    robot_radius: float
+    trash: np.ndarray         # (E, K, 2)
+    trash_active: np.ndarray  # (E, K): on the floor (not waiting to reappear)
+    item_radius: float
+    walls: np.ndarray         # (W, 2, 2) centre segments
+    wall_half: float          # half the wall thickness
+
+
+@dataclass(frozen=True)
+class Shot:
+    """What stopped each robot's beam (E, N): NOTHING/TRASH/ROBOT/WALL, the index of the
+    trash or robot hit (-1 otherwise), and how far the beam went (inf where it was not
+    cast, `length` where nothing stopped it)."""
+
+    kind: np.ndarray
+    target: np.ndarray
+    dist: np.ndarray
+
+
+def fire(beams: Beams, at: Targets) -> Shot:
     """Cast the beam of every firing robot (only those: most robots hold fire most of the
-    time). Returns (kind (E, N) of NOTHING/TRASH/ROBOT/WALL, target index (E, N),
-    distance along the beam to what stopped it (E, N), `length` if nothing did)."""
+    time)."""
+    firing, length = beams.firing, beams.length
     E, N = firing.shape
     kind = np.full((E, N), NOTHING, dtype=np.int8)
     target = np.full((E, N), -1, dtype=np.int64)
     dist = np.full((E, N), np.inf)
     e, i = np.nonzero(firing)
     if len(e) == 0:
-        return kind, target, dist
-    o, d = origin[e, i], direction[e, i]
-    d_trash = _circle_hits(o, d, trash[e], item_radius + beam_radius, length)
-    d_trash = np.where(trash_active[e], d_trash, np.inf)
-    d_robot = _circle_hits(o, d, robots[e], robot_radius + beam_radius, length)
+        return Shot(kind, target, dist)
+    o, d = beams.origin[e, i], beams.direction[e, i]
+    d_trash = _circle_hits(o, d, at.trash[e], at.item_radius + beams.radius, length)
+    d_trash = np.where(at.trash_active[e], d_trash, np.inf)
+    d_robot = _circle_hits(o, d, at.robots[e], at.robot_radius + beams.radius, length)
     d_robot[np.arange(len(e)), i] = np.inf  # a robot never shoots itself
-    d_wall = _wall_hits(o, d, walls, beam_radius, wall_half, length)
+    d_wall = _wall_hits(o, d, at.walls, beams.radius, at.wall_half, length)
 
     t_best = d_trash.min(axis=-1, initial=np.inf)
     r_best = d_robot.min(axis=-1, initial=np.inf)
@@ -102,4 +144,4 @@ def fire(origin: np.ndarray, direction: np.ndarray, firing: np.ndarray, robots: 
         tgt[is_trash] = d_trash.argmin(axis=-1)[is_trash]
     tgt[is_robot] = d_robot.argmin(axis=-1)[is_robot]
     kind[e, i], target[e, i], dist[e, i] = k, tgt, np.minimum(first, length)
-    return kind, target, dist
+    return Shot(kind, target, dist)

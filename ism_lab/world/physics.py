@@ -1,9 +1,10 @@
 """Robots against walls and each other, on pymunk.
 
-All E worlds of a batch share ONE pymunk Space: world e is shifted by a tile offset far
-larger than the floor, so worlds never touch, and a single `space.step` advances them
-all with no per-world Python. Robots are the only dynamic bodies; velocities go in and
-poses come out through `pymunk.batch` as whole arrays.
+All E worlds of a batch share ONE pymunk Space: world e sits on a square grid of worlds
+spaced wider than their walls reach (`tile_spacing`), so worlds never touch, and a
+single `space.step` advances them all with no per-world Python. Robots are the only
+dynamic bodies; velocities go in and poses come out through `pymunk.batch` as whole
+arrays.
 """
 
 from __future__ import annotations
@@ -14,11 +15,24 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
-TILE = 250.0  # distance between world origins; > floor + margins so worlds never interact
+# The spacing every batch had before it was derived from the walls. Kept wherever it
+# leaves room: the offsets enter pymunk's arithmetic, so another spacing would change
+# the last bits of every pose and the same seed would no longer give the same run.
+MIN_TILE = 250.0
+# Empty ground between the outer wall surfaces of neighbouring worlds. A robot never
+# leaves its own walls, so any gap keeps worlds apart; 1 keeps 250 up to a 248 floor.
+TILE_GAP = 1.0
 
 _DRIVE = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY | pb.BodyFields.FORCE
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY
 _ALL = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+
+
+def tile_spacing(walls: np.ndarray, thickness: float) -> float:
+    """Distance between the origins of neighbouring worlds whose wall centre segments
+    (W, 2, 2), each `thickness` thick, are given in the world's own frame."""
+    reach = float(np.abs(walls).max(initial=0.0)) + thickness / 2  # farthest wall surface from the origin
+    return max(MIN_TILE, 2 * reach + TILE_GAP)
 
 
 class RobotPhysics:
@@ -26,16 +40,13 @@ class RobotPhysics:
         self.n_envs = n_envs
         self.size = robot_size
         self.mass = robot_mass
-        cols = max(1, int(math.ceil(math.sqrt(n_envs))))
-        e = np.arange(n_envs)
-        self.offsets = np.stack([(e % cols) * TILE, (e // cols) * TILE], axis=1).astype(np.float64)
+        self.offsets = np.zeros((n_envs, 2))
         self.space = pymunk.Space()
         self.space.iterations = 10
         # Overlap pymunk leaves between bodies at rest (its default is 0.1): robots pressed
         # together or against a wall (see wall_guard.py) stay within 0.02 of touching.
         self.space.collision_slop = 0.02
         self._walls: list[list[pymunk.Shape]] = [[] for _ in range(n_envs)]
-        self.set_walls(walls, thickness)
         self.bodies: list[list[pymunk.Body]] = [[] for _ in range(n_envs)]
         # Two pymunk buffers for the life of the space, one to read into and one that points
         # at our arrays to write from. Never a new one per call: pymunk 7.3's batch.Buffer
@@ -45,13 +56,17 @@ class RobotPhysics:
         self._buf = pb.Buffer()
         self._write = pb.Buffer()
         self._order: np.ndarray | None = None
+        self.set_walls(walls, thickness)
 
     # ----- building -------------------------------------------------------------------
     def set_walls(self, walls: np.ndarray, thickness: float) -> None:
+        """The same walls in every world, the worlds spaced for them (robots keep their
+        poses and velocities in their own world's frame)."""
         for shapes in self._walls:
             if shapes:
                 self.space.remove(*shapes)
         self._walls = []
+        self._space_worlds(tile_spacing(walls, thickness))
         for e in range(self.n_envs):
             off = self.offsets[e]
             shapes = []
@@ -61,6 +76,20 @@ class RobotPhysics:
                 shapes.append(seg)
             self.space.add(*shapes)
             self._walls.append(shapes)
+
+    def _space_worlds(self, tile: float) -> None:
+        """World e at (e % cols, e // cols) * tile, on a square grid of worlds."""
+        cols = max(1, int(math.ceil(math.sqrt(self.n_envs))))
+        e = np.arange(self.n_envs)
+        offsets = np.stack([(e % cols) * tile, (e // cols) * tile], axis=1).astype(np.float64)
+        if np.array_equal(offsets, self.offsets):
+            return
+        has_robots = any(self.bodies)
+        if has_robots:
+            pos, angle, vel = self.poses()
+        self.offsets = offsets
+        if has_robots:
+            self.set_poses(pos, angle, vel)
 
     def add_robot(self, e: int, pos, angle: float) -> None:
         # Infinite moment: collisions never spin a robot, only the rotate action does.

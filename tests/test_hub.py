@@ -1,4 +1,4 @@
-"""ISM-Shared over a lossy network (`comm`, ism_lab/hub.py): a perfect network is the
+"""ISM-Shared over a lossy network (`comm`, ism_lab/ism/hub.py): a perfect network is the
 paper's Algorithm 1; drops, delays, silent robots, lost broadcasts and forgetting behave
 as the config says; the newer upload wins for what it saw; bad values are refused."""
 

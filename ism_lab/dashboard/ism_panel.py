@@ -3,7 +3,7 @@ ISM-Shared as heatmaps, side by side, plus what the shared matrix misses.
 
 The matrices come from `ism_lab.ism` applied to the live world's snapshot, so the
 panel shows exactly what the robots of each mode receive. Over an imperfect network
-(a hub, `ism_lab/hub.py`) ISM-Shared is instead the matrix the hub holds, and each of
+(a hub, `ism_lab/ism/hub.py`) ISM-Shared is instead the matrix the hub holds, and each of
 its cells is hatched by the age of the newest news the hub has of it: stale cells are
 what lost and late uploads cost.
 """

@@ -42,14 +42,16 @@ class BatchEnv:
 
     def __init__(self, world_cfg: WorldConfig, ism_cfg: ISMConfig, layout: str | Layout = "open",
                  mode: str = "shared", n_envs: int = 1, n_robots: int | None = None, seed: int = 0,
-                 comm: CommConfig | None = None):
+                 comm: CommConfig | None = None, respawn_seed: int | None = None):
         self.world_cfg, self.ism_cfg = world_cfg, ism_cfg
         self.comm = comm or CommConfig()
         self.mode = check_mode(mode)
         self.layout = layout if isinstance(layout, Layout) else load_layout(layout, world_cfg.floor)
         self.n_envs = n_envs
         self.seed = seed
-        self.world = BatchWorld(world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed)
+        self.respawn_seed = respawn_seed  # items respawn from their slots' own streams (the arena)
+        self.world = BatchWorld(world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed,
+                                respawn_seed=respawn_seed)
         self._make_sensor()
         self.grid_size = self.sensor.size_flat
         self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.mode != "local" else 0
@@ -99,7 +101,8 @@ class BatchEnv:
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:
             self.seed = seed
-            self.world = BatchWorld(self.world_cfg, self.layout, self.n_envs, self.n_robots, seed)
+            self.world = BatchWorld(self.world_cfg, self.layout, self.n_envs, self.n_robots, seed,
+                                    respawn_seed=self.respawn_seed)
         else:
             self.world.reset_worlds(np.ones(self.n_envs, dtype=bool))
         self._make_hub()

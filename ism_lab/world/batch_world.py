@@ -18,7 +18,7 @@ from ism_lab.config import WorldConfig
 from ism_lab.errors import UserError
 from ism_lab.layouts import Layout
 from ism_lab.world import laser, motion, touch
-from ism_lab.world.items import ItemSlots, sample_free
+from ism_lab.world.items import ItemSlots, sample_free, slot_stream_points
 from ism_lab.world.physics import RobotPhysics
 from ism_lab.world.rewards import eq1_reward
 from ism_lab.world.robots import RobotState, check_team_size
@@ -54,18 +54,22 @@ def _nearest_per_item(e: np.ndarray, k: np.ndarray, d: np.ndarray) -> np.ndarray
 
 
 class BatchWorld:
-    def __init__(self, cfg: WorldConfig, layout: Layout, n_envs: int, n_robots: int, seed: int = 0):
+    def __init__(self, cfg: WorldConfig, layout: Layout, n_envs: int, n_robots: int, seed: int = 0,
+                 respawn_seed: int | None = None):
+        """`respawn_seed`: items respawn from streams of their own slots (see items.py), so
+        that worlds built alike stay alike whatever their robots do (the arena)."""
         if n_envs < 1:
             raise UserError(f"n_envs must be at least 1 (got {n_envs})")
         check_team_size(n_robots)
         self.cfg = cfg
         self.n_envs = n_envs
         self.rng = np.random.default_rng(seed)
+        self.respawn_seed = respawn_seed
         self._set_layout(layout)
         self.physics = RobotPhysics(n_envs, self.walls, layout.thickness, cfg.robot_size, cfg.robot_mass)
         self.wall_guard = WallGuard(self.walls, layout.thickness, cfg.robot_size / 2)
-        self.packages = ItemSlots(n_envs, cfg.n_packages)
-        self.trash = ItemSlots(n_envs, cfg.n_trash)
+        self.packages = ItemSlots(n_envs, cfg.n_packages, kind=0)
+        self.trash = ItemSlots(n_envs, cfg.n_trash, kind=1)
         self._build_team(n_robots)
         for slots in (self.packages, self.trash):
             slots.pos[:] = self.sample_item_points(slots.pos.shape[:2])
@@ -295,7 +299,7 @@ class BatchWorld:
         if delay > 0:
             slots.timer[taken] = delay
         else:
-            slots.pos[taken] = self.sample_item_points((int(taken.sum()),))
+            slots.pos[taken] = self._respawn_points(slots, taken)
 
     def _tick_respawns(self) -> None:
         if self.cfg.respawn_delay <= 0:
@@ -306,7 +310,13 @@ class BatchWorld:
                 slots.timer[waiting] -= self.cfg.decision_dt
                 due = waiting & (slots.timer <= 1e-9)
                 slots.timer[due] = 0.0
-                slots.pos[due] = self.sample_item_points((int(due.sum()),))
+                slots.pos[due] = self._respawn_points(slots, due)
+
+    def _respawn_points(self, slots: ItemSlots, due: np.ndarray) -> np.ndarray:
+        """Where the items of the slots `due` reappear (items.py says from which stream)."""
+        if self.respawn_seed is None:
+            return self.sample_item_points((int(due.sum()),))
+        return slot_stream_points(self.respawn_seed, slots, due, self._item_cells, self.layout_res)
 
     # ----- looking ----------------------------------------------------------------------
     def snapshot(self, e: int = 0) -> dict:

@@ -25,7 +25,7 @@ from typing import Any
 
 from pydantic import Field, field_validator
 
-from ism_lab.config import Mode, Strict
+from ism_lab.config import MAX_TEAM, Mode, Strict
 
 FIXED = ("mode", "seed", "name")   # what makes the trial the trial
 
@@ -33,7 +33,7 @@ FIXED = ("mode", "seed", "name")   # what makes the trial the trial
 class ConditionsSection(Strict):
     grid: dict[str, list[Any]] = Field(..., min_length=1, description="experiment key -> values; all combinations")
     modes: list[Mode] | None = Field(None, description="the trials' modes that get the conditions (default: all)")
-    robots: int = Field(4, ge=1, le=64, description="team size under every condition")
+    robots: int = Field(4, ge=1, le=MAX_TEAM, description="team size under every condition")
 
     @field_validator("grid")
     @classmethod

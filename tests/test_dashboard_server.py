@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ism_lab.dashboard.server import Command, Dashboard
+from ism_lab.dashboard.trainer_messages import UnknownTrainerName
 from ism_lab.errors import UserError
 from tests.dashboard_helpers import running_dashboard, wait_for
 
@@ -59,6 +60,11 @@ def test_bad_input_is_refused_and_changes_nothing(dash):
     assert "does not point at the floor" in refused(dash, "click", origin=(0, 0, 80.0), direction=(0, 0.1, 1.0))
     assert "unknown layout" in refused(dash, "layout", value="castle")
     assert "unknown mode" in refused(dash, "mode", value="telepathy")
+    # A misspelt trainer command is our bug, not the user's: refused where it is written.
+    with pytest.raises(UnknownTrainerName, match="pasue"):
+        dash.trainers.send("shared", "pasue")
+    with pytest.raises(UnknownTrainerName, match="configur"):
+        dash.trainers.broadcast("configur", team_size=3)
     # The same requests through the queue, as the GUI sends them: survived, nothing changed.
     dash.submit("team_size", value=40)
     dash.submit("click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, 1.0))

@@ -69,6 +69,8 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         time.sleep(1.0)
         later = box.wait("status", since=box.mark())
         assert later["steps"] == paused["steps"] and not later["running"]
+        proc.send("threads", n=2)
+        assert box.wait("status", lambda m: m["threads"] == 2, since=box.mark())["steps"] == paused["steps"]
 
         at = box.mark()
         proc.send("save", client=7)
@@ -95,6 +97,10 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         proc.send("load", path=str(tmp_path / "nope.pt"), client=1)
         assert "the dashboard loads only its own runs' checkpoints" in box.wait(
             "notice", lambda m: m.get("error"), since=at)["text"]
+
+        # Resume goes on from the loaded step (with pause, threads, ... every trainer command was sent).
+        proc.send("resume")
+        box.wait("status", lambda m: m["running"] and m["steps"] > back["steps"], since=box.mark())
         assert proc.alive
     finally:
         proc.stop()

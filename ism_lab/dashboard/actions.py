@@ -19,6 +19,7 @@ from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard import export as export_mod
 from ism_lab.dashboard.network import format_offline, offline_after_team
 from ism_lab.dashboard.settings import MAX_TEAM
+from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
 
@@ -30,7 +31,7 @@ class Actions:
         for mode in modes:
             proc = self.trainers.procs.get(mode)
             if proc is not None:
-                proc.send("event", **event)
+                proc.send(TrainerCommand.EVENT, **event)
 
     def _cmd_mode(self, client, value) -> None:
         if value not in MODES:
@@ -69,13 +70,13 @@ class Actions:
         if left:
             self.state.comm = comm.model_dump(mode="json")
             # one message: the trainer rebuilds once, for the new team with its network
-            self.trainers.broadcast("configure", team_size=n, comm=self.state.comm)
+            self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n, comm=self.state.comm)
             self._event(MODES, kind="team_size", value=n, offline=comm.offline, offline_left=left)
             self.notify(client, f"robot{'s' if len(left) > 1 else ''} {format_offline(left)} left the team, so "
                                 f"{'they are' if len(left) > 1 else 'it is'} no longer marked offline"
                                 + (f" (still offline: {format_offline(comm.offline)})" if comm.offline else ""))
         else:
-            self.trainers.broadcast("configure", team_size=n)
+            self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n)
             self._event(MODES, kind="team_size", value=n)
 
     def _cmd_layout(self, client, value) -> None:
@@ -84,7 +85,7 @@ class Actions:
             return
         self.live.set_layout(value)
         self.state.layout = value
-        self.trainers.broadcast("configure", layout=value)
+        self.trainers.broadcast(TrainerCommand.CONFIGURE, layout=value)
         self._event(MODES, kind="layout", value=value)
 
     def _cmd_toggle_pause(self, client) -> None:
@@ -117,11 +118,11 @@ class Actions:
         self._event([self.state.mode], kind="seed", value=self.state.seed)
 
     def _cmd_new_run(self, client) -> None:
-        self.trainers.send(self.state.mode, "new_run", seed=self.state.seed, client=_cid(client))
+        self.trainers.send(self.state.mode, TrainerCommand.NEW_RUN, seed=self.state.seed, client=_cid(client))
         self.history.replace(self.state.mode, [])
 
     def _cmd_save(self, client) -> None:
-        self.trainers.send(self.state.mode, "save", client=_cid(client))
+        self.trainers.send(self.state.mode, TrainerCommand.SAVE, client=_cid(client))
 
     def _cmd_select_checkpoint(self, client, value) -> None:
         self.state.checkpoint = value
@@ -131,7 +132,7 @@ class Actions:
         full = self.checkpoint_paths[self.state.mode].get(label, label)
         if not full or not Path(full).is_file():
             raise UserError("no checkpoint selected: save one first, then pick it in the list")
-        self.trainers.send(self.state.mode, "load", path=full, client=_cid(client))
+        self.trainers.send(self.state.mode, TrainerCommand.LOAD, path=full, client=_cid(client))
 
     def _cmd_tool(self, client, value) -> None:
         if value not in ("package", "trash", "robot", "remove", "offline"):

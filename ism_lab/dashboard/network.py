@@ -16,6 +16,7 @@ import numpy as np
 
 from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard.history import finite_number
+from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
 
 COMM_FIELDS = ("drop", "delay", "broadcast_drop", "max_age", "offline")
@@ -137,7 +138,7 @@ class NetworkActions:
         old = self.state.comm
         self.live.set_comm(new)
         self.state.comm = new.model_dump(mode="json")
-        self.trainers.broadcast("configure", comm=self.state.comm)
+        self.trainers.broadcast(TrainerCommand.CONFIGURE, comm=self.state.comm)
         changed = [k for k in COMM_FIELDS if old[k] != self.state.comm[k]]
         self._event(MODES, kind="comm", changed=changed, **self.state.comm, **event)
 
@@ -158,7 +159,7 @@ class NetworkActions:
             return
         self.live.set_occlusion(on)
         self.state.occlusion = on
-        self.trainers.broadcast("configure", occlusion=on)
+        self.trainers.broadcast(TrainerCommand.CONFIGURE, occlusion=on)
         self._event(MODES, kind="occlusion", value=on)
 
     def _toggle_offline(self, client, xy) -> None:

@@ -6,6 +6,9 @@ queue; the loop applies them in order between frames, so the live world, the sta
 and the trainers are only ever touched by one thread and need no locks. Each tick it:
 applies commands, reads the trainers' messages, advances the live world at watch
 speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
+
+A trainer's message is looked up in an explicit table, never by name:
+`TRAINER_MESSAGES` (end of this file).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import viser
@@ -32,6 +36,7 @@ from ism_lab.dashboard.plots import Plots
 from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
 from ism_lab.dashboard.status import status_markdown
+from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
 from ism_lab.errors import UserError
@@ -170,31 +175,44 @@ class Dashboard(Actions, NetworkActions):
             raise UserError(f"unknown command {cmd.name!r}")
         handler(cmd.client, **cmd.args)
 
-    # -- trainer messages -------------------------------------------------------------------
-    def _on_trainer(self, mode: str, kind: str, msg: dict) -> None:
+    # -- trainer messages: one method each, in the table TRAINER_MESSAGES -------------------
+    def _on_trainer(self, mode: str, kind: TrainerMessage, msg: dict) -> None:
+        TRAINER_MESSAGES[kind](self, mode, msg)
+
+    def _trainer_ready(self, mode: str, msg: dict) -> None:
         info = self.trainers.info[mode]
-        if kind == "ready":
-            info.run, info.run_path = msg["run"], msg["run_path"]
-        elif kind == "status":
-            info.status = msg
-            info.run, info.run_path = msg["run"], msg["run_path"]
-        elif kind == "metrics":
-            self.history.add_metrics(mode, msg["row"])
-        elif kind == "history":
-            self.history.replace(mode, msg["rows"])
-        elif kind == "weights":
-            self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
-        elif kind == "checkpoints":
-            info.checkpoints = msg["items"]
-            if mode == self.state.mode:
-                self._show_checkpoints(select=msg.get("saved"))
-        elif kind == "notice":
-            self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
-        elif kind == "error":
-            info.error = msg["text"]
-            self.errors = (self.errors + [f"trainer {mode}: {msg['text']}"])[-20:]
-            print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
-            self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
+        info.run, info.run_path = msg["run"], msg["run_path"]
+
+    def _trainer_status(self, mode: str, msg: dict) -> None:
+        info = self.trainers.info[mode]
+        info.status = msg
+        info.run, info.run_path = msg["run"], msg["run_path"]
+
+    def _trainer_metrics(self, mode: str, msg: dict) -> None:
+        self.history.add_metrics(mode, msg["row"])
+
+    def _trainer_history(self, mode: str, msg: dict) -> None:
+        self.history.replace(mode, msg["rows"])
+
+    def _trainer_weights(self, mode: str, msg: dict) -> None:
+        self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
+
+    def _trainer_checkpoints(self, mode: str, msg: dict) -> None:
+        self.trainers.info[mode].checkpoints = msg["items"]
+        if mode == self.state.mode:
+            self._show_checkpoints(select=msg.get("saved"))
+
+    def _trainer_notice(self, mode: str, msg: dict) -> None:
+        self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
+
+    def _trainer_probe(self, mode: str, msg: dict) -> None:
+        """The server sends no probe; the answer is for a test that asked the trainer."""
+
+    def _trainer_error(self, mode: str, msg: dict) -> None:
+        self.trainers.info[mode].error = msg["text"]
+        self.errors = (self.errors + [f"trainer {mode}: {msg['text']}"])[-20:]
+        print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
+        self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
 
     def _show_checkpoints(self, select: str | None = None) -> None:
         mode = self.state.mode
@@ -327,3 +345,18 @@ class Dashboard(Actions, NetworkActions):
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
                 "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
                 "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None}
+
+
+# What the loop does with each message from a trainer (a test checks every message has
+# its entry).
+TRAINER_MESSAGES: dict[TrainerMessage, Callable[[Dashboard, str, dict], None]] = {
+    TrainerMessage.READY: Dashboard._trainer_ready,
+    TrainerMessage.STATUS: Dashboard._trainer_status,
+    TrainerMessage.METRICS: Dashboard._trainer_metrics,
+    TrainerMessage.HISTORY: Dashboard._trainer_history,
+    TrainerMessage.WEIGHTS: Dashboard._trainer_weights,
+    TrainerMessage.CHECKPOINTS: Dashboard._trainer_checkpoints,
+    TrainerMessage.NOTICE: Dashboard._trainer_notice,
+    TrainerMessage.PROBE: Dashboard._trainer_probe,
+    TrainerMessage.ERROR: Dashboard._trainer_error,
+}

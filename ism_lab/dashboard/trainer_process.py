@@ -7,7 +7,8 @@ interpreter (no GIL contention, and a trainer crash cannot take the server down)
                                          checkpoints, notice, probe, error
 
 Both directions are multiprocessing queues of (kind, dict) tuples; everything in them
-is plain Python and numpy. The child imports neither viser nor the GUI modules.
+is plain Python and numpy. The kinds are the names in `trainer_messages.py`, which
+both sides check before putting one on a queue. The child imports neither viser nor the GUI modules.
 
 A trainer never outlives its server, however the server ends (Ctrl+C, SIGTERM, SIGKILL
 at any moment, even before the trainer is up): a watchdog thread in the child sees the
@@ -23,6 +24,8 @@ import threading
 import time
 import traceback
 from pathlib import Path
+
+from ism_lab.dashboard.trainer_messages import TrainerCommand, TrainerMessage, trainer_command, trainer_message
 
 STATUS_EVERY_S = 0.5
 PARENT_POLL_S = 0.2      # how often the watchdog looks for the server
@@ -79,15 +82,15 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
     from ism_lab.errors import UserError
     from ism_lab.rl import ppo
 
-    def send(kind: str, **payload) -> None:
-        messages.put((kind, payload))
+    def send(kind: TrainerMessage, **payload) -> None:
+        messages.put((trainer_message(kind).value, payload))
 
     try:
         cfg = ExperimentConfig.model_validate(spec["experiment"])
         ppo.set_threads(spec.get("threads") or cfg.ppo.torch_threads)
         session = TrainingSession(cfg, Path(spec["runs_root"]))
     except Exception as exc:  # noqa: BLE001 - reported to the GUI, the process ends
-        send("error", text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
+        send(TrainerMessage.ERROR, text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
         return
 
     running = bool(spec.get("running", True))
@@ -96,7 +99,7 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
 
     def status() -> None:
         c = session.counters
-        send("status", steps=c.steps, wall_time=c.wall_time, episodes_total=session.episodes_total,
+        send(TrainerMessage.STATUS, steps=c.steps, wall_time=c.wall_time, episodes_total=session.episodes_total,
              steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None, running=running and not session.completed,
              completed=session.completed, run=session.run.name, run_path=str(session.run.path),
              team_size=session.cfg.world.n_robots, layout=session.cfg.layout, threads=torch.get_num_threads(),
@@ -106,15 +109,15 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
 
     def checkpoints(saved: Path | None = None) -> None:
         items = [str(p) for p in session.checkpoints()]
-        send("checkpoints", items=items, saved=str(saved) if saved else None)
+        send(TrainerMessage.CHECKPOINTS, items=items, saved=str(saved) if saved else None)
 
     def history() -> None:
-        send("history", rows=session.run.read_metrics())
+        send(TrainerMessage.HISTORY, rows=session.run.read_metrics())
 
     def weights() -> None:
-        send("weights", **session.weights())
+        send(TrainerMessage.WEIGHTS, **session.weights())
 
-    send("ready", run=session.run.name, run_path=str(session.run.path))
+    send(TrainerMessage.READY, run=session.run.name, run_path=str(session.run.path))
     weights()
     status()
     checkpoints()
@@ -124,43 +127,43 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
         nonlocal running
         client = args.pop("client", None)
         try:
-            if kind == "stop":
+            if kind == TrainerCommand.STOP:
                 return False
-            if kind == "pause":
+            if kind == TrainerCommand.PAUSE:
                 running = False
-            elif kind == "resume":
+            elif kind == TrainerCommand.RESUME:
                 if not running:
                     session.resume_clock()
                 running = True
-            elif kind == "configure":
+            elif kind == TrainerCommand.CONFIGURE:
                 session.configure(**args)
-            elif kind == "event":
+            elif kind == TrainerCommand.EVENT:
                 session.record_event(args)
-            elif kind == "threads":
+            elif kind == TrainerCommand.THREADS:
                 torch.set_num_threads(max(1, int(args["n"])))
-            elif kind == "new_run":
+            elif kind == TrainerCommand.NEW_RUN:
                 session.new_run(int(args.get("seed", 0)))
                 history()
                 weights()
-                send("notice", client=client, text=f"New run {session.run.name}")
-            elif kind == "save":
+                send(TrainerMessage.NOTICE, client=client, text=f"New run {session.run.name}")
+            elif kind == TrainerCommand.SAVE:
                 path = session.save_checkpoint()
                 session.write_summary("running")
                 checkpoints(path)
-                send("notice", client=client, text=f"Saved {path.parent.parent.name}/{path.name}")
-            elif kind == "load":
+                send(TrainerMessage.NOTICE, client=client, text=f"Saved {path.parent.parent.name}/{path.name}")
+            elif kind == TrainerCommand.LOAD:
                 run = session.load_checkpoint(args["path"])
                 history()
                 weights()
                 checkpoints()
-                send("notice", client=client, text=f"Loaded {Path(args['path']).name}: run {run.name} "
-                                                    f"continues at {session.counters.steps} steps")
-            elif kind == "probe":
-                send("probe", client=client, modules=sorted(m for m in ("viser", "pymunk", "torch")
-                                                            if m in sys.modules))
+                send(TrainerMessage.NOTICE, client=client, text=f"Loaded {Path(args['path']).name}: run {run.name} "
+                                                                  f"continues at {session.counters.steps} steps")
+            elif kind == TrainerCommand.PROBE:
+                send(TrainerMessage.PROBE, client=client, modules=sorted(m for m in ("viser", "pymunk", "torch")
+                                                                          if m in sys.modules))
             status()
         except UserError as exc:
-            send("notice", client=client, text=str(exc), error=True)
+            send(TrainerMessage.NOTICE, client=client, text=str(exc), error=True)
         return True
 
     try:
@@ -191,10 +194,11 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
             if running and not session.completed:
                 row = session.update()
                 if row is not None:
-                    send("metrics", row=row)
+                    send(TrainerMessage.METRICS, row=row)
                 if session.completed:
-                    send("notice", client=None, text=f"{session.cfg.mode}: reached {session.counters.steps} "
-                                                     "steps; training finished (start a new run to go on)")
+                    send(TrainerMessage.NOTICE, client=None,
+                         text=f"{session.cfg.mode}: reached {session.counters.steps} "
+                              "steps; training finished (start a new run to go on)")
                     checkpoints()
                 now = time.monotonic()
                 if now - last_weights >= weights_every:
@@ -206,7 +210,7 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
         session.close("stopped")
         status()
     except Exception as exc:  # noqa: BLE001
-        send("error", text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
+        send(TrainerMessage.ERROR, text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
 
 
 # ----------------------------------------------------------------------------- parent side
@@ -225,23 +229,24 @@ class TrainerProcess:
                                    name=f"ism-lab-trainer-{mode}", daemon=True)
         self.process.start()
 
-    def send(self, command: str, **args) -> None:
-        self.commands.put((command, args))
+    def send(self, command: TrainerCommand, **args) -> None:
+        self.commands.put((trainer_command(command).value, args))
 
-    def poll(self, limit: int = 1000) -> list[tuple[str, dict]]:
+    def poll(self, limit: int = 1000) -> list[tuple[TrainerMessage, dict]]:
         out = []
         for _ in range(limit):
             try:
-                out.append(self.messages.get_nowait())
+                kind, payload = self.messages.get_nowait()
             except queue.Empty:
                 break
+            out.append((trainer_message(kind), payload))
         return out
 
     @property
     def alive(self) -> bool:
         return self.process.is_alive()
 
-    def stop(self, timeout: float = 30.0) -> list[tuple[str, dict]]:
+    def stop(self, timeout: float = 30.0) -> list[tuple[TrainerMessage, dict]]:
         """Ask the trainer to finish (it saves a checkpoint), then make sure it is gone.
         Returns the messages it sent meanwhile.
 
@@ -249,9 +254,9 @@ class TrainerProcess:
         feeder thread still holds data for a full pipe, so not reading would turn a
         clean stop into a kill (and a kill mid-message leaves a torn one behind,
         which is why nothing is read after a terminate)."""
-        out: list[tuple[str, dict]] = []
+        out: list[tuple[TrainerMessage, dict]] = []
         if self.process.is_alive():
-            self.send("stop")
+            self.send(TrainerCommand.STOP)
             end = time.monotonic() + timeout
             while self.process.is_alive() and time.monotonic() < end:
                 out += self.poll()

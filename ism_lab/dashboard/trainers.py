@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+from ism_lab.dashboard.trainer_messages import TrainerCommand, TrainerMessage, trainer_command
 from ism_lab.dashboard.trainer_process import TrainerProcess
 
 
@@ -74,31 +75,33 @@ class TrainerPool:
             self.ensure(mode)
         threads = self._threads()
         for mode, proc in self.procs.items():
-            proc.send("threads", n=threads)
-            proc.send("resume" if self._should_run(mode) else "pause")
+            proc.send(TrainerCommand.THREADS, n=threads)
+            proc.send(TrainerCommand.RESUME if self._should_run(mode) else TrainerCommand.PAUSE)
 
-    def send(self, mode: str, command: str, **args) -> None:
+    def send(self, mode: str, command: TrainerCommand, **args) -> None:
+        command = trainer_command(command)  # a misspelt one raises before a process is started for it
         self.ensure(mode).send(command, **args)
 
-    def broadcast(self, command: str, **args) -> None:
+    def broadcast(self, command: TrainerCommand, **args) -> None:
         """To every started trainer (one not started yet gets the settings at start)."""
+        command = trainer_command(command)  # raises even while no trainer is started
         for proc in self.procs.values():
             proc.send(command, **args)
 
-    def poll(self) -> list[tuple[str, str, dict]]:
+    def poll(self) -> list[tuple[str, TrainerMessage, dict]]:
         out = []
         for mode, proc in list(self.procs.items()):
             for kind, payload in proc.poll():
                 out.append((mode, kind, payload))
             if not proc.alive and self.info[mode].error is None:
                 self.info[mode].error = f"trainer process ended (exit code {proc.process.exitcode})"
-                out.append((mode, "error", {"text": self.info[mode].error}))
+                out.append((mode, TrainerMessage.ERROR, {"text": self.info[mode].error}))
         return out
 
     def stop(self) -> None:
         for proc in self.procs.values():
             if proc.alive:
-                proc.send("stop")
+                proc.send(TrainerCommand.STOP)
         for proc in self.procs.values():
             proc.stop()
         self.procs.clear()

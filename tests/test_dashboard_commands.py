@@ -1,14 +1,93 @@
-"""The trainer's messages are one list shared by both ends: every message a trainer
-sends has its entry in the server, and a misspelt command or message is refused where
-it is written (a bug in our code fails here, not in a user's browser)."""
+"""The dashboard's commands and the trainer's messages are tables, not strings: every
+command has exactly one handler and every handler a command, every control of the GUI
+sends a command whose handler takes the arguments it sends, every trainer message has
+its entry in the server, and a misspelt name is refused where it is written (a bug in
+our code fails here, not in a user's browser)."""
 
 from __future__ import annotations
 
-import pytest
+import inspect
 
+import pytest
+import viser
+
+from ism_lab.config import MODES
+from ism_lab.dashboard.actions import Actions
+from ism_lab.dashboard.command_table import COMMANDS
+from ism_lab.dashboard.commands import Cmd, Command, UnknownCommand
+from ism_lab.dashboard.network import NetworkActions
+from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.server import TRAINER_MESSAGES
+from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.trainer_messages import (TrainerCommand, TrainerMessage, UnknownTrainerName, trainer_command,
                                                 trainer_message)
+from tests.dashboard_helpers import free_port
+
+# Commands no control of the panels sends, and who sends them instead.
+NOT_FROM_A_CONTROL = {
+    Cmd.CLICK: "a click on the scene (Dashboard._on_click)",
+    Cmd.PAUSE: "scripts and tests (the button toggles)",
+    Cmd.EXPORTED: "the export thread, when the files are written",
+}
+
+
+def handlers_of(mixin: type) -> set:
+    """The mixin's public methods: by its docstring, exactly its command handlers."""
+    return {f for name, f in vars(mixin).items() if inspect.isfunction(f) and not name.startswith("_")}
+
+
+def test_every_command_has_a_handler_and_every_handler_a_command():
+    assert set(COMMANDS) == set(Cmd), "a command without a handler, or a handler for no command"
+    assert set(COMMANDS.values()) == handlers_of(Actions) | handlers_of(NetworkActions)
+    assert len(set(COMMANDS.values())) == len(COMMANDS), "two commands share a handler"
+
+
+def test_a_misspelt_command_is_refused_where_it_is_written():
+    with pytest.raises(UnknownCommand, match="unknown dashboard command 'pasue'.*toggle_pause"):
+        Command("pasue", None, {})
+    with pytest.raises(AttributeError):
+        Cmd.PASUE  # noqa: B018 - in our code a name is an attribute: a typo cannot even be submitted
+    # The text of a name is as good as the name (tests and scripts write it).
+    assert Command("team_size", None, {"value": 3}).name is Cmd.TEAM_SIZE
+    assert f"{Cmd.TEAM_SIZE} failed" == "team_size failed"  # as the loop's notification reads
+
+
+@pytest.fixture(scope="module")
+def panels():
+    """The real panels on a real viser server (no browser: nothing gets submitted)."""
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    state = LiveState(mode="shared", layout="open", team_size=4, seed=0)
+    try:
+        yield Panels(server, lambda *args, **kwargs: None, state)
+    finally:
+        server.stop()
+
+
+def test_every_control_sends_a_command_whose_handler_takes_its_arguments(panels):
+    for binding in panels.bindings:
+        handler = COMMANDS[binding.command]
+        args = {} if binding.is_button else binding.args(binding.handle.value)
+        try:
+            inspect.signature(handler).bind("dashboard", "client", **args)
+        except TypeError as exc:
+            pytest.fail(f"{binding.command} from {binding.handle.label!r} sends {args}: {exc}")
+    click = inspect.signature(COMMANDS[Cmd.CLICK])
+    click.bind("dashboard", "client", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
+    # ...and no command is unreachable: each is some control's, or its sender is named.
+    assert {b.command for b in panels.bindings} | set(NOT_FROM_A_CONTROL) == set(Cmd)
+
+
+def test_every_dropdown_option_becomes_a_value_the_handlers_know(panels):
+    """Labels in the dropdowns, values in the commands: no option is left without one."""
+    sent = {}
+    for b in panels.bindings:
+        for option in getattr(b.handle, "options", ()):
+            sent[(b.handle.label, option)] = b.args(option)
+    assert {sent[("Mode", label)]["value"] for label in panels.mode.options} == set(MODES)
+    assert sent[("Watch speed", "1x (real time)")] == {"value": 1.0}
+    assert sent[("Click tool", "Robot offline / online")] == {"value": "offline"}
+    assert sent[("Floor overlay", "Off")] == {"value": None}
+    assert sent[("Layout", "office")] == {"value": "office"}
 
 
 def test_every_trainer_message_has_its_entry_in_the_server():

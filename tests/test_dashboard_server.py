@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ism_lab.dashboard.server import Command, Dashboard
+from ism_lab.dashboard.commands import Command, UnknownCommand
+from ism_lab.dashboard.server import Dashboard
 from ism_lab.dashboard.trainer_messages import UnknownTrainerName
 from ism_lab.errors import UserError
 from tests.dashboard_helpers import running_dashboard, wait_for
@@ -60,7 +61,9 @@ def test_bad_input_is_refused_and_changes_nothing(dash):
     assert "does not point at the floor" in refused(dash, "click", origin=(0, 0, 80.0), direction=(0, 0.1, 1.0))
     assert "unknown layout" in refused(dash, "layout", value="castle")
     assert "unknown mode" in refused(dash, "mode", value="telepathy")
-    # A misspelt trainer command is our bug, not the user's: refused where it is written.
+    # A misspelt name is our bug, not the user's: refused where it is written, queued never.
+    with pytest.raises(UnknownCommand, match="no_such_command"):
+        dash.submit("no_such_command")
     with pytest.raises(UnknownTrainerName, match="pasue"):
         dash.trainers.send("shared", "pasue")
     with pytest.raises(UnknownTrainerName, match="configur"):
@@ -68,7 +71,6 @@ def test_bad_input_is_refused_and_changes_nothing(dash):
     # The same requests through the queue, as the GUI sends them: survived, nothing changed.
     dash.submit("team_size", value=40)
     dash.submit("click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, 1.0))
-    dash.submit("no_such_command")
     settle(dash)
     after = dash.describe()
     assert after["state"] == before["state"] and after["live_robots"] == before["live_robots"]

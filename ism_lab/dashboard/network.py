@@ -11,6 +11,7 @@ the way to "1, 3"), strict about everything else.
 from __future__ import annotations
 
 import re
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -18,6 +19,12 @@ from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard.history import finite_number
 from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
+
+if TYPE_CHECKING:
+    from ism_lab.dashboard.live_world import LiveWorld
+    from ism_lab.dashboard.scene import Geometry
+    from ism_lab.dashboard.state import LiveState
+    from ism_lab.dashboard.trainers import TrainerPool
 
 COMM_FIELDS = ("drop", "delay", "broadcast_drop", "max_age", "offline")
 MAX_DELAY = 1000  # CommConfig's bound
@@ -128,6 +135,16 @@ def describe_comm(comm: dict) -> str:
 # ----------------------------------------------------------------------------- commands
 
 class NetworkActions:
+    """Its public methods are exactly the Network tab's command handlers (in the command
+    table, see command_table.py); they run on the loop thread only."""
+
+    # What the handlers use, all set by `Dashboard.__init__` (server.py):
+    state: LiveState  # what the user set, the network and occlusion included
+    live: LiveWorld  # the world on screen
+    trainers: TrainerPool  # each mode's trainer process
+    geom: Geometry  # the robots' size, for the offline tool's click
+    notify: Callable[..., None]  # the Dashboard's message to a browser
+
     def _comm(self) -> CommConfig:
         return CommConfig(**self.state.comm)
 
@@ -140,18 +157,18 @@ class NetworkActions:
         self.state.comm = new.model_dump(mode="json")
         self.trainers.broadcast(TrainerCommand.CONFIGURE, comm=self.state.comm)
         changed = [k for k in COMM_FIELDS if old[k] != self.state.comm[k]]
-        self._event(MODES, kind="comm", changed=changed, **self.state.comm, **event)
+        self.trainers.record_event(MODES, kind="comm", changed=changed, **self.state.comm, **event)
 
-    def _cmd_comm(self, client, **changes) -> None:
+    def change_comm(self, client, **changes) -> None:
         new = comm_update(self._comm(), changes, self.state.team_size, self.live.n_robots)
         if new != self._comm():
             self._apply_comm(new)
 
-    def _cmd_perfect_network(self, client) -> None:
+    def perfect_network(self, client) -> None:
         if self._comm() != CommConfig():
             self._apply_comm(CommConfig())
 
-    def _cmd_occlusion(self, client, value) -> None:
+    def set_occlusion(self, client, value) -> None:
         if not isinstance(value, (bool, np.bool_)):
             raise UserError(f"walls block the view: expected on or off (true or false), got {value!r}")
         on = bool(value)
@@ -160,7 +177,7 @@ class NetworkActions:
         self.live.set_occlusion(on)
         self.state.occlusion = on
         self.trainers.broadcast(TrainerCommand.CONFIGURE, occlusion=on)
-        self._event(MODES, kind="occlusion", value=on)
+        self.trainers.record_event(MODES, kind="occlusion", value=on)
 
     def _toggle_offline(self, client, xy) -> None:
         """The click tool: the robot nearest the click goes offline, or back online."""
@@ -171,7 +188,7 @@ class NetworkActions:
             raise UserError(f"no robot at ({xy[0]:.1f}, {xy[1]:.1f}): click on a robot to take it offline "
                             "or bring it back")
         now = set(self.state.comm["offline"])
-        self._cmd_comm(client, offline=sorted(now ^ {j}))
+        self.change_comm(client, offline=sorted(now ^ {j}))
         self.notify(client, f"robot {j} is {'offline' if j not in now else 'online again'}")
 
     def _follow_live_comm(self, reason: str) -> None:

@@ -1,6 +1,7 @@
 """The GUI controls, built once. Callbacks only put a command on the dashboard's queue
 (they run concurrently in viser's thread pool); the loop thread applies it, validates
-it, and writes the resulting state back into the controls with `show_state`.
+it, and writes the resulting state back into the controls with `show_state`. Which
+command each control sends is one table, `Panels.bindings`.
 
 A value the loop writes back reaches callbacks with `event.client is None`; those are
 ignored, so reflecting state never echoes into a new command.
@@ -8,12 +9,15 @@ ignored, so reflecting state never echoes into a new command.
 
 from __future__ import annotations
 
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import viser
 
 from ism_lab.dashboard import network
+from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 
 SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
@@ -30,8 +34,22 @@ def _label_of(table: dict, value) -> str:
     return next(k for k, v in table.items() if v == value)
 
 
+@dataclass(frozen=True)
+class Binding:
+    """One control and the command it sends. `args` turns the control's value into the
+    command's arguments; a button has none and sends the command bare."""
+
+    handle: Any  # a viser GUI handle
+    command: Cmd
+    args: Callable[[Any], dict] | None = None
+
+    @property
+    def is_button(self) -> bool:
+        return self.args is None
+
+
 class Panels:
-    def __init__(self, server: viser.ViserServer, submit: Submit, state) -> None:
+    def __init__(self, server: viser.ViserServer, submit: Submit, state: LiveState) -> None:
         gui = server.gui
         self.gui_main = gui.main_panel
         self._submit = submit
@@ -113,53 +131,58 @@ class Panels:
 
     # -- callbacks: enqueue only ---------------------------------------------------------
     def _wire(self) -> None:
-        def on(handle, name: str, convert: Callable = lambda v: v) -> None:
-            @handle.on_update
-            def _(event: viser.GuiEvent) -> None:
-                if event.client is None:  # the loop reflecting state, not a user
-                    return
-                self._submit(name, event.client, value=convert(event.target.value))
-
         inv_mode = {v: k for k, v in MODE_LABELS.items()}
         inv_layout = {v: k for k, v in LAYOUT_LABELS.items()}
-        on(self.mode, "mode", lambda v: inv_mode[v])
-        on(self.team, "team_size")
-        on(self.layout, "layout", lambda v: inv_layout.get(v, v))
-        on(self.speed, "speed", lambda v: SPEEDS[v])
-        on(self.seed, "seed")
-        on(self.train_all, "train_all")
-        on(self.tool, "tool", lambda v: TOOLS[v])
-        on(self.overlay, "overlay", lambda v: OVERLAYS[v])
-        on(self.overlay_layer, "overlay_layer")
-        on(self.ckpt, "select_checkpoint")
-        on(self.occlusion, "occlusion")
 
-        def comm_field(handle, key: str) -> None:
-            @handle.on_update
+        def value(convert: Callable = lambda v: v) -> Callable[[Any], dict]:
+            return lambda v: {"value": convert(v)}
+
+        def comm(key: str) -> Callable[[Any], dict]:
+            return lambda v: {key: v}
+
+        self.bindings = (
+            Binding(self.mode, Cmd.MODE, value(lambda v: inv_mode[v])),
+            Binding(self.team, Cmd.TEAM_SIZE, value()),
+            Binding(self.layout, Cmd.LAYOUT, value(lambda v: inv_layout.get(v, v))),
+            Binding(self.speed, Cmd.SPEED, value(lambda v: SPEEDS[v])),
+            Binding(self.seed, Cmd.SEED, value()),
+            Binding(self.train_all, Cmd.TRAIN_ALL, value()),
+            Binding(self.tool, Cmd.TOOL, value(lambda v: TOOLS[v])),
+            Binding(self.overlay, Cmd.OVERLAY, value(lambda v: OVERLAYS[v])),
+            Binding(self.overlay_layer, Cmd.OVERLAY_LAYER, value()),
+            Binding(self.ckpt, Cmd.SELECT_CHECKPOINT, value()),
+            Binding(self.occlusion, Cmd.OCCLUSION, value()),
+            Binding(self.drop, Cmd.COMM, comm("drop")),
+            Binding(self.delay, Cmd.COMM, comm("delay")),
+            Binding(self.broadcast_drop, Cmd.COMM, comm("broadcast_drop")),
+            Binding(self.max_age, Cmd.COMM, comm("max_age")),
+            Binding(self.offline, Cmd.COMM, comm("offline")),
+            Binding(self.pause, Cmd.TOGGLE_PAUSE),
+            Binding(self.new_run, Cmd.NEW_RUN),
+            Binding(self.save, Cmd.SAVE),
+            Binding(self.load, Cmd.LOAD),
+            Binding(self.respawn, Cmd.RESPAWN),
+            Binding(self.export, Cmd.EXPORT),
+            Binding(self.perfect, Cmd.PERFECT_NETWORK),
+        )
+        for binding in self.bindings:
+            self._connect(binding)
+
+    def _connect(self, binding: Binding) -> None:
+        if binding.is_button:
+            @binding.handle.on_click
             def _(event: viser.GuiEvent) -> None:
-                if event.client is None:
-                    return
-                self._submit("comm", event.client, **{key: event.target.value})
+                self._submit(binding.command, event.client)
+            return
 
-        for handle, key in ((self.drop, "drop"), (self.delay, "delay"), (self.broadcast_drop, "broadcast_drop"),
-                            (self.max_age, "max_age"), (self.offline, "offline")):
-            comm_field(handle, key)
-
-        def button(handle, name: str) -> None:
-            @handle.on_click
-            def _(event: viser.GuiEvent) -> None:
-                self._submit(name, event.client)
-
-        button(self.pause, "toggle_pause")
-        button(self.new_run, "new_run")
-        button(self.save, "save")
-        button(self.load, "load")
-        button(self.respawn, "respawn")
-        button(self.export, "export")
-        button(self.perfect, "perfect_network")
+        @binding.handle.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if event.client is None:  # the loop reflecting state, not a user
+                return
+            self._submit(binding.command, event.client, **binding.args(event.target.value))
 
     # -- the loop writes state back ------------------------------------------------------
-    def show_state(self, state) -> None:
+    def show_state(self, state: LiveState) -> None:
         """Make every control show the server's state (after a command was applied or
         refused). Assignments of an unchanged value send nothing."""
         self.mode.value = MODE_LABELS[state.mode]
@@ -177,7 +200,7 @@ class Panels:
         else:
             self.pause.label, self.pause.icon = "Pause training", viser.Icon.PLAYER_PAUSE
 
-    def _show_network(self, state) -> None:
+    def _show_network(self, state: LiveState) -> None:
         c = state.comm
         self.drop.value = c["drop"]
         self.delay.value = c["delay"]

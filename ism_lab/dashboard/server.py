@@ -7,8 +7,8 @@ and the trainers are only ever touched by one thread and need no locks. Each tic
 applies commands, reads the trainers' messages, advances the live world at watch
 speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
 
-A trainer's message is looked up in an explicit table, never by name:
-`TRAINER_MESSAGES` (end of this file).
+Both are looked up in explicit tables, never by name: a command's handler in
+`command_table.COMMANDS`, a trainer message's in `TRAINER_MESSAGES` (end of this file).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import queue
 import threading
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
@@ -27,6 +27,8 @@ from viser import _messages as viser_messages  # pinned viser 1.1.1: see the sha
 
 from ism_lab.config import MODES, CommConfig, load_experiment
 from ism_lab.dashboard.actions import Actions
+from ism_lab.dashboard.command_table import COMMANDS
+from ism_lab.dashboard.commands import Cmd, Command
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms, in_panel_order
 from ism_lab.dashboard.live_world import LiveWorld
@@ -35,6 +37,7 @@ from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
 from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
+from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
@@ -44,33 +47,6 @@ from ism_lab.layouts import load_layout
 
 DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulated time
 MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
-
-
-@dataclass
-class LiveState:
-    """What the user set; the single source the controls are drawn from."""
-
-    mode: str
-    layout: str
-    team_size: int
-    seed: int
-    paused: bool = False
-    train_all: bool = False
-    speed: float = 1.0
-    tool: str = "package"
-    overlay: str | None = None
-    overlay_layer: str = "packages"
-    checkpoint: str | None = None
-    # ISM-Shared's network (CommConfig as plain values) and whether walls block the view
-    comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
-    occlusion: bool = False
-
-
-@dataclass
-class Command:
-    name: str
-    client: viser.ClientHandle | None
-    args: dict
 
 
 class Dashboard(Actions, NetworkActions):
@@ -148,12 +124,13 @@ class Dashboard(Actions, NetworkActions):
             self._thread.join(0.5)
 
     # -- commands ---------------------------------------------------------------------------
-    def submit(self, name: str, client: viser.ClientHandle | None = None, **args) -> None:
-        """Thread-safe: what GUI callbacks (and tests) call."""
+    def submit(self, name: Cmd | str, client: viser.ClientHandle | None = None, **args) -> None:
+        """Thread-safe: what GUI callbacks (and tests) call. An unknown name raises
+        `UnknownCommand` here, in the caller, rather than later in the loop."""
         self.commands.put(Command(name, client, args))
 
     def _on_click(self, event) -> None:
-        self.submit("click", event.client, origin=event.ray_origin, direction=event.ray_direction)
+        self.submit(Cmd.CLICK, event.client, origin=event.ray_origin, direction=event.ray_direction)
 
     def notify(self, client, text: str, error: bool = False, title: str | None = None) -> None:
         """A notification in one browser (or every browser when `client` is None)."""
@@ -170,10 +147,7 @@ class Dashboard(Actions, NetworkActions):
                 pass
 
     def _apply(self, cmd: Command) -> None:
-        handler = getattr(self, f"_cmd_{cmd.name}", None)
-        if handler is None:
-            raise UserError(f"unknown command {cmd.name!r}")
-        handler(cmd.client, **cmd.args)
+        COMMANDS[cmd.name](self, cmd.client, **cmd.args)
 
     # -- trainer messages: one method each, in the table TRAINER_MESSAGES -------------------
     def _on_trainer(self, mode: str, kind: TrainerMessage, msg: dict) -> None:

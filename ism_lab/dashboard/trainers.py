@@ -88,6 +88,14 @@ class TrainerPool:
         for proc in self.procs.values():
             proc.send(command, **args)
 
+    def record_event(self, modes, **event) -> None:
+        """Record a live change in the run folder(s) with each run's current step (a
+        trainer not started yet has no run to record it in; it starts with the change)."""
+        for mode in modes:
+            proc = self.procs.get(mode)
+            if proc is not None:
+                proc.send(TrainerCommand.EVENT, **event)
+
     def poll(self) -> list[tuple[str, TrainerMessage, dict]]:
         out = []
         for mode, proc in list(self.procs.items()):

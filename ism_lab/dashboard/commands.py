@@ -1,0 +1,77 @@
+"""The names of the dashboard's commands, and the queued command itself.
+
+A GUI callback (or a test) calls `Dashboard.submit(Cmd.X, client, **args)`; the loop
+thread applies it through the table in `command_table.py`, which gives every name here
+exactly one handler. The names are attributes, so a misspelt one in the GUI code is an
+AttributeError when the panels are built; a name given as text (tests, scripts) is
+checked when it is submitted, and an unknown one raises at that call site: it is a
+programming error, never something to show a user as a notification.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import viser
+
+
+class Cmd(str, Enum):
+    """Every command the dashboard applies (the value is what tests and scripts may
+    write instead). `str` mixed in so a name compares equal to its text."""
+
+    # the Train tab
+    MODE = "mode"
+    TEAM_SIZE = "team_size"
+    LAYOUT = "layout"
+    SPEED = "speed"
+    TOGGLE_PAUSE = "toggle_pause"  # the Pause / Resume button
+    PAUSE = "pause"  # value True pauses, False resumes: for scripts, which need no toggle
+    TRAIN_ALL = "train_all"
+    SEED = "seed"
+    NEW_RUN = "new_run"
+    SAVE = "save"
+    SELECT_CHECKPOINT = "select_checkpoint"
+    LOAD = "load"
+    # the World tab and clicks on the scene
+    TOOL = "tool"
+    CLICK = "click"
+    RESPAWN = "respawn"
+    OVERLAY = "overlay"
+    OVERLAY_LAYER = "overlay_layer"
+    # the Network tab
+    COMM = "comm"
+    PERFECT_NETWORK = "perfect_network"
+    OCCLUSION = "occlusion"
+    # the Export tab; EXPORTED is the export thread handing its folder back to the loop
+    EXPORT = "export"
+    EXPORTED = "exported"
+
+    def __str__(self) -> str:  # its text in messages, as StrEnum (Python 3.11+) would print
+        return self.value
+
+
+class UnknownCommand(ValueError):
+    """A command name that is not a `Cmd`: a bug in the caller."""
+
+
+def command_name(name: Cmd | str) -> Cmd:
+    try:
+        return Cmd(name)
+    except ValueError:
+        known = ", ".join(c.value for c in Cmd)
+        raise UnknownCommand(f"unknown dashboard command {name!r}; the commands are: {known}") from None
+
+
+@dataclass
+class Command:
+    """One queued command. Built with an unknown name it raises (see `command_name`)."""
+
+    name: Cmd
+    client: viser.ClientHandle | None
+    args: dict
+
+    def __post_init__(self) -> None:
+        self.name = command_name(self.name)

@@ -6,6 +6,9 @@ queue; the loop applies them in order between frames, so the live world, the sta
 and the trainers are only ever touched by one thread and need no locks. Each tick it:
 applies commands, reads the trainers' messages, advances the live world at watch
 speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
+
+Both are looked up in explicit tables, never by name: a command's handler in
+`command_table.COMMANDS`, a trainer message's in `TRAINER_MESSAGES` (end of this file).
 """
 
 from __future__ import annotations
@@ -14,8 +17,9 @@ import queue
 import threading
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import viser
@@ -23,6 +27,8 @@ from viser import _messages as viser_messages  # pinned viser 1.1.1: see the sha
 
 from ism_lab.config import MODES, CommConfig, load_experiment
 from ism_lab.dashboard.actions import Actions
+from ism_lab.dashboard.command_table import COMMANDS
+from ism_lab.dashboard.commands import Cmd, Command
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms, in_panel_order
 from ism_lab.dashboard.live_world import LiveWorld
@@ -31,7 +37,9 @@ from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
 from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
+from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.status import status_markdown
+from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
 from ism_lab.errors import UserError
@@ -39,33 +47,6 @@ from ism_lab.layouts import load_layout
 
 DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulated time
 MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
-
-
-@dataclass
-class LiveState:
-    """What the user set; the single source the controls are drawn from."""
-
-    mode: str
-    layout: str
-    team_size: int
-    seed: int
-    paused: bool = False
-    train_all: bool = False
-    speed: float = 1.0
-    tool: str = "package"
-    overlay: str | None = None
-    overlay_layer: str = "packages"
-    checkpoint: str | None = None
-    # ISM-Shared's network (CommConfig as plain values) and whether walls block the view
-    comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
-    occlusion: bool = False
-
-
-@dataclass
-class Command:
-    name: str
-    client: viser.ClientHandle | None
-    args: dict
 
 
 class Dashboard(Actions, NetworkActions):
@@ -143,12 +124,13 @@ class Dashboard(Actions, NetworkActions):
             self._thread.join(0.5)
 
     # -- commands ---------------------------------------------------------------------------
-    def submit(self, name: str, client: viser.ClientHandle | None = None, **args) -> None:
-        """Thread-safe: what GUI callbacks (and tests) call."""
+    def submit(self, name: Cmd | str, client: viser.ClientHandle | None = None, **args) -> None:
+        """Thread-safe: what GUI callbacks (and tests) call. An unknown name raises
+        `UnknownCommand` here, in the caller, rather than later in the loop."""
         self.commands.put(Command(name, client, args))
 
     def _on_click(self, event) -> None:
-        self.submit("click", event.client, origin=event.ray_origin, direction=event.ray_direction)
+        self.submit(Cmd.CLICK, event.client, origin=event.ray_origin, direction=event.ray_direction)
 
     def notify(self, client, text: str, error: bool = False, title: str | None = None) -> None:
         """A notification in one browser (or every browser when `client` is None)."""
@@ -165,36 +147,46 @@ class Dashboard(Actions, NetworkActions):
                 pass
 
     def _apply(self, cmd: Command) -> None:
-        handler = getattr(self, f"_cmd_{cmd.name}", None)
-        if handler is None:
-            raise UserError(f"unknown command {cmd.name!r}")
-        handler(cmd.client, **cmd.args)
+        COMMANDS[cmd.name](self, cmd.client, **cmd.args)
 
-    # -- trainer messages -------------------------------------------------------------------
-    def _on_trainer(self, mode: str, kind: str, msg: dict) -> None:
+    # -- trainer messages: one method each, in the table TRAINER_MESSAGES -------------------
+    def _on_trainer(self, mode: str, kind: TrainerMessage, msg: dict) -> None:
+        TRAINER_MESSAGES[kind](self, mode, msg)
+
+    def _trainer_ready(self, mode: str, msg: dict) -> None:
         info = self.trainers.info[mode]
-        if kind == "ready":
-            info.run, info.run_path = msg["run"], msg["run_path"]
-        elif kind == "status":
-            info.status = msg
-            info.run, info.run_path = msg["run"], msg["run_path"]
-        elif kind == "metrics":
-            self.history.add_metrics(mode, msg["row"])
-        elif kind == "history":
-            self.history.replace(mode, msg["rows"])
-        elif kind == "weights":
-            self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
-        elif kind == "checkpoints":
-            info.checkpoints = msg["items"]
-            if mode == self.state.mode:
-                self._show_checkpoints(select=msg.get("saved"))
-        elif kind == "notice":
-            self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
-        elif kind == "error":
-            info.error = msg["text"]
-            self.errors = (self.errors + [f"trainer {mode}: {msg['text']}"])[-20:]
-            print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
-            self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
+        info.run, info.run_path = msg["run"], msg["run_path"]
+
+    def _trainer_status(self, mode: str, msg: dict) -> None:
+        info = self.trainers.info[mode]
+        info.status = msg
+        info.run, info.run_path = msg["run"], msg["run_path"]
+
+    def _trainer_metrics(self, mode: str, msg: dict) -> None:
+        self.history.add_metrics(mode, msg["row"])
+
+    def _trainer_history(self, mode: str, msg: dict) -> None:
+        self.history.replace(mode, msg["rows"])
+
+    def _trainer_weights(self, mode: str, msg: dict) -> None:
+        self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
+
+    def _trainer_checkpoints(self, mode: str, msg: dict) -> None:
+        self.trainers.info[mode].checkpoints = msg["items"]
+        if mode == self.state.mode:
+            self._show_checkpoints(select=msg.get("saved"))
+
+    def _trainer_notice(self, mode: str, msg: dict) -> None:
+        self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
+
+    def _trainer_probe(self, mode: str, msg: dict) -> None:
+        """The server sends no probe; the answer is for a test that asked the trainer."""
+
+    def _trainer_error(self, mode: str, msg: dict) -> None:
+        self.trainers.info[mode].error = msg["text"]
+        self.errors = (self.errors + [f"trainer {mode}: {msg['text']}"])[-20:]
+        print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
+        self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
 
     def _show_checkpoints(self, select: str | None = None) -> None:
         mode = self.state.mode
@@ -327,3 +319,18 @@ class Dashboard(Actions, NetworkActions):
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
                 "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
                 "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None}
+
+
+# What the loop does with each message from a trainer (a test checks every message has
+# its entry).
+TRAINER_MESSAGES: dict[TrainerMessage, Callable[[Dashboard, str, dict], None]] = {
+    TrainerMessage.READY: Dashboard._trainer_ready,
+    TrainerMessage.STATUS: Dashboard._trainer_status,
+    TrainerMessage.METRICS: Dashboard._trainer_metrics,
+    TrainerMessage.HISTORY: Dashboard._trainer_history,
+    TrainerMessage.WEIGHTS: Dashboard._trainer_weights,
+    TrainerMessage.CHECKPOINTS: Dashboard._trainer_checkpoints,
+    TrainerMessage.NOTICE: Dashboard._trainer_notice,
+    TrainerMessage.PROBE: Dashboard._trainer_probe,
+    TrainerMessage.ERROR: Dashboard._trainer_error,
+}

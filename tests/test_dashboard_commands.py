@@ -94,6 +94,12 @@ def test_every_trainer_message_has_its_entry_in_the_server():
     assert set(TRAINER_MESSAGES) == set(TrainerMessage)
 
 
+def test_every_trainer_command_has_its_handler_in_the_trainer():
+    from ism_lab.dashboard.trainer_child import HANDLERS
+
+    assert set(HANDLERS) | {TrainerCommand.STOP} == set(TrainerCommand)  # STOP ends the child's loop
+
+
 def test_a_misspelt_trainer_command_or_message_is_refused():
     with pytest.raises(UnknownTrainerName, match="unknown trainer command 'pasue'.*resume"):
         trainer_command("pasue")

@@ -37,7 +37,9 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
     p.add_argument("--ray-address", metavar="ADDR",
-                   help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); default: a local Ray")
+                   help="an existing Ray cluster (HOST:PORT as `ray start --head` prints it, ray://HOST:PORT or "
+                        "auto); its token is read as Ray reads it (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or "
+                        "~/.ray/auth_token); default: a local Ray")
     p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
     p.add_argument("--out", metavar="DIR", help="output folder, any path (default: runs/reproduce/<config name>)")
     p.add_argument("--reuse", metavar="DIR",
@@ -57,15 +59,16 @@ def run_reproduce(args) -> int:
         raise UserError(f"--cpus must be at least 1 (got {args.cpus})")
     if args.cpus is not None and args.ray_address:
         raise UserError("--cpus sizes the local Ray; a cluster given by --ray-address has its own CPUs")
+    if args.ray_address:
+        from ism_lab.sweep.cluster import check_address
+
+        # before anything is written, and before the layouts are checked (seconds)
+        check_address(args.ray_address)
     from ism_lab.config import parse_set_option
 
     sweep = load_sweep(args.config, quick=args.quick, seeds=args.seeds, steps=args.steps, layouts=args.layouts,
                        modes=args.modes, eval_steps=args.eval_steps, overrides=parse_set_option(args.set_items))
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
-    if args.ray_address:
-        from ism_lab.sweep.cluster import check_address
-
-        check_address(args.ray_address)  # before anything is written
     if args.report_only:
         print(f"report: {write_report(out)}")
         return 0

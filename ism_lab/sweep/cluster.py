@@ -3,11 +3,15 @@
 
 On a cluster the workers get this repository as Ray's working_dir (code and layouts,
 without .venv, runs or checkpoints), so they need only the same Python packages
-installed, not a copy of the project or a shared filesystem.
+installed, not a copy of the project or a shared filesystem. A cluster's token (Ray
+2.61 asks for one by default) is read by Ray from the driver's environment, as every Ray
+process reads it: RAY_AUTH_TOKEN, the file RAY_AUTH_TOKEN_PATH names, ~/.ray/auth_token.
 """
 
 from __future__ import annotations
 
+import ipaddress
+import json
 import logging
 import os
 import platform
@@ -20,31 +24,149 @@ from pathlib import Path
 from ism_lab.config import REPO_ROOT
 from ism_lab.errors import UserError
 
-_ADDRESS_RE = re.compile(r"^(ray://)?(?P<host>[A-Za-z0-9_.\-]+|\[[0-9A-Fa-f:]+\]):(?P<port>\d{1,5})$")
-PROBE_TIMEOUT_S = 5.0
+PROBE_TIMEOUT_S = 5.0      # a TCP connect to the head
+GCS_TIMEOUT_S = 25.0       # a Ray GCS's answer, Python's start and `import ray` included
 # what a cluster's workers do not need from the repository (Ray itself leaves out .git
 # and .venv, and files that .gitignore names)
 WORKING_DIR_EXCLUDES = ["runs", "**/__pycache__", ".pytest_cache", ".hypothesis", ".benchmarks", "*.pt",
                         "*.onnx", "*.egg-info"]
+_HOST_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_USAGE = ("use HOST:PORT, the address `ray start --head` prints (e.g. 10.0.0.5:6379), ray://HOST:PORT "
+          "(Ray Client) or auto (a cluster started on this machine)")
+_START_HEAD = "start the head with `ray start --head` and pass the address it prints"
+_checked: set[str] = set()  # addresses that answered as a Ray head in this process
+
+# Run in a child process, so that neither a port that accepts and never answers (ray.init
+# waits 40 s per try there, 20 tries) nor a C++ abort of Ray's (a client in token mode
+# without a token) can hold or end the command. Prints one JSON line.
+_GCS_PROBE = """
+import json, sys
+def say(**kw):
+    print(json.dumps(kw), flush=True)
+    sys.exit(0)
+try:
+    from ray._private.services import canonicalize_bootstrap_address
+    from ray._raylet import AuthenticationMode, AuthenticationTokenLoader, GcsClient, get_authentication_mode
+    from ray.exceptions import AuthenticationError
+except ImportError as exc:  # another Ray: its own ray.init says what is wrong
+    say(skip=str(exc))
+print(json.dumps({"imported": True}), flush=True)
+try:
+    if get_authentication_mode() == AuthenticationMode.TOKEN and not (
+            AuthenticationTokenLoader.instance().has_token(ignore_auth_mode=True)):
+        say(error="no token")
+    GcsClient(address=canonicalize_bootstrap_address(sys.argv[1])).cluster_id
+except AuthenticationError as exc:
+    say(error="token", message=str(exc))
+except Exception as exc:
+    say(error="other", message=f"{type(exc).__name__}: {exc}")
+say(ok=True)
+"""
+
+
+def parse_address(address: str) -> tuple[str, int]:
+    """(host, port) of HOST:PORT or ray://HOST:PORT, or a UserError saying what is wrong
+    with it. A host of digits and dots must be an IPv4 address of four numbers: the
+    resolver would read `39` as 0.0.0.39 and `10.5` as 10.0.0.5."""
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+
+    def bad(why: str):
+        return UserError(f"bad --ray-address {address!r}: {why}; {_USAGE}")
+
+    host, colon, port = rest.rpartition(":")
+    if not colon:
+        raise bad("no port")
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            raise bad(f"{host} is not an IPv6 address") from None
+        host = host[1:-1]
+    elif ":" in host:
+        raise bad("an IPv6 address goes in brackets, e.g. [fd00::5]:6379")
+    elif not host:
+        raise bad("no host")
+    elif not _HOST_RE.match(host):
+        raise bad(f"{host!r} is not a host name")
+    elif re.fullmatch(r"[0-9.]+", host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            raise bad(f"{host} is neither a host name nor an IPv4 address (four numbers, e.g. 10.0.0.39)") from None
+    if not port.isdigit():
+        raise bad(f"the port {port!r} is not a number" if port else "no port")
+    if not 0 < int(port) < 65536:
+        raise bad(f"the port {port} is not between 1 and 65535")
+    return host, int(port)
 
 
 def check_address(address: str) -> None:
     """A Ray address is `auto`, HOST:PORT (the head's GCS, usually port 6379) or
-    ray://HOST:PORT (Ray Client, usually 10001). A TCP probe first, because ray.init
-    keeps retrying an unreachable address for minutes before it gives up."""
-    if address == "auto":
+    ray://HOST:PORT (Ray Client, usually 10001). Checked here, each step bounded, because
+    ray.init keeps retrying an address that does not answer for a quarter of an hour:
+    the form, the host's name, a TCP connect, then (not for Ray Client) a Ray GCS's
+    answer to this machine's token. Raises a UserError naming the address."""
+    if address == "auto" or address in _checked:
         return
-    m = _ADDRESS_RE.match(address)
-    if not m or not 0 < int(m["port"]) < 65536:
-        raise UserError(f"bad --ray-address {address!r}: use HOST:PORT (a Ray head, e.g. 10.0.0.5:6379), "
-                        "ray://HOST:PORT (Ray Client) or auto (a cluster started on this machine)")
-    host = m["host"].strip("[]")
+    host, port = parse_address(address)
+    cannot = f"cannot reach a Ray cluster at {address}"
     try:
-        with socket.create_connection((host, int(m["port"])), timeout=PROBE_TIMEOUT_S):
-            pass
-    except OSError as exc:
-        raise UserError(f"cannot reach a Ray cluster at {address} ({exc.strerror or exc}); is `ray start --head` "
-                        "running there, and is the port open from this machine?") from None
+        targets = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise UserError(f"{cannot}: the host {host} does not resolve ({getattr(exc, 'strerror', None) or exc}); "
+                        "check the name, or give the address `ray start --head` prints on the head") from None
+    reason = None
+    for family, kind, proto, _, target in targets:
+        try:
+            with socket.socket(family, kind, proto) as s:
+                s.settimeout(PROBE_TIMEOUT_S)
+                s.connect(target)
+            reason = None
+            break
+        except TimeoutError:
+            reason = f"no answer in {PROBE_TIMEOUT_S:.0f} s"
+        except OSError as exc:
+            reason = (exc.strerror or str(exc)).lower()
+    if reason is not None:
+        raise UserError(f"{cannot}: nothing answers there ({reason}); {_START_HEAD}, "
+                        "and check that its port is open from this machine")
+    if not address.startswith("ray://"):
+        _check_gcs(address, cannot)
+    _checked.add(address)
+
+
+def _check_gcs(address: str, cannot: str) -> None:
+    """Something accepts TCP connections at the address: is it a Ray head that takes our token?"""
+    try:
+        res = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
+                             timeout=GCS_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired as exc:
+        said = exc.stdout or ""
+        if "imported" not in (said.decode(errors="replace") if isinstance(said, bytes) else said):
+            raise UserError(f"cannot check the Ray cluster at {address}: `import ray` took more than "
+                            f"{GCS_TIMEOUT_S:.0f} s on this machine; is it overloaded?") from None
+        raise UserError(f"{cannot}: something answers there, but no Ray head replied in {GCS_TIMEOUT_S:.0f} s; "
+                        f"{_START_HEAD} (the GCS port, 6379 unless --port; not the dashboard's 8265, and "
+                        "Ray Client's 10001 takes ray://)") from None
+    try:
+        said = json.loads(res.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        # Ray's own lines, not the frames of a C++ stack trace
+        lines = [line for line in res.stderr.splitlines() if line.strip() and not line.startswith(("/", "*", " "))]
+        last = (lines or [f"exit status {res.returncode}"])[-1]
+        raise UserError(f"cannot connect to the Ray cluster at {address}: {last[:300]}") from None
+    error, message = said.get("error"), said.get("message", "").split(". ")[0]
+    if error == "no token":
+        raise UserError(f"cannot connect to the Ray cluster at {address}: this machine has no Ray token; copy "
+                        "the head's (`ray get-auth-token` prints it there) into a file and set "
+                        "RAY_AUTH_TOKEN_PATH to that file (or RAY_AUTH_TOKEN to the token); a head started with "
+                        "RAY_AUTH_MODE=disabled needs RAY_AUTH_MODE=disabled here too")
+    if error == "token":
+        raise UserError(f"cannot connect to the Ray cluster at {address}: {message}; every node and this "
+                        "machine need the token the head was started with (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN "
+                        "or ~/.ray/auth_token)")
+    if error:
+        raise UserError(f"cannot connect to the Ray cluster at {address}: {message[:300]}")
 
 
 def connect(address: str | None, cpus: int | None, out: Path) -> dict:

@@ -1,9 +1,14 @@
-"""`ism-lab reproduce --ray-address` on a real Ray cluster: a head and a second node on
-127.0.0.1, started with `ray start` as on two machines, each with a temporary directory
-of its own, so they share no files with each other or with the driver. The tasks run
-on the cluster's nodes, every run folder, table and figure comes back into --out on the
-driver, and a rerun skips them all. The cluster is stopped at the end, pass or fail."""
+"""`ism-lab reproduce --ray-address` on a real Ray cluster, started the way a user with
+two machines starts one: a head on this machine's own network address (not loopback) and
+a second node, each with `ray start` and a temporary directory of its own, so they share
+no files with each other or with the driver; and, as Ray 2.61 asks before a head may
+start at all, a token made with `ray get-auth-token --generate` and copied to every node
+and to the driver (RAY_AUTH_TOKEN_PATH). The token lives in the test's own folder and
+nothing is written into a home directory. The tasks run on the cluster's nodes, every
+run folder, table and figure comes back into --out on the driver, and a rerun skips them
+all. The cluster is stopped at the end, pass or fail."""
 
+import ipaddress
 import json
 import os
 import shutil
@@ -20,19 +25,40 @@ from ism_lab.bench.headless_browser import free_port, wait_for
 
 REPO = Path(__file__).resolve().parent.parent
 RAY = Path(sys.executable).with_name("ray")
-# The nodes' own address. `ray start` reads 127.0.0.1 as "this machine" and swaps in the
-# machine's outward address; another loopback address it keeps, so every connection
-# between the nodes and the driver stays on the loopback interface. (The GCS listens on
-# all interfaces, so the driver reaches it at 127.0.0.1:PORT as the issue's user would.)
-NODE_IP = "127.0.0.2"
+
+
+def own_address() -> str:
+    """This machine's address as Ray finds it for `ray start` (the interface of its
+    default route), or a skip where it has none but loopback."""
+    from ray._private.services import get_node_ip_address
+
+    ip = get_node_ip_address()
+    if ipaddress.ip_address(ip).is_loopback:
+        pytest.skip(f"this machine has no network address but loopback ({ip}); a head on another address is "
+                    "what the test is for")
+    return ip
+
+
+def make_token(folder: Path, env: dict) -> Path:
+    """`ray get-auth-token --generate` as a user runs it on the head. It writes only to
+    HOME/.ray/auth_token (it will not create the file RAY_AUTH_TOKEN_PATH names), so
+    it runs with a HOME of the test's own."""
+    home = folder / "token-home"
+    home.mkdir()
+    res = subprocess.run([str(RAY), "get-auth-token", "--generate"], env={**env, "HOME": str(home)},
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    token = home / ".ray" / "auth_token"
+    assert len(res.stdout.strip()) >= 32 and token.read_text().strip() == res.stdout.strip()
+    return token
 
 
 class RayNode:
     """One `ray start --block`: in a session of its own, so that at the end every
     process it started (GCS, raylet, workers, agents) can be found and stopped."""
 
-    def __init__(self, name: str, args: list[str], env: dict):
-        self.name, self.args, self.env = name, args, env
+    def __init__(self, name: str, ip: str, args: list[str], env: dict):
+        self.name, self.ip, self.args, self.env = name, ip, args, env
         self.proc = self.temp = None
         self.sessions: list[int] = []
         # `ray start` gives its raylet 30 s to register, a fixed wait that a loaded
@@ -51,7 +77,7 @@ class RayNode:
         self.log = self.temp / "ray_start.log"
         with open(self.log, "w") as out:
             self.proc = subprocess.Popen(
-                [str(RAY), "start", "--block", "--temp-dir", str(self.temp), "--node-ip-address", NODE_IP,
+                [str(RAY), "start", "--block", "--temp-dir", str(self.temp), "--node-ip-address", self.ip,
                  "--num-cpus", "1", "--object-store-memory", str(100 * 2**20), "--disable-usage-stats",
                  "--dashboard-agent-listen-port", str(free_port()), "--dashboard-agent-grpc-port", str(free_port()),
                  "--runtime-env-agent-port", str(free_port()), "--metrics-export-port", str(free_port()),
@@ -101,31 +127,57 @@ class RayNode:
         self._stop_processes()
 
 
-def reproduce(args: list[str], cwd: Path, env: dict) -> str:
+def reproduce(args: list[str], cwd: Path, env: dict, code: int = 0) -> subprocess.CompletedProcess:
     res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--layouts", "open",
                           "--modes", "local", "shared", "--seeds", "1", *args],
                          cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-4000:]
-    return res.stdout
+    assert res.returncode == code, res.stdout[-4000:] + res.stderr[-4000:]
+    return res
 
 
 @pytest.mark.slow
 def test_reproduce_on_a_two_node_cluster(tmp_path):
-    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
-    env["RAY_USAGE_STATS_ENABLED"] = "0"
+    ip = own_address()
+    base = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    base["RAY_USAGE_STATS_ENABLED"] = "0"
+    # the user's home as every process here sees it: Ray must leave it alone
+    home = tmp_path / "home"
+    home.mkdir()
+    base["HOME"] = str(home)
+    token = make_token(tmp_path, base)
+
+    def machine(name: str) -> dict:
+        """What a user sets on each machine: the token, copied there, and token mode
+        (Ray 2.61's default, set all the same)."""
+        copy = tmp_path / f"{name}.token"
+        shutil.copyfile(token, copy)
+        return {**base, "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(copy)}
+
     port = free_port()
+    address = f"{ip}:{port}"
     nodes: list[RayNode] = []
+    t0 = time.monotonic()
     try:
-        nodes.append(RayNode("head", ["--head", "--port", str(port), "--include-dashboard", "false",
-                                      "--ray-client-server-port", str(free_port())], env))
-        nodes.append(RayNode("node", ["--address", f"127.0.0.1:{port}"], env))
+        nodes.append(RayNode("head", ip, ["--head", "--port", str(port), "--include-dashboard", "false",
+                                          "--ray-client-server-port", str(free_port())], machine("head")))
+        nodes.append(RayNode("node", ip, ["--address", address], machine("node")))
+        print(f"cluster up in {time.monotonic() - t0:.0f} s")
 
         # the driver runs elsewhere and names its output folder relative to where it is
         driver = tmp_path / "driver"
         driver.mkdir()
-        address = f"127.0.0.1:{port}"
-        log = reproduce(["--ray-address", address, "--out", "../out"], driver, env)
         out = tmp_path / "out"
+        # without the cluster's token, or with another, the driver is turned away at once
+        for env, needle in ((base, "this machine has no Ray token"),
+                            ({**base, "RAY_AUTH_TOKEN": "0" * 64}, "Authentication token is missing or incorrect")):
+            err = reproduce(["--ray-address", address, "--out", "../out"], driver, env, code=2).stderr.strip()
+            assert err.startswith(f"ism-lab reproduce: error: cannot connect to the Ray cluster at {address}: ")
+            assert needle in err and "RAY_AUTH_TOKEN_PATH" in err and len(err.splitlines()) == 1, err
+            assert not out.exists()
+
+        t1 = time.monotonic()
+        log = reproduce(["--ray-address", address, "--out", "../out"], driver, machine("driver")).stdout
+        print(f"sweep on the cluster in {time.monotonic() - t1:.0f} s")
         assert "3 tasks into ../out: 0 finished before, 3 to start" in log and "done 3/3" in log, log
 
         sweep = json.loads((out / "sweep.json").read_text())
@@ -151,12 +203,15 @@ def test_reproduce_on_a_two_node_cluster(tmp_path):
         report = (out / "REPORT.md").read_text()
         assert f"Ran on: Ray cluster at {address}" in report and "2 trained to the end" in report
 
-        # a rerun plans from the folder, skips everything and needs no cluster
+        # a rerun plans from the folder, skips everything and starts no task
         before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "runs" in p.parts}
-        log = reproduce(["--ray-address", address, "--out", "../out"], driver, env)
+        log = reproduce(["--ray-address", address, "--out", "../out"], driver, machine("driver")).stdout
         assert "3 finished before, 0 to start, 0 to resume" in log and "Ray cluster" not in log, log
         assert {p: p.stat().st_mtime_ns for p in before} == before
     finally:
         for node in reversed(nodes):
             node.stop()
     assert not any(node.processes() for node in nodes)
+    # the token stayed where the test put it: no process wrote one (or anything) into ~/.ray
+    assert not (home / ".ray").exists()
+    print(f"two-node test: {time.monotonic() - t0:.0f} s from the first `ray start`")

@@ -75,10 +75,14 @@ def test_reproduce_at_a_port_where_nothing_listens_says_so_at_once(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(tmp_path, capsys):
+def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(tmp_path, capsys, monkeypatch):
     """A port that takes connections and never replies (a firewall's, another program's):
-    ray.init waits 40 s per try there, twenty times."""
-    with socket.create_server(("", 0)) as server:
+    ray.init waits 40 s per try there, twenty times. (The head's answer is waited for
+    GCS_TIMEOUT_S, 25 s; 8 here, which is as much of a no-answer and keeps the suite quick.)"""
+    from ism_lab.sweep import cluster
+
+    monkeypatch.setattr(cluster, "GCS_TIMEOUT_S", 8.0)
+    with socket.create_server(("127.0.0.1", 0)) as server:
         accepted = []
         threading.Thread(target=lambda: [accepted.append(server.accept()) for _ in iter(int, 1)], daemon=True).start()
         address = f"127.0.0.1:{server.getsockname()[1]}"

@@ -15,9 +15,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from ism_lab.config import STATIC_CONFIGS
+from ism_lab.files import read_yaml
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.driver import TASK_FILE
 from ism_lab.sweep.plan import baseline_name, trial_name
@@ -144,6 +143,6 @@ def load(out: Path) -> SweepData:
 def paper_numbers() -> dict:
     """The paper's numbers, and under "slow_world" this lab's earlier results in the
     slow-robot world (robots capped at 5 units/s), to print beside a sweep's."""
-    paper = yaml.safe_load(PAPER_NUMBERS.read_text())
-    paper["slow_world"] = yaml.safe_load(SLOW_WORLD_NUMBERS.read_text())
+    paper = read_yaml(PAPER_NUMBERS)
+    paper["slow_world"] = read_yaml(SLOW_WORLD_NUMBERS)
     return paper

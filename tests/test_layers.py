@@ -15,7 +15,7 @@ LAYERS = [
     ("world", ["ism_lab.world"]),
     ("sensing and ISM", ["ism_lab.ism"]),
     ("environment API", ["ism_lab.env"]),
-    ("learning", ["ism_lab.policies", "ism_lab.rl"]),
+    ("learning", ["ism_lab.policies", "ism_lab.rl", "ism_lab.integrations"]),
     ("sweep", ["ism_lab.sweep"]),
     ("report", ["ism_lab.report"]),
     ("dashboard", ["ism_lab.dashboard"]),

@@ -1,4 +1,4 @@
-"""`ism-lab bench env|train|dashboard`: performance figures (printed, never asserted in tests)."""
+"""`ism-lab bench env|train|dashboard|benchmarl`: performance figures (printed, never asserted in tests)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ def register(sub) -> None:
     p = sub.add_parser("bench", help="measure the simulator, training or the dashboard (figures, printed)",
                        description="Performance figures of this machine, printed (no test asserts a speed).")
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
+    from ism_lab.bench.benchmarl_mappo import add_benchmarl_bench_args, run_benchmarl_bench
     from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
     from ism_lab.bench.train import add_train_bench_args, run_train_bench
@@ -29,3 +30,9 @@ def register(sub) -> None:
                                         "train` before and after.")
     add_dashboard_bench_args(dash)
     dash.set_defaults(func=run_dashboard_bench)
+    marl = kinds.add_parser("benchmarl", help="BenchMARL's MAPPO on our worlds beside our PPO: agent steps per second",
+                            description="BenchMARL's MAPPO (through the TorchRL env over BatchEnv) and our own PPO "
+                                        "trainer in one process, per mode, in agent steps per second, end to end. "
+                                        'Needs the optional extra: pip install -e ".[benchmarl]".')
+    add_benchmarl_bench_args(marl)
+    marl.set_defaults(func=run_benchmarl_bench)

@@ -19,10 +19,11 @@ from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, r
                                  validate_section)
 from ism_lab.errors import ConfigError, UserError
 from ism_lab.layouts import load_layout
+from ism_lab.methods import MODES  # noqa: F401  (the table of methods, ism_lab/methods.py)
 from ism_lab.ppo_config import PPOConfig  # the ppo: section, in a file of its own (pure data, no torch)
 
-MODES = ("local", "global", "shared")
-Mode = Literal["local", "global", "shared"]
+Mode = Literal["local", "global", "shared", "mappo", "commnet"]
+assert Mode.__args__ == MODES, "config.Mode must list ism_lab.methods.MODES"
 
 
 class Strict(BaseModel):
@@ -187,6 +188,12 @@ class ExperimentConfig(Strict):
         if missing:
             raise ValueError(f"comm.offline names robot {missing[0]}, but world.n_robots is {self.world.n_robots} "
                              f"(robots 0..{self.world.n_robots - 1})")
+        if self.mode == "commnet" and self.ppo.num_layers < 2:
+            raise ValueError(f"mode commnet needs ppo.num_layers >= 2 (the message of the first layer is read by "
+                             f"the second), got {self.ppo.num_layers}")
+        if self.mode == "commnet" and not self.ppo.shared_trunk:
+            raise ValueError("mode commnet needs ppo.shared_trunk true: its actor and critic read the same "
+                             "messages, sent by one trunk (docs/BASELINES.md)")
         return self
 
 

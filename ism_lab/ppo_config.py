@@ -56,6 +56,8 @@ class PPOConfig(BaseModel):
     hidden_units: int = Field(128, ge=1)
     num_layers: int = Field(2, ge=1)
     shared_trunk: bool = Field(True, description="actor and critic share the hidden layers (half the compute)")
+    message_size: int = Field(16, ge=1, le=1024, description="mode commnet: floats in the message each robot "
+                                                             "sends its teammates every decision")
 
     # --- execution ---
     device: Literal["auto", "cpu", "cuda"] = "auto"

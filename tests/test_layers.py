@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ism_lab"
 # (the longest such name); "ism_lab" stands for the package's own __init__.py only.
 LAYERS = [
     ("data", ["ism_lab", "ism_lab.errors", "ism_lab.files", "ism_lab.layouts", "ism_lab.config",
-              "ism_lab.ppo_config", "ism_lab.experiment_flags"]),
+              "ism_lab.ppo_config", "ism_lab.experiment_flags", "ism_lab.methods"]),
     ("world", ["ism_lab.world"]),
     ("sensing and ISM", ["ism_lab.ism"]),
     ("environment API", ["ism_lab.env"]),

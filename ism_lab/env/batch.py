@@ -1,21 +1,26 @@
 """`BatchEnv`: E worlds x N robots, arrays in and arrays out, auto-reset, seeded.
 
 The observation of a robot is its local grid and own state (`ism/sensing.py`) and, in the
-`global` and `shared` modes, the ISM the hub sends to every robot (`ism/matrix.py`). In `shared`
-mode over an imperfect network (`comm`), the matrix comes through `ism/hub.py`, and each
-robot acts on the last one it received.
+modes whose method has a matrix (`ism_lab/methods.py`: `global`, `shared`, and `mappo`, where
+only the critic reads it), the ISM the hub sends to every robot (`ism/matrix.py`). In
+`shared` mode over an imperfect network (`comm`), the matrix comes through `ism/hub.py`,
+and each robot acts on the last one it received. In `commnet` mode the env also says,
+every decision, whose learned messages reach whom (`links`, drawn by `ism/relay.py` over
+the same `comm`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ism_lab.config import MODES, CommConfig, ISMConfig, WorldConfig
+from ism_lab.config import CommConfig, ISMConfig, WorldConfig
 from ism_lab.errors import UserError
 from ism_lab.ism.hub import Hub
+from ism_lab.ism.relay import Relay
 from ism_lab.ism import count_layers, shared_item_masks
 from ism_lab.layouts import Layout, load_layout
 from ism_lab.ism.sensing import CHANNELS, LocalGridSensor
+from ism_lab.methods import method
 from ism_lab.world import BatchWorld
 
 ACTION_NVEC = np.array([3, 3, 3, 2], dtype=np.int64)
@@ -24,17 +29,22 @@ OWN_STATE = ("vel_forward", "vel_left", "frozen", "laser", "x", "y", "sin_headin
 
 def observation_layout(world_cfg: WorldConfig, ism_cfg: ISMConfig, mode: str) -> dict:
     """How a robot's observation vector is laid out: the local grid (channels, cells,
-    cells), the own state's length, then the ISM (layers, d, d) or None in local mode.
-    The cnn encoder reads the two images back out of the flat vector with it."""
+    cells), the own state's length, then the ISM (layers, d, d) or None where the policy
+    reads none. In mode `mappo` the matrix is there for the critic alone: `ism` is None
+    and `critic_ism` holds its shape (the key exists only then). The cnn encoder reads
+    the images back out of the flat vector with it."""
     cells = world_cfg.sensing.cells
-    ism = [len(ism_cfg.layers), ism_cfg.grid, ism_cfg.grid] if check_mode(mode) != "local" else None
-    return {"grid": [len(CHANNELS), cells, cells], "own": len(OWN_STATE), "ism": ism}
+    m = method(mode)
+    shape = [len(ism_cfg.layers), ism_cfg.grid, ism_cfg.grid] if m.ism is not None else None
+    layout = {"grid": [len(CHANNELS), cells, cells], "own": len(OWN_STATE),
+              "ism": shape if m.actor_reads_ism else None}
+    if shape is not None and not m.actor_reads_ism:
+        layout["critic_ism"] = shape
+    return layout
 
 
 def check_mode(mode: str) -> str:
-    if mode not in MODES:
-        raise UserError(f"unknown mode {mode!r}; use one of: {', '.join(MODES)}")
-    return mode
+    return method(mode).name
 
 
 class BatchEnv:
@@ -46,16 +56,19 @@ class BatchEnv:
         self.world_cfg, self.ism_cfg = world_cfg, ism_cfg
         self.comm = comm or CommConfig()
         self.mode = check_mode(mode)
+        self.method = method(mode)
         self.layout = layout if isinstance(layout, Layout) else load_layout(layout, world_cfg.floor)
         self.n_envs = n_envs
         self.seed = seed
         self.world = BatchWorld(world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed)
         self._make_sensor()
         self.grid_size = self.sensor.size_flat
-        self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.mode != "local" else 0
+        self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.method.ism is not None else 0
         self.obs_dim = self.grid_size + len(OWN_STATE) + self.ism_size
         self.obs_layout = observation_layout(world_cfg, ism_cfg, self.mode)
         self.hub: Hub | None = None
+        self.relay: Relay | None = None
+        self.links: np.ndarray | None = None   # commnet: (E, N, N) bool, who hears whom this decision
         self._make_hub()
 
     def _make_sensor(self) -> None:
@@ -65,9 +78,13 @@ class BatchEnv:
 
     def _make_hub(self) -> None:
         """A fresh hub when ISM-Shared runs over an imperfect network (none otherwise: the
-        perfect network's matrix is computed directly, the same numbers)."""
+        perfect network's matrix is computed directly, the same numbers); in commnet mode,
+        a fresh relay of the messages."""
         self.comm.check_team(self.n_robots)
-        if self.mode != "shared" or self.comm.perfect:
+        if self.method.messages:
+            seed = int(np.random.SeedSequence([self.seed, 0x4D53_4753]).generate_state(1)[0])
+            self.relay = Relay(self.comm, self.n_envs, self.n_robots, seed=seed)
+        if self.method.ism != "shared" or self.comm.perfect:
             self.hub = None
             return
         w = self.world
@@ -116,6 +133,8 @@ class BatchEnv:
             # holds the matrices of the decision before: the hub takes this decision's
             # uploads once, below, after the reset.)
             info["final_obs"] = self.observe()[ev.done]
+            if self.links is not None:   # and who heard whom in it
+                info["final_links"] = self.links[ev.done]
             self.world.reset_worlds(ev.done)
         return self.observe(tick=True), ev.reward, ev.done, info
 
@@ -161,9 +180,11 @@ class BatchEnv:
             if tick:
                 self._tick_hub(seen_p, seen_t)
             obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(self.hub.received).reshape(E, N, -1)
-        elif self.mode != "local":
-            ism = self.ism(self.mode, seen_p, seen_t)
+        elif self.method.ism is not None:
+            ism = self.ism(self.method.ism, seen_p, seen_t)
             obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(ism).reshape(E, 1, -1)
+        if self.relay is not None and (tick or self.links is None or self.links.shape[1:] != (N, N)):
+            self.links = self.relay.tick()
         return obs
 
     def _as_seen(self, counts: np.ndarray) -> np.ndarray:

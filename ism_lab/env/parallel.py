@@ -7,6 +7,12 @@
 
 Agents are `robot_0` ... `robot_{N-1}`; an episode ends by truncation after
 `episode_length` decisions. `reset(options={"n_robots": k})` changes the team size.
+
+Every mode of `ism_lab.methods` works here. In mode `mappo` an observation is the local
+one followed by ISM-Global, the part only a critic reads (`observation_layout` says where
+it starts; `state()` is the same matrix). In mode `commnet` each robot's info holds
+`hears`, bool (N,): whose messages reach it in this decision over the network `comm`
+(`ism_lab/ism/relay.py`), what a CommNet policy's second layer averages over.
 """
 
 from __future__ import annotations
@@ -73,7 +79,13 @@ class IsmParallelEnv(ParallelEnv):
             obs = self._env.reset()
         self._set_agents(self._env.n_robots)
         self.agents = list(self.possible_agents)
-        return self._obs_dict(obs), {a: {} for a in self.agents}
+        return self._obs_dict(obs), self._infos(self.agents)
+
+    def _infos(self, agents, links=None) -> dict:
+        links = self._env.links if links is None else links
+        if links is None:
+            return {a: {} for a in agents}
+        return {a: {"hears": links[0, self._index[a]].copy()} for a in agents}
 
     def _obs_dict(self, obs):
         return {a: obs[0, self._index[a]] for a in self.agents}
@@ -93,9 +105,10 @@ class IsmParallelEnv(ParallelEnv):
         rewards = {a: float(rew[0, self._index[a]]) for a in agents}
         terminations = {a: False for a in agents}
         truncations = {a: bool(done[0]) for a in agents}
-        infos = {a: {} for a in agents}
+        infos = self._infos(agents)
         if done[0]:
             obs = info["final_obs"]  # the episode's last observation, not the next one's first
+            infos = self._infos(agents, info.get("final_links"))
             self.agents = []
         observations = {a: obs[0, self._index[a]] for a in agents}
         return observations, rewards, terminations, truncations, infos

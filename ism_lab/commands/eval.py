@@ -40,6 +40,8 @@ def run_eval(args) -> int:
 
     if args.steps < 1 or args.envs < 1 or any(n < 1 for n in args.robots):
         raise UserError("--steps, --envs and --robots must be at least 1")
+    for note in relay_notes_of(args.run):
+        print(f"ism-lab eval: note: {note}", file=sys.stderr)
     rows = []
     for row in evaluate_run(args.run, robots=args.robots, steps=args.steps, layout=args.layout, seed=args.seed,
                             n_envs=args.envs, baselines=() if args.no_baselines else ("random", "greedy")):
@@ -50,3 +52,18 @@ def run_eval(args) -> int:
         print(format_table(rows))
     sys.stdout.flush()
     return 0
+
+
+def relay_notes_of(run_arg) -> list[str]:
+    """For a CommNet run: the settings of its network (`comm`) that CommNet honours otherwise
+    than ISM-Shared's hub (late messages are lost, ...; `ism_lab/ism/relay.py`)."""
+    from ism_lab.config import ExperimentConfig, validate_section
+    from ism_lab.ism.relay import relay_notes
+    from ism_lab.methods import METHODS
+    from ism_lab.rl.runs import RunDir
+
+    run = RunDir.from_cli(run_arg)
+    if not run.config_path.is_file():
+        return []   # evaluate_run says what is missing
+    cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+    return relay_notes(cfg.comm) if METHODS[cfg.mode].messages else []

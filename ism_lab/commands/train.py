@@ -96,7 +96,7 @@ def resume_config(run, args):
 
 def run_train(args) -> int:
     from ism_lab.rl.ppo import train
-    from ism_lab.rl.trainer import resolve_device
+    from ism_lab.rl.trainer import check_trainable, resolve_device
     from ism_lab.rl.runs import RunDir
 
     if args.resume:
@@ -113,6 +113,7 @@ def run_train(args) -> int:
         cfg = load_config(args)
         run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
+        check_trainable(cfg)            # and a method that could not learn here (CommNet, no message arrives)
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=not args.quiet)
     reward = result.get("final_avg_reward")

@@ -19,7 +19,8 @@ from ism_lab.config import ExperimentConfig
 from ism_lab.dashboard.memory import release_memory
 from ism_lab.errors import UserError
 from ism_lab.rl.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
-from ism_lab.rl.trainer import Trainer
+from ism_lab.rl.networks import check_method, same_network
+from ism_lab.rl.trainer import Trainer, check_trainable
 
 SOURCE = "ism-lab serve"
 
@@ -61,6 +62,7 @@ class TrainingSession:
         cfg = (self.trainer.cfg if self.trainer else self._cfg).model_copy(update={"seed": int(seed)})
         if self.trainer is not None:
             self.close("stopped")
+        check_trainable(cfg)   # before a run folder is made (CommNet where no message arrives)
         run = RunDir(new_run_name(self.root, cfg.mode, cfg.layout), root=self.root)
         run.create(cfg.model_dump(mode="json"))
         self.trainer = Trainer(cfg, run, device=self.device, source=SOURCE)
@@ -112,7 +114,8 @@ class TrainingSession:
         if state.get("format") != CHECKPOINT_FORMAT:
             raise UserError(f"{path.name} is not an ism-lab PPO checkpoint")
         net_spec = self.trainer.net.spec()
-        if state.get("spec") != net_spec:
+        check_method(state.get("spec") or {}, self.cfg.mode, path.name)   # another method: both named
+        if not _fits(state.get("spec"), net_spec):
             raise UserError(f"{path.name} holds a network {state.get('spec')} that does not fit mode "
                             f"{self.cfg.mode!r} (needs {net_spec})")
         # the new trainer first: if the checkpoint cannot be restored, the running one goes on
@@ -146,3 +149,12 @@ class TrainingSession:
 
     def weights(self) -> dict:
         return self.trainer.weights()
+
+
+def _fits(spec, net_spec: dict) -> bool:
+    """Is `spec` (from a checkpoint the browser picked) the running network's? A checkpoint
+    from before methods were recorded fits a network of its shape."""
+    try:
+        return same_network(spec, net_spec)
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return False

@@ -23,12 +23,14 @@ from ism_lab.errors import UserError
 
 RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "packages", "trash",
                "team_score", "score_per_robot", "robots_shot", "trash_touched", "coverage_packages",
-               "coverage_trash", "episode_reward")
+               "coverage_trash", "episode_reward", "upload_bytes_per_robot_decision",
+               "broadcast_bytes_per_robot_decision")
 
 
 @dataclass
 class TrainedPolicy:
-    """A trained network as a batch policy: obs [E, N, D] -> actions [E, N, branches]."""
+    """A trained network as a batch policy: obs [E, N, D] (and, for a team network,
+    links [E, N, N]: who hears whom this decision) -> actions [E, N, branches]."""
 
     net: torch.nn.Module
     deterministic: bool = True
@@ -41,9 +43,10 @@ class TrainedPolicy:
         self.dist = MultiCategorical(self.net.nvec)
 
     @torch.inference_mode()
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def __call__(self, obs: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         E, N, D = obs.shape
-        logits, _ = self.net(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D))
+        x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D)
+        logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
         return self.dist.sample(logits, deterministic=self.deterministic).reshape(E, N, -1).numpy()
 
 
@@ -52,16 +55,17 @@ def load_run(run_name: str, root=None):
     With `root`, `run_name` is one folder name under it; without, any path the command
     line gave (`RunDir.from_cli`)."""
     from ism_lab.config import ExperimentConfig, validate_section
-    from ism_lab.rl.networks import ActorCritic
     from ism_lab.rl.runs import RunDir
+    from ism_lab.rl.networks import check_method, network_from_spec
 
     run = RunDir(run_name, root) if root is not None else RunDir.from_cli(run_name)
     if not run.path.is_dir():
         raise UserError(f"no run at {run.path}")
     cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
     record = run.load_policy()
+    check_method(record.get("spec") or {}, cfg.mode, f"the policy of {run.path}")
     try:
-        net = ActorCritic.from_spec(record["spec"])
+        net = network_from_spec(record["spec"])
         net.load_state_dict(record["model"])
     except (KeyError, TypeError, RuntimeError) as exc:
         raise UserError(f"the policy in {run.path} is corrupt ({type(exc).__name__}: {str(exc)[:200]})") from None
@@ -78,23 +82,39 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
     env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
                    comm=cfg.comm)
     net = getattr(policy, "net", None)
+    if net is not None:
+        from ism_lab.rl.networks import check_method
+
+        check_method(net.spec(), mode, "this network")
     if net is not None and env.obs_dim != net.obs_dim:
         raise UserError(f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "
                         f"{env.obs_dim}; evaluate it in the mode it was trained in")
+    team = net is not None and net.team   # a CommNet acts for the team, with who hears whom
     obs = env.reset()
     tot = {"reward": 0.0, "packages": 0.0, "trash_cleaned": 0.0, "robots_shot": 0.0, "trash_touched": 0.0}
     seen = {"packages": [0, 0], "trash": [0, 0]}   # items the team observes, items on the floor
+    # the radio: which robots talk (offline ones do not, where the method has a radio), and
+    # how many items each talking robot observes (ISM-Shared's upload grows with them)
+    online = np.ones(n_robots, dtype=bool)
+    if env.method.radio:
+        online[[i for i in env.comm.offline if i < n_robots]] = False
+    items_seen = 0
     for _ in range(per_world):
-        obs, rew, _done, info = env.step(policy(obs))
+        obs, rew, _done, info = env.step(policy(obs, env.links) if team else policy(obs))
         tot["reward"] += float(np.sum(rew, dtype=np.float64))
         for k in ("packages", "trash_cleaned", "robots_shot", "trash_touched"):
             tot[k] += float(np.sum(info[k], dtype=np.float64))
         for kind, slots in (("packages", env.world.packages), ("trash", env.world.trash)):
             seen[kind][0] += int(env.seen[kind].any(axis=1).sum())
             seen[kind][1] += int(slots.active.sum())
+            items_seen += int(env.seen[kind][:, online].sum())
     # Eq. 1 rewards are multiples of 0.2 summed in float32 by the env: round off the noise
     tot = {k: round(v, 4) for k, v in tot.items()}
     done_steps = per_world * n_envs
+    from ism_lab.ism.bandwidth import radio_bytes
+
+    talking = online.mean()
+    radio = radio_bytes(mode, cfg.ism, cfg.ppo.message_size, items_seen / max(done_steps * online.sum(), 1))
     return {"n_robots": n_robots, "layout": str(layout), "mode": mode, "steps": done_steps,
             "packages": tot["packages"], "trash": tot["trash_cleaned"], "team_score": tot["reward"],
             "score_per_robot": round(tot["reward"] / n_robots, 4), "robots_shot": tot["robots_shot"],
@@ -104,7 +124,10 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
             "coverage_packages": round(seen["packages"][0] / max(seen["packages"][1], 1), 4),
             "coverage_trash": round(seen["trash"][0] / max(seen["trash"][1], 1), 4),
             # per robot per episode: the unit of the training curve's average reward
-            "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4)}
+            "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4),
+            # what the method puts on the radio (ism_lab/ism/bandwidth.py), mean over robots
+            "upload_bytes_per_robot_decision": round(radio["upload"] * talking, 2),
+            "broadcast_bytes_per_robot_decision": round(radio["broadcast"] * talking, 2)}
 
 
 def scripted_policy(name: str, cfg, seed: int):

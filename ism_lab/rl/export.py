@@ -1,6 +1,12 @@
 """ONNX export of a trained policy: observations in, action logits (and each branch's
 most likely action) out, with a dynamic batch axis, so any ONNX runtime can drive robots
-without torch."""
+without torch.
+
+The export holds the policy alone. MAPPO's critic, which also reads ISM-Global, stays
+behind: its input `obs` is the local observation, [batch, actor_dim]. A CommNet acts for
+a team at once: inputs `obs` [teams, robots, obs_dim] and `links` [teams, robots, robots]
+(float, 1 where robot j's message reaches robot i this decision), outputs per robot,
+[teams, robots, ...]; both axes are dynamic, so one file runs any team size."""
 
 from __future__ import annotations
 
@@ -16,8 +22,12 @@ from ism_lab.rl.networks import ActorCritic
 OPSET = 17
 
 
+def _actions(logits: torch.Tensor, nvec) -> torch.Tensor:
+    return torch.stack([part.argmax(dim=-1) for part in torch.split(logits, nvec, dim=-1)], dim=-1)
+
+
 class OnnxPolicy(nn.Module):
-    """obs [B, obs_dim] -> (logits [B, sum(nvec)], actions [B, branches] int64: per-branch argmax)."""
+    """obs [B, actor_dim] -> (logits [B, sum(nvec)], actions [B, branches] int64: per-branch argmax)."""
 
     def __init__(self, net: ActorCritic):
         super().__init__()
@@ -25,9 +35,17 @@ class OnnxPolicy(nn.Module):
         self.nvec = list(net.nvec)
 
     def forward(self, obs: torch.Tensor):
-        logits = self.net(obs)[0]
-        actions = torch.stack([part.argmax(dim=-1) for part in torch.split(logits, self.nvec, dim=-1)], dim=-1)
-        return logits, actions
+        logits = self.net.logits(obs)
+        return logits, _actions(logits, self.nvec)
+
+
+class OnnxTeamPolicy(OnnxPolicy):
+    """obs [E, N, obs_dim], links [E, N, N] -> (logits [E, N, sum(nvec)], actions [E, N, branches])."""
+
+    def forward(self, obs: torch.Tensor, links: torch.Tensor):
+        E, N = obs.shape[0], obs.shape[1]
+        logits = self.net.logits(obs.reshape(E * N, -1), links).reshape(E, N, -1)
+        return logits, _actions(logits, self.nvec)
 
 
 def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> Path:
@@ -35,18 +53,28 @@ def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> P
 
     from ism_lab.files import atomic_write_bytes
 
-    module = OnnxPolicy(net).eval()
-    example = torch.zeros(1, net.obs_dim)
+    if net.team:
+        module = OnnxTeamPolicy(net).eval()
+        n = 3   # any team size: the axes are dynamic
+        example = (torch.zeros(1, n, net.obs_dim), 1.0 - torch.eye(n)[None])
+        names = ["obs", "links"]
+        axes = {"obs": {0: "teams", 1: "robots"}, "links": {0: "teams", 1: "robots", 2: "robots"},
+                "logits": {0: "teams", 1: "robots"}, "actions": {0: "teams", 1: "robots"}}
+    else:
+        module = OnnxPolicy(net).eval()
+        example = (torch.zeros(1, net.actor_dim),)
+        names = ["obs"]
+        axes = {"obs": {0: "batch"}, "logits": {0: "batch"}, "actions": {0: "batch"}}
     buf = io.BytesIO()
     with warnings.catch_warnings():
         # The TorchScript exporter is deprecated in favour of the dynamo one, which needs
         # the onnxscript package; for a plain MLP both write the same graph.
         warnings.simplefilter("ignore")
-        torch.onnx.export(module, (example,), buf, dynamo=False, input_names=["obs"],
-                          output_names=["logits", "actions"], opset_version=OPSET,
-                          dynamic_axes={"obs": {0: "batch"}, "logits": {0: "batch"}, "actions": {0: "batch"}})
+        torch.onnx.export(module, example, buf, dynamo=False, input_names=names,
+                          output_names=["logits", "actions"], opset_version=OPSET, dynamic_axes=axes)
     model = onnx.load_from_string(buf.getvalue())
-    for key, value in {"nvec": ",".join(map(str, net.nvec)), "obs_dim": str(net.obs_dim), **(metadata or {})}.items():
+    for key, value in {"nvec": ",".join(map(str, net.nvec)), "obs_dim": str(net.actor_dim),
+                       "method": str(net.method), **(metadata or {})}.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = str(key), str(value)
     onnx.checker.check_model(model)

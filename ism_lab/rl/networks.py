@@ -1,5 +1,11 @@
 """The actor-critic that every robot of a team shares, and its MultiDiscrete action
-distribution.
+distribution. Which network a method gets (`ism_lab/methods.py`): `make_network`, and
+`network_from_spec` to rebuild one from a checkpoint.
+
+    ActorCritic         local, global, shared; and mappo, whose critic alone reads the
+                        ISM-Global part of the observation (`critic_ism` in the layout)
+    CommNetActorCritic  commnet: a team's robots at once, each reading the mean of its
+                        teammates' learned messages in its second layer
 
 Why this shape (measured on the 2-core CI machine, see docs/ppo.md): the first layer
 (obs_dim x hidden) is nearly all of the compute, so the actor and the critic share one
@@ -19,6 +25,9 @@ import math
 import numpy as np
 import torch
 from torch import nn
+
+from ism_lab.errors import UserError
+from ism_lab.methods import METHODS
 
 # A finite stand-in for -inf on the padded slots of short action branches: exp() of it
 # is exactly 0, and 0 * (-1e8) stays 0 in the entropy (with -inf it would be NaN).
@@ -86,15 +95,32 @@ def make_encoder(encoder: str, obs_dim: int, layout: dict | None, channels, feat
     raise ValueError(f"unknown encoder {encoder!r}: use mlp or cnn")
 
 
+def ism_branch(encoder: str, shape, hidden_units: int, channels, features: int) -> tuple[nn.Module, int]:
+    """A flat ISM [B, L*d*d] -> features: a conv stack (cnn) or one dense layer (mlp)."""
+    if encoder == "cnn":
+        return nn.Sequential(nn.Unflatten(1, tuple(int(v) for v in shape)), conv_stack(shape, channels, features)), features
+    return mlp(int(np.prod(shape)), hidden_units, 1), hidden_units
+
+
 class ActorCritic(nn.Module):
     """obs [B, obs_dim] -> (logits [B, sum(nvec)], value [B]).
+
+    The policy reads the first `actor_dim` values of the observation: all of them, except
+    in mode mappo, whose layout has a `critic_ism` after the local part. The critic then
+    reads that matrix too: with the shared trunk (the default) the trunk's features and
+    the matrix's (a conv stack or a dense layer) go through one more hidden layer to the
+    value head, so the policy's network is Local's exactly; with `shared_trunk: false`
+    the critic is a network of its own over the whole observation (MAPPO's separate
+    critic). docs/BASELINES.md says why.
 
     The value is in normalised-return units when the trainer normalises values; the
     trainer owns that scale (`ism_lab.rl.normalise`)."""
 
+    team = False   # one robot's observation is enough to act (CommNetActorCritic: the whole team)
+
     def __init__(self, obs_dim: int, nvec, hidden_units: int = 128, num_layers: int = 2,
                  shared_trunk: bool = True, encoder: str = "mlp", layout: dict | None = None,
-                 cnn_channels=(16, 32), cnn_features: int = 64):
+                 cnn_channels=(16, 32), cnn_features: int = 64, method: str | None = None):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.nvec = [int(n) for n in nvec]
@@ -105,67 +131,204 @@ class ActorCritic(nn.Module):
         self.layout = _plain_layout(layout)
         self.cnn_channels = [int(c) for c in cnn_channels]
         self.cnn_features = int(cnn_features)
+        self.method = method  # None: a checkpoint from before methods were recorded (local, global or shared)
         if self.layout is not None and _layout_size(self.layout) != self.obs_dim:
             raise ValueError(f"observation layout {self.layout} does not add up to obs_dim {self.obs_dim}")
+        critic_ism = self.layout.get("critic_ism") if self.layout else None
+        actor_layout = {k: v for k, v in self.layout.items() if k != "critic_ism"} if self.layout else None
+        self.actor_dim = _layout_size(actor_layout) if critic_ism else self.obs_dim
 
-        def encoder_and_trunk():
-            enc = make_encoder(encoder, self.obs_dim, self.layout, self.cnn_channels, self.cnn_features)
+        def encoder_and_trunk(layout, width):
+            enc = make_encoder(encoder, width, layout, self.cnn_channels, self.cnn_features)
             # an mlp reads the observation as it is (and keeps the parameter names of
             # checkpoints from before encoders existed)
             return (None if encoder == "mlp" else enc), mlp(enc.out_dim, hidden_units, num_layers)
 
-        self.actor_encoder, self.actor_body = encoder_and_trunk()
-        self.critic_encoder, self.critic_body = (None, None) if shared_trunk else encoder_and_trunk()
+        self.actor_encoder, self.actor_body = encoder_and_trunk(actor_layout, self.actor_dim)
+        critic_layout = {**actor_layout, "ism": critic_ism} if critic_ism else self.layout
+        self.critic_encoder, self.critic_body = (None, None) if shared_trunk else \
+            encoder_and_trunk(critic_layout, self.obs_dim)
         # Small policy-head gain: near-uniform first actions, so early exploration is even.
         self.actor_head = layer_init(nn.Linear(hidden_units, sum(self.nvec)), std=0.01)
         self.critic_head = layer_init(nn.Linear(hidden_units, 1), std=1.0)
+        self.critic_ism = self.critic_mix = None
+        if critic_ism and shared_trunk:
+            self.critic_ism, width = ism_branch(encoder, critic_ism, hidden_units, self.cnn_channels, self.cnn_features)
+            self.critic_mix = mlp(hidden_units + width, hidden_units, 1)
 
     def spec(self) -> dict:
         """Everything needed to rebuild this network (stored in checkpoints)."""
         return {"obs_dim": self.obs_dim, "nvec": list(self.nvec), "hidden_units": self.hidden_units,
                 "num_layers": self.num_layers, "shared_trunk": self.shared_trunk, "encoder": self.encoder_name,
-                "layout": self.layout, "cnn_channels": list(self.cnn_channels), "cnn_features": self.cnn_features}
+                "layout": self.layout, "cnn_channels": list(self.cnn_channels), "cnn_features": self.cnn_features,
+                "method": self.method}
 
     @classmethod
     def from_spec(cls, spec: dict) -> "ActorCritic":
         # checkpoints written before encoders existed hold an mlp and no layout
         return cls(spec["obs_dim"], spec["nvec"], spec["hidden_units"], spec["num_layers"], spec["shared_trunk"],
                    encoder=spec.get("encoder", "mlp"), layout=spec.get("layout"),
-                   cnn_channels=spec.get("cnn_channels", (16, 32)), cnn_features=spec.get("cnn_features", 64))
+                   cnn_channels=spec.get("cnn_channels", (16, 32)), cnn_features=spec.get("cnn_features", 64),
+                   method=spec.get("method"))
 
     @classmethod
-    def for_env(cls, ppo, layout: dict, nvec) -> "ActorCritic":
+    def for_env(cls, ppo, layout: dict, nvec, method: str | None = None) -> "ActorCritic":
         """The network a PPOConfig asks for, for observations laid out as `layout`
         (`ism_lab.env.observation_layout`)."""
         return cls(_layout_size(layout), nvec, ppo.hidden_units, ppo.num_layers, ppo.shared_trunk,
-                   encoder=ppo.encoder, layout=layout, cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features)
+                   encoder=ppo.encoder, layout=layout, cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features,
+                   method=method)
 
-    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.actor_body(obs if self.actor_encoder is None else self.actor_encoder(obs))
+    def _actor_features(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs if obs.shape[1] == self.actor_dim else obs[:, :self.actor_dim]
+        return self.actor_body(x if self.actor_encoder is None else self.actor_encoder(x))
+
+    def logits(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
+        """The policy alone (what a robot runs, what `export-onnx` writes): obs [B, actor_dim]
+        or the whole observation [B, obs_dim]; `links` is for the team networks' sake."""
+        return self.actor_head(self._actor_features(obs))
+
+    def forward(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self._actor_features(obs)
         logits = self.actor_head(h)
         if self.critic_body is not None:
             h = self.critic_body(obs if self.critic_encoder is None else self.critic_encoder(obs))
+        elif self.critic_ism is not None:
+            h = self.critic_mix(torch.cat([h, self.critic_ism(obs[:, self.actor_dim:])], dim=1))
         value = self.critic_head(h).squeeze(-1)
         return logits, value
+
+
+class CommNetActorCritic(nn.Module):
+    """CommNet (Sukhbaatar et al., 2016) over PPO: obs [E*N, obs_dim] (robot-major: world
+    e's robots are rows e*N .. e*N+N-1) and links [E, N, N] (links[e, i, j]: robot j's
+    message reaches robot i in this decision, `ism_lab/ism/relay.py`) -> (logits [E*N,
+    sum(nvec)], value [E*N]).
+
+        h1 = relu(W1 enc(obs_i))                   the first layer, as ActorCritic's
+        m_i = tanh(W_m h1_i)                       the message robot i sends (message_size floats)
+        c_i = mean of m_j over the j that reach i  zeros when none does (a robot alone)
+        h2 = relu(W2 h1_i + W_c c_i)               the second layer reads what it heard
+        (further layers), then the policy head and the value head, both on one trunk
+
+    Gradients flow through the mean into the senders' messages: they are learned end to
+    end with the PPO loss. Nothing depends on N, so one policy runs with any team size."""
+
+    team = True   # the forward needs a world's whole team at once, and who hears whom
+
+    def __init__(self, obs_dim: int, nvec, hidden_units: int = 128, num_layers: int = 2, encoder: str = "mlp",
+                 layout: dict | None = None, cnn_channels=(16, 32), cnn_features: int = 64, message_size: int = 16):
+        super().__init__()
+        if int(num_layers) < 2:
+            raise ValueError("a CommNet needs num_layers >= 2: the second layer reads the messages of the first")
+        self.obs_dim = self.actor_dim = int(obs_dim)
+        self.nvec = [int(n) for n in nvec]
+        self.hidden_units, self.num_layers = int(hidden_units), int(num_layers)
+        self.encoder_name = encoder
+        self.layout = _plain_layout(layout)
+        self.cnn_channels = [int(c) for c in cnn_channels]
+        self.cnn_features = int(cnn_features)
+        self.message_size = int(message_size)
+        self.method = "commnet"
+        enc = make_encoder(encoder, self.obs_dim, self.layout, self.cnn_channels, self.cnn_features)
+        self.encoder = None if encoder == "mlp" else enc
+        self.first = layer_init(nn.Linear(enc.out_dim, hidden_units))
+        self.message = layer_init(nn.Linear(hidden_units, self.message_size), std=1.0)
+        self.listen = layer_init(nn.Linear(self.message_size, hidden_units), std=1.0)
+        self.second = layer_init(nn.Linear(hidden_units, hidden_units))
+        self.rest = mlp(hidden_units, hidden_units, num_layers - 2)
+        self.actor_head = layer_init(nn.Linear(hidden_units, sum(self.nvec)), std=0.01)
+        self.critic_head = layer_init(nn.Linear(hidden_units, 1), std=1.0)
+
+    def spec(self) -> dict:
+        return {"obs_dim": self.obs_dim, "nvec": list(self.nvec), "hidden_units": self.hidden_units,
+                "num_layers": self.num_layers, "shared_trunk": True, "encoder": self.encoder_name,
+                "layout": self.layout, "cnn_channels": list(self.cnn_channels), "cnn_features": self.cnn_features,
+                "message_size": self.message_size, "method": self.method}
+
+    @classmethod
+    def from_spec(cls, spec: dict) -> "CommNetActorCritic":
+        return cls(spec["obs_dim"], spec["nvec"], spec["hidden_units"], spec["num_layers"], encoder=spec["encoder"],
+                   layout=spec.get("layout"), cnn_channels=spec["cnn_channels"], cnn_features=spec["cnn_features"],
+                   message_size=spec["message_size"])
+
+    @classmethod
+    def for_env(cls, ppo, layout: dict, nvec, method: str = "commnet") -> "CommNetActorCritic":
+        return cls(_layout_size(layout), nvec, ppo.hidden_units, ppo.num_layers, encoder=ppo.encoder, layout=layout,
+                   cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features, message_size=ppo.message_size)
+
+    def sent(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(h1 [B, hidden], the messages [B, message_size]) of every robot in obs [B, obs_dim]."""
+        h1 = torch.relu(self.first(obs if self.encoder is None else self.encoder(obs)))
+        return h1, torch.tanh(self.message(h1))
+
+    def trunk(self, obs: torch.Tensor, links: torch.Tensor) -> torch.Tensor:
+        if links is None:
+            raise ValueError("a CommNet acts for a whole team: pass links [worlds, robots, robots] (who hears whom)")
+        E, N = links.shape[0], links.shape[1]
+        h1, m = self.sent(obs)
+        w = links.to(m.dtype)
+        heard = torch.bmm(w, m.view(E, N, -1)) / w.sum(-1, keepdim=True).clamp(min=1.0)   # [E, N, message]
+        return self.rest(torch.relu(self.second(h1) + self.listen(heard.reshape(E * N, -1))))
+
+    def logits(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
+        return self.actor_head(self.trunk(obs, links))
+
+    def forward(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.trunk(obs, links)
+        return self.actor_head(h), self.critic_head(h).squeeze(-1)
+
+
+def network_class(mode: str | None):
+    """The network class of a method (`ism_lab/methods.py`): messages make a CommNet."""
+    return CommNetActorCritic if mode in METHODS and METHODS[mode].messages else ActorCritic
+
+
+def make_network(ppo, layout: dict, nvec, mode: str) -> nn.Module:
+    """The network that `mode` trains, as the PPOConfig asks, for observations laid out as
+    `layout` (`ism_lab.env.observation_layout`)."""
+    return network_class(mode).for_env(ppo, layout, nvec, method=mode)
+
+
+def network_from_spec(spec: dict) -> nn.Module:
+    """Rebuild a network from the spec a checkpoint or policy.pt holds."""
+    return network_class(spec.get("method")).from_spec(spec)
 
 
 def _plain_layout(layout: dict | None) -> dict | None:
     if layout is None:
         return None
-    return {"grid": [int(v) for v in layout["grid"]], "own": int(layout["own"]),
-            "ism": [int(v) for v in layout["ism"]] if layout.get("ism") else None}
+    out = {"grid": [int(v) for v in layout["grid"]], "own": int(layout["own"]),
+           "ism": [int(v) for v in layout["ism"]] if layout.get("ism") else None}
+    if layout.get("critic_ism"):
+        out["critic_ism"] = [int(v) for v in layout["critic_ism"]]
+    return out
 
 
 def _layout_size(layout: dict) -> int:
-    return int(np.prod(layout["grid"])) + int(layout["own"]) + (int(np.prod(layout["ism"])) if layout.get("ism") else 0)
+    images = [layout.get("ism"), layout.get("critic_ism")]
+    return int(np.prod(layout["grid"])) + int(layout["own"]) + sum(int(np.prod(s)) for s in images if s)
+
+
+def check_method(spec: dict, mode: str, what: str, detail: str = "") -> None:
+    """Refuse a network of one method where another is asked for, naming both (a
+    checkpoint from before methods were recorded is one of local, global and shared: its
+    observation size decides)."""
+    had = spec.get("method")
+    if had is not None and had != mode:
+        raise UserError(f"{what} holds a {METHODS[had].label if had in METHODS else had} ({had}) policy, not "
+                        f"{METHODS[mode].label} ({mode}){detail}: a policy runs only in the mode it was trained in")
 
 
 def same_network(spec_a: dict, spec_b: dict) -> bool:
     """Do two specs describe the same network? (A checkpoint from before encoders
-    existed matches the mlp it holds.)"""
-    a, b = ActorCritic.from_spec(spec_a).spec(), ActorCritic.from_spec(spec_b).spec()
+    existed matches the mlp it holds; one from before methods were recorded matches any
+    of local, global and shared with its shape.)"""
+    a, b = network_from_spec(spec_a).spec(), network_from_spec(spec_b).spec()
     if a["encoder"] == b["encoder"] == "mlp":  # the layout does not shape an mlp
         a["layout"] = b["layout"] = None
+    if a["method"] is None or b["method"] is None:
+        a["method"] = b["method"] = None
     return a == b
 
 
@@ -177,7 +340,7 @@ class PolicyLogits(nn.Module):
         self.net = net
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs)[0]
+        return self.net.logits(obs)
 
 
 class MultiCategorical:

@@ -3,6 +3,10 @@
 Every robot is one "agent" row of the buffer (A = n_envs * n_robots); all rows go through
 the same network, which is parameter sharing. The buffer is preallocated once and
 overwritten every update, so collection allocates nothing per step.
+
+A team network (CommNet) acts for a world's robots at once and reads who hears whom in
+each decision (the env's `links`); the buffer keeps those links [T, E, N, N], so the
+update recomputes exactly the forward pass the robots acted with.
 """
 
 from __future__ import annotations
@@ -30,14 +34,19 @@ class Rollout:
     dones: torch.Tensor      # float32 [T, A], 1 where the robot's episode ended at step t
     next_value: torch.Tensor | None = None  # float32 [A], V(obs after the last step)
     finite: bool = True      # False when an observation or reward was NaN/Inf
+    links: torch.Tensor | None = None  # bool [T, E, N, N] for a team network: who heard whom at step t
 
     @classmethod
-    def allocate(cls, horizon: int, agents: int, obs_dim: int, branches: int, device) -> "Rollout":
+    def allocate(cls, horizon: int, agents: int, obs_dim: int, branches: int, device,
+                 team: tuple[int, int] | None = None) -> "Rollout":
+        """`team` = (worlds, robots) for a team network, whose links the buffer keeps."""
         f = dict(dtype=torch.float32, device=device)
+        links = torch.zeros((horizon, *team, team[1]), dtype=torch.bool, device=device) if team else None
         return cls(obs=torch.zeros((horizon, agents, obs_dim), **f),
                    actions=torch.zeros((horizon, agents, branches), dtype=torch.int64, device=device),
                    logprobs=torch.zeros((horizon, agents), **f), values=torch.zeros((horizon, agents), **f),
-                   rewards=torch.zeros((horizon, agents), **f), dones=torch.zeros((horizon, agents), **f))
+                   rewards=torch.zeros((horizon, agents), **f), dones=torch.zeros((horizon, agents), **f),
+                   links=links)
 
 
 @dataclass
@@ -86,26 +95,32 @@ class Collector:
         self.dist = MultiCategorical(env.action_nvec, device=device)
         self.n_envs, self.n_robots = env.n_envs, env.n_robots
         self.obs = self._to_torch(env.reset())
+        self.links = self._links(env.links)
         self.log = EpisodeLog()
 
     def replace_obs(self, obs: np.ndarray) -> None:
         """The env was changed in place (a live change): act next on its new observation."""
         self.obs = self._to_torch(obs)
+        self.links = self._links(self.env.links)
 
     def _to_torch(self, obs: np.ndarray) -> torch.Tensor:
         # [E, N, D] -> [E*N, D]: robot-major rows, no copy on CPU
         return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(-1, obs.shape[-1]).to(self.device)
 
+    def _links(self, links: np.ndarray | None) -> torch.Tensor | None:
+        """Who hears whom (E, N, N) as a tensor; None for a method without messages."""
+        return None if links is None else torch.from_numpy(np.ascontiguousarray(links)).to(self.device)
+
     @torch.inference_mode()
-    def _act(self, obs: torch.Tensor):
-        logits, value_n = self.net(obs)
+    def _act(self, obs: torch.Tensor, links: torch.Tensor | None):
+        logits, value_n = self.net(obs, links)
         actions = self.dist.sample(logits)
         logprob, _ = self.dist.log_prob_entropy(logits, actions)
         return actions, logprob, self.value_norm.denormalise(value_n)
 
     @torch.inference_mode()
-    def value(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.value_norm.denormalise(self.net(obs)[1])
+    def value(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
+        return self.value_norm.denormalise(self.net(obs, links)[1])
 
     def collect(self, buf: Rollout) -> Rollout:
         buf.finite = True
@@ -116,7 +131,9 @@ class Collector:
                 # Act on a cleaned copy so collection can go on; the update is skipped.
                 buf.finite = False
                 obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-            actions, logprob, value = self._act(obs)
+            actions, logprob, value = self._act(obs, self.links)
+            if buf.links is not None:
+                buf.links[t] = self.links
             buf.obs[t] = obs
             buf.actions[t] = actions
             buf.logprobs[t] = logprob
@@ -130,6 +147,7 @@ class Collector:
                 rew = np.nan_to_num(rew, nan=0.0, posinf=0.0, neginf=0.0)
             self.log.add_step(rew, info)
             self.obs = self._to_torch(next_obs)
+            self.links = self._links(self.env.links)
 
             rew_t = torch.from_numpy(rew).reshape(-1).to(self.device)
             done_t = torch.from_numpy(np.repeat(np.asarray(done, dtype=np.float32), self.n_robots)).to(self.device)
@@ -140,14 +158,18 @@ class Collector:
                 # s_T as info["final_obs"]; without it the new episode's first observation is a
                 # close stand-in, because items keep running across episodes.
                 final = info.get("final_obs") if info else None
-                boot_obs = self.obs
+                boot_obs, boot_links = self.obs, self.links
                 if final is not None:  # [k, N, D] for the k worlds that ended
                     full = np.asarray(next_obs, dtype=np.float32).copy()
                     full[np.asarray(done, dtype=bool)] = final
                     boot_obs = self._to_torch(full)
-                boot = self.value(torch.nan_to_num(boot_obs))
+                    if "final_links" in info:  # and who heard whom in those last decisions
+                        links = self.env.links.copy()
+                        links[np.asarray(done, dtype=bool)] = info["final_links"]
+                        boot_links = self._links(links)
+                boot = self.value(torch.nan_to_num(boot_obs), boot_links)
                 rew_t = rew_t + self.gamma * boot * done_t
             buf.rewards[t] = rew_t
             buf.dones[t] = done_t
-        buf.next_value = self.value(torch.nan_to_num(self.obs))
+        buf.next_value = self.value(torch.nan_to_num(self.obs), self.links)
         return buf

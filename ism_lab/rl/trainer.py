@@ -31,7 +31,8 @@ import numpy as np
 import torch
 
 from ism_lab.errors import UserError
-from ism_lab.rl.networks import ActorCritic, same_network
+from ism_lab.methods import METHODS
+from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
 from ism_lab.rl.runs import RunDir
@@ -66,6 +67,19 @@ def set_threads(n: int | None) -> None:
 def env_seed(seed: int, steps: int) -> int:
     """World seed for a run (steps = 0) or for a resume at `steps`: fresh, but reproducible."""
     return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0])
+
+
+def check_trainable(cfg) -> None:
+    """Refuse, before any folder is written, a run its method cannot learn: CommNet over a
+    network on which no message could ever be heard (`ism_lab/ism/relay.py`: late
+    messages are lost). A trained CommNet may still be evaluated over such a network."""
+    from ism_lab.ism.relay import unheard
+
+    why = unheard(cfg.comm) if METHODS[cfg.mode].messages else None
+    if why:
+        raise UserError(f"mode commnet cannot learn its messages over this network: {why}; train it over a "
+                        "network where messages arrive in their decision (comm.delay 0, drop and broadcast_drop "
+                        "below 1) and evaluate it under this one")
 
 
 def make_env(cfg, n_envs: int, seed: int):
@@ -140,6 +154,7 @@ class Trainer:
         config.yaml only once they have passed. `source` is the summary's "source"."""
         self.cfg, self.pc, self.run, self.source = cfg, cfg.ppo, run, source
         self.dev = resolve_device(device or self.pc.device)
+        check_trainable(cfg)
 
         # seeding: torch drives actions and minibatch order, numpy is seeded for any helper
         # that uses the global generator, the worlds get their own seed
@@ -149,7 +164,7 @@ class Trainer:
 
         self.n_envs = self.pc.envs_for(cfg.world.n_robots)
         self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, state["steps"] if state else 0))
-        self.net = ActorCritic.for_env(self.pc, self.env.obs_layout, self.env.action_nvec).to(self.dev)
+        self.net = make_network(self.pc, self.env.obs_layout, self.env.action_nvec, cfg.mode).to(self.dev)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.pc.learning_rate, eps=self.pc.adam_eps)
         self.value_norm = RunningMeanStd() if self.pc.normalize_value else IdentityNorm()
         self.counters = Counters(next_summary=self.pc.summary_freq, next_checkpoint=self.pc.checkpoint_interval)
@@ -185,6 +200,9 @@ class Trainer:
 
     def _restore_checkpoint(self, state: dict, path: Path) -> None:
         spec, obs_dim = state.get("spec", {}), int(self.env.obs_dim)
+        sizes = (f"; it was trained on observations of size {spec.get('obs_dim')}, but mode {self.cfg.mode!r} with "
+                 f"this config gives {obs_dim}") if spec.get("obs_dim") != obs_dim else ""
+        check_method(spec, self.cfg.mode, f"checkpoint {path}", sizes)
         if spec.get("obs_dim") != obs_dim:
             raise UserError(f"checkpoint {path} was trained on observations of size {spec.get('obs_dim')}, "
                             f"but mode {self.cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
@@ -204,8 +222,9 @@ class Trainer:
         n_agents = self.n_envs * self.cfg.world.n_robots
         self.batch_steps = n_agents * self.pc.time_horizon
         self.collector = Collector(self.env, self.net, self.value_norm, self.pc.gamma, self.dev)
+        team = (self.n_envs, self.cfg.world.n_robots) if self.net.team else None
         self.buf = Rollout.allocate(self.pc.time_horizon, n_agents, int(self.env.obs_dim),
-                                    len(self.env.action_nvec), self.dev)
+                                    len(self.env.action_nvec), self.dev, team=team)
 
     @property
     def meta(self) -> dict:

@@ -4,6 +4,11 @@
     compute_gae  generalised advantage estimation over the [T, A] rollout
     ppo_update   num_epoch passes of shuffled minibatches of the clipped objective
 
+Minibatches are drawn in groups: one robot-step each, or, for a team network (CommNet,
+whose forward pass mixes the messages of a world's robots), every robot of one world at
+one decision, with the links they acted with, so each robot's loss is computed with
+exactly the messages it heard. A minibatch then holds batch_size // N such groups.
+
 A NaN/Inf in the advantages, the loss or the gradient makes `ppo_update` return None
 before the step that would spread it; the trainer then puts the network back.
 """
@@ -73,20 +78,28 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
     b_advantages = advantages.reshape(-1)
     b_returns = returns.reshape(-1)
     b_values = buf.values.reshape(-1)
+    # the unit of sampling: one robot-step (G = 1), or a world's N robots at one decision
+    # (rows t*A + e*N .. t*A + e*N + N-1 of the flat buffer, links [t, e]) for a team network
+    G = 1 if buf.links is None else buf.links.shape[-1]
+    b_links = None if buf.links is None else buf.links.reshape(-1, G, G)
 
     # value normalisation: the critic regresses returns in running-std units
     value_norm.update(b_returns)
     b_returns_n = value_norm.normalise(b_returns)
     b_values_n = value_norm.normalise(b_values)
 
-    n = b_obs.shape[0]
+    n_groups = b_obs.shape[0] // G
+    per_batch = max(1, cfg.batch_size // G)
+    team = torch.arange(G, device=b_obs.device)
     sums = np.zeros(5)
     count = 0
     for _epoch in range(cfg.num_epoch):
-        perm = torch.randperm(n, device=b_obs.device)
-        for start in range(0, n, cfg.batch_size):
-            idx = perm[start:start + cfg.batch_size]
-            logits, new_value_n = net(b_obs[idx])
+        perm = torch.randperm(n_groups, device=b_obs.device)
+        for start in range(0, n_groups, per_batch):
+            groups = perm[start:start + per_batch]
+            idx = groups if G == 1 else (groups[:, None] * G + team).reshape(-1)
+            links = None if b_links is None else b_links[groups]
+            logits, new_value_n = net(b_obs[idx], links)
             new_logprob, entropy = dist.log_prob_entropy(logits, b_actions[idx])
             logratio = new_logprob - b_logprobs[idx]
             ratio = logratio.exp()

@@ -1,6 +1,11 @@
 """`ism-lab bench train`: end-to-end PPO throughput (collection + updates, the real
 training loop with its run folder, checkpoint and metrics) in agent steps per second,
-with the experiment's hyperparameters (the ML-Agents defaults unless overridden)."""
+with the experiment's hyperparameters (the ML-Agents defaults unless overridden).
+
+`--modes local shared mappo commnet --rounds 3` measures several methods side by side:
+round after round, each mode once per round in the order given, so a machine that other
+jobs share slows them alike; then a table with every round's figure, the median, and
+the median against ISM-Shared's (when it is among them)."""
 
 from __future__ import annotations
 
@@ -12,7 +17,11 @@ def add_train_bench_args(p) -> None:
     p.add_argument("--config", metavar="YAML", default=None,
                    help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
-    p.add_argument("--mode", default=None, help="local | global | shared (default: the config's)")
+    p.add_argument("--mode", default=None, help="local | global | shared | mappo | commnet (default: the config's)")
+    p.add_argument("--modes", nargs="+", default=None, metavar="MODE",
+                   help="several modes side by side, alternating (e.g. --modes local global shared mappo commnet)")
+    p.add_argument("--rounds", type=int, default=1, metavar="R",
+                   help="with --modes: how many times each mode runs, alternating (default 1)")
     p.add_argument("--robots", type=int, default=None, metavar="N", help="robots per team (default: the config's)")
     p.add_argument("--device", default=None, help="auto | cpu | cuda (default: the config's)")
     p.add_argument("--seconds", type=float, default=15.0, metavar="S",
@@ -94,8 +103,6 @@ def run_train_bench(args) -> int:
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
     from ism_lab.experiment_flags import experiment_overrides
-    from ism_lab.rl.ppo import train
-    from ism_lab.rl.runs import RunDir
 
     if args.seconds <= 0:
         raise UserError("--seconds must be positive")
@@ -108,23 +115,73 @@ def run_train_bench(args) -> int:
                       f"(caps training at {row['update_bound_agent_steps_per_s']:>6} steps/s); "
                       f"act 160 robots {row['act_160_robots_ms']:.2f} ms")
         return 0
+    if args.modes:
+        return modes_bench(args)
     cfg = load_experiment(args.config, overrides=experiment_overrides(args))
+    out = bench_once(cfg, args.seconds)
+    print(json.dumps(out) if args.json else line(out))
+    return 0
+
+
+def bench_once(cfg, seconds: float) -> dict:
+    """Train `cfg` for `seconds` in a temporary run folder; the throughput figures."""
+    from ism_lab.rl.ppo import train
+    from ism_lab.rl.runs import RunDir
+
     with tempfile.TemporaryDirectory(prefix="ism-lab-bench-") as tmp:
         run = RunDir("bench", root=tmp)
         run.create(cfg.model_dump(mode="json"))
-        result = train(cfg, run, progress=False, time_limit=args.seconds)
+        result = train(cfg, run, progress=False, time_limit=seconds)
     session = result["session"]
-    out = {"mode": cfg.mode, "n_robots": cfg.world.n_robots, "agent_steps_per_s": round(result["steps_per_s"], 1),
-           "layout": cfg.layout, "steps": result["steps"], "seconds": result["wall_time"],
-           "updates": result["updates"], "n_envs": result["n_envs"], "batch_steps": result["batch_steps"],
-           "collect_s": session["collect_s"], "update_s": session["update_s"],
-           "device": result["device"], "torch_threads": result["torch_threads"]}
+    return {"mode": cfg.mode, "n_robots": cfg.world.n_robots, "agent_steps_per_s": round(result["steps_per_s"], 1),
+            "layout": cfg.layout, "steps": result["steps"], "seconds": result["wall_time"],
+            "updates": result["updates"], "n_envs": result["n_envs"], "batch_steps": result["batch_steps"],
+            "collect_s": session["collect_s"], "update_s": session["update_s"],
+            "device": result["device"], "torch_threads": result["torch_threads"]}
+
+
+def line(out: dict) -> str:
+    share = out["update_s"] / max(out["collect_s"] + out["update_s"], 1e-9)
+    return (f"train {out['mode']} {out['layout']} {out['n_robots']} robots, {out['n_envs']} worlds: "
+            f"{out['agent_steps_per_s']:.0f} agent steps/s end to end ({out['steps']} steps in "
+            f"{out['seconds']:.1f} s; {out['updates']} updates of {out['batch_steps']} steps; "
+            f"{share:.0%} of the time in PPO updates; {out['device']}, {out['torch_threads']} threads)")
+
+
+def modes_bench(args) -> int:
+    """Every mode of --modes once per round, alternating; then the table."""
+    import statistics
+
+    from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
+    from ism_lab.experiment_flags import experiment_overrides
+    from ism_lab.methods import METHODS, method
+
+    if args.mode is not None:
+        raise UserError("give either --mode or --modes, not both")
+    if args.rounds < 1:
+        raise UserError(f"--rounds must be at least 1 (got {args.rounds})")
+    modes = list(dict.fromkeys(method(m).name for m in args.modes))   # an unknown mode: the list
+    base = experiment_overrides(args)
+    cfgs = {m: load_experiment(args.config, overrides={**base, "mode": m}) for m in modes}
+    rates: dict[str, list[float]] = {m: [] for m in modes}
+    for r in range(args.rounds):
+        for m in modes:
+            out = bench_once(cfgs[m], args.seconds)
+            rates[m].append(out["agent_steps_per_s"])
+            print(json.dumps({**out, "round": r}) if args.json else f"round {r + 1}: {line(out)}", flush=True)
+    median = {m: statistics.median(v) for m, v in rates.items()}
     if args.json:
-        print(json.dumps(out))
-    else:
-        share = out["update_s"] / max(out["collect_s"] + out["update_s"], 1e-9)
-        print(f"train {cfg.mode} {cfg.layout} {cfg.world.n_robots} robots, {out['n_envs']} worlds: "
-              f"{out['agent_steps_per_s']:.0f} agent steps/s end to end ({out['steps']} steps in "
-              f"{out['seconds']:.1f} s; {out['updates']} updates of {out['batch_steps']} steps; "
-              f"{share:.0%} of the time in PPO updates; {out['device']}, {out['torch_threads']} threads)")
+        print(json.dumps({"modes": modes, "rounds": args.rounds, "median_agent_steps_per_s": median,
+                          "vs_shared": {m: round(v / median["shared"], 3) for m, v in median.items()}
+                          if "shared" in median else None}))
+        return 0
+    head = f"{'mode':<8} {'method':<11} " + " ".join(f"{f'round {r + 1}':>8}" for r in range(args.rounds)) + \
+        f" {'median':>8}" + ("  vs ISM-Shared" if "shared" in median else "")
+    print("\nagent steps/s end to end (" + f"{args.seconds:g} s each, rounds alternate the modes)")
+    print(head)
+    print("-" * len(head))
+    for m in modes:
+        vs = f"  {median[m] / median['shared']:>13.2f}" if "shared" in median else ""
+        print(f"{m:<8} {METHODS[m].label:<11} " + " ".join(f"{v:>8.0f}" for v in rates[m]) + f" {median[m]:>8.0f}{vs}")
     return 0

@@ -5,6 +5,7 @@
     ism-lab reproduce --ray-address 10.0.0.5:6379       # the same sweep on an existing cluster
     ism-lab reproduce --quick                           # the whole pipeline in a few minutes
     ism-lab reproduce --set ppo.encoder=cnn --out runs/reproduce/paper_cnn   # a variant
+    ism-lab reproduce --config static_configs/experiments/baselines.yaml --plan   # what it would run
 
 The output folder (--out, default runs/reproduce/<config name>) is the sweep's state: run
 the same command again after a stop and finished trials are kept, interrupted ones
@@ -33,7 +34,7 @@ def register(sub) -> None:
                    help="agent steps per trial: robot decisions, summed over the team")
     p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size when evaluating")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
-    p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared")
+    p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared | mappo | commnet")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
     p.add_argument("--ray-address", metavar="ADDR",
@@ -45,6 +46,9 @@ def register(sub) -> None:
                         "not trained again (e.g. evaluate the paper sweep's policies under new conditions)")
     p.add_argument("--report-only", action="store_true",
                    help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs)")
+    p.add_argument("--plan", action="store_true",
+                   help="only check the sweep and say what it would run (trials, evaluations, what --reuse would "
+                        "take); writes nothing and starts no Ray")
     p.set_defaults(func=run_reproduce)
 
 
@@ -71,6 +75,9 @@ def run_reproduce(args) -> int:
         return 0
     if args.reuse and not (Path(args.reuse) / "runs").is_dir():
         raise UserError(f"--reuse {args.reuse}: no sweep output folder there (no runs/ folder)")
+    if args.plan:
+        print(describe_plan(sweep, out, Path(args.reuse) if args.reuse else None))
+        return 0
     result = run_sweep(sweep, out, address=args.ray_address, cpus=args.cpus,
                        reuse=Path(args.reuse) if args.reuse else None)
     report = write_report(out)
@@ -80,3 +87,29 @@ def run_reproduce(args) -> int:
               "see error.txt in their folders, then run the same command again")
         return 1
     return 0
+
+
+def describe_plan(sweep, out: Path, reuse: Path | None) -> str:
+    """What `reproduce` would do with this sweep and output folder, as text."""
+    from ism_lab.sweep.conditions import expand
+    from ism_lab.sweep.plan import plan, reusable_trials, tasks_of
+
+    c = sweep.config
+    tasks = plan(sweep, out)
+    taken = {t.name: other for t, other in reusable_trials(tasks_of(sweep, out), reuse)} if reuse else {}
+    trials = [t for t in tasks if t.kind == "trial"]
+    steps = trials[0].config.ppo.max_steps if trials else 0
+    lines = [f"sweep {c.name} ({sweep.source}): layouts {', '.join(c.layouts)}; modes {', '.join(c.modes)}; "
+             f"seeds {', '.join(map(str, sweep.seeds))}; {steps:,} agent steps per trial; evaluated with "
+             f"{', '.join(map(str, c.eval.robots))} robots, {c.eval.steps:,} team decision steps each",
+             f"{len(expand(c.conditions))} evaluation condition(s)" + (
+                 ": " + "; ".join(f"{len(expand([g]))} for {', '.join(g.modes or c.modes)}" for g in c.conditions)
+                 if c.conditions else ""),
+             f"into {out}:"]
+    for t in tasks:
+        what = f"take from {taken[t.name]}, evaluate only" if t.name in taken and t.action == "fresh" else t.action
+        lines.append(f"  {t.kind:<8} {t.name:<36} {what}")
+    todo = [t for t in trials if t.action in ("fresh", "resume") and t.name not in taken]
+    lines.append(f"{len(trials)} trial(s): {len(todo)} to train ({sum(steps - t.steps_done for t in todo):,} agent "
+                 f"steps), {len(taken)} taken from --reuse; {len(tasks) - len(trials)} baseline evaluation(s)")
+    return "\n".join(lines)

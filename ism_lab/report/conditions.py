@@ -7,8 +7,9 @@ policies fare when they run under other settings than they were trained with.
 * `transfer_table`: when the grid varies `layout`: trained on (rows) x evaluated on
   (columns), per mode.
 * `fig_network`: when the grid varies `comm.drop`: score against the drop rate, one
-  line per other setting (e.g. delay), a band for the interval, with Local-MARL and
-  ISM-Global of the same layout as reference bands (the network is ISM-Shared's only).
+  line per method with a radio (ISM-Shared, CommNet) and other setting (e.g. delay), a
+  band for the interval, with the sweep's methods without a radio (Local-MARL,
+  ISM-Global, MAPPO) of the same layout as reference bands.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ism_lab.methods import METHODS
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.report.stats import bootstrap_ci
 
@@ -136,25 +138,31 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     layouts = [lay for lay in data.layouts if any(r["layout"] == lay for r in rows)]
     fig, axes = plt.subplots(1, len(layouts), figsize=(5 * len(layouts), 3.8), dpi=120, squeeze=False)
     drops = sorted(grid["comm.drop"])
+    radio = [m for m in data.modes if METHODS[m].radio and any(r["method"] == m for r in rows)]
+    # one colour map and marker per method with a radio, so ISM-Shared and CommNet read apart
+    styles = {"shared": (plt.cm.viridis, "o-"), "commnet": (plt.cm.plasma, "s--")}
     for ax, layout in zip(axes[0], layouts):
-        for mode in ("local", "global"):
+        for mode in (m for m in data.modes if not METHODS[m].radio):
             base = list(own_setting_scores(data, layout, mode, robots).values())
             if base:
                 est = bootstrap_ci(base, **_boot(data))
                 ax.axhspan(est.low, est.high, color=COLORS[mode], alpha=0.15, lw=0)
                 ax.axhline(est.value, color=COLORS[mode], lw=1.2, ls="--", label=f"{METHOD_NAMES[mode]} (own setting)")
-        series: dict[tuple, list[dict]] = {}
-        for r in rows:
-            if r["layout"] == layout and r["method"] == "shared":
-                series.setdefault(tuple((k, r["set"].get(k)) for k in others), []).append(r)
-        for i, (key, pts) in enumerate(series.items()):
-            pts = sorted(pts, key=lambda r: r["set"]["comm.drop"])
-            x = [r["set"]["comm.drop"] for r in pts]
-            label = ", ".join(f"{k.split('.')[-1]} {v}" for k, v in key) or "ISM-Shared"
-            color = plt.cm.viridis(i / max(len(series) - 1, 1)) if len(series) > 1 else COLORS["shared"]
-            ax.plot(x, [r["score"] for r in pts], "o-", color=color, lw=1.5, ms=3, label=f"ISM-Shared, {label}")
-            ax.fill_between(x, [r["score_low"] for r in pts], [r["score_high"] for r in pts], color=color,
-                            alpha=0.2, lw=0)
+        for mode in radio:
+            cmap, marker = styles.get(mode, (plt.cm.cividis, "^-"))
+            series: dict[tuple, list[dict]] = {}
+            for r in rows:
+                if r["layout"] == layout and r["method"] == mode:
+                    series.setdefault(tuple((k, r["set"].get(k)) for k in others), []).append(r)
+            for i, (key, pts) in enumerate(series.items()):
+                pts = sorted(pts, key=lambda r: r["set"]["comm.drop"])
+                x = [r["set"]["comm.drop"] for r in pts]
+                label = ", ".join(f"{k.split('.')[-1]} {v}" for k, v in key) or METHOD_NAMES[mode]
+                color = cmap(i / max(len(series) - 1, 1)) if len(series) > 1 else COLORS[mode]
+                ax.plot(x, [r["score"] for r in pts], marker, color=color, lw=1.5, ms=3,
+                        label=f"{METHOD_NAMES[mode]}, {label}")
+                ax.fill_between(x, [r["score_low"] for r in pts], [r["score_high"] for r in pts], color=color,
+                                alpha=0.2, lw=0)
         ax.set_xticks(drops)
         ax.set_title(layout)
         ax.set_xlabel("upload drop rate (comm.drop)")
@@ -162,5 +170,6 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     axes[0][0].set_ylabel(f"score per robot-episode ({robots} robots)")
     axes[0][-1].legend(loc="best", fontsize=7)
     conf = data.config["report"]["confidence"]
-    fig.suptitle(f"ISM-Shared over a lossy network: mean over seeds, {conf:.0%} bootstrap band")
+    who = " and ".join(METHOD_NAMES[m] for m in radio) or "ISM-Shared"
+    fig.suptitle(f"{who} over a lossy network: mean over seeds, {conf:.0%} bootstrap band")
     return _save(fig, path, plt)

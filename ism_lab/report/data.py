@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from ism_lab.config import STATIC_CONFIGS
+from ism_lab.methods import METHODS
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.driver import TASK_FILE
 from ism_lab.sweep.plan import baseline_name, trial_name
@@ -25,8 +26,7 @@ from ism_lab.sweep.trial import EVAL_FILE, read_json
 
 PAPER_NUMBERS = STATIC_CONFIGS / "reference" / "ism_marl_paper.yaml"
 SLOW_WORLD_NUMBERS = STATIC_CONFIGS / "reference" / "slow_robots_results.yaml"
-METHOD_NAMES = {"local": "Local-MARL", "global": "ISM-Global", "shared": "ISM-Shared",
-                "random": "random", "greedy": "greedy"}
+METHOD_NAMES = {**{m.name: m.label for m in METHODS.values()}, "random": "random", "greedy": "greedy"}
 
 
 def training_numbers(rows: list[dict], final_windows: int) -> dict:
@@ -83,6 +83,8 @@ def _eval_rows(record: dict, base: dict, path: str) -> list[dict]:
                      "team_score_per_episode": r["team_score"] / episodes,
                      "score_per_robot_per_episode": r["episode_reward"],
                      "coverage_packages": r.get("coverage_packages"), "coverage_trash": r.get("coverage_trash"),
+                     "upload_bytes": r.get("upload_bytes_per_robot_decision"),
+                     "broadcast_bytes": r.get("broadcast_bytes_per_robot_decision"),
                      "path": path})
     return rows
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.report.stats import NAN_ESTIMATE, Estimate, bootstrap_ci, difference_ci, iqm_ci, percent_increase
 
@@ -128,6 +130,26 @@ def coverage_table(data: SweepData) -> list[dict]:
                                  "coverage_packages_pct"),
                              **bootstrap_ci([e["coverage_trash"] * 100 for e in sel], **_boot(rcfg)).as_dict(
                                  "coverage_trash_pct")})
+    return rows
+
+
+def radio_table(data: SweepData) -> list[dict]:
+    """Per layout and method: what the robots put on the radio, bytes per robot per
+    decision (`ism_lab/ism/bandwidth.py`), measured in the trained policies' evaluation
+    with the training team size, mean over seeds. Empty for sweeps evaluated before the
+    evaluation measured it."""
+    rcfg = data.config["report"]
+    robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
+    rows = []
+    for layout in data.layouts:
+        for mode in data.modes:
+            sel = [e for e in data.evals if e["layout"] == layout and e["method"] == mode and e["n_robots"] == robots
+                   and e["actions"] == rcfg["actions"] and e.get("upload_bytes") is not None]
+            if sel:
+                rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
+                             "upload_bytes": float(np.mean([e["upload_bytes"] for e in sel])),
+                             "broadcast_bytes": float(np.mean([e["broadcast_bytes"] for e in sel])),
+                             "n_seeds": len(sel)})
     return rows
 
 

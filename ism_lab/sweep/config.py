@@ -189,6 +189,10 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         stems[stem] = layout
     # the whole experiment once, so a bad base file or override fails here, not in a task
     first = sweep.trial_config(cfg.layouts[0], cfg.modes[0], sweep.seeds[0])
+    from ism_lab.rl.trainer import check_trainable
+
+    for mode in cfg.modes:   # and what each method needs to learn (CommNet: messages that can arrive)
+        check_trainable(sweep.trial_config(cfg.layouts[0], mode, sweep.seeds[0]))
     for cond in expand(cfg.conditions):  # and every evaluation condition
         c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ism_lab.config import ExperimentConfig, validate_section
 from ism_lab.errors import UserError
+from ism_lab.methods import METHODS
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.conditions import for_mode
 from ism_lab.sweep.config import Sweep, layout_stem
@@ -101,13 +102,16 @@ def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str
 def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> list[str]:
     """What differs between two trials' configs, leaving out what does not change the
     training: its length (a resume extends a run), the sweep's name (a label), and the
-    network (`comm`) of a mode other than ISM-Shared, which has no radio. Both go
-    through the current model, so a default added to the code since is no difference."""
+    network (`comm`) of a mode without a radio (all but ISM-Shared and CommNet,
+    `ism_lab/methods.py`). Both go through the current model, so a default added to the
+    code since is no difference."""
     saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
     for d in (saved_d, wanted_d):
         d["ppo"]["max_steps"] = d["name"] = None
-        if d["mode"] != "shared":
+        if not METHODS[d["mode"]].radio:
             d["comm"] = None
+        if d["mode"] != "commnet":
+            d["ppo"].pop("message_size", None)   # shapes only a CommNet
     return _config_differences(saved_d, wanted_d)
 
 
@@ -116,6 +120,16 @@ def reuse_trials(tasks: list[Task], source: Path) -> list[str]:
     already trained to the end with the same config, so only their evaluation runs here.
     Returns the names copied."""
     copied = []
+    for task, other in reusable_trials(tasks, source):
+        shutil.copytree(other, task.folder, ignore=shutil.ignore_patterns(".*"))
+        copied.append(task.name)
+    return copied
+
+
+def reusable_trials(tasks: list[Task], source: Path) -> list[tuple[Task, Path]]:
+    """The trials `reuse_trials` would copy, each with the folder it would copy from;
+    nothing is written."""
+    found = []
     for task in tasks:
         other = Path(source) / task.folder.relative_to(task.folder.parent.parent)
         if task.kind != "trial" or task.folder.exists() or not other.is_dir():
@@ -130,9 +144,8 @@ def reuse_trials(tasks: list[Task], source: Path) -> list[str]:
         saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
         if saved.ppo.max_steps != task.config.ppo.max_steps or _training_differences(saved, task.config):
             continue
-        shutil.copytree(other, task.folder, ignore=shutil.ignore_patterns(".*"))
-        copied.append(task.name)
-    return copied
+        found.append((task, other))
+    return found
 
 
 def _plan_trial(task: Task) -> str:

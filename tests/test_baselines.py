@@ -253,6 +253,28 @@ def test_commnet_needs_a_second_layer_and_one_trunk():
 
 # ----------------------------------------------------------------------------- around the methods
 
+def test_the_dashboard_trains_and_shows_the_new_modes(tmp_path):
+    from ism_lab.dashboard.live_world import LiveWorld
+    from ism_lab.dashboard.settings import MODE_LABELS, load_dashboard_config
+    from ism_lab.dashboard.training_session import TrainingSession
+
+    assert tuple(MODE_LABELS) == MODES
+    assert load_dashboard_config(overrides={"mode": "commnet", "start_modes": ["mappo", "commnet"]}).mode == "commnet"
+    live = LiveWorld(load_experiment(None, overrides=TINY), layout="open", mode="shared", n_robots=3, seed=0)
+    for mode in NEW:
+        cfg = load_experiment(None, overrides={**TINY, "mode": mode, "ppo.max_steps": 10_000})
+        session = TrainingSession(cfg, tmp_path / "runs")
+        session.update()
+        net = session.trainer.net
+        live.set_mode(mode)                       # the Mode control: same world, this mode's policy
+        live.load_weights(mode, net.spec(), net.state_dict(), session.counters.steps)
+        live.set_team_size(5)                     # a team the policy never saw
+        live.step(3)
+        assert live.nets[mode].spec()["method"] == mode and live.hub_view() is None
+        session.close("stopped")
+    assert live.decisions == 6 and live.mode == "commnet" and live.env.links.shape == (1, 5, 5)
+
+
 def test_the_pettingzoo_env_runs_the_new_modes():
     env = parallel_env(layout="open", n_robots=3, mode="mappo", seed=1)
     obs, _ = env.reset()

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ism_lab.env import BatchEnv, observation_layout
-from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.networks import MultiCategorical, make_network, network_from_spec
 
 
 class LiveWorld:
@@ -25,7 +25,7 @@ class LiveWorld:
         self.layout_name = layout
         self.obs = self.env.reset()
         self.dist = MultiCategorical(self.env.action_nvec)
-        self.nets: dict[str, ActorCritic] = {}
+        self.nets: dict[str, torch.nn.Module] = {}
         self.weights_step: dict[str, int] = {}
         self.decisions = 0
         self._before: dict | None = None  # for `view`; dropped by every edit (no glide across one)
@@ -66,17 +66,17 @@ class LiveWorld:
                 "robots": self.n_robots, "comm": self.env.comm.model_dump(mode="json")}
 
     # -- policies ----------------------------------------------------------------------
-    def _net(self, mode: str) -> ActorCritic:
+    def _net(self, mode: str) -> torch.nn.Module:
         """The mode's network; a fresh (untrained) one until its trainer sends weights."""
         if mode not in self.nets:
             layout = observation_layout(self.env.world_cfg, self.env.ism_cfg, mode)
-            self.nets[mode] = ActorCritic.for_env(self.cfg.ppo, layout, self.env.action_nvec).eval()
+            self.nets[mode] = make_network(self.cfg.ppo, layout, self.env.action_nvec, mode).eval()
         return self.nets[mode]
 
     def load_weights(self, mode: str, spec: dict, state: dict, step: int) -> None:
         net = self.nets.get(mode)
         if net is None or net.spec() != spec:
-            net = ActorCritic.from_spec(spec).eval()
+            net = network_from_spec(spec).eval()
             self.nets[mode] = net
         net.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()})
         self.weights_step[mode] = int(step)
@@ -89,7 +89,9 @@ class LiveWorld:
                 if k == decisions - 1:
                     self._before = self.env.snapshot(0)  # the state the last decision started from
                 x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
-                logits, _ = net(torch.nan_to_num(x))
+                # the policy alone (MAPPO's critic is not needed to act); CommNet: with who hears whom
+                links = None if self.env.links is None else torch.from_numpy(self.env.links)
+                logits = net.logits(torch.nan_to_num(x), links)
                 actions = self.dist.sample(logits).reshape(1, self.n_robots, -1).numpy()
                 self.obs, _, _, _ = self.env.step(actions)
                 self.decisions += 1

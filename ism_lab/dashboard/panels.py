@@ -15,6 +15,7 @@ import viser
 from ism_lab.dashboard import network
 from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
 from ism_lab.errors import UserError
+from ism_lab.methods import METHODS
 
 SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
 TOOLS = {"Place package": "package", "Place trash": "trash", "Place robot": "robot",
@@ -70,9 +71,9 @@ class Panels:
             self.overlay_layer = gui.add_dropdown("Overlay layer", OVERLAY_LAYERS, initial_value="packages")
             self.world_info = gui.add_markdown("")
         with tabs.add_tab("Network", viser.Icon.ANTENNA):
-            gui.add_markdown("How ISM-Shared's uploads reach the hub and its matrix comes back "
-                             "(the other modes use no radio). Changes act on the live world and "
-                             "every mode's training at once.")
+            gui.add_markdown("How ISM-Shared's uploads reach the hub and its matrix comes back, and "
+                             "CommNet's messages reach the teammates (the other modes use no radio). "
+                             "Changes act on the live world and every mode's training at once.")
             c = state.comm
             self.drop = gui.add_number("Upload drop", c["drop"], step=0.05,
                                        hint="Probability (0 to 1) that a robot's upload to the hub is lost")
@@ -193,9 +194,9 @@ class Panels:
             if not same:
                 handle.value = fmt(value)
         self.occlusion.value = state.occlusion
-        note = "" if state.mode == "shared" else (
+        note = "" if METHODS[state.mode].radio else (
             f"\n\nThe mode on screen, {MODE_LABELS[state.mode]}, uses no radio: the network acts on "
-            "ISM-Shared's training, and shows in the live world once ISM-Shared is on screen.")
+            "ISM-Shared's and CommNet's training, and shows in the live world once one of them is on screen.")
         self.network_info.content = f"Network: {network.describe_comm(c)}.{note}"
 
     def show_checkpoints(self, names: list[str], selected: str | None) -> None:

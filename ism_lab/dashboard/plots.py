@@ -10,7 +10,8 @@ import viser.uplot as uplot
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.settings import MODE_LABELS
 
-MODE_COLORS = {"local": "#7f7f7f", "global": "#1f77b4", "shared": "#d62728"}
+MODE_COLORS = {"local": "#7f7f7f", "global": "#1f77b4", "shared": "#d62728", "mappo": "#9467bd",
+               "commnet": "#8c564b"}
 RESAMPLE = 300  # points per curve on the shared x axis
 
 

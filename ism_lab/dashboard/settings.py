@@ -4,30 +4,29 @@ refreshes. Validated like every other config (unknown keys and bad values refuse
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 from pydantic import Field
 
-from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Strict, read_yaml, validate_section
+from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
 
 DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
 MAX_TEAM = 16  # SPEC section 1: any N from 1 to at least 16; the GUI offers exactly that
 
 # GUI labels <-> config names of the modes, in the order the GUI lists them.
-MODE_LABELS = {"local": "Local", "global": "ISM-Global", "shared": "ISM-Shared"}
+MODE_LABELS = {"local": "Local", "global": "ISM-Global", "shared": "ISM-Shared", "mappo": "MAPPO", "commnet": "CommNet"}
 LAYOUT_LABELS = {"open": "open", "simple_walls": "simple walls", "office": "office"}
 
 
 class DashboardConfig(Strict):
     experiment: str = "static_configs/experiments/default.yaml"
     runs_dir: str = "runs/dashboard"
-    mode: Literal["local", "global", "shared"] = "shared"
+    mode: Mode = "shared"
     layout: str = "open"
     team_size: int = Field(4, ge=1, le=MAX_TEAM)
     seed: int = Field(0, ge=0)
     target_steps: int = Field(2_500_000, ge=1)
     train_all_modes: bool = False
-    start_modes: list[Literal["local", "global", "shared"]] = ["shared"]
+    start_modes: list[Mode] = ["shared"]
     watch_speed: float = Field(1.0, gt=0, le=64)
     scene_hz: float = Field(30.0, gt=0, le=120)
     ism_hz: float = Field(5.0, gt=0, le=60)

@@ -280,8 +280,10 @@ def test_the_pettingzoo_env_runs_the_new_modes():
     obs, _ = env.reset()
     assert env.observation_space("robot_0").shape == (808,)
     np.testing.assert_array_equal(obs["robot_1"][508:], env.state().ravel())
-    env = parallel_env(layout="open", n_robots=3, mode="commnet", seed=1)
-    env._env = BatchEnv(env._world_cfg, env._ism_cfg, mode="commnet", n_robots=3, comm=CommConfig(offline=[2]))
+    from ism_lab.env.parallel import IsmParallelEnv
+
+    cfg = load_experiment()
+    env = IsmParallelEnv(cfg.world, cfg.ism, n_robots=3, mode="commnet", seed=1, comm=CommConfig(offline=[2]))
     obs, infos = env.reset()
     assert infos["robot_0"]["hears"].tolist() == [False, True, False]
     assert not infos["robot_2"]["hears"].any()

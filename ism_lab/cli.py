@@ -9,7 +9,7 @@ import sys
 
 from ism_lab.errors import UserError
 
-COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "compare", "bench", "soak"]
+COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "compare", "render", "bench", "soak"]
 
 DESCRIPTION = """\
 ISM Lab: information sharing for cooperative multi-robot reinforcement learning. A team
@@ -22,6 +22,7 @@ examples:
   ism-lab train --mode shared --run-dir runs/a    headless training into a run folder
   ism-lab eval --run runs/a                       the policy against random and greedy
   ism-lab reproduce --quick                       the paper's sweep and REPORT.md, tiny budget
+  ism-lab render --run runs/a --compare greedy --out a.mp4   a video of policies side by side
 
 Run `ism-lab COMMAND --help` for a command's options."""
 

@@ -44,3 +44,7 @@ def python_default_ctrl_c():
     if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
+
+
+# the theatre's real sweep and run folders, made once per session (tests/theatre_fixtures.py)
+from theatre_fixtures import theatre_run, theatre_sweep  # noqa: E402, F401

@@ -18,6 +18,7 @@ LAYERS = [
     ("learning", ["ism_lab.policies", "ism_lab.rl"]),
     ("sweep", ["ism_lab.sweep"]),
     ("report", ["ism_lab.report"]),
+    ("theatre", ["ism_lab.theatre"]),
     ("dashboard", ["ism_lab.dashboard"]),
     ("benchmarks and soak", ["ism_lab.bench"]),
     ("command line", ["ism_lab.cli", "ism_lab.commands", "ism_lab.__main__"]),

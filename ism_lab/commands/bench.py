@@ -1,4 +1,5 @@
-"""`ism-lab bench env|train|dashboard`: performance figures (printed, never asserted in tests)."""
+"""`ism-lab bench env|train|dashboard|render|catalog`: performance figures (printed, never
+asserted in tests)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ def register(sub) -> None:
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
     from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
+    from ism_lab.bench.theatre import (add_catalog_bench_args, add_render_bench_args, run_catalog_bench,
+                                       run_render_bench)
     from ism_lab.bench.train import add_train_bench_args, run_train_bench
 
     env = kinds.add_parser("env", help="simulator: agent decisions per second per mode (--peer vmas: beside VMAS)",
@@ -29,3 +32,14 @@ def register(sub) -> None:
                                         "train` before and after.")
     add_dashboard_bench_args(dash)
     dash.set_defaults(func=run_dashboard_bench)
+    render = kinds.add_parser("render", help="`ism-lab render`: seconds to play and film N decisions, 1 and 2 floors",
+                              description="Seconds to play and film --decisions decisions as `ism-lab render` does, "
+                                          "with one floor and with two side by side, and the same play without "
+                                          "drawing.")
+    add_render_bench_args(render)
+    render.set_defaults(func=run_render_bench)
+    catalog = kinds.add_parser("catalog", help="the theatre's catalog: milliseconds to list a sweep of N runs",
+                               description="Milliseconds to list a generated sweep output folder of --runs run "
+                                           "folders with the theatre's catalog (the dashboard's Runs tab).")
+    add_catalog_bench_args(catalog)
+    catalog.set_defaults(func=run_catalog_bench)

@@ -206,13 +206,18 @@ class MultiCategorical:
         padded = torch.cat([logits, pad], dim=1)[:, self.index].view(-1, *self.shape)
         return torch.log_softmax(padded, dim=-1)
 
-    def sample(self, logits: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+    def sample(self, logits: torch.Tensor, deterministic: bool = False,
+               generator: torch.Generator | None = None) -> torch.Tensor:
         """Actions [B, branches] (int64). Gumbel-max draws from the torch global RNG, so a
-        seeded run samples the same actions; deterministic=True takes each branch's mode."""
+        seeded run samples the same actions, or from `generator` when given (the arena:
+        each floor's player has its own, so the same policy on two floors draws the same
+        actions whatever else uses the global one); deterministic=True takes each
+        branch's mode."""
         logp = self.log_probs(logits)
         if deterministic:
             return logp.argmax(-1)
-        u = torch.rand(logp.shape, dtype=logp.dtype, device=logp.device).clamp_(1e-12, 1.0 - 1e-7)
+        u = torch.rand(logp.shape, dtype=logp.dtype, device=logp.device, generator=generator)
+        u = u.clamp_(1e-12, 1.0 - 1e-7)
         return (logp - torch.log(-torch.log(u))).argmax(-1)
 
     def log_prob_entropy(self, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,0 +1,241 @@
+"""Top-down pictures of floors as RGB arrays, drawn with Pillow's ImageDraw from snapshot
+dicts (`BatchEnv.snapshot`, `Recording.frame`, `Arena.snapshots`): walls, robots as
+rotated squares with a heading stripe (grey while frozen), their rotated sensing squares,
+packages, trash, laser beams as far as they went, each floor's label and a caption (its
+running score) over it, and on request the ISM layers beside it as small heatmaps.
+
+Several floors are drawn side by side in one picture. The static part of each floor
+(floor and walls) is drawn once and copied for every frame, so a frame costs a few
+milliseconds. The picture's width and height are even (what yuv420p video needs), and
+every colour used is in `PALETTE`, so a GIF keeps them exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+# the dashboard's colours, on a light floor
+BACKGROUND = (250, 250, 250)
+FLOOR = (236, 236, 232)
+WALL = (70, 70, 74)
+ROBOT = (46, 104, 214)
+FROZEN = (150, 150, 150)
+HEADING = (255, 255, 255)
+SENSING = (150, 180, 235)
+PACKAGE = (232, 164, 24)
+TRASH = (214, 48, 48)
+LASER = (220, 40, 220)
+TEXT = (30, 30, 30)
+MUTED = (110, 110, 110)
+HEAT_EMPTY = (255, 255, 255)
+LAYER_COLOURS = {"robots": ROBOT, "packages": PACKAGE, "trash": TRASH}
+HEAT_LEVELS = 4          # 0, 1, 2, 3, 4+ items in a cell: one flat colour each
+
+
+def heat_colour(layer: str, level: int) -> tuple[int, int, int]:
+    """The colour of `level` (0..HEAT_LEVELS) on a layer's scale: white for nothing, then
+    from a clear tint (one item) to the layer's full colour."""
+    c = LAYER_COLOURS.get(layer, TEXT)
+    level = min(level, HEAT_LEVELS)
+    t = 0.0 if level <= 0 else 0.35 + 0.65 * (level - 1) / max(HEAT_LEVELS - 1, 1)
+    return tuple(int(round(255 + (x - 255) * t)) for x in c)
+
+
+PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED,
+           (0, 0, 0)] + [heat_colour(layer, k) for layer in LAYER_COLOURS for k in range(HEAT_LEVELS + 1)]
+
+
+@dataclass(frozen=True)
+class FloorScene:
+    """What stays the same on a floor while it plays: its geometry and label."""
+
+    label: str
+    floor: float
+    thickness: float
+    walls: np.ndarray               # (W, 2, 2) wall centre lines, the outer four included
+    robot_size: float = 2.0
+    item_radius: float = 0.75
+    sensing_size: float = 20.0
+    ism_layers: tuple = ("robots", "packages", "trash")
+
+    @classmethod
+    def of_env(cls, env, label: str) -> "FloorScene":
+        w = env.world_cfg
+        return cls(label, float(w.floor), float(env.layout.thickness), np.asarray(env.layout.walls, float),
+                   float(w.robot_size), float(w.item_radius), float(w.sensing.size), tuple(env.ism_cfg.layers))
+
+    @classmethod
+    def of_meta(cls, meta: dict, walls: np.ndarray) -> "FloorScene":
+        """From a recording's floor metadata (`recording.floor_meta`)."""
+        return cls(meta["label"], meta["floor"], meta["thickness"], np.asarray(walls, float), meta["robot_size"],
+                   meta["item_radius"], meta["sensing_size"], tuple(meta["ism_layers"]))
+
+
+def _font(size: int):
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # a Pillow without FreeType: its fixed bitmap font
+        return ImageFont.load_default()
+
+
+def _even(n: float) -> int:
+    n = int(math.ceil(n))
+    return n + (n % 2)
+
+
+class Painter:
+    """Draws one picture of every floor per call: `paint(states) -> (H, W, 3) uint8`.
+    `states[k]` is floor k's snapshot dict, with optional `caption` (a line of text
+    under the label) and `ism` (L, d, d) counts to draw beside the floor."""
+
+    HEADER = 40       # px above each floor: the label, then the caption
+    GAP = 12          # px between floors and around the picture
+    HEAT_TITLE = 16   # px above each ISM layer: its name
+
+    def __init__(self, scenes: list[FloorScene], *, ism: bool = False, floor_px: int = 480):
+        if not scenes:
+            raise ValueError("nothing to draw: no floors")
+        self.scenes, self.ism, self.floor_px = list(scenes), bool(ism), int(floor_px)
+        self.title_font, self.text_font, self.small_font = _font(15), _font(12), _font(10)
+        n_layers = max(len(s.ism_layers) for s in self.scenes)
+        self.heat_px = (self.floor_px - n_layers * self.HEAT_TITLE) // n_layers if self.ism else 0
+        self.column_w = self.floor_px + (self.heat_px + self.GAP if self.ism else 0)
+        self.width = _even(self.GAP + len(scenes) * (self.column_w + self.GAP))
+        self.height = _even(self.GAP + self.HEADER + self.floor_px + self.GAP)
+        self.origins = [(self.GAP + k * (self.column_w + self.GAP), self.GAP + self.HEADER) for k in range(len(scenes))]
+        self.background = self._background()
+        self.floors = [self._floor_picture(k) for k in range(len(self.scenes))]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels, both even."""
+        return self.width, self.height
+
+    # ----- coordinates ----------------------------------------------------------------------
+    def _span(self, k: int) -> float:
+        """World units across floor k's picture: the floor out to the outer walls' surface."""
+        s = self.scenes[k]
+        return s.floor + s.thickness
+
+    def _scale(self, k: int) -> float:
+        return self.floor_px / self._span(k)
+
+    def _to_px(self, k: int, xy: np.ndarray) -> np.ndarray:
+        """World points (..., 2) of floor k to pixels of its own picture (y up on the
+        floor, down in the image)."""
+        half, scale = self._span(k) / 2, self._scale(k)
+        xy = np.asarray(xy, dtype=np.float64)
+        return np.stack([(xy[..., 0] + half) * scale, (half - xy[..., 1]) * scale], axis=-1)
+
+    # ----- the static part -------------------------------------------------------------------
+    def _background(self) -> Image.Image:
+        """The picture without the floors: the ISM panels' titles."""
+        im = Image.new("RGB", self.size, BACKGROUND)
+        d = ImageDraw.Draw(im)
+        if self.ism:
+            for k, s in enumerate(self.scenes):
+                for j, layer in enumerate(s.ism_layers):
+                    x, y = self._heat_origin(k, j)
+                    d.text((x, y - self.HEAT_TITLE), f"ISM {layer}", fill=MUTED, font=self.small_font)
+        return im
+
+    def _floor_picture(self, k: int) -> Image.Image:
+        """Floor k with its walls, drawn once; every frame draws on a copy (which also
+        keeps what reaches past the walls, a sensing square, inside the floor)."""
+        s = self.scenes[k]
+        im = Image.new("RGB", (self.floor_px, self.floor_px), FLOOR)
+        d = ImageDraw.Draw(im)
+        half = s.thickness / 2
+        for (a, b) in np.asarray(s.walls, float):
+            u = b - a
+            length = float(np.hypot(*u))
+            if length < 1e-9:
+                continue
+            u = u / length
+            n = np.array([-u[1], u[0]]) * half
+            ends = np.array([a - u * half + n, b + u * half + n, b + u * half - n, a - u * half - n])
+            d.polygon([tuple(p) for p in self._to_px(k, ends)], fill=WALL)
+        return im
+
+    def _heat_origin(self, k: int, j: int) -> tuple[int, int]:
+        ox, oy = self.origins[k]
+        return ox + self.floor_px + self.GAP, oy + j * (self.heat_px + self.HEAT_TITLE) + self.HEAT_TITLE
+
+    # ----- one frame --------------------------------------------------------------------------
+    def paint(self, states: list[dict]) -> np.ndarray:
+        if len(states) != len(self.scenes):
+            raise ValueError(f"{len(states)} states for {len(self.scenes)} floors")
+        im = self.background.copy()
+        d = ImageDraw.Draw(im)
+        for k, st in enumerate(states):
+            floor = self.floors[k].copy()
+            self._floor(ImageDraw.Draw(floor), k, st)
+            ox, oy = self.origins[k]
+            im.paste(floor, (ox, oy))
+            d.text((ox, oy - self.HEADER), self.scenes[k].label, fill=TEXT, font=self.title_font)
+            if st.get("caption"):
+                d.text((ox, oy - self.HEADER + 20), st["caption"], fill=MUTED, font=self.text_font)
+            if self.ism:
+                self._heatmaps(im, d, k, st.get("ism"))
+        return np.asarray(im)
+
+    def _floor(self, d: ImageDraw.ImageDraw, k: int, st: dict) -> None:
+        s, scale = self.scenes[k], self._scale(k)
+        robots = np.asarray(st["robots"], float).reshape(-1, 2)
+        headings = np.asarray(st["headings"], float).reshape(-1)
+        frozen = np.asarray(st.get("frozen", np.zeros(len(robots), bool)), bool).reshape(-1)
+        lasers = np.asarray(st.get("lasers", np.zeros(len(robots), bool)), bool).reshape(-1)
+        lengths = np.asarray(st.get("laser_lengths", np.zeros(len(robots))), float).reshape(-1)
+        fwd = np.stack([np.cos(headings), np.sin(headings)], axis=-1)
+        left = np.stack([-fwd[:, 1], fwd[:, 0]], axis=-1)
+        corners = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], float)
+
+        def square(side):  # (N, 4, 2) corners of each robot's rotated square of `side`
+            h = side / 2
+            return robots[:, None] + h * (corners[None, :, :1] * fwd[:, None] + corners[None, :, 1:] * left[:, None])
+
+        for poly in self._to_px(k, square(s.sensing_size)):
+            d.polygon([tuple(p) for p in poly], outline=SENSING)
+        r = max(2.0, s.item_radius * scale)
+        for kind, colour in (("packages", PACKAGE), ("trash", TRASH)):
+            for x, y in self._to_px(k, np.asarray(st.get(kind, np.zeros((0, 2))), float).reshape(-1, 2)):
+                d.ellipse([x - r, y - r, x + r, y + r], fill=colour)
+        half = s.robot_size / 2
+        for i in np.flatnonzero(lasers & (lengths > 0)):
+            start = robots[i] + fwd[i] * half
+            a, b = self._to_px(k, np.array([start, start + fwd[i] * lengths[i]]))
+            d.line([tuple(a), tuple(b)], fill=LASER, width=3)
+        for i, poly in enumerate(self._to_px(k, square(s.robot_size))):
+            d.polygon([tuple(p) for p in poly], fill=FROZEN if frozen[i] else ROBOT)
+            # the heading: a stripe from the centre to the middle of the front side
+            a, b = self._to_px(k, np.array([robots[i], robots[i] + fwd[i] * half]))
+            d.line([tuple(a), tuple(b)], fill=HEADING, width=max(1, int(scale * s.robot_size / 5)))
+
+    def _heatmaps(self, im: Image.Image, d: ImageDraw.ImageDraw, k: int, ism) -> None:
+        layers = self.scenes[k].ism_layers
+        if ism is None:
+            for j in range(len(layers)):
+                x, y = self._heat_origin(k, j)
+                d.text((x, y + 4), "no ISM", fill=MUTED, font=self.small_font)
+            return
+        ism = np.asarray(ism)
+        g = ism.shape[-1]
+        cell = self.heat_px / g
+        for j, layer in enumerate(layers):
+            x0, y0 = self._heat_origin(k, j)
+            counts = ism[j]
+            levels = np.clip(np.ceil(counts), 0, HEAT_LEVELS).astype(np.int64)
+            # the ISM's rows are x cells and its columns y cells: transpose, then y up
+            lut = np.array([heat_colour(layer, v) for v in range(HEAT_LEVELS + 1)], np.uint8)
+            tile = Image.fromarray(lut[levels.T[::-1]]).resize((self.heat_px, self.heat_px), Image.NEAREST)
+            im.paste(tile, (x0, y0))
+            d.rectangle([x0 - 1, y0 - 1, x0 + self.heat_px, y0 + self.heat_px], outline=MUTED)
+            if cell >= 12:
+                for cx, cy in zip(*np.nonzero(counts > 0)):
+                    c = counts[cx, cy]
+                    d.text((x0 + cx * cell + 2, y0 + (g - 1 - cy) * cell + 1),
+                           f"{int(c)}" if c == int(c) else f"{c:.1f}", fill=TEXT, font=self.small_font)

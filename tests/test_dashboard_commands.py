@@ -12,10 +12,8 @@ import pytest
 import viser
 
 from ism_lab.config import MODES
-from ism_lab.dashboard.actions import Actions
-from ism_lab.dashboard.command_table import COMMANDS
+from ism_lab.dashboard.command_table import COMMANDS, MIXINS
 from ism_lab.dashboard.commands import Cmd, Command, UnknownCommand
-from ism_lab.dashboard.network import NetworkActions
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.server import TRAINER_MESSAGES
 from ism_lab.dashboard.state import LiveState
@@ -28,6 +26,7 @@ NOT_FROM_A_CONTROL = {
     Cmd.CLICK: "a click on the scene (Dashboard._on_click)",
     Cmd.PAUSE: "scripts and tests (the button toggles)",
     Cmd.EXPORTED: "the export thread, when the files are written",
+    Cmd.VIDEO_DONE: "the video thread, when the file is written",
 }
 
 
@@ -38,7 +37,7 @@ def handlers_of(mixin: type) -> set:
 
 def test_every_command_has_a_handler_and_every_handler_a_command():
     assert set(COMMANDS) == set(Cmd), "a command without a handler, or a handler for no command"
-    assert set(COMMANDS.values()) == handlers_of(Actions) | handlers_of(NetworkActions)
+    assert set(COMMANDS.values()) == set().union(*(handlers_of(m) for m in MIXINS))
     assert len(set(COMMANDS.values())) == len(COMMANDS), "two commands share a handler"
 
 

@@ -3,9 +3,11 @@
     ism-lab serve                                   # http://127.0.0.1:8080
     ism-lab serve --config static_configs/dashboard.yaml --port 8090
     ism-lab serve --host 0.0.0.0 --allow-remote     # reachable from other machines
+    ism-lab serve --watch out/sweep runs/my_run     # look at a sweep's and a run's policies
 
 Opening the printed URL shows training already running (open warehouse, 4 robots,
-ISM-Shared by default). Ctrl+C stops it; every trainer saves a checkpoint first.
+ISM-Shared by default). Ctrl+C stops it; every trainer saves a checkpoint first. With
+--watch nothing trains until asked, and the scene plays the first policy named.
 """
 
 from __future__ import annotations
@@ -20,13 +22,20 @@ LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
 DESCRIPTION = """\
 The live experiment dashboard in the browser. Opening the printed URL shows training
 already running (open warehouse, 4 robots, ISM-Shared by default); every control acts
-while it runs. Ctrl+C or SIGTERM stops it, and every trainer saves a checkpoint first."""
+while it runs. Ctrl+C or SIGTERM stops it, and every trainer saves a checkpoint first.
+
+--watch opens run folders and sweep output folders (`ism-lab reproduce --out`) read
+only: the Runs tab lists their policies (and the scripted baselines) to play, to put
+side by side in the arena, or to copy into the runs folder and train further. Nothing
+trains until asked (Start training), and the scene opens playing the first policy."""
 EXAMPLES = """\
 examples:
   ism-lab serve                                   # http://127.0.0.1:8080
   ism-lab serve --config static_configs/dashboard.yaml --port 8090
   ism-lab serve --mode local --layout office --robots 6 --runs-dir runs/demo
-  ism-lab serve --host 0.0.0.0 --allow-remote     # reachable from other machines (no login!)"""
+  ism-lab serve --host 0.0.0.0 --allow-remote     # reachable from other machines (no login!)
+  ism-lab serve --watch out/reproduce             # a finished sweep's policies, read only
+  ism-lab serve --watch runs/a runs/b --runs-dir runs/theatre   # two runs; recordings go to runs/theatre"""
 
 
 def register(sub) -> None:
@@ -43,6 +52,9 @@ def register(sub) -> None:
     p.add_argument("--layout", help="layout at start: a name or a layout file (default from the config: open)")
     p.add_argument("--robots", type=int, metavar="N", help="team size at start, 1 to 16 (default from the config: 4)")
     p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config: runs/dashboard)")
+    p.add_argument("--watch", nargs="+", metavar="PATH", default=[],
+                   help="run folders, sweep output folders or folders of runs to list and play, read only; "
+                        "no trainer starts until asked")
     p.set_defaults(func=run_serve)
 
 
@@ -75,11 +87,14 @@ def run_serve(args) -> int:
 
     from ism_lab.dashboard.server import Dashboard
 
-    dash = Dashboard(cfg, host=args.host, port=args.port)
+    dash = Dashboard(cfg, host=args.host, port=args.port, watch=args.watch)
     signal.signal(signal.SIGTERM, _stop_like_ctrl_c)
     dash.start()
     if dash.port != args.port:
         print(f"ism-lab serve: port {args.port} is busy, using {dash.port}", flush=True)
+    if args.watch:
+        print(f"ism-lab serve: watching {len(dash.watch_paths)} folder(s), {len(dash.catalog)} policies listed; "
+              "nothing trains until asked", flush=True)
     print(f"ism-lab serve: dashboard at {dash.url}  (Ctrl+C to stop)", flush=True)
     try:
         dash.wait()

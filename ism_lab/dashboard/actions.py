@@ -62,6 +62,18 @@ class Actions:
     _show_checkpoints: Callable[[], None]
     _toggle_offline: Callable[..., None]
     _follow_live_comm: Callable[..., None]
+    # ...and the Runs tab's (watch_actions.py): with --watch nothing trains until asked
+    _start_training: Callable[..., None]
+    _shown_world: Callable[[], "LiveWorld | None"]
+
+    def _apply_trainers(self) -> None:
+        """Start, pause and resume trainers to match the state, once training was started."""
+        if self.state.theatre.training_started:
+            self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+
+    def _need_training(self) -> None:
+        if not self.state.theatre.training_started:
+            raise UserError("nothing is training yet: press Start training (Train tab) first")
 
     def set_mode(self, client, value) -> None:
         if value not in MODES:
@@ -71,7 +83,7 @@ class Actions:
         previous = self.state.mode
         self.state.mode = value
         self.live.set_mode(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+        self._apply_trainers()
         self.trainers.record_event(MODES, kind="mode", shown=value, previous=previous)
         self._show_checkpoints()
 
@@ -119,16 +131,24 @@ class Actions:
         self.trainers.record_event(MODES, kind="layout", value=value)
 
     def toggle_pause(self, client) -> None:
+        """Pause / Resume; before anything trains (--watch), the button is Start training."""
+        if not self.state.theatre.training_started:
+            self._start_training(client)
+            return
         self.set_paused(client, not self.state.paused)
 
     def set_paused(self, client, value: bool = True) -> None:
+        if not self.state.theatre.training_started:
+            if not value:
+                self._start_training(client)
+            return
         self.state.paused = bool(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+        self._apply_trainers()
         self.trainers.record_event([self.state.mode], kind="pause" if self.state.paused else "resume")
 
     def set_train_all(self, client, value) -> None:
         self.state.train_all = bool(value)
-        self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
+        self._apply_trainers()
 
     def set_speed(self, client, value) -> None:
         v = float(value)
@@ -148,10 +168,14 @@ class Actions:
         self.trainers.record_event([self.state.mode], kind="seed", value=self.state.seed)
 
     def start_new_run(self, client) -> None:
+        if not self.state.theatre.training_started:
+            self._start_training(client)  # the first run is a new one
+            return
         self.trainers.send(self.state.mode, TrainerCommand.NEW_RUN, seed=self.state.seed, client=_cid(client))
         self.history.replace(self.state.mode, [])
 
     def save_checkpoint(self, client) -> None:
+        self._need_training()
         self.trainers.send(self.state.mode, TrainerCommand.SAVE, client=_cid(client))
 
     def select_checkpoint(self, client, value) -> None:
@@ -162,6 +186,7 @@ class Actions:
         full = self.checkpoint_paths[self.state.mode].get(label, label)
         if not full or not Path(full).is_file():
             raise UserError("no checkpoint selected: save one first, then pick it in the list")
+        self._need_training()
         self.trainers.send(self.state.mode, TrainerCommand.LOAD, path=full, client=_cid(client))
 
     def set_tool(self, client, value) -> None:
@@ -184,28 +209,48 @@ class Actions:
         h = self.geom.floor / 2
         if abs(xy[0]) > h or abs(xy[1]) > h:
             raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
+        world = self._editable_world()
+        training = world is self.live  # only the training world's edits are the runs' events
         if tool == "offline":
+            if not training:
+                raise UserError("the offline tool sets the training network (Network tab); a watched policy "
+                                "plays on its own network: go back to training to use it")
             self._toggle_offline(client, xy)
             return
         if tool == "remove":
-            removed = self.live.remove_nearest(xy)
+            removed = world.remove_nearest(xy)
             if removed is None:
                 raise UserError("nothing to remove")
-            self.trainers.record_event([self.state.mode], kind="remove", object=removed[0],
-                                       x=round(xy[0], 2), y=round(xy[1], 2))
-            if removed[0] == "robot":
-                self._follow_live_comm(reason=f"robot {removed[1]} removed")
+            if training:
+                self.trainers.record_event([self.state.mode], kind="remove", object=removed[0],
+                                           x=round(xy[0], 2), y=round(xy[1], 2))
+                if removed[0] == "robot":
+                    self._follow_live_comm(reason=f"robot {removed[1]} removed")
             return
-        if tool == "robot" and self.live.n_robots >= MAX_TEAM:
+        if tool == "robot" and world.n_robots >= MAX_TEAM:
             raise UserError(f"the live world already has {MAX_TEAM} robots (the most the dashboard runs)")
-        self.live.place(tool, xy)
-        self.trainers.record_event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2), y=round(xy[1], 2))
+        world.place(tool, xy)
+        if training:
+            self.trainers.record_event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2),
+                                       y=round(xy[1], 2))
 
     def respawn_items(self, client) -> None:
-        self.live.respawn_items()
-        self.trainers.record_event([self.state.mode], kind="respawn_items")
+        world = self._editable_world()
+        world.respawn_items()
+        if world is self.live:
+            self.trainers.record_event([self.state.mode], kind="respawn_items")
+
+    def _editable_world(self) -> LiveWorld:
+        """The world the World tab's tools edit: the live world on screen (training, or a
+        watched policy's); the arena's floors stay alike and a recording stays as it was."""
+        world = self._shown_world()
+        if world is None:
+            raise UserError("the World tab's tools edit the live world: the arena's floors stay alike and a "
+                            "replay shows a recording as it was")
+        return world
 
     def export(self, client) -> None:
+        self._need_training()
         info = self.trainers.info[self.state.mode]
         if not info.run_path:
             raise UserError("the trainer of this mode has not started its run yet; try again in a moment")

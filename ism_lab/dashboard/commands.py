@@ -48,6 +48,40 @@ class Cmd(str, Enum):
     # the Export tab; EXPORTED is the export thread handing its folder back to the loop
     EXPORT = "export"
     EXPORTED = "exported"
+    EXPORT_VIDEO = "export_video"
+    VIDEO_FORMAT = "video_format"
+    VIDEO_LENGTH = "video_length"
+    VIDEO_ISM = "video_ism"
+    VIDEO_DONE = "video_done"  # the video thread handing its file (or its failure) back to the loop
+    # the Runs tab: the catalog's listing, watching a policy, training from a run
+    RUNS_FILTER = "runs_filter"
+    RUNS_SORT = "runs_sort"
+    SELECT_POLICY = "select_policy"
+    PLAY = "play"
+    SHOW_TRAINING = "show_training"
+    WATCH_ROBOTS = "watch_robots"
+    WORLD_SEED = "world_seed"
+    DETERMINISTIC = "deterministic"
+    TRAIN_FROM_HERE = "train_from_here"
+    RESCAN = "rescan"
+    # the Arena tab
+    ARENA_ADD = "arena_add"
+    ARENA_CLEAR = "arena_clear"
+    ARENA_START = "arena_start"
+    ARENA_STOP = "arena_stop"
+    ARENA_ISM_FLOOR = "arena_ism_floor"
+    ARENA_LAYOUT = "arena_layout"
+    ARENA_EXPORT = "arena_export"
+    # recording (the button over the tabs) and the replay's timeline
+    RECORD = "record"
+    SELECT_RECORDING = "select_recording"
+    REPLAY = "replay"
+    REPLAY_PLAY = "replay_play"
+    REPLAY_SEEK = "replay_seek"
+    REPLAY_BACK = "replay_back"
+    REPLAY_FORWARD = "replay_forward"
+    REPLAY_SPEED = "replay_speed"
+    REPLAY_CLOSE = "replay_close"
 
     def __str__(self) -> str:  # its text in messages, as StrEnum (Python 3.11+) would print
         return self.value

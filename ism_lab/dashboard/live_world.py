@@ -2,7 +2,9 @@
 by the latest policy of the selected mode. Only the dashboard loop thread touches it.
 
 Its robots act with the policy each trainer last sent (weights copied into a local
-network), so the picture shows what the mode has learned so far, at watch speed.
+network), so the picture shows what the mode has learned so far, at watch speed. A world
+made `for_player` is run by that player instead (a catalog policy: the Runs tab's
+"Play"), in the player's own experiment.
 """
 
 from __future__ import annotations
@@ -14,8 +16,24 @@ from ism_lab.env import BatchEnv, observation_layout
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 
 
+def hub_view(env) -> dict | None:
+    """What the hub of ISM-Shared holds now in world 0 of `env`, for the ISM panel; None
+    when there is no hub (another mode, or a perfect network: then ISM-Shared is
+    Algorithm 1 on the snapshot). matrix (L, d, d) in `layers` order; ages (d, d) in
+    decisions, inf where no held upload covered the cell."""
+    hub = env.hub
+    if hub is None:
+        return None
+    held = getattr(hub, "valid", None)  # set by the hub's first tick
+    return {"matrix": np.array(env.ism("shared")[0]), "layers": list(env.ism_cfg.layers),
+            "ages": hub.ages(0), "held": int(held[0].sum()) if held is not None else 0,
+            "robots": env.n_robots, "comm": env.comm.model_dump(mode="json")}
+
+
 class LiveWorld:
-    def __init__(self, exp_cfg, layout: str, mode: str, n_robots: int, seed: int) -> None:
+    def __init__(self, exp_cfg, layout: str, mode: str, n_robots: int, seed: int, player=None) -> None:
+        """`player`: a `theatre.players.Player` whose `act` drives the robots instead of
+        the trainers' weights (its own experiment is `exp_cfg`)."""
         # A 4 x 808 forward pass gains nothing from threads, and a second intra-op
         # thread would only contend with the trainer processes for the cores.
         torch.set_num_threads(1)
@@ -23,12 +41,23 @@ class LiveWorld:
         self.env = BatchEnv(exp_cfg.world, exp_cfg.ism, layout=layout, mode=mode, n_envs=1,
                             n_robots=n_robots, seed=seed, comm=exp_cfg.comm)
         self.layout_name = layout
+        self.player = player
+        if player is not None:
+            player.check_fits(self.env)  # UserError before anything is shown
         self.obs = self.env.reset()
         self.dist = MultiCategorical(self.env.action_nvec)
         self.nets: dict[str, ActorCritic] = {}
         self.weights_step: dict[str, int] = {}
         self.decisions = 0
+        self.episodes = 0  # episodes finished since this world was made
         self._before: dict | None = None  # for `view`; dropped by every edit (no glide across one)
+
+    @classmethod
+    def for_player(cls, player, n_robots: int | None = None, seed: int = 0) -> "LiveWorld":
+        """A world of the player's own experiment (layout, mode, world, ISM, network to the
+        hub), with `n_robots` (default: its own team), run by the player."""
+        c = player.cfg
+        return cls(c, c.layout, c.mode, int(n_robots or c.world.n_robots), seed, player=player)
 
     @property
     def mode(self) -> str:
@@ -53,17 +82,8 @@ class LiveWorld:
         return mask
 
     def hub_view(self) -> dict | None:
-        """What the hub of ISM-Shared holds now, for the ISM panel; None when there is no
-        hub (another mode on screen, or a perfect network: then ISM-Shared is Algorithm 1
-        on the snapshot). matrix (L, d, d) in `layers` order; ages (d, d) in decisions,
-        inf where no held upload covered the cell."""
-        hub = self.env.hub
-        if hub is None:
-            return None
-        held = getattr(hub, "valid", None)  # set by the hub's first tick
-        return {"matrix": np.array(self.env.ism("shared")[0]), "layers": list(self.env.ism_cfg.layers),
-                "ages": hub.ages(0), "held": int(held[0].sum()) if held is not None else 0,
-                "robots": self.n_robots, "comm": self.env.comm.model_dump(mode="json")}
+        """What the hub of ISM-Shared holds now, for the ISM panel (see `hub_view`)."""
+        return hub_view(self.env)
 
     # -- policies ----------------------------------------------------------------------
     def _net(self, mode: str) -> ActorCritic:
@@ -82,17 +102,25 @@ class LiveWorld:
         self.weights_step[mode] = int(step)
 
     # -- running -------------------------------------------------------------------------
-    def step(self, decisions: int) -> None:
-        net = self._net(self.mode)  # outside inference mode: its weights get loaded into later
+    def step(self, decisions: int, after=None) -> None:
+        """Take `decisions` decisions; `after(actions, rewards, done, info)`, if given, is
+        called after each (the recorder)."""
+        net = self._net(self.mode) if self.player is None else None  # outside inference mode: weights load later
         with torch.inference_mode():
             for k in range(decisions):
                 if k == decisions - 1:
                     self._before = self.env.snapshot(0)  # the state the last decision started from
-                x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
-                logits, _ = net(torch.nan_to_num(x))
-                actions = self.dist.sample(logits).reshape(1, self.n_robots, -1).numpy()
-                self.obs, _, _, _ = self.env.step(actions)
+                if self.player is not None:
+                    actions = self.player.act(self.obs)
+                else:
+                    x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
+                    logits, _ = net(torch.nan_to_num(x))
+                    actions = self.dist.sample(logits).reshape(1, self.n_robots, -1).numpy()
+                self.obs, rewards, done, info = self.env.step(actions)
                 self.decisions += 1
+                self.episodes += int(done[0])
+                if after is not None:
+                    after(actions, rewards, done, info)
 
     def snapshot(self) -> dict:
         return self.env.snapshot(0)

@@ -9,14 +9,18 @@ ignored, so reflecting state never echoes into a new command.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import viser
 
 from ism_lab.dashboard import network
+from ism_lab.dashboard.arena_tab import ArenaTab
+from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.replay import ReplayBar
+from ism_lab.dashboard.runs_tab import RunsTab
+from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
 from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 
@@ -30,24 +34,6 @@ NO_CHECKPOINT = "(no checkpoint yet)"
 Submit = Callable[..., None]  # submit(name, client=None, **args)
 
 
-def _label_of(table: dict, value) -> str:
-    return next(k for k, v in table.items() if v == value)
-
-
-@dataclass(frozen=True)
-class Binding:
-    """One control and the command it sends. `args` turns the control's value into the
-    command's arguments; a button has none and sends the command bare."""
-
-    handle: Any  # a viser GUI handle
-    command: Cmd
-    args: Callable[[Any], dict] | None = None
-
-    @property
-    def is_button(self) -> bool:
-        return self.args is None
-
-
 class Panels:
     def __init__(self, server: viser.ViserServer, submit: Submit, state: LiveState) -> None:
         gui = server.gui
@@ -59,6 +45,9 @@ class Panels:
         # Always visible above the tabs: what is training and how far it got.
         self.status = gui.add_markdown("Starting...")
         self.progress = gui.add_progress_bar(0.0, animated=False)
+        # ...and what the scene shows, with the Record button, and a replay's timeline.
+        self.scene_bar = SceneBar(gui)
+        self.replay_bar = ReplayBar(gui)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Train", viser.Icon.PLAYER_PLAY):
             self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS.values()),
@@ -68,7 +57,7 @@ class Panels:
                                        hint=f"1 to {MAX_TEAM} robots; the current policy continues")
             self.layout = gui.add_dropdown("Layout", tuple(LAYOUT_LABELS.values()),
                                            initial_value=LAYOUT_LABELS.get(state.layout, "open"))
-            self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=_label_of(SPEEDS, state.speed)
+            self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=label_of(SPEEDS, state.speed)
                                           if state.speed in SPEEDS.values() else "1x (real time)")
             self.pause = gui.add_button("Pause training", icon=viser.Icon.PLAYER_PAUSE)
             self.train_all = gui.add_checkbox("Train all modes", state.train_all,
@@ -81,7 +70,7 @@ class Panels:
                 self.load = gui.add_button("Load checkpoint", icon=viser.Icon.FOLDER_OPEN)
                 self.run_info = gui.add_markdown("")
         with tabs.add_tab("World", viser.Icon.CLICK):
-            self.tool = gui.add_dropdown("Click tool", tuple(TOOLS), initial_value=_label_of(TOOLS, state.tool))
+            self.tool = gui.add_dropdown("Click tool", tuple(TOOLS), initial_value=label_of(TOOLS, state.tool))
             gui.add_markdown("Click on the floor to use the tool on the live world.")
             self.respawn = gui.add_button("Respawn all items", icon=viser.Icon.REFRESH)
             self.overlay = gui.add_dropdown("Floor overlay", tuple(OVERLAYS), initial_value="Off")
@@ -110,11 +99,26 @@ class Panels:
             self.occlusion = gui.add_checkbox("Walls block the view", state.occlusion,
                                               hint="Occlusion: a robot does not see (nor upload) what a wall "
                                                    "hides from it. All modes")
+        with tabs.add_tab("Runs", viser.Icon.LIST):
+            self.runs = RunsTab(gui, state)
+        with tabs.add_tab("Arena", viser.Icon.LAYOUT_COLUMNS):
+            self.arena = ArenaTab(gui)
         with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
             gui.add_markdown("Writes the run summary (JSON, Markdown tables, metrics CSV, curves PNG) "
                              "into the run folder and offers it as a download.")
             self.export = gui.add_button("Export run summary", icon=viser.Icon.FILE_EXPORT)
             self.export_info = gui.add_markdown("")
+            gui.add_markdown("**Video of the scene**: a replay films its recording; the live world and the "
+                             "arena are filmed over the next decisions they play. Into the runs folder's "
+                             "videos/, and downloaded.")
+            t = state.theatre
+            self.video_format = gui.add_dropdown("Video format", tuple(VIDEO_FORMATS), initial_value=t.video_format)
+            self.video_decisions = gui.add_number("Video length (decisions)", t.video_decisions, step=10, min=1,
+                                                  max=MAX_VIDEO_DECISIONS,
+                                                  hint="Decisions to film (10 a second of video)")
+            self.video_ism = gui.add_checkbox("ISM beside each floor", t.video_ism)
+            self.export_video = gui.add_button("Export video", icon=viser.Icon.MOVIE)
+            self.video_info = gui.add_markdown("")
 
         # The ISM heatmaps and the plots live in a second, movable panel so they can
         # be watched next to the scene while the controls stay on the right.
@@ -133,9 +137,6 @@ class Panels:
     def _wire(self) -> None:
         inv_mode = {v: k for k, v in MODE_LABELS.items()}
         inv_layout = {v: k for k, v in LAYOUT_LABELS.items()}
-
-        def value(convert: Callable = lambda v: v) -> Callable[[Any], dict]:
-            return lambda v: {"value": convert(v)}
 
         def comm(key: str) -> Callable[[Any], dict]:
             return lambda v: {key: v}
@@ -164,7 +165,11 @@ class Panels:
             Binding(self.respawn, Cmd.RESPAWN),
             Binding(self.export, Cmd.EXPORT),
             Binding(self.perfect, Cmd.PERFECT_NETWORK),
-        )
+            Binding(self.video_format, Cmd.VIDEO_FORMAT, value()),
+            Binding(self.video_decisions, Cmd.VIDEO_LENGTH, value()),
+            Binding(self.video_ism, Cmd.VIDEO_ISM, value()),
+            Binding(self.export_video, Cmd.EXPORT_VIDEO),
+        ) + self.scene_bar.bindings() + self.replay_bar.bindings() + self.runs.bindings() + self.arena.bindings()
         for binding in self.bindings:
             self._connect(binding)
 
@@ -188,14 +193,20 @@ class Panels:
         self.mode.value = MODE_LABELS[state.mode]
         self.team.value = state.team_size
         self.layout.value = LAYOUT_LABELS.get(state.layout, state.layout)
-        self.speed.value = _label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
+        self.speed.value = label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
         self.seed.value = state.seed
         self.train_all.value = state.train_all
-        self.tool.value = _label_of(TOOLS, state.tool)
-        self.overlay.value = _label_of(OVERLAYS, state.overlay)
+        self.tool.value = label_of(TOOLS, state.tool)
+        self.overlay.value = label_of(OVERLAYS, state.overlay)
         self.overlay_layer.value = state.overlay_layer
         self._show_network(state)
-        if state.paused:
+        self.runs.show_state(state)
+        self.video_format.value = state.theatre.video_format
+        self.video_decisions.value = state.theatre.video_decisions
+        self.video_ism.value = state.theatre.video_ism
+        if not state.theatre.training_started:
+            self.pause.label, self.pause.icon = "Start training", viser.Icon.PLAYER_PLAY
+        elif state.paused:
             self.pause.label, self.pause.icon = "Resume training", viser.Icon.PLAYER_PLAY
         else:
             self.pause.label, self.pause.icon = "Pause training", viser.Icon.PLAYER_PAUSE

@@ -76,41 +76,90 @@ class _Batch:
             self.handle.visible = visible
 
 
-class SceneView:
-    def __init__(self, server: viser.ViserServer, geom: Geometry) -> None:
+def setup_scene(server: viser.ViserServer, geom: Geometry) -> None:
+    """What every floor shares, set once: +z up, the camera's start over one floor, and
+    the lights."""
+    scene = server.scene
+    scene.set_up_direction("+z")
+    set_camera(server, span=(geom.floor, geom.floor), centre=(0.0, 0.0), clients=False)
+    # Plain lights, no environment map and no shadows: true colours from above, and
+    # far less work for a browser without a GPU (software WebGL).
+    scene.configure_environment_map(None)
+    scene.configure_default_lights(enabled=False, cast_shadow=False)
+    scene.add_light_ambient("/light/ambient", intensity=1.1)
+    scene.add_light_directional("/light/sun", intensity=1.6, cast_shadow=False,
+                                wxyz=(0.97, 0.17, -0.17, 0.0))
+
+
+def camera_height(span: tuple[float, float], aspect: float = 0.75) -> float:
+    """Top-down over a (width, depth) area: high enough that a 75-degree (vertical) view
+    holds it all in a canvas `aspect` as wide as tall (default 3/4: a browser not seen
+    yet, with the two side panels docked)."""
+    t = np.tan(np.radians(37.5))
+    return float(max(span[1] * 0.5 / t, span[0] * 0.5 / (t * max(aspect, 0.2))) * 1.06)
+
+
+def set_camera(server: viser.ViserServer, span: tuple[float, float], centre: tuple[float, float],
+               clients: bool = True) -> None:
+    """Look straight down on `centre` from high enough to see `span`: for browsers that
+    connect later (the initial camera) and, with `clients`, for the ones already there."""
+    look_at = (float(centre[0]), float(centre[1]), 0.0)
+    server.initial_camera.position = (look_at[0], look_at[1], camera_height(span))
+    server.initial_camera.look_at = look_at
+    server.initial_camera.up = (0.0, 1.0, 0.0)
+    if not clients:
+        return
+    for client in server.get_clients().values():
+        try:
+            position = (look_at[0], look_at[1], camera_height(span, client.camera.aspect))
+            with client.atomic():
+                client.camera.up_direction = (0.0, 1.0, 0.0)
+                client.camera.position = position
+                client.camera.look_at = look_at
+        except Exception:  # noqa: BLE001 - a browser that just left
+            pass
+
+
+class FloorView:
+    """One floor and everything on it, under the scene node `prefix` placed at `offset`
+    (x, y): the live world's floor, or one of the arena's."""
+
+    def __init__(self, server: viser.ViserServer, geom: Geometry, prefix: str = "/live",
+                 offset: tuple[float, float] = (0.0, 0.0)) -> None:
         self.server = server
         self.geom = geom
+        self.prefix = prefix
         scene = server.scene
         self.frames = 0  # scene updates sent, for the status line and the benchmarks
-        scene.set_up_direction("+z")
-        # Top-down on the whole floor: high enough that a 75-degree (vertical) view holds
-        # it all even in a canvas only 3/4 as wide as tall (two docked side panels).
-        height = geom.floor * 0.5 / (np.tan(np.radians(37.5)) * 0.75) * 1.06
-        server.initial_camera.position = (0.0, 0.0, height)
-        server.initial_camera.look_at = (0.0, 0.0, 0.0)
-        server.initial_camera.up = (0.0, 1.0, 0.0)
-        # Plain lights, no environment map and no shadows: true colours from above, and
-        # far less work for a browser without a GPU (software WebGL).
-        scene.configure_environment_map(None)
-        scene.configure_default_lights(enabled=False, cast_shadow=False)
-        scene.add_light_ambient("/light/ambient", intensity=1.1)
-        scene.add_light_directional("/light/sun", intensity=1.6, cast_shadow=False,
-                                    wxyz=(0.97, 0.17, -0.17, 0.0))
-        scene.add_box("/floor", color=FLOOR, dimensions=(geom.floor, geom.floor, 0.2),
+        # The parent node: moving or hiding it moves or hides the whole floor.
+        self.root = scene.add_frame(prefix, position=(float(offset[0]), float(offset[1]), 0.0), show_axes=False)
+        scene.add_box(f"{prefix}/floor", color=FLOOR, dimensions=(geom.floor, geom.floor, 0.2),
                       position=(0.0, 0.0, -0.1), cast_shadow=False, receive_shadow=False)
         box, flat = meshes.unit_box(), dict(cast_shadow=False, receive_shadow=False)
-        self.walls = _Batch(scene, "/walls", box, WALL, **flat)
-        self.overlay = _Batch(scene, "/ism_overlay", meshes.flat_tile(), (255, 255, 255),
+        self.walls = _Batch(scene, f"{prefix}/walls", box, WALL, **flat)
+        self.overlay = _Batch(scene, f"{prefix}/ism_overlay", meshes.flat_tile(), (255, 255, 255),
                               opacity=1.0, side="double", **flat)
         border = 0.25 / geom.sensing  # a quarter unit wide, whatever the square's size
-        self.sensing = _Batch(scene, "/sensing", meshes.square_frame(border), SENSING,
+        self.sensing = _Batch(scene, f"{prefix}/sensing", meshes.square_frame(border), SENSING,
                               opacity=0.55, side="double", **flat)
-        self.robots = _Batch(scene, "/robots", box, ROBOT, **flat)
-        self.heading = _Batch(scene, "/heading", box, HEADING, **flat)
-        self.packages = _Batch(scene, "/packages", meshes.cylinder(), PACKAGE, **flat)
-        self.trash = _Batch(scene, "/trash", meshes.octahedron_sphere(), TRASH, flat_shading=True, **flat)
-        self.lasers = _Batch(scene, "/lasers", box, LASER, opacity=0.6, **flat)
+        self.robots = _Batch(scene, f"{prefix}/robots", box, ROBOT, **flat)
+        self.heading = _Batch(scene, f"{prefix}/heading", box, HEADING, **flat)
+        self.packages = _Batch(scene, f"{prefix}/packages", meshes.cylinder(), PACKAGE, **flat)
+        self.trash = _Batch(scene, f"{prefix}/trash", meshes.octahedron_sphere(), TRASH, flat_shading=True, **flat)
+        self.lasers = _Batch(scene, f"{prefix}/lasers", box, LASER, opacity=0.6, **flat)
         self._wall_key: bytes | None = None
+
+    @property
+    def visible(self) -> bool:
+        return bool(self.root.visible)
+
+    @visible.setter
+    def visible(self, on: bool) -> None:
+        if self.root.visible != bool(on):
+            self.root.visible = bool(on)
+
+    def remove(self) -> None:
+        self.root.remove()  # its children go with it
 
     # -- walls only change with the layout ---------------------------------------
     def _walls_arrays(self, walls: np.ndarray, thickness: float) -> dict[str, np.ndarray]:
@@ -209,3 +258,11 @@ def _ident(n: int) -> np.ndarray:
     q = np.zeros((n, 4), np.float32)
     q[:, 0] = 1.0
     return q
+
+
+class SceneView(FloorView):
+    """The live world's floor, with the scene's camera and lights (set once)."""
+
+    def __init__(self, server: viser.ViserServer, geom: Geometry) -> None:
+        setup_scene(server, geom)
+        super().__init__(server, geom, prefix="/live")

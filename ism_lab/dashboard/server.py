@@ -4,8 +4,9 @@ together by ONE loop thread.
 GUI callbacks (viser runs them concurrently in a thread pool) only put commands on a
 queue; the loop applies them in order between frames, so the live world, the state
 and the trainers are only ever touched by one thread and need no locks. Each tick it:
-applies commands, reads the trainers' messages, advances the live world at watch
-speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
+applies commands, reads the trainers' messages, advances what the scene shows (the
+state's `view`, see views.py: training, a watched policy, the arena or a replay) at
+its speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
 
 Both are looked up in explicit tables, never by name: a command's handler in
 `command_table.COMMANDS`, a trainer message's in `TRAINER_MESSAGES` (end of this file).
@@ -27,31 +28,40 @@ from viser import _messages as viser_messages  # pinned viser 1.1.1: see the sha
 
 from ism_lab.config import MODES, CommConfig, load_experiment
 from ism_lab.dashboard.actions import Actions
+from ism_lab.dashboard.arena_actions import ArenaActions
+from ism_lab.dashboard.arena_view import ArenaView
 from ism_lab.dashboard.command_table import COMMANDS
 from ism_lab.dashboard.commands import Cmd, Command
 from ism_lab.dashboard.history import History
-from ism_lab.dashboard.ism_panel import IsmPanel, compute_isms, in_panel_order
+from ism_lab.dashboard.ism_panel import IsmPanel
 from ism_lab.dashboard.live_world import LiveWorld
 from ism_lab.dashboard.network import NetworkActions
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
+from ism_lab.dashboard.record_actions import RecordActions
 from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
 from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
+from ism_lab.dashboard.views import Views
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
+from ism_lab.dashboard.watch_actions import WatchActions
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
+from ism_lab.theatre import catalog as cat
 
 DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulated time
 MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
 
 
-class Dashboard(Actions, NetworkActions):
+class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActions, Views):
     def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
-                 start_trainers: bool = True) -> None:
+                 start_trainers: bool = True, watch: list[str | Path] | None = None) -> None:
+        """`watch`: run folders and sweep output folders to list and play, read only. With
+        any, no trainer starts until the user asks for training (as `start_trainers=False`),
+        and the scene opens playing the first policy of the first folder."""
         self.cfg = cfg
         self.state = LiveState(mode=cfg.mode, layout=cfg.layout, team_size=cfg.team_size, seed=cfg.seed,
                                train_all=cfg.train_all_modes, speed=cfg.watch_speed)
@@ -60,12 +70,31 @@ class Dashboard(Actions, NetworkActions):
             "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
             "ppo.max_steps": cfg.target_steps})
         self.runs_root = cfg.resolve(cfg.runs_dir)
+        # The watched folders: each checked now (one clear message for a bad one, before
+        # anything starts), and the dashboard's own runs folder must not lie inside one.
+        self.watch_paths = [Path(p).expanduser().resolve() for p in watch or []]
+        first_watched = [cat.scan_path(p) for p in self.watch_paths][:1]
+        cat.ensure_outside(self.runs_root, self.watch_paths)
+        if self.watch_paths:
+            start_trainers = False
+        self.state.theatre.training_started = start_trainers
         # the experiment's network and occlusion are where the controls start
         self.state.comm = self.exp.comm.model_dump(mode="json")
         self.state.occlusion = self.exp.world.sensing.occlusion
         self.history = History(MODES)
         self.commands: queue.Queue[Command] = queue.Queue()
         self.live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
+        # the other views' objects (views.py), made when first asked for
+        self.watched: LiveWorld | None = None
+        self.arena = None
+        self.replay = None
+        self.recorder = None  # the live world's recording in progress
+        self.capture = None  # the decisions a video is being made of
+        self.catalog: list = []
+        self.mode_experiments: dict = {}  # a mode trained from a copied run keeps that run's experiment
+        self.isms_decision: int | None = None
+        self.last_arena_export: Path | None = None
+        self.last_video: Path | None = None
         self.geom = Geometry.from_config(self.exp.world, self.exp.ism)
         self.checkpoint_paths: dict[str, dict[str, str]] = {m: {} for m in MODES}
         self.isms: dict[str, np.ndarray] | None = None
@@ -83,6 +112,7 @@ class Dashboard(Actions, NetworkActions):
         # The button is hidden (panels.py) and a client's request for one is ignored.
         self.server._websock_server.unregister_handler(viser_messages.ShareUrlRequest)
         self.scene = SceneView(self.server, self.geom)
+        self.arena_view = ArenaView(self.server, self.geom)
         self.panels = Panels(self.server, self.submit, self.state)
         with self.panels.ism_tab:
             self.ism_panel = IsmPanel(self.server.gui, self.exp.ism.grid)
@@ -96,12 +126,28 @@ class Dashboard(Actions, NetworkActions):
         self._thread = threading.Thread(target=self._loop, name="ism-lab-dashboard", daemon=True)
         self.ticks = 0
         self._frame_times: list[float] = []
+        self._scan()
+        self._show_recordings()
+        if first_watched:
+            self._open_first(first_watched[0])
         self._draw()
+        self.panels.show_state(self.state)
+        self._show_theatre()
         if start_trainers:
             self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
             for mode in cfg.start_modes:
                 self.trainers.ensure(mode)  # starts paused unless it is meant to train
 
+    def _open_first(self, entries: list) -> None:
+        """--watch: the scene plays the first playable policy of the first folder named."""
+        for entry in entries:
+            if entry.playable:
+                try:
+                    self.play(None, entry.key)
+                    return
+                except UserError as exc:
+                    print(f"ism-lab serve: cannot play {entry.name}: {exc}", flush=True)
+        print(f"ism-lab serve: {self.watch_paths[0]} holds no policy that can be played yet", flush=True)
     @property
     def url(self) -> str:
         host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
@@ -199,9 +245,10 @@ class Dashboard(Actions, NetworkActions):
 
     # -- the loop ---------------------------------------------------------------------------
     def _trainer_spec(self, mode: str) -> dict:
-        sensing = self.exp.world.sensing.model_copy(update={"occlusion": self.state.occlusion})
-        world = self.exp.world.model_copy(update={"n_robots": self.state.team_size, "sensing": sensing})
-        exp = self.exp.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
+        base = self.mode_experiments.get(mode, self.exp)  # "Train from here": that run's own experiment
+        sensing = base.world.sensing.model_copy(update={"occlusion": self.state.occlusion})
+        world = base.world.model_copy(update={"n_robots": self.state.team_size, "sensing": sensing})
+        exp = base.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
                                           "world": world, "comm": CommConfig(**self.state.comm)})
         return {"experiment": exp.model_dump(mode="json"), "runs_root": str(self.runs_root),
                 "weights_every_s": self.cfg.weights_every_s}
@@ -217,11 +264,12 @@ class Dashboard(Actions, NetworkActions):
                 self._drain_commands()
                 for mode, kind, msg in self.trainers.poll():
                     self._on_trainer(mode, kind, msg)
-                owed = min(owed + (t0 - last) * DECISIONS_PER_S * self.state.speed, MAX_DECISIONS_PER_TICK)
+                speed = self._scene_speed()
+                owed = min(owed + (t0 - last) * DECISIONS_PER_S * speed, MAX_DECISIONS_PER_TICK) if speed else 0.0
                 last = t0
                 steps = int(owed)
                 if steps:
-                    self.live.step(steps)
+                    self._advance(steps)
                     owed -= steps
             except Exception as exc:  # noqa: BLE001 - the server must survive a bug in one frame
                 self._error(f"{type(exc).__name__}: {exc}")
@@ -231,9 +279,11 @@ class Dashboard(Actions, NetworkActions):
                 self._guarded(self._update_isms)
                 next_ism = t0 + 1.0 / self.cfg.ism_hz
             self._guarded(self._draw, owed)
+            self._guarded(self._show_scene_line)
             if t0 >= next_plot:
                 self._guarded(self.plots.update, self.history, self.state.mode)
                 self._guarded(self._update_status)
+                self._guarded(self._update_arena_numbers)
                 next_plot = t0 + 1.0 / self.cfg.plot_hz
             self.ticks += 1
             time.sleep(max(0.0, period - (time.perf_counter() - t0)))
@@ -243,15 +293,6 @@ class Dashboard(Actions, NetworkActions):
             fn(*args)
         except Exception as exc:  # noqa: BLE001
             self._error(f"{getattr(fn, '__name__', fn)}: {type(exc).__name__}: {exc}")
-
-    def _update_isms(self) -> None:
-        isms = compute_isms(self.live.snapshot(), floor=self.geom.floor, grid=self.geom.grid,
-                            sensing=self.geom.sensing)
-        hub = self.live.hub_view()
-        if hub is not None:  # over a lossy network ISM-Shared is what the hub holds
-            isms["shared"] = in_panel_order(hub["matrix"], hub["layers"])
-        self.isms = isms
-        self.ism_panel.update(isms, hub)
 
     def _error(self, text: str) -> None:
         """An unexpected exception: printed once per distinct message, kept (the last
@@ -278,15 +319,9 @@ class Dashboard(Actions, NetworkActions):
         if changed:
             # Also after a refused command: puts a rejected value back in the control.
             self.panels.show_state(self.state)
+            self._show_theatre()
 
-    def _draw(self, alpha: float = 1.0) -> None:
-        """`alpha`: how far the live world is into its next decision (robots glide)."""
-        overlay = None
-        if self.state.overlay and self.isms is not None:
-            layer = ("robots", "packages", "trash").index(self.state.overlay_layer)
-            overlay = self.isms[self.state.overlay][layer]
-        self.scene.draw(self.live.view(alpha), self.live.thickness, overlay, self.state.overlay_layer,
-                        offline=self.live.offline_mask())
+    def _count_frame(self) -> None:
         now = time.perf_counter()
         self._frame_times = [t for t in self._frame_times if now - t < 2.0] + [now]
 
@@ -299,6 +334,14 @@ class Dashboard(Actions, NetworkActions):
     def _update_status(self) -> None:
         mode = self.state.mode
         info = self.trainers.info[mode]
+        if not self.state.theatre.training_started:
+            self.panels.status.content = (
+                "**Not training**: the dashboard opened watched folders (`--watch`), so no trainer runs "
+                "until asked: *Start training* (Train tab) trains here, *Train from here* (Runs tab) "
+                f"goes on with a watched run. Runs go to `{self.runs_root}`.")
+            self.panels.progress.value = 0.0
+            self.panels.run_info.content = "Run folder: (none yet)"
+            return
         snap = self.live.snapshot()
         text, progress = status_markdown(
             mode=mode, status=info.status, error=info.error, paused=self.state.paused,
@@ -318,7 +361,17 @@ class Dashboard(Actions, NetworkActions):
                 "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
                 "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
-                "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None}
+                "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None,
+                "view": self.state.view, "catalog": len(self.catalog),
+                "watching": None if self.watched is None else self.watched.player.name,
+                "watched_robots": None if self.watched is None else self.watched.n_robots,
+                "arena": None if self.arena is None else {"labels": self.arena.labels,
+                                                          "decisions": self.arena.decisions,
+                                                          "episodes": len(self.arena.results())},
+                "replay": None if self.replay is None else {"name": self.replay.name,
+                                                            "decision": self.replay.cursor.position,
+                                                            "length": self.replay.cursor.length},
+                "isms_decision": self.isms_decision}
 
 
 # What the loop does with each message from a trainer (a test checks every message has

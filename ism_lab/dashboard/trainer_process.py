@@ -88,7 +88,7 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
     try:
         cfg = ExperimentConfig.model_validate(spec["experiment"])
         set_threads(spec.get("threads") or cfg.ppo.torch_threads)
-        session = TrainingSession(cfg, Path(spec["runs_root"]))
+        session = TrainingSession(cfg, Path(spec["runs_root"]), resume=spec.get("resume"))
     except Exception as exc:  # noqa: BLE001 - reported to the GUI, the process ends
         send(TrainerMessage.ERROR, text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
         return

@@ -10,6 +10,7 @@ A mode's process starts the first time it is needed.
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 
 from ism_lab.dashboard.trainer_messages import TrainerCommand, TrainerMessage, trainer_command
@@ -46,10 +47,12 @@ class TrainerPool:
             self.cores = os.cpu_count() or 1
         self.solo_threads = threads or self.cores
 
-    def ensure(self, mode: str) -> TrainerProcess:
+    def ensure(self, mode: str, **extra) -> TrainerProcess:
+        """The mode's process, started if it is not running; `extra` goes into a new
+        process's spec (`resume`: a checkpoint of a run in the runs folder to go on from)."""
         proc = self.procs.get(mode)
         if proc is None or not proc.alive:
-            spec = self.make_spec(mode)
+            spec = {**self.make_spec(mode), **extra}
             spec["running"] = self._should_run(mode)
             spec["threads"] = self._threads()
             proc = TrainerProcess(mode, spec)
@@ -77,6 +80,24 @@ class TrainerPool:
         for mode, proc in self.procs.items():
             proc.send(TrainerCommand.THREADS, n=threads)
             proc.send(TrainerCommand.RESUME if self._should_run(mode) else TrainerCommand.PAUSE)
+
+    def restart(self, mode: str, **extra) -> TrainerProcess:
+        """A new process for the mode (`extra` as in `ensure`). The old one, if any, is
+        told to stop (it saves its checkpoint and closes its run) and is waited for on a
+        thread of its own, so the GUI does not stall meanwhile; its last messages are
+        dropped, and the new one reports afresh."""
+        old = self.procs.pop(mode, None)
+        if old is not None:
+            threading.Thread(target=old.stop, name=f"stop-trainer-{mode}", daemon=True).start()
+        self.info[mode] = TrainerInfo()
+        return self.ensure(mode, **extra)
+
+    def broadcast_to(self, mode: str, command: TrainerCommand, **args) -> None:
+        """To the mode's trainer if it is started (one not started gets the settings at start)."""
+        command = trainer_command(command)
+        proc = self.procs.get(mode)
+        if proc is not None:
+            proc.send(command, **args)
 
     def send(self, mode: str, command: TrainerCommand, **args) -> None:
         command = trainer_command(command)  # a misspelt one raises before a process is started for it

@@ -35,12 +35,18 @@ def new_run_name(root: Path, mode: str, layout: str) -> str:
 
 
 class TrainingSession:
-    def __init__(self, cfg: ExperimentConfig, runs_root: Path, device: str | None = None) -> None:
+    def __init__(self, cfg: ExperimentConfig, runs_root: Path, device: str | None = None,
+                 resume: str | Path | None = None) -> None:
+        """A new run, or with `resume` (a checkpoint of a run in `runs_root`: "Train from
+        here"'s copy) that run going on with `cfg`, its own experiment."""
         self.root = Path(runs_root)
         self.device = device
         self.trainer: Trainer | None = None
         self._cfg = cfg
-        self.new_run(cfg.seed)
+        if resume is not None:
+            self.continue_run(Path(resume))
+        else:
+            self.new_run(cfg.seed)
 
     # what the trainer process reports, read from the one trainer
     @property
@@ -64,6 +70,28 @@ class TrainingSession:
         run = RunDir(new_run_name(self.root, cfg.mode, cfg.layout), root=self.root)
         run.create(cfg.model_dump(mode="json"))
         self.trainer = Trainer(cfg, run, device=self.device, source=SOURCE)
+
+    def continue_run(self, path: Path) -> None:
+        """Go on with the run that holds the checkpoint `path` (in the runs folder), with
+        this session's experiment, as `ism-lab train --resume` would."""
+        run, state = self._own_checkpoint(path)
+        self.trainer = Trainer(self._cfg, run, device=self.device, checkpoint=(state, path),
+                               config_to_write=self._cfg.model_dump(mode="json"), source=SOURCE)
+        self.trainer.run.log(f"dashboard: training goes on from {path.name} at {self.counters.steps} steps")
+
+    def _own_checkpoint(self, path: Path) -> tuple[RunDir, dict]:
+        """The run of a checkpoint in this runs folder, and the checkpoint; one clear
+        refusal for anything else (the path comes from a browser)."""
+        path = Path(path)
+        folder = path.parent.parent
+        if path.parent.name != "checkpoints" or folder.parent.resolve() != self.root.resolve():
+            raise UserError(f"{path} is not a checkpoint of a run in {self.root}: the dashboard loads only "
+                            "its own runs' checkpoints")
+        run = RunDir(folder.name, root=self.root)  # and the run's name follows the runs folder's rule
+        state = load_torch_file(path, "checkpoint")
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise UserError(f"{path.name} is not an ism-lab PPO checkpoint")
+        return run, state
 
     def resume_clock(self) -> None:
         """Paused time is not training time (wall_time, steps/s)."""
@@ -103,14 +131,7 @@ class TrainingSession:
         past that step are dropped, and training continues with today's team, layout and
         network. Every check is made before the running trainer is touched."""
         path = Path(path)
-        folder = path.parent.parent
-        if path.parent.name != "checkpoints" or folder.parent.resolve() != self.root.resolve():
-            raise UserError(f"{path} is not a checkpoint of a run in {self.root}: the dashboard loads only "
-                            "its own runs' checkpoints")
-        run = RunDir(folder.name, root=self.root)  # and the run's name follows the runs folder's rule
-        state = load_torch_file(path, "checkpoint")
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise UserError(f"{path.name} is not an ism-lab PPO checkpoint")
+        run, state = self._own_checkpoint(path)
         net_spec = self.trainer.net.spec()
         if state.get("spec") != net_spec:
             raise UserError(f"{path.name} holds a network {state.get('spec')} that does not fit mode "
@@ -129,11 +150,14 @@ class TrainingSession:
         return self.run
 
     def checkpoints(self) -> list[Path]:
-        """Every checkpoint of this mode's runs under the runs folder, oldest run first."""
+        """Every checkpoint of this mode's runs under the runs folder, oldest run first, and
+        of the run training now (a copy from "Train from here" keeps its own name)."""
         out = []
-        for d in sorted(self.root.glob(f"{self.cfg.mode}_*")):
-            if d.is_dir():
-                out += sorted((d / "checkpoints").glob("ckpt_*.pt"))
+        folders = sorted(d for d in self.root.glob(f"{self.cfg.mode}_*") if d.is_dir())
+        if self.trainer is not None and self.run.path not in folders:
+            folders.append(self.run.path)
+        for d in folders:
+            out += sorted((d / "checkpoints").glob("ckpt_*.pt"))
         return out
 
     def write_summary(self, status: str) -> None:

@@ -1,0 +1,376 @@
+"""Recording what the scene plays, replaying a recording on its timeline, and the Export
+tab's video of what is on screen.
+
+* Record / Stop: every decision of the live world (training or a watched policy) or of
+  every arena floor goes into a `theatre.recording.Recorder`; Stop saves it as
+  `<runs>/recordings/<time>_<what>.npz` (never in a watched folder). A change the
+  recording cannot span (a new layout or mode) saves what was recorded and says so,
+  and so does a change of what the scene shows.
+* Replay: the recording picked in the Runs tab replaces the scene; the timeline plays,
+  pauses, scrubs and steps it, and the ISM panel shows the decision on screen.
+* Export video: a replay films its recording; anything else films the next decisions
+  the scene plays, as it plays them. The frames are drawn and encoded on a thread of
+  their own (`theatre.film`); the browser downloads the file.
+
+Mixed into `Dashboard`; handlers run on the loop thread and raise `UserError` for what
+cannot be done, before changing anything.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from ism_lab.dashboard.arena_actions import stamp_name
+from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.replay import REPLAY_SPEEDS, ReplayCursor
+from ism_lab.dashboard.settings import MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
+from ism_lab.errors import UserError
+from ism_lab.theatre import catalog as cat
+from ism_lab.theatre.film import caption, film_recording, film_states
+from ism_lab.theatre.frames import FloorScene
+from ism_lab.theatre.recording import SUFFIX, Recorder, load_recording, save_recording
+
+if TYPE_CHECKING:
+    import viser
+
+    from ism_lab.dashboard.live_world import LiveWorld
+    from ism_lab.dashboard.state import LiveState
+    from ism_lab.theatre.arena import Arena
+    from ism_lab.theatre.recording import Recording
+
+MAX_RECORDED = 10_000  # decisions (17 minutes at real time): then the recording is saved and stops
+
+
+class Replay:
+    """A recording on screen and where its timeline is."""
+
+    def __init__(self, recording: Recording, name: str) -> None:
+        self.recording = recording
+        self.name = name
+        self.cursor = ReplayCursor(len(recording))
+
+    def frame(self, floor: int = 0) -> dict:
+        return self.recording.frame(self.cursor.position, floor)
+
+    @property
+    def floors(self) -> int:
+        return len(self.recording.floors)
+
+
+class VideoCapture:
+    """The next `decisions` decisions of what the scene plays, kept for a video."""
+
+    def __init__(self, scenes: list[FloorScene], decisions: int, path: Path, ism: bool, client) -> None:
+        self.scenes, self.left, self.path, self.ism, self.client = scenes, decisions, path, ism, client
+        self.states: list[list[dict]] = []
+
+
+def recordings_index(folder: Path) -> list[dict]:
+    """The recordings in `folder`, newest last: name, decisions, floors, created; an
+    unreadable file is listed with its problem (nothing is read but each file's metadata)."""
+    import json
+
+    out = []
+    for path in sorted(folder.glob(f"*{SUFFIX}")) if folder.is_dir() else []:
+        row = {"name": path.name, "path": path, "decisions": None, "floors": [], "created": "", "problem": None}
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(z["meta"].tobytes().decode())
+            row.update(decisions=int(meta["decisions"]), floors=[f["label"] for f in meta["floors"]],
+                       created=str(meta.get("created", "")))
+        except Exception as exc:  # noqa: BLE001 - listed as it is; replaying it gives the full message
+            row["problem"] = f"unreadable ({type(exc).__name__})"
+        out.append(row)
+    return out
+
+
+class RecordActions:
+    """Its public methods are exactly the recording, replay and video command handlers."""
+
+    state: LiveState
+    live: LiveWorld
+    watched: LiveWorld | None
+    arena: Arena | None
+    replay: Replay | None
+    recorder: Recorder | None
+    capture: VideoCapture | None
+    runs_root: Path
+    watch_paths: list[Path]
+    server: viser.ViserServer
+    notify: Callable[..., None]
+    submit: Callable[..., None]
+    _set_view: Callable[..., None]
+    _shown_world: Callable[[], "LiveWorld | None"]
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.runs_root / "recordings"
+
+    # -- recording --------------------------------------------------------------------------
+    def record(self, client) -> None:
+        """Record what the scene plays, or stop and save the recording."""
+        if self.state.theatre.recording is not None:
+            self._stop_recording(client, None)
+            return
+        view = self.state.view
+        if view == "replay":
+            raise UserError("this is a recording already: close the replay to record the live world or the arena")
+        name = stamp_name(self._scene_label()) + SUFFIX
+        cat.ensure_outside(self.recordings_dir / name, self.watch_paths)
+        if view == "arena":
+            self.arena.start_recording()
+        else:
+            world = self._shown_world()
+            policy = world.player.describe() if world.player is not None else \
+                {"name": f"training {MODE_LABELS[world.mode]}", "kind": "trained", "mode": world.mode,
+                 "steps": world.weights_step.get(world.mode)}
+            self.recorder = Recorder(self._scene_label(), policy=policy)
+            self.recorder.add(world.env, 0)
+        self.state.theatre.recording = name
+        self.notify(client, f"Recording {self._scene_label()}: press Stop recording to save it")
+
+    def _record_decision(self, world: LiveWorld, rewards) -> None:
+        """After each decision of the live world on screen (the loop's hook)."""
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.add(world.env, 0, rewards[0])
+        except UserError as exc:  # a new layout or mode: what was recorded is kept
+            self._stop_recording(None, str(exc))
+            return
+        if len(self.recorder) > MAX_RECORDED:
+            self._stop_recording(None, f"it reached {MAX_RECORDED:,} decisions")
+
+    def _arena_recorded(self) -> None:
+        """After each arena decision: the arena's recorders hold it; mind the length."""
+        rec = self.arena.recorders if self.arena is not None else None
+        if rec and len(rec[0]) > MAX_RECORDED:
+            self._stop_recording(None, f"it reached {MAX_RECORDED:,} decisions")
+
+    def _stop_recording(self, client, reason: str | None) -> None:
+        """Save the recording in progress, if any (`reason`: why it stops on its own)."""
+        name = self.state.theatre.recording
+        if name is None:
+            return
+        self.state.theatre.recording = None
+        path = self.recordings_dir / name
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if self.recorder is not None:
+                recorder, self.recorder = self.recorder, None
+                save_recording(path, [recorder])
+                decisions = len(recorder) - 1
+            else:
+                arena = self.arena
+                arena.save_recording(path)
+                decisions = len(arena.recorders[0]) - 1
+                arena.stop_recording()
+        except UserError as exc:
+            self.notify(client, f"the recording was not saved: {exc}", error=True)
+            return
+        why = f" (recording stopped: {reason})" if reason else ""
+        self.state.theatre.recording_selected = name
+        self._show_recordings()
+        self.notify(client, f"Saved {decisions:,} decisions as {path}{why}", title="Recorded")
+
+    # -- replay -----------------------------------------------------------------------------
+    def select_recording(self, client, value) -> None:
+        self.state.theatre.recording_selected = value
+
+    def replay(self, client, name: str | None = None) -> None:
+        name = name or self.state.theatre.recording_selected
+        known = {r["name"] for r in recordings_index(self.recordings_dir)}
+        if not name or name not in known:
+            raise UserError("no recording picked: record one (the Record button over the tabs), then pick it "
+                            "in the Runs tab's Recordings")
+        recording = load_recording(self.recordings_dir / name)  # refuses a corrupt file
+        self._stop_recording(client, "the scene changed")
+        if self.state.view != "replay":
+            self._view_before_replay = self.state.view
+        self.replay = Replay(recording, name)
+        t = self.state.theatre
+        t.replay, t.replay_decision, t.replay_playing = name, 0, True
+        if t.arena_ism_floor >= self.replay.floors:
+            t.arena_ism_floor = 0
+        self._set_view("replay")
+
+    def replay_play(self, client) -> None:
+        r = self._replay()
+        t = self.state.theatre
+        if not t.replay_playing and r.cursor.position >= r.cursor.last:
+            r.cursor.seek(0)  # at the end, Play starts again
+        t.replay_playing = not t.replay_playing
+        t.replay_decision = r.cursor.position
+
+    def replay_seek(self, client, value) -> None:
+        r = self._replay()
+        try:
+            i = float(value)
+        except (TypeError, ValueError):
+            raise UserError(f"decision must be a whole number from 0 to {r.cursor.last}, got {value!r}") from None
+        if not np.isfinite(i) or i != int(i) or not 0 <= i <= r.cursor.last:
+            raise UserError(f"decision must be a whole number from 0 to {r.cursor.last}, got {value!r}")
+        self.state.theatre.replay_decision = r.cursor.seek(int(i))
+        self.state.theatre.replay_playing = False  # scrubbing holds the picture where it was put
+
+    def replay_back(self, client) -> None:
+        r = self._replay()
+        self.state.theatre.replay_playing = False
+        self.state.theatre.replay_decision = r.cursor.seek(r.cursor.position - 1)
+
+    def replay_forward(self, client) -> None:
+        r = self._replay()
+        self.state.theatre.replay_playing = False
+        self.state.theatre.replay_decision = r.cursor.seek(r.cursor.position + 1)
+
+    def replay_speed(self, client, value) -> None:
+        if value not in REPLAY_SPEEDS.values():
+            raise UserError(f"replay speed must be one of {', '.join(str(v) for v in REPLAY_SPEEDS.values())}, "
+                            f"got {value!r}")
+        self.state.theatre.replay_speed = float(value)
+
+    def replay_close(self, client) -> None:
+        if self.state.view != "replay":
+            return
+        back = getattr(self, "_view_before_replay", "training")
+        if back == "arena" and self.arena is None or back == "watching" and self.watched is None:
+            back = "training"
+        self.replay = None
+        self.state.theatre.replay = None
+        self.state.theatre.replay_playing = False
+        self._set_view(back)
+
+    def _replay(self) -> Replay:
+        if self.state.view != "replay" or self.replay is None:
+            raise UserError("no replay on screen: pick a recording in the Runs tab and press Replay")
+        return self.replay
+
+    def _show_recordings(self) -> None:
+        rows = recordings_index(self.recordings_dir)
+        names = [r["name"] for r in rows]
+        t = self.state.theatre
+        if t.recording_selected not in names:
+            t.recording_selected = names[-1] if names else None
+        if rows:
+            lines = ["| recording | decisions | floors |", "| --- | ---: | --- |"]
+            for r in rows[-15:]:
+                what = r["problem"] or ", ".join(r["floors"])
+                n = "-" if r["decisions"] is None else f"{r['decisions'] - 1:,}"
+                lines.append(f"| {r['name'].removesuffix(SUFFIX)} | {n} | {what} |")
+            info = f"In `{self.recordings_dir}`:\n\n" + "\n".join(lines)
+        else:
+            info = f"None yet in `{self.recordings_dir}`: press Record (over the tabs) while the scene plays."
+        self.panels.runs.show_recordings(names, t.recording_selected, info)
+
+    # -- video --------------------------------------------------------------------------------
+    def set_video_format(self, client, value) -> None:
+        if value not in VIDEO_FORMATS:
+            raise UserError(f"video format must be one of {', '.join(VIDEO_FORMATS)}, got {value!r}")
+        self.state.theatre.video_format = value
+
+    def set_video_length(self, client, value) -> None:
+        from ism_lab.dashboard.watch_actions import whole
+
+        self.state.theatre.video_decisions = whole("video length (decisions)", value, 1, MAX_VIDEO_DECISIONS)
+
+    def set_video_ism(self, client, value) -> None:
+        if not isinstance(value, bool):
+            raise UserError(f"ISM beside each floor: expected on or off, got {value!r}")
+        self.state.theatre.video_ism = value
+
+    def export_video(self, client) -> None:
+        """A replay: its recording, whole. Otherwise the next decisions the scene plays."""
+        if self.capture is not None or getattr(self, "_filming", False):
+            raise UserError("a video is being made already; wait for it to download")
+        t = self.state.theatre
+        folder = cat.ensure_outside(self.runs_root / "videos", self.watch_paths)
+        path = folder / (stamp_name(self._scene_label()) + VIDEO_FORMATS[t.video_format])
+        folder.mkdir(parents=True, exist_ok=True)
+        if self.state.view == "replay":
+            recording, ism = self._replay().recording, t.video_ism
+            self._film(client, path, lambda: film_recording(path, recording, ism=ism))
+            self.notify(client, f"Filming {self.replay.name} ({len(recording) - 1:,} decisions)...")
+            return
+        self.capture = VideoCapture(self._scene_floors(), t.video_decisions, path, t.video_ism, client)
+        self._capture_now()
+        self.notify(client, f"Filming the next {self.capture.left:,} decisions of {self._scene_label()}...")
+
+    def _scene_floors(self) -> list[FloorScene]:
+        if self.state.view == "arena":
+            return [FloorScene.of_env(f.env, f.label) for f in self.arena.floors]
+        world = self._shown_world()
+        return [FloorScene.of_env(world.env, self._scene_label())]
+
+    def _capture_now(self) -> None:
+        """One picture's states, the way the scene has them now."""
+        cap = self.capture
+        if self.state.view == "arena":
+            states = []
+            for snap, score in zip(self.arena.snapshots(), self.arena.scoreboard()):
+                snap["caption"] = caption(score["episode"], score["episode_decision"], score["episode_team_score"],
+                                          score["episode_packages"], score["episode_trash"], score["team_score"])
+                states.append(snap)
+        else:
+            world = self._shown_world()
+            from ism_lab.theatre.recording import received_isms
+
+            snap = world.snapshot()
+            isms = received_isms(world.env, 0)
+            snap["isms"] = None if isms is None else np.array(isms, np.float32)
+            st = world.env.world.robots.stats
+            snap["caption"] = caption(world.episodes + 1, int(world.env.world.t[0]), float(st["reward"][0].sum()),
+                                      float(st["packages"][0].sum()), float(st["trash_cleaned"][0].sum()))
+            states = [snap]
+        cap.states.append(states)
+
+    def _captured_decision(self) -> None:
+        """After each decision of the scene while a video is being captured."""
+        cap = self.capture
+        if cap is None:
+            return
+        self._capture_now()
+        cap.left -= 1
+        if cap.left <= 0:
+            self.capture = None
+            self._film(cap.client, cap.path,
+                       lambda: film_states(cap.path, cap.scenes, cap.states, ism=cap.ism))
+
+    def _abort_capture(self, reason: str) -> None:
+        if self.capture is not None:
+            client, self.capture = self.capture.client, None
+            self.notify(client, f"the video was not made: {reason}", error=True)
+
+    def _film(self, client, path: Path, make: Callable[[], Path]) -> None:
+        """Draw and encode on a thread of its own; the loop hears back via VIDEO_DONE."""
+        self._filming = True
+
+        def work() -> None:
+            try:
+                out = make()
+                data = out.read_bytes()
+            except Exception as exc:  # noqa: BLE001 - reported, the loop goes on
+                self.submit(Cmd.VIDEO_DONE, client, path=str(path), error=str(exc))
+                return
+            targets = [client] if client is not None else list(self.server.get_clients().values())
+            for c in targets:
+                try:
+                    c.send_file_download(out.name, data, save_immediately=True)
+                except Exception:  # noqa: BLE001 - the browser left meanwhile
+                    pass
+            self.submit(Cmd.VIDEO_DONE, client, path=str(out))
+
+        threading.Thread(target=work, name="ism-lab-video", daemon=True).start()
+
+    def video_done(self, client, path: str, error: str | None = None) -> None:
+        """The video thread's result, shown by the loop thread."""
+        self._filming = False
+        if error:
+            self.notify(client, f"the video failed: {error}", error=True)
+            return
+        self.last_video = Path(path)
+        self.panels.video_info.content = f"Last video: `{path}`"
+        self.notify(client, f"Wrote {path}", title="Video")

@@ -1,0 +1,92 @@
+"""The replay's timeline (over the tabs while a recording is on screen): a slider of its
+decisions, play / pause, speed, one decision back or on, and close; and `ReplayCursor`,
+where on the timeline the replay is, which the loop moves while it plays.
+
+The recording itself (`theatre.recording.Recording`) holds the worlds; nothing is
+simulated during a replay, so any decision can be shown at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import viser
+
+from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.commands import Cmd
+
+REPLAY_SPEEDS = {"0.25x": 0.25, "0.5x": 0.5, "1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
+
+
+@dataclass
+class ReplayCursor:
+    """Position on a timeline of `length` frames (frame i: the world after i decisions
+    of the recording); `owed` carries fractions of a decision between ticks."""
+
+    length: int
+    position: int = 0
+    owed: float = 0.0
+
+    @property
+    def last(self) -> int:
+        return self.length - 1
+
+    def seek(self, i: int) -> int:
+        self.position = max(0, min(int(i), self.last))
+        self.owed = 0.0
+        return self.position
+
+    def advance(self, decisions: float) -> bool:
+        """Move on by `decisions` (fractions add up); False once the end is reached."""
+        self.owed += decisions
+        whole = int(self.owed)
+        self.owed -= whole
+        self.position = min(self.position + whole, self.last)
+        return self.position < self.last
+
+
+class ReplayBar:
+    """The timeline's controls, hidden unless a replay is on screen."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        self.folder = gui.add_folder("Replay", visible=False)
+        with self.folder:
+            self.info = gui.add_markdown("")
+            self.slider = gui.add_slider("Decision", min=0, max=1, step=1, initial_value=0,
+                                         hint="Drag to any decision of the recording")
+            self.play = gui.add_button("Pause replay", icon=viser.Icon.PLAYER_PAUSE)
+            self.back = gui.add_button("Step back", icon=viser.Icon.PLAYER_SKIP_BACK, hint="One decision back")
+            self.forward = gui.add_button("Step forward", icon=viser.Icon.PLAYER_SKIP_FORWARD,
+                                          hint="One decision on")
+            self.speed = gui.add_dropdown("Replay speed", tuple(REPLAY_SPEEDS), initial_value="1x (real time)")
+            self.close = gui.add_button("Close replay", icon=viser.Icon.X)
+
+    def bindings(self) -> tuple[Binding, ...]:
+        return (
+            Binding(self.slider, Cmd.REPLAY_SEEK, value(int)),
+            Binding(self.speed, Cmd.REPLAY_SPEED, value(lambda v: REPLAY_SPEEDS[v])),
+            Binding(self.play, Cmd.REPLAY_PLAY),
+            Binding(self.back, Cmd.REPLAY_BACK),
+            Binding(self.forward, Cmd.REPLAY_FORWARD),
+            Binding(self.close, Cmd.REPLAY_CLOSE),
+        )
+
+    def show(self, visible: bool, *, length: int = 1, position: int = 0, playing: bool = False,
+             speed: float = 1.0, info: str = "") -> None:
+        if self.folder.visible != visible:
+            self.folder.visible = visible
+        if not visible:
+            return
+        top = max(1, length - 1)
+        if self.slider.max != top:
+            self.slider.max = top
+        if self.slider.value != position:
+            self.slider.value = position
+        label = "Pause replay" if playing else "Play replay"
+        if self.play.label != label:
+            self.play.label = label
+            self.play.icon = viser.Icon.PLAYER_PAUSE if playing else viser.Icon.PLAYER_PLAY
+        if speed in REPLAY_SPEEDS.values():
+            self.speed.value = label_of(REPLAY_SPEEDS, speed)
+        if self.info.content != info:
+            self.info.content = info

@@ -1,0 +1,219 @@
+"""The Runs tab: every policy the catalog found (the dashboard's own runs, the watched
+run and sweep folders, the scripted baselines), as a table that sorts and filters; the
+policy picked in it plays in the live world, goes to the arena, or is copied here to
+train further; and the recordings, to replay.
+
+Controls only enqueue commands (see panels.py); the loop writes the listing back with
+`show_listing` and the state with `show_state`.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from typing import TYPE_CHECKING
+
+import viser
+
+from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+
+if TYPE_CHECKING:
+    from ism_lab.dashboard.state import LiveState, TheatreState
+    from ism_lab.theatre.catalog import PolicyEntry
+
+ALL_LAYOUTS = "all layouts"
+ALL_MODES = "all modes"
+LAYOUT_FILTERS = {ALL_LAYOUTS: None, **{label: name for name, label in LAYOUT_LABELS.items()}}
+MODE_FILTERS = {ALL_MODES: None, **{label: name for name, label in MODE_LABELS.items()}}
+# label -> (catalog column, descending)
+SORTS = {"name": ("name", False), "layout": ("layout", False), "mode": ("mode", False), "seed": ("seed", False),
+         "steps (most first)": ("steps", True), "final reward (best first)": ("final_avg_reward", True),
+         "score (best first)": ("eval_score", True)}
+NO_POLICY = "(no policy found)"
+NO_RECORDING = "(no recording yet)"
+OWN = "this dashboard"
+
+
+def _num(v, digits: int = 2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if isinstance(v, int):
+        return f"{v:,}"
+    return f"{v:,.{digits}f}"
+
+
+def origin(entry: PolicyEntry, own_root: str | None) -> str:
+    """Where a policy comes from, in a word: the sweep's name, the watched folder's, this
+    dashboard's runs, or built in."""
+    if entry.path is None:
+        return "built in"
+    if entry.sweep:
+        return entry.sweep
+    if own_root is not None and entry.source is not None and str(entry.source) == str(own_root):
+        return OWN
+    return entry.source.name if entry.source is not None else "-"
+
+
+def policy_labels(entries: list[PolicyEntry], own_root: str | None = None) -> dict[str, str]:
+    """label -> key for the Policy dropdown; names that repeat (two sweeps both have
+    open_shared_seed0) get where they come from after them."""
+    counts: dict[str, int] = {}
+    for e in entries:
+        counts[e.name] = counts.get(e.name, 0) + 1
+    out: dict[str, str] = {}
+    for e in entries:
+        label = e.name if counts[e.name] == 1 else f"{e.name} [{origin(e, own_root)}]"
+        base, k = label, 2
+        while label in out:
+            label, k = f"{base} #{k}", k + 1
+        out[label] = e.key
+    return out
+
+
+COLUMNS = ("policy", "from", "layout", "mode", "encoder", "network", "occlusion", "seed", "robots", "steps",
+           "final avg reward", "score")
+
+
+def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
+    scripted = e.kind == "scripted"
+    return [e.name, origin(e, own_root), LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any",
+            MODE_LABELS.get(e.mode, e.mode) if e.mode else ("scripted" if scripted else "-"),
+            e.encoder or "-", e.network or "-", "on" if e.occlusion else "off",
+            "-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
+            _num(e.steps), _num(e.final_avg_reward), _num(e.eval_score)]
+
+
+def listing_html(entries: list[PolicyEntry], own_root: str | None = None, selected: str | None = None,
+                 total: int | None = None) -> str:
+    """The table of policies: small type, scrolling inside the tab; the picked policy's row
+    highlighted, and one that cannot be played greyed out with the reason on hover."""
+    head = "".join(f"<th style='text-align:left;padding:2px 6px;position:sticky;top:0;background:#f1f3f5'>"
+                   f"{html.escape(c)}</th>" for c in COLUMNS)
+    rows = []
+    for e in entries:
+        style = "padding:1px 6px;white-space:nowrap"
+        tr = ""
+        if e.key == selected:
+            tr = " style='background:#d0ebff'"
+        elif not e.playable:
+            tr = " style='color:#999'"
+        title = f" title='{html.escape(e.problem or e.eval_note or '', quote=True)}'" if (e.problem or e.eval_note) else ""
+        cells = "".join(f"<td style='{style}'>{html.escape(c)}</td>" for c in row_cells(e, own_root))
+        rows.append(f"<tr{tr}{title}>{cells}</tr>")
+    shown = len(entries)
+    count = f"{shown} of {total} policies" if total is not None and total != shown else f"{shown} policies"
+    body = "".join(rows) or f"<tr><td colspan='{len(COLUMNS)}' style='padding:4px 6px'>none match</td></tr>"
+    return (f"<div style='padding:0 12px'><div style='font-size:11px;color:#555;margin-bottom:2px'>{count}</div>"
+            "<div style='max-height:260px;overflow:auto;border:1px solid #dee2e6;border-radius:4px'>"
+            "<table style='border-collapse:collapse;font-size:11px;font-family:sans-serif' data-testid='runs-table'>"
+            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div></div>")
+
+
+def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
+    if e is None:
+        return ""
+    parts = [f"**{e.name}** ({origin(e, own_root)})"]
+    if e.path is not None:
+        parts.append(f"`{e.path}`")
+    if e.kind == "trained":
+        comm = e.comm or {}
+        net = ", ".join(f"{k} {v}" for k, v in comm.items() if v not in (0, 0.0, None, [])) or "perfect"
+        parts.append(f"{MODE_LABELS.get(e.mode, e.mode)} on {e.layout}, {e.encoder} {e.network}, "
+                     f"occlusion {'on' if e.occlusion else 'off'}, network {net}, seed {e.seed}, "
+                     f"{e.n_robots} robots, {_num(e.steps)} steps ({e.status or 'no summary'})")
+    else:
+        parts.append("scripted policy: reads only the local grid, plays in any mode"
+                     + (f", on the sweep's {e.layout} world" if e.layout else ", on the training world's settings"))
+    if e.eval_note:
+        parts.append(f"score {_num(e.eval_score)}: {e.eval_note}")
+    if e.problem:
+        parts.append(f"cannot be played: {e.problem}")
+    return "  \n".join(parts)
+
+
+class RunsTab:
+    """The Runs tab's controls (built inside the tab by `Panels`)."""
+
+    def __init__(self, gui: viser.GuiApi, state: LiveState) -> None:
+        t = state.theatre
+        self.info = gui.add_markdown("Looking for policies...")
+        self.filter_layout = gui.add_dropdown("Show layout", tuple(LAYOUT_FILTERS), initial_value=ALL_LAYOUTS)
+        self.filter_mode = gui.add_dropdown("Show mode", tuple(MODE_FILTERS), initial_value=ALL_MODES)
+        self.sort = gui.add_dropdown("Sort by", tuple(SORTS), initial_value=t.sort if t.sort in SORTS else "name")
+        self.table = gui.add_html(listing_html([]))
+        self.policy = gui.add_dropdown("Policy", (NO_POLICY,), hint="The policy the buttons below act on")
+        self.details = gui.add_markdown("")
+        self.play = gui.add_button("Play in the live world", icon=viser.Icon.PLAYER_PLAY,
+                                   hint="Run this policy in a world of its own experiment")
+        self.add_arena = gui.add_button("Add to arena", icon=viser.Icon.LAYOUT_COLUMNS,
+                                        hint="Up to four policies play side by side (Arena tab)")
+        self.train_here = gui.add_button("Train from here", icon=viser.Icon.COPY,
+                                         hint="Copy this run into the dashboard's runs folder and train the copy")
+        self.robots = gui.add_number("Robots per floor", state.team_size, step=1, min=1, max=MAX_TEAM,
+                                     hint="Team of the watched world and of every arena floor")
+        self.world_seed = gui.add_number("World seed", t.world_seed, step=1, min=0,
+                                         hint="Seed of the watched world and of the arena's floors")
+        self.deterministic = gui.add_checkbox("Most likely actions", t.deterministic,
+                                              hint="Off: actions sampled from the policy, as in training. "
+                                                   "On: each branch's most likely action")
+        self.show_training = gui.add_button("Back to training", icon=viser.Icon.ARROW_BACK,
+                                            hint="The live world shows the trainers' policy again")
+        self.refresh = gui.add_button("Look for new runs", icon=viser.Icon.REFRESH)
+        with gui.add_folder("Recordings"):
+            self.recordings_info = gui.add_markdown("")
+            self.recording = gui.add_dropdown("Recording", (NO_RECORDING,))
+            self.replay = gui.add_button("Replay", icon=viser.Icon.PLAYER_TRACK_NEXT)
+        self.labels: dict[str, str] = {}  # Policy dropdown: label -> key
+
+    def bindings(self) -> tuple[Binding, ...]:
+        return (
+            Binding(self.filter_layout, Cmd.RUNS_FILTER, lambda v: {"layout": LAYOUT_FILTERS[v]}),
+            Binding(self.filter_mode, Cmd.RUNS_FILTER, lambda v: {"mode": MODE_FILTERS[v]}),
+            Binding(self.sort, Cmd.RUNS_SORT, value()),
+            Binding(self.policy, Cmd.SELECT_POLICY, lambda v: {"key": self.labels.get(v, v)}),
+            Binding(self.robots, Cmd.WATCH_ROBOTS, value()),
+            Binding(self.world_seed, Cmd.WORLD_SEED, value()),
+            Binding(self.deterministic, Cmd.DETERMINISTIC, value()),
+            Binding(self.recording, Cmd.SELECT_RECORDING, value()),
+            Binding(self.play, Cmd.PLAY),
+            Binding(self.add_arena, Cmd.ARENA_ADD),
+            Binding(self.train_here, Cmd.TRAIN_FROM_HERE),
+            Binding(self.show_training, Cmd.SHOW_TRAINING),
+            Binding(self.refresh, Cmd.RESCAN),
+            Binding(self.replay, Cmd.REPLAY),
+        )
+
+    # -- the loop writes back ------------------------------------------------------------
+    def show_listing(self, shown: list[PolicyEntry], total: int, selected: str | None, own_root: str | None,
+                     selected_entry: PolicyEntry | None, info: str) -> None:
+        self.table.content = listing_html(shown, own_root, selected, total)
+        self.labels = policy_labels(shown, own_root)
+        options = tuple(self.labels) or (NO_POLICY,)
+        if tuple(self.policy.options) != options:
+            self.policy.options = options
+        chosen = next((label for label, key in self.labels.items() if key == selected), None)
+        self.policy.value = chosen or options[0]
+        self.details.content = details_markdown(selected_entry, own_root)
+        self.info.content = info
+
+    def show_recordings(self, names: list[str], selected: str | None, info: str) -> None:
+        options = tuple(names) or (NO_RECORDING,)
+        if tuple(self.recording.options) != options:
+            self.recording.options = options
+        self.recording.value = selected if selected in options else options[-1]
+        self.recordings_info.content = info
+
+    def show_state(self, state: LiveState) -> None:
+        t: TheatreState = state.theatre
+        self.filter_layout.value = label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in \
+            LAYOUT_FILTERS.values() else ALL_LAYOUTS
+        self.filter_mode.value = label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in \
+            MODE_FILTERS.values() else ALL_MODES
+        self.sort.value = t.sort if t.sort in SORTS else "name"
+        if t.robots is not None:
+            self.robots.value = t.robots
+        self.world_seed.value = t.world_seed
+        self.deterministic.value = t.deterministic
+        self.show_training.visible = state.view != "training"

@@ -1,0 +1,247 @@
+"""The Runs tab's commands: the catalog's listing (filter, sort, pick), playing a policy
+in the live world, back to training, "Train from here", and starting the trainers when
+the dashboard was opened with `--watch` (nothing trains until asked).
+
+Mixed into `Dashboard` like `actions.py`: every handler runs on the loop thread, checks
+everything first and raises `UserError` before changing anything, so a refusal leaves
+the scene, the state and the trainers as they were.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
+from ism_lab.config import MODES, CommConfig, ExperimentConfig
+from ism_lab.dashboard.live_world import LiveWorld
+from ism_lab.dashboard.runs_tab import SORTS
+from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.trainer_messages import TrainerCommand
+from ism_lab.errors import UserError
+from ism_lab.theatre import catalog as cat
+from ism_lab.theatre.players import Player, load_player
+
+if TYPE_CHECKING:
+    from ism_lab.config import ExperimentConfig as Exp
+    from ism_lab.dashboard.panels import Panels
+    from ism_lab.dashboard.settings import DashboardConfig
+    from ism_lab.dashboard.state import LiveState
+    from ism_lab.dashboard.trainers import TrainerPool
+    from ism_lab.theatre.catalog import PolicyEntry
+
+FILTERS = {"layout": tuple(LAYOUT_LABELS), "mode": MODES}
+
+
+def whole(label: str, value, lo: int, hi: int) -> int:
+    """A whole number from lo to hi (a browser's number field may send 3.0 or "3")."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{label} must be a whole number from {lo} to {hi}, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(v) or v != int(v) or not lo <= v <= hi:
+        raise UserError(f"{label} must be a whole number from {lo} to {hi}, got {value!r}")
+    return int(v)
+
+
+class WatchActions:
+    """Its public methods are exactly the Runs tab's command handlers (in the command
+    table, see command_table.py); they run on the loop thread only."""
+
+    # What the handlers use, all set by `Dashboard.__init__` (server.py):
+    cfg: DashboardConfig
+    exp: Exp
+    state: LiveState
+    live: LiveWorld  # the training world
+    watched: LiveWorld | None  # the world a catalog policy plays in (view "watching")
+    trainers: TrainerPool
+    panels: Panels
+    runs_root: Path
+    watch_paths: list[Path]  # the watched folders, read only
+    catalog: list[PolicyEntry]
+    mode_experiments: dict[str, Exp]  # a mode trained from a copied run keeps that run's experiment
+    notify: Callable[..., None]
+    _set_view: Callable[..., None]
+    _stop_recording: Callable[..., None]
+
+    # -- the listing ------------------------------------------------------------------------
+    def filter_runs(self, client, **which) -> None:
+        for key, v in which.items():
+            if key not in FILTERS:
+                raise UserError(f"the listing filters by {' or '.join(FILTERS)}, not {key!r}")
+            if v is not None and v not in FILTERS[key]:
+                raise UserError(f"unknown {key} {v!r}; use one of {', '.join(FILTERS[key])}")
+        for key, v in which.items():
+            setattr(self.state.theatre, f"filter_{key}", v)
+        self._show_listing()
+
+    def sort_runs(self, client, value) -> None:
+        if value not in SORTS:
+            raise UserError(f"cannot sort by {value!r}; use one of: {', '.join(SORTS)}")
+        self.state.theatre.sort = value
+        self._show_listing()
+
+    def select_policy(self, client, key) -> None:
+        entry = cat.find(self.catalog, key)
+        self.state.theatre.selected = entry.key
+        self._show_listing()
+
+    def rescan(self, client) -> None:
+        before = len(self.catalog)
+        self._scan()
+        self.notify(client, f"{len(self.catalog)} policies ({len(self.catalog) - before:+d})")
+
+    # -- watching ---------------------------------------------------------------------------
+    def play(self, client, key: str | None = None) -> None:
+        """The picked policy plays in a world of its own experiment."""
+        entry = self._entry(key)
+        t = self.state.theatre
+        player = self._player(entry, t.world_seed)
+        # the policy's own team until the user sets one; refuses a world the policy does not fit
+        world = LiveWorld.for_player(player, n_robots=t.robots, seed=t.world_seed)
+        self._stop_recording(client, "the scene changed")
+        self.watched = world
+        t.watching, t.selected = entry.key, entry.key
+        self._set_view("watching")
+        self._show_listing()
+
+    def show_training(self, client) -> None:
+        if self.state.view == "training":
+            return
+        self._stop_recording(client, "the scene changed")
+        self._set_view("training")
+
+    def set_watch_robots(self, client, value) -> None:
+        n = whole("robots per floor", value, 1, MAX_TEAM)
+        t = self.state.theatre
+        if self.state.view == "watching" and self.watched is not None and n != self.watched.n_robots:
+            self.watched.set_team_size(n)
+        elif self.state.view == "arena":
+            self._arena_team(n)  # (arena_actions.py) rebuilt for the new team, or refused
+        t.robots = n
+
+    def set_world_seed(self, client, value) -> None:
+        seed = whole("world seed", value, 0, 2**31 - 1)
+        self.state.theatre.world_seed = seed
+        if self.state.view == "watching" and self.watched is not None:
+            self.watched.reset(seed)
+
+    def set_deterministic(self, client, value) -> None:
+        if not isinstance(value, bool):
+            raise UserError(f"most likely actions: expected on or off, got {value!r}")
+        self.state.theatre.deterministic = value
+        if self.state.view == "watching" and self.watched is not None and self.watched.player is not None:
+            self.watched.player.deterministic = value
+
+    # -- training ---------------------------------------------------------------------------
+    def train_from_here(self, client, key: str | None = None) -> None:
+        """Copy the picked run into the dashboard's runs folder and train the copy, with
+        the run's own experiment, from its newest checkpoint. The original is only read."""
+        entry = self._entry(key)
+        if entry.kind != "trained":
+            raise UserError(f"{entry.name} is a scripted policy: there is nothing to train")
+        if entry.problem is not None:
+            raise UserError(f"{entry.name} cannot be continued: {entry.problem}")
+        cfg = ExperimentConfig.model_validate(entry.config)
+        steps = int(entry.steps or 0)
+        target = max(cfg.ppo.max_steps, self.cfg.target_steps)
+        if steps >= target:
+            target = steps + self.cfg.target_steps
+        cfg = cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"max_steps": target})})
+        run = cat.copy_run_for_training(entry, self.runs_root, self.watch_paths)
+        _, ckpt = run.load_last_checkpoint()
+        mode = cfg.mode
+        # the state, the training world and the trainers follow the run's experiment
+        self._stop_recording(client, "the scene changed")
+        self.mode_experiments[mode] = cfg
+        s = self.state
+        s.mode, s.layout, s.team_size = mode, cfg.layout, cfg.world.n_robots
+        s.comm, s.occlusion = cfg.comm.model_dump(mode="json"), cfg.world.sensing.occlusion
+        self.live = LiveWorld(cfg, cfg.layout, mode, cfg.world.n_robots, s.seed)
+        for other in MODES:
+            if other != mode:
+                self.trainers.broadcast_to(other, TrainerCommand.CONFIGURE, team_size=s.team_size, layout=s.layout,
+                                           comm=s.comm, occlusion=s.occlusion)
+        s.theatre.training_started = True
+        s.paused = False
+        self.trainers.restart(mode, resume=str(ckpt))
+        self.trainers.apply(s.mode, s.paused, s.train_all)
+        self._set_view("training")
+        self._scan()
+        self.notify(client, f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
+                            f"({MODE_LABELS[mode]}, up to {target:,} steps)")
+
+    def _start_training(self, client) -> None:
+        """The trainers start (with --watch they wait until asked), and the scene shows them."""
+        s = self.state
+        s.theatre.training_started = True
+        s.paused = False
+        self.trainers.apply(s.mode, s.paused, s.train_all)
+        for mode in self.cfg.start_modes:
+            self.trainers.ensure(mode)
+        if s.view != "training":
+            self._stop_recording(client, "the scene changed")
+            self._set_view("training")
+        self.notify(client, f"Training {MODE_LABELS[s.mode]} in {self.runs_root}")
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _entry(self, key: str | None) -> PolicyEntry:
+        key = key or self.state.theatre.selected
+        if not key:
+            raise UserError("pick a policy in the Runs tab's list first")
+        return cat.find(self.catalog, key)
+
+    def _player(self, entry: PolicyEntry, seed: int) -> Player:
+        """A player for the entry; a built-in scripted one plays on the training world's
+        settings (layout, team, network, occlusion)."""
+        return load_player(entry, experiment=self._training_experiment(), seed=seed,
+                           deterministic=self.state.theatre.deterministic)
+
+    def _training_experiment(self) -> Exp:
+        s = self.state
+        sensing = self.exp.world.sensing.model_copy(update={"occlusion": s.occlusion})
+        world = self.exp.world.model_copy(update={"n_robots": s.team_size, "sensing": sensing})
+        return self.exp.model_copy(update={"mode": s.mode, "layout": s.layout, "seed": s.seed, "world": world,
+                                           "comm": CommConfig(**s.comm)})
+
+    def _scan(self) -> None:
+        """The catalog: this dashboard's own runs, then the watched folders, then random
+        and greedy. A watched folder that went away since the start is left out, said once."""
+        own: list[PolicyEntry] = []
+        if self.runs_root.is_dir():
+            try:
+                own = cat.scan_path(self.runs_root)
+            except UserError:
+                own = []  # no runs yet
+        found = {e.key: e for e in own}
+        problems = []
+        for path in self.watch_paths:
+            try:
+                for e in cat.scan_path(path):
+                    found.setdefault(e.key, e)
+            except UserError as exc:
+                problems.append(str(exc))
+        self.catalog = list(found.values()) + cat.builtin_entries()
+        self.catalog_problems = problems
+        self.catalog_time = time.strftime("%H:%M:%S")
+        self._show_listing()
+
+    def _listing(self) -> list[PolicyEntry]:
+        t = self.state.theatre
+        shown = cat.filter_entries(self.catalog, layout=t.filter_layout, mode=t.filter_mode)
+        by, descending = SORTS.get(t.sort, ("name", False))
+        return cat.sort_entries(shown, by, descending)
+
+    def _show_listing(self) -> None:
+        t = self.state.theatre
+        shown = self._listing()
+        if t.selected not in {e.key for e in shown}:  # the pick follows the filter
+            t.selected = shown[0].key if shown else None
+        selected = next((e for e in self.catalog if e.key == t.selected), None)
+        where = ", ".join(f"`{p}`" for p in self.watch_paths) or "none"
+        info = (f"Policies of this dashboard's runs (`{self.runs_root}`), of the watched folders ({where}, "
+                "read only) and the scripted baselines.")
+        if getattr(self, "catalog_problems", None):
+            info += "  \n" + "  \n".join(f"Not listed: {p}" for p in self.catalog_problems)
+        self.panels.runs.show_listing(shown, len(self.catalog), t.selected, str(self.runs_root), selected, info)

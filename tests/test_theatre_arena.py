@@ -175,6 +175,10 @@ def test_export_writes_the_table_as_json_and_markdown(tmp_path, theatre_sweep):
     assert f"| greedy | 2 | {s['avg_reward']:.2f} [{s['avg_reward_low']:.2f}, {s['avg_reward_high']:.2f}] |" in md
     assert md.count("\n| greedy | ") == 5     # the setup, the summary, so far, and its two episodes
     assert sorted(p.name for p in (tmp_path / "exports").iterdir()) == ["arena.json", "arena.md"]
+    before = fingerprint(theatre_sweep)
+    with pytest.raises(UserError, match="nothing is written into a watched folder"):
+        arena.export(theatre_sweep / "exports", watched=[theatre_sweep])
+    assert fingerprint(theatre_sweep) == before
 
 
 def test_a_players_generator_is_its_own():

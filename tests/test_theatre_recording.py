@@ -197,4 +197,9 @@ def test_a_corrupt_foreign_or_other_version_file_is_refused_with_one_message(tmp
         rec.save(tmp_path / "r.mp4")
     with pytest.raises(UserError, match="nothing to save"):
         save_recording(tmp_path / "empty.npz", [Recorder("empty")])
+    with pytest.raises(UserError, match="lies inside the watched folder"):
+        rec.save(tmp_path / "runs" / "r.npz", watched=[tmp_path / "runs"])
+    frame = load_recording(tmp_path / "good.npz").frame(2)
+    with pytest.raises(ValueError, match="read-only"):
+        frame["robots"][0, 0] = 99.0       # a replay cannot change the recording it shows
     assert not (tmp_path / "r.mp4").exists() and not (tmp_path / "empty.npz").exists()

@@ -221,11 +221,12 @@ class Arena:
         for f, rec in zip(self.floors, self.recorders):
             rec.add(f.env, 0)
 
-    def save_recording(self, path: str | Path) -> Path:
-        """Save what was recorded since `start_recording` (recording goes on)."""
+    def save_recording(self, path: str | Path, watched=()) -> Path:
+        """Save what was recorded since `start_recording` (recording goes on); refused
+        inside any of the `watched` folders."""
         if self.recorders is None:
             raise UserError("the arena is not recording: start a recording first")
-        return save_recording(path, self.recorders)
+        return save_recording(path, self.recorders, watched)
 
     def stop_recording(self) -> None:
         self.recorders = None
@@ -260,10 +261,13 @@ class Arena:
                 "episode_length": self.world_cfg.episode_length, "confidence": self.confidence,
                 "floors": [{"floor": f.label, **f.player.describe(), "mode": f.env.mode} for f in self.floors]}
 
-    def export(self, folder: str | Path, stem: str = "arena") -> tuple[Path, Path]:
+    def export(self, folder: str | Path, stem: str = "arena", watched=()) -> tuple[Path, Path]:
         """The arena's numbers as JSON and Markdown in `folder` (written atomically):
-        (json_path, md_path)."""
+        (json_path, md_path). Refused inside any of the `watched` folders."""
+        from ism_lab.theatre.catalog import ensure_outside
+
         folder = Path(folder)
+        ensure_outside(folder, watched)
         data = {"format": EXPORT_FORMAT, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **self.describe(),
                 "world": self.world_cfg.model_dump(mode="json"), "scoreboard": self.scoreboard(),
                 "summary": self.summary(), "results": self.results()}

@@ -36,10 +36,13 @@ def _with_ism(state: dict) -> dict:
 
 
 def film_states(path: str | Path, scenes: list[FloorScene], states: Iterable[list[dict]], *, fps: float = 10.0,
-                ism: bool = False, floor_px: int = 480) -> Path:
+                ism: bool = False, floor_px: int = 480, watched=()) -> Path:
     """One picture per item of `states` (a list with one state dict per floor of
-    `scenes`) into `path` (.mp4 or .gif)."""
+    `scenes`) into `path` (.mp4 or .gif); refused inside any of the `watched` folders."""
+    from ism_lab.theatre.catalog import ensure_outside
+
     check_video_path(path)
+    ensure_outside(path, watched)
     painter = Painter(scenes, ism=ism, floor_px=floor_px)
     with VideoWriter(path, fps) as out:
         for per_floor in states:
@@ -70,13 +73,14 @@ def arena_states(arena, decisions: int):
 
 
 def film_arena(path: str | Path, arena, decisions: int, *, fps: float = 10.0, ism: bool = False,
-               floor_px: int = 480) -> Path:
+               floor_px: int = 480, watched=()) -> Path:
     """Play `arena` for `decisions` decisions and film every floor side by side
     (decisions + 1 pictures: the start, then each decision)."""
     check_video_path(path)
     decisions = check_decisions(decisions)
     scenes = [FloorScene.of_env(f.env, f.label) for f in arena.floors]
-    return film_states(path, scenes, arena_states(arena, decisions), fps=fps, ism=ism, floor_px=floor_px)
+    return film_states(path, scenes, arena_states(arena, decisions), fps=fps, ism=ism, floor_px=floor_px,
+                       watched=watched)
 
 
 def recording_states(recording, start: int = 0, stop: int | None = None):
@@ -100,7 +104,8 @@ def recording_states(recording, start: int = 0, stop: int | None = None):
 
 
 def film_recording(path: str | Path, recording, *, fps: float = 10.0, ism: bool = False, floor_px: int = 480,
-                   start: int = 0, stop: int | None = None) -> Path:
+                   start: int = 0, stop: int | None = None, watched=()) -> Path:
     check_video_path(path)
     scenes = [FloorScene.of_meta(m, recording.array("walls", k)) for k, m in enumerate(recording.floors)]
-    return film_states(path, scenes, recording_states(recording, start, stop), fps=fps, ism=ism, floor_px=floor_px)
+    return film_states(path, scenes, recording_states(recording, start, stop), fps=fps, ism=ism, floor_px=floor_px,
+                       watched=watched)

@@ -175,8 +175,8 @@ class Recorder:
             out["ism"] = _compact_counts(ism)
         return out
 
-    def save(self, path: str | Path) -> Path:
-        return save_recording(path, [self])
+    def save(self, path: str | Path, watched=()) -> Path:
+        return save_recording(path, [self], watched)
 
 
 def _compact_counts(a: np.ndarray) -> np.ndarray:
@@ -190,9 +190,13 @@ def _compact_counts(a: np.ndarray) -> np.ndarray:
     return a.astype(np.float16)
 
 
-def save_recording(path: str | Path, recorders: list[Recorder]) -> Path:
-    """One file of several floors recorded in lockstep (an arena), atomically."""
+def save_recording(path: str | Path, recorders: list[Recorder], watched=()) -> Path:
+    """One file of several floors recorded in lockstep (an arena), atomically; refused
+    inside any of the `watched` folders."""
+    from ism_lab.theatre.catalog import ensure_outside
+
     path = Path(path)
+    ensure_outside(path, watched)
     if path.suffix != SUFFIX:
         raise UserError(f"a recording is a {SUFFIX} file, got {path.name}")
     lengths = {len(r) for r in recorders}
@@ -269,6 +273,8 @@ def load_recording(path: str | Path) -> Recording:
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}   # read everything now: a bad zip fails here, not later
+        for a in arrays.values():
+            a.flags.writeable = False             # frames are views into these: look, do not touch
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise _refuse(path, f"corrupt or truncated ({type(exc).__name__}: {str(exc)[:120]})") from None
     if "meta" not in arrays:

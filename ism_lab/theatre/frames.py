@@ -7,7 +7,8 @@ running score) over it, and on request the ISM layers beside it as small heatmap
 Several floors are drawn side by side in one picture. The static part of each floor
 (floor and walls) is drawn once and copied for every frame, so a frame costs a few
 milliseconds. The picture's width and height are even (what yuv420p video needs), and
-every colour used is in `PALETTE`, so a GIF keeps them exactly.
+every flat colour drawn is in `PALETTE`, the GIF's palette, so a GIF keeps them exactly
+(the soft edges of text go to the nearest of them).
 """
 
 from __future__ import annotations

@@ -119,10 +119,11 @@ class ArenaActions:
         self.notify(client, f"Wrote {json_path.name} and {md_path.name} to {folder}", title="Exported")
 
     # -- helpers ----------------------------------------------------------------------------
-    def _build_arena(self, picks: list[str], n_robots: int | None = None) -> Arena:
+    def _build_arena(self, picks: list[str], n_robots: int | None = None, seed: int | None = None) -> Arena:
         t = self.state.theatre
-        players = [self._player(cat.find(self.catalog, key), t.world_seed) for key in picks]
-        return Arena(players, layout=t.arena_layout, n_robots=n_robots or t.robots, seed=t.world_seed)
+        seed = t.world_seed if seed is None else seed
+        players = [self._player(cat.find(self.catalog, key), seed) for key in picks]
+        return Arena(players, layout=t.arena_layout, n_robots=n_robots or t.robots, seed=seed)
 
     def _arena_team(self, n: int) -> None:
         """Robots per floor while the arena plays: every floor gets the new team (a new
@@ -130,11 +131,13 @@ class ArenaActions:
         if self.arena is not None:
             self.arena.set_team_size(n)
 
-    def _arena_reseed(self) -> None:
+    def _arena_reseed(self, seed: int) -> None:
         """A new world seed: the arena starts again on the new world (its numbers too)."""
         if self.arena is not None:
             picks = [f.player.entry.key for f in self.arena.floors]
-            self.arena = self._build_arena(picks, n_robots=self.arena.n_robots)
+            arena = self._build_arena(picks, n_robots=self.arena.n_robots, seed=seed)
+            self._stop_recording(None, "the arena started again on a new world seed")
+            self.arena = arena
             self.arena_view.show(self.arena.labels)
 
     def _view_after_arena(self) -> str:

@@ -133,6 +133,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self._draw()
         self.panels.show_state(self.state)
         self._show_theatre()
+        self._update_status()
         if start_trainers:
             self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
             for mode in cfg.start_modes:

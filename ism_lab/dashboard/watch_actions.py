@@ -64,6 +64,9 @@ class WatchActions:
     notify: Callable[..., None]
     _set_view: Callable[..., None]
     _stop_recording: Callable[..., None]
+    _arena_team: Callable[[int], None]
+    _arena_reseed: Callable[[int], None]
+    _show_recordings: Callable[[], None]
 
     # -- the listing ------------------------------------------------------------------------
     def filter_runs(self, client, **which) -> None:
@@ -88,8 +91,10 @@ class WatchActions:
         self._show_listing()
 
     def rescan(self, client) -> None:
+        """Look again: new runs (a trainer's, a sweep that went on) and new recordings."""
         before = len(self.catalog)
         self._scan()
+        self._show_recordings()
         self.notify(client, f"{len(self.catalog)} policies ({len(self.catalog) - before:+d})")
 
     # -- watching ---------------------------------------------------------------------------
@@ -123,6 +128,8 @@ class WatchActions:
 
     def set_world_seed(self, client, value) -> None:
         seed = whole("world seed", value, 0, 2**31 - 1)
+        if self.state.view == "arena":
+            self._arena_reseed(seed)  # (arena_actions.py) a new arena on the new world, or refused
         self.state.theatre.world_seed = seed
         if self.state.view == "watching" and self.watched is not None:
             self.watched.reset(seed)
@@ -131,8 +138,10 @@ class WatchActions:
         if not isinstance(value, bool):
             raise UserError(f"most likely actions: expected on or off, got {value!r}")
         self.state.theatre.deterministic = value
-        if self.state.view == "watching" and self.watched is not None and self.watched.player is not None:
+        if self.watched is not None and self.watched.player is not None:
             self.watched.player.deterministic = value
+        for floor in self.arena.floors if self.arena is not None else []:
+            floor.player.deterministic = value  # every floor alike: the lockstep holds
 
     # -- training ---------------------------------------------------------------------------
     def train_from_here(self, client, key: str | None = None) -> None:

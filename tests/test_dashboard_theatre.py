@@ -204,6 +204,16 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(dash):
     assert "replay speed must be one of" in refused(dash, "replay_speed", value=3.0)
     assert "this is a recording already" in refused(dash, "record")
     assert dash.replay.cursor.position == before
+    # the Export tab films the recording on screen, whole
+    dash.submit("video_format", value="gif")
+    dash.submit("export_video")
+    settle(dash)
+    video = wait_for(lambda: dash.last_video, timeout=120, what="the video of the replay")
+    from PIL import Image
+
+    with Image.open(video) as gif:
+        assert gif.n_frames == len(rec)
+    dash.submit("video_format", value="mp4")
     dash.submit("replay_speed", value=16.0)
     dash.submit("replay_play")
     settle(dash)
@@ -217,6 +227,7 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(dash):
 def test_the_export_tab_films_what_is_on_screen(dash):
     from PIL import Image
 
+    dash.last_video = None
     dash.submit("video_format", value="gif")
     dash.submit("video_length", value=12)
     dash.submit("export_video")  # the watched world: its next 12 decisions
@@ -285,6 +296,33 @@ def test_nothing_was_written_into_a_watched_folder(dash, watched):
     for path, before in watched[1].items():
         assert fingerprint(path) == before, f"{path} changed"
     assert dash.errors == [] and dash._thread.is_alive()
+
+
+def test_a_sweep_of_45_runs_is_listed_in_under_a_second(theatre_sweep, tmp_path):
+    """A sweep output folder of 45 real runs (the fixture's run, its small files and its
+    policy, 45 times), opened with --watch: the Runs tab's listing is rebuilt in < 1 s."""
+    import os
+    import shutil
+
+    out = tmp_path / "sweep45"
+    (out / "runs").mkdir(parents=True)
+    shutil.copy(theatre_sweep / "sweep.json", out / "sweep.json")
+    src = theatre_sweep / "runs" / "open_shared_seed0"
+    for k in range(45):
+        run = out / "runs" / f"open_shared_seed{k}"
+        run.mkdir()
+        for name in ("config.yaml", "summary.json", "eval.json", "policy.pt"):
+            os.link(src / name, run / name)
+    d = Dashboard(dashboard_config(tmp_path), host="127.0.0.1", port=free_port(), watch=[out])
+    try:
+        t0 = time.perf_counter()
+        d._apply(Command("rescan", None, {}))  # what "Look for new runs" does: scan, sort, filter, draw
+        took = time.perf_counter() - t0
+        assert d.panels.runs.table.content.count("open_shared_seed") == 45
+        assert len(d.panels.runs.policy.options) == 45 + 2  # and random, greedy
+        assert took < 1.0, f"listing 45 runs took {took:.2f} s"
+    finally:
+        d.stop()
 
 
 def test_serve_refuses_a_bad_watch_path_and_a_runs_folder_inside_a_watched_one(theatre_sweep, tmp_path, capsys):

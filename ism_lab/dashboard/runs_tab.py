@@ -72,24 +72,26 @@ def policy_labels(entries: list[PolicyEntry], own_root: str | None = None) -> di
     return out
 
 
-COLUMNS = ("policy", "from", "layout", "mode", "encoder", "network", "occlusion", "seed", "robots", "steps",
-           "final avg reward", "score")
+# the numbers a comparison starts from first, the settings after (the table scrolls sideways)
+COLUMNS = ("policy", "layout", "mode", "score", "final avg reward", "steps", "seed", "robots", "encoder", "network",
+           "occlusion", "from")
 
 
 def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
     scripted = e.kind == "scripted"
-    return [e.name, origin(e, own_root), LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any",
+    return [e.name, LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any",
             MODE_LABELS.get(e.mode, e.mode) if e.mode else ("scripted" if scripted else "-"),
-            e.encoder or "-", e.network or "-", "on" if e.occlusion else "off",
+            _num(e.eval_score), _num(e.final_avg_reward), _num(e.steps),
             "-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
-            _num(e.steps), _num(e.final_avg_reward), _num(e.eval_score)]
+            e.encoder or "-", e.network or "-", "on" if e.occlusion else "off", origin(e, own_root)]
 
 
 def listing_html(entries: list[PolicyEntry], own_root: str | None = None, selected: str | None = None,
                  total: int | None = None) -> str:
     """The table of policies: small type, scrolling inside the tab; the picked policy's row
     highlighted, and one that cannot be played greyed out with the reason on hover."""
-    head = "".join(f"<th style='text-align:left;padding:2px 6px;position:sticky;top:0;background:#f1f3f5'>"
+    head = "".join(f"<th style='text-align:left;padding:2px 6px;position:sticky;top:0;background:#f1f3f5;"
+                   "white-space:nowrap'>"
                    f"{html.escape(c)}</th>" for c in COLUMNS)
     rows = []
     for e in entries:
@@ -172,7 +174,7 @@ class RunsTab:
             Binding(self.filter_layout, Cmd.RUNS_FILTER, lambda v: {"layout": LAYOUT_FILTERS[v]}),
             Binding(self.filter_mode, Cmd.RUNS_FILTER, lambda v: {"mode": MODE_FILTERS[v]}),
             Binding(self.sort, Cmd.RUNS_SORT, value()),
-            Binding(self.policy, Cmd.SELECT_POLICY, lambda v: {"key": self.labels.get(v, v)}),
+            Binding(self.policy, Cmd.SELECT_POLICY, lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)}),
             Binding(self.robots, Cmd.WATCH_ROBOTS, value()),
             Binding(self.world_seed, Cmd.WORLD_SEED, value()),
             Binding(self.deterministic, Cmd.DETERMINISTIC, value()),

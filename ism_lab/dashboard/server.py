@@ -337,9 +337,8 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         info = self.trainers.info[mode]
         if not self.state.theatre.training_started:
             self.panels.status.content = (
-                "**Not training**: the dashboard opened watched folders (`--watch`), so no trainer runs "
-                "until asked: *Start training* (Train tab) trains here, *Train from here* (Runs tab) "
-                f"goes on with a watched run. Runs go to `{self.runs_root}`.")
+                "**Not training** (`--watch`): *Start training* (Train tab) trains here, *Train from here* "
+                f"(Runs tab) goes on with a watched run; runs go to `{self.runs_root}`.")
             self.panels.progress.value = 0.0
             self.panels.run_info.content = "Run folder: (none yet)"
             return

@@ -20,7 +20,7 @@ import numpy as np
 
 from ism_lab.dashboard.ism_panel import compute_isms, in_panel_order
 from ism_lab.dashboard.live_world import hub_view
-from ism_lab.dashboard.scene import set_camera
+from ism_lab.dashboard.scene import Geometry, set_camera
 from ism_lab.dashboard.settings import LAYOUT_LABELS, MODE_LABELS
 from ism_lab.dashboard.state import VIEWS
 
@@ -42,6 +42,11 @@ class Views:
         was_wide = self.arena_view.shown > 0
         self._abort_capture("the scene changed")
         self.state.view = view
+        # sizes as the world on screen has them (a watched run's sensing square may differ)
+        self.geom = self._shown_geometry()
+        self.scene.geom = self.arena_view.geom = self.geom
+        for floor in self.arena_view.floors:
+            floor.geom = self.geom
         wide = self._floor_labels() if self._is_wide() else None
         if wide:
             self.scene.visible = False
@@ -53,6 +58,16 @@ class Views:
                 set_camera(self.server, (self.geom.floor, self.geom.floor), (0.0, 0.0))
         self.isms = None
         self._guarded(self._update_isms)
+
+    def _shown_geometry(self) -> Geometry:
+        view = self.state.view
+        if view == "replay":
+            m = self.replay.recording.floors[0]
+            return Geometry(floor=m["floor"], robot_size=m["robot_size"], item_radius=m["item_radius"],
+                            sensing=m["sensing_size"], laser_length=m["laser_length"],
+                            laser_radius=m["laser_radius"], grid=m["ism_grid"])
+        env = self.arena.floors[0].env if view == "arena" else self._shown_world().env
+        return Geometry.from_config(env.world_cfg, env.ism_cfg)
 
     def _is_wide(self) -> bool:
         """Several floors on screen (the arena, or a recording of one)."""
@@ -179,9 +194,7 @@ class Views:
                     f"{a.n_robots} robots, seed {a.seed} · decision {a.decisions:,}{rec}")
         if view == "replay":
             r = self.replay
-            floors = ", ".join(r.recording.labels)
-            return (f"**Scene: replay** of `{r.name}` ({floors}) · decision {r.cursor.position:,} / "
-                    f"{r.cursor.last:,}")
+            return f"**Scene: replay** · decision {r.cursor.position:,} / {r.cursor.last:,} · `{r.name}`"
         world = self._shown_world()
         if view == "watching":
             p = world.player
@@ -211,9 +224,17 @@ class Views:
         else:
             self.panels.replay_bar.show(True, length=r.cursor.length, position=r.cursor.position,
                                         playing=t.replay_playing, speed=t.replay_speed,
-                                        info=f"`{r.name}`: {', '.join(r.recording.labels)}")
+                                        info=" vs ".join(f"{i + 1}. {label}"
+                                                         for i, label in enumerate(r.recording.labels)))
 
     def _update_arena_numbers(self) -> None:
+        if self.state.view == "replay" and self._is_wide():  # the recorded floors' running episodes
+            lines = []
+            for k in range(self.replay.floors):
+                ep = self.replay.frame(k)["episode"]
+                lines.append(f"episode score {float(ep['reward'].sum()):.1f} · packages "
+                             f"{float(ep['packages'].sum()):.0f} · trash {float(ep['trash_cleaned'].sum()):.0f}")
+            self.arena_view.set_scores(lines)
         if self.state.view != "arena" or self.arena is None:
             self.panels.arena.show_numbers([], [], [], 0.95)
             return

@@ -86,6 +86,8 @@ class WatchActions:
         self._show_listing()
 
     def select_policy(self, client, key) -> None:
+        if key is None:  # the empty list's placeholder
+            return
         entry = cat.find(self.catalog, key)
         self.state.theatre.selected = entry.key
         self._show_listing()

@@ -1,4 +1,5 @@
-"""`ism-lab bench env|train|dashboard|benchmarl`: performance figures (printed, never asserted in tests)."""
+"""`ism-lab bench env|train|dashboard|benchmarl|render|catalog`: performance figures (printed,
+never asserted in tests)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ def register(sub) -> None:
     from ism_lab.bench.benchmarl_mappo import add_benchmarl_bench_args, run_benchmarl_bench
     from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
+    from ism_lab.bench.theatre import (add_catalog_bench_args, add_render_bench_args, run_catalog_bench,
+                                       run_render_bench)
     from ism_lab.bench.train import add_train_bench_args, run_train_bench
 
     env = kinds.add_parser("env", help="simulator: agent decisions per second per mode (--peer vmas: beside VMAS)",
@@ -36,3 +39,14 @@ def register(sub) -> None:
                                         'Needs the optional extra: pip install -e ".[benchmarl]".')
     add_benchmarl_bench_args(marl)
     marl.set_defaults(func=run_benchmarl_bench)
+    render = kinds.add_parser("render", help="`ism-lab render`: seconds to play and film N decisions, 1 and 2 floors",
+                              description="Seconds to play and film --decisions decisions as `ism-lab render` does, "
+                                          "with one floor and with two side by side, and the same play without "
+                                          "drawing.")
+    add_render_bench_args(render)
+    render.set_defaults(func=run_render_bench)
+    catalog = kinds.add_parser("catalog", help="the theatre's catalog: milliseconds to list a sweep of N runs",
+                               description="Milliseconds to list a generated sweep output folder of --runs run "
+                                           "folders with the theatre's catalog (the dashboard's Runs tab).")
+    add_catalog_bench_args(catalog)
+    catalog.set_defaults(func=run_catalog_bench)

@@ -40,7 +40,7 @@ class TrainerChild:
         try:
             cfg = ExperimentConfig.model_validate(spec["experiment"])
             set_threads(spec.get("threads") or cfg.ppo.torch_threads)
-            child.session = TrainingSession(cfg, Path(spec["runs_root"]))
+            child.session = TrainingSession(cfg, Path(spec["runs_root"]), resume=spec.get("resume"))
         except Exception as exc:  # noqa: BLE001 - reported to the GUI, the process ends
             child.send(TrainerMessage.ERROR, text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
             return None

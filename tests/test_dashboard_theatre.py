@@ -62,7 +62,7 @@ def test_watch_lists_every_policy_and_plays_the_first_without_training(dash, the
     assert {"open_local_seed0", "open_shared_seed0", "global_run", "random", "greedy"} <= set(names)
     assert any(n.startswith("greedy (") for n in names) and any(n.startswith("random (") for n in names)
     assert s["view"] == "watching" and s["watching"] == "open_local_seed0"  # the first policy of the first folder
-    assert s["trainers"] == {"local": {}, "global": {}, "shared": {}} and not dash.trainers.procs
+    assert all(status == {} for status in s["trainers"].values()) and not dash.trainers.procs  # none started
     assert not dash.state.theatre.training_started
     assert "Not training" in dash.panels.status.content and dash.panels.pause.label == "Start training"
     # it plays: the watched world moves on, drawn in the scene

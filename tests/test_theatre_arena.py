@@ -130,7 +130,7 @@ def test_a_policy_is_refused_by_a_world_it_was_not_trained_for(tmp_path, theatre
     cfg = yaml.safe_load((moved / "config.yaml").read_text())
     cfg["mode"] = "global"
     (moved / "config.yaml").write_text(yaml.safe_dump(cfg))
-    with pytest.raises(UserError, match="reads observations of size 508, but its own config.yaml"):
+    with pytest.raises(UserError, match=r"holds a Local-MARL \(local\) policy, not ISM-Global \(global\)"):
         load_player(scan_path(moved)[0])
     corrupt = copy_tree(theatre_sweep / "runs" / "open_local_seed0", tmp_path / "corrupt")
     (corrupt / "policy.pt").write_bytes(b"\x00" * 100)

@@ -41,7 +41,29 @@ def test_any_override_loads_or_is_refused_naming_the_field(key, value):
     try:
         load_experiment(overrides={key: value})
     except UserError as exc:
-        assert key.split(".")[-1] in str(exc) or "layout" in str(exc)
+        assert any(explains(line, key) for line in explaining_lines(str(exc))), str(exc)
+
+
+def explaining_lines(message: str) -> list[str]:
+    """The lines that say what is wrong. A config error opens with a header naming the
+    file and every override ("invalid configuration in default.yaml with overrides
+    KEY:"), so the key is always in it: the lines under it are the ones to read. A
+    one-line message (an unknown layout) is its own explanation."""
+    lines = message.splitlines()
+    return lines[1:] or lines
+
+
+def explains(line: str, key: str) -> bool:
+    """The line is about `key`: its own check (`  world.floor: Input should be ...`),
+    the check of a section holding it that names it in what it says (`  world: Value
+    error, spawn_half (45.0) must be inside the floor ... (got {'floor': 1})`), or, for
+    the layout, the layout's own refusal (`unknown layout 'x'; available: ...`)."""
+    field, _, why = line.strip().partition(": ")
+    if field == key:
+        return True
+    if key.startswith(field + ".") and key[len(field) + 1:] in why:
+        return True
+    return key == "layout" and line.startswith(("unknown layout ", "layout file not found: "))
 
 
 @settings(max_examples=40, deadline=None)

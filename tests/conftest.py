@@ -1,4 +1,6 @@
+import shutil
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,3 +46,27 @@ def python_default_ctrl_c():
     if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
+
+
+@pytest.fixture(scope="session")
+def quick_trial(tmp_path_factory):
+    """A trial of the --quick sweep (static_configs/experiments/paper_quick.yaml) as a
+    sweep leaves it, trained once per session and copied into OUT/runs/ for each test
+    that asks (tests change their copies): quick_trial(out, "open", "local", 0,
+    stop_at=2048) -> its RunDir there. Several sweep tests start from the same trials."""
+    from ism_lab.rl.runs import RunDir
+    from ism_lab.sweep.config import load_sweep
+    from tests.sweep_helpers import make_trial
+
+    store, trained = tmp_path_factory.mktemp("quick_trials"), {}
+
+    def copy(out, layout, mode, seed, stop_at=None):
+        key = (layout, mode, seed, stop_at)
+        if key not in trained:
+            sweep = load_sweep(quick=True)
+            trained[key] = make_trial(sweep, store / str(len(trained)), layout, mode, seed, stop_at=stop_at).path
+        folder = Path(out) / "runs" / trained[key].name
+        shutil.copytree(trained[key], folder)
+        return RunDir(folder.name, folder.parent)
+
+    return copy

@@ -14,26 +14,15 @@ import pytest
 
 from ism_lab.cli import main
 from ism_lab.errors import UserError
-from ism_lab.rl.ppo import train
-from ism_lab.rl.runs import RunDir
-from ism_lab.sweep.plan import plan, trial_name
+from ism_lab.sweep.plan import plan
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.trial import safe_relpath, write_files
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def make_trial(sweep, out, layout, mode, seed, stop_at=None):
-    """A trial folder as a sweep leaves it: trained to the end, or interrupted at a
-    checkpoint (the trainer's own stop)."""
-    cfg = sweep.trial_config(layout, mode, seed)
-    run = RunDir(trial_name(layout, mode, seed), Path(out) / "runs")
-    run.create(cfg.model_dump(mode="json"))
-    train(cfg, run, progress=False, stop_at=stop_at)
-    if stop_at is not None:  # keep only the checkpoint a stop leaves, as the mirror does
-        for ckpt in run.checkpoints()[:-1]:
-            ckpt.unlink()
-    return run
+# The trials' evaluation: 100 team decision steps per team size, not the quick config's
+# 400 (the numbers mean nothing here; each is checked against the files it came from).
+# Half of a quick task's time was its evaluation.
+EVAL_STEPS = ["--eval-steps", "100"]
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -63,12 +52,12 @@ def test_a_config_that_does_not_validate_names_the_field(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- planning
 
-def test_plan_skips_resumes_and_refuses_another_config(tmp_path):
+def test_plan_skips_resumes_and_refuses_another_config(tmp_path, quick_trial):
     sweep = load_sweep(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1)
     out = tmp_path / "out"
     assert {t.action for t in plan(sweep, out)} == {"fresh"}
-    make_trial(sweep, out, "open", "local", 0, stop_at=2048)
-    make_trial(sweep, out, "open", "shared", 0)
+    quick_trial(out, "open", "local", 0, stop_at=2048)
+    quick_trial(out, "open", "shared", 0)
     actions = {t.name: (t.action, t.steps_done) for t in plan(sweep, out)}
     assert actions["open_local_seed0"] == ("resume", 2048)
     assert actions["open_shared_seed0"] == ("eval", 4096)    # trained, never evaluated
@@ -121,16 +110,16 @@ def reproduce(*args):
 
 
 @pytest.mark.slow
-def test_quick_reproduce_end_to_end_and_rerun(tmp_path):
+def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     out = tmp_path / "out"
     sweep = load_sweep(quick=True)
     # what an earlier, interrupted sweep leaves behind: one trial stopped at its first
     # checkpoint, one trained but not yet evaluated
-    stopped = make_trial(sweep, out, "open", "global", 1, stop_at=2048)
+    stopped = quick_trial(out, "open", "global", 1, stop_at=2048)
     before_stop = read_csv(stopped.metrics_csv)
-    make_trial(sweep, out, "office", "shared", 0)
+    quick_trial(out, "office", "shared", 0)
 
-    log = reproduce("--out", str(out))
+    log = reproduce("--out", str(out), *EVAL_STEPS)
     assert "16 tasks" in log and "1 to resume from a checkpoint, 1 to evaluate only" in log
     assert "ETA" in log and "done 16/16" in log
 
@@ -187,26 +176,28 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path):
     assert "4,096 agent steps" in report and "seeds 0, 1: 12 trials, 12 trained to the end" in report
     assert "paper_quick.yaml" in report and "## The claim, checked" in report
 
-    # ----- a rerun retrains nothing, starts no Ray, and changes no run folder
+    # ----- a rerun retrains nothing, starts no Ray, and changes no run folder (run in
+    # this process: the command as above, without a second interpreter's start)
     runs_before = {d: digest(out / d) for d in ("runs", "baselines")}
-    log = reproduce("--out", str(out))
+    capsys.readouterr()
+    assert main(["reproduce", "--quick", "--cpus", "2", "--out", str(out), *EVAL_STEPS]) == 0
+    log = capsys.readouterr().out
     assert "16 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
     assert {d: digest(out / d) for d in ("runs", "baselines")} == runs_before
     assert len(json.loads((out / "sweep.json").read_text())["invocations"]) == 2
 
 
 @pytest.mark.slow
-def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path):
+def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path, quick_trial, capsys):
     out = tmp_path / "out"
-    sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
-    run = make_trial(sweep, out, "open", "local", 0, stop_at=2048)
+    run = quick_trial(out, "open", "local", 0, stop_at=2048)
     run.checkpoints()[-1].write_bytes(b"not a checkpoint")
-    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", "--layouts", "open",
-                          "--modes", "local", "--seeds", "1", "--out", str(out)],
-                         capture_output=True, text=True, timeout=600, cwd=REPO)
-    assert res.returncode == 1, res.stdout + res.stderr
-    assert "failed open_local_seed0" in res.stdout and "1 task(s) failed: open_local_seed0" in res.stdout
-    assert f"checkpoint {run.path}/checkpoints/" in res.stdout   # our copy named, not the task's
+    rc = main(["reproduce", "--quick", "--cpus", "2", "--layouts", "open", "--modes", "local", "--seeds", "1",
+               "--out", str(out), *EVAL_STEPS])
+    stdout = capsys.readouterr().out
+    assert rc == 1, stdout
+    assert "failed open_local_seed0" in stdout and "1 task(s) failed: open_local_seed0" in stdout
+    assert f"checkpoint {run.path}/checkpoints/" in stdout   # our copy named, not the task's
     assert "is corrupt" in (run.path / "error.txt").read_text()
     assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]   # the rest ran
     assert "not finished: open_local_seed0" in (out / "REPORT.md").read_text()

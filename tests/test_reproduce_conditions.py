@@ -16,15 +16,19 @@ from ism_lab.errors import UserError
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.plan import plan
 
-from test_reproduce import make_trial
+from tests.sweep_helpers import make_trial
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
 
 
-def sweep_file(tmp_path, conditions: str, name="cond") -> Path:
+def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path:
+    """The quick sweep with these conditions; its Table II evaluation with the team sizes
+    `robots` only (these tests read the conditions' rows, each Table II row is a rollout)."""
     text = QUICK.read_text().replace("name: paper_quick", f"name: {name}").replace(
         "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    assert "robots: [3, 4, 5]" in text
+    text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}")
     f = tmp_path / f"{name}.yaml"
     f.write_text(text + conditions)
     return f
@@ -66,7 +70,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
-    f = sweep_file(tmp_path, GRID_AND_OCCLUSION)
+    f = sweep_file(tmp_path, GRID_AND_OCCLUSION, robots=[3])
     out = tmp_path / "cond"
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
@@ -137,11 +141,11 @@ def test_compare_refuses_what_is_not_two_sweeps(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_layout_grid_gives_the_transfer_table(tmp_path):
+def test_a_layout_grid_gives_the_transfer_table(tmp_path, quick_trial):
     source = tmp_path / "paper"
-    trained = load_sweep(quick=True, layouts=["open"], modes=["shared"], seeds=1)
-    make_trial(trained, source, "open", "shared", 0)
-    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer")
+    quick_trial(source, "open", "shared", 0)
+    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer",
+                   robots=[4])
     out = tmp_path / "transfer"
     assert main(["reproduce", "--config", str(f), "--layouts", "open", "--modes", "shared", "--seeds", "1",
                  "--cpus", "1", "--reuse", str(source), "--out", str(out)]) == 0

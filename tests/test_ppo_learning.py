@@ -108,11 +108,14 @@ def test_orthogonal_init_and_shared_trunk():
 
 def test_short_run_learns_clearly_above_random(tmp_path):
     """The CI learning check: 4 robots, open floor, short episodes so that many end in a
-    short run; after ~160k agent steps the average reward is far above the random
-    policy's on the same worlds."""
+    short run; after ~65k agent steps the average reward is far above the random
+    policy's on the same worlds. Updates of 1024 agent steps (8 worlds), four times as
+    many per step as updates of 4096 give: seeds 0-3 end at +4.5 to +5.7 against
+    random's -3.9, 9 to 13 above their first window (with 4096, 80k steps end at +0.3
+    and it took 160k steps, two and a half times the time, to clear the bars)."""
     overrides = {"mode": "local", "layout": "open", "world.n_robots": 4, "world.episode_length": 200,
-                 "ppo.max_steps": 163_840, "ppo.buffer_size": 4096, "ppo.time_horizon": 32,
-                 "ppo.batch_size": 512, "ppo.learning_rate": 1e-3, "ppo.summary_freq": 20_480,
+                 "ppo.max_steps": 65_536, "ppo.buffer_size": 1024, "ppo.time_horizon": 32,
+                 "ppo.batch_size": 512, "ppo.learning_rate": 1e-3, "ppo.summary_freq": 8192,
                  "ppo.checkpoint_interval": 1_000_000}
     cfg, run = make_run(tmp_path, "learn", overrides)
     result = train(cfg, run, progress=False)

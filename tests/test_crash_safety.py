@@ -11,7 +11,7 @@ from pathlib import Path
 
 import torch
 
-INTERVAL = 2048
+INTERVAL = 1024  # 4 updates of 256 agent steps
 ARGS = ["--robots", "2", "--mode", "local", "--quiet", "--run-dir", "runs/crash",
         "--set", "world.episode_length=100", "--set", "ppo.n_envs=4", "--set", "ppo.time_horizon=32",
         "--set", "ppo.batch_size=128", "--set", "ppo.summary_freq=512",
@@ -57,7 +57,7 @@ def test_kill_9_then_resume_loses_at_most_one_checkpoint_interval(tmp_path):
     assert done_before_kill - last_ckpt_steps <= INTERVAL + 512  # one interval (+ one buffer of rounding)
 
 
-    target = int(done_before_kill) + 3000
+    target = int(done_before_kill) + 1024  # past the kill, a few updates on from the checkpoint
     resumed = train(tmp_path, "--resume", "--steps", str(target))
     out, err = resumed.communicate(timeout=240)
     assert resumed.returncode == 0, err

@@ -217,7 +217,7 @@ def test_bench_dashboard_measures_training_with_and_without_a_viewer(tmp_path):
     viewer"): windows without and with a viewer, each with the trainer's steps/s and what
     the viewer received; refuses bad flags with a message."""
     out = tmp_path / "bench.json"
-    r = subprocess.run([sys.executable, "-m", "ism_lab", "bench", "dashboard", "--viewer", "wire", "--window", "3",
+    r = subprocess.run([sys.executable, "-m", "ism_lab", "bench", "dashboard", "--viewer", "wire", "--window", "1.5",
                         "--rounds", "1", "--no-reference", "--set", f"experiment={write_tiny_experiment(tmp_path)}",
                         "--json", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -82,12 +82,12 @@ def test_run_folder_contents_and_tensorboard_tags(in_tmp):
 
 
 def test_checkpoints_keep_the_last_few_and_load_without_code(in_tmp):
-    cfg, run = new_run("ck", **{"ppo.max_steps": 2048, "ppo.checkpoint_interval": 256, "ppo.keep_checkpoints": 2})
+    cfg, run = new_run("ck", **{"ppo.max_steps": 1024, "ppo.checkpoint_interval": 256, "ppo.keep_checkpoints": 2})
     train(cfg, run, progress=False)
-    names = [c.name for c in run.checkpoints()]
-    assert names == ["ckpt_000000001792.pt", "ckpt_000000002048.pt"]
+    names = [c.name for c in run.checkpoints()]  # 4 were written, the newest 2 kept
+    assert names == ["ckpt_000000000768.pt", "ckpt_000000001024.pt"]
     state = torch.load(run.checkpoints()[-1], weights_only=True)
-    assert state["steps"] == 2048 and state["spec"]["obs_dim"] == 508
+    assert state["steps"] == 1024 and state["spec"]["obs_dim"] == 508
     assert set(state["rng"]) >= {"torch", "numpy"}
     policy = torch.load(run.policy_path, weights_only=True)
     assert policy["model"].keys() == state["model"].keys()

@@ -42,7 +42,7 @@ def dash(tmp_path_factory):
 
 def open_dashboard(browser, dash, **context_args):
     """A fresh browser context (own camera, own downloads) with the dashboard loaded."""
-    context = browser.new_context(viewport=VIEWPORT, accept_downloads=True, **context_args)
+    context = browser.new_context(**{"viewport": VIEWPORT, "accept_downloads": True, **context_args})
     page = context.new_page()
     before = set(dash.server.get_clients())
     page.goto(dash.url)

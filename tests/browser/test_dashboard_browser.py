@@ -139,7 +139,11 @@ def test_scene_screenshot_is_not_blank(page):
 
 
 def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
-    other = open_dashboard(chromium, dash)
+    # Both pages at 1000x600, not 1600x1000: software WebGL draws every page on the same
+    # cores, and with two full-size scenes the second page took 20-30 s to show its panel.
+    small = {"width": 1000, "height": 600}
+    page.set_viewport_size(small)
+    other = open_dashboard(chromium, dash, viewport=small)
     clients = dash.server.get_clients()
     assert {page.client_id, other.client_id} <= set(clients)
     # Zoom in the second browser only.

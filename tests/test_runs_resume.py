@@ -94,9 +94,10 @@ def test_checkpoints_keep_the_last_few_and_load_without_code(in_tmp):
 
 
 def test_resume_continues_counters_optimiser_and_schedule(in_tmp):
-    cfg, run = new_run("r", **{"ppo.max_steps": 2048})
-    stopped = train(cfg, run, progress=False, stop_at=1024)
-    assert stopped["status"] == "stopped" and stopped["steps"] == 1024
+    # 4 updates of 256 agent steps, a metrics row after each; stopped after the second
+    cfg, run = new_run("r", **{"ppo.max_steps": 1024, "ppo.summary_freq": 256})
+    stopped = train(cfg, run, progress=False, stop_at=512)
+    assert stopped["status"] == "stopped" and stopped["steps"] == 512
     assert not run.policy_path.exists()
     first_rows = rows_without_time(run)
 
@@ -111,22 +112,22 @@ def test_resume_continues_counters_optimiser_and_schedule(in_tmp):
     np.testing.assert_equal(rows_without_time(run), rows_without_time(copy))
 
     summary = json.loads(run.summary_path.read_text())
-    assert summary["status"] == "completed" and summary["steps"] == 2048
+    assert summary["status"] == "completed" and summary["steps"] == 1024
     rows = run.read_metrics()
     steps = [r["steps"] for r in rows]
-    assert steps == [512, 1024, 1536, 2048]
+    assert steps == [256, 512, 768, 1024]
     np.testing.assert_equal(rows_without_time(run)[:2], first_rows)  # the stopped part is kept as is
     # the learning-rate schedule picked up from the step count, not from zero
-    assert rows[2]["learning_rate"] == pytest.approx(decayed("linear", 3e-4, 1e-10, 1280, 2048))
-    # Adam's step count spans both parts: 8 updates x 3 epochs x 2 minibatches
+    assert rows[2]["learning_rate"] == pytest.approx(decayed("linear", 3e-4, 1e-10, 512, 1024))
+    # Adam's step count spans both parts: 4 updates x 3 epochs x 2 minibatches
     state = torch.load(run.checkpoints()[-1], weights_only=True)
-    assert int(state["optimizer"]["state"][0]["step"]) == 8 * 3 * 2
-    assert state["counters"]["updates"] == 8
-    assert "resumed from ckpt_000000001024.pt at 1024 steps" in (run.path / "train.log").read_text()
+    assert int(state["optimizer"]["state"][0]["step"]) == 4 * 3 * 2
+    assert state["counters"]["updates"] == 4
+    assert "resumed from ckpt_000000000512.pt at 512 steps" in (run.path / "train.log").read_text()
     # extending a finished run with --steps
-    assert main(["train", "--run-dir", "runs/r", "--resume", "--steps", "2560", "--quiet"]) == 0
-    assert run.read_metrics()[-1]["steps"] == 2560
-    assert yaml.safe_load(run.config_path.read_text())["ppo"]["max_steps"] == 2560
+    assert main(["train", "--run-dir", "runs/r", "--resume", "--steps", "1280", "--quiet"]) == 0
+    assert run.read_metrics()[-1]["steps"] == 1280
+    assert yaml.safe_load(run.config_path.read_text())["ppo"]["max_steps"] == 1280
 
 
 def test_ctrl_c_saves_a_checkpoint_and_the_metrics(in_tmp):

@@ -5,8 +5,6 @@ and on other layouts, with tables and a figure in REPORT.md, nothing trained twi
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -62,7 +60,7 @@ def read_csv(path):
 
 
 @pytest.mark.slow
-def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
+def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, capsys):
     # another sweep's trained trials (the quick budget), never trained again here
     # (3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
     # paper's 2.5 M end at 2,508,800)
@@ -74,13 +72,12 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     out = tmp_path / "cond"
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
-    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--config", str(f), "--layouts", "office",
-                          "--modes", "local", "shared", "--seeds", "1", "--steps", "3000", "--cpus", "2",
-                          "--reuse", str(source),
-                          "--out", str(out)], capture_output=True, text=True, timeout=600, cwd=REPO)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert "took 2 trained trial(s)" in res.stdout and "2 to evaluate only" in res.stdout
-    assert "office_shared_seed0 (fresh)" not in res.stdout and "office_local_seed0 (fresh)" not in res.stdout
+    rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds", "1",
+               "--steps", "3000", "--cpus", "2", "--reuse", str(source), "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert rc == 0, stdout[-3000:]
+    assert "took 2 trained trial(s)" in stdout and "2 to evaluate only" in stdout
+    assert "office_shared_seed0 (fresh)" not in stdout and "office_local_seed0 (fresh)" not in stdout
     shared = json.loads((out / "runs" / "office_shared_seed0" / "eval.json").read_text())
     local = json.loads((out / "runs" / "office_local_seed0" / "eval.json").read_text())
     # the network is ISM-Shared's: Local runs only the occlusion condition

@@ -5,8 +5,6 @@ and on other layouts, with tables and a figure in REPORT.md, nothing trained twi
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,15 +14,19 @@ from ism_lab.errors import UserError
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.plan import plan
 
-from test_reproduce import make_trial
+from tests.sweep_helpers import make_trial
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
 
 
-def sweep_file(tmp_path, conditions: str, name="cond") -> Path:
+def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path:
+    """The quick sweep with these conditions; its Table II evaluation with the team sizes
+    `robots` only (these tests read the conditions' rows, each Table II row is a rollout)."""
     text = QUICK.read_text().replace("name: paper_quick", f"name: {name}").replace(
         "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    assert "robots: [3, 4, 5]" in text
+    text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}")
     f = tmp_path / f"{name}.yaml"
     f.write_text(text + conditions)
     return f
@@ -58,7 +60,7 @@ def read_csv(path):
 
 
 @pytest.mark.slow
-def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
+def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, capsys):
     # another sweep's trained trials (the quick budget), never trained again here
     # (3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
     # paper's 2.5 M end at 2,508,800)
@@ -66,17 +68,16 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path):
     trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
-    f = sweep_file(tmp_path, GRID_AND_OCCLUSION)
+    f = sweep_file(tmp_path, GRID_AND_OCCLUSION, robots=[3])
     out = tmp_path / "cond"
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
-    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--config", str(f), "--layouts", "office",
-                          "--modes", "local", "shared", "--seeds", "1", "--steps", "3000", "--cpus", "2",
-                          "--reuse", str(source),
-                          "--out", str(out)], capture_output=True, text=True, timeout=600, cwd=REPO)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert "took 2 trained trial(s)" in res.stdout and "2 to evaluate only" in res.stdout
-    assert "office_shared_seed0 (fresh)" not in res.stdout and "office_local_seed0 (fresh)" not in res.stdout
+    rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds", "1",
+               "--steps", "3000", "--cpus", "2", "--reuse", str(source), "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert rc == 0, stdout[-3000:]
+    assert "took 2 trained trial(s)" in stdout and "2 to evaluate only" in stdout
+    assert "office_shared_seed0 (fresh)" not in stdout and "office_local_seed0 (fresh)" not in stdout
     shared = json.loads((out / "runs" / "office_shared_seed0" / "eval.json").read_text())
     local = json.loads((out / "runs" / "office_local_seed0" / "eval.json").read_text())
     # the network is ISM-Shared's: Local runs only the occlusion condition
@@ -137,11 +138,11 @@ def test_compare_refuses_what_is_not_two_sweeps(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_layout_grid_gives_the_transfer_table(tmp_path):
+def test_a_layout_grid_gives_the_transfer_table(tmp_path, quick_trial):
     source = tmp_path / "paper"
-    trained = load_sweep(quick=True, layouts=["open"], modes=["shared"], seeds=1)
-    make_trial(trained, source, "open", "shared", 0)
-    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer")
+    quick_trial(source, "open", "shared", 0)
+    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer",
+                   robots=[4])
     out = tmp_path / "transfer"
     assert main(["reproduce", "--config", str(f), "--layouts", "open", "--modes", "shared", "--seeds", "1",
                  "--cpus", "1", "--reuse", str(source), "--out", str(out)]) == 0

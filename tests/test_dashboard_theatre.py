@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ism_lab.dashboard.commands import Command
-from ism_lab.dashboard.ism_panel import compute_isms, in_panel_order
+from ism_lab.dashboard.ism_panel import compute_isms
 from ism_lab.dashboard.server import Dashboard
 from ism_lab.errors import UserError
 from ism_lab.theatre.recording import load_recording
@@ -111,6 +111,15 @@ def test_a_chosen_policy_plays_in_its_own_experiment_and_its_team_can_change(das
     dash.submit("watch_robots", value=5)
     settle(dash)
     assert dash.watched.n_robots == 5 and dash.describe()["watched_robots"] == 5
+    # the World tab's click tools edit the world on screen, not the training one
+    training_packages = dash.live.snapshot()["packages"].copy()
+    dash.submit("tool", value="package")
+    dash.submit("click", origin=(10.0, -20.0, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    assert np.min(np.linalg.norm(dash.watched.snapshot()["packages"] - [10.0, -20.0], axis=1)) < 1e-6
+    assert np.array_equal(dash.live.snapshot()["packages"], training_packages)
+    assert "the offline tool sets the training network" in refused(
+        dash, "click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0), tool="offline")
     # the scripted baselines are chosen the same way
     dash.submit("play", key="scripted:greedy")
     settle(dash)
@@ -132,6 +141,8 @@ def test_two_policies_compete_in_lockstep_and_the_results_table_fills(dash, tmp_
     assert s["view"] == "arena" and s["arena"]["labels"] == ["open_local_seed0", "open_shared_seed0"]
     assert dash.arena_view.name_texts == ["open_local_seed0", "open_shared_seed0"]  # each name over its floor
     assert not dash.scene.visible and all(f.visible for f in dash.arena_view.floors[:2])
+    assert "the arena's floors stay alike" in refused(dash, "click", origin=(60.0, 0.0, 80.0),
+                                                      direction=(0.0, 0.0, -1.0))
     # the floors are built alike: the same robots' starts and items on both
     snaps = [f.env.snapshot(0) for f in dash.arena.floors]
     assert dash.arena.floors[0].env.seed == dash.arena.floors[1].env.seed

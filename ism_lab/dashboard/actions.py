@@ -206,10 +206,10 @@ class Actions:
         xy = floor_point(origin, direction)
         self.last_click = (float(xy[0]), float(xy[1]))
         tool = tool or self.state.tool
+        world = self._editable_world()  # first: the arena's floors lie beyond the live floor's edges
         h = self.geom.floor / 2
         if abs(xy[0]) > h or abs(xy[1]) > h:
             raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
-        world = self._editable_world()
         training = world is self.live  # only the training world's edits are the runs' events
         if tool == "offline":
             if not training:

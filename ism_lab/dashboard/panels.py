@@ -218,14 +218,14 @@ class Panels:
         self.broadcast_drop.value = c["broadcast_drop"]
         # Text fields send every keystroke: leave a text that already means the state
         # ("1," while typing "1, 3"), rewrite one that does not (a refused value).
-        for handle, parse, fmt, value in ((self.max_age, network.max_age, network.format_max_age, c["max_age"]),
-                                          (self.offline, network.offline, network.format_offline, c["offline"])):
+        for handle, parse, fmt, wanted in ((self.max_age, network.max_age, network.format_max_age, c["max_age"]),
+                                           (self.offline, network.offline, network.format_offline, c["offline"])):
             try:
-                same = parse(handle.value) == value
+                same = parse(handle.value) == wanted
             except UserError:
                 same = False
             if not same:
-                handle.value = fmt(value)
+                handle.value = fmt(wanted)
         self.occlusion.value = state.occlusion
         note = "" if state.mode == "shared" else (
             f"\n\nThe mode on screen, {MODE_LABELS[state.mode]}, uses no radio: the network acts on "

@@ -216,6 +216,7 @@ class RecordActions:
             raise UserError(f"decision must be a whole number from 0 to {r.cursor.last}, got {value!r}")
         self.state.theatre.replay_decision = r.cursor.seek(int(i))
         self.state.theatre.replay_playing = False  # scrubbing holds the picture where it was put
+        self.panels.replay_bar.moved_by_user(r.cursor.position)
 
     def replay_back(self, client) -> None:
         r = self._replay()

@@ -60,6 +60,13 @@ class ReplayBar:
                                           hint="One decision on")
             self.speed = gui.add_dropdown("Replay speed", tuple(REPLAY_SPEEDS), initial_value="1x (real time)")
             self.close = gui.add_button("Close replay", icon=viser.Icon.X)
+        self._pushed: int | None = None  # the decision the loop last put into the slider
+
+    def moved_by_user(self, position: int) -> None:
+        """The slider was dragged there: nothing to write back. (Writing the cursor back
+        while later drags are still on their way would pull the slider back under the
+        user's hand.)"""
+        self._pushed = position
 
     def bindings(self) -> tuple[Binding, ...]:
         return (
@@ -76,12 +83,14 @@ class ReplayBar:
         if self.folder.visible != visible:
             self.folder.visible = visible
         if not visible:
+            self._pushed = None  # the next replay's first decision is written whatever it is
             return
         top = max(1, length - 1)
         if self.slider.max != top:
             self.slider.max = top
-        if self.slider.value != position:
+        if position != self._pushed:  # moved by playing or a step button, not by a drag
             self.slider.value = position
+            self._pushed = position
         label = "Pause replay" if playing else "Play replay"
         if self.play.label != label:
             self.play.label = label

@@ -113,12 +113,13 @@ class Views:
                 self._captured_decision()
             return
         world = self._shown_world()
-        hook = None
-        if self.recorder is not None or self.capture is not None:
-            def hook(actions, rewards, done, info, world=world):
-                self._record_decision(world, rewards)
-                self._captured_decision()
-        world.step(steps, after=hook)
+
+        def after(actions, rewards, done, info) -> None:
+            self._record_decision(world, rewards)
+            self._captured_decision()
+
+        watched = self.recorder is not None or self.capture is not None
+        world.step(steps, after=after if watched else None)
 
     def _draw(self, alpha: float = 1.0) -> None:
         """`alpha`: how far the live world is into its next decision (robots glide)."""

@@ -112,9 +112,13 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(page, dash):
     wait_for(lambda: not dash.state.theatre.replay_playing, what="the replay to pause")
     # scrub: the slider to its start, then ten decisions on with the keyboard, then one step
     slider = page.get_by_role("slider").first
+    # the last decisions played may still be on their way to the slider: let them land first
+    wait_for(lambda: slider.get_attribute("aria-valuenow") == str(dash.replay.cursor.position),
+             what="the slider to show the paused decision")
     slider.focus()
     slider.press("Home")
-    wait_for(lambda: dash.replay.cursor.position == 0, what="decision 0")
+    wait_for(lambda: dash.replay.cursor.position == 0 and slider.get_attribute("aria-valuenow") == "0",
+             what="decision 0")
     for _ in range(10):
         slider.press("ArrowRight")
     wait_for(lambda: dash.replay.cursor.position == 10, what="decision 10")

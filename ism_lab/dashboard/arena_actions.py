@@ -103,7 +103,7 @@ class ArenaActions:
         folder = cat.ensure_outside(self.runs_root / "arena" / stamp_name(" vs ".join(self.arena.labels)),
                                     self.watch_paths)
         folder.mkdir(parents=True, exist_ok=True)
-        json_path, md_path = self.arena.export(folder)
+        json_path, md_path = self.arena.export(folder, watched=self.watch_paths)
         self.last_arena_export = folder
         self.panels.arena.export_info.content = f"Last export: `{folder}`"
         buf = io.BytesIO()

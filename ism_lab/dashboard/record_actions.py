@@ -162,11 +162,11 @@ class RecordActions:
             path.parent.mkdir(parents=True, exist_ok=True)
             if self.recorder is not None:
                 recorder, self.recorder = self.recorder, None
-                save_recording(path, [recorder])
+                save_recording(path, [recorder], self.watch_paths)
                 decisions = len(recorder) - 1
             else:
                 arena = self.arena
-                arena.save_recording(path)
+                arena.save_recording(path, self.watch_paths)
                 decisions = len(arena.recorders[0]) - 1
                 arena.stop_recording()
         except UserError as exc:
@@ -292,8 +292,8 @@ class RecordActions:
         path = folder / (stamp_name(self._scene_label()) + VIDEO_FORMATS[t.video_format])
         folder.mkdir(parents=True, exist_ok=True)
         if self.state.view == "replay":
-            recording, ism = self._replay().recording, t.video_ism
-            self._film(client, path, lambda: film_recording(path, recording, ism=ism))
+            recording, ism, watched = self._replay().recording, t.video_ism, list(self.watch_paths)
+            self._film(client, path, lambda: film_recording(path, recording, ism=ism, watched=watched))
             self.notify(client, f"Filming {self.replay.name} ({len(recording) - 1:,} decisions)...")
             return
         self.capture = VideoCapture(self._scene_floors(), t.video_decisions, path, t.video_ism, client)
@@ -338,7 +338,8 @@ class RecordActions:
         if cap.left <= 0:
             self.capture = None
             self._film(cap.client, cap.path,
-                       lambda: film_states(cap.path, cap.scenes, cap.states, ism=cap.ism))
+                       lambda: film_states(cap.path, cap.scenes, cap.states, ism=cap.ism,
+                                          watched=self.watch_paths))
 
     def _abort_capture(self, reason: str) -> None:
         if self.capture is not None:

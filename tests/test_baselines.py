@@ -336,10 +336,11 @@ def test_bench_train_prints_the_modes_side_by_side(capsys):
 
 @pytest.mark.slow
 def test_a_sweep_reports_and_compares_the_new_methods(tmp_path):
-    """`reproduce` trains and evaluates MAPPO and CommNet beside Local and ISM-Shared, the
-    report gives them rows in the tables, the radio table and the drop-rate figure, and
-    `ism-lab compare` pairs CommNet trained over a lossy network with the perfect one's
-    (MAPPO and Local have no radio: their policies are copied, and left out)."""
+    """`reproduce` trains and evaluates MAPPO and CommNet beside Local, the report gives
+    them rows in the tables, the radio table and the drop-rate figure, and `ism-lab
+    compare` pairs CommNet trained over a lossy network with the perfect one's (MAPPO and
+    Local have no radio: their policies are copied, and left out). ISM-Shared's rows are
+    the paper sweep's, tested in test_reproduce*.py."""
     import csv
     from pathlib import Path
 
@@ -351,10 +352,10 @@ conditions:
   - grid:
       comm.drop: [0.0, 0.9]
       comm.delay: [0, 3]
-    modes: [shared, commnet]
+    modes: [commnet]
     robots: 3
 """)
-    common = ["--config", str(f), "--layouts", "office", "--modes", "local", "shared", "mappo", "commnet",
+    common = ["--config", str(f), "--layouts", "office", "--modes", "local", "mappo", "commnet",
               "--seeds", "1", "--steps", "2048", "--cpus", "2"]
     out = tmp_path / "base"
     assert main(["reproduce", *common, "--out", str(out)]) == 0
@@ -363,23 +364,23 @@ conditions:
         with open(folder / "tables" / f"{name}.csv", newline="") as fh:
             return list(csv.DictReader(fh))
 
-    assert [r["method_name"] for r in rows(out, "table1")] == ["Local-MARL", "ISM-Shared", "MAPPO", "CommNet"]
+    assert [r["method_name"] for r in rows(out, "table1")] == ["Local-MARL", "MAPPO", "CommNet"]
     t2 = rows(out, "table2")
     assert {(r["method"], r["n_robots"]) for r in t2 if r["method"] in NEW} == {(m, n) for m in NEW for n in "345"}
     assert {r["method"]: float(r["upload_bytes"]) for r in rows(out, "radio")}["commnet"] == 64
     cond = rows(out, "conditions")
-    assert {r["method"] for r in cond} == {"shared", "commnet"} and len(cond) == 8
+    assert {r["method"] for r in cond} == {"commnet"} and len(cond) == 4
     report = (out / "REPORT.md").read_text()
     assert "| office | CommNet | comm.drop=0.9, comm.delay=3 |" in report and "MAPPO" in report
     assert (out / "figures" / "network.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     lossy = tmp_path / "lossy"
     assert main(["reproduce", *common, "--set", "comm.drop=0.5", "--reuse", str(out), "--out", str(lossy)]) == 0
-    for mode, same in (("local", True), ("mappo", True), ("shared", False), ("commnet", False)):
+    for mode, same in (("local", True), ("mappo", True), ("commnet", False)):
         policy = f"runs/office_{mode}_seed0/policy.pt"
         assert ((lossy / policy).read_bytes() == (out / policy).read_bytes()) == same, mode
     assert main(["compare", str(out), str(lossy)]) == 0
     with open(lossy / "compare_base" / "compare.csv", newline="") as fh:
         paired = list(csv.DictReader(fh))
-    assert {r["method"] for r in paired} == {"shared", "commnet"} and len(paired) == 8
+    assert {r["method"] for r in paired} == {"commnet"} and len(paired) == 4
     assert "| office | CommNet | comm.drop=0.9, comm.delay=3 | 1 / 1 |" in (lossy / "compare_base" / "COMPARE.md").read_text()

@@ -17,11 +17,13 @@ pytestmark = pytest.mark.browser
 def test_short_soak_has_no_errors_and_training_never_stalls(tmp_path):
     exp = write_tiny_experiment(tmp_path)
     out = tmp_path / "soak.json"
-    # 24 s after the warm-up (at least 5 s, and until the trainer's first steps), clients
-    # held 3 s: the churn of a long soak (the third client opens once the first has gone,
-    # each opening takes seconds of software WebGL), its actions and its checks
-    r = subprocess.run([sys.executable, "-m", "ism_lab", "soak", "--minutes", "0.4", "--clients", "2",
-                        "--experiment", str(exp), "--hold", "3", "--warmup", "5", "--json", str(out)],
+    # 24 s after the warm-up (at least 5 s, and until the trainer's first steps): one
+    # client at a time, each held 1 s, so five or so come, act and go. A page opening
+    # beside another one that draws its scene in software WebGL takes 15-20 s on two
+    # cores, one opening alone about 3 s; two browsers at once are
+    # test_dashboard_browser.py's test_several_browsers_each_with_its_own_camera.
+    r = subprocess.run([sys.executable, "-m", "ism_lab", "soak", "--minutes", "0.4", "--clients", "1",
+                        "--experiment", str(exp), "--hold", "1", "--warmup", "5", "--json", str(out)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "result: OK" in r.stdout

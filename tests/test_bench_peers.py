@@ -34,9 +34,14 @@ def test_peer_vmas_is_measured_beside_ours_with_the_ratio():
     assert "agent decisions/s" in text and "VMAS" in text and "ours / vmas: local " in text
 
 
-def test_without_the_extra_the_flag_names_the_pip_command():
-    # vmas made unimportable in this process, as in an install without the extra
-    r = run(f"import sys; sys.modules['vmas'] = None; from ism_lab.cli import main; sys.exit(main({BENCH!r}))")
-    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    assert 'needs VMAS, an optional extra: pip install -e ".[peers]"' in r.stderr
-    assert r.stdout == ""  # refused before anything was measured
+def test_without_the_extra_the_flag_names_the_pip_command(monkeypatch, capsys):
+    # vmas made unimportable in this process, as in an install without the extra (the
+    # check is the command's own, before anything starts: no interpreter of its own needed)
+    from ism_lab.cli import main
+
+    monkeypatch.setitem(sys.modules, "vmas", None)
+    rc = main(BENCH)
+    out, err = capsys.readouterr()
+    assert rc == 2 and "Traceback" not in err, err
+    assert 'needs VMAS, an optional extra: pip install -e ".[peers]"' in err
+    assert out == ""  # refused before anything was measured

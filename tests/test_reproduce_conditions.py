@@ -3,9 +3,12 @@
 and on other layouts, with tables and a figure in REPORT.md, nothing trained twice; and
 `ism-lab compare`: two sweeps' policies under the same conditions, side by side."""
 
+import contextlib
 import csv
+import io
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -32,7 +35,7 @@ def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path
     return f
 
 
-GRID_AND_OCCLUSION = """
+GRID_OCCLUSION_AND_LAYOUTS = """
 conditions:
   - grid:
       comm.drop: [0.0, 0.9]
@@ -41,6 +44,9 @@ conditions:
     robots: 3
   - grid:
       world.sensing.occlusion: [true]
+    robots: 3
+  - grid: {layout: [open, office]}
+    modes: [shared]
     robots: 3
 """
 
@@ -59,23 +65,35 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
-@pytest.mark.slow
-def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, capsys):
-    # another sweep's trained trials (the quick budget), never trained again here
-    # (3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
-    # paper's 2.5 M end at 2,508,800)
-    source = tmp_path / "paper"
+@pytest.fixture(scope="module")
+def reused(tmp_path_factory):
+    """Another sweep's trained trials (office, Local and ISM-Shared, the quick budget) and
+    one sweep that evaluates them under GRID_OCCLUSION_AND_LAYOUTS, run once for the
+    tests below, which read it (and write only into folders of their own)."""
+    tmp = tmp_path_factory.mktemp("conditions")
+    # 3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
+    # paper's 2.5 M end at 2,508,800
+    source = tmp / "paper"
     trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
-    f = sweep_file(tmp_path, GRID_AND_OCCLUSION, robots=[3])
-    out = tmp_path / "cond"
+    f = sweep_file(tmp, GRID_OCCLUSION_AND_LAYOUTS, robots=[3])
+    out = tmp / "cond"
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
-    assert {t.action for t in plan(sweep, out) if t.kind == "trial"} == {"fresh"}
-    rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds", "1",
-               "--steps", "3000", "--cpus", "2", "--reuse", str(source), "--out", str(out)])
-    stdout = capsys.readouterr().out
-    assert rc == 0, stdout[-3000:]
+    planned = {t.action for t in plan(sweep, out) if t.kind == "trial"}
+    with contextlib.redirect_stdout(io.StringIO()) as stdout:
+        rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds",
+                   "1", "--steps", "3000", "--cpus", "2", "--reuse", str(source), "--out", str(out)])
+    return SimpleNamespace(source=source, config=f, sweep=sweep, out=out, planned=planned, rc=rc,
+                           stdout=stdout.getvalue())
+
+
+@pytest.mark.slow
+def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
+    # another sweep's trained trials, never trained again here
+    source, f, sweep, out, stdout = reused.source, reused.config, reused.sweep, reused.out, reused.stdout
+    assert reused.planned == {"fresh"}
+    assert reused.rc == 0, stdout[-3000:]
     assert "took 2 trained trial(s)" in stdout and "2 to evaluate only" in stdout
     assert "office_shared_seed0 (fresh)" not in stdout and "office_local_seed0 (fresh)" not in stdout
     shared = json.loads((out / "runs" / "office_shared_seed0" / "eval.json").read_text())
@@ -88,8 +106,8 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, capsys):
     assert (out / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() == \
         (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
 
-    rows = read_csv(out / "tables" / "conditions.csv")
-    assert len(rows) == 6 and {r["method"] for r in rows if "comm.drop" in r["condition"]} == {"shared"}
+    rows = read_csv(out / "tables" / "conditions.csv")   # ISM-Shared's 7, Local's occlusion
+    assert len(rows) == 8 and {r["method"] for r in rows if "comm.drop" in r["condition"]} == {"shared"}
     report = (out / "REPORT.md").read_text()
     assert "## Evaluation conditions" in report and "comm.drop=0.9, comm.delay=3" in report
     # what the team observes: the share of the items at least one robot sees, per method
@@ -116,8 +134,8 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, capsys):
     assert main(["compare", str(out), str(lossy)]) == 0
     cmp_dir = lossy / "compare_cond"
     rows = read_csv(cmp_dir / "compare.csv")
-    # Local's policies are the same in both sweeps: no row for them; ISM-Shared's 5 conditions
-    assert {r["method"] for r in rows} == {"shared"} and len(rows) == 5
+    # Local's policies are the same in both sweeps: no row for them; ISM-Shared's 7 conditions
+    assert {r["method"] for r in rows} == {"shared"} and len(rows) == 7
     other = json.loads((lossy / "runs" / "office_shared_seed0" / "eval.json").read_text())
     for r in rows:
         base_score = next(c["episode_reward"] for c in shared["conditions"] if c["condition"] == r["condition"])
@@ -138,13 +156,14 @@ def test_compare_refuses_what_is_not_two_sweeps(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_a_layout_grid_gives_the_transfer_table(tmp_path, quick_trial):
-    source = tmp_path / "paper"
-    quick_trial(source, "open", "shared", 0)
-    f = sweep_file(tmp_path, "\nconditions:\n  grid: {layout: [open, office]}\n  robots: 4\n", name="transfer",
-                   robots=[4])
-    out = tmp_path / "transfer"
-    assert main(["reproduce", "--config", str(f), "--layouts", "open", "--modes", "shared", "--seeds", "1",
-                 "--cpus", "1", "--reuse", str(source), "--out", str(out)]) == 0
-    report = (out / "REPORT.md").read_text()
-    assert "**Layout transfer, ISM-Shared**" in report and "| trained on | open | office |" in report
+def test_a_layout_grid_gives_the_transfer_table(reused):
+    # the sweep above: ISM-Shared trained on the office, evaluated on the open floor and
+    # the office (its own layout, the other conditions' base)
+    assert reused.rc == 0, reused.stdout[-3000:]
+    report = (reused.out / "REPORT.md").read_text()
+    assert "**Layout transfer, ISM-Shared**" in report
+    table = report.split("**Layout transfer, ISM-Shared**")[1].split("\n\n")[1].splitlines()
+    assert table[0] == "| trained on | open | office |" and table[2].startswith("| office | ")  # one row
+    assert len(table) == 3
+    shared = json.loads((reused.out / "runs" / "office_shared_seed0" / "eval.json").read_text())
+    assert [c["set"] for c in shared["conditions"] if "layout" in c["set"]] == [{"layout": "open"}, {"layout": "office"}]

@@ -118,18 +118,13 @@ def coverage_table(data: SweepData) -> list[dict]:
     from the trained policies' evaluations, mean over seeds. Empty for sweeps evaluated
     before the evaluation measured it."""
     rcfg = data.config["report"]
-    robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
     rows = []
-    for layout in data.layouts:
-        for mode in data.modes:
-            sel = [e for e in data.evals if e["layout"] == layout and e["method"] == mode and e["n_robots"] == robots
-                   and e["actions"] == rcfg["actions"] and e.get("coverage_packages") is not None]
-            if sel:
-                rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
-                             **bootstrap_ci([e["coverage_packages"] * 100 for e in sel], **_boot(rcfg)).as_dict(
-                                 "coverage_packages_pct"),
-                             **bootstrap_ci([e["coverage_trash"] * 100 for e in sel], **_boot(rcfg)).as_dict(
-                                 "coverage_trash_pct")})
+    for layout, mode, robots, sel in _training_team_evals(data, "coverage_packages"):
+        rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
+                     **bootstrap_ci([e["coverage_packages"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                         "coverage_packages_pct"),
+                     **bootstrap_ci([e["coverage_trash"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                         "coverage_trash_pct")})
     return rows
 
 
@@ -138,19 +133,27 @@ def radio_table(data: SweepData) -> list[dict]:
     decision (`ism_lab/ism/bandwidth.py`), measured in the trained policies' evaluation
     with the training team size, mean over seeds. Empty for sweeps evaluated before the
     evaluation measured it."""
-    rcfg = data.config["report"]
-    robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
     rows = []
+    for layout, mode, robots, sel in _training_team_evals(data, "upload_bytes"):
+        rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
+                     "upload_bytes": float(np.mean([e["upload_bytes"] for e in sel])),
+                     "broadcast_bytes": float(np.mean([e["broadcast_bytes"] for e in sel])),
+                     "n_seeds": len(sel)})
+    return rows
+
+
+def _training_team_evals(data: SweepData, measured: str):
+    """(layout, method, team size, evaluations) for each layout and method whose trained
+    policies' evaluations with the training team size (4, or the first evaluated) have
+    the key `measured` (sweeps evaluated before it was measured have none)."""
+    actions = data.config["report"]["actions"]
+    robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
     for layout in data.layouts:
         for mode in data.modes:
             sel = [e for e in data.evals if e["layout"] == layout and e["method"] == mode and e["n_robots"] == robots
-                   and e["actions"] == rcfg["actions"] and e.get("upload_bytes") is not None]
+                   and e["actions"] == actions and e.get(measured) is not None]
             if sel:
-                rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
-                             "upload_bytes": float(np.mean([e["upload_bytes"] for e in sel])),
-                             "broadcast_bytes": float(np.mean([e["broadcast_bytes"] for e in sel])),
-                             "n_seeds": len(sel)})
-    return rows
+                yield layout, mode, robots, sel
 
 
 def _verdict(est: Estimate, what: str) -> str:

@@ -1,7 +1,7 @@
 """`ism-lab reproduce`: the sweep plans from its output folder (skip, resume, evaluate
-only), refuses bad input with one message, and --quick runs the whole pipeline on a local
-Ray: every number of the report traceable to the run folder it came from, and a rerun
-retrains nothing."""
+only), refuses bad input with one message, and --quick runs the whole pipeline (in this
+process with one CPU, on a local Ray with more, the same numbers): every number of the
+report traceable to the run folder it came from, and a rerun retrains nothing."""
 
 import csv
 import hashlib
@@ -119,7 +119,11 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     before_stop = read_csv(stopped.metrics_csv)
     quick_trial(out, "office", "shared", 0)
 
-    log = reproduce("--out", str(out), *EVAL_STEPS)
+    # one CPU: the tasks one after another in this process (on Ray:
+    # test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder)
+    capsys.readouterr()
+    assert main(["reproduce", "--quick", "--cpus", "1", "--out", str(out), *EVAL_STEPS]) == 0
+    log = capsys.readouterr().out
     assert "16 tasks" in log and "1 to resume from a checkpoint, 1 to evaluate only" in log
     assert "ETA" in log and "done 16/16" in log
 
@@ -176,8 +180,7 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     assert "4,096 agent steps" in report and "seeds 0, 1: 12 trials, 12 trained to the end" in report
     assert "paper_quick.yaml" in report and "## The claim, checked" in report
 
-    # ----- a rerun retrains nothing, starts no Ray, and changes no run folder (run in
-    # this process: the command as above, without a second interpreter's start)
+    # ----- a rerun retrains nothing, starts no Ray, and changes no run folder
     runs_before = {d: digest(out / d) for d in ("runs", "baselines")}
     capsys.readouterr()
     assert main(["reproduce", "--quick", "--cpus", "2", "--out", str(out), *EVAL_STEPS]) == 0
@@ -185,6 +188,39 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     assert "16 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
     assert {d: digest(out / d) for d in ("runs", "baselines")} == runs_before
     assert len(json.loads((out / "sweep.json").read_text())["invocations"]) == 2
+
+
+@pytest.mark.slow
+def test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder(tmp_path, theatre_sweep):
+    """`--cpus 1` runs the tasks in this process, without Ray (theatre_sweep is made so);
+    on a local Ray the same sweep trains and evaluates the same numbers: metrics, policy
+    tensors and evaluation rows, and the theatre's catalog describes both alike."""
+    import torch
+
+    from ism_lab.theatre.catalog import scan
+    from theatre_fixtures import SWEEP_ARGV
+
+    out = tmp_path / "ray"
+    log = reproduce(*SWEEP_ARGV[1:], "--out", str(out))   # --quick and --cpus 2 come with reproduce()
+    assert "local Ray on this machine: 2 CPUs" in log
+    here = json.loads((theatre_sweep / "sweep.json").read_text())["invocations"][0]
+    assert here["cluster"]["where"] == "this process (one CPU, so no Ray)"
+    timing = {"wall_time", "steps_per_s"}
+    for trial in ("open_local_seed0", "open_shared_seed0"):
+        a, b = out / "runs" / trial, theatre_sweep / "runs" / trial
+        strip = lambda rows: [{k: v for k, v in r.items() if k not in timing} for r in rows]  # noqa: E731
+        assert strip(read_csv(a / "metrics.csv")) == strip(read_csv(b / "metrics.csv")), trial
+        pa, pb = (torch.load(f / "policy.pt", map_location="cpu", weights_only=False) for f in (a, b))
+        tensors = lambda p: p["model"]  # noqa: E731
+        assert tensors(pa).keys() == tensors(pb).keys()
+        assert all(torch.equal(tensors(pa)[k], tensors(pb)[k]) for k in tensors(pa)), trial
+    for folder in ("runs/open_local_seed0", "runs/open_shared_seed0", "baselines/open_seed0"):
+        rows = [json.loads((root / folder / "eval.json").read_text())["rows"] for root in (out, theatre_sweep)]
+        assert rows[0] == rows[1] and rows[0], folder
+    keep = ("name", "kind", "layout", "mode", "encoder", "network", "comm", "occlusion", "seed", "n_robots", "steps",
+            "status")
+    describe = lambda entries: [{k: e.row()[k] for k in keep} for e in entries]  # noqa: E731
+    assert describe(scan([out])) == describe(scan([theatre_sweep]))
 
 
 @pytest.mark.slow

@@ -83,7 +83,7 @@ def reused(tmp_path_factory):
     planned = {t.action for t in plan(sweep, out) if t.kind == "trial"}
     with contextlib.redirect_stdout(io.StringIO()) as stdout:
         rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds",
-                   "1", "--steps", "3000", "--cpus", "2", "--reuse", str(source), "--out", str(out)])
+                   "1", "--steps", "3000", "--cpus", "1", "--reuse", str(source), "--out", str(out)])
     return SimpleNamespace(source=source, config=f, sweep=sweep, out=out, planned=planned, rc=rc,
                            stdout=stdout.getvalue())
 
@@ -125,7 +125,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
     # its policy is the source's again), then `ism-lab compare` the two sweeps
     lossy = tmp_path / "cond_drop"
     assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
-                 "--seeds", "1", "--steps", "3000", "--cpus", "2", "--set", "comm.drop=0.5",
+                 "--seeds", "1", "--steps", "3000", "--cpus", "1", "--set", "comm.drop=0.5",
                  "--reuse", str(source), "--out", str(lossy)]) == 0
     assert (lossy / "runs" / "office_local_seed0" / "policy.pt").read_bytes() == \
         (source / "runs" / "office_local_seed0" / "policy.pt").read_bytes()

@@ -6,8 +6,6 @@ copy. Nothing is ever written into a watched folder."""
 import json
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -22,7 +20,6 @@ from ism_lab.theatre.catalog import (copy_run_for_training, ensure_outside, filt
 from ism_lab.theatre.players import load_player
 from theatre_fixtures import copy_tree, fingerprint
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def by_name(entries):
@@ -179,19 +176,3 @@ def test_ensure_outside(tmp_path):
     for inside in (watched, watched / "a" / "b.mp4", watched / ".." / "watched" / "c"):
         with pytest.raises(UserError, match="nothing is written into a watched folder"):
             ensure_outside(inside, [None, watched])
-
-
-@pytest.mark.slow
-def test_the_folder_reproduce_writes_is_catalogued_the_same(tmp_path, theatre_sweep):
-    """The real `ism-lab reproduce --quick` (on Ray) makes the folder the fixture makes
-    in-process: the catalog lists the same policies with the same descriptions."""
-    out = tmp_path / "out"
-    args = [sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", "--layouts", "open", "--modes",
-            "local", "shared", "--seeds", "1", "--steps", "1024", "--eval-steps", "100",
-            "--set", "world.episode_length=50", "--out", str(out)]
-    res = subprocess.run(args, capture_output=True, text=True, timeout=600, cwd=REPO)
-    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-    keep = ("name", "kind", "layout", "mode", "encoder", "network", "comm", "occlusion", "seed", "n_robots", "steps",
-            "status")
-    describe = lambda entries: [{k: e.row()[k] for k in keep} for e in entries]  # noqa: E731
-    assert describe(scan([out])) == describe(scan([theatre_sweep]))

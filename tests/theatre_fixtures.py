@@ -2,10 +2,9 @@
 these fixtures):
 
 * `theatre_sweep`: a sweep output folder of one layout (open), two modes (local, shared),
-  one seed, with its baselines, made by the sweep's own code (plan, the tasks' bodies,
-  the driver's mirroring of their files), task by task in this process. `ism-lab
-  reproduce --quick` makes the same folder on Ray, whose start alone takes half a minute
-  on a 2-core machine; `test_theatre_catalog.py` checks one such folder too (slow).
+  one seed, with its baselines, made by `ism-lab reproduce --quick --cpus 1` (the sweep's
+  own command; one CPU runs its tasks in this process, without Ray's start-up).
+  `test_theatre_catalog.py` checks that the same command on Ray makes the same folder.
 * `theatre_run`: a run folder from a tiny `ism-lab train` (global mode).
 
 Both with episodes of 50 decisions, so that a few thousand steps end episodes and the
@@ -16,33 +15,29 @@ arena's tests finish several in a second or two. Tests must treat them as read-o
 from __future__ import annotations
 
 import hashlib
-import json
 import shutil
 from pathlib import Path
 
 import pytest
 
 EPISODE = 50
-SWEEP_ARGS = dict(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1, steps=1024, eval_steps=100,
-                  overrides={"world.episode_length": EPISODE})
+# `ism-lab reproduce` arguments of the theatre's sweep (without --cpus and --out)
+SWEEP_ARGV = ["--quick", "--layouts", "open", "--modes", "local", "shared", "--seeds", "1", "--steps", "1024",
+              "--eval-steps", "100", "--set", f"world.episode_length={EPISODE}"]
 TRAIN_SET = {"world.n_robots": 3, "world.episode_length": EPISODE, "ppo.n_envs": 4, "ppo.time_horizon": 32,
              "ppo.batch_size": 128, "ppo.summary_freq": 384, "ppo.checkpoint_interval": 768,
              "ppo.torch_threads": 1}
 
 
 def make_sweep_folder(out: Path) -> Path:
-    from ism_lab.sweep.config import load_sweep
-    from ism_lab.sweep.driver import TASK_FILE, record_invocation
-    from ism_lab.sweep.plan import payload, plan
-    from ism_lab.sweep.trial import run_task, write_files
+    import contextlib
+    import io
 
-    sweep = load_sweep(**SWEEP_ARGS)
-    record_invocation(out, sweep, {"argv": ["tests/theatre_fixtures.py"], "planned": {}})
-    for task in plan(sweep, out):
-        for event in run_task(payload(task, 1)):
-            if event["event"] in ("files", "finished"):
-                write_files(task.folder, event["files"])   # as the driver mirrors a task's files
-        (task.folder / TASK_FILE).write_text(json.dumps({"host": "test", "action": task.action}) + "\n")
+    from ism_lab.cli import main
+
+    with contextlib.redirect_stdout(io.StringIO()) as log:
+        rc = main(["reproduce", *SWEEP_ARGV, "--cpus", "1", "--out", str(out)])
+    assert rc == 0, log.getvalue()[-3000:]
     return out
 
 

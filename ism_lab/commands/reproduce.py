@@ -41,7 +41,9 @@ def register(sub) -> None:
                    help="an existing Ray cluster (HOST:PORT as `ray start --head` prints it, ray://HOST:PORT or "
                         "auto); its token is read as Ray reads it (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or "
                         "~/.ray/auth_token); default: a local Ray")
-    p.add_argument("--cpus", type=int, metavar="N", help="CPUs of the local Ray (default: all cores)")
+    p.add_argument("--cpus", type=int, metavar="N",
+                   help="CPUs of the local Ray (default: all cores); 1 runs the tasks one after another "
+                        "in this process, without Ray")
     p.add_argument("--out", metavar="DIR", help="output folder, any path (default: runs/reproduce/<config name>)")
     p.add_argument("--reuse", metavar="DIR",
                    help="another sweep's output folder: trials it trained with the same config are copied, "

@@ -1,5 +1,5 @@
-"""Running a planned sweep on Ray (a local one, or a cluster) and mirroring what its
-tasks send back into the output folder on this machine:
+"""Running a planned sweep on Ray (a local one, or a cluster; with one CPU, in this
+process) and mirroring what its tasks send back into the output folder on this machine:
 
     OUT/sweep.json                     what was asked for, and every invocation (when, where)
     OUT/runs/<layout>_<mode>_seed<s>/  a run folder (ism_lab.rl.runs) + eval.json + task.json
@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import fcntl
 import json
+import os
 import re
 import signal
+import socket
 import sys
 import time
 import traceback
@@ -103,7 +105,8 @@ def _finished_line(task: Task) -> str:
 
 def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int | None = None,
               echo=_echo, heartbeat_s: float = HEARTBEAT_S, reuse: Path | None = None) -> SweepResult:
-    """Plan from the output folder, run what is left on Ray, mirror results into it.
+    """Plan from the output folder, run what is left on Ray (in this process when only one
+    CPU is asked for: `cpus=1`, or a machine of one core), mirror results into it.
     `reuse`: another sweep's output folder to take finished trials from (`reuse_trials`)."""
     from ism_lab.sweep.cluster import connect, describe_machine, shutdown
 
@@ -127,23 +130,28 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
             finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
             return result
 
-        import ray
-
         threads = threads_per_task(sweep)
         previous_term = _term_as_interrupt()
         try:
-            result.cluster = connect(address, cpus, out)
-            slots = max(1, result.cluster["cpus"] // threads)
-            echo(f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} node(s), "
-                 f"{threads} CPU(s) per task: {slots} at a time")
-            progress = Progress(slots=slots)
-            for t in tasks:
-                progress.add(t.name, t.kind, t.steps_total, t.steps_done, skipped=t.action == "skip")
-            # max_retries=0: a retry would restart from the files the task was first given,
-            # not from its newest checkpoint; a rerun of the sweep does that instead
-            remote = ray.remote(num_cpus=threads, max_retries=0)(run_task)
-            streams = {remote.options(name=f"ism-lab {t.name}").remote(payload(t, threads)): t for t in todo}
-            _drive(streams, progress, result, echo, heartbeat_s)
+            if address is None and (cpus or os.cpu_count() or 1) == 1:
+                # one task at a time: Ray would only add its start-up (10-30 s) and a
+                # worker process per task; the tasks and the files they send are the same
+                result.cluster = {"where": "this process (one CPU, so no Ray)", "address": None, "cpus": 1,
+                                  "nodes": 1, "hosts": [socket.gethostname()], "node_ids": []}
+                echo(f"{result.cluster['where']}: one task at a time")
+                _run_here(todo, _progress(tasks, slots=1), result, echo, heartbeat_s, threads)
+            else:
+                import ray
+
+                result.cluster = connect(address, cpus, out)
+                slots = max(1, result.cluster["cpus"] // threads)
+                echo(f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} "
+                     f"node(s), {threads} CPU(s) per task: {slots} at a time")
+                # max_retries=0: a retry would restart from the files the task was first given,
+                # not from its newest checkpoint; a rerun of the sweep does that instead
+                remote = ray.remote(num_cpus=threads, max_retries=0)(run_task)
+                streams = {remote.options(name=f"ism-lab {t.name}").remote(payload(t, threads)): t for t in todo}
+                _drive(streams, _progress(tasks, slots), result, echo, heartbeat_s)
         except KeyboardInterrupt:
             echo("interrupted: finished tasks and the last checkpoint of each running one are kept in "
                  f"{out}; run the same command again to resume")
@@ -157,6 +165,36 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         finish_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed,
                           cluster=result.cluster)
     return result
+
+
+def _progress(tasks: list[Task], slots: int) -> Progress:
+    progress = Progress(slots=slots)
+    for t in tasks:
+        progress.add(t.name, t.kind, t.steps_total, t.steps_done, skipped=t.action == "skip")
+    return progress
+
+
+def _failed(task: Task, exc: Exception, progress: Progress, result: SweepResult, echo) -> None:
+    _record_failure(task, exc)
+    result.failed.append(task.name)
+    progress.update(task.name, {"event": "failed"})
+    echo(f"failed {task.name}: {_short(task, exc)} (details in {task.folder / 'error.txt'})")
+
+
+def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, heartbeat_s: float,
+              threads: int) -> None:
+    """The tasks one after another in this process, each event mirrored as `_drive`
+    mirrors a Ray task's (a task that raises is recorded and the next one starts)."""
+    last_line = 0.0
+    for task in todo:
+        try:
+            for event in run_task(payload(task, threads)):
+                if _apply(task, event, progress, echo) or time.monotonic() - last_line >= heartbeat_s:
+                    echo(progress.line())
+                    last_line = time.monotonic()
+        except Exception as exc:  # noqa: BLE001 - the task failed; the sweep goes on, as on Ray
+            _failed(task, exc, progress, result, echo)
+            echo(progress.line())
 
 
 def _drive(streams: dict, progress: Progress, result: SweepResult, echo, heartbeat_s: float) -> None:
@@ -177,10 +215,7 @@ def _drive(streams: dict, progress: Progress, result: SweepResult, echo, heartbe
                 continue
             except Exception as exc:  # the task raised, or its worker died
                 del streams[stream]
-                _record_failure(task, exc)
-                result.failed.append(task.name)
-                progress.update(task.name, {"event": "failed"})
-                echo(f"failed {task.name}: {_short(task, exc)} (details in {task.folder / 'error.txt'})")
+                _failed(task, exc, progress, result, echo)
                 changed = True
                 continue
             changed |= _apply(task, event, progress, echo)

@@ -100,16 +100,22 @@ def test_plots_draw_the_reward_curve(page, dash):
     page.wait_for_timeout(1500)  # a plot refresh (2 Hz) after the tab is shown
 
     def shared_line_pixels():
+        # the page's pixels where the chart is: an element screenshot waits for the chart
+        # to hold still, and the browser rebuilds it whenever its axes change (on a loaded
+        # machine, more often than such a screenshot completes)
         try:
-            shot = chart.screenshot()
-        except PlaywrightError:  # the browser rebuilds a chart when its axes change
+            box = chart.bounding_box(timeout=5_000)
+            shot = page.screenshot(clip=box) if box else None
+        except PlaywrightError:
+            return 0
+        if shot is None:
             return 0
         img = np.asarray(Image.open(io.BytesIO(shot)).convert("RGB")).astype(int)
         # ISM-Shared's colour, #d62728 (the legend's marker is a few pixels of it too)
         return int((np.abs(img - [214, 39, 40]).sum(-1) < 60).sum())
 
     # the legend marker alone is about 50 such pixels; a drawn curve adds well over 100
-    wait_for(lambda: shared_line_pixels() > 120, timeout=30, what="the ISM-Shared curve on the chart")
+    wait_for(lambda: shared_line_pixels() > 120, timeout=60, what="the ISM-Shared curve on the chart")
 
 
 def test_export_writes_the_files_and_downloads_them(page, dash):

@@ -51,22 +51,21 @@ def python_default_ctrl_c():
 @pytest.fixture(scope="session")
 def quick_trial(tmp_path_factory):
     """A trial of the --quick sweep (static_configs/experiments/paper_quick.yaml) as a
-    sweep leaves it, trained once per session and copied into OUT/runs/ for each test
-    that asks (tests change their copies): quick_trial(out, "open", "local", 0,
+    sweep leaves it, trained once per session (`made_once`) and copied into OUT/runs/ for
+    each test that asks (tests change their copies): quick_trial(out, "open", "local", 0,
     stop_at=2048) -> its RunDir there. Several sweep tests start from the same trials."""
     from ism_lab.rl.runs import RunDir
     from ism_lab.sweep.config import load_sweep
+    from ism_lab.sweep.plan import trial_name
     from tests.sweep_helpers import make_trial
-
-    store, trained = tmp_path_factory.mktemp("quick_trials"), {}
+    from tests.made_once import made_once
 
     def copy(out, layout, mode, seed, stop_at=None):
-        key = (layout, mode, seed, stop_at)
-        if key not in trained:
-            sweep = load_sweep(quick=True)
-            trained[key] = make_trial(sweep, store / str(len(trained)), layout, mode, seed, stop_at=stop_at).path
-        folder = Path(out) / "runs" / trained[key].name
-        shutil.copytree(trained[key], folder)
+        store = made_once(tmp_path_factory, f"quick_trial_{layout}_{mode}_{seed}_{stop_at}",
+                          lambda f: make_trial(load_sweep(quick=True), f, layout, mode, seed, stop_at=stop_at))
+        name = trial_name(layout, mode, seed)
+        folder = Path(out) / "runs" / name
+        shutil.copytree(store / "runs" / name, folder)
         return RunDir(folder.name, folder.parent)
 
     return copy

@@ -1,5 +1,5 @@
-"""Real folders for the theatre's tests, made once per test session (conftest.py imports
-these fixtures):
+"""Real folders for the theatre's tests, made once per test session, for every xdist worker
+(conftest.py imports these fixtures; `made_once`):
 
 * `theatre_sweep`: a sweep output folder of one layout (open), two modes (local, shared),
   one seed, with its baselines, made by `ism-lab reproduce --quick --cpus 1` (the sweep's
@@ -19,6 +19,8 @@ import shutil
 from pathlib import Path
 
 import pytest
+
+from tests.made_once import made_once
 
 EPISODE = 50
 # `ism-lab reproduce` arguments of the theatre's sweep (without --cpus and --out)
@@ -68,9 +70,9 @@ def copy_tree(src: Path, dst: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def theatre_sweep(tmp_path_factory) -> Path:
-    return make_sweep_folder(tmp_path_factory.mktemp("theatre") / "sweep")
+    return made_once(tmp_path_factory, "theatre/sweep", make_sweep_folder)
 
 
 @pytest.fixture(scope="session")
 def theatre_run(tmp_path_factory) -> Path:
-    return make_run_folder(tmp_path_factory.mktemp("theatre") / "global_run")
+    return made_once(tmp_path_factory, "theatre/global_run", make_run_folder)

@@ -1,0 +1,77 @@
+"""`ism-lab reproduce` on a local Ray (more than one CPU): the sweep trains and
+evaluates the same numbers as in its own process (one CPU, test_reproduce.py), and a
+trial that fails there is reported while the rest finish."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ism_lab.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+EVAL_STEPS = ["--eval-steps", "100"]   # as test_reproduce.py
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def reproduce(*args):
+    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", *args],
+                         capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return res.stdout
+
+
+@pytest.mark.slow
+def test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder(tmp_path, theatre_sweep):
+    """`--cpus 1` runs the tasks in this process, without Ray (theatre_sweep is made so);
+    on a local Ray the same sweep trains and evaluates the same numbers: metrics, policy
+    tensors and evaluation rows, and the theatre's catalog describes both alike."""
+    import torch
+
+    from ism_lab.theatre.catalog import scan
+    from theatre_fixtures import SWEEP_ARGV
+
+    out = tmp_path / "ray"
+    log = reproduce(*SWEEP_ARGV[1:], "--out", str(out))   # --quick and --cpus 2 come with reproduce()
+    assert "local Ray on this machine: 2 CPUs" in log
+    here = json.loads((theatre_sweep / "sweep.json").read_text())["invocations"][0]
+    assert here["cluster"]["where"] == "this process (one CPU, so no Ray)"
+    timing = {"wall_time", "steps_per_s"}
+    for trial in ("open_local_seed0", "open_shared_seed0"):
+        a, b = out / "runs" / trial, theatre_sweep / "runs" / trial
+        strip = lambda rows: [{k: v for k, v in r.items() if k not in timing} for r in rows]  # noqa: E731
+        assert strip(read_csv(a / "metrics.csv")) == strip(read_csv(b / "metrics.csv")), trial
+        pa, pb = (torch.load(f / "policy.pt", map_location="cpu", weights_only=False) for f in (a, b))
+        tensors = lambda p: p["model"]  # noqa: E731
+        assert tensors(pa).keys() == tensors(pb).keys()
+        assert all(torch.equal(tensors(pa)[k], tensors(pb)[k]) for k in tensors(pa)), trial
+    for folder in ("runs/open_local_seed0", "runs/open_shared_seed0", "baselines/open_seed0"):
+        rows = [json.loads((root / folder / "eval.json").read_text())["rows"] for root in (out, theatre_sweep)]
+        assert rows[0] == rows[1] and rows[0], folder
+    keep = ("name", "kind", "layout", "mode", "encoder", "network", "comm", "occlusion", "seed", "n_robots", "steps",
+            "status")
+    describe = lambda entries: [{k: e.row()[k] for k in keep} for e in entries]  # noqa: E731
+    assert describe(scan([out])) == describe(scan([theatre_sweep]))
+
+
+@pytest.mark.slow
+def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path, quick_trial, capsys):
+    out = tmp_path / "out"
+    run = quick_trial(out, "open", "local", 0, stop_at=2048)
+    run.checkpoints()[-1].write_bytes(b"not a checkpoint")
+    rc = main(["reproduce", "--quick", "--cpus", "2", "--layouts", "open", "--modes", "local", "--seeds", "1",
+               "--out", str(out), *EVAL_STEPS])
+    stdout = capsys.readouterr().out
+    assert rc == 1, stdout
+    assert "failed open_local_seed0" in stdout and "1 task(s) failed: open_local_seed0" in stdout
+    assert f"checkpoint {run.path}/checkpoints/" in stdout   # our copy named, not the task's
+    assert "is corrupt" in (run.path / "error.txt").read_text()
+    assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]   # the rest ran
+    assert "not finished: open_local_seed0" in (out / "REPORT.md").read_text()

@@ -179,3 +179,34 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     assert "16 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
     assert {d: digest(out / d) for d in ("runs", "baselines")} == runs_before
     assert len(json.loads((out / "sweep.json").read_text())["invocations"]) == 2
+
+
+def test_an_interrupted_sweep_in_this_process_keeps_its_checkpoint_and_resumes(tmp_path):
+    """SIGTERM (as Ctrl+C) while a trial trains in the sweep's own process (`--cpus 1`):
+    the trainer stops before its temporary folder goes, the interruption is recorded, no
+    task is marked failed, and a rerun resumes the trial from its last mirrored checkpoint."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from ism_lab.sweep.driver import run_sweep
+
+    out = tmp_path / "out"
+    sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
+
+    def terminate_after_the_first_checkpoint():
+        while not list(out.glob("runs/*/checkpoints/*.pt")):
+            time.sleep(0.01)
+        # a moment for the mirror to finish: the signal then finds the driver waiting
+        # for the trainer's next event, inside the task (the trial needs ~1.5 s more)
+        time.sleep(0.3)
+        os.kill(os.getpid(), signal.SIGTERM)   # the driver's handler: KeyboardInterrupt in this thread
+
+    threading.Thread(target=terminate_after_the_first_checkpoint, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, cpus=1, echo=lambda line: None)
+    trial = out / "runs" / "open_local_seed0"
+    assert not (trial / "error.txt").exists()
+    assert json.loads((out / "sweep.json").read_text())["invocations"][-1]["interrupted"] is True
+    assert {t.name: (t.action, t.steps_done) for t in plan(sweep, out)}["open_local_seed0"] == ("resume", 2048)

@@ -12,6 +12,7 @@ at most one checkpoint interval of each running trial, on whatever node it ran.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
@@ -188,10 +189,13 @@ def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, h
     last_line = 0.0
     for task in todo:
         try:
-            for event in run_task(payload(task, threads)):
-                if _apply(task, event, progress, echo) or time.monotonic() - last_line >= heartbeat_s:
-                    echo(progress.line())
-                    last_line = time.monotonic()
+            # closing: on Ctrl+C the task's generator is closed here, which stops its
+            # trainer and removes its temporary folder before the interrupt goes on
+            with contextlib.closing(run_task(payload(task, threads))) as events:
+                for event in events:
+                    if _apply(task, event, progress, echo) or time.monotonic() - last_line >= heartbeat_s:
+                        echo(progress.line())
+                        last_line = time.monotonic()
         except Exception as exc:  # noqa: BLE001 - the task failed; the sweep goes on, as on Ray
             _failed(task, exc, progress, result, echo)
             echo(progress.line())

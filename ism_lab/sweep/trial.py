@@ -92,8 +92,11 @@ class StreamingRunDir(RunDir):
         super().__init__(name, root)
         self._notify = notify
         self._last_progress = 0.0
+        self.stop = threading.Event()   # set: the trainer stops at its next metrics row
 
     def append_metrics(self, row: dict) -> None:
+        if self.stop.is_set():   # the trainer's Ctrl+C path: a checkpoint, then it ends
+            raise KeyboardInterrupt
         super().append_metrics(row)
         now = time.monotonic()
         if now - self._last_progress >= PROGRESS_EVERY_S:
@@ -135,9 +138,14 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 
     thread = threading.Thread(target=body, name=f"train-{task['name']}", daemon=True)
     thread.start()
-    while (event := events.get()) is not _DONE:
-        yield event
-    thread.join()
+    try:
+        while (event := events.get()) is not _DONE:
+            yield event
+    finally:
+        # interrupted (Ctrl+C in a sweep run in this process) or closed early: stop the
+        # trainer before its folder goes, so nothing writes into a folder being removed
+        run.stop.set()
+        thread.join()
     if "error" in outcome:
         raise outcome["error"]
     if outcome["summary"]["status"] != "completed":

@@ -1,13 +1,25 @@
 """Shared by the sweep tests: a trial folder as `ism-lab reproduce` leaves it in its
-output folder (trained by the trainer itself, to the end or to a stop)."""
+output folder (trained by the trainer itself, to the end or to a stop), the quick
+trials' evaluation budget, and reading a table."""
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 from ism_lab.rl.ppo import train
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.plan import trial_name
+
+# The trials' evaluation: 100 team decision steps per team size, not the quick config's
+# 400 (the numbers mean nothing here; each is checked against the files it came from).
+# Half of a quick task's time was its evaluation.
+EVAL_STEPS = ["--eval-steps", "100"]
+
+
+def read_csv(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
 
 
 def make_trial(sweep, out, layout, mode, seed, stop_at=None) -> RunDir:

@@ -3,7 +3,6 @@ only), refuses bad input with one message, and --quick runs the whole pipeline (
 process with one CPU, on a local Ray with more, the same numbers): every number of the
 report traceable to the run folder it came from, and a rerun retrains nothing."""
 
-import csv
 import hashlib
 import json
 from pathlib import Path
@@ -15,12 +14,9 @@ from ism_lab.errors import UserError
 from ism_lab.sweep.plan import plan
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.trial import safe_relpath, write_files
+from tests.sweep_helpers import EVAL_STEPS, read_csv
 
 REPO = Path(__file__).resolve().parent.parent
-# The trials' evaluation: 100 team decision steps per team size, not the quick config's
-# 400 (the numbers mean nothing here; each is checked against the files it came from).
-# Half of a quick task's time was its evaluation.
-EVAL_STEPS = ["--eval-steps", "100"]
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -85,11 +81,6 @@ def test_files_from_a_task_stay_in_their_folder(tmp_path):
 
 
 # ----------------------------------------------------------------------------- the quick pipeline
-
-def read_csv(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
 
 def rewards(run_folder):
     return [float(r["avg_reward"]) for r in read_csv(run_folder / "metrics.csv") if r["avg_reward"] != ""]

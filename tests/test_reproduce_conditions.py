@@ -4,7 +4,6 @@ and on other layouts, with tables and a figure in REPORT.md, nothing trained twi
 `ism-lab compare`: two sweeps' policies under the same conditions, side by side."""
 
 import contextlib
-import csv
 import io
 import json
 from pathlib import Path
@@ -17,7 +16,7 @@ from ism_lab.errors import UserError
 from ism_lab.sweep.config import load_sweep
 from ism_lab.sweep.plan import plan
 
-from tests.sweep_helpers import make_trial
+from tests.sweep_helpers import make_trial, read_csv
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
@@ -58,11 +57,6 @@ def test_bad_conditions_are_refused_before_anything_runs(tmp_path):
                          ("\nconditions: {grid: {comm.delay: []}}\n", "lists no values")):
         with pytest.raises(UserError, match=needle):
             load_sweep(sweep_file(tmp_path, text))
-
-
-def read_csv(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 evaluates the same numbers as in its own process (one CPU, test_reproduce.py), and a
 trial that fails there is reported while the rest finish."""
 
-import csv
 import json
 import subprocess
 import sys
@@ -11,14 +10,9 @@ from pathlib import Path
 import pytest
 
 from ism_lab.cli import main
+from tests.sweep_helpers import EVAL_STEPS, read_csv
 
 REPO = Path(__file__).resolve().parent.parent
-EVAL_STEPS = ["--eval-steps", "100"]   # as test_reproduce.py
-
-
-def read_csv(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def reproduce(*args):
@@ -49,9 +43,8 @@ def test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder(tmp_path, the
         strip = lambda rows: [{k: v for k, v in r.items() if k not in timing} for r in rows]  # noqa: E731
         assert strip(read_csv(a / "metrics.csv")) == strip(read_csv(b / "metrics.csv")), trial
         pa, pb = (torch.load(f / "policy.pt", map_location="cpu", weights_only=False) for f in (a, b))
-        tensors = lambda p: p["model"]  # noqa: E731
-        assert tensors(pa).keys() == tensors(pb).keys()
-        assert all(torch.equal(tensors(pa)[k], tensors(pb)[k]) for k in tensors(pa)), trial
+        assert pa["model"].keys() == pb["model"].keys()
+        assert all(torch.equal(pa["model"][k], pb["model"][k]) for k in pa["model"]), trial
     for folder in ("runs/open_local_seed0", "runs/open_shared_seed0", "baselines/open_seed0"):
         rows = [json.loads((root / folder / "eval.json").read_text())["rows"] for root in (out, theatre_sweep)]
         assert rows[0] == rows[1] and rows[0], folder

@@ -4,7 +4,7 @@
 * `theatre_sweep`: a sweep output folder of one layout (open), two modes (local, shared),
   one seed, with its baselines, made by `ism-lab reproduce --quick --cpus 1` (the sweep's
   own command; one CPU runs its tasks in this process, without Ray's start-up).
-  `test_theatre_catalog.py` checks that the same command on Ray makes the same folder.
+  `test_reproduce_on_ray.py` checks that the same command on Ray makes the same folder.
 * `theatre_run`: a run folder from a tiny `ism-lab train` (global mode).
 
 Both with episodes of 50 decisions, so that a few thousand steps end episodes and the

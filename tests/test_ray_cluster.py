@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from ism_lab.bench.headless_browser import free_port, wait_for
+from tests.sweep_helpers import EVAL_STEPS
 
 REPO = Path(__file__).resolve().parent.parent
 RAY = Path(sys.executable).with_name("ray")
@@ -128,8 +129,10 @@ class RayNode:
 
 
 def reproduce(args: list[str], cwd: Path, env: dict, code: int = 0) -> subprocess.CompletedProcess:
+    # trials of 2,048 steps (one checkpoint, then the end) and the short evaluation: the
+    # test is about where the tasks run and what comes back, not about their numbers
     res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--layouts", "open",
-                          "--modes", "local", "shared", "--seeds", "1", *args],
+                          "--modes", "local", "shared", "--seeds", "1", "--steps", "2048", *EVAL_STEPS, *args],
                          cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
     assert res.returncode == code, res.stdout[-4000:] + res.stderr[-4000:]
     return res

@@ -54,11 +54,26 @@ def open_dashboard(browser, dash, **context_args):
     return page
 
 
-@pytest.fixture
-def page(chromium, dash):
+@pytest.fixture(scope="module")
+def module_page(chromium, dash):
     p = open_dashboard(chromium, dash)
     yield p
     p.context.close()
+
+
+@pytest.fixture
+def page(module_page):
+    """The module's one browser page, at its full size and on the first tab of each tab group. One page
+    for all the module's tests, as a user keeps one open: an open page keeps software
+    WebGL busy on about one core (viser redraws while a batched mesh is shown), and
+    loading it again for every test cost 5-7 s of a loaded machine each time.
+    test_page_loads_with_its_controls checks what a fresh page shows; a second, fresh
+    page is test_several_browsers_each_with_its_own_camera's."""
+    if module_page.viewport_size != VIEWPORT:
+        module_page.set_viewport_size(VIEWPORT)
+    for first in ("Train", "ISM"):   # the first tab of each tab group, as a page opens
+        tab(module_page, first)
+    return module_page
 
 
 def select(page, label: str, option: str) -> None:
@@ -80,7 +95,11 @@ def text_input(page, label: str):
 
 
 def tab(page, name: str) -> None:
-    page.get_by_role("tab", name=name).click()
+    """Show tab `name`. Only a tab not already shown is clicked: a click waits for the
+    page to hold still over two frames, which software WebGL draws slowly."""
+    button = page.get_by_role("tab", name=name)
+    if button.get_attribute("aria-selected") != "true":
+        button.click()
 
 
 def scene_canvas(page):

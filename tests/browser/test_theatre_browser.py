@@ -31,14 +31,23 @@ def dash(tmp_path_factory, theatre_sweep, theatre_run):
     d.stop()
 
 
-@pytest.fixture
-def page(chromium, dash):
+@pytest.fixture(scope="module")
+def module_page(chromium, dash):
     p = open_dashboard(chromium, dash)
-    errors: list[str] = []
-    p.on("pageerror", lambda e: errors.append(str(e)))
-    p.page_errors = errors
+    p.page_errors = []
+    p.on("pageerror", lambda e: p.page_errors.append(str(e)))
     yield p
     p.context.close()
+
+
+@pytest.fixture
+def page(module_page):
+    """The module's one page (as conftest's `page`), on the first tab of each group and
+    with no page errors yet: each test counts its own."""
+    for first in ("Train", "ISM"):
+        tab(module_page, first)
+    module_page.page_errors.clear()
+    return module_page
 
 
 def test_a_watched_run_is_listed_and_plays(page, dash):

@@ -61,19 +61,24 @@ def module_page(chromium, dash):
     p.context.close()
 
 
+def as_opened(page):
+    """`page` back at its full size and on the first tab of each tab group, as it opened."""
+    if page.viewport_size != VIEWPORT:
+        page.set_viewport_size(VIEWPORT)
+    for first in ("Train", "ISM"):
+        tab(page, first)
+    return page
+
+
 @pytest.fixture
 def page(module_page):
-    """The module's one browser page, at its full size and on the first tab of each tab group. One page
-    for all the module's tests, as a user keeps one open: an open page keeps software
-    WebGL busy on about one core (viser redraws while a batched mesh is shown), and
-    loading it again for every test cost 5-7 s of a loaded machine each time.
+    """The module's one browser page, as it opened (`as_opened`). One page for all the
+    module's tests, as a user keeps one open: an open page keeps software WebGL busy on
+    about one core (viser redraws while a batched mesh is shown), and loading it again
+    for every test cost 5-7 s of a loaded machine each time.
     test_page_loads_with_its_controls checks what a fresh page shows; a second, fresh
     page is test_several_browsers_each_with_its_own_camera's."""
-    if module_page.viewport_size != VIEWPORT:
-        module_page.set_viewport_size(VIEWPORT)
-    for first in ("Train", "ISM"):   # the first tab of each tab group, as a page opens
-        tab(module_page, first)
-    return module_page
+    return as_opened(module_page)
 
 
 def select(page, label: str, option: str) -> None:

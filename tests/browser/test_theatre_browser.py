@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api")
 
-from tests.browser.conftest import open_dashboard, select, tab  # noqa: E402
+from tests.browser.conftest import as_opened, open_dashboard, select, tab  # noqa: E402
 from tests.dashboard_helpers import dashboard_config, free_port, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
@@ -42,12 +42,10 @@ def module_page(chromium, dash):
 
 @pytest.fixture
 def page(module_page):
-    """The module's one page (as conftest's `page`), on the first tab of each group and
-    with no page errors yet: each test counts its own."""
-    for first in ("Train", "ISM"):
-        tab(module_page, first)
+    """The module's one page as it opened (as conftest's `page`), with no page errors
+    yet: each test counts its own."""
     module_page.page_errors.clear()
-    return module_page
+    return as_opened(module_page)
 
 
 def test_a_watched_run_is_listed_and_plays(page, dash):

@@ -18,3 +18,4 @@ ism_hz: 5                     # heatmap refresh rate
 plot_hz: 2                    # plots and status refresh rate
 weights_every_s: 2.0          # how often a trainer sends its policy to the live world
 trainer_threads: null         # torch threads of the training mode (null: the experiment's ppo.torch_threads, as `ism-lab train`)
+trainer_nice: 0               # 0: training takes a full share of the CPU; up to 19 it gives way to the GUI

@@ -28,8 +28,11 @@ def write_tiny_experiment(folder: Path) -> Path:
 def dashboard_config(folder: Path, **overrides):
     from ism_lab.dashboard.settings import DashboardConfig
 
+    # trainer_nice: a test dashboard's trainer trains on for as long as its module runs,
+    # in a session of its own that the kernel weighs as much as the whole test run; on
+    # two cores it took a core from the browser and the server the tests wait for
     data = {"experiment": str(write_tiny_experiment(folder)), "runs_dir": str(Path(folder) / "runs"),
-            "weights_every_s": 0.5, "target_steps": 10_000_000}
+            "weights_every_s": 0.5, "target_steps": 10_000_000, "trainer_nice": 5}
     data.update(overrides)
     return DashboardConfig(**data)
 

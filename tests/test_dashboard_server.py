@@ -3,6 +3,7 @@ callbacks use, a real live world and real trainer processes (tiny PPO config) an
 and bad input is refused without harming anything."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,18 @@ def test_starts_training_the_default_on_a_local_port(dash):
     s = dash.describe()
     assert s["state"]["mode"] == "shared" and s["live_robots"] == 4 and s["layout_walls"] == 4
     assert s["trainers"]["shared"]["running"] and s["scene_frames"] > 0
+
+
+def test_the_trainer_gives_way_as_configured(dash):
+    """trainer_nice (5 in the tests' dashboards): the running trainer's nice value, and
+    its session's where the kernel weighs sessions (autogroup), which is what counts
+    against the server and the browser."""
+    assert dash.cfg.trainer_nice == 5
+    pid = dash.trainers.procs["shared"].process.pid
+    wait_for(lambda: os.getpriority(os.PRIO_PROCESS, pid) == 5, what="the trainer's nice value")
+    group = Path(f"/proc/{pid}/autogroup")
+    if group.exists():
+        assert group.read_text().split()[-2:] == ["nice", "5"]
 
 
 def test_bad_input_is_refused_and_changes_nothing(dash):

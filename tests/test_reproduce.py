@@ -94,20 +94,24 @@ def digest(folder):
 @pytest.mark.slow
 def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     out = tmp_path / "out"
-    sweep = load_sweep(quick=True)
+    # One layout of the two: every step of the pipeline is the same for each, and each
+    # layout's trials cost a quarter of a minute here. (The shipped layouts:
+    # test_config_layouts.py; a sweep over layouts: test_reproduce_conditions.py.)
+    layout = ["--layouts", "open"]
+    sweep = load_sweep(quick=True, layouts=["open"])
     # what an earlier, interrupted sweep leaves behind: one trial stopped at its first
     # checkpoint, one trained but not yet evaluated
     stopped = quick_trial(out, "open", "global", 1, stop_at=2048)
     before_stop = read_csv(stopped.metrics_csv)
-    quick_trial(out, "office", "shared", 0)
+    quick_trial(out, "open", "shared", 0)
 
     # one CPU: the tasks one after another in this process (on Ray:
     # test_reproduce_on_ray.py)
     capsys.readouterr()
-    assert main(["reproduce", "--quick", "--cpus", "1", "--out", str(out), *EVAL_STEPS]) == 0
+    assert main(["reproduce", "--quick", *layout, "--cpus", "1", "--out", str(out), *EVAL_STEPS]) == 0
     log = capsys.readouterr().out
-    assert "16 tasks" in log and "1 to resume from a checkpoint, 1 to evaluate only" in log
-    assert "ETA" in log and "done 16/16" in log
+    assert "8 tasks" in log and "1 to resume from a checkpoint, 1 to evaluate only" in log
+    assert "ETA" in log and "done 8/8" in log
 
     # the interrupted trial resumed from its checkpoint, keeping what it had
     assert "resumed from ckpt_000000002048.pt" in (stopped.path / "train.log").read_text()
@@ -155,19 +159,19 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     # ----- the same numbers in results.json, the figures, and what was run
     results = json.loads((out / "results.json").read_text())
     assert [r["max_avg_reward"] for r in results["table1"]] == pytest.approx([float(r["max_avg_reward"]) for r in t1])
-    assert len(results["runs"]) == 12 and not results["missing"]
+    assert len(results["runs"]) == 6 and not results["missing"]
     for name in ("fig3_training_curves.png", "fig4_score_per_robot.png"):
         png = (out / "figures" / name).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
-    assert "4,096 agent steps" in report and "seeds 0, 1: 12 trials, 12 trained to the end" in report
+    assert "4,096 agent steps" in report and "seeds 0, 1: 6 trials, 6 trained to the end" in report
     assert "paper_quick.yaml" in report and "## The claim, checked" in report
 
     # ----- a rerun retrains nothing, starts no Ray, and changes no run folder
     runs_before = {d: digest(out / d) for d in ("runs", "baselines")}
     capsys.readouterr()
-    assert main(["reproduce", "--quick", "--cpus", "2", "--out", str(out), *EVAL_STEPS]) == 0
+    assert main(["reproduce", "--quick", *layout, "--cpus", "2", "--out", str(out), *EVAL_STEPS]) == 0
     log = capsys.readouterr().out
-    assert "16 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
+    assert "8 finished before, 0 to start, 0 to resume" in log and "Ray" not in log
     assert {d: digest(out / d) for d in ("runs", "baselines")} == runs_before
     assert len(json.loads((out / "sweep.json").read_text())["invocations"]) == 2
 

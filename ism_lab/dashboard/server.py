@@ -252,7 +252,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         exp = base.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
                                           "world": world, "comm": CommConfig(**self.state.comm)})
         return {"experiment": exp.model_dump(mode="json"), "runs_root": str(self.runs_root),
-                "weights_every_s": self.cfg.weights_every_s}
+                "weights_every_s": self.cfg.weights_every_s, "nice": self.cfg.trainer_nice}
 
     def _loop(self) -> None:
         period = 1.0 / self.cfg.scene_hz

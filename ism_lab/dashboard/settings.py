@@ -35,6 +35,9 @@ class DashboardConfig(Strict):
     plot_hz: float = Field(2.0, gt=0, le=30)
     weights_every_s: float = Field(2.0, gt=0)
     trainer_threads: int | None = Field(None, ge=1)
+    # 0: the trainer takes a full share of the CPU (a session of its own); up to 19 it
+    # gives way to the server and the browser (trainer_process.give_way)
+    trainer_nice: int = Field(0, ge=0, le=19)
 
     def resolve(self, path: str) -> Path:
         """Relative paths in the file are relative to the repository root, so the

@@ -75,7 +75,23 @@ def _train_until_stopped(spec: dict, commands, messages, parent: int) -> None:
 
     child = TrainerChild.start(spec, messages)
     if child is not None:
+        give_way(int(spec.get("nice", 0)))  # once started: a start at full speed is soon over
         child.run(commands, parent)
+
+
+def give_way(nice: int) -> None:
+    """The dashboard's trainer_nice. Where the kernel shares CPU time between sessions
+    (autogroup), a session's processes are weighed together, so a plain nice would only
+    rank this process against itself: the session's own nice value is what ranks it
+    against the server and the browser. Where it does not, the plain nice does."""
+    if nice <= 0:
+        return
+    try:
+        with open("/proc/self/autogroup", "w") as f:
+            f.write(str(nice))
+    except OSError:
+        pass  # no autogroup here (another OS, or a kernel without it)
+    os.nice(nice)
 
 
 # ----------------------------------------------------------------------------- parent side

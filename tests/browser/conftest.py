@@ -18,6 +18,33 @@ from ism_lab.bench.headless_browser import CHROMIUM_ARGS, chromium_path
 CHROMIUM = chromium_path()
 VIEWPORT = {"width": 1600, "height": 1000}
 
+# The page's frames, at most FRAMES_PER_S. A software-WebGL frame of the dashboard costs
+# Chromium 0.1-0.25 CPU-s whatever the canvas size (measured: a quarter of the pixels drew
+# no faster), and viser draws one for every scene update, so an open page took about a
+# core and a half of the two a test machine has, away from the trainers it watches. The
+# tests check state and content, never motion; a user's browser draws at its own rate.
+# Every callback asked for before a frame runs in that one frame, as the browser does.
+FRAMES_PER_S = 2
+FRAME_CAP = """(() => {
+  const frame = window.requestAnimationFrame.bind(window);
+  const waiting = new Map();
+  let nextHandle = 0, scheduled = false;
+  window.requestAnimationFrame = (callback) => {
+    waiting.set(++nextHandle, callback);
+    if (!scheduled) {
+      scheduled = true;
+      setTimeout(() => frame((t) => {
+        scheduled = false;
+        const due = [...waiting.values()];
+        waiting.clear();
+        for (const c of due) c(t);
+      }), %d);
+    }
+    return nextHandle;
+  };
+  window.cancelAnimationFrame = (handle) => { waiting.delete(handle); };
+})();""" % (1000 // FRAMES_PER_S)
+
 
 @pytest.fixture(scope="session")
 def chromium():
@@ -43,6 +70,7 @@ def dash(tmp_path_factory):
 def open_dashboard(browser, dash, **context_args):
     """A fresh browser context (own camera, own downloads) with the dashboard loaded."""
     context = browser.new_context(**{"viewport": VIEWPORT, "accept_downloads": True, **context_args})
+    context.add_init_script(FRAME_CAP)
     page = context.new_page()
     before = set(dash.server.get_clients())
     page.goto(dash.url)

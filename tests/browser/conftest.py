@@ -25,6 +25,10 @@ VIEWPORT = {"width": 1600, "height": 1000}
 # tests check state and content, never motion; a user's browser draws at its own rate.
 # Every callback asked for before a frame runs in that one frame, as the browser does.
 FRAMES_PER_S = 2
+# And the page composited in software: compositing through SwiftShader's GL cost the GPU
+# process about as much again as the WebGL frames themselves (0.25 against 0.14 of a core
+# at 2 frames/s, measured with /proc).
+TEST_ARGS = ["--disable-gpu-compositing"]
 FRAME_CAP = """(() => {
   const frame = window.requestAnimationFrame.bind(window);
   const waiting = new Map();
@@ -52,7 +56,7 @@ def chromium():
     if not shutil.which(CHROMIUM):
         pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
     with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS + TEST_ARGS)
         yield browser
         browser.close()
 

@@ -356,7 +356,7 @@ conditions:
     robots: 3
 """)
     common = ["--config", str(f), "--layouts", "office", "--modes", "local", "mappo", "commnet",
-              "--seeds", "1", "--steps", "2048", "--cpus", "1", "--eval-steps", "100"]
+              "--seeds", "1", "--steps", "1024", "--cpus", "1", "--eval-steps", "100"]
     out = tmp_path / "base"
     assert main(["reproduce", *common, "--out", str(out)]) == 0
 

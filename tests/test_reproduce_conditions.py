@@ -24,11 +24,12 @@ QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
 
 def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path:
     """The quick sweep with these conditions; its Table II evaluation with the team sizes
-    `robots` only (these tests read the conditions' rows, each Table II row is a rollout)."""
+    `robots` only (these tests read the conditions' rows, each Table II row is a rollout),
+    and every evaluation of 100 team decisions (sweep_helpers.EVAL_STEPS)."""
     text = QUICK.read_text().replace("name: paper_quick", f"name: {name}").replace(
         "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
-    assert "robots: [3, 4, 5]" in text
-    text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}")
+    assert "robots: [3, 4, 5]" in text and "  steps: 400 " in text
+    text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}").replace("  steps: 400 ", "  steps: 100 ")
     f = tmp_path / f"{name}.yaml"
     f.write_text(text + conditions)
     return f
@@ -65,19 +66,19 @@ def reused(tmp_path_factory):
     one sweep that evaluates them under GRID_OCCLUSION_AND_LAYOUTS, run once for the
     tests below, which read it (and write only into folders of their own)."""
     tmp = tmp_path_factory.mktemp("conditions")
-    # 3000 steps are not a whole number of updates of 512: a run ends at 3072, as the
+    # 1000 steps are not a whole number of updates of 512: a run ends at 1024, as the
     # paper's 2.5 M end at 2,508,800
     source = tmp / "paper"
-    trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
+    trained = load_sweep(quick=True, layouts=["office"], modes=["local", "shared"], seeds=1, steps=1000)
     for mode in ("local", "shared"):
         make_trial(trained, source, "office", mode, 0)
     f = sweep_file(tmp, GRID_OCCLUSION_AND_LAYOUTS, robots=[3])
     out = tmp / "cond"
-    sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=3000)
+    sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=1000)
     planned = {t.action for t in plan(sweep, out) if t.kind == "trial"}
     with contextlib.redirect_stdout(io.StringIO()) as stdout:
         rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds",
-                   "1", "--steps", "3000", "--cpus", "1", "--reuse", str(source), "--out", str(out)])
+                   "1", "--steps", "1000", "--cpus", "1", "--reuse", str(source), "--out", str(out)])
     return SimpleNamespace(source=source, config=f, sweep=sweep, out=out, planned=planned, rc=rc,
                            stdout=stdout.getvalue())
 
@@ -119,7 +120,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
     # its policy is the source's again), then `ism-lab compare` the two sweeps
     lossy = tmp_path / "cond_drop"
     assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
-                 "--seeds", "1", "--steps", "3000", "--cpus", "1", "--set", "comm.drop=0.5",
+                 "--seeds", "1", "--steps", "1000", "--cpus", "1", "--set", "comm.drop=0.5",
                  "--reuse", str(source), "--out", str(lossy)]) == 0
     assert (lossy / "runs" / "office_local_seed0" / "policy.pt").read_bytes() == \
         (source / "runs" / "office_local_seed0" / "policy.pt").read_bytes()

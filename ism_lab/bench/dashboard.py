@@ -181,7 +181,13 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                     page = wire = None
                     if connected and viewer == "wire":
                         wire = WireViewer(dash.url)
-                        time.sleep(2)  # connected, past the initial scene replay
+                        # connected (its start, spawned, can take far more than 2 s on a
+                        # loaded machine), then past the initial scene replay
+                        wait_for(lambda: wire.frames.value > 0 or not wire.process.is_alive(), 120, 0.05,
+                                 "the wire viewer's first scene update")
+                        if not wire.process.is_alive():
+                            raise RuntimeError(f"the wire viewer ended (exit code {wire.process.exitcode})")
+                        time.sleep(2)
                         wire.frames.value = 0
                     elif connected:
                         ctx = browser.new_context(viewport=viewport)

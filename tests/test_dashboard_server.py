@@ -135,11 +135,16 @@ def test_team_size_layout_and_mode_act_live_and_are_recorded(dash):
              and dash.trainers.info["shared"].status.get("layout") == "simple_walls", what="the trainer to follow")
 
     # Switching mode: same world on screen, other policy; the new mode trains, the old one waits.
+    at = dash.live.decisions
     robots = dash.live.snapshot()["robots"]
     dash.submit("mode", value="local")
     settle(dash)
     assert dash.live.mode == "local" and dash.live.n_robots == 6
-    assert np.abs(dash.live.snapshot()["robots"] - robots).max() < 5.0  # moved on, not re-spawned
+    # moved on, not re-spawned: no further than a robot drives in the decisions taken
+    # meanwhile (3.3 units each at full speed, 4.7 diagonally; a loaded machine's loop
+    # catches up several at once)
+    moved = np.linalg.norm(dash.live.snapshot()["robots"] - robots, axis=1).max()
+    assert moved <= 5.0 * max(1, dash.live.decisions - at), (moved, dash.live.decisions - at)
     wait_for(lambda: dash.trainers.info["local"].status.get("running"), what="the Local trainer to start")
     wait_for(lambda: dash.trainers.info["local"].status.get("team_size") == 6, what="Local to start with 6")
     wait_for(lambda: not dash.trainers.info["shared"].status.get("running"), what="ISM-Shared to wait")

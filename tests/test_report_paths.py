@@ -1,5 +1,6 @@
 """What a sweep publishes (REPORT.md, results.json, sweep.json) names files relative to
-the repository or to the output folder, never by where this machine keeps them."""
+the repository or to the output folder, never by where this machine keeps them; and its
+wall time says which invocations it could not count."""
 
 import json
 import shutil
@@ -11,7 +12,7 @@ import pytest
 from ism_lab.config import REPO_ROOT
 from ism_lab.report.write import write_report
 from ism_lab.sweep.config import load_sweep
-from ism_lab.sweep.driver import record_invocation
+from ism_lab.sweep.driver import finish_invocation, record_invocation
 
 QUICK = REPO_ROOT / "static_configs" / "experiments" / "paper_quick.yaml"
 
@@ -63,3 +64,18 @@ def test_an_older_sweep_json_with_absolute_paths_is_reported_relative(tmp_path):
     assert str(REPO_ROOT) not in line
     assert "`static_configs/experiments/paper_quick.yaml`" in line and "`static_configs/experiments/default.yaml`" in line
     shutil.rmtree(out)
+
+
+def test_the_wall_time_says_which_invocations_it_could_not_count(tmp_path):
+    """An invocation killed outright (SIGKILL, a machine gone) never records its wall
+    time: the report says how many, instead of giving the others' sum as the sweep's."""
+    out = tmp_path / "out"
+    sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
+    for wall_s in (600.0, None, 60.0):
+        index = record_invocation(out, sweep, {"argv": ["ism-lab", "reproduce"], "planned": {"fresh": 2}})
+        if wall_s is not None:
+            finish_invocation(out, index, wall_s=wall_s, failed=[])
+    published(out)
+    line = next(line for line in (out / "REPORT.md").read_text().splitlines() if "Wall time" in line)
+    assert line.startswith("- Wall time: 11m00s over 3 invocation(s) (1 of them killed before they could record "
+                           "theirs: not counted); "), line

@@ -68,3 +68,35 @@ def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path, quick_trial, 
     assert "is corrupt" in (run.path / "error.txt").read_text()
     assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]   # the rest ran
     assert "not finished: open_local_seed0" in (out / "REPORT.md").read_text()
+
+
+@pytest.mark.slow
+def test_a_sigterm_on_ray_stops_the_sweep_and_records_it(tmp_path):
+    """SIGTERM (a closed session, `kill`) while a sweep runs on a local Ray: the driver
+    stops as on Ctrl+C, shuts Ray down and records the interruption and its wall time.
+    (ray.init installs a handler of its own that aborted the driver: the sweep's record
+    then had neither, and its report summed the wall time of the other invocations only.)"""
+    import os
+    import signal
+    import threading
+    import time
+
+    import ray
+
+    from ism_lab.sweep.config import load_sweep
+    from ism_lab.sweep.driver import run_sweep
+
+    out = tmp_path / "out"
+    sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1, steps=1024)
+
+    def terminate_once_a_task_has_started():
+        while not (out / "runs" / "open_local_seed0").exists() and not (out / "baselines").exists():
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=terminate_once_a_task_has_started, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, cpus=2, echo=lambda line: None)
+    last = json.loads((out / "sweep.json").read_text())["invocations"][-1]
+    assert last["interrupted"] is True and last["wall_s"] > 0
+    assert not ray.is_initialized()

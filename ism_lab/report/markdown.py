@@ -41,6 +41,8 @@ def _what_was_run(data: SweepData) -> list[str]:
     train_s = [r["wall_time_s"] for r in data.runs if r.get("wall_time_s")]
     rates = [r["steps_per_s"] for r in data.runs if r.get("steps_per_s")]
     wall = sum(i.get("wall_s") or 0 for i in invocations)
+    # an invocation killed outright (SIGKILL, a machine gone) never wrote its wall time
+    unrecorded = sum(i.get("wall_s") is None for i in invocations)
     e = cfg["eval"]
     clusters = sorted({(i.get("cluster") or {}).get("where", "") for i in invocations} - {""})
     hosts = sorted({r["host"] for r in data.runs if r.get("host")})
@@ -62,7 +64,9 @@ def _what_was_run(data: SweepData) -> list[str]:
         f"with {'deterministic and sampled' if e['sampled'] else 'deterministic'} actions, baselines "
         f"{', '.join(e['baselines']) or 'none'} once per layout and seed (they read only the local grid, so the "
         f"mode does not matter to them) on the same worlds (seed {e['seed_offset']} + s).",
-        f"- Wall time: {fmt_duration(wall)} over {len(invocations)} invocation(s); training took "
+        f"- Wall time: {fmt_duration(wall)} over {len(invocations)} invocation(s)"
+        + (f" ({unrecorded} of them killed before they could record theirs: not counted)" if unrecorded else "")
+        + "; training took "
         f"{fmt_duration(sum(train_s))} of task time in all, {fmt_duration(sum(train_s) / max(len(train_s), 1))} and "
         f"{sum(rates) / max(len(rates), 1):,.0f} agent steps/s per trial on average.",
         f"- Machine (last invocation that ran tasks): {m.get('host', '?')}, {m.get('cpu', '?')}, {m.get('cpu_count', '?')} cores, "

@@ -145,6 +145,9 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
                 import ray
 
                 result.cluster = connect(address, cpus, out)
+                # ray.init puts in a SIGTERM handler of its own, which logs a stack and
+                # aborts the driver: ours again, or a SIGTERM leaves no record of the run
+                _term_as_interrupt()
                 slots = max(1, result.cluster["cpus"] // threads)
                 echo(f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} "
                      f"node(s), {threads} CPU(s) per task: {slots} at a time")

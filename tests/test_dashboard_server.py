@@ -52,15 +52,29 @@ def test_starts_training_the_default_on_a_local_port(dash):
     assert s["trainers"]["shared"]["running"] and s["scene_frames"] > 0
 
 
+def _can_set_autogroup() -> bool:
+    """Whether this machine lets a process set its session's nice value (a container may
+    mount /proc read-only): this process writes back the value it has."""
+    own = Path("/proc/self/autogroup")
+    try:
+        value = own.read_text().split()[-1]
+        own.write_text(value)
+        return True
+    except OSError:
+        return False
+
+
 def test_the_trainer_gives_way_as_configured(dash):
     """trainer_nice (5 in the tests' dashboards): the running trainer's nice value, and
     its session's where the kernel weighs sessions (autogroup), which is what counts
     against the server and the browser."""
     assert dash.cfg.trainer_nice == 5
     pid = dash.trainers.procs["shared"].process.pid
-    wait_for(lambda: os.getpriority(os.PRIO_PROCESS, pid) == 5, what="the trainer's nice value")
+    # os.nice adds to what the trainer inherited from the server (here, this process)
+    expected = min(19, os.getpriority(os.PRIO_PROCESS, 0) + 5)
+    wait_for(lambda: os.getpriority(os.PRIO_PROCESS, pid) == expected, what="the trainer's nice value")
     group = Path(f"/proc/{pid}/autogroup")
-    if group.exists():
+    if group.exists() and _can_set_autogroup():
         assert group.read_text().split()[-2:] == ["nice", "5"]
 
 

@@ -25,10 +25,6 @@ VIEWPORT = {"width": 1600, "height": 1000}
 # tests check state and content, never motion; a user's browser draws at its own rate.
 # Every callback asked for before a frame runs in that one frame, as the browser does.
 FRAMES_PER_S = 2
-# And the page composited in software: compositing through SwiftShader's GL cost the GPU
-# process about as much again as the WebGL frames themselves (0.25 against 0.14 of a core
-# at 2 frames/s, measured with /proc).
-TEST_ARGS = ["--disable-gpu-compositing"]
 FRAME_CAP = """(() => {
   const frame = window.requestAnimationFrame.bind(window);
   const waiting = new Map();
@@ -48,6 +44,11 @@ FRAME_CAP = """(() => {
   };
   window.cancelAnimationFrame = (handle) => { waiting.delete(handle); };
 })();""" % (1000 // FRAMES_PER_S)
+
+# And the page composited in software: compositing through SwiftShader's GL cost the GPU
+# process about as much again as the WebGL frames themselves (0.25 against 0.14 of a core
+# at 2 frames/s, measured with /proc).
+TEST_ARGS = ["--disable-gpu-compositing"]
 
 
 @pytest.fixture(scope="session")

@@ -52,13 +52,27 @@ def test_starts_training_the_default_on_a_local_port(dash):
     assert s["trainers"]["shared"]["running"] and s["scene_frames"] > 0
 
 
+def _autogroup_nice(path: Path) -> int | None:
+    """The nice value in an autogroup line ("/autogroup-42 nice 5"), or None where the
+    kernel gives none: no autogroup, or a sandbox whose /proc lists the file empty."""
+    try:
+        words = path.read_text().split()
+    except OSError:
+        return None
+    if len(words) >= 2 and words[-2] == "nice" and words[-1].lstrip("-").isdigit():
+        return int(words[-1])
+    return None
+
+
 def _can_set_autogroup() -> bool:
     """Whether this machine lets a process set its session's nice value (a container may
     mount /proc read-only): this process writes back the value it has."""
     own = Path("/proc/self/autogroup")
+    value = _autogroup_nice(own)
+    if value is None:
+        return False
     try:
-        value = own.read_text().split()[-1]
-        own.write_text(value)
+        own.write_text(str(value))
         return True
     except OSError:
         return False
@@ -74,8 +88,8 @@ def test_the_trainer_gives_way_as_configured(dash):
     expected = min(19, os.getpriority(os.PRIO_PROCESS, 0) + 5)
     wait_for(lambda: os.getpriority(os.PRIO_PROCESS, pid) == expected, what="the trainer's nice value")
     group = Path(f"/proc/{pid}/autogroup")
-    if group.exists() and _can_set_autogroup():
-        assert group.read_text().split()[-2:] == ["nice", "5"]
+    if _can_set_autogroup():
+        assert _autogroup_nice(group) == 5
 
 
 def test_bad_input_is_refused_and_changes_nothing(dash):

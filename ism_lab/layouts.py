@@ -54,9 +54,14 @@ class Layout:
             n = int(round((self.floor + 2 * margin) / RASTER_RES))
             centres = lo + (np.arange(n) + 0.5) * RASTER_RES
             xs, ys = np.meshgrid(centres, centres, indexing="ij")
-            pts = np.stack([xs.ravel(), ys.ravel()], axis=1)
-            dist = segment_distance(pts, self.walls).min(axis=1).reshape(n, n)
-            outside = (np.abs(xs) > self.floor / 2) | (np.abs(ys) > self.floor / 2)
+            # inside the floor the outer walls are h - |x| and h - |y| away (the same
+            # figures, to the last bit, as the distance to their segments); the interior
+            # walls one at a time, so that a large floor needs no (cells x walls) array
+            h = self.floor / 2
+            dist = np.minimum(h - np.abs(xs), h - np.abs(ys))
+            for seg in self.interior.reshape(-1, 2, 2):
+                np.minimum(dist, _distance_to_segment(xs, ys, seg), out=dist)
+            outside = (np.abs(xs) > h) | (np.abs(ys) > h)
             dist[outside] = 0.0  # beyond the outer walls counts as wall
             self._cache["dist"] = (dist, lo, RASTER_RES)
         return self._cache["dist"]
@@ -105,6 +110,17 @@ def segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
     t = np.clip((ap * ab).sum(-1) / denom, 0.0, 1.0)
     closest = a + t[..., None] * ab
     return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+
+
+def _distance_to_segment(xs: np.ndarray, ys: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """segment_distance for one segment, over coordinate arrays of any shape."""
+    (ax, ay), (bx, by) = seg
+    abx, aby = bx - ax, by - ay
+    apx, apy = xs - ax, ys - ay
+    denom = max(abx * abx + aby * aby, 1e-12)
+    t = np.clip((apx * abx + apy * aby) / denom, 0.0, 1.0)
+    dx, dy = xs - (ax + t * abx), ys - (ay + t * aby)
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def available_layouts() -> list[str]:
@@ -191,22 +207,38 @@ def _check_reachable(layout: Layout, robot_clearance: float, source: str) -> Non
 
 
 def _label_components(mask: np.ndarray) -> np.ndarray:
-    """4-connected component labels by iterative min-propagation (numpy only)."""
-    n = mask.size
-    labels = np.where(mask, np.arange(n).reshape(mask.shape), n)
-    big = n
-    while True:
-        prev = labels
-        m = labels.copy()
-        m[1:, :] = np.minimum(m[1:, :], labels[:-1, :])
-        m[:-1, :] = np.minimum(m[:-1, :], labels[1:, :])
-        m[:, 1:] = np.minimum(m[:, 1:], labels[:, :-1])
-        m[:, :-1] = np.minimum(m[:, :-1], labels[:, 1:])
-        labels = np.where(mask, m, big)
-        # pointer jumping speeds convergence on long corridors
-        flat = labels.ravel()
-        valid = flat < big
-        flat[valid] = flat[flat[valid]]
-        labels = flat.reshape(mask.shape)
-        if np.array_equal(labels, prev):
-            return np.where(mask, labels, 0)
+    """4-connected component labels of a raster: each True cell gets the flat index of
+    its component's first cell, the rest 0. The runs of True cells in each row are joined
+    to the runs they touch in the row before (union-find over runs), so the cost grows
+    with the number of runs, not with the area or the length of a corridor."""
+    rows, cols = mask.shape
+    edges = np.diff(np.pad(mask, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    run_row, run_start = np.nonzero(edges == 1)
+    run_end = np.nonzero(edges == -1)[1]           # one past the run's last cell
+    parent = list(range(len(run_row)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    row_first = np.searchsorted(run_row, np.arange(rows + 1))
+    for r in range(1, rows):
+        above, here = int(row_first[r - 1]), int(row_first[r])
+        above_end, here_end = here, int(row_first[r + 1])
+        while above < above_end and here < here_end:
+            if run_start[above] < run_end[here] and run_start[here] < run_end[above]:
+                a, b = root(above), root(here)
+                parent[max(a, b)] = min(a, b)   # the earlier run leads: its first cell names the component
+            if run_end[above] < run_end[here]:
+                above += 1
+            else:
+                here += 1
+    firsts = np.array([root(i) for i in range(len(parent))], dtype=np.int64)
+    labels = np.zeros(mask.size, dtype=np.int64)
+    names = run_row[firsts] * cols + run_start[firsts]
+    lengths = run_end - run_start
+    cells = np.repeat(run_row * cols + run_start - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
+    labels[cells] = np.repeat(names, lengths)
+    return labels.reshape(rows, cols)

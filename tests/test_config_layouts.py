@@ -5,11 +5,12 @@ import subprocess
 import sys
 import json
 
+import numpy as np
 import pytest
 
 from ism_lab.config import load_experiment
 from ism_lab.errors import ConfigError
-from ism_lab.layouts import available_layouts, load_layout
+from ism_lab.layouts import _label_components, available_layouts, load_layout
 
 
 def test_shipped_layouts_load_and_match_the_paper():
@@ -80,6 +81,34 @@ def test_broken_layouts_are_refused(tmp_path, walls, needle):
     f = write_layout(tmp_path, walls)
     with pytest.raises(ConfigError, match=needle):
         load_layout(f)
+
+
+def _flood_fill_labels(mask: np.ndarray) -> np.ndarray:
+    """The plain definition: each free cell labelled with the flat index of the first
+    cell of its 4-connected region, found by a breadth-first walk from that cell."""
+    labels = np.zeros(mask.shape, dtype=np.int64)
+    seen = np.zeros(mask.shape, dtype=bool)
+    for start in zip(*np.nonzero(mask)):
+        if seen[start]:
+            continue
+        seen[start] = True
+        queue = [start]
+        for r, c in queue:
+            labels[r, c] = start[0] * mask.shape[1] + start[1]
+            for nr, nc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= nr < mask.shape[0] and 0 <= nc < mask.shape[1] and mask[nr, nc] and not seen[nr, nc]:
+                    seen[nr, nc] = True
+                    queue.append((nr, nc))
+    return labels
+
+
+def test_the_reachability_check_labels_regions_as_a_flood_fill_does():
+    """What the "cut off" check counts: combs, spirals and islands of random rasters."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        rows, cols = rng.integers(1, 40, size=2)
+        mask = rng.random((rows, cols)) < rng.uniform(0.2, 0.9)
+        np.testing.assert_array_equal(_label_components(mask), _flood_fill_labels(mask))
 
 
 def test_unknown_layout_names_the_available_ones():

@@ -106,11 +106,13 @@ class ArenaTab:
         self.stop = gui.add_button("Stop arena", icon=viser.Icon.PLAYER_STOP)
         self.clear = gui.add_button("Clear picks", icon=viser.Icon.TRASH)
         self.ism_floor = gui.add_dropdown("ISM panel shows", tuple(ISM_FLOORS), initial_value="floor 1")
-        self.scoreboard = gui.add_html("")
-        self.results = gui.add_html("")
+        # above the scoreboard and the results, which grow as episodes end: a button
+        # below them would move under the pointer while the arena plays
         self.export = gui.add_button("Export arena results", icon=viser.Icon.TABLE_EXPORT,
                                      hint="JSON and Markdown, like a run summary, in the runs folder's arena/")
         self.export_info = gui.add_markdown("")
+        self.scoreboard = gui.add_html("")
+        self.results = gui.add_html("")
 
     def bindings(self) -> tuple[Binding, ...]:
         return (

@@ -134,3 +134,4 @@ def test_bench_env_prints_json_rows():
     assert [row["mode"] for row in rows] == ["local", "shared"]
     for row in rows:
         assert row["n_envs"] == 8 and row["n_robots"] == 4 and row["agent_steps_per_s"] > 0
+        assert 0 < row["config_and_layout_load_s"] < 60

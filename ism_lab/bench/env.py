@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import time
 
 import numpy as np
 
@@ -66,7 +67,11 @@ def run_env_bench(args) -> int:
     from ism_lab.config import parse_set_option
 
     overrides = parse_set_option(args.set_items)
-    load_experiment(args.config, {**overrides, "layout": args.layout})  # fail fast on bad config/layout
+    # fail fast on a bad config or layout; loading a layout checks it (a flood fill over a
+    # raster of the floor), which is what a world's or a dashboard's start waits for
+    started = time.perf_counter()
+    load_experiment(args.config, {**overrides, "layout": args.layout})
+    load_s = time.perf_counter() - started
     peer_version = None
     if args.peer:
         from ism_lab.bench import peers
@@ -81,13 +86,16 @@ def run_env_bench(args) -> int:
         ours[mode] = rate
         row = {"mode": mode, "layout": args.layout, "n_envs": args.envs, "n_robots": args.robots,
                "procs": args.procs, "agent_steps_per_s": round(rate),
-               "peak_rss_mb_per_proc": round(max(r["peak_rss_mb"] for r in results), 1)}
+               "peak_rss_mb_per_proc": round(max(r["peak_rss_mb"] for r in results), 1),
+               "config_and_layout_load_s": round(load_s, 3)}
         if args.json:
             print(json.dumps(row), flush=True)
         else:
             print(f"{mode:>7}: {rate:>10,.0f} agent decisions/s  ({args.procs} proc x {args.envs} worlds x "
                   f"{args.robots} robots, {args.layout}; peak memory {row['peak_rss_mb_per_proc']:.0f} MB/proc)",
                   flush=True)
+    if not args.json:
+        print(f"config and layout {args.layout} loaded and checked in {load_s:.2f} s", flush=True)
     if args.peer:
         _peer_bench(args, peer_version, ours)
     return 0

@@ -73,22 +73,3 @@ def quick_trial(tmp_path_factory):
 
 # the theatre's real sweep and run folders, made once per session (tests/theatre_fixtures.py)
 from theatre_fixtures import theatre_run, theatre_sweep  # noqa: E402, F401
-
-
-# The longest modules first (wall time on 2 cores, longest first). With two xdist workers
-# taking whole modules in collection order (pyproject.toml), a long module that started
-# last would run alone at the end while the other worker waits.
-LONGEST_FIRST = ("test_reproduce.py", "browser/test_dashboard_browser.py", "test_dashboard_cli.py",
-                 "test_reproduce_on_ray.py", "browser/test_soak.py", "test_ray_cluster.py",
-                 "browser/test_theatre_browser.py", "test_dashboard_theatre.py", "test_ppo_learning.py")
-
-
-def pytest_collection_modifyitems(config, items):
-    tests = Path(__file__).parent
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-
-    def module_rank(item) -> int:
-        path = Path(item.fspath)
-        return rank.get(path.relative_to(tests).as_posix(), len(rank)) if path.is_relative_to(tests) else len(rank)
-
-    items.sort(key=module_rank)   # a stable sort: the tests of a module keep their order

@@ -85,11 +85,11 @@ def test_the_trainer_gives_way_as_configured(dash):
     assert dash.cfg.trainer_nice == 5
     pid = dash.trainers.procs["shared"].process.pid
     # os.nice adds to what the trainer inherited from the server (here, this process)
-    expected = min(19, os.getpriority(os.PRIO_PROCESS, 0) + 5)
+    expected = min(19, os.getpriority(os.PRIO_PROCESS, 0) + dash.cfg.trainer_nice)
     wait_for(lambda: os.getpriority(os.PRIO_PROCESS, pid) == expected, what="the trainer's nice value")
     group = Path(f"/proc/{pid}/autogroup")
     if _can_set_autogroup():
-        assert _autogroup_nice(group) == 5
+        assert _autogroup_nice(group) == dash.cfg.trainer_nice
 
 
 def test_bad_input_is_refused_and_changes_nothing(dash):

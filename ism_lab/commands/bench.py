@@ -1,4 +1,4 @@
-"""`ism-lab bench env|train|dashboard|benchmarl|render|catalog`: performance figures (printed,
+"""`ism-lab bench env|train|decision|dashboard|benchmarl|render|catalog`: performance figures (printed,
 never asserted in tests)."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ def register(sub) -> None:
     kinds = p.add_subparsers(dest="what", required=True, metavar="WHAT")
     from ism_lab.bench.benchmarl_mappo import add_benchmarl_bench_args, run_benchmarl_bench
     from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
+    from ism_lab.bench.decision import add_decision_bench_args, run_decision_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
     from ism_lab.bench.theatre import (add_catalog_bench_args, add_render_bench_args, run_catalog_bench,
                                        run_render_bench)
@@ -27,6 +28,14 @@ def register(sub) -> None:
                                          "second, with the experiment's hyperparameters.")
     add_train_bench_args(train)
     train.set_defaults(func=run_train_bench)
+    decision = kinds.add_parser("decision", help="what one decision costs a robot per method: multiply-adds, "
+                                                 "time, bytes on the radio",
+                                description="Per method: the acting network's multiply-adds and parameters per "
+                                            "robot per decision (the critic is training's), its time on this "
+                                            "machine for a batch of robots, and the bytes each robot sends and "
+                                            "receives per decision.")
+    add_decision_bench_args(decision)
+    decision.set_defaults(func=run_decision_bench)
     dash = kinds.add_parser("dashboard", help="training speed of `ism-lab serve` with a viewer connected, vs headless",
                             description="Training speed of `ism-lab serve` in windows without and with a viewer "
                                         "connected (--rounds times, alternating), against headless `ism-lab bench "

@@ -237,8 +237,8 @@ def _label_components(mask: np.ndarray) -> np.ndarray:
                 here += 1
     firsts = np.array([root(i) for i in range(len(parent))], dtype=np.int64)
     labels = np.zeros(mask.size, dtype=np.int64)
-    names = run_row[firsts] * cols + run_start[firsts]
+    starts = run_row * cols + run_start            # each run's first cell, as a flat index
     lengths = run_end - run_start
-    cells = np.repeat(run_row * cols + run_start - np.cumsum(lengths) + lengths, lengths) + np.arange(lengths.sum())
-    labels[cells] = np.repeat(names, lengths)
+    within = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    labels[np.repeat(starts, lengths) + within] = np.repeat(starts[firsts], lengths)
     return labels.reshape(rows, cols)

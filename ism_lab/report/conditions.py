@@ -171,5 +171,6 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     axes[0][-1].legend(loc="best", fontsize=7)
     conf = data.config["report"]["confidence"]
     who = " and ".join(METHOD_NAMES[m] for m in radio) or "ISM-Shared"
-    fig.suptitle(f"{who} over a lossy network: mean over seeds, {conf:.0%} bootstrap band")
+    # two lines: on one layout's panel the one-line title ran past the figure's edges
+    fig.suptitle(f"{who} over a lossy network\nmean over seeds, {conf:.0%} bootstrap band", fontsize=10)
     return _save(fig, path, plt)

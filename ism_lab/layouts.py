@@ -103,17 +103,12 @@ def res_half_diag() -> float:
 
 def segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
     """Distance from each point (K, 2) to each segment (W, 2, 2): (K, W)."""
-    a = segs[None, :, 0, :]
-    ab = segs[None, :, 1, :] - a
-    ap = points[:, None, :] - a
-    denom = np.maximum((ab * ab).sum(-1), 1e-12)
-    t = np.clip((ap * ab).sum(-1) / denom, 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1)
+    xs, ys = points[:, 0], points[:, 1]
+    return np.stack([_distance_to_segment(xs, ys, seg) for seg in segs], axis=1).reshape(len(points), len(segs))
 
 
 def _distance_to_segment(xs: np.ndarray, ys: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """segment_distance for one segment, over coordinate arrays of any shape."""
+    """Distance from each point (xs, ys: arrays of any shape) to one segment (2, 2)."""
     (ax, ay), (bx, by) = seg
     abx, aby = bx - ax, by - ay
     apx, apy = xs - ax, ys - ay

@@ -58,3 +58,23 @@ def test_gui_updates_from_another_thread_touch_viser_waiters_only_on_its_event_l
         assert received >= 3, "updates stopped reaching the client"
     finally:
         server.stop()
+
+
+def test_buttons_carry_their_icons_read_from_the_zip_opened_once():
+    """The icons come from one open zip now (viser opened it per icon, 0.7 s of a
+    dashboard's start): a button shows the icon it was given, and the one it is changed to."""
+    import zipfile
+
+    from viser import _icons
+
+    install()
+    with zipfile.ZipFile(_icons.ICONS_DIR / "tabler-icons.zip") as icons:
+        svg = {name: icons.read(f"{name}.svg").decode() for name in ("player-play", "player-pause")}
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        button = server.gui.add_button("Pause training", icon=viser.Icon.PLAYER_PLAY)
+        assert button._impl.props._icon_html == svg["player-play"] and svg["player-play"].startswith("<svg")
+        button.icon = viser.Icon.PLAYER_PAUSE
+        assert button._impl.props._icon_html == svg["player-pause"]
+    finally:
+        server.stop()

@@ -103,7 +103,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.notices: list[tuple[str, bool]] = []
         self.last_click: tuple[float, float] | None = None  # floor point of the latest click
 
-        install_viser_fixes()  # a thread race in viser's message buffers (see viser_fixes.py)
+        install_viser_fixes()  # a thread race in viser's message buffers, and slow icons (viser_fixes.py)
         self.server = viser.ViserServer(host=host, port=port, label="ISM Lab", verbose=False)
         self.host = host
         self.port = self.server.get_port()  # a busy port silently becomes the next free one

@@ -1,4 +1,6 @@
-"""A fix for a thread race in viser 1.1.1 (pinned), installed before the server starts.
+"""Two fixes to viser 1.1.1 (pinned), installed before the server starts.
+
+1. A thread race.
 
 viser queues every GUI and scene update from the caller's thread (for us, the dashboard
 loop) and then calls `asyncio.Event.set()` on its message buffer from that same thread.
@@ -12,12 +14,19 @@ The fix: the buffers' message events only touch their waiters on the event loop.
 from another thread, `set()` raises the flag at once (viser reads it synchronously) and
 asks the loop to wake the waiters. viser also asks the loop to `set()` after each
 update; that call finds the flag raised, so the wake-up must come from here.
+
+2. Icons read once. viser reads each button's icon by opening its zip of some 5,000
+icons anew, and reading that zip's directory takes about 30 ms: 0.7 s of every
+dashboard's start went on its 25 icons. The zip is now opened once per process.
 """
 
 from __future__ import annotations
 
 import asyncio
+import functools
+import threading
 import warnings
+import zipfile
 
 
 class LoopSafeEvent(asyncio.Event):
@@ -53,10 +62,12 @@ _installed = False
 
 
 def install() -> None:
-    """Give every viser message buffer a LoopSafeEvent (idempotent)."""
+    """Give every viser message buffer a LoopSafeEvent, and read icons from one open
+    zip (idempotent)."""
     global _installed
     if _installed:
         return
+    _read_icons_once()
     from viser.infra import _async_message_buffer as amb
 
     buffer_cls = getattr(amb, "AsyncMessageBuffer", None)
@@ -71,3 +82,26 @@ def install() -> None:
 
     buffer_cls.__init__ = __init__
     _installed = True
+
+
+def _read_icons_once() -> None:
+    """viser's `svg_from_icon`, with the icons' zip opened at the first icon and kept open
+    (the same text; a lock, since GUI calls may come from several threads)."""
+    from viser import _gui_api, _gui_handles, _icons
+
+    modules = (_icons, _gui_api, _gui_handles)
+    if not all(hasattr(m, "svg_from_icon") for m in modules) or not hasattr(_icons, "ICONS_DIR"):
+        warnings.warn("viser's icons changed; they are read as viser reads them", stacklevel=3)
+        return
+    lock = threading.Lock()
+    opened: list[zipfile.ZipFile] = []
+
+    @functools.cache
+    def svg_from_icon(icon_name: str) -> str:
+        with lock:
+            if not opened:
+                opened.append(zipfile.ZipFile(_icons.ICONS_DIR / "tabler-icons.zip"))
+            return opened[0].read(f"{icon_name}.svg").decode("utf-8")
+
+    for module in modules:
+        module.svg_from_icon = svg_from_icon

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from ism_lab.dashboard.scene import LAYER_COLORS
+from ism_lab.theatre.palette import LAYER_COLOURS
 
 LAYERS = ("robots", "packages", "trash")
 CELL_PX = 12  # a 10 x 10 layer becomes 120 x 120 px: crisp cells, no browser blur
@@ -74,7 +74,7 @@ def heatmap_strip(layers: np.ndarray, scale: np.ndarray, *, missing: np.ndarray 
     side = d * CELL_PX
     img = np.full((side, k * side + (k - 1) * GAP_PX, 3), 255, np.uint8)
     for i in range(k):
-        base = np.array(LAYER_COLORS[LAYERS[i]], np.float64)
+        base = np.array(LAYER_COLOURS[LAYERS[i]], np.float64)
         level = np.clip(layers[i] / max(float(scale[i]), 1.0), 0.0, 1.0)
         rgb = 255 - (255 - base)[None, None, :] * level[..., None]  # [x, y, 3]
         # rows of an image run top to bottom: put y up by flipping, x along columns

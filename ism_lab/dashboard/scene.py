@@ -14,22 +14,16 @@ import numpy as np
 import viser
 
 from ism_lab.dashboard import meshes
+from ism_lab.theatre.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,  # noqa: F401
+                                     TRASH, WALL)
 
-# Colours (RGB). Robots are the paper's blue cubes; frozen ones turn grey. A robot the
-# network marks offline (its radio off: it uploads nothing, gets no matrix) is drawn
-# near-black, over frozen grey, with a grey sensing square: it still sees, but shares nothing.
-ROBOT = (35, 85, 220)
-FROZEN = (165, 165, 175)
+# The world's colours are the lab's one palette (theatre/palette.py). A robot the network
+# marks offline (its radio off: it uploads nothing, gets no matrix) is drawn near-black,
+# over frozen grey, with a grey sensing square: it still sees, but shares nothing. The
+# sensing square is a thin frame in the robots' blue.
 OFFLINE = (25, 25, 30)
 OFFLINE_SENSING = (140, 140, 150)
-HEADING = (255, 255, 255)
-PACKAGE = (235, 170, 30)
-TRASH = (215, 35, 35)
-WALL = (70, 75, 85)
-FLOOR = (228, 228, 232)
-SENSING = (35, 85, 220)
-LASER = (240, 40, 200)
-LAYER_COLORS = {"robots": ROBOT, "packages": PACKAGE, "trash": TRASH}
+SENSING = ROBOT
 WALL_HEIGHT = 3.0
 
 
@@ -241,7 +235,7 @@ class FloorView:
         xs, ys = np.meshgrid(centres, centres, indexing="ij")
         pos = np.column_stack([xs.ravel(), ys.ravel(), np.full(d * d, 0.03)]).astype(np.float32)
         level = counts.ravel() / max(float(counts.max()), 1.0)
-        base = np.array(LAYER_COLORS.get(layer, PACKAGE), np.float64)
+        base = np.array(LAYER_COLOURS.get(layer, PACKAGE), np.float64)
         colors = (255 - (255 - base)[None, :] * level[:, None]).astype(np.uint8)
         # Empty cells stay faintly visible so the grid itself reads on the floor.
         opacities = (0.12 + 0.6 * level).astype(np.float32)

@@ -19,21 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-# the dashboard's colours, on a light floor
+from ism_lab.theatre.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
+
+# the world's things in the dashboard's colours (palette.py); the rest is the pictures' own
 BACKGROUND = (250, 250, 250)
-FLOOR = (236, 236, 232)
-WALL = (70, 70, 74)
-ROBOT = (46, 104, 214)
-FROZEN = (150, 150, 150)
-HEADING = (255, 255, 255)
-SENSING = (150, 180, 235)
-PACKAGE = (232, 164, 24)
-TRASH = (214, 48, 48)
-LASER = (220, 40, 220)
+SENSING = (150, 180, 235)   # a pale outline: in full blue, every robot's square crowds a small picture
 TEXT = (30, 30, 30)
 MUTED = (110, 110, 110)
 HEAT_EMPTY = (255, 255, 255)
-LAYER_COLOURS = {"robots": ROBOT, "packages": PACKAGE, "trash": TRASH}
 HEAT_LEVELS = 4          # 0, 1, 2, 3, 4+ items in a cell: one flat colour each
 
 

@@ -98,6 +98,8 @@ class RecordActions:
     replay: Replay | None
     recorder: Recorder | None
     capture: VideoCapture | None
+    _filming: bool
+    _view_before_replay: str
     runs_root: Path
     watch_paths: list[Path]
     server: viser.ViserServer
@@ -237,7 +239,7 @@ class RecordActions:
     def replay_close(self, client) -> None:
         if self.state.view != "replay":
             return
-        back = getattr(self, "_view_before_replay", "training")
+        back = self._view_before_replay
         if back == "arena" and self.arena is None or back == "watching" and self.watched is None:
             back = "training"
         self.replay = None
@@ -285,7 +287,7 @@ class RecordActions:
 
     def export_video(self, client) -> None:
         """A replay: its recording, whole. Otherwise the next decisions the scene plays."""
-        if self.capture is not None or getattr(self, "_filming", False):
+        if self.capture is not None or self._filming:
             raise UserError("a video is being made already; wait for it to download")
         t = self.state.theatre
         folder = cat.ensure_outside(self.runs_root / "videos", self.watch_paths)

@@ -90,7 +90,11 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.replay = None
         self.recorder = None  # the live world's recording in progress
         self.capture = None  # the decisions a video is being made of
+        self._filming = False  # a video is being drawn and encoded on its own thread
+        self._view_before_replay = "training"  # where Close replay goes back to
+        self._summary, self._summary_of = [], None  # the arena's summary, and the (arena, rows) it is of
         self.catalog: list = []
+        self.catalog_problems: list[str] = []  # the watched folders that could not be read, and why
         self.mode_experiments: dict = {}  # a mode trained from a copied run keeps that run's experiment
         self.isms_decision: int | None = None
         self.last_arena_export: Path | None = None

@@ -241,8 +241,9 @@ class Views:
             return
         a = self.arena
         board, results = a.scoreboard(), a.results()
-        if len(results) != getattr(self, "_summary_for", -1):  # bootstrap intervals: only when a row is added
-            self._summary, self._summary_for = a.summary(), len(results)
+        # bootstrap intervals: only when a row is added, or when another arena has started
+        if self._summary_of != (a, len(results)):
+            self._summary, self._summary_of = a.summary(), (a, len(results))
         self.panels.arena.show_numbers(board, self._summary, results, a.confidence)
         self.arena_view.set_scores([f"score {r['team_score']:.1f} · packages {r['packages']:.0f} · "
                                     f"trash {r['trash']:.0f}" for r in board])

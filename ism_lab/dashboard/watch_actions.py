@@ -10,7 +10,6 @@ the scene, the state and the trainers as they were.
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -60,6 +59,7 @@ class WatchActions:
     runs_root: Path
     watch_paths: list[Path]  # the watched folders, read only
     catalog: list[PolicyEntry]
+    catalog_problems: list[str]
     mode_experiments: dict[str, Exp]  # a mode trained from a copied run keeps that run's experiment
     notify: Callable[..., None]
     _set_view: Callable[..., None]
@@ -235,7 +235,6 @@ class WatchActions:
                 problems.append(str(exc))
         self.catalog = list(found.values()) + cat.builtin_entries()
         self.catalog_problems = problems
-        self.catalog_time = time.strftime("%H:%M:%S")
         self._show_listing()
 
     def _listing(self) -> list[PolicyEntry]:
@@ -253,6 +252,6 @@ class WatchActions:
         where = ", ".join(f"`{p}`" for p in self.watch_paths) or "none"
         info = (f"Policies of this dashboard's runs (`{self.runs_root}`), of the watched folders ({where}, "
                 "read only) and the scripted baselines.")
-        if getattr(self, "catalog_problems", None):
+        if self.catalog_problems:
             info += "  \n" + "  \n".join(f"Not listed: {p}" for p in self.catalog_problems)
         self.panels.runs.show_listing(shown, len(self.catalog), t.selected, str(self.runs_root), selected, info)

@@ -24,9 +24,8 @@ def hub_view(env) -> dict | None:
     hub = env.hub
     if hub is None:
         return None
-    held = getattr(hub, "valid", None)  # set by the hub's first tick
     return {"matrix": np.array(env.ism("shared")[0]), "layers": list(env.ism_cfg.layers),
-            "ages": hub.ages(0), "held": int(held[0].sum()) if held is not None else 0,
+            "ages": hub.ages(0), "held": int(hub.valid[0].sum()),
             "robots": env.n_robots, "comm": env.comm.model_dump(mode="json")}
 
 

@@ -49,6 +49,7 @@ class Hub:
         self.clock = 0
         self.flight = {"valid": np.zeros((S, E, N), dtype=bool), "pose": np.zeros((S, E, N, 3))}
         self.held = {"time": np.full((E, N), -1, dtype=np.int64), "pose": np.zeros((E, N, 3))}
+        self.valid = np.zeros((E, N), dtype=bool)    # the held uploads the hub still believes
         self.kinds = {"packages": n_packages, "trash": n_trash}
         for kind, K in self.kinds.items():
             self.flight[f"seen_{kind}"] = np.zeros((S, E, N, K), dtype=bool)
@@ -141,7 +142,7 @@ class Hub:
         one of the points of a 10 x 10 grid over the upload's sensing square."""
         d = self.ism_cfg.grid
         out = np.full((d, d), np.inf)
-        valid = getattr(self, "valid", np.zeros((self.E, self.N), dtype=bool))[e]
+        valid = self.valid[e]
         if not valid.any():
             return out
         g = (np.arange(10) + 0.5) / 10 * self.sensing - self.sensing / 2

@@ -71,6 +71,7 @@ class BatchEnv:
         self.hub: Hub | None = None
         self.relay: Relay | None = None
         self.links: np.ndarray | None = None   # commnet: (E, N, N) bool, who hears whom this decision
+        self.seen: dict[str, np.ndarray] | None = None  # what each robot observed at the last look (observe)
         self._make_hub()
 
     def _make_sensor(self) -> None:

@@ -80,7 +80,7 @@ def received_isms(env, e: int = 0) -> np.ndarray | None:
         return None
     if env.hub is not None:
         return np.array(env.hub.received[e])
-    seen = getattr(env, "seen", None)  # what the robots observed at the env's last look
+    seen = env.seen  # what the robots observed at the env's last look (None before the first)
     w = env.world
     fresh = seen is not None and seen["packages"].shape[1:] == (env.n_robots, w.packages.pos.shape[1]) \
         and seen["trash"].shape[1:] == (env.n_robots, w.trash.pos.shape[1])

@@ -1,7 +1,8 @@
 """MAPPO and CommNet (issue 19, docs/BASELINES.md) everywhere a mode works: what each
 observes and sends, the training they get (the update sees the forward pass the robots
 acted with; the same seed gives the same run), any team size, evaluation, ONNX, the
-PettingZoo env, the sweep files, the bench, and the refusals."""
+theatre (render, arena, recordings), the PettingZoo env, the sweep files, the bench, and
+the refusals."""
 
 import json
 import math
@@ -273,6 +274,33 @@ def test_the_dashboard_trains_and_shows_the_new_modes(tmp_path):
         assert live.nets[mode].spec()["method"] == mode and live.hub_view() is None
         session.close("stopped")
     assert live.decisions == 6 and live.mode == "commnet" and live.env.links.shape == (1, 5, 5)
+
+
+def test_the_theatre_plays_films_and_pits_the_new_modes(in_tmp, capsys):
+    """What a sweep trains can be watched: `ism-lab render` plays MAPPO and CommNet side by
+    side (the catalog's players, as the dashboard's Runs and Arena tabs use them), a team
+    size they never saw included. (The players once refused MAPPO, counting its
+    observation without the critic's map, and ran CommNet without who hears whom.)"""
+    import imageio.v3 as iio
+
+    from ism_lab.theatre.recording import received_isms
+
+    for mode in NEW:
+        trained(f"{mode}_watch", mode)
+    out = in_tmp / "both.gif"
+    assert main(["render", "--run", "runs/mappo_watch", "--compare", "runs/commnet_watch", "--robots", "4",
+                 "--decisions", "6", "--out", str(out)]) == 0, capsys.readouterr().err
+    video = iio.imread(out)
+    assert video.shape[0] == 7 and not np.array_equal(video[0], video[-1])   # the start, then 6 decisions
+    # a recording or replay shows the matrix the robots acted on: these robots act on none
+    # (MAPPO's map is its critic's, in training), where ISM-Global's robots all get the full one
+    for mode in NEW:
+        _, env = env_of(mode)
+        walk(env, steps=2)
+        assert received_isms(env) is None, mode
+    _, env = env_of("global")
+    walk(env, steps=2)
+    np.testing.assert_array_equal(received_isms(env), np.broadcast_to(env.ism("global")[0], (3, 3, 10, 10)))
 
 
 def test_the_pettingzoo_env_runs_the_new_modes():

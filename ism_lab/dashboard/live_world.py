@@ -110,7 +110,7 @@ class LiveWorld:
                 if k == decisions - 1:
                     self._before = self.env.snapshot(0)  # the state the last decision started from
                 if self.player is not None:
-                    actions = self.player.act(self.obs)
+                    actions = self.player.act(self.obs, self.env.links)
                 else:
                     x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
                     # the policy alone (MAPPO's critic is not needed to act); CommNet: with who hears whom

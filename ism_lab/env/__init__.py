@@ -1,8 +1,8 @@
 """Environment API: `BatchEnv` for training, `parallel_env` (PettingZoo) for everyone else."""
 
-from ism_lab.env.batch import ACTION_NVEC, BatchEnv, observation_layout
+from ism_lab.env.batch import ACTION_NVEC, BatchEnv, observation_layout, observation_size
 
-__all__ = ["ACTION_NVEC", "BatchEnv", "observation_layout", "parallel_env"]
+__all__ = ["ACTION_NVEC", "BatchEnv", "observation_layout", "observation_size", "parallel_env"]
 
 
 def parallel_env(*args, **kwargs):

@@ -43,6 +43,12 @@ def observation_layout(world_cfg: WorldConfig, ism_cfg: ISMConfig, mode: str) ->
     return layout
 
 
+def observation_size(layout: dict) -> int:
+    """The length of the observation vector `layout` describes (the critic's ISM included)."""
+    images = [layout.get("ism"), layout.get("critic_ism")]
+    return int(np.prod(layout["grid"])) + int(layout["own"]) + sum(int(np.prod(s)) for s in images if s)
+
+
 def check_mode(mode: str) -> str:
     return method(mode).name
 

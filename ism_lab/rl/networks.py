@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ism_lab.env.batch import observation_size
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
 
@@ -132,11 +133,11 @@ class ActorCritic(nn.Module):
         self.cnn_channels = [int(c) for c in cnn_channels]
         self.cnn_features = int(cnn_features)
         self.method = method  # None: a checkpoint from before methods were recorded (local, global or shared)
-        if self.layout is not None and _layout_size(self.layout) != self.obs_dim:
+        if self.layout is not None and observation_size(self.layout) != self.obs_dim:
             raise ValueError(f"observation layout {self.layout} does not add up to obs_dim {self.obs_dim}")
         critic_ism = self.layout.get("critic_ism") if self.layout else None
         actor_layout = {k: v for k, v in self.layout.items() if k != "critic_ism"} if self.layout else None
-        self.actor_dim = _layout_size(actor_layout) if critic_ism else self.obs_dim
+        self.actor_dim = observation_size(actor_layout) if critic_ism else self.obs_dim
 
         def encoder_and_trunk(layout, width):
             enc = make_encoder(encoder, width, layout, self.cnn_channels, self.cnn_features)
@@ -175,7 +176,7 @@ class ActorCritic(nn.Module):
     def for_env(cls, ppo, layout: dict, nvec, method: str | None = None) -> "ActorCritic":
         """The network a PPOConfig asks for, for observations laid out as `layout`
         (`ism_lab.env.observation_layout`)."""
-        return cls(_layout_size(layout), nvec, ppo.hidden_units, ppo.num_layers, ppo.shared_trunk,
+        return cls(observation_size(layout), nvec, ppo.hidden_units, ppo.num_layers, ppo.shared_trunk,
                    encoder=ppo.encoder, layout=layout, cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features,
                    method=method)
 
@@ -254,7 +255,7 @@ class CommNetActorCritic(nn.Module):
 
     @classmethod
     def for_env(cls, ppo, layout: dict, nvec, method: str = "commnet") -> "CommNetActorCritic":
-        return cls(_layout_size(layout), nvec, ppo.hidden_units, ppo.num_layers, encoder=ppo.encoder, layout=layout,
+        return cls(observation_size(layout), nvec, ppo.hidden_units, ppo.num_layers, encoder=ppo.encoder, layout=layout,
                    cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features, message_size=ppo.message_size)
 
     def sent(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -303,11 +304,6 @@ def _plain_layout(layout: dict | None) -> dict | None:
     if layout.get("critic_ism"):
         out["critic_ism"] = [int(v) for v in layout["critic_ism"]]
     return out
-
-
-def _layout_size(layout: dict) -> int:
-    images = [layout.get("ism"), layout.get("critic_ism")]
-    return int(np.prod(layout["grid"])) + int(layout["own"]) + sum(int(np.prod(s)) for s in images if s)
 
 
 def check_method(spec: dict, mode: str, what: str, detail: str = "") -> None:

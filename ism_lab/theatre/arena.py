@@ -94,7 +94,7 @@ class Floor:
 
     def step(self) -> bool:
         """One decision; True when the floor's episode ended with it."""
-        self.obs, rew, done, info = self.env.step(self.player.act(self.obs))
+        self.obs, rew, done, info = self.env.step(self.player.act(self.obs, self.env.links))
         self.last_reward = rew[0]
         self.totals["team_score"] += float(np.sum(rew[0], dtype=np.float64))
         for name, key in EVENT_KEYS.items():
@@ -205,7 +205,7 @@ class Arena:
 
     def snapshots(self) -> list[dict]:
         """Each floor's SPEC-9 snapshot, with `isms`: the ISM its robots received (N, L,
-        d, d) or None in local mode."""
+        d, d) or None where they act on none (recording.received_isms)."""
         out = []
         for f in self.floors:
             snap = f.env.snapshot(0)

@@ -19,19 +19,16 @@ import numpy as np
 import torch
 
 from ism_lab.config import ExperimentConfig, load_experiment, validate_section
-from ism_lab.env import BatchEnv, observation_layout
+from ism_lab.env import BatchEnv, observation_layout, observation_size
 from ism_lab.errors import UserError
 from ism_lab.policies import make_scripted
 from ism_lab.rl.networks import MultiCategorical
 from ism_lab.theatre.catalog import SCRIPTED, PolicyEntry, builtin_entries, scan_path
 
 
-def _obs_size(layout: dict) -> int:
-    return int(np.prod(layout["grid"])) + int(layout["own"]) + (int(np.prod(layout["ism"])) if layout["ism"] else 0)
-
-
 class Player:
-    """One policy ready to act on a floor: `act(obs [E, N, D]) -> actions [E, N, 4]`."""
+    """One policy ready to act on a floor: `act(obs [E, N, D], links) -> actions [E, N, 4]`
+    (`links` [E, N, N], who hears whom this decision: the env's, which a CommNet needs)."""
 
     def __init__(self, name: str, cfg: ExperimentConfig, *, entry: PolicyEntry | None = None, net=None,
                  scripted: str | None = None, deterministic: bool = False, seed: int = 0, steps: int | None = None):
@@ -116,14 +113,15 @@ class Player:
         return env
 
     @torch.inference_mode()
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act(self, obs: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         if self.net is None:
             return self.policy(obs)
         E, N, D = obs.shape
         if D != self.net.obs_dim:
             raise UserError(f"{self.name} needs observations of size {self.net.obs_dim}, got {D}")
         x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D)
-        logits, _ = self.net(x)
+        # the policy alone: MAPPO's critic is not needed to act
+        logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
         actions = self.dist.sample(logits, deterministic=self.deterministic, generator=self.generator)
         return actions.reshape(E, N, -1).numpy()
 
@@ -153,7 +151,7 @@ def _trained_player(entry: PolicyEntry, seed: int, deterministic: bool) -> Playe
     from ism_lab.rl.evaluate import load_run
 
     cfg, net, record = load_run(str(Path(entry.path).resolve()))
-    own = _obs_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
+    own = observation_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
     if net.obs_dim != own:
         raise UserError(f"the policy in {entry.path} reads observations of size {net.obs_dim}, but its own "
                         f"config.yaml ({cfg.mode} mode) gives {own}: the policy and the config do not belong together")

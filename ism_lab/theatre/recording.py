@@ -74,9 +74,10 @@ def _ism_version() -> str:
 
 
 def received_isms(env, e: int = 0) -> np.ndarray | None:
-    """The ISM each robot of world e received (N, L, d, d) as counts, None in local mode:
-    the hub's copy per robot over an imperfect network, else the one matrix all got."""
-    if env.mode == "local":
+    """The ISM each robot of world e received (N, L, d, d) as counts: the hub's copy per
+    robot over an imperfect network, else the one matrix all got. None where the robots
+    act on no matrix: Local, CommNet, and MAPPO (its critic's map is training's alone)."""
+    if not env.method.actor_reads_ism:
         return None
     if env.hub is not None:
         return np.array(env.hub.received[e])

@@ -114,3 +114,20 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, args,
     assert code == 2 and needle.format(tmp=tmp_path) in text, text
     assert len(text.splitlines()) == 1 and "Traceback" not in text
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_long_labels_and_captions_stay_over_their_own_floor():
+    """Floors side by side at a small size: a caption longer than its column is set smaller
+    or cut short, never written over the next floor's (the gap between columns stays blank)."""
+    from ism_lab.theatre.frames import BACKGROUND
+
+    empty = np.zeros((0, 2, 2))
+    painter = Painter([FloorScene("office_commnet_seed0_with_a_long_name", 100, 1, empty),
+                       FloorScene("b", 100, 1, empty)], floor_px=120)
+    caption = "episode 1, decision 150: score 104.0, packages 56, trash 0"
+    state = {"robots": [], "headings": [], "packages": [], "trash": [], "caption": caption}
+    picture = painter.paint([state, state])
+    (x0, y0), (x1, _) = painter.origins
+    header = picture[y0 - Painter.HEADER: y0, x0 + painter.column_w: x1]
+    assert (header == BACKGROUND).all()
+    assert (picture[y0 - Painter.HEADER: y0, x0: x0 + painter.column_w] != BACKGROUND).any()   # the text is there

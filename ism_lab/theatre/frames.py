@@ -170,12 +170,24 @@ class Painter:
             self._floor(ImageDraw.Draw(floor), k, st)
             ox, oy = self.origins[k]
             im.paste(floor, (ox, oy))
-            d.text((ox, oy - self.HEADER), self.scenes[k].label, fill=TEXT, font=self.title_font)
+            label, font = self._fit(d, self.scenes[k].label, self.title_font)
+            d.text((ox, oy - self.HEADER), label, fill=TEXT, font=font)
             if st.get("caption"):
-                d.text((ox, oy - self.HEADER + 20), st["caption"], fill=MUTED, font=self.text_font)
+                caption, font = self._fit(d, st["caption"], self.text_font)
+                d.text((ox, oy - self.HEADER + 20), caption, fill=MUTED, font=font)
             if self.ism:
                 self._heatmaps(im, d, k, st.get("ism"))
         return np.asarray(im)
+
+    def _fit(self, d: ImageDraw.ImageDraw, text: str, font) -> tuple[str, object]:
+        """(text, font) that fit a floor's column, so that floors side by side never write
+        over each other: the font, else the small font, else the text cut short with '…'."""
+        for f in (font, self.small_font):
+            if d.textlength(text, font=f) <= self.column_w:
+                return text, f
+        while len(text) > 1 and d.textlength(text + "…", font=self.small_font) > self.column_w:
+            text = text[:-1]
+        return text.rstrip() + "…", self.small_font
 
     def _floor(self, d: ImageDraw.ImageDraw, k: int, st: dict) -> None:
         s, scale = self.scenes[k], self._scale(k)

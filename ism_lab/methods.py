@@ -39,6 +39,12 @@ METHODS = {m.name: m for m in (
 MODES = tuple(METHODS)
 
 
+def on_the_radio(mode: str) -> bool:
+    """Whether what a method's robots get depends on the network model `comm` (ISM-Shared,
+    CommNet), so that a run's `comm` settings say something about it; an unknown mode: no."""
+    return mode in METHODS and METHODS[mode].radio
+
+
 def method(name: str) -> Method:
     """The method called `name`; an unknown one gets the list."""
     if name not in METHODS:

@@ -285,8 +285,12 @@ def test_the_theatre_plays_films_and_pits_the_new_modes(in_tmp, capsys):
 
     from ism_lab.theatre.recording import received_isms
 
-    for mode in NEW:
-        trained(f"{mode}_watch", mode)
+    from ism_lab.theatre.catalog import scan_path
+    from ism_lab.theatre.players import load_player
+    from ism_lab.theatre.recording import floor_meta
+
+    trained("mappo_watch", "mappo")
+    trained("commnet_watch", "commnet", **{"comm.drop": 0.3})
     out = in_tmp / "both.gif"
     assert main(["render", "--run", "runs/mappo_watch", "--compare", "runs/commnet_watch", "--robots", "4",
                  "--decisions", "6", "--out", str(out)]) == 0, capsys.readouterr().err
@@ -301,6 +305,16 @@ def test_the_theatre_plays_films_and_pits_the_new_modes(in_tmp, capsys):
     _, env = env_of("global")
     walk(env, steps=2)
     np.testing.assert_array_equal(received_isms(env), np.broadcast_to(env.ism("global")[0], (3, 3, 10, 10)))
+    # CommNet's messages go over the network model, so its run is listed and described
+    # with the network it trained over (as ISM-Shared's are); MAPPO's robots send nothing
+    for name, drop in (("commnet_watch", 0.3), ("mappo_watch", None)):
+        entry = next(e for e in scan_path(in_tmp / "runs" / name) if e.name == name)
+        player = load_player(entry)
+        meta = floor_meta(player.make_env(), name)
+        if drop is None:
+            assert entry.comm == {} and player.describe()["comm"] is None and meta["comm"] is None
+        else:
+            assert entry.comm["drop"] == player.describe()["comm"]["drop"] == meta["comm"]["drop"] == drop
 
 
 def test_the_pettingzoo_env_runs_the_new_modes():

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import yaml
 
 from ism_lab.errors import UserError
+from ism_lab.methods import on_the_radio
 
 if TYPE_CHECKING:
     from ism_lab.rl.runs import RunDir
@@ -185,7 +186,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
     return PolicyEntry(**base, layout=Path(cfg["layout"]).stem if "/" in cfg["layout"] else cfg["layout"],
                        mode=cfg["mode"], encoder=ppo["encoder"],
                        network=f"{ppo['num_layers']}x{ppo['hidden_units']}",
-                       comm=cfg["comm"] if cfg["mode"] == "shared" else {}, occlusion=world["sensing"]["occlusion"],
+                       comm=cfg["comm"] if on_the_radio(cfg["mode"]) else {}, occlusion=world["sensing"]["occlusion"],
                        seed=cfg["seed"], n_robots=n_robots, eval_score=score, eval_note=note)
 
 

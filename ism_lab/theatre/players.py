@@ -21,6 +21,7 @@ import torch
 from ism_lab.config import ExperimentConfig, load_experiment, validate_section
 from ism_lab.env import BatchEnv, observation_layout, observation_size
 from ism_lab.errors import UserError
+from ism_lab.methods import on_the_radio
 from ism_lab.policies import make_scripted
 from ism_lab.rl.networks import MultiCategorical
 from ism_lab.theatre.catalog import SCRIPTED, PolicyEntry, builtin_entries, scan_path
@@ -69,7 +70,7 @@ class Player:
         return {"name": self.name, "kind": self.kind, "path": str(self.entry.path) if self.entry and self.entry.path
                 else None, "trained_layout": c.layout if self.kind == "trained" else None, "mode": c.mode,
                 "encoder": c.ppo.encoder if self.kind == "trained" else None,
-                "comm": c.comm.model_dump(mode="json") if c.mode == "shared" else None,
+                "comm": c.comm.model_dump(mode="json") if on_the_radio(c.mode) else None,
                 "occlusion": c.world.sensing.occlusion, "steps": self.steps,
                 "actions": ("deterministic" if self.deterministic else "sampled") if self.kind == "trained"
                 else "scripted", "seed": self.seed}

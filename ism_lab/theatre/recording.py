@@ -96,7 +96,7 @@ def floor_meta(env, label: str, policy: dict | None = None) -> dict:
     """What it takes to draw and describe a floor, from its env."""
     w, c = env.world_cfg, env.ism_cfg
     return {"label": label, "policy": policy or {}, "layout": env.layout.name, "mode": env.mode,
-            "comm": env.comm.model_dump(mode="json") if env.mode == "shared" else None,
+            "comm": env.comm.model_dump(mode="json") if env.method.radio else None,
             "occlusion": bool(w.sensing.occlusion), "floor": float(w.floor), "thickness": float(env.layout.thickness),
             "robot_size": float(w.robot_size), "item_radius": float(w.item_radius),
             "sensing_size": float(w.sensing.size), "laser_radius": float(w.laser.radius),

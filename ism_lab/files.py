@@ -31,11 +31,14 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     lines = [f"invalid configuration in {source}:"]
     for err in exc.errors():
         field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = err["msg"]
         if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        lines.append(f"  {field}: {msg} (got {err.get('input')!r})" if err["type"] != "extra_forbidden"
-                     else f"  {field}: {msg}")
+            lines.append(f"  {field}: unknown key")
+            continue
+        # our own checks of a section say what they found; pydantic's prefix adds nothing
+        msg = err["msg"].removeprefix("Value error, ")
+        got = repr(err.get("input"))
+        # a section's check gets the whole section as its input: name it only when short
+        lines.append(f"  {field}: {msg} (got {got})" if len(got) <= 120 else f"  {field}: {msg}")
     return "\n".join(lines)
 
 

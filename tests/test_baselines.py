@@ -246,8 +246,12 @@ def test_commnet_says_what_comm_settings_it_cannot_honour(in_tmp, capsys):
 
 
 def test_commnet_needs_a_second_layer_and_one_trunk():
-    with pytest.raises(UserError, match="mode commnet needs ppo.num_layers >= 2"):
+    with pytest.raises(UserError) as err:
         load_experiment(None, overrides={"mode": "commnet", "ppo.num_layers": 1})
+    # the reason on a line of its own, without pydantic's prefix or the whole experiment
+    # it was checked on (which the message once ended with, some 1,500 characters)
+    assert str(err.value).splitlines()[1:] == ["  (top level): mode commnet needs ppo.num_layers >= 2 (the message of "
+                                               "the first layer is read by the second), got 1"]
     with pytest.raises(UserError, match="mode commnet needs ppo.shared_trunk true"):
         load_experiment(None, overrides={"mode": "commnet", "ppo.shared_trunk": False})
 

@@ -102,6 +102,13 @@ def test_bad_input_is_refused_and_changes_nothing(dash):
     assert "does not point at the floor" in refused(dash, "click", origin=(0, 0, 80.0), direction=(0, 0.1, 1.0))
     assert "unknown layout" in refused(dash, "layout", value="castle")
     assert "unknown mode" in refused(dash, "mode", value="telepathy")
+    # the tests' tiny experiment has one hidden layer, where a CommNet needs two: the mode
+    # (or training every mode) is refused with the reason, before the live world changes
+    # (it used to switch, then fail every frame while its trainer died)
+    needs = "mode commnet needs ppo.num_layers >= 2 (the message of the first layer is read by the second), got 1"
+    assert needs in refused(dash, "mode", value="commnet")
+    assert needs in refused(dash, "train_all", value=True)
+    assert dash.live.mode == before["state"]["mode"] and "commnet" not in dash.trainers.procs
     # A misspelt name is our bug, not the user's: refused where it is written, queued never.
     with pytest.raises(UnknownCommand, match="no_such_command"):
         dash.submit("no_such_command")
@@ -116,6 +123,17 @@ def test_bad_input_is_refused_and_changes_nothing(dash):
     after = dash.describe()
     assert after["state"] == before["state"] and after["live_robots"] == before["live_robots"]
     assert after["errors"] == [] and dash._thread.is_alive()
+
+
+def test_a_mode_the_experiment_cannot_run_is_refused_before_anything_starts(tmp_path):
+    from ism_lab.errors import ConfigError
+    from tests.dashboard_helpers import dashboard_config, free_port
+
+    for settings in ({"mode": "commnet"}, {"start_modes": ["shared", "commnet"]}, {"train_all_modes": True}):
+        with pytest.raises(ConfigError, match="the experiment CommNet would run with here:\n  \\(top level\\): mode "
+                                               "commnet needs ppo.num_layers >= 2"):
+            Dashboard(dashboard_config(tmp_path, **settings), host="127.0.0.1", port=free_port())
+    assert not (tmp_path / "runs").exists()   # nothing started, nothing written
 
 
 def test_click_places_and_removes_items_where_clicked(dash):

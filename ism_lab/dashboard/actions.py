@@ -59,6 +59,7 @@ class Actions:
     # ...and methods: the Dashboard's, then the Network tab's (network.py)
     submit: Callable[..., None]
     notify: Callable[..., None]
+    mode_experiment: Callable[[str], ExperimentConfig]
     _show_checkpoints: Callable[[], None]
     _toggle_offline: Callable[..., None]
     _follow_live_comm: Callable[..., None]
@@ -80,6 +81,7 @@ class Actions:
             raise UserError(f"unknown mode {value!r}; use one of {', '.join(MODES)}")
         if value == self.state.mode:
             return
+        self.mode_experiment(value)  # refuses an experiment this mode cannot run, before anything changes
         previous = self.state.mode
         self.state.mode = value
         self.live.set_mode(value)
@@ -147,6 +149,9 @@ class Actions:
         self.trainers.record_event([self.state.mode], kind="pause" if self.state.paused else "resume")
 
     def set_train_all(self, client, value) -> None:
+        if value:
+            for mode in MODES:
+                self.mode_experiment(mode)  # every mode must be able to train with this experiment
         self.state.train_all = bool(value)
         self._apply_trainers()
 

@@ -26,7 +26,7 @@ import numpy as np
 import viser
 from viser import _messages as viser_messages  # pinned viser 1.1.1: see the share tunnel below
 
-from ism_lab.config import MODES, CommConfig, load_experiment
+from ism_lab.config import MODES, CommConfig, ExperimentConfig, load_experiment, validate_section
 from ism_lab.dashboard.actions import Actions
 from ism_lab.dashboard.arena_actions import ArenaActions
 from ism_lab.dashboard.arena_view import ArenaView
@@ -81,6 +81,10 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         # the experiment's network and occlusion are where the controls start
         self.state.comm = self.exp.comm.model_dump(mode="json")
         self.state.occlusion = self.exp.world.sensing.occlusion
+        self.mode_experiments: dict = {}  # a mode trained from a copied run keeps that run's experiment
+        # refuse, before anything starts, a mode to show or train that this experiment cannot run
+        for mode in dict.fromkeys([cfg.mode, *cfg.start_modes, *(MODES if cfg.train_all_modes else ())]):
+            self.mode_experiment(mode)
         self.history = History(MODES)
         self.commands: queue.Queue[Command] = queue.Queue()
         self.live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
@@ -95,7 +99,6 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self._summary, self._summary_of = [], None  # the arena's summary, and the (arena, rows) it is of
         self.catalog: list = []
         self.catalog_problems: list[str] = []  # the watched folders that could not be read, and why
-        self.mode_experiments: dict = {}  # a mode trained from a copied run keeps that run's experiment
         self.isms_decision: int | None = None
         self.last_arena_export: Path | None = None
         self.last_video: Path | None = None
@@ -249,13 +252,21 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.state.checkpoint = chosen
 
     # -- the loop ---------------------------------------------------------------------------
-    def _trainer_spec(self, mode: str) -> dict:
-        base = self.mode_experiments.get(mode, self.exp)  # "Train from here": that run's own experiment
+    def mode_experiment(self, mode: str) -> ExperimentConfig:
+        """The experiment `mode` trains and plays with here: the dashboard's (after "Train
+        from here", that run's own) with the live team size, layout, seed, network and
+        occlusion. Validated, since a copy with fields changed is not: an experiment that
+        cannot run a mode (a CommNet needs two layers) is refused with the reason."""
+        base = self.mode_experiments.get(mode, self.exp)
         sensing = base.world.sensing.model_copy(update={"occlusion": self.state.occlusion})
         world = base.world.model_copy(update={"n_robots": self.state.team_size, "sensing": sensing})
         exp = base.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
-                                          "world": world, "comm": CommConfig(**self.state.comm)})
-        return {"experiment": exp.model_dump(mode="json"), "runs_root": str(self.runs_root),
+                                      "world": world, "comm": CommConfig(**self.state.comm)})
+        return validate_section(ExperimentConfig, exp.model_dump(mode="json"),
+                                f"the experiment {MODE_LABELS[mode]} would run with here")
+
+    def _trainer_spec(self, mode: str) -> dict:
+        return {"experiment": self.mode_experiment(mode).model_dump(mode="json"), "runs_root": str(self.runs_root),
                 "weights_every_s": self.cfg.weights_every_s, "nice": self.cfg.trainer_nice}
 
     def _loop(self) -> None:

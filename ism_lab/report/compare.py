@@ -133,7 +133,7 @@ def fig_compare(base: SweepData, other: SweepData, rows: list[dict], path: Path)
     rows = [r for r in rows if "comm.drop" in r["set"]]
     if not rows:
         return None
-    from ism_lab.report.figures import _plt, _save
+    from ism_lab.report.figures import _plt, _save, key_on_last_drawn
 
     plt = _plt()
     others = sorted({k for r in rows for k in r["set"] if k != "comm.drop"})
@@ -162,7 +162,7 @@ def fig_compare(base: SweepData, other: SweepData, rows: list[dict], path: Path)
                 ax.set_xlabel("upload drop rate (comm.drop)")
             if j == 0:
                 ax.set_ylabel("score per robot-episode")
-    axes[0][-1].legend(loc="best", fontsize=7)
+    key_on_last_drawn(axes)
     fig.suptitle(f"Mean over seeds, {other.config['report']['confidence']:.0%} bootstrap band")
     return _save(fig, path, plt)
 

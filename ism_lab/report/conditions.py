@@ -129,7 +129,7 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     section = next((g for g in data.config.get("conditions") or [] if "comm.drop" in g["grid"]), None)
     if section is None:
         return None
-    from ism_lab.report.figures import COLORS, _plt, _save
+    from ism_lab.report.figures import COLORS, _plt, _save, key_on_last_drawn
 
     plt = _plt()
     grid, robots = section["grid"], section["robots"]
@@ -168,7 +168,7 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
         ax.set_xlabel("upload drop rate (comm.drop)")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(f"score per robot-episode ({robots} robots)")
-    axes[0][-1].legend(loc="best", fontsize=7)
+    key_on_last_drawn(axes)
     conf = data.config["report"]["confidence"]
     who = " and ".join(METHOD_NAMES[m] for m in radio) or "ISM-Shared"
     # two lines: on one layout's panel the one-line title ran past the figure's edges

@@ -66,7 +66,7 @@ def fig3_training_curves(data: SweepData, path: Path) -> Path:
         ax.set_xlabel("agent steps (robot decisions)")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("average reward per robot-episode")
-    axes[0][-1].legend(loc="best", fontsize=7)
+    key_on_last_drawn(axes)
     fig.suptitle(f"Training curves, mean over seeds with {conf:.0%} bootstrap band")
     return _save(fig, path, plt)
 
@@ -109,6 +109,15 @@ def fig4_score_per_robot(data: SweepData, t2: list[dict], path: Path) -> Path:
     axes[0][-1].legend(seen.values(), seen.keys(), loc="best", fontsize=7)
     fig.suptitle(f"Average score per robot by team size (trained with 4; {actions} actions)")
     return _save(fig, path, plt)
+
+
+def key_on_last_drawn(axes) -> None:
+    """The legend, on the last panel that has labelled lines: a sweep half done (or a
+    layout with nothing to show) leaves later panels empty, and a legend asked of an empty
+    one is no legend, and a warning."""
+    drawn = [ax for row in axes for ax in row if ax.get_legend_handles_labels()[0]]
+    if drawn:
+        drawn[-1].legend(loc="best", fontsize=7)
 
 
 def _save(fig, path: Path, plt) -> Path:

@@ -7,6 +7,7 @@ from pettingzoo.test import parallel_api_test
 from ism_lab.config import ISMConfig, WorldConfig
 from ism_lab.env import BatchEnv, parallel_env
 from ism_lab.errors import UserError
+from ism_lab.methods import MODES
 
 
 def rollout(seed, steps=300, mode="shared", layout="office"):
@@ -100,8 +101,9 @@ def test_snapshot_never_changes_the_world():
     assert s2["walls"].shape[1:] == (2, 2)
 
 
-def test_pettingzoo_parallel_api():
-    env = parallel_env(layout="office", n_robots=5, mode="shared", seed=0, episode_length=40)
+@pytest.mark.parametrize("mode", MODES)
+def test_pettingzoo_parallel_api(mode):
+    env = parallel_env(layout="office", n_robots=5, mode=mode, seed=0, episode_length=40)
     parallel_api_test(env, num_cycles=100)
 
 

@@ -27,14 +27,16 @@ class Method:
     actor_reads_ism: bool    # the policy reads that matrix (False: only the critic does)
     messages: bool           # teammates exchange learned messages every decision
     radio: bool              # what the robots get depends on the network model `comm`
+    colour: str              # in every plot: the dashboard's charts and exports, the report's figures
 
 
 METHODS = {m.name: m for m in (
-    Method("local", "Local-MARL", ism=None, actor_reads_ism=False, messages=False, radio=False),
-    Method("global", "ISM-Global", ism="global", actor_reads_ism=True, messages=False, radio=False),
-    Method("shared", "ISM-Shared", ism="shared", actor_reads_ism=True, messages=False, radio=True),
-    Method("mappo", "MAPPO", ism="global", actor_reads_ism=False, messages=False, radio=False),
-    Method("commnet", "CommNet", ism=None, actor_reads_ism=False, messages=True, radio=True),
+    # (the colours are matplotlib's first of "tab10", as the committed figures have them)
+    Method("local", "Local-MARL", ism=None, actor_reads_ism=False, messages=False, radio=False, colour="#1f77b4"),
+    Method("global", "ISM-Global", ism="global", actor_reads_ism=True, messages=False, radio=False, colour="#ff7f0e"),
+    Method("shared", "ISM-Shared", ism="shared", actor_reads_ism=True, messages=False, radio=True, colour="#2ca02c"),
+    Method("mappo", "MAPPO", ism="global", actor_reads_ism=False, messages=False, radio=False, colour="#9467bd"),
+    Method("commnet", "CommNet", ism=None, actor_reads_ism=False, messages=True, radio=True, colour="#8c564b"),
 )}
 MODES = tuple(METHODS)
 

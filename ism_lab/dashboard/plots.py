@@ -9,9 +9,9 @@ import viser.uplot as uplot
 
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.settings import MODE_LABELS
+from ism_lab.methods import METHODS
 
-MODE_COLORS = {"local": "#7f7f7f", "global": "#1f77b4", "shared": "#d62728", "mappo": "#9467bd",
-               "commnet": "#8c564b"}
+MODE_COLORS = {name: m.colour for name, m in METHODS.items()}  # the report's figures use the same
 RESAMPLE = 300  # points per curve on the shared x axis
 
 

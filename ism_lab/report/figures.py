@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ism_lab.methods import METHODS
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.report.stats import bootstrap_ci
 
-COLORS = {"local": "C0", "global": "C1", "shared": "C2", "mappo": "C4", "commnet": "C5", "random": "0.6",
-          "greedy": "0.35"}
+COLORS = {**{name: m.colour for name, m in METHODS.items()}, "random": "0.6", "greedy": "0.35"}
 BAND_BOOTSTRAP = 2000  # resamples per point of a band: enough for a picture
 
 

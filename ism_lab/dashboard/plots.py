@@ -10,9 +10,14 @@ import viser.uplot as uplot
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.settings import MODE_LABELS
 from ism_lab.methods import METHODS
+from ism_lab.theatre.palette import PACKAGE, TRASH
 
 MODE_COLORS = {name: m.colour for name, m in METHODS.items()}  # the report's figures use the same
 RESAMPLE = 300  # points per curve on the shared x axis
+
+
+def _hex(rgb: tuple[int, int, int]) -> str:
+    return "#" + "".join(f"{c:02x}" for c in rgb)
 
 
 def _x_series(label: str = "steps") -> uplot.Series:
@@ -47,7 +52,7 @@ class Plots:
             title="Average reward vs steps (Fig. 3)", scales={"x": uplot.Scale(time=False)},
             axes=axes, aspect=1.4)
         self.items = gui.add_uplot(
-            (empty,) * 3, (_x_series(), _line("packages", "#e0a000"), _line("trash cleaned", "#d62728")),
+            (empty,) * 3, (_x_series(), _line("packages", _hex(PACKAGE)), _line("trash cleaned", _hex(TRASH))),
             title="Packages and trash per robot-episode", scales={"x": uplot.Scale(time=False)}, aspect=1.8)
         self.losses = gui.add_uplot(
             (empty,) * 4,

@@ -17,9 +17,11 @@ pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 
 from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab, text_input  # noqa: E402
+from ism_lab.methods import METHODS  # noqa: E402
 from tests.dashboard_helpers import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
+SHARED_RGB = [int(METHODS["shared"].colour[i:i + 2], 16) for i in (1, 3, 5)]
 
 
 def test_page_loads_with_its_controls(page):
@@ -111,8 +113,8 @@ def test_plots_draw_the_reward_curve(page, dash):
         if shot is None:
             return 0
         img = np.asarray(Image.open(io.BytesIO(shot)).convert("RGB")).astype(int)
-        # ISM-Shared's colour, #d62728 (the legend's marker is a few pixels of it too)
-        return int((np.abs(img - [214, 39, 40]).sum(-1) < 60).sum())
+        # ISM-Shared's colour, from the method table (the legend's marker is a few pixels of it too)
+        return int((np.abs(img - SHARED_RGB).sum(-1) < 60).sum())
 
     # the legend marker alone is about 50 such pixels; a drawn curve adds well over 100
     wait_for(lambda: shared_line_pixels() > 120, timeout=60, what="the ISM-Shared curve on the chart")

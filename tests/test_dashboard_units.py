@@ -83,7 +83,7 @@ def test_status_line_reports_progress_and_eta():
         others={"local": 10_000, "global": None})
     assert progress == pytest.approx(10.0)
     assert "250,000" in text and "1,000 steps/s" in text and "ETA 0:37:30" in text and "episodes 12" in text
-    assert "Local 10,000" in text
+    assert "Local-MARL 10,000" in text
     paused, _ = status_markdown(mode="local", status={"steps": 5}, error=None, paused=True, train_all=False,
                                 target=10, scene_rate=0, live=(1, 0, 0), others={})
     assert "paused" in paused and "ETA -" in paused

@@ -8,14 +8,16 @@ from pathlib import Path
 from pydantic import Field
 
 from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.methods import METHODS
 
 DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
 MAX_TEAM = 16  # SPEC section 1: any N from 1 to at least 16; the GUI offers exactly that
 VIDEO_FORMATS = {"mp4": ".mp4", "gif": ".gif"}  # the Export tab's video: format -> file suffix
 MAX_VIDEO_DECISIONS = 3_000  # the longest video of the live scene (5 minutes at real time)
 
-# GUI labels <-> config names of the modes, in the order the GUI lists them.
-MODE_LABELS = {"local": "Local", "global": "ISM-Global", "shared": "ISM-Shared", "mappo": "MAPPO", "commnet": "CommNet"}
+# GUI labels <-> config names of the modes, in the order the GUI lists them: the method
+# table's names, as the reports and `ism-lab compare` print them
+MODE_LABELS = {name: m.label for name, m in METHODS.items()}
 LAYOUT_LABELS = {"open": "open", "simple_walls": "simple walls", "office": "office"}
 
 

@@ -22,7 +22,7 @@ from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard import export as export_mod
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.network import format_offline, offline_after_team
-from ism_lab.dashboard.settings import MAX_TEAM
+from ism_lab.dashboard.settings import GUI_MAX_TEAM
 from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
@@ -93,9 +93,9 @@ class Actions:
         try:
             n = float(value)
         except (TypeError, ValueError):
-            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}") from None
-        if not math.isfinite(n) or n != int(n) or not 1 <= n <= MAX_TEAM:
-            raise UserError(f"team size must be a whole number from 1 to {MAX_TEAM}, got {value!r}")
+            raise UserError(f"team size must be a whole number from 1 to {GUI_MAX_TEAM}, got {value!r}") from None
+        if not math.isfinite(n) or n != int(n) or not 1 <= n <= GUI_MAX_TEAM:
+            raise UserError(f"team size must be a whole number from 1 to {GUI_MAX_TEAM}, got {value!r}")
         n = int(n)
         if n == self.state.team_size and n == self.live.n_robots:
             return
@@ -232,8 +232,8 @@ class Actions:
                 if removed[0] == "robot":
                     self._follow_live_comm(reason=f"robot {removed[1]} removed")
             return
-        if tool == "robot" and world.n_robots >= MAX_TEAM:
-            raise UserError(f"the live world already has {MAX_TEAM} robots (the most the dashboard runs)")
+        if tool == "robot" and world.n_robots >= GUI_MAX_TEAM:
+            raise UserError(f"the live world already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
         world.place(tool, xy)
         if training:
             self.trainers.record_event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2),

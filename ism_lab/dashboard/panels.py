@@ -20,7 +20,7 @@ from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
 from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
@@ -55,7 +55,7 @@ class Panels:
                                          initial_value=MODE_LABELS[state.mode],
                                          hint="Each mode has its own policy and run folder")
             self.team = gui.add_number("Team size", state.team_size, step=1,
-                                       hint=f"1 to {MAX_TEAM} robots; the current policy continues")
+                                       hint=f"1 to {GUI_MAX_TEAM} robots; the current policy continues")
             self.layout = gui.add_dropdown("Layout", tuple(LAYOUT_LABELS.values()),
                                            initial_value=LAYOUT_LABELS.get(state.layout, "open"))
             self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=label_of(SPEEDS, state.speed)

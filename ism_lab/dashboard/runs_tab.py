@@ -17,7 +17,7 @@ import viser
 
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MODE_LABELS
 
 if TYPE_CHECKING:
     from ism_lab.dashboard.state import LiveState, TheatreState
@@ -153,7 +153,7 @@ class RunsTab:
                                         hint="Up to four policies play side by side (Arena tab)")
         self.train_here = gui.add_button("Train from here", icon=viser.Icon.COPY,
                                          hint="Copy this run into the dashboard's runs folder and train the copy")
-        self.robots = gui.add_number("Robots per floor", state.team_size, step=1, min=1, max=MAX_TEAM,
+        self.robots = gui.add_number("Robots per floor", state.team_size, step=1, min=1, max=GUI_MAX_TEAM,
                                      hint="Team of the watched world and of every arena floor")
         self.world_seed = gui.add_number("World seed", t.world_seed, step=1, min=0,
                                          hint="Seed of the watched world and of the arena's floors")

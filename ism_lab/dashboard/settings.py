@@ -11,7 +11,8 @@ from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, v
 from ism_lab.methods import METHODS
 
 DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
-MAX_TEAM = 16  # SPEC section 1: any N from 1 to at least 16; the GUI offers exactly that
+GUI_MAX_TEAM = 16  # SPEC section 1: any N from 1 to at least 16; the GUI offers exactly that (a world
+#                   holds up to config.MAX_TEAM robots, for code and sweeps)
 VIDEO_FORMATS = {"mp4": ".mp4", "gif": ".gif"}  # the Export tab's video: format -> file suffix
 MAX_VIDEO_DECISIONS = 3_000  # the longest video of the live scene (5 minutes at real time)
 
@@ -26,7 +27,7 @@ class DashboardConfig(Strict):
     runs_dir: str = "runs/dashboard"
     mode: Mode = "shared"
     layout: str = "open"
-    team_size: int = Field(4, ge=1, le=MAX_TEAM)
+    team_size: int = Field(4, ge=1, le=GUI_MAX_TEAM)
     seed: int = Field(0, ge=0)
     target_steps: int = Field(2_500_000, ge=1)
     train_all_modes: bool = False

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Callable
 from ism_lab.config import MODES, CommConfig, ExperimentConfig
 from ism_lab.dashboard.live_world import LiveWorld
 from ism_lab.dashboard.runs_tab import SORTS
-from ism_lab.dashboard.settings import LAYOUT_LABELS, MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MODE_LABELS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
@@ -120,7 +120,7 @@ class WatchActions:
         self._set_view("training")
 
     def set_watch_robots(self, client, value) -> None:
-        n = whole("robots per floor", value, 1, MAX_TEAM)
+        n = whole("robots per floor", value, 1, GUI_MAX_TEAM)
         t = self.state.theatre
         if self.state.view == "watching" and self.watched is not None and n != self.watched.n_robots:
             self.watched.set_team_size(n)

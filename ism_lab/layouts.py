@@ -59,8 +59,7 @@ class Layout:
             # walls one at a time, so that a large floor needs no (cells x walls) array
             h = self.floor / 2
             dist = np.minimum(h - np.abs(xs), h - np.abs(ys))
-            for seg in self.interior.reshape(-1, 2, 2):
-                np.minimum(dist, _distance_to_segment(xs, ys, seg), out=dist)
+            lower_to_nearest_segment(dist, xs, ys, self.interior.reshape(-1, 2, 2))
             outside = (np.abs(xs) > h) | (np.abs(ys) > h)
             dist[outside] = 0.0  # beyond the outer walls counts as wall
             self._cache["dist"] = (dist, lo, RASTER_RES)
@@ -93,7 +92,8 @@ class Layout:
         on_floor = np.all(np.abs(points) <= h - self.thickness / 2 - clearance, axis=1)
         if len(self.interior) == 0:
             return on_floor
-        d = segment_distance(points, self.interior.reshape(-1, 2, 2)).min(axis=1)
+        d = lower_to_nearest_segment(np.full(len(points), np.inf), points[:, 0], points[:, 1],
+                                     self.interior.reshape(-1, 2, 2))
         return on_floor & (d >= clearance + self.thickness / 2)
 
 
@@ -101,10 +101,12 @@ def res_half_diag() -> float:
     return RASTER_RES * 0.7072
 
 
-def segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
-    """Distance from each point (K, 2) to each segment (W, 2, 2): (K, W)."""
-    xs, ys = points[:, 0], points[:, 1]
-    return np.stack([_distance_to_segment(xs, ys, seg) for seg in segs], axis=1).reshape(len(points), len(segs))
+def lower_to_nearest_segment(dist: np.ndarray, xs: np.ndarray, ys: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """`dist` (the shape of xs and ys), lowered in place to each point's distance from the
+    nearest segment (W, 2, 2), one segment at a time: no (points x segments) array."""
+    for seg in segs:
+        np.minimum(dist, _distance_to_segment(xs, ys, seg), out=dist)
+    return dist
 
 
 def _distance_to_segment(xs: np.ndarray, ys: np.ndarray, seg: np.ndarray) -> np.ndarray:

@@ -30,11 +30,14 @@ RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "pack
 @dataclass
 class TrainedPolicy:
     """A trained network as a batch policy: obs [E, N, D] (and, for a team network,
-    links [E, N, N]: who hears whom this decision) -> actions [E, N, branches]."""
+    links [E, N, N]: who hears whom this decision) -> actions [E, N, branches]. The policy
+    alone runs (MAPPO's critic is not needed to act); sampled actions come from `generator`
+    when given (the theatre's players: one each), else from torch's global one."""
 
     net: torch.nn.Module
     deterministic: bool = True
     name: str = "trained"
+    generator: torch.Generator | None = None
 
     def __post_init__(self):
         from ism_lab.rl.networks import MultiCategorical
@@ -47,7 +50,8 @@ class TrainedPolicy:
         E, N, D = obs.shape
         x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D)
         logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
-        return self.dist.sample(logits, deterministic=self.deterministic).reshape(E, N, -1).numpy()
+        return self.dist.sample(logits, deterministic=self.deterministic,
+                                generator=self.generator).reshape(E, N, -1).numpy()
 
 
 def load_run(run_name: str, root=None):

@@ -23,7 +23,7 @@ from ism_lab.env import BatchEnv, observation_layout, observation_size
 from ism_lab.errors import UserError
 from ism_lab.methods import on_the_radio
 from ism_lab.policies import make_scripted
-from ism_lab.rl.networks import MultiCategorical
+from ism_lab.rl.evaluate import TrainedPolicy, load_run
 from ism_lab.theatre.catalog import SCRIPTED, PolicyEntry, builtin_entries, scan_path
 
 
@@ -39,9 +39,8 @@ class Player:
         self.net, self.scripted, self.deterministic, self.seed = net, scripted, bool(deterministic), int(seed)
         self.steps = steps
         if net is not None:
-            net.eval()
-            self.dist = MultiCategorical(net.nvec)
-            self.generator = torch.Generator().manual_seed(self.seed)
+            self.policy = TrainedPolicy(net, deterministic=self.deterministic, name=name,
+                                        generator=torch.Generator().manual_seed(self.seed))
         else:
             s = cfg.world.sensing
             self.policy = make_scripted(scripted, seed=self.seed, cells=s.cells, cell=s.cell)
@@ -113,18 +112,12 @@ class Player:
         self.check_fits(env)
         return env
 
-    @torch.inference_mode()
     def act(self, obs: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         if self.net is None:
             return self.policy(obs)
-        E, N, D = obs.shape
-        if D != self.net.obs_dim:
-            raise UserError(f"{self.name} needs observations of size {self.net.obs_dim}, got {D}")
-        x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D)
-        # the policy alone: MAPPO's critic is not needed to act
-        logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
-        actions = self.dist.sample(logits, deterministic=self.deterministic, generator=self.generator)
-        return actions.reshape(E, N, -1).numpy()
+        if obs.shape[-1] != self.net.obs_dim:
+            raise UserError(f"{self.name} needs observations of size {self.net.obs_dim}, got {obs.shape[-1]}")
+        return self.policy(obs, links)
 
 
 # ----------------------------------------------------------------------------- loading
@@ -149,8 +142,6 @@ def load_player(entry: PolicyEntry, *, experiment: ExperimentConfig | None = Non
 
 
 def _trained_player(entry: PolicyEntry, seed: int, deterministic: bool) -> Player:
-    from ism_lab.rl.evaluate import load_run
-
     cfg, net, record = load_run(str(Path(entry.path).resolve()))
     own = observation_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
     if net.obs_dim != own:

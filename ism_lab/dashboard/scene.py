@@ -14,7 +14,7 @@ import numpy as np
 import viser
 
 from ism_lab.dashboard import meshes
-from ism_lab.theatre.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,  # noqa: F401
+from ism_lab.theatre.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,
                                      TRASH, WALL)
 
 # The world's colours are the lab's one palette (theatre/palette.py). A robot the network

@@ -12,7 +12,7 @@ import pytest
 from ism_lab.config import REPO_ROOT
 from ism_lab.report.write import write_report
 from ism_lab.sweep.config import load_sweep
-from ism_lab.sweep.driver import finish_invocation, record_invocation
+from ism_lab.sweep.driver import record_invocation, update_invocation
 
 QUICK = REPO_ROOT / "static_configs" / "experiments" / "paper_quick.yaml"
 
@@ -66,16 +66,20 @@ def test_an_older_sweep_json_with_absolute_paths_is_reported_relative(tmp_path):
     shutil.rmtree(out)
 
 
-def test_the_wall_time_says_which_invocations_it_could_not_count(tmp_path):
+def test_the_wall_time_counts_killed_invocations_to_their_last_heartbeat(tmp_path):
     """An invocation killed outright (SIGKILL, a machine gone) never records its wall
-    time: the report says how many, instead of giving the others' sum as the sweep's."""
+    time: the report counts it to its last heartbeat, and says how many it could not
+    count at all, instead of giving the others' sum as the sweep's."""
     out = tmp_path / "out"
     sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
-    for wall_s in (600.0, None, 60.0):
+    for wall_s, alive_s in ((600.0, 540.0), (None, None), (None, 120.0), (60.0, None)):
         index = record_invocation(out, sweep, {"argv": ["ism-lab", "reproduce"], "planned": {"fresh": 2}})
+        if alive_s is not None:
+            update_invocation(out, index, alive_s=alive_s)
         if wall_s is not None:
-            finish_invocation(out, index, wall_s=wall_s, failed=[])
+            update_invocation(out, index, wall_s=wall_s, failed=[])
     published(out)
     line = next(line for line in (out / "REPORT.md").read_text().splitlines() if "Wall time" in line)
-    assert line.startswith("- Wall time: 11m00s over 3 invocation(s) (1 of them killed before they could record "
-                           "theirs: not counted); "), line
+    assert line.startswith("- Wall time: 13m00s over 4 invocation(s) (1 killed before the end: counted to the "
+                           "last heartbeat, at most a minute short each; 1 killed before any heartbeat: not "
+                           "counted); "), line

@@ -190,18 +190,23 @@ def test_an_interrupted_sweep_in_this_process_keeps_its_checkpoint_and_resumes(t
     out = tmp_path / "out"
     sweep = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
 
+    alive_before_the_signal = []
+
     def terminate_after_the_first_checkpoint():
         while not list(out.glob("runs/*/checkpoints/*.pt")):
             time.sleep(0.01)
         # a moment for the mirror to finish: the signal then finds the driver waiting
         # for the trainer's next event, inside the task (the trial needs ~1.5 s more)
         time.sleep(0.3)
+        # what a SIGKILL here would leave: the time the invocation had run, to a heartbeat
+        alive_before_the_signal.append(json.loads((out / "sweep.json").read_text())["invocations"][-1].get("alive_s"))
         os.kill(os.getpid(), signal.SIGTERM)   # the driver's handler: KeyboardInterrupt in this thread
 
     threading.Thread(target=terminate_after_the_first_checkpoint, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(sweep, out, cpus=1, echo=lambda line: None)
+        run_sweep(sweep, out, cpus=1, echo=lambda line: None, heartbeat_s=0.0)
     trial = out / "runs" / "open_local_seed0"
+    assert alive_before_the_signal[0] > 0, alive_before_the_signal
     assert not (trial / "error.txt").exists()
     assert json.loads((out / "sweep.json").read_text())["invocations"][-1]["interrupted"] is True
     assert {t.name: (t.action, t.steps_done) for t in plan(sweep, out)}["open_local_seed0"] == ("resume", 2048)

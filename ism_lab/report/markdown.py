@@ -28,6 +28,19 @@ def ci(row: dict, key: str, nd: int = 1) -> str:
     return f"{f(v, nd)} [{f(lo, nd)}, {f(hi, nd)}]"
 
 
+def _killed_note(killed: int, uncounted: int) -> str:
+    """What the wall time leaves out: invocations killed before they recorded theirs."""
+    if not killed:
+        return ""
+    parts = []
+    if killed - uncounted:
+        parts.append(f"{killed - uncounted} killed before the end: counted to the last heartbeat, "
+                     "at most a minute short each")
+    if uncounted:
+        parts.append(f"{uncounted} killed before any heartbeat: not counted")
+    return f" ({'; '.join(parts)})"
+
+
 def _what_was_run(data: SweepData) -> list[str]:
     s, cfg = data.sweep, data.config
     exp = s["experiment"]
@@ -40,9 +53,11 @@ def _what_was_run(data: SweepData) -> list[str]:
     trials = len(cfg["layouts"]) * len(cfg["modes"]) * len(s["seeds_list"])
     train_s = [r["wall_time_s"] for r in data.runs if r.get("wall_time_s")]
     rates = [r["steps_per_s"] for r in data.runs if r.get("steps_per_s")]
-    wall = sum(i.get("wall_s") or 0 for i in invocations)
-    # an invocation killed outright (SIGKILL, a machine gone) never wrote its wall time
-    unrecorded = sum(i.get("wall_s") is None for i in invocations)
+    # an invocation killed outright (SIGKILL, a machine gone) never wrote its wall time:
+    # it counts up to its last heartbeat (`alive_s`), or not at all when it left none
+    wall = sum(i.get("wall_s") or i.get("alive_s") or 0 for i in invocations)
+    killed = [i for i in invocations if i.get("wall_s") is None]
+    uncounted = sum(i.get("alive_s") is None for i in killed)
     e = cfg["eval"]
     clusters = sorted({(i.get("cluster") or {}).get("where", "") for i in invocations} - {""})
     hosts = sorted({r["host"] for r in data.runs if r.get("host")})
@@ -65,7 +80,7 @@ def _what_was_run(data: SweepData) -> list[str]:
         f"{', '.join(e['baselines']) or 'none'} once per layout and seed (they read only the local grid, so the "
         f"mode does not matter to them) on the same worlds (seed {e['seed_offset']} + s).",
         f"- Wall time: {fmt_duration(wall)} over {len(invocations)} invocation(s)"
-        + (f" ({unrecorded} of them killed before they could record theirs: not counted)" if unrecorded else "")
+        + _killed_note(len(killed), uncounted)
         + "; training took "
         f"{fmt_duration(sum(train_s))} of task time in all, {fmt_duration(sum(train_s) / max(len(train_s), 1))} and "
         f"{sum(rates) / max(len(rates), 1):,.0f} agent steps/s per trial on average.",

@@ -65,7 +65,7 @@ class OutputLock:
 
 def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
     """Write sweep.json (the sweep as asked for now) and append this invocation; returns
-    its index, for `finish_invocation`."""
+    its index, for `update_invocation`."""
     path = Path(out) / SWEEP_FILE
     old = read_json(path)
     invocations = old.get("invocations", [])
@@ -74,7 +74,9 @@ def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
     return len(invocations) - 1
 
 
-def finish_invocation(out: Path, index: int, **info) -> None:
+def update_invocation(out: Path, index: int, **info) -> None:
+    """Add to this invocation's record: its `alive_s` at each heartbeat while tasks run,
+    its `wall_s` and outcome when it ends."""
     path = Path(out) / SWEEP_FILE
     data = read_json(path)
     data["invocations"][index].update(info)
@@ -128,10 +130,11 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
                                                "argv": ["ism-lab", *sys.argv[1:]], "machine": describe_machine(),
                                                "planned": counts})
         if not todo:
-            finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
+            update_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
             return result
 
         threads = threads_per_task(sweep)
+        alive = _Alive(out, index, t_start, heartbeat_s)
         previous_term = _term_as_interrupt()
         try:
             if address is None and (cpus or os.cpu_count() or 1) == 1:
@@ -140,7 +143,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
                 result.cluster = {"where": "this process (one CPU, so no Ray)", "address": None, "cpus": 1,
                                   "nodes": 1, "hosts": [socket.gethostname()], "node_ids": []}
                 echo(f"{result.cluster['where']}: one task at a time")
-                _run_here(todo, _progress(tasks, slots=1), result, echo, heartbeat_s, threads)
+                _run_here(todo, _progress(tasks, slots=1), result, echo, alive, threads)
             else:
                 import ray
 
@@ -155,18 +158,18 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
                 # not from its newest checkpoint; a rerun of the sweep does that instead
                 remote = ray.remote(num_cpus=threads, max_retries=0)(run_task)
                 streams = {remote.options(name=f"ism-lab {t.name}").remote(payload(t, threads)): t for t in todo}
-                _drive(streams, _progress(tasks, slots), result, echo, heartbeat_s)
+                _drive(streams, _progress(tasks, slots), result, echo, alive)
         except KeyboardInterrupt:
             echo("interrupted: finished tasks and the last checkpoint of each running one are kept in "
                  f"{out}; run the same command again to resume")
-            finish_invocation(out, index, wall_s=round(time.time() - t_start, 1), interrupted=True)
+            update_invocation(out, index, wall_s=round(time.time() - t_start, 1), interrupted=True)
             raise
         finally:
             shutdown()
             if previous_term is not _NOT_INSTALLED:
                 signal.signal(signal.SIGTERM, previous_term or signal.SIG_DFL)
         result.wall_s = time.time() - t_start
-        finish_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed,
+        update_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed,
                           cluster=result.cluster)
     return result
 
@@ -185,7 +188,7 @@ def _failed(task: Task, exc: Exception, progress: Progress, result: SweepResult,
     echo(f"failed {task.name}: {_short(task, exc)} (details in {task.folder / 'error.txt'})")
 
 
-def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, heartbeat_s: float,
+def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, alive: "_Alive",
               threads: int) -> None:
     """The tasks one after another in this process, each event mirrored as `_drive`
     mirrors a Ray task's (a task that raises is recorded and the next one starts)."""
@@ -196,17 +199,18 @@ def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, h
             # trainer and removes its temporary folder before the interrupt goes on
             with contextlib.closing(run_task(payload(task, threads))) as events:
                 for event in events:
-                    if _apply(task, event, progress, echo) or time.monotonic() - last_line >= heartbeat_s:
+                    if _apply(task, event, progress, echo) or time.monotonic() - last_line >= alive.every_s:
                         echo(progress.line())
                         last_line = time.monotonic()
+                    alive.beat()
         except Exception as exc:  # noqa: BLE001 - the task failed; the sweep goes on, as on Ray
             _failed(task, exc, progress, result, echo)
             echo(progress.line())
 
 
-def _drive(streams: dict, progress: Progress, result: SweepResult, echo, heartbeat_s: float) -> None:
+def _drive(streams: dict, progress: Progress, result: SweepResult, echo, alive: "_Alive") -> None:
     """Take every task's events as they come, mirror them, print the status line when
-    it changes (and every heartbeat_s), until every task has ended."""
+    it changes (and every heartbeat), until every task has ended."""
     import ray
 
     last_line = 0.0
@@ -226,9 +230,25 @@ def _drive(streams: dict, progress: Progress, result: SweepResult, echo, heartbe
                 changed = True
                 continue
             changed |= _apply(task, event, progress, echo)
-        if changed or time.monotonic() - last_line >= heartbeat_s:
+        if changed or time.monotonic() - last_line >= alive.every_s:
             echo(progress.line())
             last_line = time.monotonic()
+        alive.beat()
+
+
+class _Alive:
+    """Records in sweep.json, every heartbeat, how long this invocation has run: one
+    killed outright (SIGKILL, a machine gone) then still counts in the report's wall time,
+    up to its last heartbeat, where it would otherwise leave no trace of its time."""
+
+    def __init__(self, out: Path, index: int, t_start: float, every_s: float):
+        self.out, self.index, self.t_start, self.every_s = out, index, t_start, every_s
+        self.last = time.monotonic()
+
+    def beat(self) -> None:
+        if time.monotonic() - self.last >= self.every_s:
+            update_invocation(self.out, self.index, alive_s=round(time.time() - self.t_start, 1))
+            self.last = time.monotonic()
 
 
 _NOT_INSTALLED = object()

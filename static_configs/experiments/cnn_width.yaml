@@ -1,12 +1,12 @@
 # Issue 19: does the narrower cnn (8 then 16 channels, the default since the pilot of
 # docs/RESULTS.md chose it for speed) cost reward against ML-Agents' widths (16 then 32)?
 # This file is the 16/32 arm: open warehouse, Local-MARL and ISM-Shared, 5 seeds of 2.5 M
-# agent steps with 4 robots. The 8/16 arm is cnn_width_base.yaml (the paper sweep's own
+# agent steps with 4 robots. The 8/16 arm is cnn_width_base.yaml (baselines.yaml's own
 # trials, evaluated the same way). Both evaluate every policy under its own setting as a
 # condition too, so that `ism-lab compare` pairs them:
 #   ism-lab reproduce --config static_configs/experiments/cnn_width.yaml --out runs/reproduce/cnn_width
 #   ism-lab reproduce --config static_configs/experiments/cnn_width_base.yaml \
-#       --reuse runs/reproduce/paper --out runs/reproduce/cnn_width_base
+#       --reuse runs/reproduce/baselines --out runs/reproduce/cnn_width_base
 #   ism-lab compare runs/reproduce/cnn_width_base runs/reproduce/cnn_width
 name: cnn_width
 experiment: default.yaml

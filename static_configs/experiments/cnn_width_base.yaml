@@ -1,8 +1,9 @@
-# Issue 19: the 8/16-channel arm of cnn_width.yaml: the default cnn, i.e. the paper sweep's
-# open-warehouse Local-MARL and ISM-Shared trials (the same settings): take them, evaluate
-# them as cnn_width.yaml evaluates its 16/32 ones, then compare the two sweeps:
+# Issue 19: the 8/16-channel arm of cnn_width.yaml: the default cnn, i.e. the open-warehouse
+# Local-MARL and ISM-Shared trials of baselines.yaml (the same settings; the paper sweep's
+# would do too, but its run folders are gone): take them, evaluate them as cnn_width.yaml
+# evaluates its 16/32 ones, then compare the two sweeps:
 #   ism-lab reproduce --config static_configs/experiments/cnn_width_base.yaml \
-#       --reuse runs/reproduce/paper --out runs/reproduce/cnn_width_base
+#       --reuse runs/reproduce/baselines --out runs/reproduce/cnn_width_base
 #   ism-lab compare runs/reproduce/cnn_width_base runs/reproduce/cnn_width
 name: cnn_width_base
 experiment: default.yaml

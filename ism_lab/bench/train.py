@@ -34,6 +34,12 @@ def add_train_bench_args(p) -> None:
                         "on synthetic ISM-Shared observations (how the default network was chosen)")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2], metavar="N",
                    help="torch threads for --networks (default 1 2)")
+    p.add_argument("--profile", action="store_true",
+                   help="instead: where an agent step's time goes (world, observations, acting, GAE, the "
+                        "update's forward, backward and optimiser, copies), multiply-adds, the core's measured "
+                        "rates and the limit they set (ism_lab/bench/profile.py)")
+    p.add_argument("--updates", type=int, default=3, metavar="U",
+                   help="with --profile: updates profiled after one of warm-up (default 3)")
 
 
 # (label, hidden_units, num_layers, shared_trunk, encoder)
@@ -115,6 +121,12 @@ def run_train_bench(args) -> int:
                       f"(caps training at {row['update_bound_agent_steps_per_s']:>6} steps/s); "
                       f"act 160 robots {row['act_160_robots_ms']:.2f} ms")
         return 0
+    if args.profile:
+        from ism_lab.bench.profile import run_profile
+
+        if args.modes:
+            raise UserError("--profile takes one --mode, not --modes")
+        return run_profile(load_experiment(args.config, overrides=experiment_overrides(args)), args)
     if args.modes:
         return modes_bench(args)
     cfg = load_experiment(args.config, overrides=experiment_overrides(args))

@@ -28,6 +28,14 @@ def register(sub) -> None:
                                          "second, with the experiment's hyperparameters.")
     add_train_bench_args(train)
     train.set_defaults(func=run_train_bench)
+    prof = kinds.add_parser("profile", help="where a training step's time goes, and the machine's limit "
+                                            "(= bench train --profile)",
+                            description="Per agent step of real training: the world's step, the observations, "
+                                        "acting, copies, GAE, the update's forward, backward and optimiser; the "
+                                        "multiply-adds of acting and of the update; this core's measured matmul "
+                                        "and layer rates, and the agent steps/s they would allow.")
+    add_train_bench_args(prof)
+    prof.set_defaults(func=run_train_bench, profile=True)
     decision = kinds.add_parser("decision", help="what one decision costs a robot per method: multiply-adds, "
                                                  "time, bytes on the radio",
                                 description="Per method: the acting network's multiply-adds and parameters per "

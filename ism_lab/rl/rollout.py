@@ -18,6 +18,7 @@ import torch
 
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 from ism_lab.rl.normalise import RunningMeanStd
+from ism_lab.rl.phases import NO_CLOCK
 
 EPISODE_KEYS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
 
@@ -122,16 +123,21 @@ class Collector:
     def value(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
         return self.value_norm.denormalise(self.net(obs, links)[1])
 
-    def collect(self, buf: Rollout) -> Rollout:
+    def collect(self, buf: Rollout, clock=NO_CLOCK) -> Rollout:
+        """Fill `buf` with its horizon of decisions by the current network. `clock`
+        (`ism_lab.rl.phases`) books the time of each part, for `ism-lab bench profile`."""
         buf.finite = True
         horizon = buf.obs.shape[0]
+        clock.start()
         for t in range(horizon):
             obs = self.obs
             if not torch.isfinite(obs).all():
                 # Act on a cleaned copy so collection can go on; the update is skipped.
                 buf.finite = False
                 obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+            clock.lap("collect: copies")
             actions, logprob, value = self._act(obs, self.links)
+            clock.lap("acting")
             if buf.links is not None:
                 buf.links[t] = self.links
             buf.obs[t] = obs
@@ -140,7 +146,9 @@ class Collector:
             buf.values[t] = value
 
             env_actions = actions.reshape(self.n_envs, self.n_robots, -1).cpu().numpy()
+            clock.lap("collect: copies")
             next_obs, rew, done, info = self.env.step(env_actions)
+            clock.lap("env: the rest")
             rew = np.asarray(rew, dtype=np.float32)
             if not np.isfinite(rew).all():
                 buf.finite = False
@@ -167,9 +175,13 @@ class Collector:
                         links = self.env.links.copy()
                         links[np.asarray(done, dtype=bool)] = info["final_links"]
                         boot_links = self._links(links)
+                clock.lap("collect: copies")
                 boot = self.value(torch.nan_to_num(boot_obs), boot_links)
+                clock.lap("acting")
                 rew_t = rew_t + self.gamma * boot * done_t
             buf.rewards[t] = rew_t
             buf.dones[t] = done_t
+        clock.lap("collect: copies")
         buf.next_value = self.value(torch.nan_to_num(self.obs), self.links)
+        clock.lap("acting")
         return buf

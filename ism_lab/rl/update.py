@@ -23,6 +23,7 @@ import torch
 from ism_lab.ppo_config import PPOConfig
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 from ism_lab.rl.normalise import RunningMeanStd
+from ism_lab.rl.phases import NO_CLOCK
 from ism_lab.rl.rollout import Rollout
 
 
@@ -64,10 +65,13 @@ class UpdateStats:
 
 def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCategorical,
                value_norm: RunningMeanStd, buf: Rollout, cfg: PPOConfig,
-               clip: float, beta: float) -> UpdateStats | None:
+               clip: float, beta: float, clock=NO_CLOCK) -> UpdateStats | None:
     """num_epoch passes over the rollout in shuffled minibatches of batch_size.
-    Returns None (and changes nothing the caller cannot restore) on a NaN/Inf."""
+    Returns None (and changes nothing the caller cannot restore) on a NaN/Inf. `clock`
+    (`ism_lab.rl.phases`) books the time of each part, for `ism-lab bench profile`."""
+    clock.start()
     advantages, returns = compute_gae(buf, cfg.gamma, cfg.lambd)
+    clock.lap("GAE")
     if not (torch.isfinite(advantages).all() and torch.isfinite(returns).all()):
         return None
 
@@ -99,7 +103,9 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             groups = perm[start:start + per_batch]
             idx = groups if G == 1 else (groups[:, None] * G + team).reshape(-1)
             links = None if b_links is None else b_links[groups]
-            logits, new_value_n = net(b_obs[idx], links)
+            mb_obs = b_obs[idx]
+            clock.lap("update: copies")
+            logits, new_value_n = net(mb_obs, links)
             new_logprob, entropy = dist.log_prob_entropy(logits, b_actions[idx])
             logratio = new_logprob - b_logprobs[idx]
             ratio = logratio.exp()
@@ -126,16 +132,20 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             if not torch.isfinite(loss):
                 return None
 
+            clock.lap("update: forward")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
+            clock.lap("update: backward")
             grad_norm = torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
             if not torch.isfinite(grad_norm):
                 return None
             optimizer.step()
+            clock.lap("update: optimiser")
 
             with torch.no_grad():
                 approx_kl = ((ratio - 1) - logratio).mean()
                 clip_frac = ((ratio - 1.0).abs() > clip).float().mean()
             sums += [pg_loss.item(), v_loss.item(), entropy_mean.item(), approx_kl.item(), clip_frac.item()]
             count += 1
+            clock.lap("update: copies")
     return UpdateStats(*(sums / max(count, 1)))

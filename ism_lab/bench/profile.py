@@ -33,13 +33,9 @@ PHASES = ("env: world step", "env: observations", "env: the rest", "acting", "co
           "update: copies", "update: forward", "update: backward", "update: optimiser")
 
 
-def add_profile_args(p) -> None:
-    p.add_argument("--updates", type=int, default=3, metavar="U",
-                   help="updates profiled after one of warm-up (default 3)")
-
-
-def profile_config(cfg, updates: int = 3, device: str | None = None) -> dict:
-    """Train `cfg` for 1 + `updates` updates in a temporary run folder, timing every phase."""
+def profile_config(cfg, updates: int = 3, device: str | None = None, cpu_time: bool = False) -> dict:
+    """Train `cfg` for 1 + `updates` updates in a temporary run folder, timing every phase
+    (in this process's CPU time with `cpu_time`, else in wall time)."""
     from ism_lab.bench.limit import limit
     from ism_lab.rl.phases import PhaseClock
     from ism_lab.rl.rollout import EpisodeLog
@@ -64,20 +60,22 @@ def profile_config(cfg, updates: int = 3, device: str | None = None) -> dict:
                        pc.epsilon, pc.beta, **kw)
 
         one_update()  # warm-up: first calls, allocator, caches
-        clock = PhaseClock()
+        timer = time.process_time if cpu_time else time.perf_counter
+        clock = PhaseClock(timer)
         env = trainer.env
         env.world.step = clock.timed("env: world step", env.world.step)
         env.observe = clock.timed("env: observations", env.observe)
-        t0 = time.perf_counter()
+        t0 = timer()
         for _ in range(updates):
             one_update(clock)
         if trainer.dev.type == "cuda":
             torch.cuda.synchronize()
-        wall = time.perf_counter() - t0
+        wall = timer() - t0
         steps = updates * trainer.batch_steps
         out = {"mode": cfg.mode, "layout": cfg.layout, "encoder": pc.encoder, "n_robots": cfg.world.n_robots,
                "n_envs": trainer.n_envs, "updates": updates, "batch_steps": trainer.batch_steps,
                "device": str(trainer.dev), "torch_threads": torch.get_num_threads(),
+               "clock": "process CPU time" if cpu_time else "wall time",
                "agent_steps_per_s": round(steps / wall, 1),
                "us_per_agent_step": {k: round(clock.seconds.get(k, 0.0) / steps * 1e6, 3) for k in PHASES},
                "us_per_agent_step_total": round(wall / steps * 1e6, 3)}
@@ -90,7 +88,7 @@ def profile_text(p: dict) -> str:
     total = p["us_per_agent_step_total"]
     lines = [f"profile: {p['mode']} {p['layout']}, {p['encoder']} encoder, {p['n_robots']} robots x {p['n_envs']} "
              f"worlds, {p['updates']} updates of {p['batch_steps']} agent steps, {p['device']}, "
-             f"{p['torch_threads']} thread(s)",
+             f"{p['torch_threads']} thread(s), {p['clock']}",
              f"{'per agent step':<22} {'us':>8} {'share':>6}"]
     for k, us in p["us_per_agent_step"].items():
         lines.append(f"  {k:<20} {us:>8.2f} {us / total:>6.0%}")
@@ -118,6 +116,6 @@ def run_profile(cfg, args) -> int:
 
     if args.updates < 1:
         raise UserError("--updates must be at least 1")
-    p = profile_config(cfg, args.updates, device=getattr(args, "device", None))
+    p = profile_config(cfg, args.updates, device=getattr(args, "device", None), cpu_time=args.cpu_time)
     print(json.dumps(p) if args.json else profile_text(p))
     return 0

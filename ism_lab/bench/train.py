@@ -40,6 +40,8 @@ def add_train_bench_args(p) -> None:
                         "rates and the limit they set (ism_lab/bench/profile.py)")
     p.add_argument("--updates", type=int, default=3, metavar="U",
                    help="with --profile: updates profiled after one of warm-up (default 3)")
+    p.add_argument("--cpu-time", action="store_true",
+                   help="with --profile: book this process's CPU time, not wall time (a machine other jobs share)")
 
 
 # (label, hidden_units, num_layers, shared_trunk, encoder)

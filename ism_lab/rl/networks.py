@@ -42,10 +42,17 @@ def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -
     return layer
 
 
+# Every ReLU here works in place on the output of the layer before it (a Linear or a
+# Conv2d, whose backward needs its input, not its output): the same numbers, one
+# activation-sized allocation less per layer and pass.
+def relu() -> nn.ReLU:
+    return nn.ReLU(inplace=True)
+
+
 def mlp(in_dim: int, hidden: int, layers: int) -> nn.Sequential:
     mods: list[nn.Module] = []
     for i in range(layers):
-        mods += [layer_init(nn.Linear(in_dim if i == 0 else hidden, hidden)), nn.ReLU()]
+        mods += [layer_init(nn.Linear(in_dim if i == 0 else hidden, hidden)), relu()]
     return nn.Sequential(*mods)
 
 
@@ -56,10 +63,10 @@ def conv_stack(shape, channels, features: int) -> nn.Sequential:
     big = min(h, w) >= 4
     first = nn.Conv2d(c, channels[0], 4 if big else 3, stride=2 if big else 1, padding=1)
     second = nn.Conv2d(channels[0], channels[1], 3, stride=1, padding=1)
-    body = nn.Sequential(layer_init(first), nn.ReLU(), layer_init(second), nn.ReLU(), nn.Flatten())
+    body = nn.Sequential(layer_init(first), relu(), layer_init(second), relu(), nn.Flatten())
     with torch.no_grad():
         flat = body(torch.zeros(1, c, h, w)).shape[1]
-    return nn.Sequential(*body, layer_init(nn.Linear(flat, features)), nn.ReLU())
+    return nn.Sequential(*body, layer_init(nn.Linear(flat, features)), relu())
 
 
 class GridEncoder(nn.Module):
@@ -260,7 +267,7 @@ class CommNetActorCritic(nn.Module):
 
     def sent(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(h1 [B, hidden], the messages [B, message_size]) of every robot in obs [B, obs_dim]."""
-        h1 = torch.relu(self.first(obs if self.encoder is None else self.encoder(obs)))
+        h1 = self.first(obs if self.encoder is None else self.encoder(obs)).relu_()
         return h1, torch.tanh(self.message(h1))
 
     def trunk(self, obs: torch.Tensor, links: torch.Tensor) -> torch.Tensor:
@@ -270,7 +277,7 @@ class CommNetActorCritic(nn.Module):
         h1, m = self.sent(obs)
         w = links.to(m.dtype)
         heard = torch.bmm(w, m.view(E, N, -1)) / w.sum(-1, keepdim=True).clamp(min=1.0)   # [E, N, message]
-        return self.rest(torch.relu(self.second(h1) + self.listen(heard.reshape(E * N, -1))))
+        return self.rest((self.second(h1) + self.listen(heard.reshape(E * N, -1))).relu_())
 
     def logits(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
         return self.actor_head(self.trunk(obs, links))
@@ -375,13 +382,28 @@ class MultiCategorical:
         logp = self.log_probs(logits)
         if deterministic:
             return logp.argmax(-1)
+        return self._gumbel_max(logp, generator)
+
+    @staticmethod
+    def _gumbel_max(logp: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         u = torch.rand(logp.shape, dtype=logp.dtype, device=logp.device, generator=generator)
         u = u.clamp_(1e-12, 1.0 - 1e-7)
         return (logp - torch.log(-torch.log(u))).argmax(-1)
 
+    def sample_with_log_prob(self, logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(actions, their joint log-probability): what `sample` then `log_prob_entropy`
+        give, the same numbers from one log_softmax and without the entropy (acting's)."""
+        logp = self.log_probs(logits)
+        actions = self._gumbel_max(logp)
+        return actions, self._joint(logp, actions)
+
+    @staticmethod
+    def _joint(logp: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        return logp.gather(-1, actions.unsqueeze(-1)).squeeze(-1).sum(-1)
+
     def log_prob_entropy(self, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Joint log-probability of `actions` [B, branches] and the summed branch entropy."""
         logp = self.log_probs(logits)
-        lp = logp.gather(-1, actions.unsqueeze(-1)).squeeze(-1).sum(-1)
+        lp = self._joint(logp, actions)
         entropy = -(logp.exp() * logp).sum((-1, -2))
         return lp, entropy

@@ -16,27 +16,30 @@ from collections import defaultdict
 
 
 class PhaseClock:
-    def __init__(self) -> None:
+    def __init__(self, timer=time.perf_counter) -> None:
+        """`timer`: wall time by default; time.process_time books this process's CPU time
+        (on a machine other jobs share, their load then shows less)."""
+        self.timer = timer
         self.seconds: dict[str, float] = defaultdict(float)
-        self._mark = time.perf_counter()
+        self._mark = timer()
         self._inner = 0.0   # seconds of timed() calls since the last mark (not the lap's)
 
     def start(self) -> None:
-        self._mark, self._inner = time.perf_counter(), 0.0
+        self._mark, self._inner = self.timer(), 0.0
 
     def lap(self, name: str) -> None:
-        now = time.perf_counter()
+        now = self.timer()
         self.seconds[name] += now - self._mark - self._inner
         self._mark, self._inner = now, 0.0
 
     def timed(self, name: str, fn):
         """fn, with the time of each call booked to `name` (exclusive of the lap it is in)."""
         def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = self.timer()
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt = time.perf_counter() - t0
+                dt = self.timer() - t0
                 self.seconds[name] += dt
                 self._inner += dt
         return wrapper

@@ -11,6 +11,7 @@ update recomputes exactly the forward pass the robots acted with.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,12 +89,22 @@ class EpisodeLog:
 
 
 class Collector:
-    """Owns the batch of worlds and the last observation; `collect` fills a Rollout."""
+    """Owns the batch of worlds and the last observation; `collect` fills a Rollout.
+
+    Acting runs on the CPU, next to the worlds, whatever device the network learns on:
+    a batch of n_envs x n_robots rows is too small for a GPU to beat the round trips of
+    every decision. With a network on a GPU the collector acts with a CPU twin of it,
+    whose weights are handed over once per update (at the start of `collect`), fills a
+    CPU copy of the buffer and hands the buffer over in one transfer at the end."""
 
     def __init__(self, env, net: ActorCritic, value_norm: RunningMeanStd, gamma: float, device):
         self.env, self.net, self.value_norm, self.gamma = env, net, value_norm, gamma
-        self.device = device
-        self.dist = MultiCategorical(env.action_nvec, device=device)
+        self.device = torch.device(device)
+        self.dist = MultiCategorical(env.action_nvec, device=device)   # the update's (on the network's device)
+        on_cpu = self.device.type == "cpu"
+        self.act_net = net if on_cpu else copy.deepcopy(net).to("cpu")
+        self.act_dist = self.dist if on_cpu else MultiCategorical(env.action_nvec)
+        self._staging: Rollout | None = None
         self.n_envs, self.n_robots = env.n_envs, env.n_robots
         self.obs = self._to_torch(env.reset())
         self.links = self._links(env.links)
@@ -104,62 +115,85 @@ class Collector:
         self.obs = self._to_torch(obs)
         self.links = self._links(self.env.links)
 
-    def _to_torch(self, obs: np.ndarray) -> torch.Tensor:
-        # [E, N, D] -> [E*N, D]: robot-major rows, no copy on CPU
-        return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(-1, obs.shape[-1]).to(self.device)
+    @staticmethod
+    def _to_torch(obs: np.ndarray) -> torch.Tensor:
+        # [E, N, D] -> [E*N, D]: robot-major rows, a view of the env's array (no copy)
+        return torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(-1, obs.shape[-1])
 
-    def _links(self, links: np.ndarray | None) -> torch.Tensor | None:
+    @staticmethod
+    def _links(links: np.ndarray | None) -> torch.Tensor | None:
         """Who hears whom (E, N, N) as a tensor; None for a method without messages."""
-        return None if links is None else torch.from_numpy(np.ascontiguousarray(links)).to(self.device)
+        return None if links is None else torch.from_numpy(np.ascontiguousarray(links))
+
+    def sync_weights(self) -> None:
+        """Hand the learner's weights to the acting twin (nothing to do on the CPU)."""
+        if self.act_net is not self.net:
+            with torch.no_grad():
+                for mine, theirs in zip(self.act_net.state_dict().values(), self.net.state_dict().values()):
+                    mine.copy_(theirs)
 
     @torch.inference_mode()
     def _act(self, obs: torch.Tensor, links: torch.Tensor | None):
-        logits, value_n = self.net(obs, links)
-        actions = self.dist.sample(logits)
-        logprob, _ = self.dist.log_prob_entropy(logits, actions)
+        logits, value_n = self.act_net(obs, links)
+        actions, logprob = self.act_dist.sample_with_log_prob(logits)
         return actions, logprob, self.value_norm.denormalise(value_n)
 
     @torch.inference_mode()
     def value(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
-        return self.value_norm.denormalise(self.net(obs, links)[1])
+        return self.value_norm.denormalise(self.act_net(obs, links)[1])
+
+    def _cpu_buffer(self, buf: Rollout) -> Rollout:
+        """`buf` itself on the CPU; else a CPU buffer of its shapes (allocated once)."""
+        if buf.obs.device.type == "cpu":
+            return buf
+        s = self._staging
+        if s is None or s.obs.shape != buf.obs.shape or (s.links is None) != (buf.links is None) or \
+                (s.links is not None and s.links.shape != buf.links.shape):
+            T, A, D = buf.obs.shape
+            team = None if buf.links is None else tuple(buf.links.shape[1:3])
+            s = self._staging = Rollout.allocate(T, A, D, buf.actions.shape[-1], "cpu", team=team)
+        return s
 
     def collect(self, buf: Rollout, clock=NO_CLOCK) -> Rollout:
         """Fill `buf` with its horizon of decisions by the current network. `clock`
         (`ism_lab.rl.phases`) books the time of each part, for `ism-lab bench profile`."""
-        buf.finite = True
-        horizon = buf.obs.shape[0]
+        self.sync_weights()
+        out = self._cpu_buffer(buf)
+        out.finite = True
+        horizon = out.obs.shape[0]
         clock.start()
         for t in range(horizon):
             obs = self.obs
-            if not torch.isfinite(obs).all():
+            if not _all_finite(obs):
                 # Act on a cleaned copy so collection can go on; the update is skipped.
-                buf.finite = False
+                out.finite = False
                 obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
             clock.lap("collect: copies")
             actions, logprob, value = self._act(obs, self.links)
             clock.lap("acting")
-            if buf.links is not None:
-                buf.links[t] = self.links
-            buf.obs[t] = obs
-            buf.actions[t] = actions
-            buf.logprobs[t] = logprob
-            buf.values[t] = value
+            if out.links is not None:
+                out.links[t] = self.links
+            out.obs[t] = obs
+            out.actions[t] = actions
+            out.logprobs[t] = logprob
+            out.values[t] = value
 
-            env_actions = actions.reshape(self.n_envs, self.n_robots, -1).cpu().numpy()
+            env_actions = actions.numpy().reshape(self.n_envs, self.n_robots, -1)
             clock.lap("collect: copies")
             next_obs, rew, done, info = self.env.step(env_actions)
             clock.lap("env: the rest")
             rew = np.asarray(rew, dtype=np.float32)
             if not np.isfinite(rew).all():
-                buf.finite = False
+                out.finite = False
                 rew = np.nan_to_num(rew, nan=0.0, posinf=0.0, neginf=0.0)
             self.log.add_step(rew, info)
             self.obs = self._to_torch(next_obs)
             self.links = self._links(self.env.links)
 
-            rew_t = torch.from_numpy(rew).reshape(-1).to(self.device)
-            done_t = torch.from_numpy(np.repeat(np.asarray(done, dtype=np.float32), self.n_robots)).to(self.device)
-            if done_t.any():
+            rew_t = torch.from_numpy(rew).reshape(-1)
+            done = np.asarray(done, dtype=bool)
+            if done.any():
+                done_t = torch.from_numpy(np.repeat(done.astype(np.float32), self.n_robots))
                 # Episodes end only by the time limit (SPEC 3), which is a truncation, not a
                 # terminal state: add gamma * V(s_T) to the last reward and cut the trace there
                 # (as ML-Agents does for interrupted episodes). The env auto-resets and reports
@@ -169,19 +203,35 @@ class Collector:
                 boot_obs, boot_links = self.obs, self.links
                 if final is not None:  # [k, N, D] for the k worlds that ended
                     full = np.asarray(next_obs, dtype=np.float32).copy()
-                    full[np.asarray(done, dtype=bool)] = final
+                    full[done] = final
                     boot_obs = self._to_torch(full)
                     if "final_links" in info:  # and who heard whom in those last decisions
                         links = self.env.links.copy()
-                        links[np.asarray(done, dtype=bool)] = info["final_links"]
+                        links[done] = info["final_links"]
                         boot_links = self._links(links)
                 clock.lap("collect: copies")
                 boot = self.value(torch.nan_to_num(boot_obs), boot_links)
                 clock.lap("acting")
-                rew_t = rew_t + self.gamma * boot * done_t
-            buf.rewards[t] = rew_t
-            buf.dones[t] = done_t
+                out.rewards[t] = rew_t + self.gamma * boot * done_t
+                out.dones[t] = done_t
+            else:
+                out.rewards[t] = rew_t
+                out.dones[t].zero_()
         clock.lap("collect: copies")
-        buf.next_value = self.value(torch.nan_to_num(self.obs), self.links)
+        out.next_value = self.value(torch.nan_to_num(self.obs), self.links)
         clock.lap("acting")
+        if out is not buf:   # one transfer to the learner's device
+            for name in ("obs", "actions", "logprobs", "values", "rewards", "dones", "links"):
+                if getattr(buf, name) is not None:
+                    getattr(buf, name).copy_(getattr(out, name), non_blocking=True)
+            buf.next_value = out.next_value.to(buf.obs.device)
+            buf.finite = out.finite
+            clock.lap("collect: copies")
         return buf
+
+
+def _all_finite(x: torch.Tensor) -> bool:
+    """No NaN or Inf in x. A finite sum already says so (a NaN or an Inf anywhere makes
+    the sum non-finite), in one pass without a temporary; only a non-finite sum, which
+    finite values could also give by overflowing, is looked at element by element."""
+    return bool(torch.isfinite(x.sum())) or bool(torch.isfinite(x).all())

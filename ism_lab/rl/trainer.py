@@ -36,7 +36,7 @@ from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
 from ism_lab.rl.runs import RunDir
-from ism_lab.rl.update import UpdateStats, decayed, ppo_update
+from ism_lab.rl.update import UpdateStats, decayed, make_optimizer, ppo_update
 
 LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
 
@@ -165,7 +165,7 @@ class Trainer:
         self.n_envs = self.pc.envs_for(cfg.world.n_robots)
         self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, state["steps"] if state else 0))
         self.net = make_network(self.pc, self.env.obs_layout, self.env.action_nvec, cfg.mode).to(self.dev)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.pc.learning_rate, eps=self.pc.adam_eps)
+        self.optimizer = make_optimizer(self.net, self.pc)
         self.value_norm = RunningMeanStd() if self.pc.normalize_value else IdentityNorm()
         self.counters = Counters(next_summary=self.pc.summary_freq, next_checkpoint=self.pc.checkpoint_interval)
         if state is not None:

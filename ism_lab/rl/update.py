@@ -54,6 +54,16 @@ def compute_gae(buf: Rollout, gamma: float, lambd: float) -> tuple[torch.Tensor,
 
 # ----------------------------------------------------------------------------- the update
 
+# Adam and the gradient clipping over all parameters at once (torch's foreach kernels):
+# the same numbers as one tensor at a time, measured bit for bit, in fewer calls.
+_FOREACH = True
+
+
+def make_optimizer(net: torch.nn.Module, cfg: PPOConfig) -> torch.optim.Adam:
+    """The optimiser ppo_update steps: Adam (eps from the config), foreach."""
+    return torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, eps=cfg.adam_eps, foreach=_FOREACH)
+
+
 @dataclass
 class UpdateStats:
     policy_loss: float
@@ -78,39 +88,46 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
     # flatten time and agents: every robot-step is one sample
     b_obs = buf.obs.reshape(-1, buf.obs.shape[-1])
     b_actions = buf.actions.reshape(-1, buf.actions.shape[-1])
-    b_logprobs = buf.logprobs.reshape(-1)
-    b_advantages = advantages.reshape(-1)
-    b_returns = returns.reshape(-1)
-    b_values = buf.values.reshape(-1)
     # the unit of sampling: one robot-step (G = 1), or a world's N robots at one decision
     # (rows t*A + e*N .. t*A + e*N + N-1 of the flat buffer, links [t, e]) for a team network
     G = 1 if buf.links is None else buf.links.shape[-1]
     b_links = None if buf.links is None else buf.links.reshape(-1, G, G)
 
     # value normalisation: the critic regresses returns in running-std units
+    b_returns = returns.reshape(-1)
     value_norm.update(b_returns)
-    b_returns_n = value_norm.normalise(b_returns)
-    b_values_n = value_norm.normalise(b_values)
+    # the per-sample numbers in the rows of one block, so one gather serves a minibatch
+    # (and each stays contiguous: a reduction over a strided view may round otherwise)
+    b_scalars = torch.stack([buf.logprobs.reshape(-1), advantages.reshape(-1), value_norm.normalise(b_returns),
+                             value_norm.normalise(buf.values.reshape(-1))])
 
     n_groups = b_obs.shape[0] // G
     per_batch = max(1, cfg.batch_size // G)
     team = torch.arange(G, device=b_obs.device)
+    # a minibatch's samples are gathered into buffers allocated once per update
+    rows = min(per_batch, n_groups) * G
+    mb_obs_buf = b_obs.new_empty((rows, b_obs.shape[1]))
+    mb_actions_buf = b_actions.new_empty((rows, b_actions.shape[1]))
+    params = [p for p in net.parameters()]
     sums = np.zeros(5)
     count = 0
+    clock.lap("update: copies")
     for _epoch in range(cfg.num_epoch):
         perm = torch.randperm(n_groups, device=b_obs.device)
         for start in range(0, n_groups, per_batch):
             groups = perm[start:start + per_batch]
             idx = groups if G == 1 else (groups[:, None] * G + team).reshape(-1)
             links = None if b_links is None else b_links[groups]
-            mb_obs = b_obs[idx]
+            n = idx.shape[0]
+            mb_obs = torch.index_select(b_obs, 0, idx, out=mb_obs_buf[:n])
+            mb_actions = torch.index_select(b_actions, 0, idx, out=mb_actions_buf[:n])
+            mb_logprob, mb_adv, target, old = torch.index_select(b_scalars, 1, idx)
             clock.lap("update: copies")
             logits, new_value_n = net(mb_obs, links)
-            new_logprob, entropy = dist.log_prob_entropy(logits, b_actions[idx])
-            logratio = new_logprob - b_logprobs[idx]
+            new_logprob, entropy = dist.log_prob_entropy(logits, mb_actions)
+            logratio = new_logprob - mb_logprob
             ratio = logratio.exp()
 
-            mb_adv = b_advantages[idx]
             if cfg.normalize_advantage:
                 mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
 
@@ -118,10 +135,8 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             pg_loss = torch.max(-mb_adv * ratio, -mb_adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
 
             # value loss, clipped around the rollout's prediction (ML-Agents, CleanRL)
-            target = b_returns_n[idx]
             v_loss_unclipped = (new_value_n - target) ** 2
             if cfg.clip_value_loss:
-                old = b_values_n[idx]
                 v_clipped = old + torch.clamp(new_value_n - old, -clip, clip)
                 v_loss = torch.max(v_loss_unclipped, (v_clipped - target) ** 2).mean()
             else:
@@ -136,7 +151,7 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             clock.lap("update: backward")
-            grad_norm = torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
+            grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm, foreach=_FOREACH)
             if not torch.isfinite(grad_norm):
                 return None
             optimizer.step()
@@ -145,7 +160,8 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             with torch.no_grad():
                 approx_kl = ((ratio - 1) - logratio).mean()
                 clip_frac = ((ratio - 1.0).abs() > clip).float().mean()
-            sums += [pg_loss.item(), v_loss.item(), entropy_mean.item(), approx_kl.item(), clip_frac.item()]
+                stats = torch.stack([pg_loss, v_loss, entropy_mean, approx_kl, clip_frac]).tolist()
+            sums += stats
             count += 1
             clock.lap("update: copies")
     return UpdateStats(*(sums / max(count, 1)))

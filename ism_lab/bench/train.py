@@ -5,7 +5,14 @@ with the experiment's hyperparameters (the ML-Agents defaults unless overridden)
 `--modes local shared mappo commnet --rounds 3` measures several methods side by side:
 round after round, each mode once per round in the order given, so a machine that other
 jobs share slows them alike; then a table with every round's figure, the median, and
-the median against ISM-Shared's (when it is among them)."""
+the median against ISM-Shared's (when it is among them).
+
+`--baseline DIR` measures every figure twice per round, once with the code checked out in
+DIR (run by DIR's own venv) and once with this one, alternating which goes first, each in
+a process of its own, and prints old, new and their ratio; `--encoders cnn mlp` repeats
+the whole for each encoder. Each figure has the machine's limit beside it
+(`ism_lab/bench/limit.py`): the agent steps/s that the config's multiply-adds would allow
+at this core's measured matmul rate, on one core and on all of them."""
 
 from __future__ import annotations
 
@@ -29,6 +36,11 @@ def add_train_bench_args(p) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
     p.add_argument("--json", action="store_true", help='print {"mode", "n_robots", "agent_steps_per_s", ...}')
+    p.add_argument("--baseline", metavar="DIR", default=None,
+                   help="old code to compare with: a checkout with its own venv (DIR/.venv); every figure is "
+                        "measured with it and with this code, alternating, in separate processes")
+    p.add_argument("--encoders", nargs="+", default=None, choices=("cnn", "mlp"), metavar="ENC",
+                   help="with --baseline: each figure for each encoder (e.g. --encoders cnn mlp)")
     p.add_argument("--networks", action="store_true",
                    help="instead: PPO-update and inference throughput of candidate networks (mlp and cnn) "
                         "on synthetic ISM-Shared observations (how the default network was chosen)")
@@ -129,6 +141,10 @@ def run_train_bench(args) -> int:
         if args.modes:
             raise UserError("--profile takes one --mode, not --modes")
         return run_profile(load_experiment(args.config, overrides=experiment_overrides(args)), args)
+    if args.baseline:
+        return before_after(args)
+    if args.encoders:
+        raise UserError("--encoders goes with --baseline")
     if args.modes:
         return modes_bench(args)
     cfg = load_experiment(args.config, overrides=experiment_overrides(args))
@@ -138,9 +154,13 @@ def run_train_bench(args) -> int:
 
 
 def bench_once(cfg, seconds: float) -> dict:
-    """Train `cfg` for `seconds` in a temporary run folder; the throughput figures."""
+    """Train `cfg` for `seconds` in a temporary run folder; the throughput figures, and the
+    machine's limit for the config beside them."""
+    from ism_lab.bench.limit import limit
     from ism_lab.rl.ppo import train
     from ism_lab.rl.runs import RunDir
+
+    lim = limit(cfg)   # before training: its matmuls measure an idle process
 
     with tempfile.TemporaryDirectory(prefix="ism-lab-bench-") as tmp:
         run = RunDir("bench", root=tmp)
@@ -151,21 +171,26 @@ def bench_once(cfg, seconds: float) -> dict:
             "layout": cfg.layout, "steps": result["steps"], "seconds": result["wall_time"],
             "updates": result["updates"], "n_envs": result["n_envs"], "batch_steps": result["batch_steps"],
             "collect_s": session["collect_s"], "update_s": session["update_s"],
-            "device": result["device"], "torch_threads": result["torch_threads"]}
+            "device": result["device"], "torch_threads": result["torch_threads"], "encoder": cfg.ppo.encoder,
+            **{k: lim[k] for k in ("macs_per_step", "cores", "limit_1_core", "limit_all_cores")}}
 
 
 def line(out: dict) -> str:
+    from ism_lab.bench.limit import limit_text
+
     share = out["update_s"] / max(out["collect_s"] + out["update_s"], 1e-9)
     return (f"train {out['mode']} {out['layout']} {out['n_robots']} robots, {out['n_envs']} worlds: "
             f"{out['agent_steps_per_s']:.0f} agent steps/s end to end ({out['steps']} steps in "
             f"{out['seconds']:.1f} s; {out['updates']} updates of {out['batch_steps']} steps; "
-            f"{share:.0%} of the time in PPO updates; {out['device']}, {out['torch_threads']} threads)")
+            f"{share:.0%} of the time in PPO updates; {out['device']}, {out['torch_threads']} threads); "
+            f"{limit_text(out)}")
 
 
 def modes_bench(args) -> int:
     """Every mode of --modes once per round, alternating; then the table."""
     import statistics
 
+    from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
     from ism_lab.experiment_flags import experiment_overrides
@@ -190,12 +215,119 @@ def modes_bench(args) -> int:
                           "vs_shared": {m: round(v / median["shared"], 3) for m, v in median.items()}
                           if "shared" in median else None}))
         return 0
+    limits = {m: limit(cfgs[m]) for m in modes}
     head = f"{'mode':<8} {'method':<11} " + " ".join(f"{f'round {r + 1}':>8}" for r in range(args.rounds)) + \
-        f" {'median':>8}" + ("  vs ISM-Shared" if "shared" in median else "")
+        f" {'median':>8}" + ("  vs ISM-Shared" if "shared" in median else "") + "  limit: 1 core / all cores"
     print("\nagent steps/s end to end (" + f"{args.seconds:g} s each, rounds alternate the modes)")
     print(head)
     print("-" * len(head))
     for m in modes:
         vs = f"  {median[m] / median['shared']:>13.2f}" if "shared" in median else ""
-        print(f"{m:<8} {METHODS[m].label:<11} " + " ".join(f"{v:>8.0f}" for v in rates[m]) + f" {median[m]:>8.0f}{vs}")
+        print(f"{m:<8} {METHODS[m].label:<11} " + " ".join(f"{v:>8.0f}" for v in rates[m]) + f" {median[m]:>8.0f}{vs}"
+              f"  {limits[m]['limit_1_core']:>7,} / {limits[m]['limit_all_cores']:,}")
     return 0
+
+
+# ----------------------------------------------------------------------------- old against new
+
+def _side_commands(baseline: str) -> dict[str, list[str]]:
+    import sys
+    from pathlib import Path
+
+    from ism_lab.errors import UserError
+
+    root = Path(baseline).expanduser()
+    old = root / ".venv" / "bin" / "python"
+    if not old.is_file():
+        raise UserError(f"--baseline {baseline}: no {old}; give a checkout with its own venv "
+                        "(bash scripts/setup.sh there)")
+    return {"old": [str(old), "-m", "ism_lab"], "new": [sys.executable, "-m", "ism_lab"]}
+
+
+def _bench_flags(args, mode: str | None, encoder: str | None) -> list[str]:
+    flags = ["bench", "train", "--json", "--seconds", f"{args.seconds:g}"]
+    for flag in ("config", "layout", "robots", "device"):
+        if getattr(args, flag) is not None:
+            flags += [f"--{flag}", str(getattr(args, flag))]
+    for item in args.set_items or []:
+        flags += ["--set", item]
+    if mode is not None:
+        flags += ["--mode", mode]
+    if encoder is not None:
+        flags += ["--set", f"ppo.encoder={encoder}"]
+    return flags
+
+
+def _run_side(command: list[str], cwd: str) -> dict:
+    import subprocess
+
+    from ism_lab.errors import UserError
+
+    done = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
+    rows = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    if done.returncode != 0 or not rows:
+        raise UserError(f"{' '.join(command)} failed (exit {done.returncode}): {done.stderr.strip()[-800:]}")
+    return json.loads(rows[-1])
+
+
+def before_after(args) -> int:
+    """Each (mode, encoder) with the old code and the new, alternating, --rounds times."""
+    import statistics
+    from pathlib import Path
+
+    from ism_lab.bench.limit import limit
+    from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
+    from ism_lab.experiment_flags import experiment_overrides
+
+    if args.rounds < 1:
+        raise UserError(f"--rounds must be at least 1 (got {args.rounds})")
+    if args.mode is not None and args.modes:
+        raise UserError("give either --mode or --modes, not both")
+    sides = _side_commands(args.baseline)
+    modes = args.modes or [args.mode]
+    encoders = args.encoders or [None]
+    configs = [(m, e) for e in encoders for m in modes]
+    base = experiment_overrides(argparse_without(args, "mode"))
+    cfgs = {c: load_experiment(args.config, overrides={**base, **({"mode": c[0]} if c[0] else {}),
+                                                     **({"ppo.encoder": c[1]} if c[1] else {})}) for c in configs}
+    here = str(Path.cwd())
+    rates = {c: {"old": [], "new": []} for c in configs}
+    print(f"old: {args.baseline} ({sides['old'][0]}), new: this checkout ({sides['new'][0]}); "
+          f"{args.seconds:g} s per figure, {args.rounds} round(s), alternating", flush=True)
+    for r in range(args.rounds):
+        for c in configs:
+            order = ("old", "new") if r % 2 == 0 else ("new", "old")
+            for side in order:
+                out = _run_side(sides[side] + _bench_flags(args, *c), here)
+                rates[c][side].append(out["agent_steps_per_s"])
+                label = f"{cfgs[c].mode} {cfgs[c].ppo.encoder}"
+                if args.json:
+                    print(json.dumps({"round": r, "side": side, "config": label, **out}), flush=True)
+                else:
+                    print(f"round {r + 1} {side}: {label}: {out['agent_steps_per_s']:.0f} agent steps/s", flush=True)
+    head = (f"{'config':<16} {'old':>8} {'new':>8} {'new/old':>8}   old, new per round"
+            f"{'':>{max(0, 16 * args.rounds - 18)}}  limit: 1 core / all cores")
+    print(f"\nagent steps/s end to end, medians of {args.rounds} round(s) ({args.seconds:g} s each)")
+    print(head)
+    print("-" * len(head))
+    summary = []
+    for c in configs:
+        old, new = statistics.median(rates[c]["old"]), statistics.median(rates[c]["new"])
+        lim = limit(cfgs[c])
+        label = f"{cfgs[c].mode} {cfgs[c].ppo.encoder}"
+        pairs = " ".join(f"{o:.0f},{n:.0f}" for o, n in zip(rates[c]["old"], rates[c]["new"]))
+        print(f"{label:<16} {old:>8.0f} {new:>8.0f} {new / old:>7.2f}x   {pairs:<{max(18, 16 * args.rounds)}}"
+              f"  {lim['limit_1_core']:>7,} / {lim['limit_all_cores']:,}")
+        summary.append({"config": label, "old": old, "new": new, "ratio": round(new / old, 3),
+                        "limit_1_core": lim["limit_1_core"], "limit_all_cores": lim["limit_all_cores"]})
+    if args.json:
+        print(json.dumps({"before_after": summary}))
+    return 0
+
+
+def argparse_without(args, *names):
+    """A copy of the parsed flags with `names` unset (the modes and encoders vary per figure)."""
+    import argparse
+
+    return argparse.Namespace(**{**vars(args), **{n: None for n in names}})

@@ -46,11 +46,13 @@ LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fract
 def resolve_device(name: str | None) -> torch.device:
     name = name or "auto"
     if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        name = "cuda" if torch.cuda.is_available() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
         raise UserError("--device cuda: no CUDA device is available to torch here (use --device cpu or auto)")
     if name not in ("cpu", "cuda"):
         raise UserError(f"unknown device {name!r}: use auto, cpu or cuda")
+    if name == "cuda":   # the same seed, the same run: cuDNN's deterministic kernels, no autotuning
+        torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = True, False
     return torch.device(name)
 
 

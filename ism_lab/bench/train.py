@@ -51,7 +51,8 @@ def add_train_bench_args(p) -> None:
                         "update's forward, backward and optimiser, copies), multiply-adds, the core's measured "
                         "rates and the limit they set (ism_lab/bench/profile.py)")
     p.add_argument("--updates", type=int, default=3, metavar="U",
-                   help="with --profile: updates profiled after one of warm-up (default 3)")
+                   help="with --profile: updates profiled after one of warm-up (default 3); with --baseline, "
+                        "--rounds profiles of each side, alternating")
     p.add_argument("--cpu-time", action="store_true",
                    help="with --profile: book this process's CPU time, not wall time (a machine other jobs share)")
 
@@ -138,9 +139,11 @@ def run_train_bench(args) -> int:
     if args.profile:
         from ism_lab.bench.profile import run_profile
 
-        if args.modes:
-            raise UserError("--profile takes one --mode, not --modes")
-        return run_profile(load_experiment(args.config, overrides=experiment_overrides(args)), args)
+        if args.modes or args.encoders:
+            raise UserError("--profile takes one --mode and the config's encoder (--set ppo.encoder=mlp)")
+        overrides = experiment_overrides(args)
+        load_experiment(args.config, overrides=overrides)   # a bad config fails here, with its message
+        return run_profile(args, overrides)
     if args.baseline:
         return before_after(args)
     if args.encoders:
@@ -230,18 +233,23 @@ def modes_bench(args) -> int:
 
 # ----------------------------------------------------------------------------- old against new
 
-def _side_commands(baseline: str) -> dict[str, list[str]]:
-    import sys
+def old_python(baseline: str) -> str:
+    """The interpreter of the old checkout's own venv (where its code is installed)."""
     from pathlib import Path
 
     from ism_lab.errors import UserError
 
-    root = Path(baseline).expanduser()
-    old = root / ".venv" / "bin" / "python"
+    old = Path(baseline).expanduser() / ".venv" / "bin" / "python"
     if not old.is_file():
         raise UserError(f"--baseline {baseline}: no {old}; give a checkout with its own venv "
                         "(bash scripts/setup.sh there)")
-    return {"old": [str(old), "-m", "ism_lab"], "new": [sys.executable, "-m", "ism_lab"]}
+    return str(old)
+
+
+def _side_commands(baseline: str) -> dict[str, list[str]]:
+    import sys
+
+    return {"old": [old_python(baseline), "-m", "ism_lab"], "new": [sys.executable, "-m", "ism_lab"]}
 
 
 def _bench_flags(args, mode: str | None, encoder: str | None) -> list[str]:

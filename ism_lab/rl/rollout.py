@@ -19,7 +19,6 @@ import torch
 
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 from ism_lab.rl.normalise import RunningMeanStd
-from ism_lab.rl.phases import NO_CLOCK
 
 EPISODE_KEYS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
 
@@ -154,23 +153,19 @@ class Collector:
             s = self._staging = Rollout.allocate(T, A, D, buf.actions.shape[-1], "cpu", team=team)
         return s
 
-    def collect(self, buf: Rollout, clock=NO_CLOCK) -> Rollout:
-        """Fill `buf` with its horizon of decisions by the current network. `clock`
-        (`ism_lab.rl.phases`) books the time of each part, for `ism-lab bench profile`."""
+    def collect(self, buf: Rollout) -> Rollout:
+        """Fill `buf` with its horizon of decisions by the current network."""
         self.sync_weights()
         out = self._cpu_buffer(buf)
         out.finite = True
         horizon = out.obs.shape[0]
-        clock.start()
         for t in range(horizon):
             obs = self.obs
             if not _all_finite(obs):
                 # Act on a cleaned copy so collection can go on; the update is skipped.
                 out.finite = False
                 obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-            clock.lap("collect: copies")
             actions, logprob, value = self._act(obs, self.links)
-            clock.lap("acting")
             if out.links is not None:
                 out.links[t] = self.links
             out.obs[t] = obs
@@ -179,9 +174,7 @@ class Collector:
             out.values[t] = value
 
             env_actions = actions.numpy().reshape(self.n_envs, self.n_robots, -1)
-            clock.lap("collect: copies")
             next_obs, rew, done, info = self.env.step(env_actions)
-            clock.lap("env: the rest")
             rew = np.asarray(rew, dtype=np.float32)
             if not np.isfinite(rew).all():
                 out.finite = False
@@ -209,24 +202,19 @@ class Collector:
                         links = self.env.links.copy()
                         links[done] = info["final_links"]
                         boot_links = self._links(links)
-                clock.lap("collect: copies")
                 boot = self.value(torch.nan_to_num(boot_obs), boot_links)
-                clock.lap("acting")
                 out.rewards[t] = rew_t + self.gamma * boot * done_t
                 out.dones[t] = done_t
             else:
                 out.rewards[t] = rew_t
                 out.dones[t].zero_()
-        clock.lap("collect: copies")
         out.next_value = self.value(torch.nan_to_num(self.obs), self.links)
-        clock.lap("acting")
         if out is not buf:   # one transfer to the learner's device
             for name in ("obs", "actions", "logprobs", "values", "rewards", "dones", "links"):
                 if getattr(buf, name) is not None:
                     getattr(buf, name).copy_(getattr(out, name), non_blocking=True)
             buf.next_value = out.next_value.to(buf.obs.device)
             buf.finite = out.finite
-            clock.lap("collect: copies")
         return buf
 
 

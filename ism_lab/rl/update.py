@@ -23,7 +23,6 @@ import torch
 from ism_lab.ppo_config import PPOConfig
 from ism_lab.rl.networks import ActorCritic, MultiCategorical
 from ism_lab.rl.normalise import RunningMeanStd
-from ism_lab.rl.phases import NO_CLOCK
 from ism_lab.rl.rollout import Rollout
 
 
@@ -75,13 +74,10 @@ class UpdateStats:
 
 def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCategorical,
                value_norm: RunningMeanStd, buf: Rollout, cfg: PPOConfig,
-               clip: float, beta: float, clock=NO_CLOCK) -> UpdateStats | None:
+               clip: float, beta: float) -> UpdateStats | None:
     """num_epoch passes over the rollout in shuffled minibatches of batch_size.
-    Returns None (and changes nothing the caller cannot restore) on a NaN/Inf. `clock`
-    (`ism_lab.rl.phases`) books the time of each part, for `ism-lab bench profile`."""
-    clock.start()
+    Returns None (and changes nothing the caller cannot restore) on a NaN/Inf."""
     advantages, returns = compute_gae(buf, cfg.gamma, cfg.lambd)
-    clock.lap("GAE")
     if not (torch.isfinite(advantages).all() and torch.isfinite(returns).all()):
         return None
 
@@ -111,7 +107,6 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
     params = [p for p in net.parameters()]
     sums = np.zeros(5)
     count = 0
-    clock.lap("update: copies")
     for _epoch in range(cfg.num_epoch):
         perm = torch.randperm(n_groups, device=b_obs.device)
         for start in range(0, n_groups, per_batch):
@@ -122,7 +117,6 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             mb_obs = torch.index_select(b_obs, 0, idx, out=mb_obs_buf[:n])
             mb_actions = torch.index_select(b_actions, 0, idx, out=mb_actions_buf[:n])
             mb_logprob, mb_adv, target, old = torch.index_select(b_scalars, 1, idx)
-            clock.lap("update: copies")
             logits, new_value_n = net(mb_obs, links)
             new_logprob, entropy = dist.log_prob_entropy(logits, mb_actions)
             logratio = new_logprob - mb_logprob
@@ -147,15 +141,12 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
             if not torch.isfinite(loss):
                 return None
 
-            clock.lap("update: forward")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            clock.lap("update: backward")
             grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm, foreach=_FOREACH)
             if not torch.isfinite(grad_norm):
                 return None
             optimizer.step()
-            clock.lap("update: optimiser")
 
             with torch.no_grad():
                 approx_kl = ((ratio - 1) - logratio).mean()
@@ -163,5 +154,4 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
                 stats = torch.stack([pg_loss, v_loss, entropy_mean, approx_kl, clip_frac]).tolist()
             sums += stats
             count += 1
-            clock.lap("update: copies")
     return UpdateStats(*(sums / max(count, 1)))

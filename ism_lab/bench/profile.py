@@ -197,6 +197,19 @@ def run_profile(args, overrides: dict) -> int:
     return 0
 
 
+def old_python(baseline: str) -> str:
+    """The interpreter of an old checkout's own venv (where its code is installed)."""
+    from pathlib import Path
+
+    from ism_lab.errors import UserError
+
+    old = Path(baseline).expanduser() / ".venv" / "bin" / "python"
+    if not old.is_file():
+        raise UserError(f"--baseline {baseline}: no {old}; give a checkout with its own venv "
+                        "(bash scripts/setup.sh there)")
+    return str(old)
+
+
 def profile_before_after(args, overrides: dict) -> int:
     """The phases with DIR's code and with this one, alternating, --rounds times (each in
     its own process); the table of the medians, side by side."""
@@ -205,7 +218,6 @@ def profile_before_after(args, overrides: dict) -> int:
     from pathlib import Path
 
     from ism_lab.bench.limit import limit
-    from ism_lab.bench.train import old_python
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
 

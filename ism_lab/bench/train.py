@@ -233,21 +233,10 @@ def modes_bench(args) -> int:
 
 # ----------------------------------------------------------------------------- old against new
 
-def old_python(baseline: str) -> str:
-    """The interpreter of the old checkout's own venv (where its code is installed)."""
-    from pathlib import Path
-
-    from ism_lab.errors import UserError
-
-    old = Path(baseline).expanduser() / ".venv" / "bin" / "python"
-    if not old.is_file():
-        raise UserError(f"--baseline {baseline}: no {old}; give a checkout with its own venv "
-                        "(bash scripts/setup.sh there)")
-    return str(old)
-
-
 def _side_commands(baseline: str) -> dict[str, list[str]]:
     import sys
+
+    from ism_lab.bench.profile import old_python
 
     return {"old": [old_python(baseline), "-m", "ism_lab"], "new": [sys.executable, "-m", "ism_lab"]}
 

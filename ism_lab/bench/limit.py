@@ -108,20 +108,33 @@ def cores() -> int:
         return os.cpu_count() or 1
 
 
+_MATMUL = """
+import sys, time, torch
+threads, n = int(sys.argv[1]), int(sys.argv[2])
+torch.set_num_threads(threads)
+a, b, out = torch.randn(n, n), torch.randn(n, n), torch.empty(n, n)
+torch.mm(a, b, out=out)
+best = float("inf")
+for _ in range(5):
+    t0 = time.perf_counter()
+    for _ in range(3):
+        torch.mm(a, b, out=out)
+    best = min(best, (time.perf_counter() - t0) / 3)
+print(n ** 3 / best / 1e9)
+"""
+
+
 @functools.lru_cache(maxsize=None)
 def matmul_rate(threads: int, n: int = 1024) -> float:
-    """GMAC/s of an n x n x n float32 matmul on `threads` torch threads (best of 5)."""
-    import torch
+    """GMAC/s of an n x n x n float32 matmul on `threads` torch threads (best of 5), in a
+    process of its own: a pool of OpenMP threads started here would stay behind and
+    spin beside the training this process measures next."""
+    import subprocess
+    import sys
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        a, b = torch.randn(n, n), torch.randn(n, n)
-        out = torch.empty(n, n)
-        seconds = _best_seconds(lambda: torch.mm(a, b, out=out), 3)
-    finally:
-        torch.set_num_threads(before)
-    return n ** 3 / seconds / 1e9
+    done = subprocess.run([sys.executable, "-c", _MATMUL, str(threads), str(n)], capture_output=True, text=True,
+                          check=True)
+    return float(done.stdout.strip().splitlines()[-1])
 
 
 def layer_rates(cfg) -> list[dict]:

@@ -163,13 +163,13 @@ def bench_once(cfg, seconds: float) -> dict:
     from ism_lab.rl.ppo import train
     from ism_lab.rl.runs import RunDir
 
-    lim = limit(cfg)   # before training: its matmuls measure an idle process
 
     with tempfile.TemporaryDirectory(prefix="ism-lab-bench-") as tmp:
         run = RunDir("bench", root=tmp)
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=False, time_limit=seconds)
     session = result["session"]
+    lim = limit(cfg)   # after training, so that its measurements cannot slow it
     return {"mode": cfg.mode, "n_robots": cfg.world.n_robots, "agent_steps_per_s": round(result["steps_per_s"], 1),
             "layout": cfg.layout, "steps": result["steps"], "seconds": result["wall_time"],
             "updates": result["updates"], "n_envs": result["n_envs"], "batch_steps": result["batch_steps"],

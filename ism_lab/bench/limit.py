@@ -8,6 +8,7 @@ for the network's own layer shapes).
     macs_per_step(cfg)   multiply-adds per agent step: acting (one forward per decision)
                          and the update (num_epoch x forward + backward per sample)
     matmul_rate(threads) GMAC/s of a 1024 x 1024 x 1024 float32 matmul on `threads` threads
+                         (one thread: in its CPU time; more: in wall time)
     layer_rates(cfg)     GMAC/s of each layer's forward and of its forward + backward at
                          the update's minibatch shape, one thread
     limit(cfg)           all of it, as the numbers `bench train` and `bench profile` print
@@ -91,13 +92,15 @@ def macs_per_step(cfg) -> dict:
 
 
 def _best_seconds(fn, repeats: int, rounds: int = 5) -> float:
+    """Best of `rounds`, in this thread's CPU time: on one thread that is the core's own
+    speed, which other jobs on the machine move far less than they move wall time."""
     fn()
     best = float("inf")
     for _ in range(rounds):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         for _ in range(repeats):
             fn()
-        best = min(best, (time.perf_counter() - t0) / repeats)
+        best = min(best, (time.thread_time() - t0) / repeats)
     return best
 
 
@@ -112,14 +115,15 @@ _MATMUL = """
 import sys, time, torch
 threads, n = int(sys.argv[1]), int(sys.argv[2])
 torch.set_num_threads(threads)
+clock = time.thread_time if threads == 1 else time.perf_counter   # one thread: its CPU time
 a, b, out = torch.randn(n, n), torch.randn(n, n), torch.empty(n, n)
 torch.mm(a, b, out=out)
 best = float("inf")
 for _ in range(5):
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(3):
         torch.mm(a, b, out=out)
-    best = min(best, (time.perf_counter() - t0) / 3)
+    best = min(best, (clock() - t0) / 3)
 print(n ** 3 / best / 1e9)
 """
 

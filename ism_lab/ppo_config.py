@@ -10,6 +10,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 Schedule = Literal["linear", "constant"]
+Pipeline = Literal["sync", "async"]
 
 
 class PPOConfig(BaseModel):
@@ -64,7 +65,14 @@ class PPOConfig(BaseModel):
     # One thread by default: measured on the shared 2-core machine, two OpenMP threads run
     # 1.5x faster on an idle machine but 5-8x slower whenever another process holds a core
     # (the workers spin at every barrier of the many small minibatch ops). See docs/ppo.md.
-    torch_threads: int | None = Field(1, ge=1, description="torch CPU threads; null: all cores the process may use")
+    torch_threads: int | None = Field(1, ge=1, description="torch CPU threads; null: all cores the process may use "
+                                                            "(async: per side, and null splits the cores in two)")
+    # sync: collect, then learn, in one process (the ML-Agents loop). async: a collector
+    # process steps the worlds and acts with the last weights while this one learns, so
+    # every buffer after the first is one update behind (metrics.csv's policy_lag); it
+    # keeps two cores busy. See ism_lab/rl/pipeline.py and docs/ppo.md.
+    pipeline: Pipeline = Field("sync", description="sync: collect then learn; async: collect the next buffer in a "
+                                                   "second process while learning (one update of policy lag)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "PPOConfig":

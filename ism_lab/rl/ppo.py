@@ -3,16 +3,19 @@ from top to bottom.
 
     trainer = Trainer(cfg, run)            worlds, network, optimiser, counters (trainer.py)
     while steps < max_steps:
-        trainer.update()                   1. anneal learning rate, clip range and entropy coefficient
-                                           2. collect time_horizon steps from n_envs x n_robots robots
-                                           3. GAE advantages and returns            (update.py)
+        batch = trainer.collect()          1. anneal learning rate, clip range and entropy coefficient
+                                           2. a batch of time_horizon steps from n_envs x n_robots
+                                              robots (pipeline.py; async: the one collected during
+                                              the last update, the next one started now)
+        trainer.learn(batch)               3. GAE advantages and returns            (update.py)
                                            4. num_epoch passes of the clipped objective (update.py)
                                            5. metrics row per summary window, checkpoint every
                                               checkpoint_interval
     trainer.close(status)                  partial window, checkpoint, policy.pt, summary.json
 
-What is left here is what a terminal adds: the progress bar, a Ctrl+C that is never lost
-(it rewinds to the last whole update and saves that), and the early stops a sweep or a
+What is left here is what a terminal adds: the progress bar, a Ctrl+C or SIGTERM that is
+never lost (it rewinds to the last whole update and saves that; async: the buffer in
+flight is dropped, and `--resume` collects it again), and the early stops a sweep or a
 benchmark asks for. The dashboard drives the same Trainer from its own loop.
 """
 
@@ -38,7 +41,7 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
     Returns the summary dict that is also written to summary.json."""
     from tqdm import tqdm
 
-    set_threads(cfg.ppo.torch_threads)
+    set_threads(cfg.ppo.torch_threads, sides=2 if cfg.ppo.pipeline == "async" else 1)
     # a checkpoint first (on resume), so a bad run fails before anything is built or written
     checkpoint = run.load_last_checkpoint() if resume else None
     trainer = Trainer(cfg, run, device=device, checkpoint=checkpoint, config_to_write=config_to_write)
@@ -48,12 +51,14 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
 
     status = "stopped"
     t_begin = time.perf_counter()
-    ctrl_c = CtrlC().install()  # a Ctrl+C is raised at the checks, before and after each rollout
+    ctrl_c = CtrlC().install()  # a Ctrl+C or SIGTERM is raised at the checks, before and after each rollout
     try:
         while not trainer.completed and (stop_at is None or trainer.counters.steps < stop_at) \
                 and (time_limit is None or time.perf_counter() - t_begin < time_limit):
             ctrl_c.check()
-            row = trainer.update(after_collect=ctrl_c.check)
+            batch = trainer.collect()
+            ctrl_c.check()
+            row = trainer.learn(batch)
             bar.update(trainer.batch_steps)
             if trainer.skipped:
                 bar.write(f"warning: {trainer.skipped}")
@@ -62,8 +67,9 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
     except KeyboardInterrupt:
         status = "interrupted"
         trainer.rewind()
-        run.log(f"interrupted; saving a checkpoint at {trainer.counters.steps} steps")
-        bar.write(f"interrupted: saving a checkpoint at {trainer.counters.steps} steps in {run.path}")
+        how = f"interrupted ({ctrl_c.signal_name or 'SIGINT'})"
+        run.log(f"{how}; saving a checkpoint at {trainer.counters.steps} steps")
+        bar.write(f"{how}: saving a checkpoint at {trainer.counters.steps} steps in {run.path}")
     except BaseException as exc:
         trainer.fail(exc)  # the last periodic checkpoint stays the resume point
         raise

@@ -40,6 +40,7 @@ METRIC_COLUMNS = [
     "robots_shot", "trash_touched", "episodes", "step_reward", "policy_loss", "value_loss",
     "entropy", "approx_kl", "clip_fraction", "learning_rate", "beta", "epsilon",
     "skipped_updates", "steps_per_s",
+    "policy_lag",  # updates between the weights that collected a window's buffers and the learner's (async: 1)
 ]
 # metrics column -> TensorBoard tag (the names ML-Agents writes, so existing dashboards work)
 TB_TAGS = {

@@ -5,12 +5,15 @@ dashboard, which changes the team, layout, network and occlusion between updates
     trainer = Trainer(cfg, run)                        a new run in `run` (config.yaml written)
     trainer = Trainer(cfg, run, checkpoint=(state, p)) go on from a checkpoint (`--resume`, Load)
     row = trainer.update()          collect and learn once; the metrics row when a window closed
+        = trainer.learn(trainer.collect())
     trainer.reconfigure(team_size=6, layout="office", comm={...}, occlusion=True)
     trainer.save_checkpoint(); trainer.rewind(); summary = trainer.close("stopped")
 
-It owns what a run holds: the worlds, network, optimiser, value normalisation, collector
-and buffer, the annealing, the counters, the NaN guard, the metrics windows, the summary,
-the checkpoints and the final policy. It knows nothing of progress bars, signals or viser.
+It owns what a run holds: the network, optimiser, value normalisation, the pipeline that
+brings each update's batch (`ism_lab/rl/pipeline.py`: the worlds and the collector, in this
+process for `ppo.pipeline: sync`, in a collector process of its own for async), the
+annealing, the counters, the NaN guard, the metrics windows, the summary, the checkpoints
+and the final policy. It knows nothing of progress bars, signals or viser.
 
 Steps are agent steps: robot decisions summed over robots and worlds (ML-Agents). A NaN/Inf
 in an observation, reward, loss or gradient skips the whole update (the network and
@@ -34,7 +37,8 @@ from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
 from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
-from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
+from ism_lab.rl.pipeline import AsyncPipeline, Batch, SyncPipeline
+from ism_lab.rl.rollout import EpisodeLog
 from ism_lab.rl.runs import RunDir
 from ism_lab.rl.update import UpdateStats, decayed, ppo_update
 
@@ -54,19 +58,29 @@ def resolve_device(name: str | None) -> torch.device:
     return torch.device(name)
 
 
-def set_threads(n: int | None) -> None:
-    """Use every core this process may run on unless the config says otherwise."""
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def set_threads(n: int | None, sides: int = 1) -> None:
+    """Use every core this process may run on unless the config says otherwise; an
+    async run (`sides` = 2: the learner and its collector) gives each side half."""
     if n is None:
-        try:
-            n = len(os.sched_getaffinity(0))
-        except AttributeError:
-            n = os.cpu_count() or 1
+        n = usable_cores() // sides
     torch.set_num_threads(max(1, int(n)))
 
 
 def env_seed(seed: int, steps: int) -> int:
     """World seed for a run (steps = 0) or for a resume at `steps`: fresh, but reproducible."""
     return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0])
+
+
+def collector_seed(seed: int, steps: int) -> int:
+    """The async collector's torch generator (its actions), for a run or a resume at `steps`."""
+    return int(np.random.SeedSequence([seed, steps, 1]).generate_state(1)[0])
 
 
 def check_trainable(cfg) -> None:
@@ -163,8 +177,12 @@ class Trainer:
         state, ckpt_path = checkpoint if checkpoint is not None else (None, None)
 
         self.n_envs = self.pc.envs_for(cfg.world.n_robots)
-        self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, state["steps"] if state else 0))
-        self.net = make_network(self.pc, self.env.obs_layout, self.env.action_nvec, cfg.mode).to(self.dev)
+        self.overlap = self.pc.pipeline == "async"
+        # async: this process keeps one world, for the shapes and settings; the collector trains n_envs
+        steps0 = state["steps"] if state else 0
+        env = make_env(cfg, 1 if self.overlap else self.n_envs, env_seed(cfg.seed, steps0))
+        self._env0 = env  # until the pipeline holds it
+        self.net = make_network(self.pc, env.obs_layout, env.action_nvec, cfg.mode).to(self.dev)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.pc.learning_rate, eps=self.pc.adam_eps)
         self.value_norm = RunningMeanStd() if self.pc.normalize_value else IdentityNorm()
         self.counters = Counters(next_summary=self.pc.summary_freq, next_checkpoint=self.pc.checkpoint_interval)
@@ -176,9 +194,10 @@ class Trainer:
             run.truncate_metrics(self.counters.steps)
             run.log(f"resumed from {ckpt_path.name} at {self.counters.steps} steps")
 
-        self._build_collector()
+        self._build_pipeline(env)
         self.window = EpisodeLog()                   # robot-episodes since the last metrics row
         self.window_updates: list[UpdateStats] = []
+        self.window_lags: list[int] = []             # policy lag of each update in the window
         self.lr = self.clip = self.beta = float("nan")  # this update's annealed values
         self.timing = {"collect_s": 0.0, "update_s": 0.0}
         self.skipped: str | None = None              # why the last update was skipped, if it was
@@ -199,7 +218,7 @@ class Trainer:
         self.write_summary("running")
 
     def _restore_checkpoint(self, state: dict, path: Path) -> None:
-        spec, obs_dim = state.get("spec", {}), int(self.env.obs_dim)
+        spec, obs_dim = state.get("spec", {}), int(self._env0.obs_dim)
         sizes = (f"; it was trained on observations of size {spec.get('obs_dim')}, but mode {self.cfg.mode!r} with "
                  f"this config gives {obs_dim}") if spec.get("obs_dim") != obs_dim else ""
         check_method(spec, self.cfg.mode, f"checkpoint {path}", sizes)
@@ -216,15 +235,29 @@ class Trainer:
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
             raise UserError(f"checkpoint {path} is corrupt ({type(exc).__name__}: {exc})") from None
 
-    def _build_collector(self) -> None:
-        """Collector and buffer for the current worlds: about `buffer_size` agent steps per
-        update whatever the team."""
-        n_agents = self.n_envs * self.cfg.world.n_robots
-        self.batch_steps = n_agents * self.pc.time_horizon
-        self.collector = Collector(self.env, self.net, self.value_norm, self.pc.gamma, self.dev)
-        team = (self.n_envs, self.cfg.world.n_robots) if self.net.team else None
-        self.buf = Rollout.allocate(self.pc.time_horizon, n_agents, int(self.env.obs_dim),
-                                    len(self.env.action_nvec), self.dev, team=team)
+    def _build_pipeline(self, env) -> None:
+        """The worlds, collector and buffers: about `buffer_size` agent steps per update
+        whatever the team."""
+        self.batch_steps = self.n_envs * self.cfg.world.n_robots * self.pc.time_horizon
+        build = lambda cfg, n_envs, seed: make_env(cfg, n_envs, seed)  # noqa: E731 - looked up when called
+        if self.overlap:
+            steps = self.counters.steps
+            self.pipeline = AsyncPipeline(self.cfg, self.n_envs, env_seed(self.cfg.seed, steps),
+                                          collector_seed(self.cfg.seed, steps), self.net, self.value_norm, env,
+                                          self.dev, build)
+            self.run.log(f"async pipeline: collector process {self.pipeline.collector_pid}")
+        else:
+            self.pipeline = SyncPipeline(env, self.net, self.value_norm, self.pc, self.dev, build)
+        del self._env0
+
+    @property
+    def env(self):
+        """The training worlds (async: this process's one-world copy of them)."""
+        return self.pipeline.env
+
+    @property
+    def buf(self):
+        return getattr(self.pipeline, "buf", None)
 
     @property
     def meta(self) -> dict:
@@ -239,50 +272,60 @@ class Trainer:
 
     # -- one update ----------------------------------------------------------------------------
     def update(self, after_collect=None) -> dict | None:
-        """Collect one batch with the current policy and learn from it. Returns the metrics
-        row when a summary window closed, else None. `after_collect()` runs between the
-        two (where `ism-lab train` raises a pending Ctrl+C)."""
-        pc, c = self.pc, self.counters
+        """Collect one batch and learn from it. Returns the metrics row when a summary
+        window closed, else None. `after_collect()` runs between the two (where
+        `ism-lab train` raises a pending Ctrl+C)."""
+        batch = self.collect()
+        if after_collect is not None:
+            after_collect()
+        return self.learn(batch)
 
+    def collect(self) -> Batch:
+        """Steps 1-2: anneal, then the batch of n_envs * n_robots * horizon agent steps.
+        Sync: collected now, with the current policy. Async: the one collected while the
+        last update ran, with the weights from before it (lag 1); the next is started
+        here, with the current weights, to be collected while this one is learned."""
+        pc, c = self.pc, self.counters
         # 1. anneal: ML-Agents decays from the step count at the start of the update
         self.lr = decayed(pc.learning_rate_schedule, pc.learning_rate, pc.learning_rate_min, c.steps, pc.max_steps)
         self.clip = decayed(pc.epsilon_schedule, pc.epsilon, pc.epsilon_min, c.steps, pc.max_steps)
         self.beta = decayed(pc.beta_schedule, pc.beta, pc.beta_min, c.steps, pc.max_steps)
         for group in self.optimizer.param_groups:
             group["lr"] = self.lr
-
-        # 2. collect n_envs * n_robots * horizon agent steps with the current policy
-        self.collector.log = EpisodeLog()
+        # 2. the batch (the weights' version is the count of updates made)
         t0 = time.perf_counter()
-        self.collector.collect(self.buf)
-        t1 = time.perf_counter()
-        if after_collect is not None:
-            after_collect()
+        batch = self.pipeline.next_batch(c.updates)
+        self.t_collected = time.perf_counter()
+        self.timing["collect_s"] += self.t_collected - t0
+        return batch
 
+    def learn(self, batch: Batch) -> dict | None:
+        """Steps 3-5 on the batch `collect` gave: GAE, the epochs, the bookkeeping."""
+        pc, c, buf = self.pc, self.counters, batch.buf
         # 3-4. GAE and the clipped-objective epochs (skipped on NaN/Inf)
         stats = None
-        if self.buf.finite:
-            stats = ppo_update(self.net, self.optimizer, self.collector.dist, self.value_norm, self.buf, pc,
+        if buf.finite:
+            stats = ppo_update(self.net, self.optimizer, self.pipeline.dist, self.value_norm, buf, pc,
                                self.clip, self.beta)
         self.skipped = None
         if stats is None:
             restore(self.boundary, self.net, self.optimizer, self.value_norm, with_rng=False)
             c.skipped_updates += 1
-            why = "observation or reward" if not self.buf.finite else "loss or gradient"
+            why = "observation or reward" if not buf.finite else "loss or gradient"
             self.skipped = f"skipped update at {c.steps} steps: NaN/Inf in {why}"
             self.run.log(self.skipped)
         else:
             self.window_updates.append(stats)
+            self.window_lags.append(batch.lag)
             c.updates += 1
 
         now = time.perf_counter()
-        self.timing["collect_s"] += t1 - t0
-        self.timing["update_s"] += now - t1
+        self.timing["update_s"] += now - self.t_collected
         c.wall_time += now - self.t_last
         self.t_last = now
         c.steps += self.batch_steps
-        self.window.merge(self.collector.log)  # only now: an interrupted rollout never reaches the metrics
-        self.episodes_total += sum(len(v) for v in self.collector.log.episodes["reward"])
+        self.window.merge(batch.log)  # only now: an interrupted rollout never reaches the metrics
+        self.episodes_total += sum(len(v) for v in batch.log.episodes["reward"])
 
         # 5. bookkeeping at update boundaries
         row = None
@@ -314,8 +357,10 @@ class Trainer:
         for k in LOSS_COLUMNS:
             vals = [getattr(u, k) for u in self.window_updates]
             row[k] = float(np.mean(vals)) if vals else float("nan")
+        row["policy_lag"] = float(np.mean(self.window_lags)) if self.window_lags else float("nan")
         self.run.append_metrics(row)
         self.window_updates.clear()
+        self.window_lags.clear()
         self.window_start = (c.steps, now)
         if math.isfinite(row["avg_reward"]):
             self.final_avg = row["avg_reward"]
@@ -353,15 +398,11 @@ class Trainer:
         rebuild = "layout" in update or cfg.world.n_robots != self.cfg.world.n_robots
         self.cfg = cfg
         if rebuild:
-            self.env = self.collector = self.buf = None  # drop the old worlds before building the new
             self.n_envs = self.pc.envs_for(cfg.world.n_robots)
-            self.env = make_env(cfg, self.n_envs, env_seed(cfg.seed, self.counters.steps))
-            self._build_collector()
+            self.batch_steps = self.n_envs * cfg.world.n_robots * self.pc.time_horizon
+            self.pipeline.rebuild(cfg, self.n_envs, env_seed(cfg.seed, self.counters.steps))
         else:
-            if cfg.world.sensing.occlusion != self.env.world_cfg.sensing.occlusion:
-                self.collector.replace_obs(self.env.set_occlusion(cfg.world.sensing.occlusion))
-            if cfg.comm != self.env.comm:
-                self.collector.replace_obs(self.env.set_comm(cfg.comm))
+            self.pipeline.retarget(cfg)
         self.run.write_config(cfg.model_dump(mode="json"))  # what eval and resume rebuild from
         return rebuild
 
@@ -372,7 +413,8 @@ class Trainer:
 
     def rewind(self) -> None:
         """Back to the last whole update (an update may have been cut in half by a Ctrl+C),
-        random generators included: exactly the state a periodic checkpoint takes there."""
+        random generators included: exactly the state a periodic checkpoint takes there.
+        (Only `close` may follow: an async run's buffer in flight is not rewound.)"""
         restore(self.boundary, self.net, self.optimizer, self.value_norm, with_rng=True)
         self.counters = Counters(**self.boundary["counters"])
         self.completed = self.counters.steps >= self.pc.max_steps
@@ -385,6 +427,7 @@ class Trainer:
                "steps_per_s": c.steps / c.wall_time if c.wall_time > 0 else None,
                "final_avg_reward": self.final_avg, "best_avg_reward": self.best_avg, "device": str(self.dev),
                "n_envs": self.n_envs, "batch_steps": self.batch_steps, "torch_threads": torch.get_num_threads(),
+               "pipeline": self.pc.pipeline,
                "session": {k: round(v, 3) for k, v in self.timing.items()}, "source": self.source, **self.meta,
                "comm": self.cfg.comm.model_dump(mode="json"), "occlusion": self.cfg.world.sensing.occlusion,
                "checkpoint": ckpts[-1].name if ckpts else None}
@@ -395,6 +438,7 @@ class Trainer:
         """Keep what was learned: the partial window, a checkpoint, the policy (a completed
         run) and the summary ("completed" once max_steps is reached, else `status`).
         Returns the summary. The trainer is done with its run folder after this."""
+        self.pipeline.close()  # an async run's collector first: the cores are free for what follows
         if self.counters.steps > self.window_start[0] or self.window_updates:
             self._close_window()
         self.save_checkpoint()
@@ -408,10 +452,15 @@ class Trainer:
     def fail(self, exc: BaseException) -> None:
         """Something went wrong mid-run (a bug, out of memory): say so in the run folder;
         the last periodic checkpoint stays the resume point."""
+        self.pipeline.close()
         self.run.log(f"failed at {self.counters.steps} steps: {type(exc).__name__}: {exc}")
         self.write_summary("failed")
         self.run.close()
         self.closed = True
+
+    def set_threads(self, n: int) -> None:
+        """Torch threads of this process and, async, of its collector (its next buffer on)."""
+        self.pipeline.set_threads(n)
 
     def weights(self) -> dict:
         """The current policy's weights as numpy arrays (for a viewer in another process)."""

@@ -6,10 +6,13 @@ import json
 import time
 from pathlib import Path
 
+import pytest
+
 from ism_lab.config import load_experiment
 from ism_lab.dashboard.trainer_process import TrainerProcess
 from ism_lab.rl.runs import RunDir
 from tests.dashboard_helpers import wait_for, write_tiny_experiment
+from tests.process_helpers import alive, wait_gone
 
 
 class Inbox:
@@ -34,8 +37,9 @@ class Inbox:
         return wait_for(found, timeout, what=f"a {kind!r} message")
 
 
-def test_trainer_process_trains_and_takes_live_changes(tmp_path):
-    exp = load_experiment(write_tiny_experiment(tmp_path), overrides={"mode": "global"})
+@pytest.mark.parametrize("pipeline", ["sync", "async"])
+def test_trainer_process_trains_and_takes_live_changes(tmp_path, pipeline):
+    exp = load_experiment(write_tiny_experiment(tmp_path), overrides={"mode": "global", "ppo.pipeline": pipeline})
     proc = TrainerProcess("global", {"experiment": exp.model_dump(mode="json"), "runs_root": str(tmp_path / "runs"),
                                      "weights_every_s": 0.0, "running": True})
     box = Inbox(proc)
@@ -51,6 +55,9 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
 
         row = box.wait("metrics")["row"]
         assert row["steps"] >= 512 and "avg_reward" in row
+        first = box.wait("status")
+        assert first["pipeline"] == pipeline and (first["collector_pid"] is not None) == (pipeline == "async")
+        collectors = [first["collector_pid"]] if pipeline == "async" else []
         w = box.wait("weights", lambda m: m["steps"] > 0)
         assert w["spec"]["obs_dim"] == 808 and w["state"]["actor_head.weight"].shape == (11, 32)
 
@@ -71,6 +78,7 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         assert later["steps"] == paused["steps"] and not later["running"]
         proc.send("threads", n=2)
         assert box.wait("status", lambda m: m["threads"] == 2, since=box.mark())["steps"] == paused["steps"]
+        proc.send("threads", n=1)
 
         at = box.mark()
         proc.send("save", client=7)
@@ -82,12 +90,18 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         proc.send("new_run", seed=3)
         fresh = box.wait("status", lambda m: m["run"] != run.name, since=at)
         assert fresh["steps"] == 0 and box.wait("history", since=at)["rows"] == []
+        if pipeline == "async":  # a new run, a new collector: the old one is gone
+            assert fresh["collector_pid"] not in collectors and wait_gone(collectors[-1])
+            collectors.append(fresh["collector_pid"])
 
         # Loading the saved checkpoint resumes the first run at its step.
         at = box.mark()
         proc.send("load", path=saved["saved"])
         back = box.wait("status", lambda m: m["run"] == run.name, since=at)
         assert back["steps"] == paused["steps"]
+        if pipeline == "async":
+            assert wait_gone(collectors[-1]) and alive(back["collector_pid"])
+            collectors.append(back["collector_pid"])
         assert len(box.wait("history", since=at)["rows"]) >= 1
 
         at = box.mark()
@@ -99,12 +113,15 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
             "notice", lambda m: m.get("error"), since=at)["text"]
 
         # Resume goes on from the loaded step (with pause, threads, ... every trainer command was sent).
+        proc.send("threads", n=2)  # and an async collector takes the threads it is given ("Train all modes")
         proc.send("resume")
-        box.wait("status", lambda m: m["running"] and m["steps"] > back["steps"], since=box.mark())
+        on = box.wait("status", lambda m: m["running"] and m["steps"] > back["steps"], since=box.mark())
+        assert on["threads"] == 2 and on["collector_threads"] == (2 if pipeline == "async" else None)
         assert proc.alive
     finally:
         proc.stop()
     assert not proc.alive
+    assert not any(alive(pid) for pid in collectors)  # no collector outlives its trainer
     # Stopping keeps what was learned, as `ism-lab train` does on Ctrl+C.
     second = RunDir(run.name, root=run.parent)
     assert second.checkpoints() and second.read_summary()["status"] == "stopped"

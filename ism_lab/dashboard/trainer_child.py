@@ -65,7 +65,10 @@ class TrainerChild:
                   steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None,
                   running=self.running and not s.completed, completed=s.completed, run=s.run.name,
                   run_path=str(s.run.path), team_size=s.cfg.world.n_robots, layout=s.cfg.layout,
-                  threads=torch.get_num_threads(),
+                  threads=torch.get_num_threads(), pipeline=s.cfg.ppo.pipeline,
+                  # async: the collector process and the threads it last collected with
+                  collector_pid=s.trainer.pipeline.collector_pid,
+                  collector_threads=getattr(s.trainer.pipeline, "collector_threads", None),
                   # what the training worlds run with (not just the config): tests and the GUI read it
                   comm=s.env.comm.model_dump(mode="json"), occlusion=s.env.world_cfg.sensing.occlusion,
                   hub=s.env.hub is not None)
@@ -96,7 +99,7 @@ class TrainerChild:
         self.session.record_event(event)
 
     def set_threads(self, client, n) -> None:
-        torch.set_num_threads(max(1, int(n)))
+        self.session.trainer.set_threads(n)  # both sides of an async run
 
     def new_run(self, client, seed=0) -> None:
         self.session.new_run(int(seed))

@@ -48,6 +48,22 @@ def python_default_ctrl_c():
     yield
 
 
+@pytest.fixture(scope="session", autouse=True)
+def no_machine_measurements(tmp_path_factory):
+    """`ism-lab bench pipeline` keeps its measurement per user and machine, and `reproduce`
+    chooses a sweep's pipeline from it: the tests read an empty cache of their own, so a
+    measurement on the developer's machine changes no test (tests/test_pipeline_choice.py)."""
+    import os
+
+    old = os.environ.get("ISM_LAB_CACHE_DIR")
+    os.environ["ISM_LAB_CACHE_DIR"] = str(tmp_path_factory.mktemp("ism-lab-cache"))
+    yield
+    if old is None:
+        os.environ.pop("ISM_LAB_CACHE_DIR", None)
+    else:
+        os.environ["ISM_LAB_CACHE_DIR"] = old
+
+
 @pytest.fixture(scope="session")
 def quick_trial(tmp_path_factory):
     """A trial of the --quick sweep (static_configs/experiments/paper_quick.yaml) as a

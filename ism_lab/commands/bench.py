@@ -1,4 +1,4 @@
-"""`ism-lab bench env|train|decision|dashboard|benchmarl|render|catalog`: performance figures (printed,
+"""`ism-lab bench env|train|pipeline|decision|dashboard|benchmarl|render|catalog`: performance figures (printed,
 never asserted in tests)."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ def register(sub) -> None:
     from ism_lab.bench.dashboard import add_dashboard_bench_args, run_dashboard_bench
     from ism_lab.bench.decision import add_decision_bench_args, run_decision_bench
     from ism_lab.bench.env import add_env_bench_args, run_env_bench
+    from ism_lab.bench.pipeline import add_pipeline_bench_args, run_pipeline_bench
     from ism_lab.bench.theatre import (add_catalog_bench_args, add_render_bench_args, run_catalog_bench,
                                        run_render_bench)
     from ism_lab.bench.train import add_train_bench_args, run_train_bench
@@ -28,6 +29,13 @@ def register(sub) -> None:
                                          "second, with the experiment's hyperparameters.")
     add_train_bench_args(train)
     train.set_defaults(func=run_train_bench)
+    pipe = kinds.add_parser("pipeline", help="for sweeps: two sync trials side by side or one async trial, per "
+                                             "two cores (kept for `reproduce`)",
+                            description="Agent steps per second summed over the machine, per two cores: two sync "
+                                        "trials side by side against one async trial, alternating for --rounds; "
+                                        "the faster is kept for this machine, where `ism-lab reproduce` reads it.")
+    add_pipeline_bench_args(pipe)
+    pipe.set_defaults(func=run_pipeline_bench)
     decision = kinds.add_parser("decision", help="what one decision costs a robot per method: multiply-adds, "
                                                  "time, bytes on the radio",
                                 description="Per method: the acting network's multiply-adds and parameters per "

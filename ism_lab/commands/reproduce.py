@@ -43,7 +43,8 @@ def register(sub) -> None:
                         "~/.ray/auth_token); default: a local Ray")
     p.add_argument("--cpus", type=int, metavar="N",
                    help="CPUs of the local Ray (default: all cores); 1 runs the tasks one after another "
-                        "in this process, without Ray")
+                        "in this process, without Ray. Where the sweep does not set ppo.pipeline, the trials "
+                        "take the faster on these CPUs (ism_lab/sweep/pipeline_choice.py): an async trial uses two")
     p.add_argument("--out", metavar="DIR", help="output folder, any path (default: runs/reproduce/<config name>)")
     p.add_argument("--reuse", metavar="DIR",
                    help="another sweep's output folder: trials it trained with the same config are copied, "
@@ -78,6 +79,9 @@ def run_reproduce(args) -> int:
     if args.report_only:
         print(f"report: {write_report(out)}")
         return 0
+    pipeline, why = sweep_pipeline(sweep, out, args.cpus, args.ray_address)
+    sweep.config.overrides = {**sweep.config.overrides, "ppo.pipeline": pipeline}
+    print(f"pipeline {pipeline}: {why}")
     if args.reuse and not (Path(args.reuse) / "runs").is_dir():
         raise UserError(f"--reuse {args.reuse}: no sweep output folder there (no runs/ folder)")
     if args.plan:
@@ -92,6 +96,29 @@ def run_reproduce(args) -> int:
               "see error.txt in their folders, then run the same command again")
         return 1
     return 0
+
+
+def sweep_pipeline(sweep, out: Path, cpus: int | None, address: str | None) -> tuple[str, str]:
+    """The trials' ppo.pipeline and why: what the sweep says (its file, --set, the base
+    experiment, or the trials already in `out`), else the faster here."""
+    from ism_lab.config import read_yaml
+    from ism_lab.rl.runs import RunDir
+    from ism_lab.sweep.pipeline_choice import choose_pipeline
+    from ism_lab.sweep.plan import tasks_of
+
+    explicit = sweep.config.overrides.get("ppo.pipeline") or (read_yaml(sweep.experiment_path).get("ppo") or {}).get(
+        "pipeline")
+    trials = [t for t in tasks_of(sweep, out) if t.kind == "trial"]
+    todo = 0
+    for t in trials:
+        run = RunDir(t.folder.name, t.folder.parent)
+        if not run.exists():
+            todo += 1
+            continue
+        if explicit is None:  # a sweep never mixes the two: go on as it began
+            explicit = (run.read_config().get("ppo") or {}).get("pipeline", "sync")
+        todo += run.read_summary().get("status") != "completed"
+    return choose_pipeline(explicit=explicit, cpus=cpus, address=address, trials_to_train=todo)
 
 
 def describe_plan(sweep, out: Path, reuse: Path | None) -> str:

@@ -66,6 +66,14 @@ class Batch:
     lag: int              # updates between the weights that collected it and the learner's
 
 
+def make_env(cfg, n_envs: int, seed: int):
+    """The batch of worlds a run trains in (the trainer's `make_env`, which tests replace)."""
+    from ism_lab.env import BatchEnv
+
+    return BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
+                    n_robots=cfg.world.n_robots, seed=seed, comm=cfg.comm)
+
+
 def allocate_rollout(pc, n_envs: int, n_robots: int, obs_dim: int, branches: int, team: bool, device) -> Rollout:
     """One buffer: n_envs x n_robots agents x time_horizon steps (a team network keeps the links)."""
     return Rollout.allocate(pc.time_horizon, n_envs * n_robots, obs_dim, branches, device,
@@ -348,7 +356,6 @@ class CollectorSide:
         from ism_lab.config import ExperimentConfig
         from ism_lab.rl.networks import make_network
         from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
-        from ism_lab.rl.trainer import make_env
 
         cfg = ExperimentConfig.model_validate(args["config"])
         self.cfg = cfg

@@ -37,7 +37,7 @@ from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
 from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
-from ism_lab.rl.pipeline import AsyncPipeline, Batch, SyncPipeline
+from ism_lab.rl.pipeline import AsyncPipeline, Batch, SyncPipeline, make_env
 from ism_lab.rl.rollout import EpisodeLog
 from ism_lab.rl.runs import RunDir
 from ism_lab.rl.update import UpdateStats, decayed, ppo_update
@@ -94,13 +94,6 @@ def check_trainable(cfg) -> None:
         raise UserError(f"mode commnet cannot learn its messages over this network: {why}; train it over a "
                         "network where messages arrive in their decision (comm.delay 0, drop and broadcast_drop "
                         "below 1) and evaluate it under this one")
-
-
-def make_env(cfg, n_envs: int, seed: int):
-    from ism_lab.env import BatchEnv
-
-    return BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
-                    n_robots=cfg.world.n_robots, seed=seed, comm=cfg.comm)
 
 
 # ----------------------------------------------------------------------------- what a checkpoint holds

@@ -203,6 +203,8 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
 
 
 def threads_per_task(sweep: Sweep) -> int:
+    """The CPUs a trial declares to Ray: its torch threads, twice for an async trial (the
+    learner and its collector process each run that many)."""
     cfg = sweep.trial_config(sweep.config.layouts[0], sweep.config.modes[0], sweep.seeds[0])
-    return int(cfg.ppo.torch_threads or 1)
+    return int(cfg.ppo.torch_threads or 1) * (2 if cfg.ppo.pipeline == "async" else 1)
 

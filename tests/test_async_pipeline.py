@@ -128,3 +128,40 @@ def test_no_collector_outlives_a_killed_run_and_at_most_one_interval_is_lost(tmp
                     for p in (run / "checkpoints").glob("ckpt_*.pt"))
     done = max(r["steps"] for r in RunDir("a", root=run.parent).read_metrics())
     assert done - last_ckpt <= INTERVAL + 512  # one interval (+ one window of rounding)
+
+
+def test_live_changes_reach_the_collectors_worlds_between_two_updates(tmp_path):
+    """The dashboard's network, occlusion, team and layout changes (`Trainer.reconfigure`)
+    land in the collector process's worlds before the next update's buffer; a refused
+    one changes nothing there either."""
+    from ism_lab.config import CommConfig
+    from ism_lab.dashboard.training_session import TrainingSession
+    from ism_lab.errors import UserError
+    from tests.dashboard_helpers import write_tiny_experiment
+
+    cfg = load_experiment(write_tiny_experiment(tmp_path), overrides={"ppo.pipeline": "async"})
+    session = TrainingSession(cfg, tmp_path / "runs")
+    pipeline = session.trainer.pipeline
+    try:
+        session.update()
+        assert pipeline.worlds() == {"n_envs": 4, "n_robots": 4, "layout": "open", "occlusion": False,
+                                     "comm": CommConfig().model_dump(mode="json")}
+        lossy = {"drop": 0.4, "delay": 3, "offline": [2], "broadcast_drop": 0.1, "max_age": 50}
+        session.configure(comm=lossy, occlusion=True)
+        seen = pipeline.worlds()
+        assert CommConfig(**seen["comm"]) == CommConfig(**lossy) and seen["occlusion"]
+        assert session.env.comm == CommConfig(**lossy)  # and what the dashboard shows follows
+        with pytest.raises(UserError, match="robot 7"):
+            session.configure(comm={**lossy, "offline": [7]})
+        assert pipeline.worlds() == seen
+        session.update()
+
+        session.configure(team_size=2, layout="office", comm={**lossy, "offline": [1]})
+        assert pipeline.worlds()["n_robots"] == 2 and pipeline.worlds()["layout"] == "office"
+        steps = session.counters.steps
+        session.update()
+        assert session.counters.steps == steps + 4 * 2 * 32  # the next buffer is the new team's
+        assert session.trainer.window_lags[-1] == 0  # collected after the change, with the newest weights
+    finally:
+        session.close("stopped")
+    assert wait_gone(pipeline.collector_pid, 5.0)

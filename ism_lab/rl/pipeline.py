@@ -215,6 +215,7 @@ class AsyncPipeline:
         self.dist = MultiCategorical(env.action_nvec, device=device)
         self.threads = torch.get_num_threads()
         self.pending: tuple[int, int] | None = None   # (slot, weights version) being collected
+        self.collected: dict | None = None            # its answer, when it came in early (`worlds`)
         self.slot = 0
         self.collector_threads: int | None = None
         ours, theirs = socket.socketpair()
@@ -286,7 +287,7 @@ class AsyncPipeline:
         if self.pending is None:       # the first, or the first after a live change: no overlap
             self._request(version)
         slot, used = self.pending
-        reply = self._expect("collected")
+        reply = self._take_collected()
         self.pending = None
         self._request(version)         # the next one is collected while this one is learned
         buf = self.slots[slot]
@@ -306,8 +307,21 @@ class AsyncPipeline:
         """Wait for the buffer being collected and throw it away (its worlds are about to
         change, so the next update learns only from what follows the change)."""
         if self.pending is not None:
-            self._expect("collected")
+            self._take_collected()
             self.pending = None
+
+    def _take_collected(self) -> dict:
+        reply, self.collected = self.collected or self._expect("collected"), None
+        return reply
+
+    def worlds(self) -> dict:
+        """What the collector's training worlds run with (team, layout, network,
+        occlusion), asked between two updates without disturbing the run: a buffer in
+        flight is kept for the next update."""
+        if self.pending is not None and self.collected is None:
+            self.collected = self._expect("collected")
+        self._send(("describe", {}))
+        return self._expect("described")
 
     def retarget(self, cfg) -> None:
         retarget(self.env, cfg)
@@ -385,6 +399,11 @@ class CollectorSide:
         return {"next_value": buf.next_value.numpy().copy(), "finite": bool(buf.finite), "log": self.collector.log,
                 "threads": torch.get_num_threads()}
 
+    def describe(self) -> dict:
+        env = self.env
+        return {"n_envs": env.n_envs, "n_robots": env.n_robots, "layout": self.cfg.layout,
+                "comm": env.comm.model_dump(mode="json"), "occlusion": env.world_cfg.sensing.occlusion}
+
     def retarget(self, args: dict) -> None:
         from ism_lab.config import ExperimentConfig
 
@@ -417,6 +436,8 @@ def serve(conn: Connection) -> None:
         elif kind == "retarget":
             side.retarget(args)
             conn.send(("done", {}))
+        elif kind == "describe":
+            conn.send(("described", side.describe()))
         else:
             raise ValueError(f"unknown collector command {kind!r}")
 

@@ -6,8 +6,10 @@ under a condition than training another way (a perfect network, `comm_network.ya
 
 Each sweep's per-seed condition scores (`SweepData.conditions`, what its own report's
 condition table summarises) are paired on layout trained on, mode, condition and team
-size, and the difference OTHER - BASE gets a bootstrap interval that resamples the two
-sweeps' seeds independently (they are separate training runs). Rows where both
+size, and the difference OTHER - BASE gets Welch's t interval and p over the two sweeps'
+seeds (separate training runs: a seed number does not pair them); a verdict needs
+Holm's correction across all the rows of the comparison (one family: "does training
+this way change the score under any condition?"). Rows where both
 sweeps hold the very same policies (a mode `--reuse` copied from one sweep into both)
 are left out: a difference there says nothing.
 
@@ -27,7 +29,7 @@ from pathlib import Path
 
 from ism_lab.report import conditions
 from ism_lab.report.data import METHOD_NAMES, SweepData, load
-from ism_lab.report.stats import bootstrap_ci, difference_ci
+from ism_lab.report.stats import difference_ci, fmt_p, holm, mean_ci
 from ism_lab.files import atomic_write_text
 from ism_lab.rl.runs import RunDir
 
@@ -66,7 +68,7 @@ def _policies(data: SweepData, layout: str, mode: str) -> set[str]:
 def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
     """One row per (layout, mode, condition, team size) both sweeps evaluated, with
     different policies."""
-    boot = {"confidence": other.config["report"]["confidence"], "n_boot": other.config["report"]["bootstrap_samples"]}
+    conf = {"confidence": other.config["report"]["confidence"]}
     sides: dict[tuple, dict[str, dict[int, dict]]] = {}
     for which, data in (("base", base), ("other", other)):
         for c in data.conditions:
@@ -83,19 +85,22 @@ def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
         first = next(iter(got["other"].values()))
         rows.append({"layout": layout, "method": mode, "condition": condition, "set": first["set"],
                      "robots": first["n_robots"], "seeds_base": len(a), "seeds_other": len(b),
-                     **bootstrap_ci(a, **boot).as_dict("base"), **bootstrap_ci(b, **boot).as_dict("other"),
-                     **difference_ci(b, a, **boot).as_dict("difference"),
+                     **mean_ci(a, **conf).as_dict("base"), **mean_ci(b, **conf).as_dict("other"),
+                     **difference_ci(b, a, **conf).as_dict("difference"),
                      "paths_base": sorted({c["path"] for c in got["base"].values()}),
                      "paths_other": sorted({c["path"] for c in got["other"].values()})})
+    for r, adjusted in zip(rows, holm([r.get("difference_p", math.nan) for r in rows])):
+        r["difference_p_holm"] = adjusted
     order = {lay: i for i, lay in enumerate(dict.fromkeys(base.layouts + other.layouts))}
     return sorted(rows, key=lambda r: order.get(r["layout"], len(order)))
 
 
-def _verdict(r: dict) -> str:
-    lo, hi = r.get("difference_low"), r.get("difference_high")
-    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+def _verdict(r: dict, alpha: float = 0.05) -> str:
+    """From Holm's adjusted p across all rows: the family is the whole comparison."""
+    p = r.get("difference_p_holm")
+    if p is None or not math.isfinite(p):
         return "—"
-    return "higher" if lo > 0 else "lower" if hi < 0 else "not resolved"
+    return "not resolved" if p >= alpha else "higher" if r["difference"] > 0 else "lower"
 
 
 def markdown(base: SweepData, other: SweepData, rows: list[dict], figure: str | None, out: Path) -> str:
@@ -109,21 +114,25 @@ def markdown(base: SweepData, other: SweepData, rows: list[dict], figure: str | 
              f"- Base: `{base_at}` (relative to this folder): {a}", f"- Other: `{other_at}`: {b}", "",
              "The rows are the evaluation conditions both sweeps ran on policies of their own (a mode whose "
              "policies are the same in both, copied with `--reuse`, is left out). Score per robot and episode, "
-             f"mean over seeds [{other.config['report']['confidence']:.0%} bootstrap interval]; *difference*: "
-             "other minus base, the two sweeps' seeds resampled independently; *higher* / *lower* only when "
-             "its interval excludes zero.", "",
+             f"mean over seeds [{other.config['report']['confidence']:.0%} t interval]; *difference*: "
+             "other minus base with Welch's t interval (the two sweeps' seeds are separate runs) and its p; "
+             f"*Holm p*: corrected across all {len(rows)} rows, one family (\"does training this way change the "
+             "score under any condition?\"); *higher* / *lower* only when the Holm p is below 0.05. A "
+             "comparison of two sweeps is a secondary analysis unless a sweep's config declares it primary.", "",
              f"**Other minus base**: higher in {higher}, lower in {lower}, not resolved in "
              f"{len(rows) - higher - lower} of {len(rows)} conditions.", ""]
     if figure:
         lines += [f"![both sweeps against the drop rate]({figure})", ""]
-    lines += ["| layout | method | condition | seeds | base [95% CI] | other [95% CI] | difference [95% CI] | verdict |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines += ["| layout | method | condition | seeds | base [95% CI] | other [95% CI] | difference [95% CI] | p "
+              "| Holm p | verdict |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | "
                      f"{r['seeds_base']} / {r['seeds_other']} | {conditions.fmt(r, 'base')} | "
-                     f"{conditions.fmt(r, 'other')} | {conditions.fmt(r, 'difference')} | {_verdict(r)} |")
+                     f"{conditions.fmt(r, 'other')} | {conditions.fmt(r, 'difference')} | "
+                     f"{fmt_p(r.get('difference_p'))} | {fmt_p(r.get('difference_p_holm'))} | {_verdict(r)} |")
     if not rows:
-        lines.append("| (no condition that both sweeps evaluated with policies of their own) | | | | | | | |")
+        lines.append("| (no condition that both sweeps evaluated with policies of their own) | | | | | | | | | |")
     return "\n".join(lines) + "\n"
 
 
@@ -163,7 +172,7 @@ def fig_compare(base: SweepData, other: SweepData, rows: list[dict], path: Path)
             if j == 0:
                 ax.set_ylabel("score per robot-episode")
     key_on_last_drawn(axes)
-    fig.suptitle(f"Mean over seeds, {other.config['report']['confidence']:.0%} bootstrap band")
+    fig.suptitle(f"Mean over seeds, {other.config['report']['confidence']:.0%} t band")
     return _save(fig, path, plt)
 
 

@@ -2,7 +2,7 @@
 policies fare when they run under other settings than they were trained with.
 
 * `condition_table`: one row per (layout trained on, mode, condition): the score per
-  robot and episode (the training curve's unit), mean over seeds with a bootstrap
+  robot and episode (the training curve's unit), mean over seeds with a t
   interval, and its change against the same policies under their own training settings.
 * `transfer_table`: when the grid varies `layout`: trained on (rows) x evaluated on
   (columns), per mode.
@@ -20,14 +20,13 @@ import numpy as np
 
 from ism_lab.methods import METHODS
 from ism_lab.report.data import METHOD_NAMES, SweepData
-from ism_lab.report.stats import bootstrap_ci
+from ism_lab.report.stats import mean_ci
 
 SCORE = "score_per_robot_per_episode"
 
 
-def _boot(data: SweepData) -> dict:
-    r = data.config["report"]
-    return {"confidence": r["confidence"], "n_boot": r["bootstrap_samples"]}
+def _conf(data: SweepData) -> dict:
+    return {"confidence": data.config["report"]["confidence"]}
 
 
 def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> dict[int, float]:
@@ -52,9 +51,9 @@ def condition_table(data: SweepData) -> list[dict]:
                 robots = got[0]["n_robots"]
                 base = own_setting_scores(data, layout, mode, robots)
                 by_seed = {c["seed"]: c[SCORE] for c in got}
-                est = bootstrap_ci(list(by_seed.values()), **_boot(data))
+                est = mean_ci(list(by_seed.values()), **_conf(data))
                 seeds = sorted(set(by_seed) & set(base))   # the same policies: paired by seed
-                change = bootstrap_ci([by_seed[s] - base[s] for s in seeds], **_boot(data)) if seeds else None
+                change = mean_ci([by_seed[s] - base[s] for s in seeds], test=True, **_conf(data)) if seeds else None
                 rows.append({"layout": layout, "method": mode, "condition": name, "set": got[0]["set"],
                              "robots": robots, "seeds": len(by_seed), **est.as_dict("score"),
                              **(change.as_dict("vs_own") if change else {}),
@@ -92,8 +91,8 @@ def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]
                      f"{section['robots']} robots")
     lines += ["", f"Each condition: {data.config['eval']['steps']:,} team decision steps on the evaluation worlds, "
               f"{data.config['report']['actions']} actions. Score per robot and episode, mean over seeds "
-              "[95% bootstrap interval]; *vs own*: the change against the same policies under their own training "
-              "settings (paired by seed).", ""]
+              "[95% t interval]; *vs own*: the change against the same policies under their own training "
+              "settings (paired by seed, paired t interval).", ""]
     transfer = transfer_table(data, rows)
     if transfer:
         lines += _transfer_md(transfer)
@@ -145,7 +144,7 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
         for mode in (m for m in data.modes if not METHODS[m].radio):
             base = list(own_setting_scores(data, layout, mode, robots).values())
             if base:
-                est = bootstrap_ci(base, **_boot(data))
+                est = mean_ci(base, **_conf(data))
                 ax.axhspan(est.low, est.high, color=COLORS[mode], alpha=0.15, lw=0)
                 ax.axhline(est.value, color=COLORS[mode], lw=1.2, ls="--", label=f"{METHOD_NAMES[mode]} (own setting)")
         for mode in radio:
@@ -172,5 +171,5 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
     conf = data.config["report"]["confidence"]
     who = " and ".join(METHOD_NAMES[m] for m in radio) or "ISM-Shared"
     # two lines: on one layout's panel the one-line title ran past the figure's edges
-    fig.suptitle(f"{who} over a lossy network\nmean over seeds, {conf:.0%} bootstrap band", fontsize=10)
+    fig.suptitle(f"{who} over a lossy network\nmean over seeds, {conf:.0%} t band", fontsize=10)
     return _save(fig, path, plt)

@@ -1,5 +1,5 @@
 """The report's figures, like the paper's: Fig. 3 (training curves, one panel per layout,
-one line per mode, mean over seeds with a bootstrap band) and Fig. 4 (average score per
+one line per mode, mean over seeds with a t band) and Fig. 4 (average score per
 robot by team size)."""
 
 from __future__ import annotations
@@ -11,10 +11,9 @@ import numpy as np
 
 from ism_lab.methods import METHODS
 from ism_lab.report.data import METHOD_NAMES, SweepData
-from ism_lab.report.stats import bootstrap_ci
+from ism_lab.report.stats import mean_ci
 
 COLORS = {**{name: m.colour for name, m in METHODS.items()}, "random": "0.6", "greedy": "0.35"}
-BAND_BOOTSTRAP = 2000  # resamples per point of a band: enough for a picture
 
 
 def _plt():
@@ -37,7 +36,7 @@ def curve_band(per_seed: dict[int, list[tuple[int, float]]], confidence: float) 
     steps = np.array(sorted(by_step))
     mean, low, high = [], [], []
     for s in steps:
-        est = bootstrap_ci(by_step[s], confidence=confidence, n_boot=BAND_BOOTSTRAP)
+        est = mean_ci(by_step[s], confidence=confidence)
         mean.append(est.value)
         low.append(est.low if est.n >= 2 else math.nan)
         high.append(est.high if est.n >= 2 else math.nan)
@@ -67,7 +66,7 @@ def fig3_training_curves(data: SweepData, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("average reward per robot-episode")
     key_on_last_drawn(axes)
-    fig.suptitle(f"Training curves, mean over seeds with {conf:.0%} bootstrap band")
+    fig.suptitle(f"Training curves, mean over seeds with {conf:.0%} t band (Student's, pointwise)")
     return _save(fig, path, plt)
 
 

@@ -10,13 +10,13 @@ import math
 import numpy as np
 
 from ism_lab.report.data import METHOD_NAMES, SweepData
-from ism_lab.report.stats import NAN_ESTIMATE, Estimate, bootstrap_ci, difference_ci, iqm_ci, percent_increase
+from ism_lab.report.stats import NAN_ESTIMATE, Estimate, difference_ci, iqm_ci, mean_ci, percent_increase
 
 TRAINED_ACTIONS = ("sampled", "deterministic")
 
 
-def _boot(rcfg: dict) -> dict:
-    return {"confidence": rcfg["confidence"], "n_boot": rcfg["bootstrap_samples"]}
+def _conf(rcfg: dict) -> dict:
+    return {"confidence": rcfg["confidence"]}
 
 
 def _paper(paper: dict, *keys):
@@ -51,9 +51,9 @@ def table1(data: SweepData, paper: dict) -> list[dict]:
                 # the paper's statistic: the highest window of the best of all runs
                 "max_avg_reward": best["max_avg_reward"] if best else math.nan,
                 "max_seed": best["seed"] if best else None, "max_path": best["path"] if best else None,
-                **bootstrap_ci(maxes, **_boot(rcfg)).as_dict("max_avg_reward_mean"),
-                **bootstrap_ci(finals, **_boot(rcfg)).as_dict("final_avg_reward_mean"),
-                **iqm_ci(finals, **_boot(rcfg)).as_dict("final_avg_reward_iqm"),
+                **mean_ci(maxes, **_conf(rcfg)).as_dict("max_avg_reward_mean"),
+                **mean_ci(finals, **_conf(rcfg)).as_dict("final_avg_reward_mean"),
+                **iqm_ci(finals, **_conf(rcfg), n_boot=rcfg["bootstrap_samples"]).as_dict("final_avg_reward_iqm"),
                 "paper_max_avg_reward": _paper(paper, "table1", layout, mode),
                 "slow_world_max_avg_reward": _paper(paper, "slow_world", "table1", layout, mode, "max"),
                 **_triple(_paper(paper, "slow_world", "table1", layout, mode, "final"), "slow_world_final_avg_reward"),
@@ -93,8 +93,8 @@ def table2(data: SweepData, paper: dict) -> list[dict]:
                            "actions": actions if trained else "scripted", "n_seeds": len(sel)}
                     for key in ("packages_per_episode", "trash_per_episode", "team_score_per_episode",
                                 "score_per_robot_per_episode"):
-                        row.update(bootstrap_ci([e[key] for e in sel], **_boot(rcfg)).as_dict(key))
-                    inc = (difference_ci(scores, local_scores, relative=True, **_boot(rcfg))
+                        row.update(mean_ci([e[key] for e in sel], **_conf(rcfg)).as_dict(key))
+                    inc = (difference_ci(scores, local_scores, relative=True, **_conf(rcfg))
                            if method != "local" else NAN_ESTIMATE)
                     row.update(inc.as_dict("inc_pct_vs_local"))
                     best = _best_seed(data, layout, method) if trained else None
@@ -121,9 +121,9 @@ def coverage_table(data: SweepData) -> list[dict]:
     rows = []
     for layout, mode, robots, sel in _training_team_evals(data, "coverage_packages"):
         rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
-                     **bootstrap_ci([e["coverage_packages"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                     **mean_ci([e["coverage_packages"] * 100 for e in sel], **_conf(rcfg)).as_dict(
                          "coverage_packages_pct"),
-                     **bootstrap_ci([e["coverage_trash"] * 100 for e in sel], **_boot(rcfg)).as_dict(
+                     **mean_ci([e["coverage_trash"] * 100 for e in sel], **_conf(rcfg)).as_dict(
                          "coverage_trash_pct")})
     return rows
 
@@ -181,7 +181,7 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
             if mode == "local":
                 continue
             mine = [r["final_avg_reward"] for r in data.runs if r["layout"] == layout and r["method"] == mode]
-            est = difference_ci(mine, local, **_boot(rcfg))
+            est = difference_ci(mine, local, **_conf(rcfg))
             out.append({"claim": "training", "layout": layout, "method": mode, "n_robots": None,
                         "measure": "final avg reward minus Local's", **est.as_dict("difference"),
                         "n_seeds_method": len(mine), "n_seeds_local": len(local),
@@ -198,7 +198,7 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
 
         # the verdict from the difference of team scores, always defined; the % beside it
         # (the paper's unit) only when Local's score is positive
-        est = difference_ci(scores(mode), scores("local"), **_boot(rcfg))
+        est = difference_ci(scores(mode), scores("local"), **_conf(rcfg))
         out.append({"claim": "transfer" if n != 4 else "evaluation", "layout": layout, "method": mode,
                     "n_robots": n, "measure": "team score per episode minus Local's", **est.as_dict("difference"),
                     "inc_pct": row["inc_pct_vs_local"], "inc_pct_low": row["inc_pct_vs_local_low"],

@@ -19,7 +19,7 @@ Numbers, per floor: the team score (the Eq. 1 reward summed over the team), pack
 collected and trash cleaned, so far and in the running episode; the paper's average
 reward (the trainer's avg_reward: each robot's cumulative reward over an episode,
 averaged over the robot-episodes that ended). The results table has a row per finished
-episode per floor; its summary gives means with a percentile bootstrap interval
+episode per floor; its summary gives means with Student's t interval
 (report/stats.py) once a floor has two episodes.
 
 The engine draws nothing; the dashboard and `ism-lab render` draw its `snapshots()`.
@@ -36,7 +36,7 @@ import numpy as np
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_text, json_ready
-from ism_lab.report.stats import bootstrap_ci
+from ism_lab.report.stats import mean_ci
 from ism_lab.theatre.players import Player
 from ism_lab.theatre.recording import Recorder, received_isms, save_recording
 
@@ -247,7 +247,7 @@ class Arena:
             row = {"floor": f.label, "policy": f.player.name, "episodes": len(f.episodes)}
             for key in ("avg_reward", "team_score", "packages", "trash"):
                 values = [e[key] for e in f.episodes]
-                est = bootstrap_ci(values, confidence=self.confidence, n_boot=2000, seed=0)
+                est = mean_ci(values, confidence=self.confidence)
                 row[key] = _r(est.value) if values else None
                 several = len(values) >= 2
                 row[f"{key}_low"] = _r(est.low) if several else None
@@ -300,7 +300,7 @@ def arena_markdown(data: dict) -> str:
              "| floor | policy | mode | actions | path |", "| --- | --- | --- | --- | --- |"]
     for f in data["floors"]:
         lines.append(f"| {f['floor']} | {f['kind']} | {f['mode']} | {f['actions']} | {f['path'] or '–'} |")
-    lines += ["", f"## Summary (mean over finished episodes, [{pct}% bootstrap interval] from 2 episodes)", "",
+    lines += ["", f"## Summary (mean over finished episodes, [{pct}% t interval] from 2 episodes)", "",
               "| floor | episodes | average reward | team score | packages | trash |",
               "| --- | ---: | ---: | ---: | ---: | ---: |"]
     for s in data["summary"]:

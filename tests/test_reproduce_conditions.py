@@ -30,6 +30,9 @@ def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path
         "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
     assert "robots: [3, 4, 5]" in text and "  steps: 400 " in text
     text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}").replace("  steps: 400 ", "  steps: 100 ")
+    # the declared endpoint follows: one episode of 100 decisions, the first team size
+    assert "  episodes: 4\n" in text and "  robots: 4 " in text
+    text = text.replace("  episodes: 4\n", "  episodes: 1\n").replace("  robots: 4 ", f"  robots: {robots[0]} ")
     f = tmp_path / f"{name}.yaml"
     f.write_text(text + conditions)
     return f

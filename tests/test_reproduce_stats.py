@@ -1,4 +1,4 @@
-"""The report's statistics (bootstrap intervals, IQM, % increase) and the sweep's
+"""The report's statistics (t and Welch intervals, IQM, % increase) and the sweep's
 progress line / ETA: pure functions, checked against numbers worked out by hand."""
 
 import math
@@ -7,47 +7,39 @@ import numpy as np
 import pytest
 
 from ism_lab.sweep.progress import Progress, fmt_duration
-from ism_lab.report.stats import bootstrap_ci, difference_ci, iqm, iqm_ci, percent_increase
+from scipy import stats
+
+from ism_lab.report.stats import difference_ci, fmt_p, iqm, iqm_ci, mean_ci, percent_increase
 
 
-# ----------------------------------------------------------------------------- bootstrap
+# ----------------------------------------------------------------------------- intervals
 
-def test_bootstrap_interval_holds_the_mean_and_is_reproducible():
+def test_the_mean_interval_is_students_t():
     x = [98.0, 120.5, 101.2, 87.9, 133.0]
-    est = bootstrap_ci(x, n_boot=5000, seed=3)
+    est = mean_ci(x)
     assert est.value == pytest.approx(np.mean(x))
-    assert est.low < est.value < est.high
-    assert min(x) <= est.low and est.high <= max(x)   # a mean of resamples stays inside the data
-    assert bootstrap_ci(x, n_boot=5000, seed=3) == est
-    assert est.n == 5
+    half = stats.t.ppf(0.975, 4) * np.std(x, ddof=1) / math.sqrt(5)
+    assert (est.low, est.high) == pytest.approx((np.mean(x) - half, np.mean(x) + half))
+    assert est.n == 5 and math.isnan(est.p) and "value_p" not in est.as_dict("value")
+    assert mean_ci(x, test=True).p == pytest.approx(stats.ttest_1samp(x, 0).pvalue)
 
 
-def test_bootstrap_edge_cases():
-    const = bootstrap_ci([7.0, 7.0, 7.0])
+def test_interval_edge_cases():
+    const = mean_ci([7.0, 7.0, 7.0])
     assert (const.value, const.low, const.high) == (7.0, 7.0, 7.0)
-    one = bootstrap_ci([4.2])
-    assert (one.value, one.low, one.high, one.n) == (4.2, 4.2, 4.2, 1)
-    empty = bootstrap_ci([])
+    one = mean_ci([4.2])
+    assert (one.value, one.n) == (4.2, 1) and math.isnan(one.low)   # one seed: no interval
+    empty = mean_ci([])
     assert empty.n == 0 and math.isnan(empty.value)
     # a seed without a number is missing, not zero
-    assert bootstrap_ci([1.0, float("nan"), 3.0]).value == pytest.approx(2.0)
-    assert bootstrap_ci([1.0, float("nan"), 3.0]).n == 2
-
-
-def test_bootstrap_interval_covers_the_true_mean_about_as_often_as_it_claims():
-    rng = np.random.default_rng(0)
-    hits = 0
-    trials = 300
-    for i in range(trials):
-        est = bootstrap_ci(rng.normal(10.0, 2.0, size=25), n_boot=1000, seed=i)
-        hits += est.low <= 10.0 <= est.high
-    assert 0.86 <= hits / trials <= 0.99
+    assert mean_ci([1.0, float("nan"), 3.0]).value == pytest.approx(2.0)
+    assert mean_ci([1.0, float("nan"), 3.0]).n == 2
 
 
 def test_more_seeds_give_a_narrower_interval():
     rng = np.random.default_rng(1)
-    small = bootstrap_ci(rng.normal(0, 1, 5), seed=0)
-    large = bootstrap_ci(rng.normal(0, 1, 80), seed=0)
+    small = mean_ci(rng.normal(0, 1, 5))
+    large = mean_ci(rng.normal(0, 1, 80))
     assert large.high - large.low < small.high - small.low
 
 
@@ -73,8 +65,9 @@ def test_iqm_matches_dropping_the_outer_quarters_when_n_divides_by_4():
 def test_iqm_interval_is_robust_to_one_bad_seed():
     good = [100.0, 102.0, 98.0, 101.0, 99.0, 100.5, 99.5, 100.2]
     est = iqm_ci(good + [-500.0], seed=0)
-    assert 98.0 <= est.value <= 102.0
-    assert bootstrap_ci(good + [-500.0]).value < 40.0   # the mean is not
+    assert 98.0 <= est.value <= 102.0 and est.low <= est.value <= est.high
+    assert mean_ci(good + [-500.0]).value < 40.0   # the mean is not
+    assert iqm_ci(good + [-500.0], seed=0) == est   # the same values, the same interval
 
 
 # ----------------------------------------------------------------------------- % increase
@@ -89,16 +82,25 @@ def test_percent_increase_is_the_papers_inc():
 def test_difference_intervals():
     ism = [130.0, 128.0, 135.0, 131.0]
     local = [100.0, 104.0, 97.0, 101.0]
-    d = difference_ci(ism, local, seed=0)
+    d = difference_ci(ism, local)
     assert d.value == pytest.approx(np.mean(ism) - np.mean(local))
     assert 0 < d.low < d.value < d.high
-    r = difference_ci(ism, local, relative=True, seed=0)
+    assert d.p == pytest.approx(stats.ttest_ind(ism, local, equal_var=False).pvalue)
+    r = difference_ci(ism, local, relative=True)
     assert r.value == pytest.approx(100 * (np.mean(ism) - np.mean(local)) / np.mean(local))
-    assert r.low < r.value < r.high
-    overlap = difference_ci([1.0, 5.0, 3.0], [2.0, 4.0, 3.5], seed=0)
-    assert overlap.low < 0 < overlap.high
+    # the % is the difference in % of Local's mean: it resolves exactly when the difference does
+    assert (r.low, r.high) == pytest.approx((100 * d.low / np.mean(local), 100 * d.high / np.mean(local)))
+    assert r.p == d.p
+    overlap = difference_ci([1.0, 5.0, 3.0], [2.0, 4.0, 3.5])
+    assert overlap.low < 0 < overlap.high and overlap.p > 0.05
     undefined = difference_ci([5.0, 6.0], [-1.0, 0.5], relative=True)
     assert math.isnan(undefined.value)
+    single = difference_ci([5.0], [1.0, 2.0])
+    assert single.value == pytest.approx(3.5) and math.isnan(single.low) and math.isnan(single.p)
+
+
+def test_p_values_print_as_a_report_prints_them():
+    assert (fmt_p(0.0412), fmt_p(0.00001), fmt_p(float("nan")), fmt_p(None)) == ("0.041", "<0.001", "—", "—")
 
 
 # ----------------------------------------------------------------------------- progress

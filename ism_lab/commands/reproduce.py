@@ -49,7 +49,8 @@ def register(sub) -> None:
                    help="another sweep's output folder: trials it trained with the same config are copied, "
                         "not trained again (e.g. evaluate the paper sweep's policies under new conditions)")
     p.add_argument("--report-only", action="store_true",
-                   help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs)")
+                   help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs; a "
+                        "folder with tables/ but no sweep.json, as under docs/results/, is rebuilt from its tables)")
     p.add_argument("--plan", action="store_true",
                    help="only check the sweep and say what it would run (trials, evaluations, what --reuse would "
                         "take); writes nothing and starts no Ray")
@@ -76,7 +77,10 @@ def run_reproduce(args) -> int:
                        modes=args.modes, eval_steps=args.eval_steps, overrides=parse_set_option(args.set_items))
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.report_only:
-        print(f"report: {write_report(out)}")
+        from ism_lab.report.from_tables import can_rerender, rerender
+
+        # a committed report (docs/results/*): no run folders, only its tables
+        print(f"report: {rerender(out) if can_rerender(out) else write_report(out)}")
         return 0
     if args.reuse and not (Path(args.reuse) / "runs").is_dir():
         raise UserError(f"--reuse {args.reuse}: no sweep output folder there (no runs/ folder)")

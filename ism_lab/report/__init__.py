@@ -3,7 +3,7 @@ paper's Table I and Table II beside statistics over seeds that hold up, its Fig.
 Fig. 4, and CSV / JSON of every number with the run folder it came from.
 
     data.py      the numbers, read back from the run folders; the paper's own numbers
-    stats.py     bootstrap intervals, interquartile mean, % increase
+    stats.py     t and Welch intervals, Holm, interquartile mean, % increase
     tables.py    Table I, Table II, the claim checked (rows of plain values)
     figures.py   Fig. 3 and Fig. 4
     conditions.py  the evaluation conditions: tables, layout transfer, score against drop rate

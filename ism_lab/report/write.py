@@ -6,10 +6,12 @@
     OUT/tables/evaluations.csv       one row per (policy, team size, actions, seed)
     OUT/tables/table1.csv            per layout x method
     OUT/tables/table2.csv            per team size x layout x method x actions
-    OUT/tables/claims.csv            ISM vs Local, training and transfer, with verdicts
+    OUT/tables/primary.csv           the declared primary endpoint's comparisons, Holm-corrected
+    OUT/tables/claims.csv            ISM vs Local, training and transfer, with verdicts (secondary)
     OUT/tables/coverage.csv          per layout x method: the share of the items the team observes
     OUT/tables/radio.csv             per layout x method: bytes per robot per decision on the radio
     OUT/tables/conditions.csv        per layout x method x evaluation condition (if the sweep has any)
+    OUT/tables/condition_evaluations.csv  the same per seed: what a report rebuilt from tables needs
     OUT/figures/fig3_training_curves.png, fig4_score_per_robot.png, network.png (conditions on comm.drop)
 
 Everything is recomputed from the run folders on every call, so the report of a rerun,
@@ -26,6 +28,7 @@ from pathlib import Path
 from ism_lab.report import conditions
 from ism_lab.report.data import load, paper_numbers
 from ism_lab.report.markdown import render
+from ism_lab.report.primary import primary_rows
 from ism_lab.report.tables import claims, coverage_table, radio_table, table1, table2
 from ism_lab.files import atomic_write_text, json_ready, json_value
 
@@ -50,23 +53,25 @@ def write_report(out: Path) -> Path:
     paper = paper_numbers()
     t1, t2 = table1(data, paper), table2(data, paper)
     cl = claims(data, t2)
+    prim = primary_rows(data)
     cov = coverage_table(data)
     radio = radio_table(data)
     tables = out / "tables"
     tables.mkdir(parents=True, exist_ok=True)
     for name, rows in (("runs", data.runs), ("evaluations", data.evals), ("table1", t1), ("table2", t2),
-                       ("claims", cl), ("coverage", cov), ("radio", radio)):
+                       ("primary", prim), ("claims", cl), ("coverage", cov), ("radio", radio)):
         atomic_write_text(tables / f"{name}.csv", csv_text(rows))
     fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
     fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
     cond = conditions.condition_table(data)
     if cond:
         atomic_write_text(tables / "conditions.csv", csv_text(cond))
+        atomic_write_text(tables / "condition_evaluations.csv", csv_text(data.conditions))
     fig = conditions.fig_network(data, cond, out / "figures" / "network.png")
     results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
-               "claims": cl, "coverage": cov, "radio": radio, "conditions": cond, "missing": data.missing, "paper": paper}
+               "primary": prim, "claims": cl, "coverage": cov, "radio": radio, "conditions": cond, "missing": data.missing, "paper": paper}
     atomic_write_text(out / "results.json", json.dumps(json_ready(results), indent=1) + "\n")
     path = out / "REPORT.md"
     cond_md = conditions.markdown(data, cond, fig.relative_to(out).as_posix() if fig else None)
-    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov, radio))
+    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov, radio, prim))
     return path

@@ -9,7 +9,7 @@ trial is exactly what `ism-lab train` would train with the same settings.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -18,6 +18,7 @@ from pydantic import Field, field_validator, model_validator
 from ism_lab.config import (MODES, REPO_ROOT, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
                             read_yaml, validate_section)
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
+from ism_lab.sweep.endpoint import PrimaryEndpoint, check_against, check_declaration
 from ism_lab.errors import UserError
 
 QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
@@ -42,7 +43,7 @@ class EvalSection(Strict):
 
 class ReportSection(Strict):
     final_windows: int = Field(3, ge=1, description="final reward = mean of the last K windows with episodes")
-    bootstrap_samples: int = Field(10_000, ge=100)
+    bootstrap_samples: int = Field(10_000, ge=100, description="resamples of the IQM's BCa interval")
     confidence: float = Field(0.95, gt=0, lt=1)
     actions: Literal["sampled", "deterministic"] = Field("sampled", description="trained-policy rows of Table II")
 
@@ -58,6 +59,7 @@ class SweepConfig(Strict):
     eval: EvalSection = EvalSection()
     conditions: list[ConditionsSection] = Field([], description="evaluation conditions (ism_lab/sweep/conditions.py)")
     report: ReportSection = ReportSection()
+    primary: PrimaryEndpoint | None = Field(None, description="the declared primary endpoint (sweep/endpoint.py)")
 
     @field_validator("conditions", mode="before")
     @classmethod
@@ -68,6 +70,10 @@ class SweepConfig(Strict):
     def _consistent(self) -> "SweepConfig":
         if self.report.actions == "sampled" and not self.eval.sampled:
             raise ValueError("report.actions is 'sampled' but eval.sampled is false")
+        if self.primary is None:
+            raise ValueError("the sweep declares no primary endpoint: add a `primary:` section naming the one "
+                             "measure its verdict rests on and the family of comparisons it is corrected over "
+                             "(ism_lab/sweep/endpoint.py; e.g. static_configs/experiments/paper.yaml)")
         for key in ("name", "layout", "mode", "seed"):
             if key in self.overrides:
                 raise ValueError(f"overrides may not set {key!r}: the sweep sets it per trial")
@@ -111,6 +117,7 @@ class Sweep:
     config: SweepConfig
     source: Path
     experiment_path: Path
+    departures: list[str] = field(default_factory=list)   # how this run departs from its declared endpoint
 
     @property
     def seeds(self) -> list[int]:
@@ -132,6 +139,7 @@ class Sweep:
                           "experiment_file": portable_name(self.experiment_path, out),
                           "sweep": self.config.model_dump(mode="json"),
                           "seeds_list": self.seeds, "max_steps": self.max_steps,
+                          "primary_departures": self.departures,
                           "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0],
                                                           self.seeds[0]).model_dump(mode="json")}, out)
 
@@ -153,6 +161,11 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
     source = Path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
     data = read_yaml(source)
+    declared = validate_section(SweepConfig, data, str(source))   # the file as written, before any flag
+    try:
+        check_declaration(declared.primary, declared)
+    except ValueError as exc:
+        raise UserError(f"{source}: {exc}") from None
     if seeds is not None:
         if seeds < 1:
             raise UserError(f"--seeds must be at least 1 (got {seeds})")
@@ -196,6 +209,11 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     for cond in expand(cfg.conditions):  # and every evaluation condition
         c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)
+    length = first.world.episode_length
+    if declared.primary.measure != "final_reward" and declared.eval.steps / length != declared.primary.episodes:
+        raise UserError(f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
+                        f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}")
+    sweep.departures = check_against(declared.primary, cfg, length)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known
         cfg.overrides = {**cfg.overrides, "ppo.torch_threads": 1}

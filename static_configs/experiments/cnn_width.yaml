@@ -35,3 +35,14 @@ report:
   bootstrap_samples: 10000
   confidence: 0.95
   actions: sampled
+# The one number the verdict rests on and the family Holm corrects over (ism_lab/sweep/endpoint.py).
+primary:
+  question: "With the cnn at 16/32 channels, does ISM-Shared score above Local-MARL in the open?"
+  measure: team_score           # evaluation: team score per episode of the team
+  robots: 4                     # the training team
+  actions: sampled
+  policy: final
+  episodes: 50
+  versus: local
+  family: sweep
+  declared_after_runs: true     # written in issue 29, after the trials ran: the measure the docs already quoted

@@ -41,3 +41,13 @@ report:
   bootstrap_samples: 10000
   confidence: 0.95
   actions: sampled
+# The one number the verdict rests on and the family Holm corrects over (ism_lab/sweep/endpoint.py).
+primary:
+  question: "How much do the paper sweep's policies lose under lost and late uploads, occlusion and other layouts?"
+  measure: condition_change     # each condition minus the same policies' own setting, paired by seed
+  robots: 4
+  actions: sampled
+  policy: final
+  episodes: 20
+  family: sweep
+  declared_after_runs: true     # written in issue 29, after the trials ran: the measure the docs already quoted

@@ -26,3 +26,14 @@ report:
   bootstrap_samples: 10000
   confidence: 0.95
   actions: sampled              # which trained-policy evaluation Table II shows
+# The one number the verdict rests on and the family Holm corrects over (ism_lab/sweep/endpoint.py).
+primary:
+  question: "Do ISM-Global and ISM-Shared score above Local-MARL in every layout (the paper's claim)?"
+  measure: team_score           # evaluation: team score per episode of the team
+  robots: 4                     # the training team
+  actions: sampled
+  policy: final
+  episodes: 50
+  versus: local
+  family: sweep
+  declared_after_runs: true     # written in issue 29, after the trials ran: the measure the docs already quoted

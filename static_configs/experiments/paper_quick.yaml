@@ -29,3 +29,13 @@ report:
   bootstrap_samples: 2000
   confidence: 0.95
   actions: sampled
+# The one number the verdict rests on and the family Holm corrects over (ism_lab/sweep/endpoint.py).
+primary:
+  question: "Do ISM-Global and ISM-Shared score above Local-MARL (the pipeline end to end, tiny budget)?"
+  measure: team_score           # evaluation: team score per episode of the team
+  robots: 4                     # the training team
+  actions: sampled
+  policy: final
+  episodes: 4
+  versus: local
+  family: sweep

@@ -29,6 +29,7 @@ from ism_lab.report import conditions as cond_report
 from ism_lab.report.data import SweepData, paper_numbers
 
 KEPT = "kept as first written"
+NOTE = f"*This section is {KEPT}"
 
 
 def _value(v: str):
@@ -94,7 +95,30 @@ def load_tables(folder: Path, old_report: str) -> SweepData:
     if per_seed.is_file():
         data.conditions = [{**r, "set": ast.literal_eval(r["set"]) if isinstance(r.get("set"), str) else r.get("set")}
                            for r in read_table(per_seed)]
+    elif (folder / "tables" / "conditions.csv").is_file():
+        data.conditions = own_setting_conditions(data, read_table(folder / "tables" / "conditions.csv"))
     return data
+
+
+def own_setting_conditions(data: SweepData, summary: list[dict]) -> list[dict]:
+    """Per-seed rows of the conditions that are the own setting again (e.g. `layout: [open]`
+    for policies trained on open, kept so `ism-lab compare` can pair two sweeps): their
+    summary shows a change of exactly 0 [0, 0] on every seed, so each seed's score there
+    is its own evaluation's, which evaluations.csv holds. Other conditions' per-seed rows
+    are not in the tables: None when any condition is of that kind (all or nothing, so a
+    report never mixes recomputed and first-written rows in one table)."""
+    rows = []
+    actions = data.config["report"]["actions"]
+    for c in summary:
+        same = all(c.get(k) == 0 for k in ("vs_own", "vs_own_low", "vs_own_high")) and c.get("vs_own_n") == c["seeds"]
+        if not same:
+            return []
+        own = [e for e in data.evals if e["layout"] == c["layout"] and e["method"] == c["method"]
+               and e["source"] == "trained" and e["n_robots"] == c["robots"] and e["actions"] == actions]
+        if len(own) != c["seeds"]:
+            return []
+        rows += [{**e, "condition": c["condition"], "set": ast.literal_eval(c["set"])} for e in own]
+    return rows
 
 
 def rerender(folder: Path) -> Path:
@@ -129,8 +153,10 @@ def rerender(folder: Path) -> Path:
         atomic_write_text(tables / "conditions.csv", csv_text(rows))
         cond_md = cond_report.markdown(data, rows, None)
     else:
-        kept = parts.get("Evaluation conditions", [])
-        cond_md = ([kept[0], "", f"*This section is {KEPT}, with the percentile bootstrap intervals of then: the "
+        kept = [line for line in parts.get("Evaluation conditions", []) if not line.startswith(NOTE)]
+        while len(kept) > 1 and not kept[1]:
+            kept.pop(1)
+        cond_md = ([kept[0], "", f"{NOTE}, with the percentile bootstrap intervals of then: the "
                     "committed tables hold only its summary (`tables/conditions.csv`), not the per-seed rows a new "
                     "interval needs.*", *kept[1:]] if kept else [])
     if prim == [] and data.config["primary"]["measure"] == "condition_change" and not data.conditions:

@@ -209,11 +209,13 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     for cond in expand(cfg.conditions):  # and every evaluation condition
         c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)
-    length = first.world.episode_length
+    # the declaration against the file as written (a --set may change the episode length: a departure)
+    as_written = Sweep(declared, source, _resolve_experiment(source, declared.experiment))
+    length = as_written.trial_config(declared.layouts[0], declared.modes[0], as_written.seeds[0]).world.episode_length
     if declared.primary.measure != "final_reward" and declared.eval.steps / length != declared.primary.episodes:
         raise UserError(f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
                         f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}")
-    sweep.departures = check_against(declared.primary, cfg, length)
+    sweep.departures = check_against(declared.primary, cfg, first.world.episode_length)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known
         cfg.overrides = {**cfg.overrides, "ppo.torch_threads": 1}

@@ -56,6 +56,14 @@ def test_the_check_fails_when_a_figure_differs(tmp_path):
     assert "2 number(s) in the text, 1 column(s) cited" in messages and "no column 'nothing'" in messages
 
 
+def test_a_substring_selects_the_cells_of_a_grid(tmp_path):
+    (tmp_path / "c.csv").write_text('condition,score\n"comm.drop=0.0, comm.delay=5",-9.0\n'
+                                    '"comm.drop=0.5, comm.delay=5",-2.0\n"comm.drop=0.5, comm.delay=0",-0.9\n')
+    doc = tmp_path / "doc.md"
+    doc.write_text("[-9.0 to -2.0](c.csv#condition*=comm.delay=5&cols=min:score,max:score)\n")
+    assert [check(c) for c in citations(doc)] == [None]
+
+
 def test_numbers_are_read_as_shown():
     assert numbers("+3.7 % [-2.3, 9.8]") == [(3.7, 1), (-2.3, 1), (9.8, 1)]
     assert numbers("8,377 agent steps/s, 462.90 per episode") == [(8377.0, 0), (462.9, 2)]

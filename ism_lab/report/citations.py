@@ -8,7 +8,8 @@ target is the committed CSV, a row selection and the columns, in order:
 
 * the path is relative to the markdown file, as any link;
 * `key=value` pairs select rows (every pair must match; values compare as text, so
-  `n_robots=4`, `actions=sampled`);
+  `n_robots=4`, `actions=sampled`); `key*=text` matches where the value contains the
+  text (`condition*=comm.delay=5`: every cell of the grid with that delay);
 * `cols=` names one column per number in the link text, in order. A column `min:c`,
   `max:c`, `mean:c` or `count:c` aggregates over all the selected rows (e.g. the
   paper's own statistic, the maximum over seeds); a plain column needs exactly one row;
@@ -75,13 +76,19 @@ def _rows(table: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def _matches(row: dict, key: str, value: str) -> bool:
+    if key.endswith("*"):
+        return value in (row.get(key[:-1]) or "")
+    return row.get(key) == value
+
+
 def values(c: Citation) -> list[float]:
     """The cited columns' values from the table (ValueError naming what is wrong)."""
     if not c.table.is_file():
         raise ValueError(f"no table {c.table}")
     if not c.cols:
         raise ValueError("the link names no cols=")
-    rows = [r for r in _rows(c.table) if all(r.get(k) == v for k, v in c.where.items())]
+    rows = [r for r in _rows(c.table) if all(_matches(r, k, v) for k, v in c.where.items())]
     if not rows:
         raise ValueError(f"no row of {c.table} has {c.where}")
     out = []

@@ -93,3 +93,16 @@ def test_a_folder_without_tables_or_report_says_so(tmp_path):
     (tmp_path / "tables").mkdir()
     with pytest.raises(UserError, match="neither sweep.json nor a REPORT.md"):
         rerender(tmp_path)
+
+
+def test_a_pilot_declares_its_stopping_rule():
+    from pydantic import ValidationError
+
+    from ism_lab.sweep.endpoint import PrimaryEndpoint
+
+    ok = PrimaryEndpoint(question="when?", measure="converged_budget", tail=0.2, gain=0.02)
+    assert "the last 20% of training gains under 2% of the reward" in ok.words()
+    with pytest.raises(ValidationError, match="needs its stopping rule: declare gain"):
+        PrimaryEndpoint(question="when?", measure="converged_budget", tail=0.2)
+    with pytest.raises(ValidationError, match="stopping rule of measure 'converged_budget' only"):
+        PrimaryEndpoint(question="?", measure="final_reward", versus="local", tail=0.2, gain=0.02)

@@ -70,6 +70,11 @@ def primary_rows(data: SweepData) -> list[dict]:
     ep = endpoint(data)
     if ep is None or (ep.versus and ep.versus not in data.modes):
         return []
+    if ep.measure == "converged_budget":
+        from ism_lab.report.convergence import budget_rows
+
+        return budget_rows(data.curves, data.layouts, data.modes, tail=ep.tail, gain=ep.gain,
+                           windows=data.config["report"]["final_windows"])
     conf = data.config["report"]["confidence"]
     alpha = 1.0 - conf
     rows = _comparisons(data, ep)
@@ -124,6 +129,8 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     if departures:
         lines.append("- **This run departs from the declaration**: " + "; ".join(departures) + ".")
     lines.append("")
+    if ep.measure == "converged_budget":
+        return lines + _budget_md(rows)
     if not rows:
         return lines + ["(nothing to compare in this run)", ""]
     resolved = [r for r in rows if r["verdict"] in ("higher", "lower")]
@@ -152,3 +159,18 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     lines += ["", f"Intervals: {how}. *Corrected interval*: at Holm's level for the comparison's step, so it "
               "excludes zero when that step rejects (Holm stops at the first step that does not). Measure: " + MEASURE_WORDS[ep.measure] + ".", ""]
     return lines
+
+
+def _budget_md(rows: list[dict]) -> list[str]:
+    """A pilot's lead: the budget per layout and mode (no comparisons, nothing to correct)."""
+    if not rows:
+        return ["(no training curves in this run)", ""]
+    lines = ["| layout | method | seeds | converged at | layout's budget | reward at 2.5 M | reward at the end |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        def steps(v):
+            return f"{v / 1e6:g} M" if v else f"not by {r['last_step'] / 1e6:g} M"
+        lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['seeds']} | {steps(r['budget'])} | "
+                     f"{steps(r['layout_budget'])} | {r['reward_at_2_5m']:.1f} | {r['reward_at_end']:.1f} |")
+    return lines + ["", "The mean curve over seeds; *converged at*: the first budget from which the rule holds to "
+                    "the end (ism_lab/report/convergence.py); a layout's budget is the largest over its modes.", ""]

@@ -18,7 +18,7 @@ from pydantic import Field, field_validator, model_validator
 from ism_lab.config import (MODES, REPO_ROOT, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
                             read_yaml, validate_section)
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
-from ism_lab.sweep.endpoint import PrimaryEndpoint, check_against, check_declaration
+from ism_lab.sweep.endpoint import EVALUATION_MEASURES, PrimaryEndpoint, check_against, check_declaration
 from ism_lab.errors import UserError
 
 QUICK_CONFIG = STATIC_CONFIGS / "experiments" / "paper_quick.yaml"
@@ -212,7 +212,7 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     # the declaration against the file as written (a --set may change the episode length: a departure)
     as_written = Sweep(declared, source, _resolve_experiment(source, declared.experiment))
     length = as_written.trial_config(declared.layouts[0], declared.modes[0], as_written.seeds[0]).world.episode_length
-    if declared.primary.measure != "final_reward" and declared.eval.steps / length != declared.primary.episodes:
+    if declared.primary.measure in EVALUATION_MEASURES and declared.eval.steps / length != declared.primary.episodes:
         raise UserError(f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
                         f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}")
     sweep.departures = check_against(declared.primary, cfg, first.world.episode_length)

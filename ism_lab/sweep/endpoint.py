@@ -17,7 +17,10 @@ Measures:
 * `final_reward`: the final average training reward per robot-episode (Table I's);
 * `condition_change`: the score per robot-episode under each evaluation condition minus
   the same policies' under their own training settings, paired by seed (the sweep's
-  `conditions`); no `versus`.
+  `conditions`); no `versus`;
+* `converged_budget`: a pilot's answer, the budget at which the training curves stop
+  rising by the declared rule (`tail`, `gain`: the last `tail` of training gains under
+  `gain` of the reward; `ism_lab/report/convergence.py`); no comparisons, no family.
 
 The report (`ism_lab/report/primary.py`) leads with this endpoint, Holm-corrected over
 the family, and labels everything else secondary. Command-line changes that narrow the
@@ -39,18 +42,21 @@ MEASURE_WORDS = {
     "final_reward": "final average training reward per robot-episode (mean of the last windows)",
     "condition_change": "score per robot-episode under each evaluation condition minus the same policies' "
                         "under their own training settings (paired by seed)",
+    "converged_budget": "the budget from which the mean training curve over seeds stops rising by the stated rule",
 }
 
 
 class PrimaryEndpoint(Strict):
     question: str = Field(min_length=1, description="the question the sweep answers, in words")
-    measure: Literal["team_score", "final_reward", "condition_change"]
+    measure: Literal["team_score", "final_reward", "condition_change", "converged_budget"]
     robots: int | None = Field(None, ge=1, description="evaluation measures: the team size")
     actions: Literal["sampled", "deterministic"] | None = Field(None, description="evaluation measures")
     policy: Literal["final"] = Field("final", description="which policy: the one at the end of training")
     episodes: int | None = Field(None, ge=1, description="evaluation measures: episodes per seed (checked)")
     versus: Mode | None = Field(None, description="team_score, final_reward: the reference mode")
     family: Literal["sweep", "layout"] = Field("sweep", description="Holm over the whole sweep or each layout")
+    tail: float | None = Field(None, gt=0, lt=1, description="converged_budget: the last part of training looked at")
+    gain: float | None = Field(None, gt=0, lt=1, description="converged_budget: the most it may gain, of the reward")
     declared_after_runs: bool = Field(False, description="true for a sweep that ran before it declared this "
                                       "endpoint: its report calls the choice post hoc")
 
@@ -63,7 +69,16 @@ class PrimaryEndpoint(Strict):
         else:
             extra = [k for k in ("robots", "actions", "episodes") if getattr(self, k) is not None]
             if extra:
-                raise ValueError(f"measure 'final_reward' is from training: {', '.join(extra)} do not apply")
+                raise ValueError(f"measure {self.measure!r} is from training: {', '.join(extra)} do not apply")
+        rule = [k for k in ("tail", "gain") if getattr(self, k) is None]
+        if self.measure == "converged_budget":
+            if rule:
+                raise ValueError(f"measure 'converged_budget' needs its stopping rule: declare {', '.join(rule)}")
+            if self.versus is not None:
+                raise ValueError("measure 'converged_budget' compares no modes: no versus")
+            return self
+        if len(rule) < 2:
+            raise ValueError("tail and gain are the stopping rule of measure 'converged_budget' only")
         if self.measure == "condition_change":
             if self.versus is not None:
                 raise ValueError("measure 'condition_change' compares each policy with itself: no versus")
@@ -79,6 +94,8 @@ class PrimaryEndpoint(Strict):
         parts.append(f"{self.policy} policy")
         if self.versus:
             parts.append(f"each mode minus {self.versus}")
+        if self.measure == "converged_budget":
+            parts.append(f"rule: the last {self.tail:.0%} of training gains under {self.gain:.0%} of the reward")
         return "; ".join(parts)
 
 

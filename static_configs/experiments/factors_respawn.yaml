@@ -1,5 +1,6 @@
 # Issue 29, point 5 (planned, not run here: docs/PLAN.md): why the paper's ordering does
-# not come back. One arm of the factor study: FoodCollector's robots, a used item reappearing after 5 s instead of at once (world.respawn_delay; the paper does not give its rule).
+# not come back. One arm of the factor study: FoodCollector's robots, a used item reappearing after 5 s instead of at once (world.respawn_delay;
+# SPEC section 1: 0 is the paper's training, a positive delay its "reappear at a low speed").
 # The arms (factors_fast, factors_slow, factors_respawn) share everything else: one
 # commit, the default encoder, the paper's 2.5 M agent steps, open and office, Local,
 # ISM-Global and ISM-Shared, seeds 30-34. The factor table (ism-lab factors, docs/PLAN.md)

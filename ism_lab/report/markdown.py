@@ -4,28 +4,11 @@ paper's numbers, the figures and the notes on the paper's numbers."""
 from __future__ import annotations
 
 import json
-import math
 
+from ism_lab.report.cells import ci, f
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.sweep.config import portable_name
 from ism_lab.sweep.progress import fmt_duration
-
-
-def f(x, nd: int = 1) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x:.{nd}f}"
-
-
-def ci(row: dict, key: str, nd: int = 1) -> str:
-    v, lo, hi, n = row.get(key), row.get(f"{key}_low"), row.get(f"{key}_high"), row.get(f"{key}_n")
-    if v is None or not math.isfinite(v):
-        return "—"
-    if not n or n < 2:
-        return f(v, nd)
-    if lo is None or not math.isfinite(lo):
-        return f"{f(v, nd)} [no finite interval]"
-    return f"{f(v, nd)} [{f(lo, nd)}, {f(hi, nd)}]"
 
 
 def _killed_note(killed: int, uncounted: int) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+from ism_lab.report.cells import ci
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.report.stats import difference_ci, fmt_p, holm, holm_confidence, mean_ci
 from ism_lab.sweep.endpoint import MEASURE_WORDS, PrimaryEndpoint
@@ -104,8 +105,6 @@ def primary_rows(data: SweepData) -> list[dict]:
 
 
 def _ci(r: dict, key: str, nd: int = 1) -> str:
-    from ism_lab.report.markdown import ci
-
     return ci(r, key, nd)
 
 

@@ -4,28 +4,11 @@ paper's numbers, the figures and the notes on the paper's numbers."""
 from __future__ import annotations
 
 import json
-import math
 
+from ism_lab.report.cells import ci, f
 from ism_lab.report.data import METHOD_NAMES, SweepData
 from ism_lab.sweep.config import portable_name
 from ism_lab.sweep.progress import fmt_duration
-
-
-def f(x, nd: int = 1) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "—"
-    return f"{x:.{nd}f}"
-
-
-def ci(row: dict, key: str, nd: int = 1) -> str:
-    v, lo, hi, n = row.get(key), row.get(f"{key}_low"), row.get(f"{key}_high"), row.get(f"{key}_n")
-    if v is None or not math.isfinite(v):
-        return "—"
-    if not n or n < 2:
-        return f(v, nd)
-    if lo is None or not math.isfinite(lo):
-        return f"{f(v, nd)} [no finite interval]"
-    return f"{f(v, nd)} [{f(lo, nd)}, {f(hi, nd)}]"
 
 
 def _killed_note(killed: int, uncounted: int) -> str:
@@ -97,10 +80,11 @@ def _what_was_run(data: SweepData) -> list[str]:
 
 def _claims_md(data: SweepData, cl: list[dict]) -> list[str]:
     n = len(data.sweep["seeds_list"])
-    lines = ["## The claim, checked", "",
+    lines = ["## The claim, checked (secondary)", "",
              "The paper: ISM-Global and ISM-Shared beat Local-MARL in all three scenes and transfer to unseen "
-             "team sizes. Below, each comparison with a 95% bootstrap interval over seeds (seeds of the two "
-             "methods resampled independently); *higher* / *lower* only when the interval excludes zero."
+             "team sizes. Below, each comparison with Welch's 95% t interval over seeds (the two methods' seeds "
+             "are separate runs); *higher* / *lower* when that interval excludes zero, **uncorrected** for the "
+             f"{len(cl)} comparisons of this section: secondary, read them as descriptions, not verdicts."
              + (" MAPPO and CommNet, baselines the paper does not run (docs/BASELINES.md), are compared with "
                 "Local-MARL the same way." if {"mappo", "commnet"} & set(data.modes) else ""), ""]
     if not cl:
@@ -122,8 +106,9 @@ def _claims_md(data: SweepData, cl: list[dict]) -> list[str]:
             lines.append(f"| {c['layout']} | {METHOD_NAMES[c['method']]} | {c['n_robots'] or ''} | "
                          f"{ci(c, 'difference')} | {ci(c, 'inc_pct') if 'inc_pct' in c else ''} | {c['verdict']} |")
         lines.append("")
-    lines += [f"With {n} seed(s) per method a percentile bootstrap interval is optimistic (it cannot show "
-              "variation the seeds did not); treat *not resolved* as the honest answer when seeds are few.", ""]
+    lines += [f"With {n} seed(s) per method, Welch's interval keeps its 95 % (tests/test_report_coverage.py checks "
+              f"it at 5 and 10 seeds with the lab's own seed spreads); {len(cl)} uncorrected comparisons at 5 % each "
+              f"still give about {0.05 * len(cl):.1f} false *higher* or *lower* by chance where nothing differs.", ""]
     return lines
 
 
@@ -131,8 +116,8 @@ def _table1_md(t1: list[dict]) -> list[str]:
     lines = ["## Table I: average reward during training (4 robots)", "",
              "*Max* is the paper's statistic: the highest summary window of the best run (a maximum over "
              "seeds and windows, biased upwards, more so with more seeds). Beside it: each run's final average "
-             "reward (mean of its last windows with ended episodes) as the mean over seeds with a 95% bootstrap "
-             "interval, and the interquartile mean (IQM) over seeds (Agarwal et al. 2021) with its interval. "
+             "reward (mean of its last windows with ended episodes) as the mean over seeds with Student's 95% t "
+             "interval, and the interquartile mean (IQM) over seeds (Agarwal et al. 2021) with scipy's BCa bootstrap interval. "
              "*Slow robots*: this lab's earlier world, robots capped at 5 units/s (3 seeds, commit 17926b6; "
              "`static_configs/reference/slow_robots_results.yaml`): max, and final mean [95% CI].", "",
              "| layout | method | max (paper's statistic) | paper | mean of per-run max | final, mean [95% CI] "
@@ -150,8 +135,8 @@ def _table1_md(t1: list[dict]) -> list[str]:
 
 def _table2_md(t2: list[dict], actions: str) -> list[str]:
     lines = [f"## Table II: evaluation with 3, 4 and 5 robots (trained with 4; {actions} actions)", "",
-             "Per episode of the whole team (evaluation totals / episodes), mean over seeds [95% CI]. *inc* is "
-             "the % increase of the mean team score over Local-MARL's, with a bootstrap interval. *Best seed* "
+             "Per episode of the whole team (evaluation totals / episodes), mean over seeds [95% t CI]. *inc* is "
+             "the % increase of the mean team score over Local-MARL's, with Welch's interval in % of Local's mean (uncorrected). *Best seed* "
              "is what the paper shows: the policy of the run with the highest training maximum. *Slow robots*: "
              "the earlier world's team score [95% CI] (see Table I).", "",
              "| robots | layout | method | packages | trash | team score [95% CI] | inc % vs Local [95% CI] "
@@ -200,21 +185,34 @@ def _radio_md(radio: list[dict]) -> list[str]:
 
 
 def render(data: SweepData, t1, t2, cl, paper: dict, conditions: list[str] = (), coverage: list[dict] = (),
-           radio: list[dict] = ()) -> str:
-    lines = [f"# ISM-MARL reproduction: `{data.config['name']}`", "",
-             "Generated by `ism-lab reproduce` from the run folders in this directory; every number is in "
-             "`results.json` and `tables/*.csv`, each row with the run folder it came from (`path`).", ""]
-    lines += _what_was_run(data)
+           radio: list[dict] = (), primary: list[dict] = (), *, header: list[str] | None = None,
+           what_was_run: list[str] | None = None, figures: str = "figures",
+           fig3_note: str = "") -> str:
+    """REPORT.md. A report rebuilt from committed tables (`report/from_tables.py`) passes
+    its own header, the first report's "What was run" and where its figures lie."""
+    from ism_lab.report.primary import markdown as primary_md
+
+    at = f"{figures}/" if figures else ""
+    lines = [f"# ISM-MARL reproduction: `{data.config['name']}`", ""]
+    lines += header if header is not None else [
+        "Generated by `ism-lab reproduce` from the run folders in this directory; every number is in "
+        "`results.json` and `tables/*.csv`, each row with the run folder it came from (`path`).", ""]
+    lines += ["The primary endpoint, declared in the sweep's config, comes first and is the only verdict corrected "
+              "for its family; every section after it is **secondary** (uncorrected intervals, for reading, not for "
+              "verdicts).", ""]
+    lines += primary_md(data, list(primary))
+    lines += what_was_run if what_was_run is not None else _what_was_run(data)
     lines += _claims_md(data, cl)
     lines += _table1_md(t1)
     lines += _table2_md(t2, data.config["report"]["actions"])
     lines += _coverage_md(list(coverage))
     lines += _radio_md(list(radio))
     lines += ["## Figures", "",
-              "Fig. 3 (training curves; mean over seeds with a pointwise 95% bootstrap band; dashed: the "
-              "baselines' 4-robot score per robot-episode):", "", "![Fig. 3](figures/fig3_training_curves.png)", "",
-              "Fig. 4 (average score per robot and episode by team size, mean over seeds with 95% intervals; "
-              "x: the paper's 4-robot values):", "", "![Fig. 4](figures/fig4_score_per_robot.png)", ""]
+              "Fig. 3 (training curves; mean over seeds with a pointwise 95% t band; dashed: the "
+              f"baselines' 4-robot score per robot-episode){fig3_note}:", "",
+              f"![Fig. 3]({at}fig3_training_curves.png)", "",
+              "Fig. 4 (average score per robot and episode by team size, mean over seeds with 95% t intervals; "
+              "x: the paper's 4-robot values):", "", f"![Fig. 4]({at}fig4_score_per_robot.png)", ""]
     lines += list(conditions)
     lines += ["## Notes on the paper's numbers", ""]
     lines += [f"- {note}" for note in paper.get("notes", [])]

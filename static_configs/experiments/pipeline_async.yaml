@@ -32,6 +32,16 @@ conditions:
   - grid:                       # the own settings again, as conditions `ism-lab compare` can pair
       layout: [open, office]
     robots: 4
+primary:                        # declared before the runs. The pipeline question itself is the two arms'
+                                # `ism-lab compare` (docs/ppo.md); within this arm, as baselines.yaml:
+  question: "With the async pipeline, does ISM-Shared score above Local-MARL?"
+  measure: team_score
+  robots: 4
+  actions: sampled
+  policy: final
+  episodes: 50
+  versus: local
+  family: sweep
 report:
   final_windows: 3
   bootstrap_samples: 10000

@@ -65,7 +65,6 @@ class Actions:
     _follow_live_comm: Callable[..., None]
     # ...and the Runs tab's (watch_actions.py): with --watch nothing trains until asked
     _start_training: Callable[..., None]
-    _shown_world: Callable[[], "LiveWorld | None"]
 
     def _apply_trainers(self) -> None:
         """Start, pause and resume trainers to match the state, once training was started."""
@@ -248,7 +247,7 @@ class Actions:
     def _editable_world(self) -> LiveWorld:
         """The world the World tab's tools edit: the live world on screen (training, or a
         watched policy's); the arena's floors stay alike and a recording stays as it was."""
-        world = self._shown_world()
+        world = self.stage.shown.world
         if world is None:
             raise UserError("the World tab's tools edit the live world: the arena's floors stay alike and a "
                             "replay shows a recording as it was")

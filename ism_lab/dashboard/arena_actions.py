@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Callable
 
 from ism_lab.dashboard.arena_tab import ARENA_LAYOUTS, ISM_FLOORS
 from ism_lab.dashboard.arena_view import MAX_FLOORS
+from ism_lab.dashboard.views import ArenaPlayView
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.arena import Arena
@@ -26,7 +27,7 @@ from ism_lab.theatre.arena import Arena
 if TYPE_CHECKING:
     import viser
 
-    from ism_lab.dashboard.arena_view import ArenaView
+    from ism_lab.dashboard.stage import Stage
     from ism_lab.dashboard.state import LiveState
     from ism_lab.theatre.catalog import PolicyEntry
     from ism_lab.theatre.players import Player
@@ -44,7 +45,7 @@ class ArenaActions:
 
     state: LiveState
     arena: Arena | None
-    arena_view: ArenaView
+    stage: Stage
     catalog: list[PolicyEntry]
     runs_root: Path
     watch_paths: list[Path]
@@ -86,16 +87,18 @@ class ArenaActions:
         if not 2 <= len(picks) <= MAX_FLOORS:
             raise UserError(f"the arena needs two to {MAX_FLOORS} policies, {len(picks)} picked: "
                             "pick them in the Runs tab with Add to arena")
-        arena = self._build_arena(picks)
+        keys = list(picks)
+        view = ArenaPlayView(self._build_arena(keys),
+                             lambda n_robots, seed: self._build_arena(keys, n_robots=n_robots, seed=seed))
         self._stop_recording(client, "the scene changed")
-        self.arena = arena
-        self._set_view("arena")
+        self.stage.arena = view
+        self._set_view(view)
 
     def arena_stop(self, client) -> None:
-        if self.state.view != "arena":
+        if self.stage.arena is None or self.stage.shown is not self.stage.arena:
             return
         self._stop_recording(client, "the arena stopped")
-        self._set_view(self._view_after_arena())
+        self._set_view(self.stage.watching or self.stage.training)
 
     def arena_export(self, client) -> None:
         if self.arena is None:
@@ -124,21 +127,3 @@ class ArenaActions:
         seed = t.world_seed if seed is None else seed
         players = [self._player(cat.find(self.catalog, key), seed) for key in picks]
         return Arena(players, layout=t.arena_layout, n_robots=n_robots or t.robots, seed=seed)
-
-    def _arena_team(self, n: int) -> None:
-        """Robots per floor while the arena plays: every floor gets the new team (a new
-        episode starts everywhere), or none does."""
-        if self.arena is not None:
-            self.arena.set_team_size(n)
-
-    def _arena_reseed(self, seed: int) -> None:
-        """A new world seed: the arena starts again on the new world (its numbers too)."""
-        if self.arena is not None:
-            picks = [f.player.entry.key for f in self.arena.floors]
-            arena = self._build_arena(picks, n_robots=self.arena.n_robots, seed=seed)
-            self._stop_recording(None, "the arena started again on a new world seed")
-            self.arena = arena
-            self.arena_view.show(self.arena.labels)
-
-    def _view_after_arena(self) -> str:
-        return "watching" if self.watched is not None else "training"

@@ -17,10 +17,10 @@ import viser
 from ism_lab.dashboard.arena_view import MAX_FLOORS
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import LAYOUT_LABELS
+from ism_lab.dashboard.settings import layout_labels
 
 OWN_LAYOUT = "the policies' own"
-ARENA_LAYOUTS = {OWN_LAYOUT: None, **{label: name for name, label in LAYOUT_LABELS.items()}}
+ARENA_LAYOUTS = {OWN_LAYOUT: None, **{label: name for name, label in layout_labels().items()}}
 ISM_FLOORS = {f"floor {i + 1}": i for i in range(MAX_FLOORS)}
 
 
@@ -130,7 +130,7 @@ class ArenaTab:
         self.layout.value = label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() \
             else OWN_LAYOUT
         self.ism_floor.value = label_of(ISM_FLOORS, t.arena_ism_floor)
-        self.stop.visible = state.view == "arena"
+        self.stop.visible = running is not None  # the arena is on screen
 
     def show_numbers(self, board: list[dict], summary: list[dict], results: list[dict], confidence: float) -> None:
         text = scoreboard_html(board)

@@ -75,10 +75,7 @@ class LiveWorld:
         return bool(self.env.world_cfg.sensing.occlusion)
 
     def offline_mask(self) -> np.ndarray:
-        """(n_robots,) bool: the robots the network marks offline (silent to the hub)."""
-        mask = np.zeros(self.n_robots, dtype=bool)
-        mask[[i for i in self.env.comm.offline if i < self.n_robots]] = True
-        return mask
+        return self.env.offline_mask()
 
     def hub_view(self) -> dict | None:
         """What the hub of ISM-Shared holds now, for the ISM panel (see `hub_view`)."""

@@ -20,7 +20,7 @@ from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, layout_labels, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
 from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
@@ -56,13 +56,14 @@ class Panels:
                                          hint="Each mode has its own policy and run folder")
             self.team = gui.add_number("Team size", state.team_size, step=1,
                                        hint=f"1 to {GUI_MAX_TEAM} robots; the current policy continues")
-            self.layout = gui.add_dropdown("Layout", tuple(LAYOUT_LABELS.values()),
-                                           initial_value=LAYOUT_LABELS.get(state.layout, "open"))
+            self.layouts = layout_labels(state.layout)  # name -> label: every layout there is
+            self.layout = gui.add_dropdown("Layout", tuple(self.layouts.values()),
+                                           initial_value=self.layouts[state.layout])
             self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=label_of(SPEEDS, state.speed)
                                           if state.speed in SPEEDS.values() else "1x (real time)")
             self.pause = gui.add_button("Pause training", icon=viser.Icon.PLAYER_PAUSE)
             self.train_all = gui.add_checkbox("Train all modes", state.train_all,
-                                              hint="Off: only the mode on screen trains. On: all three share the CPU")
+                                              hint="Off: only the mode on screen trains. On: all modes share the CPU")
             with gui.add_folder("Runs and checkpoints"):
                 self.seed = gui.add_number("Seed", state.seed, step=1, hint="Seed of the next new run and the live world")
                 self.new_run = gui.add_button("Start new run", hint="A fresh policy and run folder for this mode")
@@ -137,7 +138,7 @@ class Panels:
     # -- callbacks: enqueue only ---------------------------------------------------------
     def _wire(self) -> None:
         inv_mode = {v: k for k, v in MODE_LABELS.items()}
-        inv_layout = {v: k for k, v in LAYOUT_LABELS.items()}
+        inv_layout = {v: k for k, v in self.layouts.items()}
 
         def comm(key: str) -> Callable[[Any], dict]:
             return lambda v: {key: v}
@@ -193,7 +194,7 @@ class Panels:
         refused). Assignments of an unchanged value send nothing."""
         self.mode.value = MODE_LABELS[state.mode]
         self.team.value = state.team_size
-        self.layout.value = LAYOUT_LABELS.get(state.layout, state.layout)
+        self.layout.value = self.layouts.get(state.layout, state.layout)
         self.speed.value = label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
         self.seed.value = state.seed
         self.train_all.value = state.train_all

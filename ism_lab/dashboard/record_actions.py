@@ -26,39 +26,23 @@ import numpy as np
 
 from ism_lab.dashboard.arena_actions import stamp_name
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.replay import REPLAY_SPEEDS, ReplayCursor
-from ism_lab.dashboard.settings import MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
+from ism_lab.dashboard.replay import REPLAY_SPEEDS
+from ism_lab.dashboard.settings import MAX_VIDEO_DECISIONS, VIDEO_FORMATS
+from ism_lab.dashboard.views import ReplayView
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
-from ism_lab.theatre.film import caption, film_recording, film_states
-from ism_lab.theatre.frames import FloorScene
-from ism_lab.theatre.recording import SUFFIX, Recorder, load_recording, save_recording
+from ism_lab.theatre.film import film_states
+from ism_lab.theatre.recording import SUFFIX, load_recording
 
 if TYPE_CHECKING:
     import viser
 
-    from ism_lab.dashboard.live_world import LiveWorld
+    from ism_lab.dashboard.stage import Stage
     from ism_lab.dashboard.state import LiveState
-    from ism_lab.theatre.arena import Arena
-    from ism_lab.theatre.recording import Recording
+    from ism_lab.dashboard.views import Take
+    from ism_lab.theatre.frames import FloorScene
 
 MAX_RECORDED = 10_000  # decisions (17 minutes at real time): then the recording is saved and stops
-
-
-class Replay:
-    """A recording on screen and where its timeline is."""
-
-    def __init__(self, recording: Recording, name: str) -> None:
-        self.recording = recording
-        self.name = name
-        self.cursor = ReplayCursor(len(recording))
-
-    def frame(self, floor: int = 0) -> dict:
-        return self.recording.frame(self.cursor.position, floor)
-
-    @property
-    def floors(self) -> int:
-        return len(self.recording.floors)
 
 
 class VideoCapture:
@@ -92,21 +76,16 @@ class RecordActions:
     """Its public methods are exactly the recording, replay and video command handlers."""
 
     state: LiveState
-    live: LiveWorld
-    watched: LiveWorld | None
-    arena: Arena | None
-    replay: Replay | None
-    recorder: Recorder | None
+    stage: Stage
+    take: Take | None
     capture: VideoCapture | None
     _filming: bool
-    _view_before_replay: str
     runs_root: Path
     watch_paths: list[Path]
     server: viser.ViserServer
     notify: Callable[..., None]
     submit: Callable[..., None]
     _set_view: Callable[..., None]
-    _shown_world: Callable[[], "LiveWorld | None"]
 
     @property
     def recordings_dir(self) -> Path:
@@ -118,39 +97,25 @@ class RecordActions:
         if self.state.theatre.recording is not None:
             self._stop_recording(client, None)
             return
-        view = self.state.view
-        if view == "replay":
-            raise UserError("this is a recording already: close the replay to record the live world or the arena")
-        name = stamp_name(self._scene_label()) + SUFFIX
+        view = self.stage.shown
+        label = view.label()
+        name = stamp_name(label) + SUFFIX
         cat.ensure_outside(self.recordings_dir / name, self.watch_paths)
-        if view == "arena":
-            self.arena.start_recording()
-        else:
-            world = self._shown_world()
-            policy = world.player.describe() if world.player is not None else \
-                {"name": f"training {MODE_LABELS[world.mode]}", "kind": "trained", "mode": world.mode,
-                 "steps": world.weights_step.get(world.mode)}
-            self.recorder = Recorder(self._scene_label(), policy=policy)
-            self.recorder.add(world.env, 0)
+        self.take = view.start_take()  # a replay refuses: it is a recording already
         self.state.theatre.recording = name
-        self.notify(client, f"Recording {self._scene_label()}: press Stop recording to save it")
+        self.notify(client, f"Recording {label}: press Stop recording to save it")
 
-    def _record_decision(self, world: LiveWorld, rewards) -> None:
-        """After each decision of the live world on screen (the loop's hook)."""
-        if self.recorder is None:
+    def _record_decision(self, rewards) -> None:
+        """After each decision of the view on screen (the loop's hook)."""
+        take = self.take
+        if take is None:
             return
         try:
-            self.recorder.add(world.env, 0, rewards[0])
+            take.add(rewards)
         except UserError as exc:  # a new layout or mode: what was recorded is kept
             self._stop_recording(None, str(exc))
             return
-        if len(self.recorder) > MAX_RECORDED:
-            self._stop_recording(None, f"it reached {MAX_RECORDED:,} decisions")
-
-    def _arena_recorded(self) -> None:
-        """After each arena decision: the arena's recorders hold it; mind the length."""
-        rec = self.arena.recorders if self.arena is not None else None
-        if rec and len(rec[0]) > MAX_RECORDED:
+        if len(take) > MAX_RECORDED:
             self._stop_recording(None, f"it reached {MAX_RECORDED:,} decisions")
 
     def _stop_recording(self, client, reason: str | None) -> None:
@@ -162,15 +127,9 @@ class RecordActions:
         path = self.recordings_dir / name
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            if self.recorder is not None:
-                recorder, self.recorder = self.recorder, None
-                save_recording(path, [recorder], self.watch_paths)
-                decisions = len(recorder) - 1
-            else:
-                arena = self.arena
-                arena.save_recording(path, self.watch_paths)
-                decisions = len(arena.recorders[0]) - 1
-                arena.stop_recording()
+            take, self.take = self.take, None
+            assert take is not None
+            decisions = take.save(path, self.watch_paths)
         except UserError as exc:
             self.notify(client, f"the recording was not saved: {exc}", error=True)
             return
@@ -191,14 +150,14 @@ class RecordActions:
                             "in the Runs tab's Recordings")
         recording = load_recording(self.recordings_dir / name)  # refuses a corrupt file
         self._stop_recording(client, "the scene changed")
-        if self.state.view != "replay":
-            self._view_before_replay = self.state.view
-        self.replay = Replay(recording, name)
+        stage = self.stage
+        back = stage.replay.back if stage.replay is not None and stage.shown is stage.replay else stage.shown
         t = self.state.theatre
+        stage.replay = ReplayView(recording, name, t, back)
         t.replay, t.replay_decision, t.replay_playing = name, 0, True
-        if t.arena_ism_floor >= self.replay.floors:
+        if t.arena_ism_floor >= stage.replay.floors:
             t.arena_ism_floor = 0
-        self._set_view("replay")
+        self._set_view(stage.replay)
 
     def replay_play(self, client) -> None:
         r = self._replay()
@@ -237,20 +196,19 @@ class RecordActions:
         self.state.theatre.replay_speed = float(value)
 
     def replay_close(self, client) -> None:
-        if self.state.view != "replay":
+        r = self.stage.replay
+        if r is None or self.stage.shown is not r:
             return
-        back = self._view_before_replay
-        if back == "arena" and self.arena is None or back == "watching" and self.watched is None:
-            back = "training"
-        self.replay = None
+        self.stage.replay = None
         self.state.theatre.replay = None
         self.state.theatre.replay_playing = False
-        self._set_view(back)
+        self._set_view(r.back)
 
-    def _replay(self) -> Replay:
-        if self.state.view != "replay" or self.replay is None:
+    def _replay(self) -> ReplayView:
+        r = self.stage.replay
+        if r is None or self.stage.shown is not r:
             raise UserError("no replay on screen: pick a recording in the Runs tab and press Replay")
-        return self.replay
+        return r
 
     def _show_recordings(self) -> None:
         rows = recordings_index(self.recordings_dir)
@@ -291,44 +249,24 @@ class RecordActions:
             raise UserError("a video is being made already; wait for it to download")
         t = self.state.theatre
         folder = cat.ensure_outside(self.runs_root / "videos", self.watch_paths)
-        path = folder / (stamp_name(self._scene_label()) + VIDEO_FORMATS[t.video_format])
+        view = self.stage.shown
+        label = view.label()
+        path = folder / (stamp_name(label) + VIDEO_FORMATS[t.video_format])
         folder.mkdir(parents=True, exist_ok=True)
-        if self.state.view == "replay":
-            recording, ism, watched = self._replay().recording, t.video_ism, list(self.watch_paths)
-            self._film(client, path, lambda: film_recording(path, recording, ism=ism, watched=watched))
-            self.notify(client, f"Filming {self.replay.name} ({len(recording) - 1:,} decisions)...")
+        whole = view.film_whole(path, t.video_ism, self.watch_paths)
+        if whole is not None:  # a replay films its recording
+            make, what = whole
+            self._film(client, path, make)
+            self.notify(client, f"Filming {what}...")
             return
-        self.capture = VideoCapture(self._scene_floors(), t.video_decisions, path, t.video_ism, client)
+        self.capture = VideoCapture(view.video_floors(), t.video_decisions, path, t.video_ism, client)
         self._capture_now()
-        self.notify(client, f"Filming the next {self.capture.left:,} decisions of {self._scene_label()}...")
-
-    def _scene_floors(self) -> list[FloorScene]:
-        if self.state.view == "arena":
-            return [FloorScene.of_env(f.env, f.label) for f in self.arena.floors]
-        world = self._shown_world()
-        return [FloorScene.of_env(world.env, self._scene_label())]
+        self.notify(client, f"Filming the next {self.capture.left:,} decisions of {label}...")
 
     def _capture_now(self) -> None:
         """One picture's states, the way the scene has them now."""
-        cap = self.capture
-        if self.state.view == "arena":
-            states = []
-            for snap, score in zip(self.arena.snapshots(), self.arena.scoreboard()):
-                snap["caption"] = caption(score["episode"], score["episode_decision"], score["episode_team_score"],
-                                          score["episode_packages"], score["episode_trash"], score["team_score"])
-                states.append(snap)
-        else:
-            world = self._shown_world()
-            from ism_lab.theatre.recording import received_isms
-
-            snap = world.snapshot()
-            isms = received_isms(world.env, 0)
-            snap["isms"] = None if isms is None else np.array(isms, np.float32)
-            st = world.env.world.robots.stats
-            snap["caption"] = caption(world.episodes + 1, int(world.env.world.t[0]), float(st["reward"][0].sum()),
-                                      float(st["packages"][0].sum()), float(st["trash_cleaned"][0].sum()))
-            states = [snap]
-        cap.states.append(states)
+        assert self.capture is not None
+        self.capture.states.append(self.stage.shown.video_state())
 
     def _captured_decision(self) -> None:
         """After each decision of the scene while a video is being captured."""

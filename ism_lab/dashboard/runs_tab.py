@@ -17,7 +17,7 @@ import viser
 
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MODE_LABELS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, layout_label, layout_labels
 
 if TYPE_CHECKING:
     from ism_lab.dashboard.state import LiveState, TheatreState
@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 ALL_LAYOUTS = "all layouts"
 ALL_MODES = "all modes"
-LAYOUT_FILTERS = {ALL_LAYOUTS: None, **{label: name for name, label in LAYOUT_LABELS.items()}}
+LAYOUT_FILTERS = {ALL_LAYOUTS: None, **{label: name for name, label in layout_labels().items()}}
 MODE_FILTERS = {ALL_MODES: None, **{label: name for name, label in MODE_LABELS.items()}}
 # label -> (catalog column, descending)
 SORTS = {"name": ("name", False), "layout": ("layout", False), "mode": ("mode", False), "seed": ("seed", False),
@@ -79,7 +79,7 @@ COLUMNS = ("policy", "layout", "mode", "score", "final avg reward", "steps", "se
 
 def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
     scripted = e.kind == "scripted"
-    return [e.name, LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any",
+    return [e.name, layout_label(e.layout) if e.layout else "any",
             MODE_LABELS.get(e.mode, e.mode) if e.mode else ("scripted" if scripted else "-"),
             _num(e.eval_score), _num(e.final_avg_reward), _num(e.steps),
             "-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
@@ -218,4 +218,3 @@ class RunsTab:
             self.robots.value = t.robots
         self.world_seed.value = t.world_seed
         self.deterministic.value = t.deterministic
-        self.show_training.visible = state.view != "training"

@@ -45,7 +45,8 @@ from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
-from ism_lab.dashboard.views import Views
+from ism_lab.dashboard.stage import Stage
+from ism_lab.dashboard.views import View
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
 from ism_lab.dashboard.watch_actions import WatchActions
 from ism_lab.errors import UserError
@@ -56,7 +57,7 @@ DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulat
 MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
 
 
-class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActions, Views):
+class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActions):
     def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
                  start_trainers: bool = True, watch: list[str | Path] | None = None) -> None:
         """`watch`: run folders and sweep output folders to list and play, read only. With
@@ -87,24 +88,16 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
             self.mode_experiment(mode)
         self.history = History(MODES)
         self.commands: queue.Queue[Command] = queue.Queue()
-        self.live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
-        # the other views' objects (views.py), made when first asked for
-        self.watched: LiveWorld | None = None
-        self.arena = None
-        self.replay = None
-        self.recorder = None  # the live world's recording in progress
+        live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
+        self.take = None  # the recording in progress (views.Take)
         self.capture = None  # the decisions a video is being made of
         self._filming = False  # a video is being drawn and encoded on its own thread
-        self._view_before_replay = "training"  # where Close replay goes back to
-        self._summary, self._summary_of = [], None  # the arena's summary, and the (arena, rows) it is of
         self.catalog: list = []
         self.catalog_problems: list[str] = []  # the watched folders that could not be read, and why
-        self.isms_decision: int | None = None
         self.last_arena_export: Path | None = None
         self.last_video: Path | None = None
-        self.geom = Geometry.from_config(self.exp.world, self.exp.ism)
+        geom = Geometry.from_config(self.exp.world, self.exp.ism)
         self.checkpoint_paths: dict[str, dict[str, str]] = {m: {} for m in MODES}
-        self.isms: dict[str, np.ndarray] | None = None
         self.errors: list[str] = []  # unexpected exceptions in the loop (shown, logged, survived)
         self.last_export: Path | None = None
         self.notices: list[tuple[str, bool]] = []
@@ -118,11 +111,13 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         # anyone, which is what binding to 127.0.0.1 and --allow-remote guard against.
         # The button is hidden (panels.py) and a client's request for one is ignored.
         self.server._websock_server.unregister_handler(viser_messages.ShareUrlRequest)
-        self.scene = SceneView(self.server, self.geom)
-        self.arena_view = ArenaView(self.server, self.geom)
+        self.scene = SceneView(self.server, geom)
+        self.arena_view = ArenaView(self.server, geom)
+        self.stage = Stage(live, self.state, self.server, self.scene, self.arena_view, geom)
         self.panels = Panels(self.server, self.submit, self.state)
         with self.panels.ism_tab:
             self.ism_panel = IsmPanel(self.server.gui, self.exp.ism.grid)
+        self.stage.ism_panel, self.stage.panels = self.ism_panel, self.panels
         with self.panels.plots_tab:
             self.plots = Plots(self.server.gui, MODES)
         self.panels.place()
@@ -156,6 +151,70 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
                 except UserError as exc:
                     print(f"ism-lab serve: cannot play {entry.name}: {exc}", flush=True)
         print(f"ism-lab serve: {self.watch_paths[0]} holds no policy that can be played yet", flush=True)
+    # -- what tests and describe() look at: the stage's -------------------------------------
+    @property
+    def live(self) -> LiveWorld:
+        return self.stage.live
+
+    @property
+    def watched(self) -> LiveWorld | None:
+        return None if self.stage.watching is None else self.stage.watching.world
+
+    @property
+    def arena(self):
+        return None if self.stage.arena is None else self.stage.arena.arena
+
+    @property
+    def replay(self):
+        return self.stage.replay
+
+    @property
+    def recorder(self):
+        return self.take
+
+    @property
+    def geom(self) -> Geometry:
+        return self.stage.geom
+
+    @property
+    def isms(self) -> dict[str, np.ndarray] | None:
+        return self.stage.isms
+
+    @property
+    def isms_decision(self) -> int | None:
+        return self.stage.isms_decision
+
+    # -- the view on screen ------------------------------------------------------------------
+    def _set_view(self, view: View) -> None:
+        """Put `view` on screen (a video of the one it replaces stops)."""
+        self._abort_capture("the scene changed")
+        self.stage.show(view)
+        self._guarded(self._update_isms)
+
+    def _advance(self, steps: int) -> None:
+        watched = self.take is not None or self.capture is not None
+        self.stage.shown.advance(steps, self._after_decision if watched else None)
+
+    def _after_decision(self, rewards) -> None:
+        self._record_decision(rewards)
+        self._captured_decision()
+
+    def _draw(self, alpha: float = 1.0) -> None:
+        self.stage.draw(alpha)
+        self._count_frame()
+
+    def _update_isms(self) -> None:
+        self.stage.update_isms()
+
+    def _show_theatre(self) -> None:
+        self.stage.show_theatre({e.key: e.name for e in self.catalog})
+
+    def _show_scene_line(self) -> None:
+        self.stage.show_scene_line()
+
+    def _update_arena_numbers(self) -> None:
+        self.stage.update_arena_numbers()
+
     @property
     def url(self) -> str:
         host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
@@ -223,7 +282,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.history.replace(mode, msg["rows"])
 
     def _trainer_weights(self, mode: str, msg: dict) -> None:
-        self.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
+        self.stage.live.load_weights(mode, msg["spec"], msg["state"], msg["steps"])
 
     def _trainer_checkpoints(self, mode: str, msg: dict) -> None:
         self.trainers.info[mode].checkpoints = msg["items"]
@@ -280,7 +339,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
                 self._drain_commands()
                 for mode, kind, msg in self.trainers.poll():
                     self._on_trainer(mode, kind, msg)
-                speed = self._scene_speed()
+                speed = self.stage.shown.speed(self.state)
                 owed = min(owed + (t0 - last) * DECISIONS_PER_S * speed, MAX_DECISIONS_PER_TICK) if speed else 0.0
                 last = t0
                 steps = int(owed)

@@ -8,6 +8,7 @@ from pathlib import Path
 from pydantic import Field
 
 from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.layouts import available_layouts
 from ism_lab.methods import METHODS
 
 DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
@@ -19,7 +20,22 @@ MAX_VIDEO_DECISIONS = 3_000  # the longest video of the live scene (5 minutes at
 # GUI labels <-> config names of the modes, in the order the GUI lists them: the method
 # table's names, as the reports and `ism-lab compare` print them
 MODE_LABELS = {name: m.label for name, m in METHODS.items()}
-LAYOUT_LABELS = {"open": "open", "simple_walls": "simple walls", "office": "office"}
+PAPER_LAYOUTS = ("open", "simple_walls", "office")  # listed first, in the paper's order
+
+
+def layout_label(name: str) -> str:
+    """A layout's name as the GUI writes it ("simple_walls" -> "simple walls"); a path as it is."""
+    return name if "/" in name else name.replace("_", " ")
+
+
+def layout_labels(*also: str | None) -> dict[str, str]:
+    """Every layout the dashboard offers, name -> label: those in static_configs/layouts/
+    (the paper's three first, then a user's own), read when asked, and `also` (a layout
+    given as a path to `serve --layout`) where it is not among them."""
+    names = available_layouts()
+    ordered = [n for n in PAPER_LAYOUTS if n in names] + [n for n in names if n not in PAPER_LAYOUTS]
+    ordered += [a for a in dict.fromkeys(also) if a and a not in ordered]
+    return {n: layout_label(n) for n in ordered}
 
 
 class DashboardConfig(Strict):

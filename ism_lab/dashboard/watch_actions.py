@@ -15,9 +15,10 @@ from typing import TYPE_CHECKING, Callable
 
 from ism_lab.config import MODES, CommConfig, ExperimentConfig
 from ism_lab.dashboard.live_world import LiveWorld
-from ism_lab.dashboard.runs_tab import SORTS
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MODE_LABELS
+from ism_lab.dashboard.runs_tab import LAYOUT_FILTERS, SORTS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
+from ism_lab.dashboard.views import WatchingView
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.players import Player, load_player
@@ -26,11 +27,12 @@ if TYPE_CHECKING:
     from ism_lab.config import ExperimentConfig as Exp
     from ism_lab.dashboard.panels import Panels
     from ism_lab.dashboard.settings import DashboardConfig
+    from ism_lab.dashboard.stage import Stage
     from ism_lab.dashboard.state import LiveState
     from ism_lab.dashboard.trainers import TrainerPool
     from ism_lab.theatre.catalog import PolicyEntry
 
-FILTERS = {"layout": tuple(LAYOUT_LABELS), "mode": MODES}
+FILTERS = {"layout": tuple(v for v in LAYOUT_FILTERS.values() if v), "mode": MODES}
 
 
 def whole(label: str, value, lo: int, hi: int) -> int:
@@ -52,8 +54,6 @@ class WatchActions:
     cfg: DashboardConfig
     exp: Exp
     state: LiveState
-    live: LiveWorld  # the training world
-    watched: LiveWorld | None  # the world a catalog policy plays in (view "watching")
     trainers: TrainerPool
     panels: Panels
     runs_root: Path
@@ -62,10 +62,9 @@ class WatchActions:
     catalog_problems: list[str]
     mode_experiments: dict[str, Exp]  # a mode trained from a copied run keeps that run's experiment
     notify: Callable[..., None]
+    stage: Stage
     _set_view: Callable[..., None]
     _stop_recording: Callable[..., None]
-    _arena_team: Callable[[int], None]
-    _arena_reseed: Callable[[int], None]
     _show_recordings: Callable[[], None]
 
     # -- the listing ------------------------------------------------------------------------
@@ -108,42 +107,38 @@ class WatchActions:
         # the policy's own team until the user sets one; refuses a world the policy does not fit
         world = LiveWorld.for_player(player, n_robots=t.robots, seed=t.world_seed)
         self._stop_recording(client, "the scene changed")
-        self.watched = world
+        self.stage.watching = WatchingView(world)
         t.watching, t.selected = entry.key, entry.key
-        self._set_view("watching")
+        self._set_view(self.stage.watching)
         self._show_listing()
 
     def show_training(self, client) -> None:
-        if self.state.view == "training":
+        if self.stage.shown is self.stage.training:
             return
         self._stop_recording(client, "the scene changed")
-        self._set_view("training")
+        self._set_view(self.stage.training)
 
     def set_watch_robots(self, client, value) -> None:
         n = whole("robots per floor", value, 1, GUI_MAX_TEAM)
-        t = self.state.theatre
-        if self.state.view == "watching" and self.watched is not None and n != self.watched.n_robots:
-            self.watched.set_team_size(n)
-        elif self.state.view == "arena":
-            self._arena_team(n)  # (arena_actions.py) rebuilt for the new team, or refused
-        t.robots = n
+        self.stage.shown.set_robots(n)  # the watched world or every arena floor, or refused
+        self.state.theatre.robots = n
 
     def set_world_seed(self, client, value) -> None:
         seed = whole("world seed", value, 0, 2**31 - 1)
-        if self.state.view == "arena":
-            self._arena_reseed(seed)  # (arena_actions.py) a new arena on the new world, or refused
+        # the watched world starts again; an arena is built anew on the new world (or refused)
+        arena = self.stage.shown.reseed(seed)
+        if arena is not None:
+            self._stop_recording(None, "the arena started again on a new world seed")
+            self.stage.arena = arena
+            self._set_view(arena)
         self.state.theatre.world_seed = seed
-        if self.state.view == "watching" and self.watched is not None:
-            self.watched.reset(seed)
 
     def set_deterministic(self, client, value) -> None:
         if not isinstance(value, bool):
             raise UserError(f"most likely actions: expected on or off, got {value!r}")
         self.state.theatre.deterministic = value
-        if self.watched is not None and self.watched.player is not None:
-            self.watched.player.deterministic = value
-        for floor in self.arena.floors if self.arena is not None else []:
-            floor.player.deterministic = value  # every floor alike: the lockstep holds
+        for view in self.stage.kept():  # the watched policy and the arena's floors
+            view.set_deterministic(value)
 
     # -- training ---------------------------------------------------------------------------
     def train_from_here(self, client, key: str | None = None) -> None:
@@ -169,7 +164,7 @@ class WatchActions:
         s = self.state
         s.mode, s.layout, s.team_size = mode, cfg.layout, cfg.world.n_robots
         s.comm, s.occlusion = cfg.comm.model_dump(mode="json"), cfg.world.sensing.occlusion
-        self.live = LiveWorld(cfg, cfg.layout, mode, cfg.world.n_robots, s.seed)
+        self.stage.replace_live(LiveWorld(cfg, cfg.layout, mode, cfg.world.n_robots, s.seed))
         for other in MODES:
             if other != mode:
                 self.trainers.broadcast_to(other, TrainerCommand.CONFIGURE, team_size=s.team_size, layout=s.layout,
@@ -178,7 +173,7 @@ class WatchActions:
         s.paused = False
         self.trainers.restart(mode, resume=str(ckpt))
         self.trainers.apply(s.mode, s.paused, s.train_all)
-        self._set_view("training")
+        self._set_view(self.stage.training)
         self._scan()
         self.notify(client, f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
                             f"({MODE_LABELS[mode]}, up to {target:,} steps)")
@@ -191,9 +186,9 @@ class WatchActions:
         self.trainers.apply(s.mode, s.paused, s.train_all)
         for mode in self.cfg.start_modes:
             self.trainers.ensure(mode)
-        if s.view != "training":
+        if self.stage.shown is not self.stage.training:
             self._stop_recording(client, "the scene changed")
-            self._set_view("training")
+            self._set_view(self.stage.training)
         self.notify(client, f"Training {MODE_LABELS[s.mode]} in {self.runs_root}")
 
     # -- helpers ----------------------------------------------------------------------------

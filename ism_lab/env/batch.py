@@ -121,6 +121,12 @@ class BatchEnv:
     def n_robots(self) -> int:
         return self.world.n_robots
 
+    def offline_mask(self) -> np.ndarray:
+        """(n_robots,) bool: the robots the network marks offline (silent to the hub)."""
+        mask = np.zeros(self.n_robots, dtype=bool)
+        mask[[i for i in self.comm.offline if i < self.n_robots]] = True
+        return mask
+
     # ----- the API ----------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:

@@ -99,9 +99,7 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
     seen = {"packages": [0, 0], "trash": [0, 0]}   # items the team observes, items on the floor
     # the radio: which robots talk (offline ones do not, where the method has a radio), and
     # how many items each talking robot observes (ISM-Shared's upload grows with them)
-    online = np.ones(n_robots, dtype=bool)
-    if env.method.radio:
-        online[[i for i in env.comm.offline if i < n_robots]] = False
+    online = ~env.offline_mask() if env.method.radio else np.ones(n_robots, dtype=bool)
     items_seen = 0
     for _ in range(per_world):
         obs, rew, _done, info = env.step(policy(obs, env.links) if team else policy(obs))

@@ -56,20 +56,22 @@ def check_decisions(decisions: int) -> int:
     return int(decisions)
 
 
+def arena_captioned(arena) -> list[dict]:
+    """Each floor of the arena as it is now, captioned with its episode and its total."""
+    states = []
+    for snap, score in zip(arena.snapshots(), arena.scoreboard()):
+        snap["caption"] = caption(score["episode"], score["episode_decision"], score["episode_team_score"],
+                                  score["episode_packages"], score["episode_trash"], score["team_score"])
+        states.append(snap)
+    return states
+
+
 def arena_states(arena, decisions: int):
     """The arena as it is, then after each of `decisions` decisions, captioned."""
-    def now():
-        states = []
-        for snap, score in zip(arena.snapshots(), arena.scoreboard()):
-            snap["caption"] = caption(score["episode"], score["episode_decision"], score["episode_team_score"],
-                                      score["episode_packages"], score["episode_trash"], score["team_score"])
-            states.append(snap)
-        return states
-
-    yield now()
+    yield arena_captioned(arena)
     for _ in range(decisions):
         arena.step()
-        yield now()
+        yield arena_captioned(arena)
 
 
 def film_arena(path: str | Path, arena, decisions: int, *, fps: float = 10.0, ism: bool = False,

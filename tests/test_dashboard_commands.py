@@ -12,7 +12,7 @@ import pytest
 import viser
 
 from ism_lab.config import MODES
-from ism_lab.dashboard.command_table import COMMANDS, MIXINS
+from ism_lab.dashboard.command_table import COMMANDS, CONTROLLERS
 from ism_lab.dashboard.commands import Cmd, Command, UnknownCommand
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.server import TRAINER_MESSAGES
@@ -30,14 +30,14 @@ NOT_FROM_A_CONTROL = {
 }
 
 
-def handlers_of(mixin: type) -> set:
-    """The mixin's public methods: by its docstring, exactly its command handlers."""
-    return {f for name, f in vars(mixin).items() if inspect.isfunction(f) and not name.startswith("_")}
+def handlers_of(controller: type) -> set:
+    """The controller's public methods: by its docstring, exactly its command handlers."""
+    return {f for name, f in vars(controller).items() if inspect.isfunction(f) and not name.startswith("_")}
 
 
 def test_every_command_has_a_handler_and_every_handler_a_command():
     assert set(COMMANDS) == set(Cmd), "a command without a handler, or a handler for no command"
-    assert set(COMMANDS.values()) == set().union(*(handlers_of(m) for m in MIXINS))
+    assert set(COMMANDS.values()) == set().union(*(handlers_of(m) for m in CONTROLLERS))
     assert len(set(COMMANDS.values())) == len(COMMANDS), "two commands share a handler"
 
 

@@ -1,8 +1,7 @@
-"""What the commands of the Train, World and Export tabs do: validate, apply to the
-live world and the state, tell the trainers, record the change. Mixed into
-`Dashboard`; every handler runs on the loop thread (see server.py), and raises
-`UserError` for input that cannot be used, which the loop turns into a notification
-in the browser that sent it.
+"""The controllers of the Train, World and Export tabs: validate, apply to the live
+world and the state, tell the trainers, record the change. Every handler runs on the
+loop thread (see server.py), and raises `UserError` for input that cannot be used,
+which the loop turns into a notification in the browser that sent it.
 
 A handler is `handler(self, client, **args)`; `command_table.py` says which command
 each one applies.
@@ -10,70 +9,51 @@ each one applies.
 
 from __future__ import annotations
 
-import math
 import threading
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard import export as export_mod
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.context import Context, Controller
 from ism_lab.dashboard.network import format_offline, offline_after_team
-from ism_lab.dashboard.settings import GUI_MAX_TEAM
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
+from ism_lab.dashboard.inputs import whole
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
 
 if TYPE_CHECKING:
-    import viser
-
-    from ism_lab.config import ExperimentConfig
-    from ism_lab.dashboard.history import History
     from ism_lab.dashboard.live_world import LiveWorld
-    from ism_lab.dashboard.panels import Panels
-    from ism_lab.dashboard.scene import Geometry
-    from ism_lab.dashboard.state import LiveState
-    from ism_lab.dashboard.trainers import TrainerPool
+    from ism_lab.dashboard.network_actions import NetworkController
+
+TOOLS = ("package", "trash", "robot", "remove", "offline")  # the World tab's click tools
+OVERLAYS = ("global", "shared")  # the ISMs the floor overlay can show
+ISM_LAYERS = ("robots", "packages", "trash")  # the ISM's layers, in the panel's order
 
 
-class Actions:
-    """Its public methods are exactly the handlers of these tabs' commands (a test
-    checks that each is in the command table). Other threads never call them: they
-    `submit` a command, and the loop calls the handler."""
+class TrainController(Controller):
+    """The Train tab: mode, team, layout, speed, pause, seed, runs and checkpoints; and
+    starting the trainers where the dashboard was opened with `--watch`."""
 
-    # What the handlers use, all set by `Dashboard.__init__` (server.py):
-    exp: ExperimentConfig  # the experiment the dashboard started from (the floor)
-    state: LiveState  # what the user set
-    live: LiveWorld  # the world on screen
-    trainers: TrainerPool  # each mode's trainer process
-    history: History  # each mode's metrics, for the plots and the export
-    geom: Geometry  # the floor's size, for clicks
-    panels: Panels  # the controls (the export's line)
-    server: viser.ViserServer  # the browsers, for the export's download
-    checkpoint_paths: dict[str, dict[str, str]]  # per mode: the list's label -> checkpoint file
-    last_click: tuple[float, float] | None  # floor point of the latest click
-    last_export: Path | None  # folder of the latest export
-    # ...and methods: the Dashboard's, then the Network tab's (network.py)
-    submit: Callable[..., None]
-    notify: Callable[..., None]
-    mode_experiment: Callable[[str], ExperimentConfig]
-    _show_checkpoints: Callable[[], None]
-    _toggle_offline: Callable[..., None]
-    _follow_live_comm: Callable[..., None]
-    # ...and the Runs tab's (watch_actions.py): with --watch nothing trains until asked
-    _start_training: Callable[..., None]
+    def __init__(self, ctx: Context) -> None:
+        super().__init__(ctx)
+        self.cfg = ctx.cfg
+        self.exp = ctx.experiments.base
+        self.history = ctx.history
+        self.panels = ctx.panels
+        self.runs_root = ctx.runs_root
+        self.mode_experiment = ctx.experiments.for_mode
+        self.checkpoint_paths: dict[str, dict[str, str]] = {m: {} for m in MODES}  # per mode: label -> file
 
     def _apply_trainers(self) -> None:
         """Start, pause and resume trainers to match the state, once training was started."""
         if self.state.theatre.training_started:
             self.trainers.apply(self.state.mode, self.state.paused, self.state.train_all)
-
-    def _need_training(self) -> None:
-        if not self.state.theatre.training_started:
-            raise UserError("nothing is training yet: press Start training (Train tab) first")
 
     def set_mode(self, client, value) -> None:
         if value not in MODES:
@@ -89,13 +69,7 @@ class Actions:
         self._show_checkpoints()
 
     def set_team_size(self, client, value) -> None:
-        try:
-            n = float(value)
-        except (TypeError, ValueError):
-            raise UserError(f"team size must be a whole number from 1 to {GUI_MAX_TEAM}, got {value!r}") from None
-        if not math.isfinite(n) or n != int(n) or not 1 <= n <= GUI_MAX_TEAM:
-            raise UserError(f"team size must be a whole number from 1 to {GUI_MAX_TEAM}, got {value!r}")
-        n = int(n)
+        n = whole("team size", value, 1, GUI_MAX_TEAM)
         if n == self.state.team_size and n == self.live.n_robots:
             return
         # Robots that leave the team take their offline marks with them (network.py).
@@ -161,13 +135,7 @@ class Actions:
         self.state.speed = v
 
     def set_seed(self, client, value) -> None:
-        try:
-            s = float(value)
-        except (TypeError, ValueError):
-            raise UserError(f"seed must be a whole number >= 0, got {value!r}") from None
-        if not math.isfinite(s) or s != int(s) or s < 0 or s >= 2**31:
-            raise UserError(f"seed must be a whole number from 0 to 2^31-1, got {value!r}")
-        self.state.seed = int(s)
+        self.state.seed = whole("seed", value, 0, 2**31 - 1, hi_text="2^31-1")
         self.live.reset(self.state.seed)
         self.trainers.record_event([self.state.mode], kind="seed", value=self.state.seed)
 
@@ -193,16 +161,46 @@ class Actions:
         self._need_training()
         self.trainers.send(self.state.mode, TrainerCommand.LOAD, path=full, client=_cid(client))
 
+    def _start_training(self, client) -> None:
+        """The trainers start (with --watch they wait until asked), and the scene shows them."""
+        s = self.state
+        s.theatre.training_started = True
+        s.paused = False
+        self.trainers.apply(s.mode, s.paused, s.train_all)
+        for mode in self.cfg.start_modes:
+            self.trainers.ensure(mode)
+        if self.stage.shown is not self.stage.training:
+            self._show(self.stage.training, client)
+        self.notify(client, f"Training {MODE_LABELS[s.mode]} in {self.runs_root}")
+
+    def _show_checkpoints(self, select: str | None = None) -> None:
+        mode = self.state.mode
+        paths = self.trainers.info[mode].checkpoints
+        labels = {f"{Path(p).parent.parent.name}/{Path(p).stem}": p for p in paths}
+        self.checkpoint_paths[mode] = labels
+        chosen = next((k for k, v in labels.items() if v == select), None) or (list(labels)[-1] if labels else None)
+        self.panels.show_checkpoints(list(labels), chosen)
+        self.state.checkpoint = chosen
+
+
+class WorldController(Controller):
+    """The World tab and clicks on the scene: the tools edit the live world on screen."""
+
+    def __init__(self, ctx: Context, network: NetworkController) -> None:
+        super().__init__(ctx)
+        self.network = network
+        self.last_click: tuple[float, float] | None = None  # floor point of the latest click (tests wait for it)
+
     def set_tool(self, client, value) -> None:
-        if value not in ("package", "trash", "robot", "remove", "offline"):
+        if value not in TOOLS:
             raise UserError(f"unknown tool {value!r}")
         self.state.tool = value
 
     def set_overlay(self, client, value) -> None:
-        self.state.overlay = value if value in ("global", "shared") else None
+        self.state.overlay = value if value in OVERLAYS else None
 
     def set_overlay_layer(self, client, value) -> None:
-        if value not in ("robots", "packages", "trash"):
+        if value not in ISM_LAYERS:
             raise UserError(f"unknown ISM layer {value!r}")
         self.state.overlay_layer = value
 
@@ -211,7 +209,7 @@ class Actions:
         self.last_click = (float(xy[0]), float(xy[1]))
         tool = tool or self.state.tool
         world = self._editable_world()  # first: the arena's floors lie beyond the live floor's edges
-        h = self.geom.floor / 2
+        h = self.stage.geom.floor / 2
         if abs(xy[0]) > h or abs(xy[1]) > h:
             raise UserError(f"click at ({xy[0]:.1f}, {xy[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
         training = world is self.live  # only the training world's edits are the runs' events
@@ -219,7 +217,7 @@ class Actions:
             if not training:
                 raise UserError("the offline tool sets the training network (Network tab); a watched policy "
                                 "plays on its own network: go back to training to use it")
-            self._toggle_offline(client, xy)
+            self.network._toggle_offline(client, xy)
             return
         if tool == "remove":
             removed = world.remove_nearest(xy)
@@ -229,7 +227,7 @@ class Actions:
                 self.trainers.record_event([self.state.mode], kind="remove", object=removed[0],
                                            x=round(xy[0], 2), y=round(xy[1], 2))
                 if removed[0] == "robot":
-                    self._follow_live_comm(reason=f"robot {removed[1]} removed")
+                    self.network._follow_live_comm(reason=f"robot {removed[1]} removed")
             return
         if tool == "robot" and world.n_robots >= GUI_MAX_TEAM:
             raise UserError(f"the live world already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
@@ -253,6 +251,17 @@ class Actions:
                             "replay shows a recording as it was")
         return world
 
+class ExportController(Controller):
+    """The Export tab's run summary (its video: record_actions.py)."""
+
+    def __init__(self, ctx: Context) -> None:
+        super().__init__(ctx)
+        self.history = ctx.history
+        self.panels = ctx.panels
+        self.download = ctx.download
+        self.submit = ctx.submit
+        self.last_export: Path | None = None  # folder of the latest export (tests wait for it)
+
     def export(self, client) -> None:
         self._need_training()
         info = self.trainers.info[self.state.mode]
@@ -268,26 +277,26 @@ class Actions:
         threading.Thread(target=self._write_export, args=(client, args), daemon=True).start()
 
     def _write_export(self, client, args: dict) -> None:
+        """The export thread: writes and sends the files, and hands the result back to
+        the loop (EXPORTED), which alone changes the state and tells the browser."""
         try:
             folder, data = export_mod.export_summary(**args)
         except Exception as exc:  # noqa: BLE001
-            self.notify(client, f"export failed: {exc}", error=True)
+            self.submit(Cmd.EXPORTED, client, error=str(exc))
             return
-        self.last_export = folder
-        self.submit(Cmd.EXPORTED, None, folder=str(folder))
-        name = f"{args['run_name']}_summary.zip"
-        targets = [client] if client is not None else list(self.server.get_clients().values())
-        for c in targets:
-            try:
-                c.send_file_download(name, data, save_immediately=True)
-            except Exception:  # noqa: BLE001 - the browser left meanwhile
-                pass
-        self.notify(client, f"Wrote {len(export_mod.FILES)} files to {folder}", title="Exported")
+        self.download(client, f"{args['run_name']}_summary.zip", data)
+        self.submit(Cmd.EXPORTED, client, folder=str(folder))
 
-    def show_export(self, client, folder: str) -> None:
-        """The export thread's folder, written into the Export tab by the loop thread
-        (the one thread that changes the controls)."""
+    def show_export(self, client, folder: str | None = None, error: str | None = None) -> None:
+        """The export thread's result, shown by the loop thread (the one thread that
+        changes the state and the controls)."""
+        if error is not None:
+            self.notify(client, f"export failed: {error}", error=True)
+            return
+        assert folder is not None
+        self.last_export = Path(folder)
         self.panels.export_info.content = f"Last export: `{folder}`"
+        self.notify(client, f"Wrote {len(export_mod.FILES)} files to {folder}", title="Exported")
 
 
 def floor_point(origin, direction) -> np.ndarray:

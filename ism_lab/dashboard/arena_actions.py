@@ -3,7 +3,7 @@
 floor the ISM panel shows, and export its results (JSON and Markdown, as a run summary
 is exported, into `<runs>/arena/`, and downloaded by the browser).
 
-Mixed into `Dashboard`; every handler runs on the loop thread and refuses bad input
+Every handler runs on the loop thread and refuses bad input
 with `UserError` before it changes anything: a new arena is built whole (every player
 loaded, every floor made) before it replaces the one on screen.
 """
@@ -15,22 +15,18 @@ import re
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from ism_lab.dashboard.arena_tab import ARENA_LAYOUTS, ISM_FLOORS
 from ism_lab.dashboard.arena_view import MAX_FLOORS
+from ism_lab.dashboard.context import Context, Controller
 from ism_lab.dashboard.views import ArenaPlayView
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.arena import Arena
 
 if TYPE_CHECKING:
-    import viser
-
-    from ism_lab.dashboard.stage import Stage
-    from ism_lab.dashboard.state import LiveState
-    from ism_lab.theatre.catalog import PolicyEntry
-    from ism_lab.theatre.players import Player
+    from ism_lab.dashboard.watch_actions import RunsController
 
 
 def stamp_name(label: str) -> str:
@@ -39,25 +35,26 @@ def stamp_name(label: str) -> str:
     return f"{time.strftime('%Y%m%d-%H%M%S')}_{clean}"
 
 
-class ArenaActions:
-    """Its public methods are exactly the Arena tab's command handlers (and "Add to
-    arena" of the Runs tab); they run on the loop thread only."""
+class ArenaController(Controller):
+    """The Arena tab (and "Add to arena" of the Runs tab), on the policies the Runs
+    tab lists."""
 
-    state: LiveState
-    arena: Arena | None
-    stage: Stage
-    catalog: list[PolicyEntry]
-    runs_root: Path
-    watch_paths: list[Path]
-    server: viser.ViserServer
-    notify: Callable[..., None]
-    _entry: Callable[..., PolicyEntry]
-    _player: Callable[..., Player]
-    _set_view: Callable[..., None]
-    _stop_recording: Callable[..., None]
+    def __init__(self, ctx: Context, runs: RunsController) -> None:
+        super().__init__(ctx)
+        self.runs = runs
+        self.panels = ctx.panels
+        self.runs_root = ctx.runs_root
+        self.watch_paths = ctx.watch_paths
+        self.download = ctx.download
+        self.last_arena_export: Path | None = None
+
+    @property
+    def arena(self) -> Arena | None:
+        """The latest arena (on screen or not)."""
+        return None if self.stage.arena is None else self.stage.arena.arena
 
     def arena_add(self, client, key: str | None = None) -> None:
-        entry = self._entry(key)
+        entry = self.runs._entry(key)
         picks = self.state.theatre.arena
         if len(picks) >= MAX_FLOORS:
             raise UserError(f"the arena holds at most {MAX_FLOORS} policies; clear the picks to choose others")
@@ -90,15 +87,13 @@ class ArenaActions:
         keys = list(picks)
         view = ArenaPlayView(self._build_arena(keys),
                              lambda n_robots, seed: self._build_arena(keys, n_robots=n_robots, seed=seed))
-        self._stop_recording(client, "the scene changed")
         self.stage.arena = view
-        self._set_view(view)
+        self._show(view, client)
 
     def arena_stop(self, client) -> None:
         if self.stage.arena is None or self.stage.shown is not self.stage.arena:
             return
-        self._stop_recording(client, "the arena stopped")
-        self._set_view(self.stage.watching or self.stage.training)
+        self._show(self.stage.watching or self.stage.training, client, "the arena stopped")
 
     def arena_export(self, client) -> None:
         if self.arena is None:
@@ -113,17 +108,12 @@ class ArenaActions:
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
             for p in (json_path, md_path):
                 z.write(p, f"{folder.name}/{p.name}")
-        targets = [client] if client is not None else list(self.server.get_clients().values())
-        for c in targets:
-            try:
-                c.send_file_download(f"{folder.name}.zip", buf.getvalue(), save_immediately=True)
-            except Exception:  # noqa: BLE001 - the browser left meanwhile
-                pass
+        self.download(client, f"{folder.name}.zip", buf.getvalue())
         self.notify(client, f"Wrote {json_path.name} and {md_path.name} to {folder}", title="Exported")
 
     # -- helpers ----------------------------------------------------------------------------
     def _build_arena(self, picks: list[str], n_robots: int | None = None, seed: int | None = None) -> Arena:
         t = self.state.theatre
         seed = t.world_seed if seed is None else seed
-        players = [self._player(cat.find(self.catalog, key), seed) for key in picks]
+        players = [self.runs._player(cat.find(self.runs.catalog, key), seed) for key in picks]
         return Arena(players, layout=t.arena_layout, n_robots=n_robots or t.robots, seed=seed)

@@ -9,6 +9,8 @@ import time
 
 import numpy as np
 
+from ism_lab.dashboard.inputs import finite_number
+
 # One row per summary window of a trainer (a metrics.csv row, renamed by from_metrics).
 FIELDS = ("step", "elapsed", "steps_per_s", "episodes", "avg_reward", "packages", "trash",
           "policy_loss", "value_loss", "entropy")
@@ -96,10 +98,3 @@ class History:
             return [{"mode": m, **r} for m, h in self.modes.items() for r in h.rows]
 
 
-def finite_number(v) -> float | None:
-    """`v` as a finite float, or None (missing, not a number, NaN or infinite)."""
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None

@@ -1,41 +1,24 @@
-"""The Network tab's commands: how ISM-Shared's uploads and broadcasts travel (`comm`,
-see `ism_lab/hub.py`) and whether walls block the view (`world.sensing.occlusion`).
-
-Mixed into `Dashboard` like `actions.py`. Each handler checks the whole new setting
-first (`comm_update` raises `UserError` naming the bad value) and only then changes the
-live world, the state, every trainer and events.jsonl, so a refusal leaves all of them
-as they were. The parsers are lenient where a browser sends every keystroke ("1," on
-the way to "1, 3"), strict about everything else.
+"""The Network tab's settings: how ISM-Shared's uploads and broadcasts travel (`comm`,
+see `ism_lab/hub.py`), parsed and checked as a whole (`comm_update` raises `UserError`
+naming the bad value), and described in words. The parsers are lenient where a browser
+sends every keystroke ("1," on the way to "1, 3"), strict about everything else. The
+tab's handlers: network_actions.py.
 """
 
 from __future__ import annotations
 
 import re
-from typing import TYPE_CHECKING, Callable
 
-import numpy as np
-
-from ism_lab.config import MODES, CommConfig
-from ism_lab.dashboard.history import finite_number
-from ism_lab.dashboard.trainer_messages import TrainerCommand
+from ism_lab.config import CommConfig
+from ism_lab.dashboard.inputs import number as _number
+from ism_lab.dashboard.inputs import whole
 from ism_lab.errors import UserError
-
-if TYPE_CHECKING:
-    from ism_lab.dashboard.live_world import LiveWorld
-    from ism_lab.dashboard.scene import Geometry
-    from ism_lab.dashboard.state import LiveState
-    from ism_lab.dashboard.trainers import TrainerPool
 
 COMM_FIELDS = ("drop", "delay", "broadcast_drop", "max_age", "offline")
 MAX_DELAY = 1000  # CommConfig's bound
 
 
 # ----------------------------------------------------------------------------- parsing
-
-def _number(value) -> float | None:
-    # a GUI's true/false is not a number here, though float() would take it
-    return None if isinstance(value, bool) else finite_number(value)
-
 
 def probability(label: str, value) -> float:
     v = _number(value)
@@ -45,10 +28,7 @@ def probability(label: str, value) -> float:
 
 
 def delay(value) -> int:
-    v = _number(value)
-    if v is None or v != int(v) or not 0 <= v <= MAX_DELAY:
-        raise UserError(f"delay must be a whole number of decisions from 0 to {MAX_DELAY}, got {value!r}")
-    return int(v)
+    return whole("delay", value, 0, MAX_DELAY, noun="a whole number of decisions")
 
 
 def max_age(value) -> int | None:
@@ -130,70 +110,3 @@ def describe_comm(comm: dict) -> str:
              "never forgets" if c.max_age is None else f"forgets after {c.max_age} decisions",
              f"offline robots {format_offline(c.offline)}" if c.offline else "no robot offline"]
     return ", ".join(parts)
-
-
-# ----------------------------------------------------------------------------- commands
-
-class NetworkActions:
-    """Its public methods are exactly the Network tab's command handlers (in the command
-    table, see command_table.py); they run on the loop thread only."""
-
-    # What the handlers use, all set by `Dashboard.__init__` (server.py):
-    state: LiveState  # what the user set, the network and occlusion included
-    live: LiveWorld  # the world on screen
-    trainers: TrainerPool  # each mode's trainer process
-    geom: Geometry  # the robots' size, for the offline tool's click
-    notify: Callable[..., None]  # the Dashboard's message to a browser
-
-    def _comm(self) -> CommConfig:
-        return CommConfig(**self.state.comm)
-
-    def _apply_comm(self, new: CommConfig, **event) -> None:
-        """Put a checked network into the live world, the state, every trainer and the
-        run folders. The live world's `set_comm` validates again; it cannot refuse a
-        setting `comm_update` let through, so nothing after it is left undone."""
-        old = self.state.comm
-        self.live.set_comm(new)
-        self.state.comm = new.model_dump(mode="json")
-        self.trainers.broadcast(TrainerCommand.CONFIGURE, comm=self.state.comm)
-        changed = [k for k in COMM_FIELDS if old[k] != self.state.comm[k]]
-        self.trainers.record_event(MODES, kind="comm", changed=changed, **self.state.comm, **event)
-
-    def change_comm(self, client, **changes) -> None:
-        new = comm_update(self._comm(), changes, self.state.team_size, self.live.n_robots)
-        if new != self._comm():
-            self._apply_comm(new)
-
-    def perfect_network(self, client) -> None:
-        if self._comm() != CommConfig():
-            self._apply_comm(CommConfig())
-
-    def set_occlusion(self, client, value) -> None:
-        if not isinstance(value, (bool, np.bool_)):
-            raise UserError(f"walls block the view: expected on or off (true or false), got {value!r}")
-        on = bool(value)
-        if on == self.state.occlusion:
-            return
-        self.live.set_occlusion(on)
-        self.state.occlusion = on
-        self.trainers.broadcast(TrainerCommand.CONFIGURE, occlusion=on)
-        self.trainers.record_event(MODES, kind="occlusion", value=on)
-
-    def _toggle_offline(self, client, xy) -> None:
-        """The click tool: the robot nearest the click goes offline, or back online."""
-        robots = self.live.snapshot()["robots"]
-        dist = np.linalg.norm(robots - np.asarray(xy, float), axis=1)
-        j = int(dist.argmin())
-        if dist[j] > 2 * self.geom.robot_size:
-            raise UserError(f"no robot at ({xy[0]:.1f}, {xy[1]:.1f}): click on a robot to take it offline "
-                            "or bring it back")
-        now = set(self.state.comm["offline"])
-        self.change_comm(client, offline=sorted(now ^ {j}))
-        self.notify(client, f"robot {j} is {'offline' if j not in now else 'online again'}")
-
-    def _follow_live_comm(self, reason: str) -> None:
-        """A robot left the live world: its offline marks moved with the robots (see
-        `BatchEnv.remove_robot`); the state and the trainers follow the live world."""
-        live = self.live.env.comm.model_dump(mode="json")
-        if live != self.state.comm:
-            self._apply_comm(CommConfig(**live), reason=reason)

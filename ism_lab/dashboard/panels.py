@@ -20,7 +20,7 @@ from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, layout_labels, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS, layout_labels
 from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS

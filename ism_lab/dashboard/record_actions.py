@@ -12,8 +12,8 @@ tab's video of what is on screen.
   the scene plays, as it plays them. The frames are drawn and encoded on a thread of
   their own (`theatre.film`); the browser downloads the file.
 
-Mixed into `Dashboard`; handlers run on the loop thread and raise `UserError` for what
-cannot be done, before changing anything.
+Handlers run on the loop thread and raise `UserError` for what cannot be done, before
+changing anything; the video thread only hands its result back (VIDEO_DONE).
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ import numpy as np
 
 from ism_lab.dashboard.arena_actions import stamp_name
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.context import Context, Controller
+from ism_lab.dashboard.inputs import whole
 from ism_lab.dashboard.replay import REPLAY_SPEEDS
 from ism_lab.dashboard.settings import MAX_VIDEO_DECISIONS, VIDEO_FORMATS
 from ism_lab.dashboard.views import ReplayView
@@ -35,10 +37,6 @@ from ism_lab.theatre.film import film_states
 from ism_lab.theatre.recording import SUFFIX, load_recording
 
 if TYPE_CHECKING:
-    import viser
-
-    from ism_lab.dashboard.stage import Stage
-    from ism_lab.dashboard.state import LiveState
     from ism_lab.dashboard.views import Take
     from ism_lab.theatre.frames import FloorScene
 
@@ -72,20 +70,20 @@ def recordings_index(folder: Path) -> list[dict]:
     return out
 
 
-class RecordActions:
-    """Its public methods are exactly the recording, replay and video command handlers."""
+class RecordController(Controller):
+    """The Record button, the replay's timeline and the Export tab's video."""
 
-    state: LiveState
-    stage: Stage
-    take: Take | None
-    capture: VideoCapture | None
-    _filming: bool
-    runs_root: Path
-    watch_paths: list[Path]
-    server: viser.ViserServer
-    notify: Callable[..., None]
-    submit: Callable[..., None]
-    _set_view: Callable[..., None]
+    def __init__(self, ctx: Context) -> None:
+        super().__init__(ctx)
+        self.panels = ctx.panels
+        self.runs_root = ctx.runs_root
+        self.watch_paths = ctx.watch_paths
+        self.download = ctx.download
+        self.submit = ctx.submit
+        self.take: Take | None = None  # the recording in progress
+        self.capture: VideoCapture | None = None  # the decisions a video is being made of
+        self._filming = False  # a video is being drawn and encoded on its own thread
+        self.last_video: Path | None = None
 
     @property
     def recordings_dir(self) -> Path:
@@ -149,7 +147,6 @@ class RecordActions:
             raise UserError("no recording picked: record one (the Record button over the tabs), then pick it "
                             "in the Runs tab's Recordings")
         recording = load_recording(self.recordings_dir / name)  # refuses a corrupt file
-        self._stop_recording(client, "the scene changed")
         stage = self.stage
         back = stage.replay.back if stage.replay is not None and stage.shown is stage.replay else stage.shown
         t = self.state.theatre
@@ -157,7 +154,7 @@ class RecordActions:
         t.replay, t.replay_decision, t.replay_playing = name, 0, True
         if t.arena_ism_floor >= stage.replay.floors:
             t.arena_ism_floor = 0
-        self._set_view(stage.replay)
+        self._show(stage.replay, client)
 
     def replay_play(self, client) -> None:
         r = self._replay()
@@ -169,13 +166,7 @@ class RecordActions:
 
     def replay_seek(self, client, value) -> None:
         r = self._replay()
-        try:
-            i = float(value)
-        except (TypeError, ValueError):
-            raise UserError(f"decision must be a whole number from 0 to {r.cursor.last}, got {value!r}") from None
-        if not np.isfinite(i) or i != int(i) or not 0 <= i <= r.cursor.last:
-            raise UserError(f"decision must be a whole number from 0 to {r.cursor.last}, got {value!r}")
-        self.state.theatre.replay_decision = r.cursor.seek(int(i))
+        self.state.theatre.replay_decision = r.cursor.seek(whole("decision", value, 0, r.cursor.last))
         self.state.theatre.replay_playing = False  # scrubbing holds the picture where it was put
         self.panels.replay_bar.moved_by_user(r.cursor.position)
 
@@ -202,7 +193,7 @@ class RecordActions:
         self.stage.replay = None
         self.state.theatre.replay = None
         self.state.theatre.replay_playing = False
-        self._set_view(r.back)
+        self._show(r.back, client)
 
     def _replay(self) -> ReplayView:
         r = self.stage.replay
@@ -234,8 +225,6 @@ class RecordActions:
         self.state.theatre.video_format = value
 
     def set_video_length(self, client, value) -> None:
-        from ism_lab.dashboard.watch_actions import whole
-
         self.state.theatre.video_decisions = whole("video length (decisions)", value, 1, MAX_VIDEO_DECISIONS)
 
     def set_video_ism(self, client, value) -> None:
@@ -297,12 +286,7 @@ class RecordActions:
             except Exception as exc:  # noqa: BLE001 - reported, the loop goes on
                 self.submit(Cmd.VIDEO_DONE, client, path=str(path), error=str(exc))
                 return
-            targets = [client] if client is not None else list(self.server.get_clients().values())
-            for c in targets:
-                try:
-                    c.send_file_download(out.name, data, save_immediately=True)
-                except Exception:  # noqa: BLE001 - the browser left meanwhile
-                    pass
+            self.download(client, out.name, data)
             self.submit(Cmd.VIDEO_DONE, client, path=str(out))
 
         threading.Thread(target=work, name="ism-lab-video", daemon=True).start()

@@ -1,12 +1,20 @@
 """The dashboard server: a viser GUI, a live world and the per-mode trainers, tied
-together by ONE loop thread.
+together by ONE loop thread. `Dashboard` builds the pieces and runs the loop:
 
-GUI callbacks (viser runs them concurrently in a thread pool) only put commands on a
-queue; the loop applies them in order between frames, so the live world, the state
-and the trainers are only ever touched by one thread and need no locks. Each tick it:
-applies commands, reads the trainers' messages, advances what the scene shows (the
-state's `view`, see views.py: training, a watched policy, the arena or a replay) at
-its speed, and sends a scene frame; the ISM panel and the plots refresh at lower rates.
+    the state      state.py      what the user set
+    the stage      stage.py      the view on screen (views.py: training, a watched
+                                 policy, the arena or a replay) and the others kept
+    the panels     panels.py     the controls; their callbacks only enqueue
+    the trainers   trainers.py   one process per mode
+    controllers    actions.py, network_actions.py, watch_actions.py, arena_actions.py,
+                   record_actions.py: one per tab, each given a `Context` (context.py)
+
+GUI callbacks (viser runs them concurrently in a thread pool) and the export and video
+threads only put commands on a queue; the loop applies them in order between frames,
+so the live world, the state and the trainers are only ever touched by one thread and
+need no locks. Each tick it: applies commands, reads the trainers' messages, advances
+the view on screen at its speed, and sends a scene frame; the ISM panel and the plots
+refresh at lower rates.
 
 Both are looked up in explicit tables, never by name: a command's handler in
 `command_table.COMMANDS`, a trainer message's in `TRAINER_MESSAGES` (end of this file).
@@ -26,38 +34,45 @@ import numpy as np
 import viser
 from viser import _messages as viser_messages  # pinned viser 1.1.1: see the share tunnel below
 
-from ism_lab.config import MODES, CommConfig, ExperimentConfig, load_experiment, validate_section
-from ism_lab.dashboard.actions import Actions
-from ism_lab.dashboard.arena_actions import ArenaActions
+from ism_lab.config import MODES, load_experiment
+from ism_lab.dashboard.actions import ExportController, TrainController, WorldController
+from ism_lab.dashboard.arena_actions import ArenaController
 from ism_lab.dashboard.arena_view import ArenaView
-from ism_lab.dashboard.command_table import COMMANDS
+from ism_lab.dashboard.browsers import Browsers
+from ism_lab.dashboard.command_table import bind
 from ism_lab.dashboard.commands import Cmd, Command
+from ism_lab.dashboard.context import Context
+from ism_lab.dashboard.experiments import Experiments
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.ism_panel import IsmPanel
 from ism_lab.dashboard.live_world import LiveWorld
-from ism_lab.dashboard.network import NetworkActions
+from ism_lab.dashboard.network_actions import NetworkController
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.plots import Plots
-from ism_lab.dashboard.record_actions import RecordActions
+from ism_lab.dashboard.record_actions import RecordController
 from ism_lab.dashboard.scene import Geometry, SceneView
 from ism_lab.dashboard.settings import MODE_LABELS, DashboardConfig
+from ism_lab.dashboard.stage import Stage
 from ism_lab.dashboard.state import LiveState
 from ism_lab.dashboard.status import status_markdown
 from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
-from ism_lab.dashboard.stage import Stage
-from ism_lab.dashboard.views import View
+from ism_lab.dashboard.views import ReplayView, Take, View
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
-from ism_lab.dashboard.watch_actions import WatchActions
+from ism_lab.dashboard.watch_actions import RunsController
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
 from ism_lab.theatre import catalog as cat
+from ism_lab.theatre.arena import Arena
 
 DECISIONS_PER_S = 10.0  # SPEC section 3: a robot decides every 0.1 s of simulated time
 MAX_DECISIONS_PER_TICK = 50  # a slow tick must not snowball into a longer one
 
 
-class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActions):
+class Dashboard:
+    """Builds the pieces (the state, the stage and its views, the panels, the trainers,
+    one controller per tab) and runs the loop; what the commands do is the controllers'."""
+
     def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
                  start_trainers: bool = True, watch: list[str | Path] | None = None) -> None:
         """`watch`: run folders and sweep output folders to list and play, read only. With
@@ -67,7 +82,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.state = LiveState(mode=cfg.mode, layout=cfg.layout, team_size=cfg.team_size, seed=cfg.seed,
                                train_all=cfg.train_all_modes, speed=cfg.watch_speed)
         load_layout(cfg.layout)  # refuse a bad layout before anything starts
-        self.exp = load_experiment(cfg.resolve(cfg.experiment), overrides={
+        exp = load_experiment(cfg.resolve(cfg.experiment), overrides={
             "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
             "ppo.max_steps": cfg.target_steps})
         self.runs_root = cfg.resolve(cfg.runs_dir)
@@ -80,28 +95,17 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
             start_trainers = False
         self.state.theatre.training_started = start_trainers
         # the experiment's network and occlusion are where the controls start
-        self.state.comm = self.exp.comm.model_dump(mode="json")
-        self.state.occlusion = self.exp.world.sensing.occlusion
-        self.mode_experiments: dict = {}  # a mode trained from a copied run keeps that run's experiment
+        self.state.comm = exp.comm.model_dump(mode="json")
+        self.state.occlusion = exp.world.sensing.occlusion
+        self.experiments = Experiments(exp, self.state)
         # refuse, before anything starts, a mode to show or train that this experiment cannot run
         for mode in dict.fromkeys([cfg.mode, *cfg.start_modes, *(MODES if cfg.train_all_modes else ())]):
-            self.mode_experiment(mode)
+            self.experiments.for_mode(mode)
         self.history = History(MODES)
         self.commands: queue.Queue[Command] = queue.Queue()
-        live = LiveWorld(self.exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
-        self.take = None  # the recording in progress (views.Take)
-        self.capture = None  # the decisions a video is being made of
-        self._filming = False  # a video is being drawn and encoded on its own thread
-        self.catalog: list = []
-        self.catalog_problems: list[str] = []  # the watched folders that could not be read, and why
-        self.last_arena_export: Path | None = None
-        self.last_video: Path | None = None
-        geom = Geometry.from_config(self.exp.world, self.exp.ism)
-        self.checkpoint_paths: dict[str, dict[str, str]] = {m: {} for m in MODES}
+        live = LiveWorld(exp, cfg.layout, cfg.mode, cfg.team_size, cfg.seed)
+        geom = Geometry.from_config(exp.world, exp.ism)
         self.errors: list[str] = []  # unexpected exceptions in the loop (shown, logged, survived)
-        self.last_export: Path | None = None
-        self.notices: list[tuple[str, bool]] = []
-        self.last_click: tuple[float, float] | None = None  # floor point of the latest click
 
         install_viser_fixes()  # a thread race in viser's message buffers, and slow icons (viser_fixes.py)
         self.server = viser.ViserServer(host=host, port=port, label="ISM Lab", verbose=False)
@@ -111,25 +115,41 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         # anyone, which is what binding to 127.0.0.1 and --allow-remote guard against.
         # The button is hidden (panels.py) and a client's request for one is ignored.
         self.server._websock_server.unregister_handler(viser_messages.ShareUrlRequest)
+        self.browsers = Browsers(self.server)
         self.scene = SceneView(self.server, geom)
         self.arena_view = ArenaView(self.server, geom)
-        self.stage = Stage(live, self.state, self.server, self.scene, self.arena_view, geom)
         self.panels = Panels(self.server, self.submit, self.state)
         with self.panels.ism_tab:
-            self.ism_panel = IsmPanel(self.server.gui, self.exp.ism.grid)
-        self.stage.ism_panel, self.stage.panels = self.ism_panel, self.panels
+            self.ism_panel = IsmPanel(self.server.gui, exp.ism.grid)
         with self.panels.plots_tab:
             self.plots = Plots(self.server.gui, MODES)
         self.panels.place()
+        self.stage = Stage(live, self.state, self.server, self.scene, self.arena_view, self.ism_panel, self.panels,
+                           geom)
         self.server.scene.on_click()(self._on_click)
+        self.trainers = TrainerPool(MODES, self._trainer_spec, cfg.trainer_threads or exp.ppo.torch_threads)
 
-        self.trainers = TrainerPool(MODES, self._trainer_spec, cfg.trainer_threads or self.exp.ppo.torch_threads)
+        # one controller per tab, each given the context (context.py), not the dashboard
+        ctx = Context(cfg=cfg, state=self.state, stage=self.stage, trainers=self.trainers, history=self.history,
+                      experiments=self.experiments, panels=self.panels, runs_root=self.runs_root,
+                      watch_paths=self.watch_paths, notify=self.notify, download=self.browsers.download,
+                      submit=self.submit, show=self._show)
+        self.train = TrainController(ctx)
+        self.network = NetworkController(ctx)
+        self.world = WorldController(ctx, self.network)
+        self.export = ExportController(ctx)
+        self.record = RecordController(ctx)
+        self.runs = RunsController(ctx, self.record._show_recordings)
+        self.arenas = ArenaController(ctx, self.runs)
+        self.handlers = bind([self.train, self.network, self.world, self.export, self.record, self.runs,
+                              self.arenas])
+
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ism-lab-dashboard", daemon=True)
         self.ticks = 0
         self._frame_times: list[float] = []
-        self._scan()
-        self._show_recordings()
+        self.runs._scan()
+        self.record._show_recordings()
         if first_watched:
             self._open_first(first_watched[0])
         self._draw()
@@ -146,12 +166,13 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         for entry in entries:
             if entry.playable:
                 try:
-                    self.play(None, entry.key)
+                    self.runs.play(None, entry.key)
                     return
                 except UserError as exc:
                     print(f"ism-lab serve: cannot play {entry.name}: {exc}", flush=True)
         print(f"ism-lab serve: {self.watch_paths[0]} holds no policy that can be played yet", flush=True)
-    # -- what tests and describe() look at: the stage's -------------------------------------
+
+    # -- what tests and describe() look at ----------------------------------------------------
     @property
     def live(self) -> LiveWorld:
         return self.stage.live
@@ -161,16 +182,16 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         return None if self.stage.watching is None else self.stage.watching.world
 
     @property
-    def arena(self):
-        return None if self.stage.arena is None else self.stage.arena.arena
+    def arena(self) -> Arena | None:
+        return self.arenas.arena
 
     @property
-    def replay(self):
+    def replay(self) -> ReplayView | None:
         return self.stage.replay
 
     @property
-    def recorder(self):
-        return self.take
+    def recorder(self) -> Take | None:
+        return self.record.take
 
     @property
     def geom(self) -> Geometry:
@@ -184,20 +205,63 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
     def isms_decision(self) -> int | None:
         return self.stage.isms_decision
 
+    @property
+    def catalog(self) -> list:
+        return self.runs.catalog
+
+    def _listing(self) -> list:
+        return self.runs._listing()
+
+    @property
+    def notices(self) -> list[tuple[str, bool]]:
+        return self.browsers.notices
+
+    @property
+    def last_arena_export(self) -> Path | None:
+        return self.arenas.last_arena_export
+
+    # (tests set these to None, then wait for the next one)
+    @property
+    def last_export(self) -> Path | None:
+        return self.export.last_export
+
+    @last_export.setter
+    def last_export(self, value: Path | None) -> None:
+        self.export.last_export = value
+
+    @property
+    def last_video(self) -> Path | None:
+        return self.record.last_video
+
+    @last_video.setter
+    def last_video(self, value: Path | None) -> None:
+        self.record.last_video = value
+
+    @property
+    def last_click(self) -> tuple[float, float] | None:
+        return self.world.last_click
+
+    @last_click.setter
+    def last_click(self, value: tuple[float, float] | None) -> None:
+        self.world.last_click = value
+
     # -- the view on screen ------------------------------------------------------------------
-    def _set_view(self, view: View) -> None:
-        """Put `view` on screen (a video of the one it replaces stops)."""
-        self._abort_capture("the scene changed")
+    def _show(self, view: View, client=None, why: str | None = "the scene changed") -> None:
+        """Put `view` on screen (the controllers' `show`): the recording of the one it
+        replaces is saved, a video of it stops."""
+        self.record._stop_recording(client, why)
+        self.record._abort_capture("the scene changed")
         self.stage.show(view)
         self._guarded(self._update_isms)
 
     def _advance(self, steps: int) -> None:
-        watched = self.take is not None or self.capture is not None
+        rec = self.record
+        watched = rec.take is not None or rec.capture is not None
         self.stage.shown.advance(steps, self._after_decision if watched else None)
 
     def _after_decision(self, rewards) -> None:
-        self._record_decision(rewards)
-        self._captured_decision()
+        self.record._record_decision(rewards)
+        self.record._captured_decision()
 
     def _draw(self, alpha: float = 1.0) -> None:
         self.stage.draw(alpha)
@@ -207,7 +271,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         self.stage.update_isms()
 
     def _show_theatre(self) -> None:
-        self.stage.show_theatre({e.key: e.name for e in self.catalog})
+        self.stage.show_theatre({e.key: e.name for e in self.runs.catalog})
 
     def _show_scene_line(self) -> None:
         self.stage.show_scene_line()
@@ -247,20 +311,10 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
 
     def notify(self, client, text: str, error: bool = False, title: str | None = None) -> None:
         """A notification in one browser (or every browser when `client` is None)."""
-        self.notices = (self.notices + [(text, error)])[-50:]  # also for tests and describe()
-        targets = self.server.get_clients()
-        if client is not None:
-            cid = client if isinstance(client, int) else client.client_id
-            targets = {cid: targets[cid]} if cid in targets else {}
-        for c in targets.values():
-            try:
-                c.add_notification(title or ("Not possible" if error else "ISM Lab"), text,
-                                   auto_close_seconds=6.0, color="red" if error else "blue")
-            except Exception:  # noqa: BLE001 - a browser that just closed
-                pass
+        self.browsers.notify(client, text, error=error, title=title)
 
     def _apply(self, cmd: Command) -> None:
-        COMMANDS[cmd.name](self, cmd.client, **cmd.args)
+        self.handlers[cmd.name](cmd.client, **cmd.args)
 
     # -- trainer messages: one method each, in the table TRAINER_MESSAGES -------------------
     def _on_trainer(self, mode: str, kind: TrainerMessage, msg: dict) -> None:
@@ -287,7 +341,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
     def _trainer_checkpoints(self, mode: str, msg: dict) -> None:
         self.trainers.info[mode].checkpoints = msg["items"]
         if mode == self.state.mode:
-            self._show_checkpoints(select=msg.get("saved"))
+            self.train._show_checkpoints(select=msg.get("saved"))
 
     def _trainer_notice(self, mode: str, msg: dict) -> None:
         self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
@@ -301,32 +355,11 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         print(f"ism-lab serve: trainer {mode} failed: {msg['text']}\n{msg.get('trace', '')}", flush=True)
         self.notify(None, f"{MODE_LABELS[mode]} trainer stopped: {msg['text']}", error=True)
 
-    def _show_checkpoints(self, select: str | None = None) -> None:
-        mode = self.state.mode
-        paths = self.trainers.info[mode].checkpoints
-        labels = {f"{Path(p).parent.parent.name}/{Path(p).stem}": p for p in paths}
-        self.checkpoint_paths[mode] = labels
-        chosen = next((k for k, v in labels.items() if v == select), None) or (list(labels)[-1] if labels else None)
-        self.panels.show_checkpoints(list(labels), chosen)
-        self.state.checkpoint = chosen
-
     # -- the loop ---------------------------------------------------------------------------
-    def mode_experiment(self, mode: str) -> ExperimentConfig:
-        """The experiment `mode` trains and plays with here: the dashboard's (after "Train
-        from here", that run's own) with the live team size, layout, seed, network and
-        occlusion. Validated, since a copy with fields changed is not: an experiment that
-        cannot run a mode (a CommNet needs two layers) is refused with the reason."""
-        base = self.mode_experiments.get(mode, self.exp)
-        sensing = base.world.sensing.model_copy(update={"occlusion": self.state.occlusion})
-        world = base.world.model_copy(update={"n_robots": self.state.team_size, "sensing": sensing})
-        exp = base.model_copy(update={"mode": mode, "layout": self.state.layout, "seed": self.state.seed,
-                                      "world": world, "comm": CommConfig(**self.state.comm)})
-        return validate_section(ExperimentConfig, exp.model_dump(mode="json"),
-                                f"the experiment {MODE_LABELS[mode]} would run with here")
-
     def _trainer_spec(self, mode: str) -> dict:
-        return {"experiment": self.mode_experiment(mode).model_dump(mode="json"), "runs_root": str(self.runs_root),
-                "weights_every_s": self.cfg.weights_every_s, "nice": self.cfg.trainer_nice}
+        return {"experiment": self.experiments.for_mode(mode).model_dump(mode="json"),
+                "runs_root": str(self.runs_root), "weights_every_s": self.cfg.weights_every_s,
+                "nice": self.cfg.trainer_nice}
 
     def _loop(self) -> None:
         period = 1.0 / self.cfg.scene_hz
@@ -436,7 +469,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
                 "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
                 "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
                 "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None,
-                "view": self.state.view, "catalog": len(self.catalog),
+                "view": self.state.view, "catalog": len(self.runs.catalog),
                 "watching": None if self.watched is None else self.watched.player.name,
                 "watched_robots": None if self.watched is None else self.watched.n_robots,
                 "arena": None if self.arena is None else {"labels": self.arena.labels,

@@ -33,11 +33,13 @@ OVERLAY_LAYERS = ("robots", "packages", "trash")  # the ISM's layers, in the pan
 
 class Stage:
     def __init__(self, live: LiveWorld, state: LiveState, server: viser.ViserServer, scene: SceneView,
-                 arena_view: ArenaView, geom: Geometry) -> None:
+                 arena_view: ArenaView, ism_panel: IsmPanel, panels: Panels, geom: Geometry) -> None:
         self.state = state
         self.server = server
         self.scene = scene
         self.arena_view = arena_view
+        self.ism_panel = ism_panel
+        self.panels = panels
         self.geom = geom  # sizes of the world on screen (a watched run's sensing square may differ)
         self.training = TrainingView(live)
         self.watching: WatchingView | None = None  # the latest watched policy
@@ -46,8 +48,6 @@ class Stage:
         self.shown: View = self.training
         self.isms: dict[str, np.ndarray] | None = None
         self.isms_decision: int | None = None
-        self.ism_panel: IsmPanel | None = None  # set once the panels are built
-        self.panels: Panels | None = None
 
     @property
     def live(self) -> LiveWorld:
@@ -112,12 +112,10 @@ class Stage:
             isms["shared"] = src.shared
         self.isms = isms
         self.isms_decision = src.decision
-        assert self.ism_panel is not None
         self.ism_panel.update(isms, src.hub)
 
     # -- what the panels say about the scene ----------------------------------------------------
     def show_scene_line(self) -> None:
-        assert self.panels is not None
         t = self.state.theatre
         view = self.shown
         rec = f" · **recording** {t.recording}" if t.recording else ""
@@ -134,7 +132,6 @@ class Stage:
     def show_theatre(self, names: dict[str, str]) -> None:
         """The Arena tab and the Runs tab's robots, and the scene line, from the state.
         `names`: catalog key -> policy name."""
-        assert self.panels is not None
         s, t = self.state, self.state.theatre
         self.panels.arena.show_state(s, [names.get(k, k) for k in t.arena], self.shown.arena_labels())
         team = self.shown.own_team()
@@ -144,7 +141,6 @@ class Stage:
         self.show_scene_line()
 
     def update_arena_numbers(self) -> None:
-        assert self.panels is not None
         view = self.shown
         self.panels.arena.show_numbers(*(view.arena_numbers() or ([], [], [], 0.95)))
         scores = view.scores()

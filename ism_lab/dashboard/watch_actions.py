@@ -1,19 +1,18 @@
-"""The Runs tab's commands: the catalog's listing (filter, sort, pick), playing a policy
-in the live world, back to training, "Train from here", and starting the trainers when
-the dashboard was opened with `--watch` (nothing trains until asked).
+"""The Runs tab's controller: the catalog's listing (filter, sort, pick), playing a
+policy in a world of its own, back to training, "Train from here".
 
-Mixed into `Dashboard` like `actions.py`: every handler runs on the loop thread, checks
-everything first and raises `UserError` before changing anything, so a refusal leaves
-the scene, the state and the trainers as they were.
+Every handler runs on the loop thread, checks everything first and raises `UserError`
+before changing anything, so a refusal leaves the scene, the state and the trainers as
+they were.
 """
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
-from ism_lab.config import MODES, CommConfig, ExperimentConfig
+from ism_lab.config import MODES, ExperimentConfig
+from ism_lab.dashboard.context import Context, Controller
+from ism_lab.dashboard.inputs import whole
 from ism_lab.dashboard.live_world import LiveWorld
 from ism_lab.dashboard.runs_tab import LAYOUT_FILTERS, SORTS
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS
@@ -24,48 +23,23 @@ from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.players import Player, load_player
 
 if TYPE_CHECKING:
-    from ism_lab.config import ExperimentConfig as Exp
-    from ism_lab.dashboard.panels import Panels
-    from ism_lab.dashboard.settings import DashboardConfig
-    from ism_lab.dashboard.stage import Stage
-    from ism_lab.dashboard.state import LiveState
-    from ism_lab.dashboard.trainers import TrainerPool
     from ism_lab.theatre.catalog import PolicyEntry
 
 FILTERS = {"layout": tuple(v for v in LAYOUT_FILTERS.values() if v), "mode": MODES}
 
 
-def whole(label: str, value, lo: int, hi: int) -> int:
-    """A whole number from lo to hi (a browser's number field may send 3.0 or "3")."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise UserError(f"{label} must be a whole number from {lo} to {hi}, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v) or v != int(v) or not lo <= v <= hi:
-        raise UserError(f"{label} must be a whole number from {lo} to {hi}, got {value!r}")
-    return int(v)
+class RunsController(Controller):
+    """The Runs tab: what is listed, what plays, and training from a listed run."""
 
-
-class WatchActions:
-    """Its public methods are exactly the Runs tab's command handlers (in the command
-    table, see command_table.py); they run on the loop thread only."""
-
-    # What the handlers use, all set by `Dashboard.__init__` (server.py):
-    cfg: DashboardConfig
-    exp: Exp
-    state: LiveState
-    trainers: TrainerPool
-    panels: Panels
-    runs_root: Path
-    watch_paths: list[Path]  # the watched folders, read only
-    catalog: list[PolicyEntry]
-    catalog_problems: list[str]
-    mode_experiments: dict[str, Exp]  # a mode trained from a copied run keeps that run's experiment
-    notify: Callable[..., None]
-    stage: Stage
-    _set_view: Callable[..., None]
-    _stop_recording: Callable[..., None]
-    _show_recordings: Callable[[], None]
+    def __init__(self, ctx: Context, show_recordings: Callable[[], None]) -> None:
+        super().__init__(ctx)
+        self.cfg = ctx.cfg
+        self.panels = ctx.panels
+        self.runs_root = ctx.runs_root
+        self.watch_paths = ctx.watch_paths
+        self._show_recordings = show_recordings  # the Runs tab's recordings (record_actions.py)
+        self.catalog: list[PolicyEntry] = []
+        self.catalog_problems: list[str] = []  # the watched folders that could not be read, and why
 
     # -- the listing ------------------------------------------------------------------------
     def filter_runs(self, client, **which) -> None:
@@ -106,17 +80,15 @@ class WatchActions:
         player = self._player(entry, t.world_seed)
         # the policy's own team until the user sets one; refuses a world the policy does not fit
         world = LiveWorld.for_player(player, n_robots=t.robots, seed=t.world_seed)
-        self._stop_recording(client, "the scene changed")
         self.stage.watching = WatchingView(world)
         t.watching, t.selected = entry.key, entry.key
-        self._set_view(self.stage.watching)
+        self._show(self.stage.watching, client)
         self._show_listing()
 
     def show_training(self, client) -> None:
         if self.stage.shown is self.stage.training:
             return
-        self._stop_recording(client, "the scene changed")
-        self._set_view(self.stage.training)
+        self._show(self.stage.training, client)
 
     def set_watch_robots(self, client, value) -> None:
         n = whole("robots per floor", value, 1, GUI_MAX_TEAM)
@@ -128,9 +100,8 @@ class WatchActions:
         # the watched world starts again; an arena is built anew on the new world (or refused)
         arena = self.stage.shown.reseed(seed)
         if arena is not None:
-            self._stop_recording(None, "the arena started again on a new world seed")
             self.stage.arena = arena
-            self._set_view(arena)
+            self._show(arena, None, "the arena started again on a new world seed")
         self.state.theatre.world_seed = seed
 
     def set_deterministic(self, client, value) -> None:
@@ -159,8 +130,7 @@ class WatchActions:
         _, ckpt = run.load_last_checkpoint()
         mode = cfg.mode
         # the state, the training world and the trainers follow the run's experiment
-        self._stop_recording(client, "the scene changed")
-        self.mode_experiments[mode] = cfg
+        self.ctx.experiments.copied[mode] = cfg
         s = self.state
         s.mode, s.layout, s.team_size = mode, cfg.layout, cfg.world.n_robots
         s.comm, s.occlusion = cfg.comm.model_dump(mode="json"), cfg.world.sensing.occlusion
@@ -173,23 +143,10 @@ class WatchActions:
         s.paused = False
         self.trainers.restart(mode, resume=str(ckpt))
         self.trainers.apply(s.mode, s.paused, s.train_all)
-        self._set_view(self.stage.training)
+        self._show(self.stage.training, client)
         self._scan()
         self.notify(client, f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
                             f"({MODE_LABELS[mode]}, up to {target:,} steps)")
-
-    def _start_training(self, client) -> None:
-        """The trainers start (with --watch they wait until asked), and the scene shows them."""
-        s = self.state
-        s.theatre.training_started = True
-        s.paused = False
-        self.trainers.apply(s.mode, s.paused, s.train_all)
-        for mode in self.cfg.start_modes:
-            self.trainers.ensure(mode)
-        if self.stage.shown is not self.stage.training:
-            self._stop_recording(client, "the scene changed")
-            self._set_view(self.stage.training)
-        self.notify(client, f"Training {MODE_LABELS[s.mode]} in {self.runs_root}")
 
     # -- helpers ----------------------------------------------------------------------------
     def _entry(self, key: str | None) -> PolicyEntry:
@@ -201,15 +158,8 @@ class WatchActions:
     def _player(self, entry: PolicyEntry, seed: int) -> Player:
         """A player for the entry; a built-in scripted one plays on the training world's
         settings (layout, team, network, occlusion)."""
-        return load_player(entry, experiment=self._training_experiment(), seed=seed,
+        return load_player(entry, experiment=self.ctx.experiments.training(), seed=seed,
                            deterministic=self.state.theatre.deterministic)
-
-    def _training_experiment(self) -> Exp:
-        s = self.state
-        sensing = self.exp.world.sensing.model_copy(update={"occlusion": s.occlusion})
-        world = self.exp.world.model_copy(update={"n_robots": s.team_size, "sensing": sensing})
-        return self.exp.model_copy(update={"mode": s.mode, "layout": s.layout, "seed": s.seed, "world": world,
-                                           "comm": CommConfig(**s.comm)})
 
     def _scan(self) -> None:
         """The catalog: this dashboard's own runs, then the watched folders, then random

@@ -1,0 +1,31 @@
+"""What a control sends, made a number: one home for the finite-number parser and the
+whole-number check the handlers share (a browser's number field may send 3.0 or "3";
+a checkbox's true is not a number here, though float() would take it)."""
+
+from __future__ import annotations
+
+import math
+
+from ism_lab.errors import UserError
+
+
+def finite_number(v) -> float | None:
+    """`v` as a finite float, or None (missing, not a number, NaN or infinite)."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def number(value) -> float | None:
+    """A finite number a control sent, or None; a GUI's true/false is none."""
+    return None if isinstance(value, bool) else finite_number(value)
+
+
+def whole(label: str, value, lo: int, hi: int, *, noun: str = "a whole number", hi_text: str | None = None) -> int:
+    """A whole number from lo to hi, or a UserError naming `label`, the range and the value."""
+    v = number(value)
+    if v is None or v != int(v) or not lo <= v <= hi:
+        raise UserError(f"{label} must be {noun} from {lo} to {hi_text or hi}, got {value!r}")
+    return int(v)

@@ -165,12 +165,19 @@ class CommConfig(Strict):
     def perfect(self) -> bool:
         return self.drop == 0 and self.delay == 0 and not self.offline and self.broadcast_drop == 0
 
+    def team_problem(self, n_robots: int, team: str = "the team has") -> str | None:
+        """What is wrong with these offline robots for a team of `n_robots`: one the team
+        does not have, or None (`team`: how the message names the team's size)."""
+        missing = [i for i in self.offline if i >= n_robots]
+        if not missing:
+            return None
+        return f"comm.offline names robot {missing[0]}, but {team} {n_robots} robots (0..{n_robots - 1})"
+
     def check_team(self, n_robots: int) -> None:
         """Refuse offline robots the team does not have."""
-        missing = [i for i in self.offline if i >= n_robots]
-        if missing:
-            raise UserError(f"comm.offline names robot {missing[0]}, but the team has {n_robots} robots "
-                            f"(0..{n_robots - 1})")
+        problem = self.team_problem(n_robots)
+        if problem:
+            raise UserError(problem)
 
 
 class ExperimentConfig(Strict):
@@ -185,10 +192,9 @@ class ExperimentConfig(Strict):
 
     @model_validator(mode="after")
     def _team(self) -> "ExperimentConfig":
-        missing = [i for i in self.comm.offline if i >= self.world.n_robots]
-        if missing:
-            raise ValueError(f"comm.offline names robot {missing[0]}, but world.n_robots is {self.world.n_robots} "
-                             f"(robots 0..{self.world.n_robots - 1})")
+        problem = self.comm.team_problem(self.world.n_robots, team="world.n_robots is")
+        if problem:
+            raise ValueError(problem)
         if self.mode == "commnet" and self.ppo.num_layers < 2:
             raise ValueError(f"mode commnet needs ppo.num_layers >= 2 (the message of the first layer is read by "
                              f"the second), got {self.ppo.num_layers}")

@@ -77,11 +77,25 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _file_mode() -> int:
-    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
+def current_umask() -> int:
+    """The process's umask (reading it means setting it; it is set straight back)."""
     mask = os.umask(0)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+def _file_mode() -> int:
+    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
+    return 0o666 & ~current_umask()
+
+
+def free_name(folder: Path, base: str) -> str:
+    """`base`, or `base-2`, `base-3`, ... : the first that does not exist in `folder`."""
+    name, k = base, 1
+    while (Path(folder) / name).exists():
+        k += 1
+        name = f"{base}-{k}"
+    return name
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

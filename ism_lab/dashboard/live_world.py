@@ -13,7 +13,8 @@ import numpy as np
 import torch
 
 from ism_lab.env import BatchEnv, observation_layout
-from ism_lab.rl.networks import MultiCategorical, make_network, network_from_spec
+from ism_lab.rl.evaluate import TrainedPolicy
+from ism_lab.rl.networks import make_network, network_from_spec
 
 
 def hub_view(env) -> dict | None:
@@ -44,8 +45,8 @@ class LiveWorld:
         if player is not None:
             player.check_fits(self.env)  # UserError before anything is shown
         self.obs = self.env.reset()
-        self.dist = MultiCategorical(self.env.action_nvec)
         self.nets: dict[str, torch.nn.Module] = {}
+        self._policies: dict[str, TrainedPolicy] = {}  # each mode's network as a sampling policy
         self.weights_step: dict[str, int] = {}
         self.decisions = 0
         self.episodes = 0  # episodes finished since this world was made
@@ -97,23 +98,27 @@ class LiveWorld:
         net.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()})
         self.weights_step[mode] = int(step)
 
+    def _policy(self, mode: str) -> TrainedPolicy:
+        """The mode's network as a policy that samples (rl.evaluate, as the theatre's players
+        act); made anew when new weights brought a network of another shape."""
+        net = self._net(mode)  # outside inference mode: weights load into it later
+        policy = self._policies.get(mode)
+        if policy is None or policy.net is not net:
+            policy = self._policies[mode] = TrainedPolicy(net, deterministic=False, name=f"training {mode}")
+        return policy
+
     # -- running -------------------------------------------------------------------------
     def step(self, decisions: int, after=None) -> None:
         """Take `decisions` decisions; `after(actions, rewards, done, info)`, if given, is
         called after each (the recorder)."""
-        net = self._net(self.mode) if self.player is None else None  # outside inference mode: weights load later
+        # a catalog policy, or the trainers' latest weights (the policy alone: MAPPO's
+        # critic is not needed to act; CommNet acts with who hears whom)
+        act = self.player.act if self.player is not None else self._policy(self.mode)
         with torch.inference_mode():
             for k in range(decisions):
                 if k == decisions - 1:
                     self._before = self.env.snapshot(0)  # the state the last decision started from
-                if self.player is not None:
-                    actions = self.player.act(self.obs, self.env.links)
-                else:
-                    x = torch.from_numpy(np.ascontiguousarray(self.obs, np.float32)).reshape(-1, self.env.obs_dim)
-                    # the policy alone (MAPPO's critic is not needed to act); CommNet: with who hears whom
-                    links = None if self.env.links is None else torch.from_numpy(self.env.links)
-                    logits = net.logits(torch.nan_to_num(x), links)
-                    actions = self.dist.sample(logits).reshape(1, self.n_robots, -1).numpy()
+                actions = act(self.obs, self.env.links)
                 self.obs, rewards, done, info = self.env.step(actions)
                 self.decisions += 1
                 self.episodes += int(done[0])

@@ -18,6 +18,7 @@ from pathlib import Path
 from ism_lab.config import ExperimentConfig
 from ism_lab.dashboard.memory import release_memory
 from ism_lab.errors import UserError
+from ism_lab.files import free_name
 from ism_lab.rl.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
 from ism_lab.rl.networks import check_method, same_network
 from ism_lab.rl.trainer import Trainer, check_trainable
@@ -27,12 +28,7 @@ SOURCE = "ism-lab serve"
 
 def new_run_name(root: Path, mode: str, layout: str) -> str:
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = f"{mode}_{Path(layout).stem}_{stamp}"
-    name, k = base, 1
-    while (root / name).exists():
-        k += 1
-        name = f"{base}-{k}"
-    return name
+    return free_name(root, f"{mode}_{Path(layout).stem}_{stamp}")
 
 
 class TrainingSession:

@@ -72,8 +72,8 @@ class BatchEnv:
         self._make_sensor()
         self.grid_size = self.sensor.size_flat
         self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.method.ism is not None else 0
-        self.obs_dim = self.grid_size + len(OWN_STATE) + self.ism_size
         self.obs_layout = observation_layout(world_cfg, ism_cfg, self.mode)
+        self.obs_dim = observation_size(self.obs_layout)  # grid, own state, then the ISM where there is one
         self.hub: Hub | None = None
         self.relay: Relay | None = None
         self.links: np.ndarray | None = None   # commnet: (E, N, N) bool, who hears whom this decision

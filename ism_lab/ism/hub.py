@@ -158,7 +158,3 @@ class Hub:
         np.minimum.at(best, flat.ravel(), np.repeat(age, flat.shape[1]))
         return best.reshape(d, d)
 
-    def set_offline(self, offline: list[int]) -> None:
-        """Which robots are silent from now on (a live change; checked by the caller)."""
-        self.online[:] = True
-        self.online[:, offline] = False

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from ism_lab.errors import UserError
+from ism_lab.rl.fits import observation_misfit
 
 RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "packages", "trash",
                "team_score", "score_per_robot", "robots_shot", "trash_touched", "coverage_packages",
@@ -48,7 +48,8 @@ class TrainedPolicy:
     @torch.inference_mode()
     def __call__(self, obs: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         E, N, D = obs.shape
-        x = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D)
+        # a non-finite observation (a bug upstream) must not turn into NaN logits and actions
+        x = torch.nan_to_num(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D))
         logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
         return self.dist.sample(logits, deterministic=self.deterministic,
                                 generator=self.generator).reshape(E, N, -1).numpy()
@@ -90,7 +91,7 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
         from ism_lab.rl.networks import check_method
 
         check_method(net.spec(), mode, "this network")
-    if net is not None and env.obs_dim != net.obs_dim:
+    if net is not None and observation_misfit(net.spec(), env.obs_dim) is not None:
         raise UserError(f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "
                         f"{env.obs_dim}; evaluate it in the mode it was trained in")
     team = net is not None and net.team   # a CommNet acts for the team, with who hears whom
@@ -183,10 +184,3 @@ def format_table(rows: list[dict]) -> str:
                      f"{r['episode_reward']:>12.2f}")
     return "\n".join(lines)
 
-
-def write_json_lines(rows, path: Path) -> None:
-    import json
-
-    from ism_lab.files import atomic_write_text
-
-    atomic_write_text(Path(path), "".join(json.dumps(r) + "\n" for r in rows))

@@ -328,17 +328,6 @@ def same_network(spec_a: dict, spec_b: dict) -> bool:
     return a == b
 
 
-class PolicyLogits(nn.Module):
-    """Just the action logits: what `export-onnx` writes and what a deployment runs."""
-
-    def __init__(self, net: ActorCritic):
-        super().__init__()
-        self.net = net
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net.logits(obs)
-
-
 class MultiCategorical:
     """Independent categorical branches (ML-Agents' MultiDiscrete) evaluated in one shot.
 

@@ -32,6 +32,7 @@ import torch
 
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
+from ism_lab.rl.fits import SIZE, observation_misfit
 from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
@@ -200,10 +201,11 @@ class Trainer:
 
     def _restore_checkpoint(self, state: dict, path: Path) -> None:
         spec, obs_dim = state.get("spec", {}), int(self.env.obs_dim)
+        other_size = observation_misfit(spec, obs_dim) == SIZE
         sizes = (f"; it was trained on observations of size {spec.get('obs_dim')}, but mode {self.cfg.mode!r} with "
-                 f"this config gives {obs_dim}") if spec.get("obs_dim") != obs_dim else ""
+                 f"this config gives {obs_dim}") if other_size else ""
         check_method(spec, self.cfg.mode, f"checkpoint {path}", sizes)
-        if spec.get("obs_dim") != obs_dim:
+        if other_size:
             raise UserError(f"checkpoint {path} was trained on observations of size {spec.get('obs_dim')}, "
                             f"but mode {self.cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
                             "own mode and ISM settings")

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 import yaml
 
 from ism_lab.errors import UserError
+from ism_lab.files import current_umask, free_name
 from ism_lab.methods import on_the_radio
 
 if TYPE_CHECKING:
@@ -328,12 +329,7 @@ def ensure_outside(target: str | Path, watched) -> Path:
 def fresh_run_name(root: Path, base: str) -> str:
     from ism_lab.rl.runs import check_run_name
 
-    base = check_run_name(f"{base}_continued"[:120])
-    name, k = base, 1
-    while (root / name).exists():
-        k += 1
-        name = f"{base}-{k}"
-    return name
+    return free_name(root, check_run_name(f"{base}_continued"[:120]))
 
 
 # a copy leaves out what describes the original run only: its sweep task's records and
@@ -365,7 +361,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
                 shutil.copy2(src, tmp / src.name)
         (tmp / "checkpoints").mkdir()
         shutil.copy2(ckpt, tmp / "checkpoints" / ckpt.name)
-        os.chmod(tmp, 0o777 & ~_umask())
+        os.chmod(tmp, 0o777 & ~current_umask())
         os.rename(tmp, root / name)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -375,8 +371,3 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
             f"({time.strftime('%Y-%m-%d %H:%M:%S')})")
     return run
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

@@ -24,6 +24,7 @@ from ism_lab.errors import UserError
 from ism_lab.methods import on_the_radio
 from ism_lab.policies import make_scripted
 from ism_lab.rl.evaluate import TrainedPolicy, load_run
+from ism_lab.rl.fits import LAYOUT, SIZE, observation_misfit
 from ism_lab.theatre.catalog import SCRIPTED, PolicyEntry, builtin_entries, scan_path
 
 
@@ -94,11 +95,12 @@ class Player:
         """Refuse a world whose observations this policy was not trained on."""
         if self.net is None:
             return
-        if env.obs_dim != self.net.obs_dim:
+        misfit = observation_misfit(self.net.spec(), env.obs_dim, env.obs_layout)
+        if misfit == SIZE:
             raise UserError(f"{self.name} was trained on observations of size {self.net.obs_dim} ({self.cfg.mode} "
                             f"mode), but this world gives {env.obs_dim} ({env.mode} mode): play it in its own mode "
                             "and ISM settings")
-        if self.net.layout is not None and self.net.encoder_name != "mlp" and self.net.layout != env.obs_layout:
+        if misfit == LAYOUT:
             raise UserError(f"{self.name} reads observations laid out as {self.net.layout}, but this world's are "
                             f"{env.obs_layout}")
 
@@ -144,7 +146,7 @@ def load_player(entry: PolicyEntry, *, experiment: ExperimentConfig | None = Non
 def _trained_player(entry: PolicyEntry, seed: int, deterministic: bool) -> Player:
     cfg, net, record = load_run(str(Path(entry.path).resolve()))
     own = observation_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
-    if net.obs_dim != own:
+    if observation_misfit(net.spec(), own) is not None:
         raise UserError(f"the policy in {entry.path} reads observations of size {net.obs_dim}, but its own "
                         f"config.yaml ({cfg.mode} mode) gives {own}: the policy and the config do not belong together")
     if record.get("mode") not in (None, cfg.mode):

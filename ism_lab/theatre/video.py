@@ -24,6 +24,7 @@ import numpy as np
 from PIL import GifImagePlugin, Image
 
 from ism_lab.errors import UserError
+from ism_lab.files import current_umask
 
 SUFFIXES = (".mp4", ".gif")
 
@@ -124,7 +125,7 @@ class VideoWriter:
         if self.frames == 0:
             self.abort()
             raise UserError(f"no frames to write into {self.path}")
-        os.chmod(self.tmp, 0o666 & ~_umask())
+        os.chmod(self.tmp, 0o666 & ~current_umask())
         os.replace(self.tmp, self.path)
         return self.path
 
@@ -144,16 +145,3 @@ class VideoWriter:
         else:
             self.abort()
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_video(path: str | Path, frames, fps: float = 10.0) -> Path:
-    """Every frame of the iterable `frames` into `path` (.mp4 or .gif)."""
-    with VideoWriter(path, fps) as out:
-        for frame in frames:
-            out.append(frame)
-    return out.path

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from ism_lab.errors import UserError
+from ism_lab.methods import MODE_CHOICES
 
 # flag -> dotted config key
 OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "steps": "ppo.max_steps",
@@ -19,7 +20,7 @@ OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "st
 def add_experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", help="layout: a name in static_configs/layouts/ or a layout file (default: the config's)")
-    p.add_argument("--mode", help="local | global | shared | mappo | commnet (default: the config's)")
+    p.add_argument("--mode", help=f"{MODE_CHOICES} (default: the config's)")
     p.add_argument("--robots", type=int, metavar="N", help="robots per team (default: the config's)")
     p.add_argument("--steps", type=int, metavar="N",
                    help="agent steps to train: robot decisions, summed over the team (default: the config's)")

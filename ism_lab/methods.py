@@ -39,6 +39,7 @@ METHODS = {m.name: m for m in (
     Method("commnet", "CommNet", ism=None, actor_reads_ism=False, messages=True, radio=True, colour="#8c564b"),
 )}
 MODES = tuple(METHODS)
+MODE_CHOICES = " | ".join(MODES)  # what a --mode help says: every method, in the table's order
 
 
 def on_the_radio(mode: str) -> bool:

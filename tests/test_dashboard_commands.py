@@ -107,3 +107,25 @@ def test_a_misspelt_trainer_command_or_message_is_refused():
     # What goes on the queues is the plain text: the other end compares it with the name.
     assert trainer_command("pause") is TrainerCommand.PAUSE and TrainerCommand.PAUSE.value == "pause"
     assert trainer_message(TrainerMessage.STATUS) is TrainerMessage.STATUS and "status" == TrainerMessage.STATUS
+
+
+def test_the_layout_controls_offer_every_layout_and_show_the_one_served():
+    """Every layout in static_configs/layouts/ can be chosen (not a hand-kept three), and
+    `serve --layout warehouse_aisles` shows warehouse aisles, not open."""
+    from ism_lab.dashboard.arena_tab import ARENA_LAYOUTS
+    from ism_lab.dashboard.runs_tab import LAYOUT_FILTERS
+    from ism_lab.layouts import available_layouts
+
+    assert "warehouse_aisles" in available_layouts()
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        state = LiveState(mode="shared", layout="warehouse_aisles", team_size=4, seed=0)
+        p = Panels(server, lambda *args, **kwargs: None, state)
+        binding = next(b for b in p.bindings if b.handle is p.layout)
+        sent = {option: binding.args(option)["value"] for option in p.layout.options}
+        assert set(sent.values()) == set(available_layouts())
+        assert p.layout.value == "warehouse aisles" and sent[p.layout.value] == "warehouse_aisles"
+    finally:
+        server.stop()
+    assert {v for v in ARENA_LAYOUTS.values() if v} == set(available_layouts())
+    assert {v for v in LAYOUT_FILTERS.values() if v} == set(available_layouts())

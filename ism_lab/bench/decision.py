@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from ism_lab.config import MODES
+from ism_lab.methods import MODE_CHOICES
 
 
 def add_decision_bench_args(p) -> None:
@@ -28,7 +29,7 @@ def add_decision_bench_args(p) -> None:
                    help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE",
-                   help="local | global | shared | mappo | commnet (default: all)")
+                   help=f"{MODE_CHOICES} (default: all)")
     p.add_argument("--robots", type=int, default=4, metavar="N", help="robots per team (default 4)")
     p.add_argument("--envs", type=int, default=64, metavar="N",
                    help="worlds acted for at once, as a trainer's batch does (default 64)")

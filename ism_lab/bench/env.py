@@ -13,6 +13,7 @@ import numpy as np
 
 from ism_lab.bench.timing import time_steps
 from ism_lab.config import MODES, load_experiment
+from ism_lab.methods import MODE_CHOICES
 
 
 def _worker(args) -> dict:
@@ -35,7 +36,7 @@ def add_env_bench_args(p) -> None:
                    help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", default="office", help="layout name or file (default office)")
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE",
-                   help="local | global | shared | mappo | commnet (default: all)")
+                   help=f"{MODE_CHOICES} (default: all)")
     p.add_argument("--envs", type=int, default=256, metavar="N", help="worlds per process (default 256)")
     p.add_argument("--robots", type=int, default=4, metavar="N", help="robots per world (default 4)")
     p.add_argument("--procs", type=int, default=os.cpu_count() or 1, metavar="N",

@@ -12,12 +12,14 @@ from __future__ import annotations
 import json
 import tempfile
 
+from ism_lab.methods import MODE_CHOICES
+
 
 def add_train_bench_args(p) -> None:
     p.add_argument("--config", metavar="YAML", default=None,
                    help="experiment config (default: static_configs/experiments/default.yaml)")
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
-    p.add_argument("--mode", default=None, help="local | global | shared | mappo | commnet (default: the config's)")
+    p.add_argument("--mode", default=None, help=f"{MODE_CHOICES} (default: the config's)")
     p.add_argument("--modes", nargs="+", default=None, metavar="MODE",
                    help="several modes side by side, alternating (e.g. --modes local global shared mappo commnet)")
     p.add_argument("--rounds", type=int, default=1, metavar="R",

@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 
 from ism_lab.errors import UserError
+from ism_lab.methods import MODE_CHOICES
 
 
 def register(sub) -> None:
@@ -34,7 +35,7 @@ def register(sub) -> None:
                    help="agent steps per trial: robot decisions, summed over the team")
     p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size when evaluating")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
-    p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared | mappo | commnet")
+    p.add_argument("--modes", nargs="+", metavar="MODE", help=f"{MODE_CHOICES}")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
     p.add_argument("--ray-address", metavar="ADDR",

@@ -17,6 +17,7 @@ import signal
 import sys
 
 from ism_lab.errors import UserError
+from ism_lab.methods import MODE_CHOICES
 
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
 DESCRIPTION = """\
@@ -48,7 +49,7 @@ def register(sub) -> None:
     p.add_argument("--allow-remote", action="store_true",
                    help="let --host reach beyond this machine; there is no login, so anyone who reaches the port "
                         "controls training")
-    p.add_argument("--mode", help="mode on screen at start: local | global | shared | mappo | commnet (default from the config: shared)")
+    p.add_argument("--mode", help=f"mode on screen at start: {MODE_CHOICES} (default from the config: shared)")
     p.add_argument("--layout", help="layout at start: a name or a layout file (default from the config: open)")
     p.add_argument("--robots", type=int, metavar="N", help="team size at start, 1 to 16 (default from the config: 4)")
     p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config: runs/dashboard)")

@@ -21,7 +21,8 @@ from ism_lab.dashboard import export as export_mod
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.context import Context, Controller
 from ism_lab.dashboard.network import format_offline, offline_after_team
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS
+from ism_lab.dashboard.ism_panel import LAYERS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, OVERLAYS, TOOLS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.dashboard.inputs import whole
 from ism_lab.errors import UserError
@@ -30,10 +31,6 @@ from ism_lab.layouts import load_layout
 if TYPE_CHECKING:
     from ism_lab.dashboard.live_world import LiveWorld
     from ism_lab.dashboard.network_actions import NetworkController
-
-TOOLS = ("package", "trash", "robot", "remove", "offline")  # the World tab's click tools
-OVERLAYS = ("global", "shared")  # the ISMs the floor overlay can show
-ISM_LAYERS = ("robots", "packages", "trash")  # the ISM's layers, in the panel's order
 
 
 class TrainController(Controller):
@@ -192,15 +189,15 @@ class WorldController(Controller):
         self.last_click: tuple[float, float] | None = None  # floor point of the latest click (tests wait for it)
 
     def set_tool(self, client, value) -> None:
-        if value not in TOOLS:
+        if value not in TOOLS.values():
             raise UserError(f"unknown tool {value!r}")
         self.state.tool = value
 
     def set_overlay(self, client, value) -> None:
-        self.state.overlay = value if value in OVERLAYS else None
+        self.state.overlay = value if value in OVERLAYS.values() else None
 
     def set_overlay_layer(self, client, value) -> None:
-        if value not in ISM_LAYERS:
+        if value not in LAYERS:
             raise UserError(f"unknown ISM layer {value!r}")
         self.state.overlay_layer = value
 

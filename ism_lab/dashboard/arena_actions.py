@@ -58,8 +58,7 @@ class ArenaController(Controller):
         picks = self.state.theatre.arena
         if len(picks) >= MAX_FLOORS:
             raise UserError(f"the arena holds at most {MAX_FLOORS} policies; clear the picks to choose others")
-        if entry.problem is not None:
-            raise UserError(f"{entry.name} cannot be played: {entry.problem}")
+        entry.check_playable()
         picks.append(entry.key)
         self.notify(client, f"{entry.name} is pick {len(picks)} of the arena"
                             + ("" if len(picks) >= 2 else ": add one more, then Start arena (Arena tab)"))

@@ -94,7 +94,7 @@ COMMANDS: dict[Cmd, Handler] = {
 
 def bind(controllers: list[Controller]) -> dict[Cmd, Handler]:
     """Each command's handler bound to the controller of its class (one of each)."""
-    owner = {}
+    owner: dict[Callable[..., None], Controller] = {}
     for c in controllers:
         for f in vars(type(c)).values():
             if inspect.isfunction(f):

@@ -20,16 +20,15 @@ from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_FORMATS, layout_labels
+from ism_lab.dashboard.ism_panel import LAYERS
+from ism_lab.dashboard.settings import (GUI_MAX_TEAM, MAX_VIDEO_DECISIONS, MODE_LABELS, OVERLAYS, TOOLS, VIDEO_FORMATS,
+                                        layout_labels)
 from ism_lab.dashboard.state import LiveState
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
 
 SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
-TOOLS = {"Place package": "package", "Place trash": "trash", "Place robot": "robot",
-         "Remove nearest": "remove", "Robot offline / online": "offline"}
-OVERLAYS = {"Off": None, "ISM-Global": "global", "ISM-Shared": "shared"}
-OVERLAY_LAYERS = ("packages", "trash", "robots")
+OVERLAY_LAYERS = LAYERS[1:] + LAYERS[:1]  # the ISM's layers, packages first (what one overlays most)
 NO_CHECKPOINT = "(no checkpoint yet)"
 
 Submit = Callable[..., None]  # submit(name, client=None, **args)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ism_lab.dashboard.ism_panel import compute_isms, in_panel_order
+from ism_lab.dashboard.ism_panel import LAYERS, compute_isms, in_panel_order
 from ism_lab.dashboard.scene import set_camera
 from ism_lab.dashboard.views import ArenaPlayView, ReplayView, TrainingView, View, WatchingView
 
@@ -27,8 +27,6 @@ if TYPE_CHECKING:
     from ism_lab.dashboard.panels import Panels
     from ism_lab.dashboard.scene import Geometry, SceneView
     from ism_lab.dashboard.state import LiveState
-
-OVERLAY_LAYERS = ("robots", "packages", "trash")  # the ISM's layers, in the panel's order
 
 
 class Stage:
@@ -97,7 +95,7 @@ class Stage:
         overlay = None
         s = self.state
         if s.overlay and self.isms is not None:
-            overlay = self.isms[s.overlay][OVERLAY_LAYERS.index(s.overlay_layer)]
+            overlay = self.isms[s.overlay][LAYERS.index(s.overlay_layer)]
         f = floors[0]
         self.scene.draw(f["snap"], f["thickness"], overlay, s.overlay_layer, offline=f.get("offline"))
 

@@ -1,8 +1,8 @@
-"""The three modes' trainers and how they share the CPU.
+"""The modes' trainers (one process each, for the five methods) and how they share the CPU.
 
 Default: only the mode on screen trains; the others' processes wait (blocked on their
 command queue, using no CPU) with network, optimiser and step count kept in memory, so
-switching back continues where that mode stopped. "Train all modes" lets all three
+switching back continues where that mode stopped. "Train all modes" lets them all
 run at once, each with a share of the cores (torch threads = cores / running).
 A mode's process starts the first time it is needed.
 """
@@ -64,7 +64,7 @@ class TrainerPool:
         return not self.paused and (self.train_all or mode == self.selected)
 
     def _threads(self) -> int:
-        """Alone, a trainer gets what `ism-lab train` would use; three at once share
+        """Alone, a trainer gets what `ism-lab train` would use; several at once share
         the cores instead of each spawning threads for all of them."""
         if not self.train_all:
             return self.solo_threads

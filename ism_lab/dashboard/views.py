@@ -164,10 +164,10 @@ class View:
     def set_robots(self, n: int) -> None:
         """Robots per floor (the Runs tab's control), where the view plays a catalog policy."""
 
-    def reseed(self, seed: int) -> View | None:
-        """A new world seed: the world starts again in place (None), or a new view takes
-        this one's place (the arena's floors are built anew)."""
-        return None
+    def reseed(self, seed: int) -> bool:
+        """A new world seed, where the view plays a world of its own: True where it
+        started anew, built again (what was recorded of it ends there)."""
+        return False
 
     def set_deterministic(self, on: bool) -> None:
         """Most likely actions instead of sampled ones, where a catalog policy plays."""
@@ -195,6 +195,8 @@ class View:
 
 class WorldView(View):
     """A live world on screen: training's, or a watched policy's."""
+
+    world: LiveWorld
 
     def __init__(self, world: LiveWorld) -> None:
         self.world = world
@@ -268,9 +270,9 @@ class WatchingView(WorldView):
         if n != self.world.n_robots:
             self.world.set_team_size(n)
 
-    def reseed(self, seed: int) -> View | None:
-        self.world.reset(seed)
-        return None
+    def reseed(self, seed: int) -> bool:
+        self.world.reset(seed)  # the same world, from its start: a recording goes on
+        return False
 
     def set_deterministic(self, on: bool) -> None:
         self.world.player.deterministic = on
@@ -330,9 +332,12 @@ class ArenaPlayView(View):
     def set_robots(self, n: int) -> None:
         self.arena.set_team_size(n)  # every floor gets the new team (a new episode everywhere), or none does
 
-    def reseed(self, seed: int) -> View | None:
-        """The arena starts again on the new world (its numbers too)."""
-        return ArenaPlayView(self.rebuild(n_robots=self.arena.n_robots, seed=seed), self.rebuild)
+    def reseed(self, seed: int) -> bool:
+        """The arena starts again on the new world (its numbers too): built whole first,
+        or refused with nothing changed. A recording in progress keeps the old arena."""
+        self.arena = self.rebuild(n_robots=self.arena.n_robots, seed=seed)
+        self._summary, self._summary_of = [], -1
+        return True
 
     def set_deterministic(self, on: bool) -> None:
         for floor in self.arena.floors:

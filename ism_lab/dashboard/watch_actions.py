@@ -98,10 +98,8 @@ class RunsController(Controller):
     def set_world_seed(self, client, value) -> None:
         seed = whole("world seed", value, 0, 2**31 - 1)
         # the watched world starts again; an arena is built anew on the new world (or refused)
-        arena = self.stage.shown.reseed(seed)
-        if arena is not None:
-            self.stage.arena = arena
-            self._show(arena, None, "the arena started again on a new world seed")
+        if self.stage.shown.reseed(seed):
+            self._show(self.stage.shown, None, "the arena started again on a new world seed")
         self.state.theatre.world_seed = seed
 
     def set_deterministic(self, client, value) -> None:
@@ -116,10 +114,7 @@ class RunsController(Controller):
         """Copy the picked run into the dashboard's runs folder and train the copy, with
         the run's own experiment, from its newest checkpoint. The original is only read."""
         entry = self._entry(key)
-        if entry.kind != "trained":
-            raise UserError(f"{entry.name} is a scripted policy: there is nothing to train")
-        if entry.problem is not None:
-            raise UserError(f"{entry.name} cannot be continued: {entry.problem}")
+        entry.check_trainable()
         cfg = ExperimentConfig.model_validate(entry.config)
         steps = int(entry.steps or 0)
         target = max(cfg.ppo.max_steps, self.cfg.target_steps)

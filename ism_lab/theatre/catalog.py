@@ -77,6 +77,17 @@ class PolicyEntry:
     def playable(self) -> bool:
         return self.problem is None
 
+    # the refusals, said the same wherever a policy is played or trained on
+    def check_playable(self) -> None:
+        if self.problem is not None:
+            raise UserError(f"{self.name} cannot be played: {self.problem}")
+
+    def check_trainable(self) -> None:
+        if self.kind != "trained" or self.path is None:
+            raise UserError(f"{self.name} is a scripted policy: there is nothing to train")
+        if self.problem is not None:
+            raise UserError(f"{self.name} cannot be continued: {self.problem}")
+
     def row(self) -> dict:
         """The Runs tab's row: plain values (paths as text, no config)."""
         d = asdict(self)
@@ -345,10 +356,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
     To train past the run's own `ppo.max_steps`, give the trainer a config with more."""
     from ism_lab.rl.runs import RunDir
 
-    if entry.kind != "trained" or entry.path is None:
-        raise UserError(f"{entry.name} is a scripted policy: there is nothing to train")
-    if entry.problem is not None:
-        raise UserError(f"{entry.name} cannot be continued: {entry.problem}")
+    entry.check_trainable()
     root = ensure_outside(runs_root, [entry.source, entry.path, *watched])
     original = RunDir.from_cli(str(entry.path.resolve()))
     _, ckpt = original.load_last_checkpoint()  # refuses a run without one, or a corrupt one

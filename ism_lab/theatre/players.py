@@ -129,8 +129,7 @@ def load_player(entry: PolicyEntry, *, experiment: ExperimentConfig | None = Non
     """A player for a catalog entry. A trained run brings its own experiment (and the
     policy is read now, so a corrupt one is refused here); a scripted policy takes the
     baseline's sweep experiment, else `experiment`, else the default experiment."""
-    if entry.problem is not None:
-        raise UserError(f"{entry.name} cannot be played: {entry.problem}")
+    entry.check_playable()
     if entry.kind == "scripted":
         script = entry.key.rsplit(":", 1)[-1]
         if script not in SCRIPTED:

@@ -141,6 +141,16 @@ def json_value(value: Any) -> Any:
     return value
 
 
+def finite_number(value: Any) -> float | None:
+    """`value` read as a finite float, or None (missing, not a number, NaN or infinite):
+    the same rule read back as `json_value` writes."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
 def json_ready(obj: Any) -> Any:
     """A nested dict / list with every value through `json_value` (keys as strings)."""
     if isinstance(obj, dict):

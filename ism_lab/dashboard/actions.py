@@ -20,11 +20,11 @@ from ism_lab.config import MODES, CommConfig
 from ism_lab.dashboard import export as export_mod
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.context import Context, Controller
-from ism_lab.dashboard.network import format_offline, offline_after_team
+from ism_lab.dashboard.inputs import whole
 from ism_lab.dashboard.ism_panel import LAYERS
+from ism_lab.dashboard.network import format_offline, offline_after_team
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, OVERLAYS, TOOLS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
-from ism_lab.dashboard.inputs import whole
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
 

@@ -4,6 +4,8 @@ video share; a browser that left meanwhile is skipped."""
 
 from __future__ import annotations
 
+import contextlib
+
 import viser
 
 
@@ -24,16 +26,12 @@ class Browsers:
         """Only the loop thread calls this (it keeps `notices`)."""
         self.notices = (self.notices + [(text, error)])[-50:]
         for c in self._targets(client):
-            try:
+            with contextlib.suppress(Exception):  # a browser that just closed
                 c.add_notification(title or ("Not possible" if error else "ISM Lab"), text,
                                    auto_close_seconds=6.0, color="red" if error else "blue")
-            except Exception:  # noqa: BLE001 - a browser that just closed
-                pass
 
     def download(self, client, name: str, data: bytes) -> None:
         """Send a file to save (from any thread: it changes nothing of the dashboard's)."""
         for c in self._targets(client):
-            try:
+            with contextlib.suppress(Exception):  # the browser left meanwhile
                 c.send_file_download(name, data, save_immediately=True)
-            except Exception:  # noqa: BLE001 - the browser left meanwhile
-                pass

@@ -11,7 +11,7 @@ controller the dashboard made of its class.
 from __future__ import annotations
 
 import inspect
-from typing import Callable
+from collections.abc import Callable
 
 from ism_lab.dashboard.actions import ExportController, TrainController, WorldController
 from ism_lab.dashboard.arena_actions import ArenaController

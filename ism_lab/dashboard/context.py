@@ -11,9 +11,10 @@ the loop thread; another thread only ever `submit`s a command.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from ism_lab.errors import UserError
 

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from ism_lab.dashboard.inputs import finite_number
+from ism_lab.files import finite_number
 
 # One row per summary window of a trainer (a metrics.csv row, renamed by from_metrics).
 FIELDS = ("step", "elapsed", "steps_per_s", "episodes", "avg_reward", "packages", "trash",

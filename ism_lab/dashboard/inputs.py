@@ -1,21 +1,11 @@
-"""What a control sends, made a number: one home for the finite-number parser and the
-whole-number check the handlers share (a browser's number field may send 3.0 or "3";
+"""What a control sends, made a number: the whole-number check the handlers share (the
+finite-number parser is `files.finite_number`; a browser's number field may send 3.0 or "3";
 a checkbox's true is not a number here, though float() would take it)."""
 
 from __future__ import annotations
 
-import math
-
 from ism_lab.errors import UserError
-
-
-def finite_number(v) -> float | None:
-    """`v` as a finite float, or None (missing, not a number, NaN or infinite)."""
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
+from ism_lab.files import finite_number
 
 
 def number(value) -> float | None:

@@ -53,7 +53,7 @@ class LiveWorld:
         self._before: dict | None = None  # for `view`; dropped by every edit (no glide across one)
 
     @classmethod
-    def for_player(cls, player, n_robots: int | None = None, seed: int = 0) -> "LiveWorld":
+    def for_player(cls, player, n_robots: int | None = None, seed: int = 0) -> LiveWorld:
         """A world of the player's own experiment (layout, mode, world, ISM, network to the
         hub), with `n_robots` (default: its own team), run by the player."""
         c = player.cfg

@@ -19,8 +19,9 @@ changing anything; the video thread only hands its result back (VIDEO_DONE).
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 

@@ -26,9 +26,9 @@ import queue
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import viser
@@ -285,7 +285,7 @@ class Dashboard:
         return f"http://{host}:{self.port}"
 
     # -- lifecycle --------------------------------------------------------------------------
-    def start(self) -> "Dashboard":
+    def start(self) -> Dashboard:
         self._thread.start()
         return self
 

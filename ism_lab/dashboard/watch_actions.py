@@ -8,7 +8,8 @@ they were.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from ism_lab.config import MODES, ExperimentConfig
 from ism_lab.dashboard.context import Context, Controller

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -34,7 +33,7 @@ from typing import TYPE_CHECKING
 import yaml
 
 from ism_lab.errors import UserError
-from ism_lab.files import current_umask, free_name
+from ism_lab.files import current_umask, finite_number, free_name
 from ism_lab.methods import on_the_radio
 
 if TYPE_CHECKING:
@@ -149,13 +148,6 @@ def _parse_config(path: Path) -> tuple[dict | None, str | None]:
         return None, f"{path.name} does not validate ({where}: {first['msg']})"
 
 
-def _number(value) -> float | None:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
 
 def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -> tuple[float | None, str]:
     """Score per robot per episode of `policy` with the team's own size, from eval.json."""
@@ -165,7 +157,7 @@ def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -
     for wanted in (actions, "deterministic", "sampled", "scripted"):
         hit = [r for r in rows if r.get("actions") == wanted and r.get("n_robots") == n_robots]
         if hit:
-            return _number(hit[0].get("episode_reward")), \
+            return finite_number(hit[0].get("episode_reward")), \
                 f"score per robot per episode, {n_robots} robots, {wanted} actions, {hit[0].get('steps')} decisions"
     return None, f"evaluated, but not with {n_robots} robots"
 
@@ -189,7 +181,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
         problem = "no policy.pt and no checkpoint yet"
     base = dict(key=f"run:{folder.resolve()}", name=folder.name, kind="trained", path=folder, source=source,
                 sweep=sweep, status=summary.get("status"), steps=_int(summary.get("steps")),
-                final_avg_reward=_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
+                final_avg_reward=finite_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
     if cfg is None:
         return PolicyEntry(**base)
     ppo, world = cfg["ppo"], cfg["world"]
@@ -203,7 +195,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
 
 
 def _int(value) -> int | None:
-    v = _number(value)
+    v = finite_number(value)
     return int(v) if v is not None else None
 
 

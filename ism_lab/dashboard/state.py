@@ -1,8 +1,9 @@
 """What the user set in the dashboard: the one state the controls are drawn from and
 the commands change (on the loop thread only, see server.py).
 
-`view` says what the scene shows, and it is the one thing the loop reads to know what
-to step and draw:
+`view` names what the scene shows, for `describe()`, tests and scripts: the kind of the
+view object on screen (views.py; `stage.Stage.shown` is the object the loop steps and
+draws, and nothing compares this name):
 
     training   the live world run by the latest weights of the mode on screen (trainers)
     watching   a policy of the catalog (a watched run, a sweep's run, a baseline) playing
@@ -36,12 +37,9 @@ class LiveState:
     # ISM-Shared's network (CommConfig as plain values) and whether walls block the view
     comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
     occlusion: bool = False
-    # What the scene shows (see the module's docstring); the theatre's settings.
+    # What the scene shows (the module's docstring; written by stage.Stage.show); the theatre's settings.
     view: str = "training"
     theatre: TheatreState = field(default_factory=lambda: TheatreState())
-
-
-VIEWS = ("training", "watching", "arena", "replay")
 
 
 @dataclass

@@ -77,11 +77,25 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _file_mode() -> int:
-    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
+def current_umask() -> int:
+    """The process's umask (reading it means setting it; it is set straight back)."""
     mask = os.umask(0)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+def _file_mode() -> int:
+    """The mode open() would give a new file (mkstemp's own 0600 would hide runs from others)."""
+    return 0o666 & ~current_umask()
+
+
+def free_name(folder: Path, base: str) -> str:
+    """`base`, or `base-2`, `base-3`, ... : the first that does not exist in `folder`."""
+    name, k = base, 1
+    while (Path(folder) / name).exists():
+        k += 1
+        name = f"{base}-{k}"
+    return name
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -125,6 +139,16 @@ def json_value(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def finite_number(value: Any) -> float | None:
+    """`value` read as a finite float, or None (missing, not a number, NaN or infinite):
+    the same rule read back as `json_value` writes."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
 
 
 def json_ready(obj: Any) -> Any:

@@ -3,7 +3,7 @@
 floor the ISM panel shows, and export its results (JSON and Markdown, as a run summary
 is exported, into `<runs>/arena/`, and downloaded by the browser).
 
-Mixed into `Dashboard`; every handler runs on the loop thread and refuses bad input
+Every handler runs on the loop thread and refuses bad input
 with `UserError` before it changes anything: a new arena is built whole (every player
 loaded, every floor made) before it replaces the one on screen.
 """
@@ -15,21 +15,18 @@ import re
 import time
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from ism_lab.dashboard.arena_tab import ARENA_LAYOUTS, ISM_FLOORS
 from ism_lab.dashboard.arena_view import MAX_FLOORS
+from ism_lab.dashboard.context import Context, Controller
+from ism_lab.dashboard.views import ArenaPlayView
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.arena import Arena
 
 if TYPE_CHECKING:
-    import viser
-
-    from ism_lab.dashboard.arena_view import ArenaView
-    from ism_lab.dashboard.state import LiveState
-    from ism_lab.theatre.catalog import PolicyEntry
-    from ism_lab.theatre.players import Player
+    from ism_lab.dashboard.watch_actions import RunsController
 
 
 def stamp_name(label: str) -> str:
@@ -38,30 +35,30 @@ def stamp_name(label: str) -> str:
     return f"{time.strftime('%Y%m%d-%H%M%S')}_{clean}"
 
 
-class ArenaActions:
-    """Its public methods are exactly the Arena tab's command handlers (and "Add to
-    arena" of the Runs tab); they run on the loop thread only."""
+class ArenaController(Controller):
+    """The Arena tab (and "Add to arena" of the Runs tab), on the policies the Runs
+    tab lists."""
 
-    state: LiveState
-    arena: Arena | None
-    arena_view: ArenaView
-    catalog: list[PolicyEntry]
-    runs_root: Path
-    watch_paths: list[Path]
-    server: viser.ViserServer
-    notify: Callable[..., None]
-    _entry: Callable[..., PolicyEntry]
-    _player: Callable[..., Player]
-    _set_view: Callable[..., None]
-    _stop_recording: Callable[..., None]
+    def __init__(self, ctx: Context, runs: RunsController) -> None:
+        super().__init__(ctx)
+        self.runs = runs
+        self.panels = ctx.panels
+        self.runs_root = ctx.runs_root
+        self.watch_paths = ctx.watch_paths
+        self.download = ctx.download
+        self.last_arena_export: Path | None = None
+
+    @property
+    def arena(self) -> Arena | None:
+        """The latest arena (on screen or not)."""
+        return None if self.stage.arena is None else self.stage.arena.arena
 
     def arena_add(self, client, key: str | None = None) -> None:
-        entry = self._entry(key)
+        entry = self.runs._entry(key)
         picks = self.state.theatre.arena
         if len(picks) >= MAX_FLOORS:
             raise UserError(f"the arena holds at most {MAX_FLOORS} policies; clear the picks to choose others")
-        if entry.problem is not None:
-            raise UserError(f"{entry.name} cannot be played: {entry.problem}")
+        entry.check_playable()
         picks.append(entry.key)
         self.notify(client, f"{entry.name} is pick {len(picks)} of the arena"
                             + ("" if len(picks) >= 2 else ": add one more, then Start arena (Arena tab)"))
@@ -86,16 +83,16 @@ class ArenaActions:
         if not 2 <= len(picks) <= MAX_FLOORS:
             raise UserError(f"the arena needs two to {MAX_FLOORS} policies, {len(picks)} picked: "
                             "pick them in the Runs tab with Add to arena")
-        arena = self._build_arena(picks)
-        self._stop_recording(client, "the scene changed")
-        self.arena = arena
-        self._set_view("arena")
+        keys = list(picks)
+        view = ArenaPlayView(self._build_arena(keys),
+                             lambda n_robots, seed: self._build_arena(keys, n_robots=n_robots, seed=seed))
+        self.stage.arena = view
+        self._show(view, client)
 
     def arena_stop(self, client) -> None:
-        if self.state.view != "arena":
+        if self.stage.arena is None or self.stage.shown is not self.stage.arena:
             return
-        self._stop_recording(client, "the arena stopped")
-        self._set_view(self._view_after_arena())
+        self._show(self.stage.watching or self.stage.training, client, "the arena stopped")
 
     def arena_export(self, client) -> None:
         if self.arena is None:
@@ -110,35 +107,12 @@ class ArenaActions:
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
             for p in (json_path, md_path):
                 z.write(p, f"{folder.name}/{p.name}")
-        targets = [client] if client is not None else list(self.server.get_clients().values())
-        for c in targets:
-            try:
-                c.send_file_download(f"{folder.name}.zip", buf.getvalue(), save_immediately=True)
-            except Exception:  # noqa: BLE001 - the browser left meanwhile
-                pass
+        self.download(client, f"{folder.name}.zip", buf.getvalue())
         self.notify(client, f"Wrote {json_path.name} and {md_path.name} to {folder}", title="Exported")
 
     # -- helpers ----------------------------------------------------------------------------
     def _build_arena(self, picks: list[str], n_robots: int | None = None, seed: int | None = None) -> Arena:
         t = self.state.theatre
         seed = t.world_seed if seed is None else seed
-        players = [self._player(cat.find(self.catalog, key), seed) for key in picks]
+        players = [self.runs._player(cat.find(self.runs.catalog, key), seed) for key in picks]
         return Arena(players, layout=t.arena_layout, n_robots=n_robots or t.robots, seed=seed)
-
-    def _arena_team(self, n: int) -> None:
-        """Robots per floor while the arena plays: every floor gets the new team (a new
-        episode starts everywhere), or none does."""
-        if self.arena is not None:
-            self.arena.set_team_size(n)
-
-    def _arena_reseed(self, seed: int) -> None:
-        """A new world seed: the arena starts again on the new world (its numbers too)."""
-        if self.arena is not None:
-            picks = [f.player.entry.key for f in self.arena.floors]
-            arena = self._build_arena(picks, n_robots=self.arena.n_robots, seed=seed)
-            self._stop_recording(None, "the arena started again on a new world seed")
-            self.arena = arena
-            self.arena_view.show(self.arena.labels)
-
-    def _view_after_arena(self) -> str:
-        return "watching" if self.watched is not None else "training"

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -34,6 +33,7 @@ from typing import TYPE_CHECKING
 import yaml
 
 from ism_lab.errors import UserError
+from ism_lab.files import current_umask, finite_number, free_name
 from ism_lab.methods import on_the_radio
 
 if TYPE_CHECKING:
@@ -75,6 +75,17 @@ class PolicyEntry:
     @property
     def playable(self) -> bool:
         return self.problem is None
+
+    # the refusals, said the same wherever a policy is played or trained on
+    def check_playable(self) -> None:
+        if self.problem is not None:
+            raise UserError(f"{self.name} cannot be played: {self.problem}")
+
+    def check_trainable(self) -> None:
+        if self.kind != "trained" or self.path is None:
+            raise UserError(f"{self.name} is a scripted policy: there is nothing to train")
+        if self.problem is not None:
+            raise UserError(f"{self.name} cannot be continued: {self.problem}")
 
     def row(self) -> dict:
         """The Runs tab's row: plain values (paths as text, no config)."""
@@ -137,13 +148,6 @@ def _parse_config(path: Path) -> tuple[dict | None, str | None]:
         return None, f"{path.name} does not validate ({where}: {first['msg']})"
 
 
-def _number(value) -> float | None:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
 
 def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -> tuple[float | None, str]:
     """Score per robot per episode of `policy` with the team's own size, from eval.json."""
@@ -153,7 +157,7 @@ def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -
     for wanted in (actions, "deterministic", "sampled", "scripted"):
         hit = [r for r in rows if r.get("actions") == wanted and r.get("n_robots") == n_robots]
         if hit:
-            return _number(hit[0].get("episode_reward")), \
+            return finite_number(hit[0].get("episode_reward")), \
                 f"score per robot per episode, {n_robots} robots, {wanted} actions, {hit[0].get('steps')} decisions"
     return None, f"evaluated, but not with {n_robots} robots"
 
@@ -177,7 +181,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
         problem = "no policy.pt and no checkpoint yet"
     base = dict(key=f"run:{folder.resolve()}", name=folder.name, kind="trained", path=folder, source=source,
                 sweep=sweep, status=summary.get("status"), steps=_int(summary.get("steps")),
-                final_avg_reward=_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
+                final_avg_reward=finite_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
     if cfg is None:
         return PolicyEntry(**base)
     ppo, world = cfg["ppo"], cfg["world"]
@@ -191,7 +195,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
 
 
 def _int(value) -> int | None:
-    v = _number(value)
+    v = finite_number(value)
     return int(v) if v is not None else None
 
 
@@ -328,12 +332,7 @@ def ensure_outside(target: str | Path, watched) -> Path:
 def fresh_run_name(root: Path, base: str) -> str:
     from ism_lab.rl.runs import check_run_name
 
-    base = check_run_name(f"{base}_continued"[:120])
-    name, k = base, 1
-    while (root / name).exists():
-        k += 1
-        name = f"{base}-{k}"
-    return name
+    return free_name(root, check_run_name(f"{base}_continued"[:120]))
 
 
 # a copy leaves out what describes the original run only: its sweep task's records and
@@ -349,10 +348,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
     To train past the run's own `ppo.max_steps`, give the trainer a config with more."""
     from ism_lab.rl.runs import RunDir
 
-    if entry.kind != "trained" or entry.path is None:
-        raise UserError(f"{entry.name} is a scripted policy: there is nothing to train")
-    if entry.problem is not None:
-        raise UserError(f"{entry.name} cannot be continued: {entry.problem}")
+    entry.check_trainable()
     root = ensure_outside(runs_root, [entry.source, entry.path, *watched])
     original = RunDir.from_cli(str(entry.path.resolve()))
     _, ckpt = original.load_last_checkpoint()  # refuses a run without one, or a corrupt one
@@ -365,7 +361,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
                 shutil.copy2(src, tmp / src.name)
         (tmp / "checkpoints").mkdir()
         shutil.copy2(ckpt, tmp / "checkpoints" / ckpt.name)
-        os.chmod(tmp, 0o777 & ~_umask())
+        os.chmod(tmp, 0o777 & ~current_umask())
         os.rename(tmp, root / name)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -375,8 +371,3 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
             f"({time.strftime('%Y-%m-%d %H:%M:%S')})")
     return run
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

@@ -1,5 +1,7 @@
+import os
 import shutil
 import signal
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +9,28 @@ import pytest
 
 from ism_lab.config import ISMConfig, WorldConfig
 from ism_lab.env import BatchEnv
+
+_REAL_HOME = os.environ.get("HOME")
+
+
+def pytest_configure(config):
+    """The whole run (each xdist worker too) has a fresh, empty HOME of its own, as on a
+    machine that never ran the lab or Ray: no test reads what the user's home holds (a
+    Ray token a local Ray start left in ~/.ray, a cache) or writes into it. Tests that
+    care what HOME holds (tests/test_ray_address.py) make one of their own."""
+    config._ism_lab_home = tempfile.mkdtemp(prefix="ism-lab-test-home-")
+    os.environ["HOME"] = config._ism_lab_home
+
+
+def pytest_unconfigure(config):
+    home = getattr(config, "_ism_lab_home", None)
+    if home:
+        if _REAL_HOME is None:
+            os.environ.pop("HOME", None)
+        else:
+            os.environ["HOME"] = _REAL_HOME
+        shutil.rmtree(home, ignore_errors=True)
+
 
 NONE = np.array([0, 0, 0, 0])
 FORWARD = np.array([1, 0, 0, 0])

@@ -74,14 +74,36 @@ def test_reproduce_at_a_port_where_nothing_listens_says_so_at_once(tmp_path):
     assert folder_state(existing) == before and sorted(p.name for p in existing.iterdir()) == ["runs", "sweep.json"]
 
 
+@pytest.fixture
+def own_home(tmp_path, monkeypatch):
+    """A HOME of the test's own and no token in the environment: what Ray finds here is
+    what the test put there, whatever ran before it (a local Ray start writes
+    ~/.ray/auth_token) and whatever the user's home holds."""
+    home = tmp_path / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    for name in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH", "RAY_AUTH_MODE"):
+        monkeypatch.delenv(name, raising=False)
+    return home
+
+
 @pytest.mark.slow
-def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("token", [False, True], ids=["no token here", "a token in ~/.ray"])
+def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(token, own_home, tmp_path, capsys,
+                                                                                 monkeypatch):
     """A port that takes connections and never replies (a firewall's, another program's):
     ray.init waits 40 s per try there, twenty times. (The head's answer is waited for
-    GCS_TIMEOUT_S, 25 s; 8 here, which is as much of a no-answer and keeps the suite quick.)"""
+    GCS_TIMEOUT_S, 25 s; 8 here, which is as much of a no-answer and keeps the suite quick.)
+
+    On a machine that never ran Ray there is no token either: the lab says first that no
+    Ray head is there (a token would not help until one is), and then that a token is
+    missing too; with a token (a machine where Ray ran) only the first."""
     from ism_lab.sweep import cluster
 
     monkeypatch.setattr(cluster, "GCS_TIMEOUT_S", 8.0)
+    if token:
+        (own_home / ".ray").mkdir()
+        (own_home / ".ray" / "auth_token").write_text("0123456789abcdef" * 4)
     with socket.create_server(("127.0.0.1", 0)) as server:
         accepted = []
         threading.Thread(target=lambda: [accepted.append(server.accept()) for _ in iter(int, 1)], daemon=True).start()
@@ -91,5 +113,9 @@ def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(
         took = time.monotonic() - t0
     err = capsys.readouterr().err.strip()
     assert f"cannot reach a Ray cluster at {address}: something answers there, but no Ray head replied" in err, err
+    assert ("this machine also has no Ray token" in err) is not token, err
     assert len(err.splitlines()) == 1 and took < 40
     assert not (tmp_path / "out").exists()
+    # nothing was written into the home, the token (if any) left as it was
+    assert sorted(p.relative_to(own_home).as_posix() for p in own_home.rglob("*")) == (
+        [".ray", ".ray/auth_token"] if token else [])

@@ -135,11 +135,14 @@ def check_address(address: str) -> None:
     _checked.add(address)
 
 
-def _check_gcs(address: str, cannot: str) -> None:
-    """Something accepts TCP connections at the address: is it a Ray head that takes our token?"""
+def _probe_gcs(address: str, cannot: str, env: dict | None = None, token_note: str = "") -> dict | None:
+    """One run of _GCS_PROBE: its JSON line (None if it printed none and env was given),
+    or a UserError when nothing at the address replies as a Ray GCS in GCS_TIMEOUT_S
+    (token_note is added to that message)."""
     try:
         res = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
-                             timeout=GCS_TIMEOUT_S, stdin=subprocess.DEVNULL)
+                             timeout=GCS_TIMEOUT_S, stdin=subprocess.DEVNULL,
+                             env=None if env is None else {**os.environ, **env})
     except subprocess.TimeoutExpired as exc:
         said = exc.stdout or ""
         if "imported" not in (said.decode(errors="replace") if isinstance(said, bytes) else said):
@@ -147,16 +150,31 @@ def _check_gcs(address: str, cannot: str) -> None:
                             f"{GCS_TIMEOUT_S:.0f} s on this machine; is it overloaded?") from None
         raise UserError(f"{cannot}: something answers there, but no Ray head replied in {GCS_TIMEOUT_S:.0f} s; "
                         f"{_START_HEAD} (the GCS port, 6379 unless --port; not the dashboard's 8265, and "
-                        "Ray Client's 10001 takes ray://)") from None
+                        f"Ray Client's 10001 takes ray://){token_note}") from None
     try:
-        said = json.loads(res.stdout.strip().splitlines()[-1])
+        return json.loads(res.stdout.strip().splitlines()[-1])
     except (IndexError, ValueError):
+        if env is not None:
+            return None
         # Ray's own lines, not the frames of a C++ stack trace
         lines = [line for line in res.stderr.splitlines() if line.strip() and not line.startswith(("/", "*", " "))]
         last = (lines or [f"exit status {res.returncode}"])[-1]
         raise UserError(f"cannot connect to the Ray cluster at {address}: {last[:300]}") from None
+
+
+def _check_gcs(address: str, cannot: str) -> None:
+    """Something accepts TCP connections at the address: is it a Ray head that takes our token?
+
+    Without a token here the probe stops before it asks the address anything, so it asks
+    again with auth disabled: a Ray head answers that at once (refusing it), and what
+    does not answer is no Ray head. Both facts are then said, the address first, since a
+    token is of no use until the address is a head's."""
+    said = _probe_gcs(address, cannot) or {}
     error, message = said.get("error"), said.get("message", "").split(". ")[0]
     if error == "no token":
+        _probe_gcs(address, cannot, {"RAY_AUTH_MODE": "disabled"},
+                   token_note="; this machine also has no Ray token, which a head started with Ray's default "
+                              "token auth will ask for (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or ~/.ray/auth_token)")
         raise UserError(f"cannot connect to the Ray cluster at {address}: this machine has no Ray token; copy "
                         "the head's (`ray get-auth-token` prints it there) into a file and set "
                         "RAY_AUTH_TOKEN_PATH to that file (or RAY_AUTH_TOKEN to the token); a head started with "

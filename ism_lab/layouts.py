@@ -190,7 +190,7 @@ def _check_reachable(layout: Layout, robot_clearance: float, source: str) -> Non
     free, lo, res = layout.free_mask(robot_clearance)
     total = int(free.sum())
     if total == 0:
-        raise ConfigError(f"{source}: no free space left for robots")
+        raise ConfigError(f"{source}: the walls leave no free space for robots (thickness {layout.thickness:g})")
     labels = _label_components(free)
     sizes = np.bincount(labels[free])
     sizes = sizes[sizes > 0]

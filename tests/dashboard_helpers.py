@@ -5,8 +5,13 @@ temporary folder."""
 
 from __future__ import annotations
 
+import fcntl
+import os
+import termios
+from array import array
 from pathlib import Path
 
+import pytest
 import yaml
 
 from ism_lab.bench.headless_browser import free_port, wait_for  # noqa: F401 - shared by the dashboard tests
@@ -49,3 +54,62 @@ def running_dashboard(folder: Path):
         yield d
     finally:
         d.stop()
+
+
+def settle(d, ticks: int = 1) -> None:
+    """Wait until the dashboard's loop has applied everything submitted so far: the
+    command queue drained, then `ticks` more loop ticks (so the command it took last has
+    also been applied, and the scene redrawn)."""
+    wait_for(lambda: d.commands.empty(), what="the command queue to drain")
+    start = d.ticks
+    wait_for(lambda: d.ticks > start + ticks, what=f"{ticks} more loop tick(s)")
+
+
+def refused(d, command: str, /, **args) -> str:
+    """The message of the UserError that applying `command` (with `args`) raises."""
+    from ism_lab.dashboard.commands import Command
+    from ism_lab.errors import UserError
+
+    with pytest.raises(UserError) as err:
+        d._apply(Command(command, None, args))
+    return str(err.value)
+
+
+def trainers_reported(d) -> None:
+    """Wait until every trainer the dashboard runs has reported its status anew (every
+    0.5 s, trained or paused): what it was told before has been carried out."""
+    before = {mode: (proc, d.trainers.info[mode].status) for mode, proc in d.trainers.procs.items() if proc.alive}
+    wait_for(lambda: all(d.trainers.info[mode].status is not status or not proc.alive
+                         for mode, (proc, status) in before.items()), what="every trainer's next status")
+
+
+def pipe_is_full(path) -> bool:
+    """Whether the pipe at `path` (/proc/PID/fd/N of either end, or a file descriptor)
+    is full: less than a page of it free (Linux fills a pipe page by page, and a write
+    that does not fit the last page's rest takes a new one), its writer blocked until
+    someone reads."""
+    fd = path if isinstance(path, int) else os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        waiting = array("i", [0])
+        fcntl.ioctl(fd, termios.FIONREAD, waiting)
+        return waiting[0] > fcntl.fcntl(fd, fcntl.F_GETPIPE_SZ) - os.sysconf("SC_PAGE_SIZE")
+    finally:
+        if fd is not path:
+            os.close(fd)
+
+
+def full_pipes_between(reader: int, writer: int) -> list[str]:
+    """The pipes process `writer` shares with process `reader` that are full."""
+    def pipes(pid: int) -> dict[str, str]:
+        out = {}
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if target.startswith("pipe:"):
+                out[target] = f"/proc/{pid}/fd/{fd}"
+        return out
+
+    theirs = pipes(writer)
+    return [target for target, path in pipes(reader).items() if target in theirs and pipe_is_full(path)]

@@ -2,15 +2,17 @@
 a result or one clear ConfigError/UserError, never another exception."""
 
 import json
+import re
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from ism_lab.config import load_experiment
 from ism_lab.errors import UserError
 from ism_lab.ism import ism_global, ism_shared
-from ism_lab.layouts import load_layout
+from ism_lab.layouts import LayoutFile, load_layout
 
 coord = st.floats(min_value=-70, max_value=70, allow_nan=False, allow_infinity=False)
 point = st.tuples(coord, coord)
@@ -27,9 +29,24 @@ def test_any_layout_file_loads_or_is_refused_clearly(tmp_path_factory, walls, th
     try:
         layout = load_layout(f)
     except UserError as exc:
-        assert str(exc)
+        assert names_the_bad_key(str(exc), thickness, walls), str(exc)
         return
     assert np.all(np.abs(layout.interior) <= 50)
+
+
+def names_the_bad_key(message: str, thickness, walls) -> bool:
+    """A refused layout's message names what is wrong with it: `thickness` when that is
+    not a number in (0, 10] (it is checked first), otherwise the wall(s) at fault by
+    their place in `walls` (`wall 2 [[..]] lies outside the floor`, `walls 0 and 3 overlap`),
+    or the walls together (`the walls cut off an area ...`)."""
+    try:
+        LayoutFile(name="fuzz", thickness=thickness)
+    except ValidationError:
+        return any(line.strip().startswith("thickness: ") for line in message.splitlines()[1:])
+    if ": the walls " in message:
+        return True
+    named = re.search(r": walls? (\d+)(?: and (\d+))? ", message)
+    return named is not None and all(int(i) < len(walls) for i in named.groups() if i is not None)
 
 
 @settings(max_examples=60, deadline=None)

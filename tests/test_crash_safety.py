@@ -6,10 +6,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import torch
+
+from tests.dashboard_helpers import wait_for
 
 INTERVAL = 1024  # 4 updates of 256 agent steps
 ARGS = ["--robots", "2", "--mode", "local", "--quiet", "--run-dir", "runs/crash",
@@ -35,13 +36,21 @@ def checkpoints(run: Path) -> list[Path]:
 def test_kill_9_then_resume_loses_at_most_one_checkpoint_interval(tmp_path):
     run = tmp_path / "runs" / "crash"
     proc = train(tmp_path, "--steps", "10000000")
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        time.sleep(0.2)
-        if (run / "metrics.csv").is_file() and len([p for p in checkpoints(run) if p.name.startswith("ckpt_")]) >= 2:
-            break
+
+    def between_two_checkpoints() -> bool:
+        """Two checkpoints saved, and the metrics past the newer one: the kill lands
+        somewhere between two checkpoints, with work to lose."""
         assert proc.poll() is None, proc.stderr.read()
-    time.sleep(0.7)  # let it get somewhere between two checkpoints
+        saved = [p for p in checkpoints(run) if p.name.startswith("ckpt_")]
+        if len(saved) < 2 or not (run / "metrics.csv").is_file():
+            return False
+        newest = max(int(p.stem.split("_")[1]) for p in saved)
+        try:
+            return max(metric_steps(run), default=0) > newest
+        except (TypeError, ValueError):  # a line being written
+            return False
+
+    wait_for(between_two_checkpoints, timeout=120, every=0.05, what="training past its second checkpoint")
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
 

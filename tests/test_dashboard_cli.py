@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import urllib.request
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import yaml
 from ism_lab.cli import main
 from ism_lab.commands.serve import check_host
 from ism_lab.errors import UserError
-from tests.dashboard_helpers import free_port, wait_for, write_tiny_experiment
+from tests.dashboard_helpers import full_pipes_between, free_port, wait_for, write_tiny_experiment
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -53,7 +52,6 @@ def test_serve_prints_its_url_serves_the_gui_and_stops_on_sigterm(tmp_path):
         html = urllib.request.urlopen(address, timeout=30).read().decode()
         assert "<html" in html.lower()
         wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), what="training to run")
-        time.sleep(0.5)
     finally:
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=60)[0]
@@ -98,7 +96,7 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
         # the trainer is the server's child that is in a session of its own
         trainer = wait_for(lambda: [k for k in _children(proc.pid) if os.getsid(k) == k], what="the trainer")[0]
         os.kill(proc.pid, signal.SIGSTOP)  # hung: reads nothing while the trainer sends weights
-        time.sleep(3)
+        wait_for(lambda: full_pipes_between(proc.pid, trainer), what="the trainer's pipe to the hung server to fill")
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(30)
@@ -154,7 +152,10 @@ def test_sigterm_then_sigkill_a_second_later_leaves_no_process(tmp_path):
         started = set(_children(proc.pid))
         assert _trainers(proc.pid)
         proc.send_signal(signal.SIGTERM)
-        time.sleep(1.0)
+        try:
+            proc.wait(timeout=1.0)  # a service manager's grace period
+        except subprocess.TimeoutExpired:
+            pass
     finally:
         started |= set(_children(proc.pid))
         proc.kill()
@@ -178,7 +179,7 @@ def test_sigkill_before_the_trainer_is_up_leaves_no_process(tmp_path):
 # Drives one real trainer process the way the server does, reading none of its messages
 # (a server stuck in its own stop), then sends "stop" and dies a second later.
 STOP_THEN_DIE = """
-import os, signal, sys, time
+import os, signal, sys
 from pathlib import Path
 from ism_lab.config import load_experiment
 from ism_lab.dashboard.trainer_process import TrainerProcess
@@ -186,11 +187,14 @@ exp = load_experiment(sys.argv[1])
 trainer = TrainerProcess("shared", {"experiment": exp.model_dump(mode="json"), "runs_root": sys.argv[2],
                                     "weights_every_s": 0.0, "running": True})
 print(trainer.process.pid, flush=True)
-while not list(Path(sys.argv[2]).glob("*/metrics.csv")):
-    time.sleep(0.1)
-time.sleep(1.0)   # more weights than the pipe holds are waiting to be sent
+from tests.dashboard_helpers import pipe_is_full, wait_for
+wait_for(lambda: list(Path(sys.argv[2]).glob("*/metrics.csv")), timeout=120, what="training to run")
+# more weights than the pipe holds are waiting to be sent
+wait_for(lambda: pipe_is_full(trainer.messages._reader.fileno()), what="the trainer's pipe to fill")
 trainer.send("stop")
-time.sleep(1.0)
+# it had its stop and saved (then it waits to flush into the pipe nobody reads)
+wait_for(lambda: "stopped" in "".join(p.read_text() for p in Path(sys.argv[2]).glob("*/summary.json")),
+         what="the trainer to save and close its run")
 os.kill(os.getpid(), signal.SIGKILL)
 """
 

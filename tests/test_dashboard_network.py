@@ -14,8 +14,8 @@ import pytest
 from ism_lab.dashboard.ism_panel import HUB_LABEL, SHARED_LABEL, in_panel_order
 from ism_lab.dashboard.scene import OFFLINE, OFFLINE_SENSING, ROBOT, SENSING
 from ism_lab.dashboard.server import Dashboard
-from tests.dashboard_helpers import running_dashboard, wait_for
-from tests.test_dashboard_server import refused, settle
+from tests.dashboard_helpers import refused, running_dashboard, settle, wait_for
+
 
 PERFECT = {"drop": 0.0, "delay": 0, "offline": [], "broadcast_drop": 0.0, "max_age": None}
 

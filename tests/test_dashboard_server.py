@@ -9,23 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ism_lab.dashboard.commands import Command, UnknownCommand
+from ism_lab.dashboard.commands import UnknownCommand
 from ism_lab.dashboard.server import Dashboard
 from ism_lab.dashboard.trainer_messages import UnknownTrainerName
-from ism_lab.errors import UserError
-from tests.dashboard_helpers import running_dashboard, wait_for
+from tests.dashboard_helpers import refused, running_dashboard, settle, wait_for
 
 
 @pytest.fixture(scope="module")
 def dash(tmp_path_factory):
     yield from running_dashboard(tmp_path_factory.mktemp("dash"))
-
-
-def settle(d: Dashboard) -> None:
-    """Wait until the loop has applied everything submitted so far."""
-    wait_for(lambda: d.commands.empty(), what="the command queue to drain")
-    ticks = d.ticks
-    wait_for(lambda: d.ticks > ticks + 1, what="a loop tick")
 
 
 def clear_spot(snap) -> tuple[float, float]:
@@ -37,12 +29,6 @@ def clear_spot(snap) -> tuple[float, float]:
             if np.min(np.linalg.norm(things - [x, y], axis=1)) > 4:
                 return float(x), float(y)
     raise AssertionError("no clear spot on the floor")
-
-
-def refused(d: Dashboard, name: str, **args) -> str:
-    with pytest.raises(UserError) as err:
-        d._apply(Command(name, None, args))
-    return str(err.value)
 
 
 def test_starts_training_the_default_on_a_local_port(dash):

@@ -17,9 +17,8 @@ import pytest
 from ism_lab.dashboard.commands import Command
 from ism_lab.dashboard.ism_panel import compute_isms
 from ism_lab.dashboard.server import Dashboard
-from ism_lab.errors import UserError
 from ism_lab.theatre.recording import load_recording
-from tests.dashboard_helpers import dashboard_config, free_port, wait_for
+from tests.dashboard_helpers import dashboard_config, free_port, refused, settle, trainers_reported, wait_for
 from tests.theatre_fixtures import fingerprint
 
 
@@ -36,19 +35,6 @@ def dash(tmp_path_factory, watched):
     d.start()
     yield d
     d.stop()
-
-
-def settle(d: Dashboard) -> None:
-    """Wait until the loop has applied everything submitted so far."""
-    wait_for(lambda: d.commands.empty(), what="the command queue to drain")
-    ticks = d.ticks
-    wait_for(lambda: d.ticks > ticks + 1, what="a loop tick")
-
-
-def refused(d: Dashboard, command: str, **args) -> str:
-    with pytest.raises(UserError) as err:
-        d._apply(Command(command, None, args))
-    return str(err.value)
 
 
 def key_of(d: Dashboard, name: str) -> str:
@@ -303,7 +289,7 @@ def test_train_from_here_trains_a_copy_and_leaves_the_watched_run_alone(dash, th
 
 def test_nothing_was_written_into_a_watched_folder(dash, watched):
     settle(dash)
-    time.sleep(0.5)
+    trainers_reported(dash)  # every trainer has carried out what it was told
     for path, before in watched[1].items():
         assert fingerprint(path) == before, f"{path} changed"
     assert dash.errors == [] and dash._thread.is_alive()

@@ -3,7 +3,6 @@ real training (tiny config), weights and metrics out, live changes in, and the r
 folder written so the ordinary commands can use it."""
 
 import json
-import time
 from pathlib import Path
 
 from ism_lab.config import load_experiment
@@ -32,6 +31,14 @@ class Inbox:
                     return m
             return None
         return wait_for(found, timeout, what=f"a {kind!r} message")
+
+    def statuses(self, n: int, since: int = 0, timeout=60.0) -> list[dict]:
+        """The first n status messages at or after position `since`."""
+        def found():
+            self.mark()
+            got = [m for k, m in self.log[since:] if k == "status"]
+            return got[:n] if len(got) >= n else None
+        return wait_for(found, timeout, what=f"{n} status messages")
 
 
 def test_trainer_process_trains_and_takes_live_changes(tmp_path):
@@ -66,9 +73,9 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path):
         # Pause really stops the steps.
         proc.send("pause")
         paused = box.wait("status", lambda m: not m["running"], since=box.mark())
-        time.sleep(1.0)
-        later = box.wait("status", since=box.mark())
-        assert later["steps"] == paused["steps"] and not later["running"]
+        # three more reports (one each 0.5 s), time for updates had it gone on training
+        later = box.statuses(3, since=box.mark())
+        assert [m["steps"] for m in later] == [paused["steps"]] * 3 and not any(m["running"] for m in later)
         proc.send("threads", n=2)
         assert box.wait("status", lambda m: m["threads"] == 2, since=box.mark())["steps"] == paused["steps"]
 

@@ -13,13 +13,17 @@ from ism_lab.ism.hub import Hub
 ISM_SLICE = slice(508, 808)
 
 
-def run(comm=None, steps=30, n_envs=6, seed=4, layout="office"):
+def run(comm=None, steps=30, n_envs=6, seed=4, layout="office", hub_seed=None):
     """The ISM part of every robot's observation at every decision, (T, E, N, 300), and
-    the hub's matrix (T, E, 300) when there is a hub, for fixed random actions."""
+    the hub's matrix (T, E, 300) when there is a hub, for fixed random actions.
+    hub_seed: the hub's network draws from a generator of that seed instead (the same
+    worlds, another network)."""
     env = BatchEnv(WorldConfig(), ISMConfig(), layout=layout, mode="shared", n_envs=n_envs, n_robots=4, seed=seed,
                    comm=comm)
     rng = np.random.default_rng(0)
     obs, held = [env.reset()[..., ISM_SLICE]], [env.ism("shared").reshape(n_envs, -1).copy()]
+    if hub_seed is not None:  # after reset, which makes the hub afresh
+        env.hub.rng = np.random.default_rng(hub_seed)
     for _ in range(steps):
         o, *_ = env.step(rng.integers(0, env.action_nvec, size=(n_envs, 4, 4)))
         obs.append(o[..., ISM_SLICE])
@@ -122,9 +126,15 @@ def test_an_item_two_robots_report_counts_once_at_its_newest_place():
 
 
 def test_the_network_is_seeded():
-    a, _, _ = run(CommConfig(drop=0.5, broadcast_drop=0.3), steps=10)
-    b, _, _ = run(CommConfig(drop=0.5, broadcast_drop=0.3), steps=10)
+    lossy = CommConfig(drop=0.5, broadcast_drop=0.3)
+    a, held_a, _ = run(lossy, steps=10)
+    b, held_b, _ = run(lossy, steps=10)
     np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(held_a, held_b)
+    # and the losses are drawn from that seed: the same worlds and actions over a network
+    # seeded otherwise lose other messages (a hub that drew nothing would match)
+    c, held_c, _ = run(lossy, steps=10, hub_seed=12345)
+    assert not np.array_equal(a, c) and not np.array_equal(held_a, held_c)
 
 
 @pytest.mark.parametrize("override,needle", [

@@ -7,7 +7,6 @@ never frame rates (`ism-lab bench dashboard` measures those)."""
 from __future__ import annotations
 
 import shutil
-import time
 
 import pytest
 
@@ -144,7 +143,3 @@ def scene_canvas(page):
     canvas = page.locator("canvas").first
     canvas.wait_for()
     return canvas
-
-
-def settle(seconds: float = 0.3) -> None:
-    time.sleep(seconds)

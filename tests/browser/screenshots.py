@@ -1,4 +1,4 @@
-"""Take the README's dashboard screenshots (not a test).
+"""Take the dashboard screenshots of README.md and docs/DASHBOARD.md (not a test).
 
     python tests/browser/screenshots.py [--seconds 150]
     python tests/browser/screenshots.py --theatre [SWEEP_FOLDER]
@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, VIEWPORT  # noqa: E402
-from tests.dashboard_helpers import free_port, wait_for  # noqa: E402
+from tests.dashboard_helpers import free_port, settle, wait_for  # noqa: E402
 
 
 def main() -> None:
@@ -101,12 +101,6 @@ def _close_notifications(page) -> None:
             pass
 
 
-def _settle(dash) -> None:
-    wait_for(lambda: dash.commands.empty(), what="the command queue")
-    ticks = dash.ticks
-    wait_for(lambda: dash.ticks > ticks + 2, what="loop ticks")
-
-
 def theatre(sweep: str) -> None:
     from playwright.sync_api import sync_playwright
 
@@ -131,7 +125,7 @@ def theatre(sweep: str) -> None:
                 dash.submit("play", key=key["office_shared_seed0"])
                 dash.submit("overlay", value="shared")
                 page.get_by_role("tab", name="Runs").click()
-                _settle(dash)
+                settle(dash, ticks=2)
                 page.wait_for_timeout(6000)
                 _close_notifications(page)
                 page.wait_for_timeout(1000)
@@ -147,20 +141,20 @@ def theatre(sweep: str) -> None:
                          every=0.5, what="two episodes on every floor")
                 dash.submit("speed", value=1.0)
                 dash.submit("record")
-                _settle(dash)
+                settle(dash, ticks=2)
                 page.wait_for_timeout(12_000)  # a dozen seconds of the arena, recorded
                 _close_notifications(page)
                 page.wait_for_timeout(1000)
                 page.screenshot(path=str(docs / "dashboard_arena.png"))
                 # 3. the replay of that recording, held at one decision
                 dash.submit("record")
-                _settle(dash)
+                settle(dash, ticks=2)
                 dash.submit("replay")
-                _settle(dash)
+                settle(dash, ticks=2)
                 dash.submit("replay_seek", value=min(60, dash.replay.cursor.last))
                 dash.submit("arena_ism_floor", value=1)
                 page.get_by_role("tab", name="Runs").click()
-                _settle(dash)
+                settle(dash, ticks=2)
                 page.wait_for_timeout(4000)
                 _close_notifications(page)
                 page.wait_for_timeout(1000)

@@ -10,6 +10,7 @@ import inspect
 
 import pytest
 import viser
+from viser import GuiNumberHandle, GuiTextHandle
 
 from ism_lab.config import MODES
 from ism_lab.dashboard.command_table import COMMANDS, MIXINS
@@ -74,6 +75,18 @@ def test_every_control_sends_a_command_whose_handler_takes_its_arguments(panels)
     click.bind("dashboard", "client", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
     # ...and no command is unreachable: each is some control's, or its sender is named.
     assert {b.command for b in panels.bindings} | set(NOT_FROM_A_CONTROL) == set(Cmd)
+
+
+def test_every_number_and_text_field_acts_when_committed_not_per_keystroke(panels):
+    """viser sends a field's value on every keystroke: each number and text control sends
+    its command from its form's submit (Enter, or leaving the field), never on_update."""
+    fields = [b for b in panels.bindings if isinstance(b.handle, (GuiNumberHandle, GuiTextHandle))]
+    assert {b.handle.label for b in fields} >= {"Team size", "Seed", "Upload drop", "Max age", "Offline robots",
+                                                  "Robots per floor", "World seed", "Video length (decisions)"}
+    for b in fields:
+        assert b.form is not None, b.handle.label
+        assert b.handle.min is None and b.handle.max is None if isinstance(b.handle, GuiNumberHandle) else True, (
+            f"{b.handle.label}: a min or max makes the browser clamp the value silently when the field is left")
 
 
 def test_every_dropdown_option_becomes_a_value_the_handlers_know(panels):

@@ -13,10 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from ism_lab.dashboard.commands import Command
 from ism_lab.dashboard.ism_panel import compute_isms
 from ism_lab.dashboard.server import Dashboard
+from ism_lab.rl.runs import RunDir
 from ism_lab.theatre.recording import load_recording
 from tests.dashboard_helpers import dashboard_config, free_port, refused, settle, trainers_reported, wait_for
 from tests.theatre_fixtures import fingerprint
@@ -55,10 +57,14 @@ def test_watch_lists_every_policy_and_plays_the_first_without_training(dash, the
     decisions, frames = dash.watched.decisions, dash.scene.frames
     wait_for(lambda: dash.watched.decisions > decisions + 3 and dash.scene.frames > frames + 3,
              what="the watched world to play")
-    # the Runs tab shows every column the issue asks for
+    # the Runs tab shows every column the issue asks for: the numbers as columns, the
+    # settings labelled under each name (so the table fits the panel), and what the scores mean
     table = dash.panels.runs.table.content
-    for column in ("layout", "mode", "encoder", "network", "occlusion", "seed", "steps", "final avg reward", "score"):
+    for column in ("layout · mode", "steps", "final avg reward", "score"):
         assert f">{column}<" in table
+    for setting in ("seed 0", "robots 4", "encoder cnn", "network 2x128", "occlusion off"):
+        assert setting in table, setting
+    assert "reward per robot per episode" in table and "per robot-episode" in table
     assert "open_shared_seed0" in table and "global_run" in table
     assert "Scene: watching" in dash.panels.scene_bar.info.content
 
@@ -279,8 +285,12 @@ def test_train_from_here_trains_a_copy_and_leaves_the_watched_run_alone(dash, th
     run = Path(info.run_path)
     assert run.parent == dash.runs_root and run.name.startswith("global_run_continued")
     assert (run / "checkpoints").is_dir() and "copied from" in (run / "train.log").read_text()
-    # the copy's own experiment: the run's world (episodes of 50), not the dashboard's
-    assert "episode_length: 50" in (run / "config.yaml").read_text()
+    # the copy's own experiment: the run's world (episodes of 50) and seed (3), not the dashboard's
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["world"]["episode_length"] == 50 and config["seed"] == 3 and dash.state.seed == 3
+    # the checkpoint it started from stays, under a name the rotation of ckpt_*.pt leaves alone
+    started = list((run / "checkpoints").glob("started_from_ckpt_*.pt"))
+    assert len(started) == 1 and started[0] not in RunDir(run.name, run.parent).checkpoints()
     # the copy is in the listing now, as one of this dashboard's runs
     dash.submit("rescan")
     settle(dash)
@@ -315,7 +325,7 @@ def test_a_sweep_of_45_runs_is_listed_in_under_a_second(theatre_sweep, tmp_path)
         t0 = time.perf_counter()
         d._apply(Command("rescan", None, {}))  # what "Look for new runs" does: scan, sort, filter, draw
         took = time.perf_counter() - t0
-        assert d.panels.runs.table.content.count("open_shared_seed") == 45
+        assert d.panels.runs.table.content.count("data-policy='open_shared_seed") == 45  # a row each
         assert len(d.panels.runs.policy.options) == 45 + 2  # and random, greedy
         assert took < 1.0, f"listing 45 runs took {took:.2f} s"
     finally:

@@ -174,6 +174,14 @@ def test_export_writes_the_table_as_json_and_markdown(tmp_path, theatre_sweep):
     s = arena.summary()[1]
     assert f"| greedy | 2 | {s['avg_reward']:.2f} [{s['avg_reward_low']:.2f}, {s['avg_reward_high']:.2f}] |" in md
     assert md.count("\n| greedy | ") == 5     # the setup, the summary, so far, and its two episodes
+    # the summary says how many episodes it holds (it said "from 2 episodes" for any number)
+    assert f"finished episodes ({len(data['results'])} in all)" in md and len(data["results"]) == 4
+    assert "Team score: the reward summed over the team" in md and f"{EPISODE} decisions each" in md
+    assert "trained with" not in md  # the policies' own team: nothing to say
+    # another team than the policies trained with is said, in the export as on the scoreboard
+    arena.set_team_size(6)
+    md = arena.export(tmp_path / "six")[1].read_text()
+    assert "Every floor plays 6 robots; open_shared_seed0 trained with 4" in md
     assert sorted(p.name for p in (tmp_path / "exports").iterdir()) == ["arena.json", "arena.md"]
     before = fingerprint(theatre_sweep)
     with pytest.raises(UserError, match="nothing is written into a watched folder"):

@@ -159,13 +159,19 @@ def test_train_from_here_copies_the_run_and_continues_the_copy(tmp_path, theatre
     assert "copied from" in (run.path / "train.log").read_text()
     # the trainer goes on from the copy's checkpoint, for longer than the run was asked to train
     cfg = validate_section(ExperimentConfig, run.read_config(), "copy")
-    cfg = cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"max_steps": 2048})})
+    # (saving at every update and keeping one: the rotation deletes the checkpoint it started from)
+    cfg = cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"max_steps": 2048, "checkpoint_interval": 256,
+                                                                   "keep_checkpoints": 1})})
     trainer = Trainer(cfg, run, checkpoint=run.load_last_checkpoint(), config_to_write=cfg.model_dump(mode="json"))
     assert trainer.counters.steps == 1024
     trainer.update()
     summary = trainer.close("stopped")
     assert summary["steps"] == 1536 and summary["name"] == run.name
     assert RunDir(run.name, root).read_summary()["steps"] == 1536
+    # ...but the copy keeps where it started, outside the rotation
+    assert newest.name not in [p.name for p in run.checkpoints()]
+    kept = run.path / "checkpoints" / f"started_from_{newest.name}"
+    assert kept.read_bytes() == newest.read_bytes()
     assert fingerprint(theatre_sweep) == before
 
 

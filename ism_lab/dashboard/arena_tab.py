@@ -18,6 +18,7 @@ from ism_lab.dashboard.arena_view import MAX_FLOORS
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.settings import LAYOUT_LABELS
+from ism_lab.theatre.arena import SCORES_DIFFER, team_note
 
 OWN_LAYOUT = "the policies' own"
 ARENA_LAYOUTS = {OWN_LAYOUT: None, **{label: name for name, label in LAYOUT_LABELS.items()}}
@@ -33,13 +34,15 @@ def _n(v, digits: int = 2) -> str:
 
 
 def html_table(headers: list[str], rows: list[list[str]], testid: str) -> str:
-    """A small-type table (the tab is narrow); the first column left, numbers right."""
+    """A small-type table that fits the narrow tab: the first column (a policy's name)
+    left and wrapping anywhere, the numbers right and whole."""
     def cells(values, tag):
-        return "".join(f"<{tag} style='padding:1px 4px;text-align:{'left' if i == 0 else 'right'};"
-                       f"white-space:nowrap'>{html.escape(v)}</{tag}>" for i, v in enumerate(values))
+        return "".join(f"<{tag} style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
+                       + ("overflow-wrap:anywhere;word-break:break-word" if i == 0 else "white-space:nowrap")
+                       + f"'>{html.escape(v)}</{tag}>" for i, v in enumerate(values))
     body = "".join(f"<tr>{cells(r, 'td')}</tr>" for r in rows)
     return (f"<div style='overflow-x:auto;padding:0 12px'><table data-testid='{testid}' style='border-collapse:"
-            f"collapse;font-size:11px;font-family:sans-serif'><thead><tr style='background:#f1f3f5'>"
+            f"collapse;font-size:10px;font-family:sans-serif;width:100%'><thead><tr style='background:#f1f3f5'>"
             f"{cells(headers, 'th')}</tr></thead><tbody>{body}</tbody></table></div>")
 
 
@@ -47,14 +50,18 @@ def scoreboard_html(board: list[dict]) -> str:
     if not board:
         return ""
     d = board[0]
-    rows = [[f"{i + 1}", _n(r["team_score"], 1), _n(r["packages"], 0), _n(r["trash"], 0),
+    rows = [[f"{i + 1}. {r['floor']}", _n(r["team_score"], 1), _n(r["packages"], 0), _n(r["trash"], 0),
              _n(r["avg_reward"])] for i, r in enumerate(board)]
+    note = team_note(board)
     return (f"<div style='padding:0 12px;font-size:13px'><b>Scoreboard</b> · episode {d['episode']}, decision "
-            f"{d['episode_decision']:,}</div>"
-            + html_table(["floor", "team score", "packages", "trash", "avg reward"], rows, "arena-scoreboard")
-            + "<div style='padding:2px 12px;font-size:11px;color:#666'>So far, over every decision played. "
-              "Average reward: each robot's episode reward, averaged over the robot-episodes that ended "
-              "(the paper's, as in training).</div>")
+            f"{d['episode_decision']:,} · {d.get('n_robots', '?')} robots per floor</div>"
+            + (f"<div style='padding:2px 12px;font-size:11px;color:#b35c00' data-testid='arena-team-note'>"
+               f"{html.escape(note)}</div>" if note else "")
+            + html_table(["policy", "team score", "pack.", "trash", "avg reward"], rows, "arena-scoreboard")
+            + "<div style='padding:2px 12px;font-size:11px;color:#666'>So far, over every decision played, in "
+              f"episodes of {d.get('episode_length', '?')} decisions. Team score: the reward summed over the "
+              "team. Average reward: each robot's episode reward, averaged over the robot-episodes that ended "
+              f"(the paper's, as in training). {html.escape(SCORES_DIFFER)}</div>")
 
 
 def _interval_cell(row: dict, key: str) -> str:
@@ -70,7 +77,7 @@ def results_html(summary: list[dict], results: list[dict], confidence: float = 0
         return ("<div style='padding:0 12px;font-size:12px;color:#666'><b>Results</b>: a row per finished "
                 "episode appears here.</div>")
     pct = round(100 * confidence)
-    number = {s["floor"]: str(i + 1) for i, s in enumerate(summary)}
+    number = {s["floor"]: f"{i + 1}. {s['floor']}" for i, s in enumerate(summary)}
     mean_rows = [[number[s["floor"]], str(s["episodes"]), _interval_cell(s, "avg_reward"),
                   _interval_cell(s, "team_score")] for s in summary]
     latest = [r for s in summary for r in [x for x in results if x["floor"] == s["floor"]][-12:]]
@@ -78,9 +85,9 @@ def results_html(summary: list[dict], results: list[dict], confidence: float = 0
                      _n(r["avg_reward"])] for r in latest]
     return (f"<div style='padding:0 12px;font-size:13px'><b>Results</b> · mean over finished episodes "
             f"({pct}% interval once there are two)</div>"
-            + html_table(["floor", "episodes", "avg reward", "team score"], mean_rows, "arena-summary")
+            + html_table(["policy", "episodes", "avg reward", "team score"], mean_rows, "arena-summary")
             + "<div style='height:6px'></div>"
-            + html_table(["floor", "episode", "team score", "packages", "trash", "avg reward"], episode_rows,
+            + html_table(["policy", "ep.", "team score", "pack.", "trash", "avg reward"], episode_rows,
                          "arena-results"))
 
 

@@ -13,11 +13,14 @@ from ism_lab.dashboard.commands import Cmd
 @dataclass(frozen=True)
 class Binding:
     """One control and the command it sends. `args` turns the control's value into the
-    command's arguments; a button has none and sends the command bare."""
+    command's arguments; a button has none and sends the command bare. A field made with
+    `committed_fields.committed` has its `form`: it sends when the user commits it
+    (Enter, or leaving it), not on every keystroke."""
 
     handle: Any  # a viser GUI handle
     command: Cmd
     args: Callable[[Any], dict] | None = None
+    form: Any = None  # the field's viser form, for a committed field
 
     @property
     def is_button(self) -> bool:

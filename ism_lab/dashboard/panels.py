@@ -16,6 +16,7 @@ import viser
 from ism_lab.dashboard import network
 from ism_lab.dashboard.arena_tab import ArenaTab
 from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.committed_fields import CommittedFields
 from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
@@ -33,6 +34,16 @@ OVERLAY_LAYERS = ("packages", "trash", "robots")
 NO_CHECKPOINT = "(no checkpoint yet)"
 
 Submit = Callable[..., None]  # submit(name, client=None, **args)
+# what the scene plays when it is not the training the Train tab's controls set
+NOT_TRAINING = {"watching": "a watched policy", "arena": "the arena", "replay": "a replay"}
+
+
+def train_note(view: str) -> str:
+    """The Train tab's first line: empty while the scene shows the training."""
+    if view not in NOT_TRAINING:
+        return ""
+    return (f"**The scene plays {NOT_TRAINING[view]}, not this training** (the line over the tabs says "
+            "which). These controls set the training; *Back to training* (Runs tab) shows it.")
 
 
 class Panels:
@@ -40,6 +51,7 @@ class Panels:
         gui = server.gui
         self.gui_main = gui.main_panel
         self._submit = submit
+        self.fields = CommittedFields(gui)  # the number and text fields, applied when committed
         gui.configure_theme(control_width="medium", show_logo=False, show_share_button=False)
         gui.set_panel_label("ISM Lab")
 
@@ -51,11 +63,16 @@ class Panels:
         self.replay_bar = ReplayBar(gui)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Train", viser.Icon.PLAYER_PLAY):
+            # said here too, not only over the tabs: these controls set the training, which
+            # is not always what the scene plays
+            self.train_note = gui.add_markdown("")
             self.mode = gui.add_dropdown("Mode", tuple(MODE_LABELS.values()),
                                          initial_value=MODE_LABELS[state.mode],
                                          hint="Each mode has its own policy and run folder")
-            self.team = gui.add_number("Team size", state.team_size, step=1,
-                                       hint=f"1 to {GUI_MAX_TEAM} robots; the current policy continues")
+            self.team, self.team_form = self.fields.add(
+                gui.add_number, "Team size", state.team_size, step=1,
+                hint=f"1 to {GUI_MAX_TEAM} robots; the current policy continues (Enter or leaving the field "
+                     "applies it)")
             self.layout = gui.add_dropdown("Layout", tuple(LAYOUT_LABELS.values()),
                                            initial_value=LAYOUT_LABELS.get(state.layout, "open"))
             self.speed = gui.add_dropdown("Watch speed", tuple(SPEEDS), initial_value=label_of(SPEEDS, state.speed)
@@ -64,7 +81,8 @@ class Panels:
             self.train_all = gui.add_checkbox("Train all modes", state.train_all,
                                               hint="Off: only the mode on screen trains. On: all three share the CPU")
             with gui.add_folder("Runs and checkpoints"):
-                self.seed = gui.add_number("Seed", state.seed, step=1, hint="Seed of the next new run and the live world")
+                self.seed, self.seed_form = self.fields.add(
+                    gui.add_number, "Seed", state.seed, step=1, hint="Seed of the next new run and the live world")
                 self.new_run = gui.add_button("Start new run", hint="A fresh policy and run folder for this mode")
                 self.save = gui.add_button("Save checkpoint", icon=viser.Icon.DEVICE_FLOPPY)
                 self.ckpt = gui.add_dropdown("Checkpoint", (NO_CHECKPOINT,))
@@ -82,18 +100,23 @@ class Panels:
                              "CommNet's messages reach the teammates (the other modes use no radio). "
                              "Changes act on the live world and every mode's training at once.")
             c = state.comm
-            self.drop = gui.add_number("Upload drop", c["drop"], step=0.05,
-                                       hint="Probability (0 to 1) that a robot's upload to the hub is lost")
-            self.delay = gui.add_number("Upload delay", c["delay"], step=1,
-                                        hint="Decisions (0.1 s each) an upload takes to reach the hub")
-            self.broadcast_drop = gui.add_number("Broadcast drop", c["broadcast_drop"], step=0.05,
-                                                 hint="Probability (0 to 1) that the hub's matrix does not "
-                                                      "reach a robot (it acts on the last one it got)")
-            self.max_age = gui.add_text("Max age", network.format_max_age(c["max_age"]),
-                                        hint="Decisions after which the hub forgets an upload; empty: never")
-            self.offline = gui.add_text("Offline robots", network.format_offline(c["offline"]),
-                                        hint="Robot numbers 0..N-1, e.g. 1, 3: they upload nothing and get "
-                                             "no matrix (or click them with the World tab's tool)")
+            self.drop, self.drop_form = self.fields.add(
+                gui.add_number, "Upload drop", c["drop"], step=0.05,
+                hint="Probability (0 to 1) that a robot's upload to the hub is lost")
+            self.delay, self.delay_form = self.fields.add(
+                gui.add_number, "Upload delay", c["delay"], step=1,
+                hint="Decisions (0.1 s each) an upload takes to reach the hub")
+            self.broadcast_drop, self.broadcast_drop_form = self.fields.add(
+                gui.add_number, "Broadcast drop", c["broadcast_drop"], step=0.05,
+                hint="Probability (0 to 1) that the hub's matrix does not reach a robot (it acts on the last "
+                     "one it got)")
+            self.max_age, self.max_age_form = self.fields.add(
+                gui.add_text, "Max age", network.format_max_age(c["max_age"]),
+                hint="Decisions after which the hub forgets an upload; empty: never")
+            self.offline, self.offline_form = self.fields.add(
+                gui.add_text, "Offline robots", network.format_offline(c["offline"]),
+                hint="Robot numbers 0..N-1, e.g. 1, 3: they upload nothing and get no matrix (or click them "
+                     "with the World tab's tool)")
             self.perfect = gui.add_button("Perfect network", icon=viser.Icon.ANTENNA_BARS_5,
                                           hint="Back to the paper's ISM-Shared: nothing lost, late or offline")
             self.network_info = gui.add_markdown("")
@@ -101,7 +124,7 @@ class Panels:
                                               hint="Occlusion: a robot does not see (nor upload) what a wall "
                                                    "hides from it. All modes")
         with tabs.add_tab("Runs", viser.Icon.LIST):
-            self.runs = RunsTab(gui, state)
+            self.runs = RunsTab(gui, state, self.fields)
         with tabs.add_tab("Arena", viser.Icon.LAYOUT_COLUMNS):
             self.arena = ArenaTab(gui)
         with tabs.add_tab("Export", viser.Icon.DOWNLOAD):
@@ -114,9 +137,9 @@ class Panels:
                              "videos/, and downloaded.")
             t = state.theatre
             self.video_format = gui.add_dropdown("Video format", tuple(VIDEO_FORMATS), initial_value=t.video_format)
-            self.video_decisions = gui.add_number("Video length (decisions)", t.video_decisions, step=10, min=1,
-                                                  max=MAX_VIDEO_DECISIONS,
-                                                  hint="Decisions to film (10 a second of video)")
+            self.video_decisions, self.video_decisions_form = self.fields.add(
+                gui.add_number, "Video length (decisions)", t.video_decisions, step=10,
+                hint=f"Decisions to film (10 a second of video), 1 to {MAX_VIDEO_DECISIONS}")
             self.video_ism = gui.add_checkbox("ISM beside each floor", t.video_ism)
             self.export_video = gui.add_button("Export video", icon=viser.Icon.MOVIE)
             self.video_info = gui.add_markdown("")
@@ -144,21 +167,21 @@ class Panels:
 
         self.bindings = (
             Binding(self.mode, Cmd.MODE, value(lambda v: inv_mode[v])),
-            Binding(self.team, Cmd.TEAM_SIZE, value()),
+            Binding(self.team, Cmd.TEAM_SIZE, value(), form=self.team_form),
             Binding(self.layout, Cmd.LAYOUT, value(lambda v: inv_layout.get(v, v))),
             Binding(self.speed, Cmd.SPEED, value(lambda v: SPEEDS[v])),
-            Binding(self.seed, Cmd.SEED, value()),
+            Binding(self.seed, Cmd.SEED, value(), form=self.seed_form),
             Binding(self.train_all, Cmd.TRAIN_ALL, value()),
             Binding(self.tool, Cmd.TOOL, value(lambda v: TOOLS[v])),
             Binding(self.overlay, Cmd.OVERLAY, value(lambda v: OVERLAYS[v])),
             Binding(self.overlay_layer, Cmd.OVERLAY_LAYER, value()),
             Binding(self.ckpt, Cmd.SELECT_CHECKPOINT, value()),
             Binding(self.occlusion, Cmd.OCCLUSION, value()),
-            Binding(self.drop, Cmd.COMM, comm("drop")),
-            Binding(self.delay, Cmd.COMM, comm("delay")),
-            Binding(self.broadcast_drop, Cmd.COMM, comm("broadcast_drop")),
-            Binding(self.max_age, Cmd.COMM, comm("max_age")),
-            Binding(self.offline, Cmd.COMM, comm("offline")),
+            Binding(self.drop, Cmd.COMM, comm("drop"), form=self.drop_form),
+            Binding(self.delay, Cmd.COMM, comm("delay"), form=self.delay_form),
+            Binding(self.broadcast_drop, Cmd.COMM, comm("broadcast_drop"), form=self.broadcast_drop_form),
+            Binding(self.max_age, Cmd.COMM, comm("max_age"), form=self.max_age_form),
+            Binding(self.offline, Cmd.COMM, comm("offline"), form=self.offline_form),
             Binding(self.pause, Cmd.TOGGLE_PAUSE),
             Binding(self.new_run, Cmd.NEW_RUN),
             Binding(self.save, Cmd.SAVE),
@@ -167,7 +190,7 @@ class Panels:
             Binding(self.export, Cmd.EXPORT),
             Binding(self.perfect, Cmd.PERFECT_NETWORK),
             Binding(self.video_format, Cmd.VIDEO_FORMAT, value()),
-            Binding(self.video_decisions, Cmd.VIDEO_LENGTH, value()),
+            Binding(self.video_decisions, Cmd.VIDEO_LENGTH, value(), form=self.video_decisions_form),
             Binding(self.video_ism, Cmd.VIDEO_ISM, value()),
             Binding(self.export_video, Cmd.EXPORT_VIDEO),
         ) + self.scene_bar.bindings() + self.replay_bar.bindings() + self.runs.bindings() + self.arena.bindings()
@@ -179,6 +202,13 @@ class Panels:
             @binding.handle.on_click
             def _(event: viser.GuiEvent) -> None:
                 self._submit(binding.command, event.client)
+            return
+        if binding.form is not None:  # the value as committed (Enter, or leaving the field), whole
+            @binding.form.on_submit
+            def _(event: viser.GuiEvent) -> None:
+                if event.client is not None:
+                    self.fields.committed(binding.handle)
+                    self._submit(binding.command, event.client, **binding.args(binding.handle.value))
             return
 
         @binding.handle.on_update
@@ -192,10 +222,11 @@ class Panels:
         """Make every control show the server's state (after a command was applied or
         refused). Assignments of an unchanged value send nothing."""
         self.mode.value = MODE_LABELS[state.mode]
-        self.team.value = state.team_size
+        self.train_note.content = train_note(state.view)
+        self.fields.show(self.team, state.team_size)
         self.layout.value = LAYOUT_LABELS.get(state.layout, state.layout)
         self.speed.value = label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
-        self.seed.value = state.seed
+        self.fields.show(self.seed, state.seed)
         self.train_all.value = state.train_all
         self.tool.value = label_of(TOOLS, state.tool)
         self.overlay.value = label_of(OVERLAYS, state.overlay)
@@ -203,7 +234,7 @@ class Panels:
         self._show_network(state)
         self.runs.show_state(state)
         self.video_format.value = state.theatre.video_format
-        self.video_decisions.value = state.theatre.video_decisions
+        self.fields.show(self.video_decisions, state.theatre.video_decisions)
         self.video_ism.value = state.theatre.video_ism
         if not state.theatre.training_started:
             self.pause.label, self.pause.icon = "Start training", viser.Icon.PLAYER_PLAY
@@ -214,19 +245,17 @@ class Panels:
 
     def _show_network(self, state: LiveState) -> None:
         c = state.comm
-        self.drop.value = c["drop"]
-        self.delay.value = c["delay"]
-        self.broadcast_drop.value = c["broadcast_drop"]
-        # Text fields send every keystroke: leave a text that already means the state
-        # ("1," while typing "1, 3"), rewrite one that does not (a refused value).
+        self.fields.show(self.drop, c["drop"])
+        self.fields.show(self.delay, c["delay"])
+        self.fields.show(self.broadcast_drop, c["broadcast_drop"])
+        # A text that already means the state stays as typed ("1,3" for robots 1 and 3)
         for handle, parse, fmt, wanted in ((self.max_age, network.max_age, network.format_max_age, c["max_age"]),
                                            (self.offline, network.offline, network.format_offline, c["offline"])):
             try:
                 same = parse(handle.value) == wanted
             except UserError:
                 same = False
-            if not same:
-                handle.value = fmt(wanted)
+            self.fields.show(handle, handle.value if same else fmt(wanted))
         self.occlusion.value = state.occlusion
         note = "" if METHODS[state.mode].radio else (
             f"\n\nThe mode on screen, {MODE_LABELS[state.mode]}, uses no radio: the network acts on "

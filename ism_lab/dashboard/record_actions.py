@@ -259,11 +259,11 @@ class RecordActions:
         if t.recording_selected not in names:
             t.recording_selected = names[-1] if names else None
         if rows:
-            lines = ["| recording | decisions | floors |", "| --- | ---: | --- |"]
+            lines = []  # a list, not a table: it wraps to the panel's width
             for r in rows[-15:]:
                 what = r["problem"] or ", ".join(r["floors"])
                 n = "-" if r["decisions"] is None else f"{r['decisions'] - 1:,}"
-                lines.append(f"| {r['name'].removesuffix(SUFFIX)} | {n} | {what} |")
+                lines.append(f"- **{r['name'].removesuffix(SUFFIX)}**: {n} decisions; {what}")
             info = f"In `{self.recordings_dir}`:\n\n" + "\n".join(lines)
         else:
             info = f"None yet in `{self.recordings_dir}`: press Record (over the tabs) while the scene plays."

@@ -20,6 +20,7 @@ from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, LAYOUT_LABELS, MODE_LABELS
 
 if TYPE_CHECKING:
+    from ism_lab.dashboard.committed_fields import CommittedFields
     from ism_lab.dashboard.state import LiveState, TheatreState
     from ism_lab.theatre.catalog import PolicyEntry
 
@@ -72,45 +73,60 @@ def policy_labels(entries: list[PolicyEntry], own_root: str | None = None) -> di
     return out
 
 
-# the numbers a comparison starts from first, the settings after (the table scrolls sideways)
-COLUMNS = ("policy", "layout", "mode", "score", "final avg reward", "steps", "seed", "robots", "encoder", "network",
-           "occlusion", "from")
+# The table fits the right panel: a policy's name with its settings under it, then the
+# numbers a comparison starts from. Every setting is labelled in its line.
+COLUMNS = ("policy", "layout · mode", "score", "final avg reward", "steps")
+SETTINGS = ("seed", "robots", "encoder", "network", "occlusion", "from")
+SCORE_LEGEND = ("<b>score</b>: the sweep's evaluation, reward per robot per episode with the run's own team "
+                "(hover a row: its decisions and actions). <b>final avg reward</b>: training's last average "
+                "reward per robot-episode, on its training world's episodes. Other episodes, so other numbers; "
+                "the arena's are of its own episodes (Arena tab).")
 
 
 def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
+    """The row's cells, as COLUMNS names them (the settings go in `settings_line`)."""
     scripted = e.kind == "scripted"
-    return [e.name, LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any",
-            MODE_LABELS.get(e.mode, e.mode) if e.mode else ("scripted" if scripted else "-"),
-            _num(e.eval_score), _num(e.final_avg_reward), _num(e.steps),
-            "-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
-            e.encoder or "-", e.network or "-", "on" if e.occlusion else "off", origin(e, own_root)]
+    layout = LAYOUT_LABELS.get(e.layout, e.layout) if e.layout else "any"
+    mode = MODE_LABELS.get(e.mode, e.mode) if e.mode else ("scripted" if scripted else "-")
+    return [e.name, f"{layout} · {mode}", _num(e.eval_score), _num(e.final_avg_reward), _num(e.steps)]
+
+
+def settings_line(e: PolicyEntry, own_root: str | None) -> str:
+    values = ("-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
+              e.encoder or "-", e.network or "-", "on" if e.occlusion else "off", origin(e, own_root))
+    return " · ".join(f"{label} {value}" for label, value in zip(SETTINGS, values))
 
 
 def listing_html(entries: list[PolicyEntry], own_root: str | None = None, selected: str | None = None,
                  total: int | None = None) -> str:
     """The table of policies: small type, scrolling inside the tab; the picked policy's row
     highlighted, and one that cannot be played greyed out with the reason on hover."""
-    head = "".join(f"<th style='text-align:left;padding:2px 6px;position:sticky;top:0;background:#f1f3f5;"
-                   "white-space:nowrap'>"
-                   f"{html.escape(c)}</th>" for c in COLUMNS)
+    head = "".join(f"<th style='text-align:{'left' if i < 2 else 'right'};padding:2px 3px;position:sticky;top:0;"
+                   f"background:#f1f3f5'>{html.escape(c)}</th>" for i, c in enumerate(COLUMNS))
     rows = []
+    label_of_key = {key: label for label, key in policy_labels(entries, own_root).items()}
     for e in entries:
-        style = "padding:1px 6px;white-space:nowrap"
-        tr = ""
-        if e.key == selected:
-            tr = " style='background:#d0ebff'"
-        elif not e.playable:
-            tr = " style='color:#999'"
+        style = "cursor:pointer" + (";background:#d0ebff" if e.key == selected else
+                                     ";color:#999" if not e.playable else "")
         title = f" title='{html.escape(e.problem or e.eval_note or '', quote=True)}'" if (e.problem or e.eval_note) else ""
-        cells = "".join(f"<td style='{style}'>{html.escape(c)}</td>" for c in row_cells(e, own_root))
-        rows.append(f"<tr{tr}{title}>{cells}</tr>")
+        values = row_cells(e, own_root)
+        name = (f"<td style='padding:1px 3px;overflow-wrap:anywhere;word-break:break-word'>"
+                f"<b>{html.escape(values[0])}</b>"
+                f"<div style='color:#666;font-size:9px'>{html.escape(settings_line(e, own_root))}</div></td>")
+        cells = name + "".join(f"<td style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
+                               f"{'' if i == 0 else 'white-space:nowrap'}'>{html.escape(c)}</td>"
+                               for i, c in enumerate(values[1:]))
+        # a click on the row picks it in Policy (page_scripts.ROW_PICKS)
+        pick = html.escape(label_of_key[e.key], quote=True)
+        rows.append(f"<tr style='{style}'{title} data-policy='{pick}'>{cells}</tr>")
     shown = len(entries)
     count = f"{shown} of {total} policies" if total is not None and total != shown else f"{shown} policies"
     body = "".join(rows) or f"<tr><td colspan='{len(COLUMNS)}' style='padding:4px 6px'>none match</td></tr>"
     return (f"<div style='padding:0 12px'><div style='font-size:11px;color:#555;margin-bottom:2px'>{count}</div>"
             "<div style='max-height:260px;overflow:auto;border:1px solid #dee2e6;border-radius:4px'>"
-            "<table style='border-collapse:collapse;font-size:11px;font-family:sans-serif' data-testid='runs-table'>"
-            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div></div>")
+            "<table style='border-collapse:collapse;font-size:10px;font-family:sans-serif;width:100%' "
+            f"data-testid='runs-table'><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
+            f"<div style='font-size:10px;color:#666;margin-top:2px'>{SCORE_LEGEND}</div></div>")
 
 
 def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
@@ -138,8 +154,9 @@ def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
 class RunsTab:
     """The Runs tab's controls (built inside the tab by `Panels`)."""
 
-    def __init__(self, gui: viser.GuiApi, state: LiveState) -> None:
+    def __init__(self, gui: viser.GuiApi, state: LiveState, fields: CommittedFields) -> None:
         t = state.theatre
+        self.fields = fields  # the dashboard's committed fields (Robots per floor, World seed among them)
         self.info = gui.add_markdown("Looking for policies...")
         self.filter_layout = gui.add_dropdown("Show layout", tuple(LAYOUT_FILTERS), initial_value=ALL_LAYOUTS)
         self.filter_mode = gui.add_dropdown("Show mode", tuple(MODE_FILTERS), initial_value=ALL_MODES)
@@ -153,10 +170,11 @@ class RunsTab:
                                         hint="Up to four policies play side by side (Arena tab)")
         self.train_here = gui.add_button("Train from here", icon=viser.Icon.COPY,
                                          hint="Copy this run into the dashboard's runs folder and train the copy")
-        self.robots = gui.add_number("Robots per floor", state.team_size, step=1, min=1, max=GUI_MAX_TEAM,
-                                     hint="Team of the watched world and of every arena floor")
-        self.world_seed = gui.add_number("World seed", t.world_seed, step=1, min=0,
-                                         hint="Seed of the watched world and of the arena's floors")
+        self.robots, self.robots_form = self.fields.add(gui.add_number, "Robots per floor", state.team_size, step=1,
+                                                  hint=f"Team of the watched world and of every arena floor "
+                                                       f"(1 to {GUI_MAX_TEAM})")
+        self.world_seed, self.world_seed_form = self.fields.add(gui.add_number, "World seed", t.world_seed, step=1,
+                                                          hint="Seed of the watched world and of the arena's floors")
         self.deterministic = gui.add_checkbox("Most likely actions", t.deterministic,
                                               hint="Off: actions sampled from the policy, as in training. "
                                                    "On: each branch's most likely action")
@@ -175,8 +193,8 @@ class RunsTab:
             Binding(self.filter_mode, Cmd.RUNS_FILTER, lambda v: {"mode": MODE_FILTERS[v]}),
             Binding(self.sort, Cmd.RUNS_SORT, value()),
             Binding(self.policy, Cmd.SELECT_POLICY, lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)}),
-            Binding(self.robots, Cmd.WATCH_ROBOTS, value()),
-            Binding(self.world_seed, Cmd.WORLD_SEED, value()),
+            Binding(self.robots, Cmd.WATCH_ROBOTS, value(), form=self.robots_form),
+            Binding(self.world_seed, Cmd.WORLD_SEED, value(), form=self.world_seed_form),
             Binding(self.deterministic, Cmd.DETERMINISTIC, value()),
             Binding(self.recording, Cmd.SELECT_RECORDING, value()),
             Binding(self.play, Cmd.PLAY),
@@ -192,6 +210,10 @@ class RunsTab:
                      selected_entry: PolicyEntry | None, info: str) -> None:
         self.table.content = listing_html(shown, own_root, selected, total)
         self.labels = policy_labels(shown, own_root)
+        if selected_entry is not None and selected not in self.labels.values():
+            # the filter hides the policy picked: Policy still shows it, so that Play, Add to
+            # arena and Train from here act on what is shown (and the scene plays)
+            self.labels = {f"{selected_entry.name} (hidden by the filter)": selected, **self.labels}
         options = tuple(self.labels) or (NO_POLICY,)
         if tuple(self.policy.options) != options:
             self.policy.options = options
@@ -214,8 +236,8 @@ class RunsTab:
         self.filter_mode.value = label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in \
             MODE_FILTERS.values() else ALL_MODES
         self.sort.value = t.sort if t.sort in SORTS else "name"
-        if t.robots is not None:
-            self.robots.value = t.robots
-        self.world_seed.value = t.world_seed
+        # none chosen yet: each policy plays with its own team, and the field keeps what it showed
+        self.fields.show(self.robots, t.robots if t.robots is not None else self.fields.shown(self.robots))
+        self.fields.show(self.world_seed, t.world_seed)
         self.deterministic.value = t.deterministic
         self.show_training.visible = state.view != "training"

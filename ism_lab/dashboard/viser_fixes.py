@@ -1,4 +1,4 @@
-"""Two fixes to viser 1.1.1 (pinned), installed before the server starts.
+"""Three fixes to viser 1.1.1 (pinned), installed before the server starts.
 
 1. A thread race.
 
@@ -18,6 +18,10 @@ update; that call finds the flag raised, so the wake-up must come from here.
 2. Icons read once. viser reads each button's icon by opening its zip of some 5,000
 icons anew, and reading that zip's directory takes about 30 ms: 0.7 s of every
 dashboard's start went on its 25 icons. The zip is now opened once per process.
+
+3. What the page lacks (`page_scripts.py`): number and text fields committed when the
+user leaves them (`committed_fields.py`), a click on a Runs table row picking it, and the
+replay's timeline scrolled into view when it opens.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ import functools
 import threading
 import warnings
 import zipfile
+
+from ism_lab.dashboard import page_scripts
 
 
 class LoopSafeEvent(asyncio.Event):
@@ -68,6 +74,7 @@ def install() -> None:
     if _installed:
         return
     _read_icons_once()
+    page_scripts.install()
     from viser.infra import _async_message_buffer as amb
 
     buffer_cls = getattr(amb, "AsyncMessageBuffer", None)

@@ -33,6 +33,12 @@ if TYPE_CHECKING:
 FILTERS = {"layout": tuple(LAYOUT_LABELS), "mode": MODES}
 
 
+# "Train from here" puts the copy's training on screen; what it replaces is said
+LEFT_VIEW = {"arena": "; the scene shows the training now, no longer the arena",
+             "watching": "; the scene shows the training now, no longer the watched policy",
+             "replay": "; the scene shows the training now, no longer the replay"}
+
+
 def whole(label: str, value, lo: int, hi: int) -> int:
     """A whole number from lo to hi (a browser's number field may send 3.0 or "3")."""
     try:
@@ -163,11 +169,12 @@ class WatchActions:
         run = cat.copy_run_for_training(entry, self.runs_root, self.watch_paths)
         _, ckpt = run.load_last_checkpoint()
         mode = cfg.mode
+        left = LEFT_VIEW.get(self.state.view, "")  # what the scene showed, said when it switches
         # the state, the training world and the trainers follow the run's experiment
         self._stop_recording(client, "the scene changed")
         self.mode_experiments[mode] = cfg
         s = self.state
-        s.mode, s.layout, s.team_size = mode, cfg.layout, cfg.world.n_robots
+        s.mode, s.layout, s.team_size, s.seed = mode, cfg.layout, cfg.world.n_robots, cfg.seed
         s.comm, s.occlusion = cfg.comm.model_dump(mode="json"), cfg.world.sensing.occlusion
         self.live = LiveWorld(cfg, cfg.layout, mode, cfg.world.n_robots, s.seed)
         for other in MODES:
@@ -181,7 +188,7 @@ class WatchActions:
         self._set_view("training")
         self._scan()
         self.notify(client, f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
-                            f"({MODE_LABELS[mode]}, up to {target:,} steps)")
+                            f"({MODE_LABELS[mode]}, seed {cfg.seed}, up to {target:,} steps){left}")
 
     def _start_training(self, client) -> None:
         """The trainers start (with --watch they wait until asked), and the scene shows them."""
@@ -246,8 +253,8 @@ class WatchActions:
     def _show_listing(self) -> None:
         t = self.state.theatre
         shown = self._listing()
-        if t.selected not in {e.key for e in shown}:  # the pick follows the filter
-            t.selected = shown[0].key if shown else None
+        if t.selected not in {e.key for e in self.catalog}:  # gone (or none yet): the top row; a
+            t.selected = shown[0].key if shown else None  # filter leaves it (Policy says it is hidden)
         selected = next((e for e in self.catalog if e.key == t.selected), None)
         where = ", ".join(f"`{p}`" for p in self.watch_paths) or "none"
         info = (f"Policies of this dashboard's runs (`{self.runs_root}`), of the watched folders ({where}, "

@@ -117,6 +117,8 @@ class Floor:
         ep_reward = st["reward"][0]
         n = len(self.robot_episode_rewards)
         return {"floor": self.label, "policy": self.player.name, "mode": self.env.mode,
+                "n_robots": int(self.env.n_robots),
+                "trained_robots": int(self.player.cfg.world.n_robots) if self.player.kind == "trained" else None,
                 "episode": len(self.episodes) + 1, "episode_decision": int(self.env.world.t[0]),
                 **{k: _r(v) for k, v in self.totals.items()},
                 "episode_team_score": _r(ep_reward.sum()), "episode_packages": _r(st["packages"][0].sum()),
@@ -233,7 +235,8 @@ class Arena:
 
     # ----- numbers ------------------------------------------------------------------------
     def scoreboard(self) -> list[dict]:
-        return [{**f.score(), "decisions": self.decisions} for f in self.floors]
+        return [{**f.score(), "decisions": self.decisions, "episode_length": self.world_cfg.episode_length}
+                for f in self.floors]
 
     def results(self) -> list[dict]:
         """One row per finished episode per floor, floor by floor."""
@@ -291,16 +294,41 @@ def _with_interval(row: dict, key: str) -> str:
     return f"{_cell(row[key])} [{_cell(row[key + '_low'])}, {_cell(row[key + '_high'])}]"
 
 
+# Why the arena's numbers are not the Runs tab's (said wherever both are shown)
+SCORES_DIFFER = ("A policy's score in the Runs tab (its sweep's evaluation: reward per robot per episode of the "
+                 "evaluation's length, with the run's team) and its final average reward (training: per "
+                 "robot-episode of its training world) come from other episodes than the arena's, of another "
+                 "length and team, so the three numbers differ; compare like with like.")
+
+
+def team_note(board: list[dict]) -> str:
+    """A sentence when the arena's team is not the one its policies trained with (""
+    otherwise): a policy playing another team size than it learned with is a different
+    test, and is said so."""
+    if not board:
+        return ""
+    n = board[0]["n_robots"]
+    other = [f"{r['floor']} trained with {r['trained_robots']}" for r in board
+             if r.get("trained_robots") is not None and r["trained_robots"] != n]
+    if not other:
+        return ""
+    return (f"Every floor plays {n} robots; {', '.join(other)} (Robots per floor, in the Runs tab, "
+            "sets the arena's team).")
+
+
 def arena_markdown(data: dict) -> str:
     pct = round(100 * data["confidence"])
     lines = [f"# Arena: {', '.join(f['floor'] for f in data['floors'])}", "",
              f"Layout {data['layout']}, {data['n_robots']} robots, seed {data['seed']} (respawns "
              f"{data['respawn_seed']}), {data['decisions']} decisions of episodes of {data['episode_length']}; "
              f"every floor the same world. Written {data['created']}.", "",
+             *([team_note(data["scoreboard"]), ""] if team_note(data["scoreboard"]) else []),
              "| floor | policy | mode | actions | path |", "| --- | --- | --- | --- | --- |"]
     for f in data["floors"]:
         lines.append(f"| {f['floor']} | {f['kind']} | {f['mode']} | {f['actions']} | {f['path'] or '–'} |")
-    lines += ["", f"## Summary (mean over finished episodes, [{pct}% bootstrap interval] from 2 episodes)", "",
+    finished = sum(r["episodes"] for r in data["summary"])
+    lines += ["", f"## Summary: the mean over each floor's finished episodes ({finished} in all), with its "
+              f"[{pct}% bootstrap interval] once the floor has two or more", "",
               "| floor | episodes | average reward | team score | packages | trash |",
               "| --- | ---: | ---: | ---: | ---: | ---: |"]
     for s in data["summary"]:
@@ -319,6 +347,8 @@ def arena_markdown(data: dict) -> str:
         lines.append(f"| {r['floor']} | {r['episode']} | {_cell(r['team_score'], 1)} | {_cell(r['packages'], 0)} | "
                      f"{_cell(r['trash'], 0)} | {_cell(r['robots_shot'], 0)} | {_cell(r['trash_touched'], 0)} | "
                      f"{_cell(r['avg_reward'])} |")
-    lines += ["", "Average reward: each robot's cumulative Eq. 1 reward over an episode, averaged over the "
-              "robot-episodes (the training curve's unit). Team score: the reward summed over the team.", ""]
+    lines += ["", f"Every number here is of this arena's episodes, {data['episode_length']} decisions each. "
+              "Average reward: each robot's cumulative Eq. 1 reward over an episode, averaged over the "
+              "robot-episodes (the training curve's unit). Team score: the reward summed over the team.",
+              "", SCORES_DIFFER, ""]
     return "\n".join(lines)

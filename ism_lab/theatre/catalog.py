@@ -339,11 +339,13 @@ def fresh_run_name(root: Path, base: str) -> str:
 # a copy leaves out what describes the original run only: its sweep task's records and
 # the evaluation of the original policy (the copy's policy will change)
 _NOT_COPIED = {EVAL_FILE, "task.json", "error.txt"}
+STARTED_FROM = "started_from_"  # checkpoints/started_from_ckpt_<steps>.pt: where a copy began
 
 
 def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=()) -> RunDir:
     """Copy a watched trained run into `runs_root` under a fresh name (`<name>_continued`,
-    then -2, -3, ...) with its newest checkpoint, ready for
+    then -2, -3, ...) with its newest checkpoint (kept also as
+    `checkpoints/started_from_<name>`, which no rotation deletes), ready for
     `Trainer(cfg, run, checkpoint=run.load_last_checkpoint())`. The original is only read.
     The copy appears whole or not at all (built in a hidden folder, then renamed).
     To train past the run's own `ppo.max_steps`, give the trainer a config with more."""
@@ -365,6 +367,9 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
                 shutil.copy2(src, tmp / src.name)
         (tmp / "checkpoints").mkdir()
         shutil.copy2(ckpt, tmp / "checkpoints" / ckpt.name)
+        # and once more under a name the trainer's rotation of ckpt_*.pt never deletes:
+        # the copy keeps the point it started from
+        shutil.copy2(ckpt, tmp / "checkpoints" / f"{STARTED_FROM}{ckpt.name}")
         os.chmod(tmp, 0o777 & ~_umask())
         os.rename(tmp, root / name)
     except BaseException:
@@ -372,7 +377,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
         raise
     run = RunDir(name, root)
     run.log(f"copied from {entry.path.resolve()} at {ckpt.name} to be trained further "
-            f"({time.strftime('%Y-%m-%d %H:%M:%S')})")
+            f"({time.strftime('%Y-%m-%d %H:%M:%S')}); that checkpoint stays as checkpoints/{STARTED_FROM}{ckpt.name}")
     return run
 
 

@@ -125,6 +125,27 @@ def set_number(page, label: str, value) -> None:
     box.press("Enter")
 
 
+def type_then(page, label: str, text: str, key: str) -> None:
+    """Type `text` into the number field `label` key by key, as a user does, then press
+    `key`: Enter, or Tab to leave the field."""
+    box = page.get_by_label(label, exact=True)
+    box.click()
+    box.press("Control+a")
+    box.press_sequentially(text, delay=80)
+    box.press(key)
+
+
+def fits(locator) -> bool:
+    """Whether the element (a table) is no wider than the box it scrolls in: nothing cut
+    off at the panel's edge."""
+    return locator.evaluate("t => t.scrollWidth <= t.parentElement.clientWidth + 1")
+
+
+def in_view(locator) -> bool:
+    return locator.evaluate("e => { const r = e.getBoundingClientRect(); "
+                            "return r.height > 0 && r.top >= 0 && r.bottom <= window.innerHeight; }")
+
+
 def text_input(page, label: str):
     """The text field labelled `label` (viser gives text inputs no id for their label,
     so get_by_label cannot find them: the input beside the label instead)."""

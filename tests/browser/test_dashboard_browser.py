@@ -6,6 +6,8 @@ several browsers (each with its own camera) come and go without harm."""
 from __future__ import annotations
 
 import io
+import json
+import re
 import zipfile
 from pathlib import Path
 
@@ -16,7 +18,8 @@ from PIL import Image
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 
-from tests.browser.conftest import open_dashboard, scene_canvas, select, set_number, tab, text_input  # noqa: E402
+from tests.browser.conftest import (open_dashboard, scene_canvas, select, set_number, tab, text_input,  # noqa: E402
+                                    type_then)
 from ism_lab.methods import METHODS  # noqa: E402
 from tests.dashboard_helpers import wait_for  # noqa: E402
 
@@ -61,6 +64,46 @@ def test_mode_team_size_and_layout_change_the_server(page, dash):
     select(page, "Layout", "open")
     select(page, "Mode", "ISM-Shared")
     wait_for(lambda: dash.state.mode == "shared" and dash.state.layout == "open", what="back to the default")
+
+
+def test_a_number_field_acts_once_when_committed_whole_or_not_at_all(page, dash):
+    """Typing 12 into Team size is one change, to 12: no team of 1 on the way, one
+    team_size event. Typing 99 is refused whole (no team of 9). Leaving the field commits
+    as Enter does, and a bad value left behind is refused with a warning, never clamped
+    (20 robots per floor do not become 16)."""
+    start = dash.state.team_size
+    run = Path(wait_for(lambda: dash.trainers.info[dash.state.mode].run_path, what="the trainer's run"))
+    def team_events() -> list:
+        path = run / "events.jsonl"
+        rows = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+        return [r["value"] for r in rows if r["kind"] == "team_size"]
+
+    before = len(team_events())
+    type_then(page, "Team size", "12", "Enter")
+    wait_for(lambda: dash.state.team_size == 12 and dash.live.n_robots == 12, what="a team of 12")
+    wait_for(lambda: team_events()[before:] == [12], what="one team_size event, for 12")
+
+    type_then(page, "Team size", "99", "Enter")
+    page.get_by_text("team size must be a whole number from 1 to 16, got 99").first.wait_for()
+    wait_for(lambda: page.get_by_label("Team size", exact=True).input_value() == "12", what="the field back at 12")
+    type_then(page, "Team size", "20", "Tab")
+    page.get_by_text(re.compile(r"team size must be a whole number from 1 to 16, got 20")).first.wait_for()
+    wait_for(lambda: page.get_by_label("Team size", exact=True).input_value() == "12", what="the field back at 12")
+    assert dash.state.team_size == 12 and dash.live.n_robots == 12
+
+    tab(page, "Runs")
+    robots = page.get_by_label("Robots per floor", exact=True)
+    shown = robots.input_value()
+    type_then(page, "Robots per floor", "20", "Tab")
+    page.get_by_text(re.compile(r"robots per floor must be a whole number from 1 to 16, got 20")).first.wait_for()
+    wait_for(lambda: robots.input_value() == shown, what="Robots per floor back as it was, not 16")
+    assert dash.state.theatre.robots != 16
+
+    tab(page, "Train")
+    type_then(page, "Team size", str(start), "Tab")
+    wait_for(lambda: dash.state.team_size == start, what=f"the team back at {start}")
+    # every team_size event there is: 12 and back, nothing typed on the way (1, 9, 99, 2, 20, 16)
+    wait_for(lambda: team_events()[before:] == [12, start], what="the second event")
 
 
 def floor_click(page, dash, fx: float, fy: float):
@@ -215,6 +258,7 @@ def test_network_controls_act_and_the_ism_panel_shows_the_hub(page, dash):
     set_number(page, "Upload delay", 3)
     wait_for(lambda: dash.state.comm["delay"] == 3, what="delay 3")
     text_input(page, "Max age").fill("40")
+    text_input(page, "Max age").press("Enter")
     wait_for(lambda: dash.state.comm["max_age"] == 40, what="max age 40")
 
     page.get_by_role("checkbox", name="Walls block the view").check()
@@ -236,12 +280,14 @@ def test_an_offline_robot_is_drawn_dark(page, dash):
     before = dark(_shot(canvas))
     tab(page, "Network")
     text_input(page, "Offline robots").fill("0, 2")
+    text_input(page, "Offline robots").press("Enter")
     wait_for(lambda: dash.state.comm["offline"] == [0, 2], what="robots 0 and 2 offline")
     wait_for(lambda: np.asarray(dash.scene.robots.handle.batched_colors)[[0, 2]].tolist() == [list(OFFLINE)] * 2,
              what="their scene colour")
     wait_for(lambda: dark(_shot(canvas)) > before + 250, what="two dark robots on screen")
     # A robot the team does not have: refused in the browser, the text goes back.
     text_input(page, "Offline robots").fill("0, 9")
+    text_input(page, "Offline robots").press("Tab")
     page.get_by_text("robot 9 does not exist").first.wait_for()
     wait_for(lambda: text_input(page, "Offline robots").input_value() == "0, 2", what="the text")
     assert dash.state.comm["offline"] == [0, 2]

@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api")
 
-from tests.browser.conftest import as_opened, open_dashboard, select, tab  # noqa: E402
+from tests.browser.conftest import as_opened, fits, in_view, open_dashboard, select, tab, type_then  # noqa: E402
 from tests.dashboard_helpers import dashboard_config, free_port, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
@@ -73,6 +73,28 @@ def test_a_watched_run_is_listed_and_plays(page, dash):
     assert not dash.trainers.procs and page.page_errors == []
 
 
+def test_what_is_chosen_is_what_plays_and_the_runs_table_fits(page, dash):
+    """The Train tab says when the scene plays something else than its training; a click
+    on a row picks that policy; a filter that hides the picked policy leaves it picked,
+    and Policy says so; the table fits the panel, with what its scores mean under it."""
+    tab(page, "Train")
+    page.get_by_text("The scene plays a watched policy, not this training").first.wait_for()
+    tab(page, "Runs")
+    table = page.locator("[data-testid=runs-table]")
+    assert fits(table), "the Runs table is wider than the panel"
+    page.get_by_text("reward per robot per episode with the run's own team").first.wait_for()
+    policy = page.get_by_role("combobox", name="Policy")
+    table.locator("tr[data-policy='open_local_seed0']").click()
+    wait_for(lambda: "open_local_seed0" in (dash.state.theatre.selected or ""), what="the row's policy picked")
+    wait_for(lambda: policy.input_value() == "open_local_seed0", what="Policy to show the row's policy")
+    select(page, "Show mode", "ISM-Global")
+    wait_for(lambda: policy.input_value() == "open_local_seed0 (hidden by the filter)", what="Policy to keep it")
+    assert "open_local_seed0" in dash.state.theatre.selected
+    select(page, "Show mode", "all modes")
+    wait_for(lambda: policy.input_value() == "open_local_seed0", what="the filter off")
+    assert page.page_errors == []
+
+
 def test_two_runs_compete_in_the_arena_and_the_table_fills(page, dash):
     tab(page, "Runs")
     for name in ("open_local_seed0", "open_shared_seed0"):
@@ -80,6 +102,9 @@ def test_two_runs_compete_in_the_arena_and_the_table_fills(page, dash):
         wait_for(lambda: name in (dash.state.theatre.selected or ""), what=f"{name} picked")
         page.get_by_role("button", name="Add to arena").click()
     wait_for(lambda: len(dash.state.theatre.arena) == 2, what="two arena picks")
+    # a team other than the one they trained with (4) is said, not silent
+    type_then(page, "Robots per floor", "5", "Enter")
+    wait_for(lambda: dash.state.theatre.robots == 5, what="5 robots per floor")
     tab(page, "Train")
     select(page, "Watch speed", "16x")
     tab(page, "Arena")
@@ -87,17 +112,26 @@ def test_two_runs_compete_in_the_arena_and_the_table_fills(page, dash):
     wait_for(lambda: dash.state.view == "arena", what="the arena")
     page.get_by_text("Scene: arena").first.wait_for()
     assert dash.arena_view.name_texts == ["open_local_seed0", "open_shared_seed0"]
-    page.locator("[data-testid=arena-scoreboard]").wait_for()
+    board = page.locator("[data-testid=arena-scoreboard]")
+    board.wait_for()
+    # the policies by name, where the floors' numbers were; the team said
+    assert "open_local_seed0" in board.inner_text() and "open_shared_seed0" in board.inner_text()
+    page.get_by_text("Every floor plays 5 robots; open_local_seed0 trained with 4").first.wait_for()
     rows = page.locator("[data-testid=arena-results] tbody tr")
     wait_for(lambda: rows.count() >= 4, timeout=120, what="two episodes of each floor in the results table")
     summary = page.locator("[data-testid=arena-summary]").inner_text()
     assert " to " in summary  # an interval, once a floor has two episodes
+    for testid in ("arena-scoreboard", "arena-summary", "arena-results"):
+        assert fits(page.locator(f"[data-testid={testid}]")), f"{testid} is wider than the panel"
     with page.expect_download() as dl:
         page.get_by_role("button", name="Export arena results").click()
     with zipfile.ZipFile(io.BytesIO(open(dl.value.path(), "rb").read())) as z:
         names = sorted(n.split("/")[-1] for n in z.namelist())
         data = json.loads(z.read(next(n for n in z.namelist() if n.endswith(".json"))))
+        md = z.read(next(n for n in z.namelist() if n.endswith(".md"))).decode()
     assert names == ["arena.json", "arena.md"] and len(data["results"]) >= 4
+    # the summary counts the episodes the table holds (it said "from 2 episodes")
+    assert f"finished episodes ({len(data['results'])} in all)" in md, md
     page.get_by_role("button", name="Stop arena").click()
     wait_for(lambda: dash.state.view == "watching", what="back to the watched policy")
     tab(page, "Train")
@@ -115,6 +149,8 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(page, dash):
     page.get_by_role("button", name="Replay", exact=True).click()
     wait_for(lambda: dash.state.view == "replay" and dash.replay.name == name, what="the replay")
     page.get_by_text("Scene: replay").first.wait_for()
+    # the timeline it opened is in view, not above the button out of sight
+    wait_for(lambda: in_view(page.get_by_role("slider").first), what="the timeline in view")
     page.get_by_role("button", name="Pause replay").click()
     wait_for(lambda: not dash.state.theatre.replay_playing, what="the replay to pause")
     # scrub: the slider to its start, then ten decisions on with the keyboard, then one step

@@ -26,7 +26,8 @@ def test_metrics_and_weights_are_those_of_main_before_the_speed_work(name):
     want, got = REFERENCE["runs"][name], run(name)
     assert len(got["metrics"]) == len(want["metrics"]) == 3
     for i, (g, w) in enumerate(zip(got["metrics"], want["metrics"])):
-        assert set(g) == set(w)
+        assert set(w) <= set(g)  # columns main had; the speed work added policy_lag (0 in sync)
+        assert set(g) - set(w) == {"policy_lag"} and float(g["policy_lag"]) == 0.0
         diff = {k: (g[k], w[k]) for k in w if not same(g[k], w[k])}
         assert not diff, f"{name}, metrics row {i}: (now, before) {diff}"
     assert got["weights_sha256"] == want["weights_sha256"], f"{name}: the final weights differ"

@@ -77,6 +77,7 @@ def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cp
 
     import ism_lab.rl.update as update_module
     from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
     from ism_lab.rl.rollout import EpisodeLog
     from ism_lab.rl.runs import RunDir
     from ism_lab.rl.trainer import Trainer, set_threads
@@ -88,7 +89,10 @@ def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cp
         run = RunDir("profile", root=tmp)
         run.create(cfg.model_dump(mode="json"))
         trainer = Trainer(cfg, run, device=device)
-        pc, col, env = trainer.pc, trainer.collector, trainer.env
+        if trainer.pc.pipeline != "sync":
+            raise UserError("bench profile times the sync pipeline's phases one after another: "
+                            "run it with ppo.pipeline=sync (async overlaps them in two processes)")
+        pc, col, env = trainer.pc, trainer.pipeline.collector, trainer.env
 
         def one_update(t=None):
             col.log = EpisodeLog()
@@ -143,6 +147,7 @@ def profile_config(cfg_overrides: dict, updates: int = 3, device: str | None = N
     """The phases and, beside them, the multiply-adds, the measured rates and the limit."""
     from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
 
     out = time_phases(cfg_overrides, updates, device, cpu_time, config)
     out.update(limit(load_experiment(config, overrides=cfg_overrides), with_layers=True))
@@ -219,6 +224,7 @@ def profile_before_after(args, overrides: dict) -> int:
 
     from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
+    from ism_lab.errors import UserError
     from ism_lab.errors import UserError
 
     request = json.dumps({"overrides": overrides, "updates": args.updates, "device": getattr(args, "device", None),

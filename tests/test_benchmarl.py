@@ -151,3 +151,41 @@ def test_without_the_extra_the_bench_names_the_pip_command():
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert 'needs BenchMARL, an optional extra' in r.stderr and 'pip install -e ".[benchmarl]"' in r.stderr
     assert r.stdout == ""
+
+
+def _torchvision_imports() -> bool:
+    try:
+        import torchvision  # noqa: F401
+    except Exception:  # PyPI's torchvision is a CUDA build: with the CPU torch it cannot load
+        return False
+    return True
+
+
+@needs_extra
+def test_benchmarl_films_its_evaluation_of_our_task_with_its_csv_logger(tmp_path, threads):
+    import torch
+
+    from ism_lab.integrations.benchmarl_task import IsmLabTask, mappo_experiment
+
+    task = IsmLabTask.OPEN.get_task({"mode": "shared", "n_robots": 2, "overrides": {"world.episode_length": 6}})
+    experiment = mappo_experiment(task, tmp_path, max_iters=1, seed=1, experiment={
+        "on_policy_collected_frames_per_batch": 24, "on_policy_n_envs_per_worker": 2,
+        "on_policy_minibatch_size": 24, "on_policy_n_minibatch_iters": 1, "evaluation_episodes": 1,
+        "evaluation": True, "render": True, "evaluation_interval": 24, "loggers": ["csv"]})
+    mp4 = _torchvision_imports()
+    if not mp4:
+        # BenchMARL's csv logger writes mp4 through torchvision.io; where torchvision cannot
+        # load, the same logger's own tensor format (a .pt of the video), set on its writer
+        for logger in experiment.logger.loggers:
+            logger.experiment.video_format = "pt"
+    experiment.run()
+    videos = list(tmp_path.rglob("videos/eval_video_*"))
+    assert len(videos) == 1, sorted(map(str, tmp_path.rglob("*")))
+    assert videos[0].suffix == (".mp4" if mp4 else ".pt") and videos[0].stat().st_size > 10_000
+    if not mp4:
+        video = torch.load(videos[0])  # (1, T, 3, H, W): 5 decisions of the first evaluation episode
+        assert video.dtype == torch.uint8 and video.shape[:3] == (1, 5, 3)
+        env = task.get_env_fun(1, False, 1, "cpu")()
+        env.reset()
+        assert tuple(video.shape[3:]) == env.render().shape[:2]
+        assert any(not torch.equal(video[0, 0], video[0, t]) for t in range(1, 5))  # the robots move

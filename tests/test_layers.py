@@ -14,6 +14,7 @@ LAYERS = [
               "ism_lab.ppo_config", "ism_lab.experiment_flags", "ism_lab.methods"]),
     ("world", ["ism_lab.world"]),
     ("sensing and ISM", ["ism_lab.ism"]),
+    ("drawing", ["ism_lab.drawing"]),
     ("environment API", ["ism_lab.env"]),
     ("learning", ["ism_lab.policies", "ism_lab.rl", "ism_lab.integrations"]),
     ("sweep", ["ism_lab.sweep"]),

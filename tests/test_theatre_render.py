@@ -15,7 +15,7 @@ from ism_lab.env import BatchEnv
 from ism_lab.theatre.arena import Arena
 from ism_lab.theatre.catalog import scan
 from ism_lab.theatre.film import film_states
-from ism_lab.theatre.frames import PALETTE, FloorScene, Painter
+from ism_lab.drawing.frames import PALETTE, FloorScene, Painter
 from ism_lab.theatre.players import load_player
 from theatre_fixtures import fingerprint
 
@@ -119,7 +119,7 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, capsys, args,
 def test_long_labels_and_captions_stay_over_their_own_floor():
     """Floors side by side at a small size: a caption longer than its column is set smaller
     or cut short, never written over the next floor's (the gap between columns stays blank)."""
-    from ism_lab.theatre.frames import BACKGROUND
+    from ism_lab.drawing.frames import BACKGROUND
 
     empty = np.zeros((0, 2, 2))
     painter = Painter([FloorScene("office_commnet_seed0_with_a_long_name", 100, 1, empty),

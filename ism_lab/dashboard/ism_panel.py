@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
-from ism_lab.theatre.palette import LAYER_COLOURS
+from ism_lab.drawing.palette import LAYER_COLOURS
 
 LAYERS = ("robots", "packages", "trash")
 CELL_PX = 12  # a 10 x 10 layer becomes 120 x 120 px: crisp cells, no browser blur

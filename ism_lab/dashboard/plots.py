@@ -10,7 +10,7 @@ import viser.uplot as uplot
 from ism_lab.dashboard.history import History
 from ism_lab.dashboard.settings import MODE_LABELS
 from ism_lab.methods import METHODS
-from ism_lab.theatre.palette import PACKAGE, TRASH
+from ism_lab.drawing.palette import PACKAGE, TRASH
 
 MODE_COLORS = {name: m.colour for name, m in METHODS.items()}  # the report's figures use the same
 RESAMPLE = 300  # points per curve on the shared x axis

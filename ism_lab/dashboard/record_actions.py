@@ -31,7 +31,7 @@ from ism_lab.dashboard.settings import MAX_VIDEO_DECISIONS, MODE_LABELS, VIDEO_F
 from ism_lab.errors import UserError
 from ism_lab.theatre import catalog as cat
 from ism_lab.theatre.film import caption, film_recording, film_states
-from ism_lab.theatre.frames import FloorScene
+from ism_lab.drawing.frames import FloorScene
 from ism_lab.theatre.recording import SUFFIX, Recorder, load_recording, save_recording
 
 if TYPE_CHECKING:

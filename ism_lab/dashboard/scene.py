@@ -14,10 +14,10 @@ import numpy as np
 import viser
 
 from ism_lab.dashboard import meshes
-from ism_lab.theatre.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,
+from ism_lab.drawing.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,
                                      TRASH, WALL)
 
-# The world's colours are the lab's one palette (theatre/palette.py). A robot the network
+# The world's colours are the lab's one palette (drawing/palette.py). A robot the network
 # marks offline (its radio off: it uploads nothing, gets no matrix) is drawn near-black,
 # over frozen grey, with a grey sensing square: it still sees, but shares nothing. The
 # sensing square is a thin frame in the robots' blue.

@@ -5,6 +5,9 @@
     observations, infos = env.reset()
     observations, rewards, terminations, truncations, infos = env.step(actions)
 
+    from ism_lab.env.parallel import env as aec_env    # PettingZoo's AEC API, the same world
+    env = parallel_env(render_mode="rgb_array")           # env.render(): the decision's picture
+
 Agents are `robot_0` ... `robot_{N-1}`; an episode ends by truncation after
 `episode_length` decisions. `reset(options={"n_robots": k})` changes the team size.
 
@@ -21,25 +24,31 @@ import functools
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
 
 from ism_lab.config import CommConfig, ISMConfig, WorldConfig, load_experiment
 from ism_lab.env.batch import ACTION_NVEC, OWN_STATE, BatchEnv
+from ism_lab.env.render import RENDER_FPS, RENDER_MODES, FloorRenderer, check_render_mode
 from ism_lab.errors import UserError
 
 
 class IsmParallelEnv(ParallelEnv):
-    metadata = {"name": "ism_lab_v0", "render_modes": []}
+    metadata = {"name": "ism_lab_v0", "render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
 
     def __init__(self, world: WorldConfig, ism: ISMConfig, layout="open", n_robots: int = 4,
-                 mode: str = "shared", seed: int | None = None, comm: CommConfig | None = None):
+                 mode: str = "shared", seed: int | None = None, comm: CommConfig | None = None,
+                 render_mode: str | None = None):
         self._world_cfg, self._ism_cfg, self._comm = world, ism, comm
         self._layout, self._mode = layout, mode
         self._n_robots = n_robots
         self._seed = 0 if seed is None else seed
+        self._renderer = FloorRenderer(render_mode)
+        self.render_mode = render_mode
         self._env = BatchEnv(world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed,
                              comm=comm)
-        self.render_mode = None
+        self._episode = 0      # episodes begun, for the picture's caption
+        self._unplayed = False  # the world stands at the start of episode _episode
         self._set_agents(n_robots)
         self.agents = []
 
@@ -79,6 +88,8 @@ class IsmParallelEnv(ParallelEnv):
             obs = self._env.reset()
         self._set_agents(self._env.n_robots)
         self.agents = list(self.possible_agents)
+        self._episode += 0 if self._unplayed else 1
+        self._unplayed = True
         return self._obs_dict(obs), self._infos(self.agents)
 
     def _infos(self, agents, links=None) -> dict:
@@ -110,6 +121,8 @@ class IsmParallelEnv(ParallelEnv):
             obs = info["final_obs"]  # the episode's last observation, not the next one's first
             infos = self._infos(agents, info.get("final_links"))
             self.agents = []
+            self._episode += 1  # BatchEnv has begun the next one (a picture now shows its start)
+        self._unplayed = bool(done[0])
         observations = {a: obs[0, self._index[a]] for a in agents}
         return observations, rewards, terminations, truncations, infos
 
@@ -123,14 +136,29 @@ class IsmParallelEnv(ParallelEnv):
     def state(self):
         return self._env.ism("global")[0]
 
+    def render(self):
+        """The current decision as a picture (render_mode="rgb_array"), or shown on the
+        screen ("human"); ism_lab/env/render.py."""
+        return self._renderer.render(self._env, 0, max(self._episode, 1))
+
     def close(self):
-        pass
+        self._renderer.close()
 
 
 def parallel_env(layout: str = "open", n_robots: int = 4, mode: str = "shared", seed: int | None = 0,
-                 config: str | None = None, **world_overrides) -> IsmParallelEnv:
+                 config: str | None = None, render_mode: str | None = None, **world_overrides) -> IsmParallelEnv:
     """Make the PettingZoo env. `config` is an experiment YAML (default: the default
     experiment); keyword arguments override its `world` section (e.g. n_packages=30).
-    Its `comm` section is the network of ISM-Shared."""
+    Its `comm` section is the network of ISM-Shared. `render_mode`: None, "rgb_array" or
+    "human" (ism_lab/env/render.py)."""
+    check_render_mode(render_mode)
     cfg = load_experiment(config, {f"world.{k}": v for k, v in world_overrides.items()})
-    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed, comm=cfg.comm)
+    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed, comm=cfg.comm,
+                          render_mode=render_mode)
+
+
+def env(**kwargs) -> AECEnv:
+    """The same env as PettingZoo's AEC (agent by agent) API, PettingZoo's own conversion
+    of `parallel_env(**kwargs)` (the robots still act together: the decision is taken
+    once every robot has chosen). Takes `parallel_env`'s arguments, render_mode included."""
+    return parallel_to_aec(parallel_env(**kwargs))

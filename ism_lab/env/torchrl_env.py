@@ -24,6 +24,9 @@ observation of the episode in "next" (to bootstrap the truncated return) and a s
 the ended worlds and keeps the first observation of their next episode, which the
 following partial `_reset` hands back without touching the worlds again.
 
+`render()` draws world 0's current decision (any world with `world=`), the picture of
+the PettingZoo env's render_mode="rgb_array".
+
 The mode is the caller's (`BatchEnv`'s `mode`): any mode BatchEnv knows works here, and a
 mode with its own critic state can hand it in through `state=` (a function of the
 observations, so that it is defined for the final observation of an ended episode too).
@@ -40,6 +43,7 @@ from torchrl.data import Categorical, Composite, MultiCategorical, Unbounded
 from torchrl.envs import EnvBase
 
 from ism_lab.env.batch import ACTION_NVEC, OWN_STATE, BatchEnv
+from ism_lab.env.render import FloorRenderer
 from ism_lab.errors import UserError
 
 GROUP = "robots"
@@ -87,6 +91,8 @@ class IsmLabEnv(EnvBase):
         self.state_fn = state
         self._pending_obs: np.ndarray | None = None  # observations after the last step's auto-reset,
         self._ended: np.ndarray | None = None         # and which worlds it reset
+        self._episodes = np.ones(env.n_envs, np.int64)  # each world's running episode, for render()'s caption
+        self._renderers: dict[str, FloorRenderer] = {}
         self._make_specs()
 
     # ----- specs --------------------------------------------------------------------------
@@ -142,6 +148,7 @@ class IsmLabEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, reward, done, info = self.batch_env.step(self.branch_actions(tensordict.get((self.group, "action"))))
         if done.any():
+            self._episodes += done
             self._pending_obs, self._ended = obs, done
             obs = obs.copy()
             obs[done] = info["final_obs"]
@@ -167,11 +174,19 @@ class IsmLabEnv(EnvBase):
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._tensordict(obs, {}, {"done": flag, "truncated": flag.clone(), "terminated": flag.clone()})
 
+    def render(self, mode: str = "rgb_array", world: int = 0) -> np.ndarray | None:
+        """World `world`'s current decision as the PettingZoo env draws it
+        (ism_lab/env/render.py): an (H, W, 3) uint8 picture, or shown on the screen with
+        mode "human". BenchMARL films its evaluation videos through this."""
+        renderer = self._renderers.setdefault(mode, FloorRenderer(mode))
+        return renderer.render(self.batch_env, int(world), int(self._episodes[int(world)]))
+
     def _set_seed(self, seed: int | None) -> None:
         """New worlds from `seed` (BatchEnv's seeding); the next reset starts them."""
         if seed is not None:
             self.batch_env.reset(seed=int(seed))
             self._pending_obs = self._ended = None
+            self._episodes[:] = 1
 
 
 def make_torchrl_env(cfg, *, n_envs: int, seed: int | None = None, n_robots: int | None = None,

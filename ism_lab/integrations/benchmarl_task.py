@@ -89,7 +89,7 @@ class IsmLabClass(TaskClass):
         return env.episode_length
 
     def has_render(self, env: EnvBase) -> bool:
-        return False
+        return True  # IsmLabEnv.render: BenchMARL's evaluation videos (experiment.render)
 
     def group_map(self, env: IsmLabEnv) -> dict[str, list[str]]:
         return {GROUP: env.agent_names}

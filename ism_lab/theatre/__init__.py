@@ -8,9 +8,9 @@ and `dashboard`: the dashboard draws it, `ism-lab render` films it.
     arena.py      two to four players on floors built alike, stepped in lockstep; the
                   scoreboard, the results table and its export
     recording.py  every decision of an episode in one compressed file: write, read, check
-    frames.py     a top-down picture of one or more floors as an RGB array (Pillow)
     video.py      frames into an .mp4 (imageio-ffmpeg) or a .gif (Pillow)
-    film.py       the pieces together: players or a recording into a video file
+    film.py       the pieces together: players or a recording into a video file, drawn
+                  by ism_lab/drawing/frames.py (the envs' render() draws with it too)
 
 Nothing here writes into a folder it reads policies from: the catalog only reads, and
 every file it writes goes where the caller says (`catalog.ensure_outside` checks it).

@@ -18,14 +18,8 @@ from typing import Iterable
 import numpy as np
 
 from ism_lab.errors import UserError
-from ism_lab.theatre.frames import FloorScene, Painter
+from ism_lab.drawing.frames import FloorScene, Painter, caption
 from ism_lab.theatre.video import VideoWriter, check_video_path
-
-
-def caption(episode: int, decision: int, score: float, packages: float, trash: float,
-            total: float | None = None) -> str:
-    text = f"episode {episode}, decision {decision}: score {score:.1f}, packages {packages:.0f}, trash {trash:.0f}"
-    return text if total is None else f"{text}; total {total:.1f}"
 
 
 def _with_ism(state: dict) -> dict:

@@ -43,7 +43,7 @@ def check_video_path(path: str | Path) -> Path:
 
 
 def _gif_palette() -> Image.Image:
-    from ism_lab.theatre.frames import PALETTE
+    from ism_lab.drawing.frames import PALETTE
 
     flat = [v for colour in PALETTE for v in colour]
     pal = Image.new("P", (1, 1))

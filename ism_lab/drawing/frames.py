@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ism_lab.theatre.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
+from ism_lab.drawing.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
 
 # the world's things in the dashboard's colours (palette.py); the rest is the pictures' own
 BACKGROUND = (250, 250, 250)
@@ -67,6 +67,12 @@ class FloorScene:
         """From a recording's floor metadata (`recording.floor_meta`)."""
         return cls(meta["label"], meta["floor"], meta["thickness"], np.asarray(walls, float), meta["robot_size"],
                    meta["item_radius"], meta["sensing_size"], tuple(meta["ism_layers"]))
+
+
+def caption(episode: int, decision: int, score: float, packages: float, trash: float,
+            total: float | None = None) -> str:
+    text = f"episode {episode}, decision {decision}: score {score:.1f}, packages {packages:.0f}, trash {trash:.0f}"
+    return text if total is None else f"{text}; total {total:.1f}"
 
 
 def _font(size: int):

@@ -1,7 +1,8 @@
 """The colours (RGB) of the world's things, one set for every picture the lab draws: the
 dashboard's 3D scene and its ISM heatmaps (`dashboard/scene.py`, `dashboard/ism_panel.py`)
-and the theatre's frames, GIFs and videos (`theatre/frames.py`), so that a robot, a package
-or a trash item looks the same in the browser and in an exported video. Each medium keeps
+and the pictures of `drawing/frames.py` (the envs' render, the theatre's GIFs and
+videos), so that a robot, a package or a trash item looks the same in the browser and
+in an exported video. Each medium keeps
 only what is its own (the dashboard's offline robots, the pictures' text and background).
 """
 

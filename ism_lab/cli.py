@@ -7,6 +7,7 @@ import argparse
 import importlib
 import sys
 
+from ism_lab import __version__
 from ism_lab.errors import UserError
 
 COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "compare", "render", "bench", "soak"]
@@ -30,6 +31,7 @@ Run `ism-lab COMMAND --help` for a command's options."""
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ism-lab", description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"ism-lab {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         try:

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 # REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
 from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
-                                 validate_section)
+                                 shipped_path, validate_section)
 from ism_lab.errors import ConfigError, UserError
 from ism_lab.layouts import load_layout
 from ism_lab.methods import MODES  # noqa: F401  (the table of methods, ism_lab/methods.py)
@@ -228,7 +228,7 @@ def parse_set_option(items: list[str] | None) -> dict[str, Any]:
 
 def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
     """Load an experiment YAML (default: static_configs/experiments/default.yaml)."""
-    path = Path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
+    path = shipped_path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     data = apply_overrides(read_yaml(path), overrides)
     source = str(path) + (f" with overrides {', '.join(overrides)}" if overrides else "")

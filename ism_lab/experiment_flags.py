@@ -18,7 +18,8 @@ OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "st
 
 def add_experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
-    p.add_argument("--layout", help="layout: a name in static_configs/layouts/ or a layout file (default: the config's)")
+    p.add_argument("--layout", help="layout: a name (shipped, or in a folder of $ISM_LAB_LAYOUTS) or a layout file "
+                   "(default: the config's)")
     p.add_argument("--mode", help="local | global | shared | mappo | commnet (default: the config's)")
     p.add_argument("--robots", type=int, metavar="N", help="robots per team (default: the config's)")
     p.add_argument("--steps", type=int, metavar="N",

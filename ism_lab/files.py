@@ -24,7 +24,32 @@ from pydantic import BaseModel, ValidationError
 from ism_lab.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-STATIC_CONFIGS = REPO_ROOT / "static_configs"
+
+
+def _static_configs() -> Path:
+    """Where the shipped experiments, layouts and reference numbers are, found once: an
+    installed package carries them as `ism_lab/static_configs/` (setup.py maps the
+    repository's top-level folder there); a checkout (or an editable install) keeps them
+    at the top of the repository."""
+    packaged = Path(__file__).resolve().parent / "static_configs"
+    return packaged if packaged.is_dir() else REPO_ROOT / "static_configs"
+
+
+STATIC_CONFIGS = _static_configs()
+# A checkout: the folder that holds static_configs/ and ism_lab/ side by side (paths in
+# the dashboard's file and the names in reports are relative to it). An installed
+# package has none: its static_configs/ lives inside the package.
+CHECKOUT = REPO_ROOT if STATIC_CONFIGS == REPO_ROOT / "static_configs" else None
+SHIPPED_ROOT = STATIC_CONFIGS.parent  # `static_configs/...` names are relative to this
+
+
+def shipped_path(path: str | Path) -> Path:
+    """A relative `static_configs/...` path (as configs and docs write them) to the
+    shipped file, wherever the package lives; any other path unchanged."""
+    path = Path(path)
+    if not path.is_absolute() and path.parts[:1] == ("static_configs",) and not path.exists():
+        return SHIPPED_ROOT / path
+    return path
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:
@@ -43,7 +68,7 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
 
 
 def read_yaml(path: str | Path) -> dict:
-    path = Path(path)
+    path = shipped_path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:

@@ -1,5 +1,11 @@
 """Layouts as data: YAML files in `static_configs/layouts/` (SPEC section 2).
 
+A layout is named by a path to its file, or by its name (the file's stem), looked up in
+`layout_folders()`: the layouts the package ships, then each folder of the environment
+variable ISM_LAB_LAYOUTS (separated like PATH), then `static_configs/layouts/` of the
+current folder. So a user adds a layout without touching the package; a name found in
+two of these folders is refused (which file it meant would depend on where it ran).
+
 A layout is validated when loaded: walls inside the floor, no zero-length or overlapping
 walls, and every free region reachable from every other (a flood fill on a fine raster,
 with the clearance a robot needs).
@@ -7,6 +13,7 @@ with the clearance a robot needs).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -14,10 +21,11 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ism_lab.files import STATIC_CONFIGS, format_validation_error, read_yaml
+from ism_lab.files import STATIC_CONFIGS, format_validation_error, read_yaml, shipped_path
 from ism_lab.errors import ConfigError
 
 LAYOUT_DIR = STATIC_CONFIGS / "layouts"
+LAYOUT_PATH_VAR = "ISM_LAB_LAYOUTS"
 RASTER_RES = 0.25  # units per raster cell: fine enough for 1-unit walls and 2-unit robots
 
 
@@ -120,22 +128,46 @@ def _distance_to_segment(xs: np.ndarray, ys: np.ndarray, seg: np.ndarray) -> np.
     return np.sqrt(dx * dx + dy * dy)
 
 
+def layout_folders() -> list[Path]:
+    """Where a layout name is looked up, in order (absolute, each folder once)."""
+    extra = [Path(p).expanduser() for p in os.environ.get(LAYOUT_PATH_VAR, "").split(os.pathsep) if p]
+    folders: list[Path] = []
+    for folder in [LAYOUT_DIR, *extra, Path("static_configs") / "layouts"]:
+        folder = folder.resolve()
+        if folder not in folders:
+            folders.append(folder)
+    return folders
+
+
+def _named_files() -> dict[str, list[Path]]:
+    found: dict[str, list[Path]] = {}
+    for folder in layout_folders():
+        for path in sorted(folder.glob("*.yaml")):
+            found.setdefault(path.stem, []).append(path)
+    return found
+
+
 def available_layouts() -> list[str]:
-    return sorted(p.stem for p in LAYOUT_DIR.glob("*.yaml"))
+    return sorted(_named_files())
 
 
 def _resolve(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     path = Path(text)
     if path.suffix in (".yaml", ".yml") or "/" in text:
+        path = shipped_path(path)
         if not path.is_file():
             raise ConfigError(f"layout file not found: {path}")
         return path
-    candidate = LAYOUT_DIR / f"{text}.yaml"
-    if not candidate.is_file():
-        raise ConfigError(f"unknown layout {text!r}; available: {', '.join(available_layouts())} "
-                          "(or give a path to a layout .yaml file)")
-    return candidate
+    found = _named_files()
+    if text not in found:
+        raise ConfigError(f"unknown layout {text!r}; available: {', '.join(sorted(found))} "
+                          f"(or give a path to a layout .yaml file, or add a folder of layouts to "
+                          f"${LAYOUT_PATH_VAR})")
+    if len(found[text]) > 1:
+        raise ConfigError(f"layout {text!r} is in more than one folder ({', '.join(map(str, found[text]))}); "
+                          "rename one file or give the layout by its path")
+    return found[text][0]
 
 
 def load_layout(name_or_path: str | Path, floor: float = 100.0, robot_clearance: float = 1.0) -> Layout:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from pydantic import Field
 
-from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.config import STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.files import CHECKOUT, shipped_path
 from ism_lab.methods import METHODS
 
 DEFAULT_PATH = STATIC_CONFIGS / "dashboard.yaml"
@@ -44,9 +45,12 @@ class DashboardConfig(Strict):
 
     def resolve(self, path: str) -> Path:
         """Relative paths in the file are relative to the repository root, so the
-        same file works from any working directory."""
+        same file works from any working directory; from an installed package (no
+        repository) `static_configs/...` is the package's, other paths the current folder's."""
         p = Path(path)
-        return p if p.is_absolute() else REPO_ROOT / p
+        if p.is_absolute():
+            return p
+        return CHECKOUT / p if CHECKOUT is not None else shipped_path(p)
 
 
 def load_dashboard_config(path: str | Path | None = None, overrides: dict | None = None) -> DashboardConfig:

@@ -3,7 +3,10 @@
 
 On a cluster the workers get this repository as Ray's working_dir (code and layouts,
 without .venv, runs or checkpoints), so they need only the same Python packages
-installed, not a copy of the project or a shared filesystem. A cluster's token (Ray
+installed, not a copy of the project or a shared filesystem; from an installed package
+(no checkout) they need ism_lab itself installed, at the same version. Workers look up a
+layout name in the driver's layout folders (ism_lab.layouts.layout_folders), passed as
+ISM_LAB_LAYOUTS, since a worker's current folder is not the driver's. A cluster's token (Ray
 2.61 asks for one by default) is read by Ray from the driver's environment, as every Ray
 process reads it: RAY_AUTH_TOKEN, the file RAY_AUTH_TOKEN_PATH names, ~/.ray/auth_token.
 """
@@ -21,7 +24,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ism_lab.config import REPO_ROOT
+from ism_lab.files import CHECKOUT
+from ism_lab.layouts import LAYOUT_PATH_VAR, layout_folders
 from ism_lab.errors import UserError
 
 PROBE_TIMEOUT_S = 5.0      # a TCP connect to the head
@@ -173,20 +177,23 @@ def connect(address: str | None, cpus: int | None, out: Path) -> dict:
     """ray.init for a sweep; returns a description of what it connected to."""
     import ray
 
+    env_vars = {LAYOUT_PATH_VAR: os.pathsep.join(map(str, layout_folders()))}
     if address is None:
         ray.init(address="local", num_cpus=cpus or os.cpu_count(), include_dashboard=False,
-                 logging_level=logging.WARNING, log_to_driver=True)
+                 logging_level=logging.WARNING, log_to_driver=True, runtime_env={"env_vars": env_vars})
         where = "local Ray on this machine"
     else:
         check_address(address)
-        excludes = list(WORKING_DIR_EXCLUDES)
+        runtime_env: dict = {}
+        if CHECKOUT is not None:
+            excludes = list(WORKING_DIR_EXCLUDES)
+            try:
+                excludes.append(Path(out).resolve().relative_to(CHECKOUT).as_posix())
+            except ValueError:
+                pass  # the output folder is outside the repository
+            runtime_env = {"working_dir": str(CHECKOUT), "excludes": excludes}
         try:
-            excludes.append(Path(out).resolve().relative_to(REPO_ROOT).as_posix())
-        except ValueError:
-            pass  # the output folder is outside the repository
-        try:
-            ray.init(address=address, logging_level=logging.WARNING, log_to_driver=True,
-                     runtime_env={"working_dir": str(REPO_ROOT), "excludes": excludes})
+            ray.init(address=address, logging_level=logging.WARNING, log_to_driver=True, runtime_env=runtime_env)
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise UserError(f"cannot connect to the Ray cluster at {address}: {str(exc).splitlines()[0]}") from None
         where = f"Ray cluster at {address}"
@@ -226,8 +233,10 @@ def _memory_gib() -> float | None:
 
 def _git(*args: str) -> str | None:
     """Read-only git queries (the commit the sweep ran from); None outside a checkout."""
+    if CHECKOUT is None:
+        return None
     try:
-        res = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=5)
+        res = subprocess.run(["git", *args], cwd=CHECKOUT, capture_output=True, text=True, timeout=5)
     except (OSError, subprocess.TimeoutExpired):
         return None
     return res.stdout.strip() if res.returncode == 0 else None

@@ -15,8 +15,9 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from ism_lab.config import (MODES, REPO_ROOT, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
+from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
                             read_yaml, validate_section)
+from ism_lab.files import SHIPPED_ROOT, shipped_path
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
 from ism_lab.errors import UserError
 
@@ -79,12 +80,12 @@ def layout_stem(layout: str) -> str:
 
 
 def portable_name(path: str | Path, out: str | Path) -> str:
-    """How a report names a file: relative to the repository (`static_configs/...`) or
-    to the output folder, never by where this machine keeps them. A file outside both
+    """How a report names a file: relative to the repository, or to the installed
+    package, for the shipped ones (`static_configs/...`) or to the output folder, never by where this machine keeps them. A file outside both
     goes by its name alone (its content is in sweep.json either way)."""
     path = Path(path).expanduser()
-    full = path.resolve() if path.is_absolute() or path.exists() else (REPO_ROOT / path).resolve()
-    for base in (Path(out).resolve(), REPO_ROOT):
+    full = path.resolve() if path.is_absolute() or path.exists() else (SHIPPED_ROOT / path).resolve()
+    for base in (Path(out).resolve(), SHIPPED_ROOT):
         try:
             return full.relative_to(base).as_posix()
         except ValueError:
@@ -151,7 +152,7 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     file's); refuse bad input with one clear message before anything runs."""
     if quick and path is not None:
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
-    source = Path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
+    source = shipped_path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
     data = read_yaml(source)
     if seeds is not None:
         if seeds < 1:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 # REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
 from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
@@ -173,6 +173,24 @@ class CommConfig(Strict):
                             f"(0..{n_robots - 1})")
 
 
+LOGGERS = ("tensorboard", "csv", "wandb", "mlflow")  # ism_lab/rl/loggers.py, one tracker each
+Logger = Literal["tensorboard", "csv", "wandb", "mlflow"]
+
+
+class LogConfig(Strict):
+    """Where a run's metrics go besides its own files (ism_lab/rl/loggers.py,
+    docs/PACKAGE.md): nothing here changes what is learned, so a resume may change it and
+    a sweep's `--reuse` ignores it."""
+    loggers: list[Logger] = Field(["tensorboard"], description="trackers: tensorboard, csv, wandb, mlflow")
+    project: str = Field("ism-lab", min_length=1, description="the W&B project (MLflow: the experiment is the "
+                         "run's group, the experiment's or sweep's name)")
+
+    @field_validator("loggers")
+    @classmethod
+    def _once_each(cls, v: list[str]) -> list[str]:
+        return list(dict.fromkeys(v))
+
+
 class ExperimentConfig(Strict):
     name: str = "default"
     layout: str = "open"
@@ -182,6 +200,7 @@ class ExperimentConfig(Strict):
     ism: ISMConfig = ISMConfig()
     comm: CommConfig = CommConfig()
     ppo: PPOConfig = PPOConfig()
+    log: LogConfig = LogConfig()
 
     @model_validator(mode="after")
     def _team(self) -> "ExperimentConfig":

@@ -1,5 +1,6 @@
 """The experiment's command-line flags (--config, --layout, --mode, --robots, --steps,
---seed, --device, --set) and the config overrides they stand for.
+--seed, --device, --set, and --logger where a command logs runs) and the config
+overrides they stand for.
 
 `ism-lab train` and `ism-lab bench train` read the same flags the same way; they live
 here, in the data layer, so a benchmark never imports a command.
@@ -13,7 +14,7 @@ from ism_lab.errors import UserError
 
 # flag -> dotted config key
 OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "steps": "ppo.max_steps",
-             "seed": "seed", "device": "ppo.device"}
+             "seed": "seed", "device": "ppo.device", "logger": "log.loggers"}
 
 
 def add_experiment_args(p: argparse.ArgumentParser) -> None:
@@ -28,6 +29,28 @@ def add_experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", help="auto | cpu | cuda (default: the config's)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
+
+
+def add_logger_arg(p: argparse.ArgumentParser) -> None:
+    """`--logger`: repeatable, each taking one or more names, or a comma-separated list."""
+    p.add_argument("--logger", action="extend", nargs="+", metavar="NAME",
+                   help="where runs log besides their folder: tensorboard (the default), csv, wandb, mlflow; "
+                        "several with --logger csv wandb, --logger csv,wandb or the flag again "
+                        "(wandb and mlflow: the optional extras; docs/PACKAGE.md)")
+
+
+def logger_names(given: list[str] | None) -> list[str] | None:
+    """The names of `--logger`, checked; None where the flag was not given."""
+    from ism_lab.config import LOGGERS
+
+    if given is None:
+        return None
+    names = [n.strip() for item in given for n in item.split(",") if n.strip()]
+    bad = [n for n in names if n not in LOGGERS]
+    if bad or not names:
+        raise UserError(f"unknown logger {bad[0]!r}; use one or more of: {', '.join(LOGGERS)}" if bad
+                        else f"--logger needs a name: {', '.join(LOGGERS)}")
+    return list(dict.fromkeys(names))
 
 
 def experiment_overrides(args) -> dict:
@@ -46,7 +69,7 @@ def experiment_overrides(args) -> dict:
             raise UserError(f"--{flag} must be at least 1 (got {value})")
     out = parse_set_option(getattr(args, "set_items", None))
     for flag, key in OVERRIDES.items():
-        value = getattr(args, flag, None)
+        value = logger_names(getattr(args, flag, None)) if flag == "logger" else getattr(args, flag, None)
         if value is not None:
             out[key] = value
     return out

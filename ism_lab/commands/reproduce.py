@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 
 from ism_lab.errors import UserError
+from ism_lab.experiment_flags import add_logger_arg, logger_names
 
 
 def register(sub) -> None:
@@ -37,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--modes", nargs="+", metavar="MODE", help="local | global | shared | mappo | commnet")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
                    help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
+    add_logger_arg(p)
     p.add_argument("--ray-address", metavar="ADDR",
                    help="an existing Ray cluster (HOST:PORT as `ray start --head` prints it, ray://HOST:PORT or "
                         "auto); its token is read as Ray reads it (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or "
@@ -72,8 +74,12 @@ def run_reproduce(args) -> int:
         check_address(args.ray_address)
     from ism_lab.config import parse_set_option
 
+    overrides = parse_set_option(args.set_items)
+    loggers = logger_names(args.logger)
+    if loggers is not None:  # every trial its own tracked run, grouped by the sweep's name (rl/loggers.py)
+        overrides["log.loggers"] = loggers
     sweep = load_sweep(args.config, quick=args.quick, seeds=args.seeds, steps=args.steps, layouts=args.layouts,
-                       modes=args.modes, eval_steps=args.eval_steps, overrides=parse_set_option(args.set_items))
+                       modes=args.modes, eval_steps=args.eval_steps, overrides=overrides)
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.report_only:
         print(f"report: {write_report(out)}")

@@ -17,6 +17,7 @@ import signal
 import sys
 
 from ism_lab.errors import UserError
+from ism_lab.experiment_flags import add_logger_arg, logger_names
 
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
 DESCRIPTION = """\
@@ -55,6 +56,7 @@ def register(sub) -> None:
     p.add_argument("--watch", nargs="+", metavar="PATH", default=[],
                    help="run folders, sweep output folders or folders of runs to list and play, read only; "
                         "no trainer starts until asked")
+    add_logger_arg(p)
     p.set_defaults(func=run_serve)
 
 
@@ -82,8 +84,13 @@ def run_serve(args) -> int:
         raise UserError(f"--port must be 1..65535 (got {args.port})")
     check_host(args.host, args.allow_remote)
     overrides = {k: v for k, v in {"mode": args.mode, "layout": args.layout, "team_size": args.robots,
-                                   "runs_dir": args.runs_dir}.items() if v is not None}
+                                   "runs_dir": args.runs_dir, "loggers": logger_names(args.logger)}.items()
+                 if v is not None}
     cfg = load_dashboard_config(args.config, overrides)
+    if cfg.loggers is not None:
+        from ism_lab.rl.loggers import check_loggers
+
+        check_loggers(cfg.loggers)
 
     from ism_lab.dashboard.server import Dashboard
 

@@ -12,30 +12,33 @@ import math
 from pathlib import Path
 
 from ism_lab.errors import UserError
-from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, experiment_overrides
+from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, add_logger_arg, experiment_overrides
 
 DESCRIPTION = """\
 Train one PPO policy shared by a team of robots, headless. The run folder gets the
-resolved config, metrics (CSV, JSON lines, TensorBoard), checkpoints and the final
-policy. Ctrl+C stops with a checkpoint; --resume continues from the last one."""
+resolved config, metrics (CSV, JSON lines, TensorBoard or the trackers of --logger),
+checkpoints and the final policy. Ctrl+C stops with a checkpoint; --resume continues from the last one."""
 EXAMPLES = """\
 examples:
   ism-lab train --layout office --mode shared --robots 4 --steps 2500000 --run-dir runs/office_shared
   ism-lab train --run-dir runs/office_shared --resume              # continue after a stop
-  ism-lab train --run-dir /scratch/exp1 --set ppo.encoder=cnn      # any folder, any config key"""
-# what a resumed run may change: its length and where it runs, nothing that alters the problem
-RESUME_MAY_CHANGE = {"steps", "device"}
+  ism-lab train --run-dir /scratch/exp1 --set ppo.encoder=cnn      # any folder, any config key
+  ism-lab train --logger tensorboard wandb --run-dir runs/a        # W&B too (offline; wandb sync)"""
+# what a resumed run may change: its length, where it runs and where it logs, nothing that
+# alters the problem
+RESUME_MAY_CHANGE = {"steps", "device", "logger"}
 
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a team policy with PPO, headless, into a run folder",
                        description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_experiment_args(p)
+    add_logger_arg(p)
     p.add_argument("--run-dir", metavar="DIR",
                    help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
                         "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)")
     p.add_argument("--resume", action="store_true",
-                   help="continue the run in --run-dir from its last checkpoint (only --steps and --device may change)")
+                   help="continue the run in --run-dir from its last checkpoint (only --steps, --device and --logger may change)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
 
@@ -62,7 +65,7 @@ def _flatten(data: dict, prefix: str = "") -> dict:
 
 
 def resume_config(run, args):
-    """The run's own config; only --steps and --device may differ from it."""
+    """The run's own config; only --steps, --device and --logger may differ from it."""
     from ism_lab.config import ExperimentConfig, apply_overrides, validate_section
 
     data = run.read_config()
@@ -89,13 +92,14 @@ def resume_config(run, args):
     if refused:
         what = refused
         raise UserError(f"cannot change {', '.join(what)} when resuming {run.path}; a resumed run keeps its "
-                        "config (only --steps and --device may change); start a new --run-dir instead")
+                        "config (only --steps, --device and --logger may change); start a new --run-dir instead")
     allowed = {OVERRIDES[f]: changes[OVERRIDES[f]] for f in RESUME_MAY_CHANGE if OVERRIDES[f] in changes}
     return validate_section(ExperimentConfig, apply_overrides(data, allowed), str(run.config_path))
 
 
 def run_train(args) -> int:
     from ism_lab.rl.ppo import train
+    from ism_lab.rl.loggers import check_loggers
     from ism_lab.rl.trainer import check_trainable, resolve_device
     from ism_lab.rl.runs import RunDir
 
@@ -106,6 +110,7 @@ def run_train(args) -> int:
         if not run.path.is_dir():
             raise UserError(f"no run at {run.path} to resume")
         cfg = resume_config(run, args)
+        check_loggers(cfg.log.loggers)
         run.load_last_checkpoint()  # refuse a missing or corrupt checkpoint before anything else
         result = train(cfg, run, resume=True, progress=not args.quiet,
                        config_to_write=cfg.model_dump(mode="json"))
@@ -114,6 +119,7 @@ def run_train(args) -> int:
         run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
         check_trainable(cfg)            # and a method that could not learn here (CommNet, no message arrives)
+        check_loggers(cfg.log.loggers)  # and a tracker that is not installed
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=not args.quiet)
     reward = result.get("final_avg_reward")

@@ -68,7 +68,7 @@ class Dashboard(Actions, NetworkActions, WatchActions, ArenaActions, RecordActio
         load_layout(cfg.layout)  # refuse a bad layout before anything starts
         self.exp = load_experiment(cfg.resolve(cfg.experiment), overrides={
             "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
-            "ppo.max_steps": cfg.target_steps})
+            "ppo.max_steps": cfg.target_steps, **({"log.loggers": cfg.loggers} if cfg.loggers is not None else {})})
         self.runs_root = cfg.resolve(cfg.runs_dir)
         # The watched folders: each checked now (one clear message for a bad one, before
         # anything starts), and the dashboard's own runs folder must not lie inside one.

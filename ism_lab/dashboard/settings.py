@@ -7,7 +7,7 @@ from pathlib import Path
 
 from pydantic import Field
 
-from ism_lab.config import STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.config import STATIC_CONFIGS, Logger, Mode, Strict, read_yaml, validate_section
 from ism_lab.files import CHECKOUT, shipped_path
 from ism_lab.methods import METHODS
 
@@ -42,6 +42,9 @@ class DashboardConfig(Strict):
     # 0: the trainer takes a full share of the CPU (a session of its own); up to 19 it
     # gives way to the server and the browser (trainer_process.give_way)
     trainer_nice: int = Field(0, ge=0, le=19)
+    # where the trainers' runs log besides their folders (ism_lab/rl/loggers.py), as
+    # `ism-lab train --logger`; null: the experiment's log.loggers (tensorboard)
+    loggers: list[Logger] | None = None
 
     def resolve(self, path: str) -> Path:
         """Relative paths in the file are relative to the repository root, so the

@@ -3,7 +3,8 @@
     config.yaml          the resolved experiment config (what `--resume` and `eval` rebuild from)
     metrics.csv          one row per summary window (appended; columns in METRIC_COLUMNS)
     metrics.jsonl        the same rows as JSON lines
-    events.out.tfevents* TensorBoard, with ML-Agents' tag names
+    events.out.tfevents* TensorBoard, with ML-Agents' tag names (and scalars.csv, wandb/,
+                         trackers.json for the other trackers: ism_lab/rl/loggers.py)
     checkpoints/ckpt_<steps>.pt   every `checkpoint_interval` agent steps, newest few kept
     policy.pt            the final policy (network spec + weights)
     summary.json         status, steps, wall time, final and best average reward
@@ -29,6 +30,7 @@ import yaml
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_torch_save, atomic_write_text, json_value, read_yaml
+from ism_lab.rl.loggers import RunInfo, Trackers
 
 RUNS_ROOT = Path("runs")
 CHECKPOINT_FORMAT = "ism-lab-ppo-checkpoint/1"
@@ -105,7 +107,8 @@ class RunDir:
         self.name = check_run_name(name)
         self.root = Path(root) if root is not None else RUNS_ROOT
         self.path = self.root / self.name
-        self._tb = None
+        self._trackers: Trackers | None = None
+        self._summary: dict | None = None
 
     @classmethod
     def from_cli(cls, text: str | Path) -> "RunDir":
@@ -120,7 +123,8 @@ class RunDir:
             raise UserError(f"{str(text)!r} is not a run folder: give a path (e.g. /scratch/exp1, runs/open_shared) "
                             "or a name under runs/")
         run = cls.__new__(cls)
-        run.name, run.root, run.path, run._tb = path.resolve().name, path.parent, path, None
+        run.name, run.root, run.path = path.resolve().name, path.parent, path
+        run._trackers, run._summary = None, None
         return run
 
     # paths
@@ -162,7 +166,7 @@ class RunDir:
 
     # metrics
     def append_metrics(self, row: dict) -> None:
-        """One summary window: a CSV row, a JSON line and TensorBoard scalars."""
+        """One summary window: a CSV row, a JSON line and the trackers' scalars."""
         clean = {k: json_value(row.get(k)) for k in METRIC_COLUMNS}
         new_file = not self.metrics_csv.is_file()
         with open(self.metrics_csv, "a", newline="") as f:
@@ -176,13 +180,9 @@ class RunDir:
             f.write(json.dumps(clean) + "\n")
             f.flush()
             os.fsync(f.fileno())
-        if self._tb is not None:
-            step = int(row["steps"])
-            for col, tag in TB_TAGS.items():
-                v = clean.get(col)
-                if v is not None:
-                    self._tb.add_scalar(tag, float(v), step)
-            self._tb.flush()
+        if self._trackers is not None:
+            self._trackers.scalars(int(row["steps"]), {tag: float(clean[col]) for col, tag in TB_TAGS.items()
+                                                       if clean.get(col) is not None})
 
     def read_metrics(self) -> list[dict]:
         if not self.metrics_csv.is_file():
@@ -218,16 +218,16 @@ class RunDir:
                     continue  # a torn last line from a crash
             atomic_write_text(self.metrics_jsonl, "".join(l + "\n" for l in lines))
 
-    def open_tensorboard(self, purge_step: int | None = None) -> None:
-        from torch.utils.tensorboard import SummaryWriter
-
-        # purge_step makes TensorBoard drop events a resumed run is about to rewrite
-        self._tb = SummaryWriter(log_dir=str(self.path), purge_step=purge_step)
+    def open_loggers(self, cfg, purge_step: int | None = None) -> None:
+        """The trackers of `cfg.log.loggers` (ism_lab/rl/loggers.py); `purge_step`: a
+        resumed run's first step to rewrite."""
+        info = RunInfo.of(cfg, self.path, self.name, purge_step)
+        self._trackers = Trackers(cfg.log.loggers, info, list(TB_TAGS.values()), log=self.log)
 
     def close(self) -> None:
-        if self._tb is not None:
-            self._tb.close()
-            self._tb = None
+        if self._trackers is not None:
+            self._trackers.finish(self._summary)
+            self._trackers = None
 
     def log(self, message: str) -> None:
         stamp = time.strftime("%Y-%m-%d %H:%M:%S")
@@ -249,6 +249,8 @@ class RunDir:
         atomic_torch_save(path, {"format": CHECKPOINT_FORMAT, **state})
         for old in self.checkpoints()[:-keep]:
             old.unlink(missing_ok=True)
+        if self._trackers is not None:
+            self._trackers.artifact(path, "checkpoint")
         return path
 
     def load_last_checkpoint(self) -> tuple[dict, Path]:
@@ -269,6 +271,8 @@ class RunDir:
     # final policy and summary
     def save_policy(self, policy: dict) -> None:
         atomic_torch_save(self.policy_path, {"format": POLICY_FORMAT, **policy})
+        if self._trackers is not None:
+            self._trackers.artifact(self.policy_path, "policy")
 
     def load_policy(self) -> dict:
         """The final policy, or the newest checkpoint of an unfinished run."""
@@ -284,6 +288,7 @@ class RunDir:
         raise UserError(f"run {self.path} has no policy.pt and no checkpoint yet")
 
     def write_summary(self, summary: dict) -> None:
+        self._summary = summary  # the trackers get the last one when the run closes
         atomic_write_text(self.summary_path, json.dumps({k: json_value(v) for k, v in summary.items()}, indent=2) + "\n")
 
     def read_summary(self) -> dict:

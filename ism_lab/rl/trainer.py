@@ -191,7 +191,7 @@ class Trainer:
                 self.final_avg, self.best_avg = r, r if not math.isfinite(self.best_avg) else max(self.best_avg, r)
             if math.isfinite(row.get("episodes", float("nan"))):
                 self.episodes_total += int(row["episodes"])
-        run.open_tensorboard(purge_step=self.counters.steps + 1 if state is not None else None)
+        run.open_loggers(cfg, purge_step=self.counters.steps + 1 if state is not None else None)
         self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)  # last whole update
         self.completed = self.counters.steps >= self.pc.max_steps
         self.closed = False

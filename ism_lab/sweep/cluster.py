@@ -26,6 +26,7 @@ from pathlib import Path
 
 from ism_lab.files import CHECKOUT
 from ism_lab.layouts import LAYOUT_PATH_VAR, layout_folders
+from ism_lab.rl.loggers import store_env
 from ism_lab.errors import UserError
 
 PROBE_TIMEOUT_S = 5.0      # a TCP connect to the head
@@ -177,7 +178,8 @@ def connect(address: str | None, cpus: int | None, out: Path) -> dict:
     """ray.init for a sweep; returns a description of what it connected to."""
     import ray
 
-    env_vars = {LAYOUT_PATH_VAR: os.pathsep.join(map(str, layout_folders()))}
+    # the driver's layout folders and trackers' stores (rl/loggers.py), for workers on this machine
+    env_vars = {LAYOUT_PATH_VAR: os.pathsep.join(map(str, layout_folders())), **store_env()}
     if address is None:
         ray.init(address="local", num_cpus=cpus or os.cpu_count(), include_dashboard=False,
                  logging_level=logging.WARNING, log_to_driver=True, runtime_env={"env_vars": env_vars})

@@ -194,6 +194,9 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
 
     for mode in cfg.modes:   # and what each method needs to learn (CommNet: messages that can arrive)
         check_trainable(sweep.trial_config(cfg.layouts[0], mode, sweep.seeds[0]))
+    from ism_lab.rl.loggers import check_loggers
+
+    check_loggers(first.log.loggers)
     for cond in expand(cfg.conditions):  # and every evaluation condition
         c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)

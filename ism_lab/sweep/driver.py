@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_text
+from ism_lab.rl.loggers import shared_stores
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.config import Sweep, threads_per_task
 from ism_lab.sweep.plan import Task, payload, plan, reuse_trials, tasks_of
@@ -136,6 +137,8 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         threads = threads_per_task(sweep)
         alive = _Alive(out, index, t_start, heartbeat_s)
         previous_term = _term_as_interrupt()
+        stores = shared_stores(out / "runs")  # the trials' W&B and MLflow files: this folder's (rl/loggers.py)
+        stores.__enter__()
         try:
             if address is None and (cpus or os.cpu_count() or 1) == 1:
                 # one task at a time: Ray would only add its start-up (10-30 s) and a
@@ -166,6 +169,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
             raise
         finally:
             shutdown()
+            stores.__exit__(None, None, None)
             if previous_term is not _NOT_INSTALLED:
                 signal.signal(signal.SIGTERM, previous_term or signal.SIG_DFL)
         result.wall_s = time.time() - t_start

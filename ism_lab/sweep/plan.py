@@ -101,13 +101,13 @@ def _config_differences(saved: dict, wanted: dict, prefix: str = "") -> list[str
 
 def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> list[str]:
     """What differs between two trials' configs, leaving out what does not change the
-    training: its length (a resume extends a run), the sweep's name (a label), and the
-    network (`comm`) of a mode without a radio (all but ISM-Shared and CommNet,
+    training: its length (a resume extends a run), the sweep's name (a label), where it
+    logs (`log`), and the network (`comm`) of a mode without a radio (all but ISM-Shared and CommNet,
     `ism_lab/methods.py`). Both go through the current model, so a default added to the
     code since is no difference."""
     saved_d, wanted_d = saved.model_dump(mode="json"), wanted.model_dump(mode="json")
     for d in (saved_d, wanted_d):
-        d["ppo"]["max_steps"] = d["name"] = None
+        d["ppo"]["max_steps"] = d["name"] = d["log"] = None
         if not METHODS[d["mode"]].radio:
             d["comm"] = None
         if d["mode"] != "commnet":

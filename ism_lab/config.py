@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -24,7 +24,7 @@ from ism_lab.ppo_config import PPOConfig  # the ppo: section, in a file of its o
 
 MAX_TEAM = 64  # robots a world holds at most; the world refuses a bigger team from any edit too
 Mode = Literal["local", "global", "shared", "mappo", "commnet"]
-assert Mode.__args__ == MODES, "config.Mode must list ism_lab.methods.MODES"
+assert get_args(Mode) == MODES, "config.Mode must list ism_lab.methods.MODES"
 
 
 class Strict(BaseModel):

@@ -212,7 +212,7 @@ def _collinear_overlap(s1: np.ndarray, s2: np.ndarray) -> bool:
         q = p - s1[0]
         if abs(u[0] * q[1] - u[1] * q[0]) > 1e-6:
             return False
-    t = sorted([0.0, length])
+    t = sorted([0.0, float(length)])
     t2 = sorted([float(np.dot(s2[0] - s1[0], u)), float(np.dot(s2[1] - s1[0], u))])
     return min(t[1], t2[1]) - max(t[0], t2[0]) > 1e-6
 

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Set up ISM Lab in ./.venv (idempotent). With --test, also what the test suite needs:
-# the test extras, the peers extra (so the VMAS comparison is tested), the benchmarl
-# extra (so BenchMARL's MAPPO is tested on our worlds), the wandb and mlflow extras (so
-# --logger is tested with both, offline) and Debian's Chromium for the browser tests
-# (Playwright drives it; no browser download). With --peers, the peer simulators for
-# `ism-lab bench env --peer vmas`; with --benchmarl, BenchMARL, TorchRL and TensorDict
-# for `ism-lab bench benchmarl` and ism_lab/integrations/.
+# the test extras, the lint extra (ruff, mypy, pre-commit: .ci/run runs them), the peers
+# extra (so the VMAS comparison is tested), the benchmarl extra (so BenchMARL's MAPPO is
+# tested on our worlds), the wandb and mlflow extras (so --logger is tested with both,
+# offline) and Debian's Chromium for the browser tests (Playwright drives it; no browser
+# download). With --peers, the peer simulators for `ism-lab bench env --peer vmas`; with
+# --benchmarl, BenchMARL, TorchRL and TensorDict for `ism-lab bench benchmarl` and
+# ism_lab/integrations/.
 #
 # Torch: pinned to the CPU build 2.13.0 by default (it installs from local disk on our
 # machines). GPU users: install your own torch into .venv first (or pass --keep-torch)
@@ -17,7 +18,7 @@ cd "$(dirname "$0")/.."
 with_tests=0; keep_torch=0; extras=()
 for arg in "$@"; do
   case "$arg" in
-    --test) with_tests=1; extras+=(test peers benchmarl wandb mlflow) ;;
+    --test) with_tests=1; extras+=(test lint peers benchmarl wandb mlflow) ;;
     --peers) extras+=(peers) ;;
     --benchmarl) extras+=(benchmarl) ;;
     --keep-torch) keep_torch=1 ;;

@@ -202,7 +202,7 @@ def test_team_size_layout_and_mode_act_live_and_are_recorded(dash):
     wait_for(lambda: dash.trainers.info["shared"].status["steps"] > shared_steps, what="ISM-Shared to go on")
     # It kept its progress: the run folder and the step count are the same ones.
     run = Path(dash.trainers.info["shared"].run_path)
-    events = [json.loads(l) for l in (run / "events.jsonl").read_text().splitlines()]
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
     kinds = [e["kind"] for e in events]
     assert {"team_size", "layout", "mode"} <= set(kinds)
     mode_events = [e for e in events if e["kind"] == "mode"]

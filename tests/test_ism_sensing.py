@@ -93,7 +93,7 @@ def test_env_ism_is_what_the_public_functions_compute():
     from ism_lab.config import ISMConfig, WorldConfig
     from ism_lab.env import BatchEnv
 
-    for mode, fn in (("global", None), ("shared", None)):
+    for mode in ("global", "shared"):
         env = BatchEnv(WorldConfig(), ISMConfig(), layout="office", mode=mode, n_envs=3, n_robots=5, seed=1)
         obs = env.reset()
         rng = np.random.default_rng(0)

@@ -63,8 +63,7 @@ def _wandb_items(records, kind: str) -> list[dict]:
     out = []
     for r in records:
         if r.WhichOneof("record_type") == kind:
-            items = {"history": lambda: r.history.item, "summary": lambda: r.summary.update,
-                     "config": lambda: r.config.update}[kind]()
+            items = {"history": r.history.item, "summary": r.summary.update, "config": r.config.update}[kind]
             out.append({(i.key or "/".join(i.nested_key)): json.loads(i.value_json) for i in items})
     return out
 

@@ -64,7 +64,7 @@ class RayNode:
         self.sessions: list[int] = []
         # `ray start` gives its raylet 30 s to register, a fixed wait that a loaded
         # 2-core machine can miss; a node that did not come up is started again
-        for attempt in range(3):
+        for _attempt in range(3):
             self._start()
             if self._wait_started():
                 return

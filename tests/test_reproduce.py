@@ -122,7 +122,7 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     cfg = sweep.config
     k = cfg.report.final_windows
     t1 = read_csv(out / "tables" / "table1.csv")
-    assert {(r["layout"], r["method"]) for r in t1} == {(l, m) for l in cfg.layouts for m in cfg.modes}
+    assert {(r["layout"], r["method"]) for r in t1} == {(lay, m) for lay in cfg.layouts for m in cfg.modes}
     report = (out / "REPORT.md").read_text()
     for row in t1:
         folders = [out / p for p in row["paths"].split(";")]

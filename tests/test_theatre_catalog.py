@@ -6,7 +6,6 @@ copy. Nothing is ever written into a watched folder."""
 import json
 import re
 import shutil
-from pathlib import Path
 
 import pytest
 import yaml

@@ -15,7 +15,7 @@ def _play(actions_of, steps=450, respawn_seed=11):
     rng = np.random.default_rng(0)
     places = {kind: [[] for _ in range(getattr(env.world, kind).pos.shape[1])] for kind in ("packages", "trash")}
     starts, collected = [], 0
-    for t in range(steps):
+    for _ in range(steps):
         before = {kind: getattr(env.world, kind).pos[0].copy() for kind in places}
         _, _, done, info = env.step(actions_of(rng, env))
         collected += int(info["packages"].sum())

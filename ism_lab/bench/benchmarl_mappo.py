@@ -87,7 +87,8 @@ def benchmarl_side(cfg, task_config: dict, mode: str, profile: str, iters: int, 
     if cfg.layout.upper() not in IsmLabTask.__members__:
         raise UserError(f"bench benchmarl takes a named layout ({', '.join(m.lower() for m in IsmLabTask.__members__)}), "
                         f"not {cfg.layout!r}")
-    task = IsmLabTask[cfg.layout.upper()].get_task({**task_config, "mode": mode})
+    # BenchMARL's Task is an Enum, which mypy cannot see through BenchMARL's missing annotations
+    task = IsmLabTask[cfg.layout.upper()].get_task({**task_config, "mode": mode})  # type: ignore[misc]
     settings = profile_settings(profile, cfg)
     timer = Recorder()
     with tempfile.TemporaryDirectory(prefix="ism-lab-benchmarl-") as folder, warnings.catch_warnings():

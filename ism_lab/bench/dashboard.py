@@ -183,7 +183,7 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                         wire = WireViewer(dash.url)
                         # connected (its start, spawned, can take far more than 2 s on a
                         # loaded machine), then past the initial scene replay
-                        wait_for(lambda: wire.frames.value > 0 or not wire.process.is_alive(), 120, 0.05,
+                        wait_for(lambda w=wire: w.frames.value > 0 or not w.process.is_alive(), 120, 0.05,
                                  "the wire viewer's first scene update")
                         if not wire.process.is_alive():
                             raise RuntimeError(f"the wire viewer ended (exit code {wire.process.exitcode})")
@@ -202,13 +202,13 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                     viewer_cpu = (wire.cpu if wire else lambda: descendants_cpu(os.getpid(), "chrom"))
                     # from one update boundary to another (the status sent after an update)
                     s0 = status()
-                    first = wait_for(lambda: status() if status()["steps"] > s0["steps"] else None, 300, 0.02,
+                    first = wait_for(lambda s0=s0: status() if status()["steps"] > s0["steps"] else None, 300, 0.02,
                                      "a trainer update")
                     t0, c0 = time.monotonic(), (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())
                     page_t0 = page.evaluate("performance.now()") if page else 0.0
                     time.sleep(window)
                     s1 = status()
-                    last = wait_for(lambda: status() if status()["steps"] > s1["steps"] else None, 300, 0.02,
+                    last = wait_for(lambda s1=s1: status() if status()["steps"] > s1["steps"] else None, 300, 0.02,
                                     "a trainer update")
                     el = time.monotonic() - t0
                     c1 = (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())

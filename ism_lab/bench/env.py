@@ -97,6 +97,7 @@ def run_env_bench(args) -> int:
     if not args.json:
         print(f"config and layout {args.layout} loaded and checked in {load_s:.2f} s", flush=True)
     if args.peer:
+        assert peer_version is not None  # found when the peer was imported above
         _peer_bench(args, peer_version, ours)
     return 0
 

@@ -54,19 +54,10 @@ def default_run_name(cfg) -> str:
     return f"{cfg.name}_{layout}_{cfg.mode}_{cfg.world.n_robots}r_seed{cfg.seed}"
 
 
-def _flatten(data: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in data.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def resume_config(run, args):
     """The run's own config; only --steps, --device and --logger may differ from it."""
     from ism_lab.config import ExperimentConfig, apply_overrides, validate_section
+    from ism_lab.rl.loggers import flatten
 
     data = run.read_config()
     saved = validate_section(ExperimentConfig, data, str(run.config_path))
@@ -74,7 +65,7 @@ def resume_config(run, args):
     may_change = {OVERRIDES[f] for f in RESUME_MAY_CHANGE}
     # Repeating the run's own values is fine (rerunning the same command with --resume);
     # only a value that differs from the saved config is refused.
-    saved_flat = _flatten(saved.model_dump(mode="json"))
+    saved_flat = flatten(saved.model_dump(mode="json"))
     refused = []
     for key, value in changes.items():
         if key in may_change:
@@ -85,7 +76,7 @@ def resume_config(run, args):
         elif saved_flat[key] != value:
             refused.append(f"{flag} {value} (the run has {saved_flat[key]})")
     if args.config:  # the same config file again is fine; one that differs is not
-        given = _flatten(load_config(args).model_dump(mode="json"))
+        given = flatten(load_config(args).model_dump(mode="json"))
         refused += [f"--config {args.config}: {k} {given[k]} (the run has {v})"
                     for k, v in saved_flat.items() if k not in may_change and given.get(k) != v
                     and k not in changes]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -36,7 +37,8 @@ def heat_colour(layer: str, level: int) -> tuple[int, int, int]:
     c = LAYER_COLOURS.get(layer, TEXT)
     level = min(level, HEAT_LEVELS)
     t = 0.0 if level <= 0 else 0.35 + 0.65 * (level - 1) / max(HEAT_LEVELS - 1, 1)
-    return tuple(int(round(255 + (x - 255) * t)) for x in c)
+    r, g, b = (int(round(255 + (x - 255) * t)) for x in c)
+    return r, g, b
 
 
 PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED,
@@ -185,7 +187,7 @@ class Painter:
                 self._heatmaps(im, d, k, st.get("ism"))
         return np.asarray(im)
 
-    def _fit(self, d: ImageDraw.ImageDraw, text: str, font) -> tuple[str, object]:
+    def _fit(self, d: ImageDraw.ImageDraw, text: str, font) -> tuple[str, Any]:
         """(text, font) that fit a floor's column, so that floors side by side never write
         over each other: the font, else the small font, else the text cut short with '…'."""
         for f in (font, self.small_font):
@@ -217,9 +219,9 @@ class Painter:
             for x, y in self._to_px(k, np.asarray(st.get(kind, np.zeros((0, 2))), float).reshape(-1, 2)):
                 d.ellipse([x - r, y - r, x + r, y + r], fill=colour)
         half = s.robot_size / 2
-        for i in np.flatnonzero(lasers & (lengths > 0)):
-            start = robots[i] + fwd[i] * half
-            a, b = self._to_px(k, np.array([start, start + fwd[i] * lengths[i]]))
+        for j in np.flatnonzero(lasers & (lengths > 0)):
+            start = robots[j] + fwd[j] * half
+            a, b = self._to_px(k, np.array([start, start + fwd[j] * lengths[j]]))
             d.line([tuple(a), tuple(b)], fill=LASER, width=3)
         for i, poly in enumerate(self._to_px(k, square(s.robot_size))):
             d.polygon([tuple(p) for p in poly], fill=FROZEN if frozen[i] else ROBOT)
@@ -243,7 +245,8 @@ class Painter:
             levels = np.clip(np.ceil(counts), 0, HEAT_LEVELS).astype(np.int64)
             # the ISM's rows are x cells and its columns y cells: transpose, then y up
             lut = np.array([heat_colour(layer, v) for v in range(HEAT_LEVELS + 1)], np.uint8)
-            tile = Image.fromarray(lut[levels.T[::-1]]).resize((self.heat_px, self.heat_px), Image.NEAREST)
+            tile = Image.fromarray(lut[levels.T[::-1]]).resize((self.heat_px, self.heat_px),
+                                                               Image.Resampling.NEAREST)
             im.paste(tile, (x0, y0))
             d.rectangle([x0 - 1, y0 - 1, x0 + self.heat_px, y0 + self.heat_px], outline=MUTED)
             if cell >= 12:

@@ -20,8 +20,6 @@ it starts; `state()` is the same matrix). In mode `commnet` each robot's info ho
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
@@ -50,30 +48,29 @@ class IsmParallelEnv(ParallelEnv):
         self._episode = 0      # episodes begun, for the picture's caption
         self._unplayed = False  # the world stands at the start of episode _episode
         self._set_agents(n_robots)
-        self.agents = []
+        self._make_spaces()
+        self.agents: list[str] = []
 
     def _set_agents(self, n: int) -> None:
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
 
-    @functools.lru_cache(maxsize=None)
-    def _obs_space(self) -> spaces.Box:
+    def _make_spaces(self) -> None:
+        """Every robot's spaces, the same objects each call (the observation's size does
+        not depend on the team, so they outlive a change of team size)."""
         env = self._env
         low = np.zeros(env.obs_dim, dtype=np.float32)
         high = np.full(env.obs_dim, np.inf, dtype=np.float32)
         own = slice(env.grid_size, env.grid_size + len(OWN_STATE))
         low[own], high[own] = -np.inf, np.inf
-        return spaces.Box(low=low, high=high, dtype=np.float32)
+        self._observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
+        self._action_space = spaces.MultiDiscrete(ACTION_NVEC)
 
     def observation_space(self, agent):
-        return self._obs_space()
-
-    @functools.lru_cache(maxsize=None)
-    def _act_space(self) -> spaces.MultiDiscrete:
-        return spaces.MultiDiscrete(ACTION_NVEC)
+        return self._observation_space
 
     def action_space(self, agent):
-        return self._act_space()
+        return self._action_space
 
     def reset(self, seed=None, options=None):
         n = int((options or {}).get("n_robots", self._env.n_robots))

@@ -16,6 +16,7 @@ caption with the episode, the decision and the team's running score.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,7 @@ class FloorRenderer:
         self.label, self.floor_px = label, int(floor_px)
         self._painter: Painter | None = None
         self._painted_for: tuple | None = None
-        self._window = None   # human mode: (figure, image) once shown
+        self._window: Any = None   # human mode: (figure, image) once shown
         self._no_screen = False
 
     def picture(self, env, e: int = 0, episode: int = 1) -> np.ndarray:

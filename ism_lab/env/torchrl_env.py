@@ -163,7 +163,8 @@ class IsmLabEnv(EnvBase):
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy()
-        if mask is not None and self._pending_obs is not None and np.array_equal(mask, self._ended):
+        if mask is not None and self._pending_obs is not None and self._ended is not None \
+                and np.array_equal(mask, self._ended):
             obs = self._pending_obs  # BatchEnv reset the ended worlds already; the others are where they were
         elif mask is None or mask.all():
             obs = self.batch_env.reset()

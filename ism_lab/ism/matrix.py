@@ -13,6 +13,8 @@ code path as these public functions.
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from ism_lab.ism.sensing import observed_by
@@ -27,7 +29,7 @@ def ism_cell(coords: np.ndarray, floor: float = 100.0, grid: int = 10) -> np.nda
     return np.clip(cell, 0, grid - 1)
 
 
-def count_layers(layers: list[tuple[np.ndarray, np.ndarray | None]], n_envs: int,
+def count_layers(layers: Sequence[tuple[np.ndarray, np.ndarray | None]], n_envs: int,
                  floor: float = 100.0, grid: int = 10) -> np.ndarray:
     """Count points per cell for each layer, for a batch of worlds.
     layers: [(points (E, K, 2), mask (E, K) or None), ...] -> (E, L, grid, grid) float32.
@@ -49,7 +51,7 @@ def count_layers(layers: list[tuple[np.ndarray, np.ndarray | None]], n_envs: int
 def shared_item_masks(seen: np.ndarray) -> np.ndarray:
     """Algorithm 1, lines 6-12: an item enters ISM-Shared if at least one robot observes
     it, and only once however many do. seen (E, N, K) -> (E, K)."""
-    return seen.any(axis=1)
+    return np.asarray(seen.any(axis=1))
 
 
 def _as_points(a) -> np.ndarray:

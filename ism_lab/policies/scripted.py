@@ -44,7 +44,7 @@ class GreedyPolicy:
         self.angle = np.arctan2(self.y, self.x)
         self.in_beam = (np.abs(self.y) < 1.75) & (self.x > 0)  # cells the laser sweeps
         self.ahead = (np.abs(self.y) < 2.0) & (self.x > 0) & (self.x < 4.0)
-        self._wander = None
+        self._wander: np.ndarray | None = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         E, N, _ = obs.shape

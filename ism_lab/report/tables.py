@@ -172,7 +172,7 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
     """The paper's claim, checked: ISM-Global and ISM-Shared above Local-MARL in every
     layout (final training reward) and with every team size (evaluation team score)."""
     rcfg = data.config["report"]
-    out = []
+    out: list[dict] = []
     if "local" not in data.modes:
         return out
     for layout in data.layouts:
@@ -192,7 +192,7 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
             continue
         n, layout, mode = row["n_robots"], row["layout"], row["method"]
 
-        def scores(method):
+        def scores(method, n=n, layout=layout):
             return [e["team_score_per_episode"] for e in data.evals if e["n_robots"] == n
                     and e["layout"] == layout and e["method"] == method and e["actions"] == actions]
 

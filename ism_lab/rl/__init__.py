@@ -9,6 +9,7 @@ the run folders it writes, and evaluation.
     ctrl_c.py     a Ctrl+C that is never lost
     export.py     ONNX export
     runs.py       run folders (config, metrics, checkpoints, policy, summary)
+    loggers.py    the trackers a run logs to: tensorboard, csv, wandb, mlflow (--logger)
     evaluate.py   a trained policy or a scripted baseline on unseen team sizes
 
 The hyperparameters are data (`ism_lab.ppo_config`). docs/ppo.md explains the choices and

@@ -11,6 +11,8 @@ a process that installed its own handler) nothing is changed.
 
 from __future__ import annotations
 
+from typing import Any
+
 import signal
 import threading
 
@@ -18,7 +20,7 @@ import threading
 class CtrlC:
     def __init__(self) -> None:
         self.pressed = False
-        self._previous = None
+        self._previous: Any = None  # the handler before ours (a callable, or SIG_DFL / SIG_IGN)
 
     def install(self) -> "CtrlC":
         if threading.current_thread() is threading.main_thread() \

@@ -34,7 +34,7 @@ import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Sequence
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_text, json_ready
@@ -45,7 +45,7 @@ EXTRAS = {"wandb": ("wandb", "wandb"), "mlflow": ("mlflow", "mlflow")}  # logger
 MLFLOW_DIR = "mlruns"
 
 
-def check_loggers(names: list[str]) -> None:
+def check_loggers(names: Sequence[str]) -> None:
     """Refuse a tracker whose package is not installed, before anything is written."""
     for name in names:
         if name in EXTRAS and importlib.util.find_spec(EXTRAS[name][0]) is None:
@@ -179,7 +179,7 @@ class WandbTracker:
         self.run = wandb.init(project=info.project, name=info.name, group=info.group, id=run_id, resume="allow",
                               tags=[f"{k}:{v}" for k, v in info.tags.items()], config=info.params,
                               dir=None if "WANDB_DIR" in os.environ else str(info.path),
-                              mode=os.environ.get("WANDB_MODE") or "offline",
+                              mode=os.environ.get("WANDB_MODE") or "offline",  # type: ignore[arg-type]  # W&B checks the value
                               reinit="create_new", settings=wandb.Settings(silent=True, console="off"))
         info.keep_id("wandb", {"id": run_id, "project": info.project, "dir": self.run.dir})
         # the agent step is the x axis of every chart (a resumed run goes back in steps)
@@ -259,7 +259,7 @@ class Trackers:
     """The run's trackers together. A tracker that fails after it opened is dropped with
     a warning (and a line in train.log): training and the run folder go on."""
 
-    def __init__(self, names: list[str], info: RunInfo, tags: list[str], log=None):
+    def __init__(self, names: Sequence[str], info: RunInfo, tags: list[str], log=None):
         check_loggers(names)
         makers = {"tensorboard": lambda: TensorBoardTracker(info), "csv": lambda: CsvTracker(info, tags),
                   "wandb": lambda: WandbTracker(info), "mlflow": lambda: MlflowTracker(info)}

@@ -216,7 +216,7 @@ class RunDir:
                         lines.append(line)
                 except (ValueError, KeyError, TypeError):
                     continue  # a torn last line from a crash
-            atomic_write_text(self.metrics_jsonl, "".join(l + "\n" for l in lines))
+            atomic_write_text(self.metrics_jsonl, "".join(line + "\n" for line in lines))
 
     def open_loggers(self, cfg, purge_step: int | None = None) -> None:
         """The trackers of `cfg.log.loggers` (ism_lab/rl/loggers.py); `purge_step`: a

@@ -72,7 +72,7 @@ def name_of(settings: dict) -> str:
     return ", ".join(f"{k}={json.dumps(v) if not isinstance(v, str) else v}" for k, v in settings.items())
 
 
-def for_mode(sections, mode: str) -> list[dict]:
+def for_mode(sections, mode: str | None) -> list[dict]:
     """The groups (as plain dicts) that a trial of `mode` is evaluated under."""
     return [g.model_dump(mode="json") for g in groups(sections) if g.modes is None or mode in g.modes]
 

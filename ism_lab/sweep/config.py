@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 
@@ -53,7 +53,7 @@ class SweepConfig(Strict):
     experiment: str = Field("default.yaml", description="base experiment YAML, relative to this file")
     overrides: dict[str, Any] = {}
     layouts: list[str] = Field(["open", "simple_walls", "office"], min_length=1)
-    modes: list[Mode] = Field(list(MODES), min_length=1)
+    modes: list[Mode] = Field(list(get_args(Mode)), min_length=1)
     seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
     first_seed: int = Field(0, ge=0)
     eval: EvalSection = EvalSection()

@@ -22,6 +22,7 @@ import socket
 import sys
 import time
 import traceback
+from typing import IO, cast
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -46,22 +47,23 @@ class OutputLock:
 
     def __init__(self, out: Path):
         self.path = Path(out) / ".reproduce.lock"
-        self.fd = None
+        self.fd: IO[str] | None = None
 
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fd = open(self.path, "w")
+        self.fd = fd = open(self.path, "w")
         try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            self.fd.close()
+            fd.close()
             raise UserError(f"another `ism-lab reproduce` is running on {self.path.parent}; wait for it or "
                             "choose another --out") from None
         return self
 
     def __exit__(self, *exc):
-        fcntl.flock(self.fd, fcntl.LOCK_UN)
-        self.fd.close()
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            self.fd.close()
 
 
 def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
@@ -224,7 +226,8 @@ def _drive(streams: dict, progress: Progress, result: SweepResult, echo, alive: 
         for stream in ready:
             task = streams[stream]
             try:
-                event = ray.get(next(stream))
+                # an ObjectRefGenerator, which Ray's annotations give as a plain ref
+                event = cast(dict, ray.get(next(stream)))  # type: ignore[arg-type]
             except StopIteration:
                 del streams[stream]
                 continue

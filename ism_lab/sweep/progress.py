@@ -11,6 +11,8 @@ first evaluation has finished its length is unknown, and the line says so.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import math
 import statistics
 import time
@@ -59,7 +61,7 @@ def fmt_steps(n: int) -> str:
 @dataclass
 class Progress:
     slots: int = 1
-    clock: callable = time.monotonic
+    clock: Callable[[], float] = time.monotonic
     tasks: dict[str, TaskState] = field(default_factory=dict)
     train_rates: list[float] = field(default_factory=list)   # steps/s of finished trainings
     eval_times: dict[str, list[float]] = field(default_factory=dict)  # kind -> seconds

@@ -22,7 +22,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path, PurePosixPath
-from typing import Iterator
+from typing import Generator, Iterator
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_bytes, atomic_write_text
@@ -202,7 +202,7 @@ def _ray_node_id() -> str | None:
         return None
 
 
-def run_task(task: dict) -> Iterator[dict]:
+def run_task(task: dict) -> Generator[dict, None, None]:
     """The body of one sweep task; `task` is a plain dict built by `ism_lab.sweep.plan.payload`:
     kind ("trial" | "baseline"), name, config (an ExperimentConfig as a dict), train
     (None | "fresh" | "resume"), eval (the evaluation spec), files (the run folder's

@@ -29,7 +29,7 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -175,7 +175,7 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
     summary = _read_json(folder / "summary.json")
     if problem is None and not _has_policy(folder):
         problem = "no policy.pt and no checkpoint yet"
-    base = dict(key=f"run:{folder.resolve()}", name=folder.name, kind="trained", path=folder, source=source,
+    base: dict[str, Any] = dict(key=f"run:{folder.resolve()}", name=folder.name, kind="trained", path=folder, source=source,
                 sweep=sweep, status=summary.get("status"), steps=_int(summary.get("steps")),
                 final_avg_reward=_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
     if cfg is None:

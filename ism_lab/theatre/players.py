@@ -43,6 +43,7 @@ class Player:
                                         generator=torch.Generator().manual_seed(self.seed))
         else:
             s = cfg.world.sensing
+            assert scripted is not None, "a player without a network plays a scripted policy"
             self.policy = make_scripted(scripted, seed=self.seed, cells=s.cells, cell=s.cell)
 
     # what the player is
@@ -142,6 +143,7 @@ def load_player(entry: PolicyEntry, *, experiment: ExperimentConfig | None = Non
 
 
 def _trained_player(entry: PolicyEntry, seed: int, deterministic: bool) -> Player:
+    assert entry.path is not None, "a trained policy's entry names its run folder"
     cfg, net, record = load_run(str(Path(entry.path).resolve()))
     own = observation_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
     if net.obs_dim != own:

@@ -127,7 +127,7 @@ class Recorder:
             if meta[key] != self.meta[key]:
                 raise UserError(f"the {key.replace('_', ' ')} changed ({self.meta[key]} -> {meta[key]}) during the "
                                 f"recording of {self.label}: save it and start a new one")
-        if not np.array_equal(np.asarray(env.layout.walls), self.walls):
+        if self.walls is not None and not np.array_equal(np.asarray(env.layout.walls), self.walls):
             raise UserError(f"the walls changed during the recording of {self.label}: save it and start a new one")
 
     def add(self, env, e: int = 0, reward=None) -> None:
@@ -148,13 +148,13 @@ class Recorder:
             "trash": tr.pos[e].astype(np.float32), "trash_active": tr.active[e].copy(),
             "step": int(w.t[e]), "n_robots": n, "ism": None if isms is None else np.array(isms, np.float32)})
 
-    def arrays(self) -> dict[str, np.ndarray]:
+    def arrays(self) -> dict[str, np.ndarray | None]:
         """The floor's arrays, padded to the largest team and slot count."""
         if not self.frames:
             raise UserError(f"nothing recorded on {self.label} yet")
         T, fr = len(self.frames), self.frames
         N = max(f["n_robots"] for f in fr)
-        out = {"walls": self.walls, "n_robots": np.array([f["n_robots"] for f in fr], np.int16),
+        out: dict[str, np.ndarray | None] = {"walls": self.walls, "n_robots": np.array([f["n_robots"] for f in fr], np.int16),
                "step": np.array([f["step"] for f in fr], np.int32)}
         for key in PER_ROBOT:
             first = fr[0][key]
@@ -211,7 +211,7 @@ def save_recording(path: str | Path, recorders: list[Recorder], watched=()) -> P
             "floors": [r.meta for r in recorders]}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub takes the first keyword for allow_pickle
     atomic_write_bytes(path, buf.getvalue())
     return path
 

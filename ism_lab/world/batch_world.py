@@ -91,7 +91,7 @@ class BatchWorld:
 
     @property
     def n_robots(self) -> int:
-        return self.robots.n_robots
+        return self.robots.n_robots  # type: ignore[attr-defined]  # RobotState's property; mypy sees its InitVar
 
     # The robots' arrays as the sensors and tests read them (the world itself goes through `robots`).
     @property

@@ -61,7 +61,7 @@ class RobotState:
             a, m = getattr(self, f.name), f.metadata
             new = np.full((a.shape[0], 1) + m["tail"], m["start"], dtype=m["dtype"])
             setattr(self, f.name, np.concatenate([a, new], axis=1))
-        return self.n_robots - 1
+        return self.n_robots - 1  # type: ignore[attr-defined]  # the property below; mypy sees the InitVar
 
     def drop(self, index: int) -> None:
         """Robot `index` leaves every world; the ones after it move down one place."""

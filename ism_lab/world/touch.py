@@ -49,7 +49,6 @@ def swept_contacts(path: np.ndarray, headings: np.ndarray, items: np.ndarray, ac
     the decision. path (S+1, E, N, 2): the robot's centre when each physics step began
     and where it ended; headings (S+1, E, N) likewise. Returns (e, n, k, key) with key =
     the step of first contact * 1000 + the centre distance then: the lower key touched first."""
-    S = path.shape[0] - 1
     reach = half * np.sqrt(2.0) + radius
     lo, hi = path.min(axis=0), path.max(axis=0)                                      # (E, N, 2)
     x, y = items[:, None, :, 0], items[:, None, :, 1]

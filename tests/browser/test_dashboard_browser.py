@@ -160,7 +160,9 @@ def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
     for _ in range(5):
         other.mouse.wheel(0, -400)
         other.wait_for_timeout(100)
-    cam = lambda cid: np.asarray(dash.server.get_clients()[cid].camera.position)
+    def cam(cid):
+        return np.asarray(dash.server.get_clients()[cid].camera.position)
+
     wait_for(lambda: np.linalg.norm(cam(other.client_id) - cam(page.client_id)) > 1.0, what="cameras to differ")
 
     # The second browser goes away mid-stream: the server and the first browser go on.
@@ -232,7 +234,9 @@ def test_an_offline_robot_is_drawn_dark(page, dash):
 
     canvas = scene_canvas(page)
     page.wait_for_timeout(1500)
-    dark = lambda img: int((img.max(axis=-1) < 70).sum())  # nothing else in the scene is this dark
+    def dark(img):
+        return int((img.max(axis=-1) < 70).sum())  # nothing else in the scene is this dark
+
     before = dark(_shot(canvas))
     tab(page, "Network")
     text_input(page, "Offline robots").fill("0, 2")

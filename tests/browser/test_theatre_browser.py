@@ -77,7 +77,7 @@ def test_two_runs_compete_in_the_arena_and_the_table_fills(page, dash):
     tab(page, "Runs")
     for name in ("open_local_seed0", "open_shared_seed0"):
         select(page, "Policy", name)
-        wait_for(lambda: name in (dash.state.theatre.selected or ""), what=f"{name} picked")
+        wait_for(lambda name=name: name in (dash.state.theatre.selected or ""), what=f"{name} picked")
         page.get_by_role("button", name="Add to arena").click()
     wait_for(lambda: len(dash.state.theatre.arena) == 2, what="two arena picks")
     tab(page, "Train")

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 # REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
 from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
-                                 validate_section)
+                                 shipped_path, validate_section)
 from ism_lab.errors import ConfigError, UserError
 from ism_lab.layouts import load_layout
 from ism_lab.methods import MODES  # noqa: F401  (the table of methods, ism_lab/methods.py)
@@ -24,7 +24,7 @@ from ism_lab.ppo_config import PPOConfig  # the ppo: section, in a file of its o
 
 MAX_TEAM = 64  # robots a world holds at most; the world refuses a bigger team from any edit too
 Mode = Literal["local", "global", "shared", "mappo", "commnet"]
-assert Mode.__args__ == MODES, "config.Mode must list ism_lab.methods.MODES"
+assert get_args(Mode) == MODES, "config.Mode must list ism_lab.methods.MODES"
 
 
 class Strict(BaseModel):
@@ -180,6 +180,24 @@ class CommConfig(Strict):
             raise UserError(problem)
 
 
+LOGGERS = ("tensorboard", "csv", "wandb", "mlflow")  # ism_lab/rl/loggers.py, one tracker each
+Logger = Literal["tensorboard", "csv", "wandb", "mlflow"]
+
+
+class LogConfig(Strict):
+    """Where a run's metrics go besides its own files (ism_lab/rl/loggers.py,
+    docs/PACKAGE.md): nothing here changes what is learned, so a resume may change it and
+    a sweep's `--reuse` ignores it."""
+    loggers: list[Logger] = Field(["tensorboard"], description="trackers: tensorboard, csv, wandb, mlflow")
+    project: str = Field("ism-lab", min_length=1, description="the W&B project (MLflow: the experiment is the "
+                         "run's group, the experiment's or sweep's name)")
+
+    @field_validator("loggers")
+    @classmethod
+    def _once_each(cls, v: list[str]) -> list[str]:
+        return list(dict.fromkeys(v))
+
+
 class ExperimentConfig(Strict):
     name: str = "default"
     layout: str = "open"
@@ -189,6 +207,7 @@ class ExperimentConfig(Strict):
     ism: ISMConfig = ISMConfig()
     comm: CommConfig = CommConfig()
     ppo: PPOConfig = PPOConfig()
+    log: LogConfig = LogConfig()
 
     @model_validator(mode="after")
     def _team(self) -> "ExperimentConfig":
@@ -234,7 +253,7 @@ def parse_set_option(items: list[str] | None) -> dict[str, Any]:
 
 def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> ExperimentConfig:
     """Load an experiment YAML (default: static_configs/experiments/default.yaml)."""
-    path = Path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
+    path = shipped_path(path) if path else STATIC_CONFIGS / "experiments" / "default.yaml"
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     data = apply_overrides(read_yaml(path), overrides)
     source = str(path) + (f" with overrides {', '.join(overrides)}" if overrides else "")

@@ -147,7 +147,6 @@ def profile_config(cfg_overrides: dict, updates: int = 3, device: str | None = N
     """The phases and, beside them, the multiply-adds, the measured rates and the limit."""
     from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
-    from ism_lab.errors import UserError
 
     out = time_phases(cfg_overrides, updates, device, cpu_time, config)
     out.update(limit(load_experiment(config, overrides=cfg_overrides), with_layers=True))
@@ -224,7 +223,6 @@ def profile_before_after(args, overrides: dict) -> int:
 
     from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
-    from ism_lab.errors import UserError
     from ism_lab.errors import UserError
 
     request = json.dumps({"overrides": overrides, "updates": args.updates, "device": getattr(args, "device", None),

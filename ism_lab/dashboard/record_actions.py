@@ -39,7 +39,7 @@ from ism_lab.theatre.recording import SUFFIX, load_recording
 
 if TYPE_CHECKING:
     from ism_lab.dashboard.views import Take
-    from ism_lab.theatre.frames import FloorScene
+    from ism_lab.drawing.frames import FloorScene
 
 MAX_RECORDED = 10_000  # decisions (17 minutes at real time): then the recording is saved and stops
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from pydantic import Field
 
-from ism_lab.config import REPO_ROOT, STATIC_CONFIGS, Mode, Strict, read_yaml, validate_section
+from ism_lab.config import STATIC_CONFIGS, Logger, Mode, Strict, read_yaml, validate_section
+from ism_lab.files import CHECKOUT, shipped_path
 from ism_lab.layouts import available_layouts
 from ism_lab.methods import METHODS
 
@@ -61,12 +62,18 @@ class DashboardConfig(Strict):
     # 0: the trainer takes a full share of the CPU (a session of its own); up to 19 it
     # gives way to the server and the browser (trainer_process.give_way)
     trainer_nice: int = Field(0, ge=0, le=19)
+    # where the trainers' runs log besides their folders (ism_lab/rl/loggers.py), as
+    # `ism-lab train --logger`; null: the experiment's log.loggers (tensorboard)
+    loggers: list[Logger] | None = None
 
     def resolve(self, path: str) -> Path:
         """Relative paths in the file are relative to the repository root, so the
-        same file works from any working directory."""
+        same file works from any working directory; from an installed package (no
+        repository) `static_configs/...` is the package's, other paths the current folder's."""
         p = Path(path)
-        return p if p.is_absolute() else REPO_ROOT / p
+        if p.is_absolute():
+            return p
+        return CHECKOUT / p if CHECKOUT is not None else shipped_path(p)
 
 
 def load_dashboard_config(path: str | Path | None = None, overrides: dict | None = None) -> DashboardConfig:

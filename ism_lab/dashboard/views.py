@@ -31,7 +31,7 @@ from ism_lab.dashboard.scene import Geometry
 from ism_lab.dashboard.settings import MODE_LABELS, layout_label
 from ism_lab.errors import UserError
 from ism_lab.theatre.film import arena_captioned, caption, film_recording
-from ism_lab.theatre.frames import FloorScene
+from ism_lab.drawing.frames import FloorScene
 from ism_lab.theatre.recording import Recorder, received_isms, save_recording
 
 if TYPE_CHECKING:

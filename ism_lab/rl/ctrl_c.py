@@ -14,6 +14,7 @@ is changed.
 
 from __future__ import annotations
 
+
 import signal
 import threading
 

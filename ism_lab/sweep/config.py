@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 
-from ism_lab.config import (MODES, REPO_ROOT, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
+from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
                             read_yaml, validate_section)
+from ism_lab.files import SHIPPED_ROOT, shipped_path
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
 from ism_lab.sweep.endpoint import EVALUATION_MEASURES, PrimaryEndpoint, check_against, check_declaration
 from ism_lab.errors import UserError
@@ -53,7 +54,7 @@ class SweepConfig(Strict):
     experiment: str = Field("default.yaml", description="base experiment YAML, relative to this file")
     overrides: dict[str, Any] = {}
     layouts: list[str] = Field(["open", "simple_walls", "office"], min_length=1)
-    modes: list[Mode] = Field(list(MODES), min_length=1)
+    modes: list[Mode] = Field(list(get_args(Mode)), min_length=1)
     seeds: int = Field(5, ge=1, description="seeds first_seed .. first_seed + seeds - 1")
     first_seed: int = Field(0, ge=0)
     eval: EvalSection = EvalSection()
@@ -85,12 +86,12 @@ def layout_stem(layout: str) -> str:
 
 
 def portable_name(path: str | Path, out: str | Path) -> str:
-    """How a report names a file: relative to the repository (`static_configs/...`) or
-    to the output folder, never by where this machine keeps them. A file outside both
+    """How a report names a file: relative to the repository, or to the installed
+    package, for the shipped ones (`static_configs/...`) or to the output folder, never by where this machine keeps them. A file outside both
     goes by its name alone (its content is in sweep.json either way)."""
     path = Path(path).expanduser()
-    full = path.resolve() if path.is_absolute() or path.exists() else (REPO_ROOT / path).resolve()
-    for base in (Path(out).resolve(), REPO_ROOT):
+    full = path.resolve() if path.is_absolute() or path.exists() else (SHIPPED_ROOT / path).resolve()
+    for base in (Path(out).resolve(), SHIPPED_ROOT):
         try:
             return full.relative_to(base).as_posix()
         except ValueError:
@@ -159,7 +160,7 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     file's); refuse bad input with one clear message before anything runs."""
     if quick and path is not None:
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
-    source = Path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
+    source = shipped_path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
     data = read_yaml(source)
     declared = validate_section(SweepConfig, data, str(source))   # the file as written, before any flag
     try:
@@ -206,6 +207,9 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
 
     for mode in cfg.modes:   # and what each method needs to learn (CommNet: messages that can arrive)
         check_trainable(sweep.trial_config(cfg.layouts[0], mode, sweep.seeds[0]))
+    from ism_lab.rl.loggers import check_loggers
+
+    check_loggers(first.log.loggers)
     for cond in expand(cfg.conditions):  # and every evaluation condition
         c = condition_config(first, {**cond["set"], "world.n_robots": cond["robots"]})
         load_layout(c.layout, floor=c.world.floor)

@@ -22,11 +22,13 @@ import socket
 import sys
 import time
 import traceback
+from typing import IO, cast
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_text
+from ism_lab.rl.loggers import shared_stores
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.config import Sweep, threads_per_task
 from ism_lab.sweep.plan import Task, payload, plan, reuse_trials, tasks_of
@@ -45,22 +47,23 @@ class OutputLock:
 
     def __init__(self, out: Path):
         self.path = Path(out) / ".reproduce.lock"
-        self.fd = None
+        self.fd: IO[str] | None = None
 
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fd = open(self.path, "w")
+        self.fd = fd = open(self.path, "w")
         try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            self.fd.close()
+            fd.close()
             raise UserError(f"another `ism-lab reproduce` is running on {self.path.parent}; wait for it or "
                             "choose another --out") from None
         return self
 
     def __exit__(self, *exc):
-        fcntl.flock(self.fd, fcntl.LOCK_UN)
-        self.fd.close()
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            self.fd.close()
 
 
 def record_invocation(out: Path, sweep: Sweep, info: dict) -> int:
@@ -136,6 +139,8 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         threads = threads_per_task(sweep)
         alive = _Alive(out, index, t_start, heartbeat_s)
         previous_term = _term_as_interrupt()
+        stores = shared_stores(out / "runs")  # the trials' W&B and MLflow files: this folder's (rl/loggers.py)
+        stores.__enter__()
         try:
             if address is None and (cpus or os.cpu_count() or 1) == 1:
                 # one task at a time: Ray would only add its start-up (10-30 s) and a
@@ -166,6 +171,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
             raise
         finally:
             shutdown()
+            stores.__exit__(None, None, None)
             if previous_term is not _NOT_INSTALLED:
                 signal.signal(signal.SIGTERM, previous_term or signal.SIG_DFL)
         result.wall_s = time.time() - t_start
@@ -220,7 +226,8 @@ def _drive(streams: dict, progress: Progress, result: SweepResult, echo, alive: 
         for stream in ready:
             task = streams[stream]
             try:
-                event = ray.get(next(stream))
+                # an ObjectRefGenerator, which Ray's annotations give as a plain ref
+                event = cast(dict, ray.get(next(stream)))  # type: ignore[arg-type]
             except StopIteration:
                 del streams[stream]
                 continue

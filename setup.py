@@ -10,8 +10,10 @@ from setuptools import find_packages, setup
 HERE = Path(__file__).parent
 # static_configs/ and each folder in it (experiments, layouts, reference) as data-only
 # packages under ism_lab.static_configs, so that setuptools carries their YAML files
-DATA = ["ism_lab.static_configs", *(f"ism_lab.static_configs.{d.name}"
-                                    for d in sorted((HERE / "static_configs").iterdir()) if d.is_dir())]
+DATA = [
+    "ism_lab.static_configs",
+    *(f"ism_lab.static_configs.{d.name}" for d in sorted((HERE / "static_configs").iterdir()) if d.is_dir()),
+]
 
 setup(
     packages=[*find_packages(include=["ism_lab", "ism_lab.*"]), *DATA],

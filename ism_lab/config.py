@@ -15,8 +15,14 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 # REPO_ROOT, STATIC_CONFIGS, read_yaml and validate_section stay importable from here
-from ism_lab.files import (REPO_ROOT, STATIC_CONFIGS, format_validation_error, read_yaml,  # noqa: F401
-                                 shipped_path, validate_section)
+from ism_lab.files import (
+    REPO_ROOT,  # noqa: F401
+    STATIC_CONFIGS,
+    format_validation_error,
+    read_yaml,  # noqa: F401
+    shipped_path,
+    validate_section,  # noqa: F401
+)
 from ism_lab.errors import ConfigError, UserError
 from ism_lab.layouts import load_layout
 from ism_lab.methods import MODES  # noqa: F401  (the table of methods, ism_lab/methods.py)
@@ -49,8 +55,11 @@ class LaserConfig(Strict):
 class SensingConfig(Strict):
     size: float = Field(20.0, gt=0, description="side of the square sensing area")
     cell: float = Field(2.0, gt=0, description="side of one cell of the local grid")
-    occlusion: bool = Field(False, description="walls block the view: an object whose line of sight from the "
-                                               "robot's centre crosses a wall is not observed (the paper: off)")
+    occlusion: bool = Field(
+        False,
+        description="walls block the view: an object whose line of sight from the "
+        "robot's centre crosses a wall is not observed (the paper: off)",
+    )
 
     @model_validator(mode="after")
     def _whole_cells(self) -> "SensingConfig":
@@ -65,7 +74,9 @@ class SensingConfig(Strict):
 
 
 class WorldConfig(Strict):
-    floor: float = Field(100.0, gt=0, le=400, description="side of the square floor (the wall raster grows with its square)")
+    floor: float = Field(
+        100.0, gt=0, le=400, description="side of the square floor (the wall raster grows with its square)"
+    )
     spawn_half: float = Field(45.0, gt=0, description="items and robots spawn in [-h, h]^2")
     n_robots: int = Field(4, ge=1, le=MAX_TEAM)
     n_packages: int = Field(25, ge=0, le=1000)
@@ -80,15 +91,20 @@ class WorldConfig(Strict):
     #   firing: v *= laser_velocity_factor, push *= laser_move_factor; frozen: v *= frozen_velocity_factor
     #   if |v| > slowdown_speed: v *= slowdown_factor
     #   v = (v + accel * direction) * (1 - drag * physics_dt)         [then max_speed, if set]
-    accel: float = Field(2.0, ge=0, description="velocity change per physics step along the action's direction (units/s)")
+    accel: float = Field(
+        2.0, ge=0, description="velocity change per physics step along the action's direction (units/s)"
+    )
     drag: float = Field(0.5, ge=0, description="linear drag (1/s): v *= 1 - drag * physics_dt every physics step")
     slowdown_speed: float = Field(5.0, ge=0, description="above this speed the soft slow-down acts (units/s)")
-    slowdown_factor: float = Field(0.95, gt=0, le=1, description="v *= this every physics step while faster than slowdown_speed")
+    slowdown_factor: float = Field(
+        0.95, gt=0, le=1, description="v *= this every physics step while faster than slowdown_speed"
+    )
     max_speed: float | None = Field(None, gt=0, description="hard speed cap (units/s); null: none, as FoodCollector")
     laser_move_factor: float = Field(0.5, ge=0, le=1, description="push scale while firing")
     laser_velocity_factor: float = Field(0.75, ge=0, le=1, description="v *= this every physics step while firing")
-    frozen_velocity_factor: float = Field(1.0, ge=0, le=1,
-                                          description="v *= this every physics step while frozen (1: coast, 0: stop at once)")
+    frozen_velocity_factor: float = Field(
+        1.0, ge=0, le=1, description="v *= this every physics step while frozen (1: coast, 0: stop at once)"
+    )
     turn_speed_deg: float = Field(300.0, ge=0)
     respawn_delay: float = Field(0.0, ge=0, description="seconds before a used item reappears")
     laser: LaserConfig = LaserConfig()
@@ -149,8 +165,9 @@ class CommConfig(Strict):
     drop: float = Field(0.0, ge=0, le=1, description="probability that a robot's upload is lost")
     delay: int = Field(0, ge=0, le=1000, description="decisions an upload takes to reach the hub")
     offline: list[int] = Field([], description="robots that never upload or receive (indices 0..N-1)")
-    broadcast_drop: float = Field(0.0, ge=0, le=1,
-                                  description="probability that the hub's matrix does not reach a robot (it keeps its last)")
+    broadcast_drop: float = Field(
+        0.0, ge=0, le=1, description="probability that the hub's matrix does not reach a robot (it keeps its last)"
+    )
     max_age: int | None = Field(None, ge=0, description="decisions after which the hub forgets an upload; null: never")
 
     @model_validator(mode="after")
@@ -188,9 +205,13 @@ class LogConfig(Strict):
     """Where a run's metrics go besides its own files (ism_lab/rl/loggers.py,
     docs/PACKAGE.md): nothing here changes what is learned, so a resume may change it and
     a sweep's `--reuse` ignores it."""
+
     loggers: list[Logger] = Field(["tensorboard"], description="trackers: tensorboard, csv, wandb, mlflow")
-    project: str = Field("ism-lab", min_length=1, description="the W&B project (MLflow: the experiment is the "
-                         "run's group, the experiment's or sweep's name)")
+    project: str = Field(
+        "ism-lab",
+        min_length=1,
+        description="the W&B project (MLflow: the experiment is the run's group, the experiment's or sweep's name)",
+    )
 
     @field_validator("loggers")
     @classmethod
@@ -215,11 +236,15 @@ class ExperimentConfig(Strict):
         if problem:
             raise ValueError(problem)
         if self.mode == "commnet" and self.ppo.num_layers < 2:
-            raise ValueError(f"mode commnet needs ppo.num_layers >= 2 (the message of the first layer is read by "
-                             f"the second), got {self.ppo.num_layers}")
+            raise ValueError(
+                f"mode commnet needs ppo.num_layers >= 2 (the message of the first layer is read by "
+                f"the second), got {self.ppo.num_layers}"
+            )
         if self.mode == "commnet" and not self.ppo.shared_trunk:
-            raise ValueError("mode commnet needs ppo.shared_trunk true: its actor and critic read the same "
-                             "messages, sent by one trunk (docs/BASELINES.md)")
+            raise ValueError(
+                "mode commnet needs ppo.shared_trunk true: its actor and critic read the same "
+                "messages, sent by one trunk (docs/BASELINES.md)"
+            )
         return self
 
 
@@ -263,4 +288,3 @@ def load_experiment(path: str | Path | None = None, overrides: dict[str, Any] | 
         raise ConfigError(format_validation_error(exc, source)) from None
     load_layout(cfg.layout, floor=cfg.world.floor)  # refuse an unknown or broken layout early
     return cfg
-

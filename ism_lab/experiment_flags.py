@@ -14,30 +14,55 @@ from ism_lab.errors import UserError
 from ism_lab.methods import MODE_CHOICES
 
 # flag -> dotted config key
-OVERRIDES = {"layout": "layout", "mode": "mode", "robots": "world.n_robots", "steps": "ppo.max_steps",
-             "seed": "seed", "device": "ppo.device", "logger": "log.loggers"}
+OVERRIDES = {
+    "layout": "layout",
+    "mode": "mode",
+    "robots": "world.n_robots",
+    "steps": "ppo.max_steps",
+    "seed": "seed",
+    "device": "ppo.device",
+    "logger": "log.loggers",
+}
 
 
 def add_experiment_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)")
-    p.add_argument("--layout", help="layout: a name (shipped, or in a folder of $ISM_LAB_LAYOUTS) or a layout file "
-                   "(default: the config's)")
+    p.add_argument(
+        "--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)"
+    )
+    p.add_argument(
+        "--layout",
+        help="layout: a name (shipped, or in a folder of $ISM_LAB_LAYOUTS) or a layout file (default: the config's)",
+    )
     p.add_argument("--mode", help=f"{MODE_CHOICES} (default: the config's)")
     p.add_argument("--robots", type=int, metavar="N", help="robots per team (default: the config's)")
-    p.add_argument("--steps", type=int, metavar="N",
-                   help="agent steps to train: robot decisions, summed over the team (default: the config's)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        metavar="N",
+        help="agent steps to train: robot decisions, summed over the team (default: the config's)",
+    )
     p.add_argument("--seed", type=int, metavar="S", help="seed of the worlds and the network (default: the config's)")
     p.add_argument("--device", help="auto | cpu | cuda (default: the config's)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="any config key, e.g. --set ppo.batch_size=512 (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="any config key, e.g. --set ppo.batch_size=512 (repeatable)",
+    )
 
 
 def add_logger_arg(p: argparse.ArgumentParser) -> None:
     """`--logger`: repeatable, each taking one or more names, or a comma-separated list."""
-    p.add_argument("--logger", action="extend", nargs="+", metavar="NAME",
-                   help="where runs log besides their folder: tensorboard (the default), csv, wandb, mlflow; "
-                        "several with --logger csv wandb, --logger csv,wandb or the flag again "
-                        "(wandb and mlflow: the optional extras; docs/PACKAGE.md)")
+    p.add_argument(
+        "--logger",
+        action="extend",
+        nargs="+",
+        metavar="NAME",
+        help="where runs log besides their folder: tensorboard (the default), csv, wandb, mlflow; "
+        "several with --logger csv wandb, --logger csv,wandb or the flag again "
+        "(wandb and mlflow: the optional extras; docs/PACKAGE.md)",
+    )
 
 
 def logger_names(given: list[str] | None) -> list[str] | None:
@@ -49,8 +74,11 @@ def logger_names(given: list[str] | None) -> list[str] | None:
     names = [n.strip() for item in given for n in item.split(",") if n.strip()]
     bad = [n for n in names if n not in LOGGERS]
     if bad or not names:
-        raise UserError(f"unknown logger {bad[0]!r}; use one or more of: {', '.join(LOGGERS)}" if bad
-                        else f"--logger needs a name: {', '.join(LOGGERS)}")
+        raise UserError(
+            f"unknown logger {bad[0]!r}; use one or more of: {', '.join(LOGGERS)}"
+            if bad
+            else f"--logger needs a name: {', '.join(LOGGERS)}"
+        )
     return list(dict.fromkeys(names))
 
 

@@ -89,6 +89,7 @@ def validate_section(model: type[BaseModel], data: dict, source: str):
 
 # ----------------------------------------------------------------------------- atomic files
 
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -156,6 +157,7 @@ def atomic_torch_save(path: Path, obj: Any) -> None:
 
 
 # ----------------------------------------------------------------------------- JSON and CSV values
+
 
 def json_value(value: Any) -> Any:
     """JSON/CSV value: NaN and Inf become None (empty cell), numpy scalars plain floats."""

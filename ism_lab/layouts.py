@@ -100,8 +100,9 @@ class Layout:
         on_floor = np.all(np.abs(points) <= h - self.thickness / 2 - clearance, axis=1)
         if len(self.interior) == 0:
             return on_floor
-        d = lower_to_nearest_segment(np.full(len(points), np.inf), points[:, 0], points[:, 1],
-                                     self.interior.reshape(-1, 2, 2))
+        d = lower_to_nearest_segment(
+            np.full(len(points), np.inf), points[:, 0], points[:, 1], self.interior.reshape(-1, 2, 2)
+        )
         return on_floor & (d >= clearance + self.thickness / 2)
 
 
@@ -161,12 +162,16 @@ def _resolve(name_or_path: str | Path) -> Path:
         return path
     found = _named_files()
     if text not in found:
-        raise ConfigError(f"unknown layout {text!r}; available: {', '.join(sorted(found))} "
-                          f"(or give a path to a layout .yaml file, or add a folder of layouts to "
-                          f"${LAYOUT_PATH_VAR})")
+        raise ConfigError(
+            f"unknown layout {text!r}; available: {', '.join(sorted(found))} "
+            f"(or give a path to a layout .yaml file, or add a folder of layouts to "
+            f"${LAYOUT_PATH_VAR})"
+        )
     if len(found[text]) > 1:
-        raise ConfigError(f"layout {text!r} is in more than one folder ({', '.join(map(str, found[text]))}); "
-                          "rename one file or give the layout by its path")
+        raise ConfigError(
+            f"layout {text!r} is in more than one folder ({', '.join(map(str, found[text]))}); "
+            "rename one file or give the layout by its path"
+        )
     return found[text][0]
 
 
@@ -193,8 +198,10 @@ def validate_layout(layout: Layout, robot_clearance: float = 1.0, source: str = 
     for i, seg in enumerate(layout.interior):
         (x1, y1), (x2, y2) = seg
         if np.any(np.abs(seg) > h + 1e-9):
-            raise ConfigError(f"{source}: wall {i} [[{x1}, {y1}], [{x2}, {y2}]] lies outside the floor "
-                              f"(coordinates must be within [-{h:g}, {h:g}])")
+            raise ConfigError(
+                f"{source}: wall {i} [[{x1}, {y1}], [{x2}, {y2}]] lies outside the floor "
+                f"(coordinates must be within [-{h:g}, {h:g}])"
+            )
         if np.hypot(x2 - x1, y2 - y1) < 1e-6:
             raise ConfigError(f"{source}: wall {i} [[{x1}, {y1}], [{x2}, {y2}]] has zero length")
     for i in range(len(layout.interior)):
@@ -230,9 +237,11 @@ def _check_reachable(layout: Layout, robot_clearance: float, source: str) -> Non
         cut = total - sizes.max()
         idx = np.argwhere(free & (labels != np.argmax(np.bincount(labels[free]))))[0]
         where = lo + (idx + 0.5) * res
-        raise ConfigError(f"{source}: the walls cut off an area a robot cannot reach "
-                          f"({len(sizes)} separate regions; e.g. around ({where[0]:.1f}, {where[1]:.1f}), "
-                          f"{cut * res * res:.0f} square units in all)")
+        raise ConfigError(
+            f"{source}: the walls cut off an area a robot cannot reach "
+            f"({len(sizes)} separate regions; e.g. around ({where[0]:.1f}, {where[1]:.1f}), "
+            f"{cut * res * res:.0f} square units in all)"
+        )
 
 
 def _label_components(mask: np.ndarray) -> np.ndarray:
@@ -243,7 +252,7 @@ def _label_components(mask: np.ndarray) -> np.ndarray:
     rows, cols = mask.shape
     edges = np.diff(np.pad(mask, ((0, 0), (1, 1))).astype(np.int8), axis=1)
     run_row, run_start = np.nonzero(edges == 1)
-    run_end = np.nonzero(edges == -1)[1]           # one past the run's last cell
+    run_end = np.nonzero(edges == -1)[1]  # one past the run's last cell
     parent = list(range(len(run_row)))
 
     def root(i: int) -> int:
@@ -259,14 +268,14 @@ def _label_components(mask: np.ndarray) -> np.ndarray:
         while above < above_end and here < here_end:
             if run_start[above] < run_end[here] and run_start[here] < run_end[above]:
                 a, b = root(above), root(here)
-                parent[max(a, b)] = min(a, b)   # the earlier run leads: its first cell names the component
+                parent[max(a, b)] = min(a, b)  # the earlier run leads: its first cell names the component
             if run_end[above] < run_end[here]:
                 above += 1
             else:
                 here += 1
     firsts = np.array([root(i) for i in range(len(parent))], dtype=np.int64)
     labels = np.zeros(mask.size, dtype=np.int64)
-    starts = run_row * cols + run_start            # each run's first cell, as a flat index
+    starts = run_row * cols + run_start  # each run's first cell, as a flat index
     lengths = run_end - run_start
     within = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths)
     labels[np.repeat(starts, lengths) + within] = np.repeat(starts[firsts], lengths)

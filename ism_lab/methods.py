@@ -21,23 +21,30 @@ from ism_lab.errors import UserError
 
 @dataclass(frozen=True)
 class Method:
-    name: str                # the config value (`mode: mappo`)
-    label: str               # how tables, figures and the dashboard name it
-    ism: str | None          # the matrix appended to every robot's observation: "global", "shared" or None
-    actor_reads_ism: bool    # the policy reads that matrix (False: only the critic does)
-    messages: bool           # teammates exchange learned messages every decision
-    radio: bool              # what the robots get depends on the network model `comm`
-    colour: str              # in every plot: the dashboard's charts and exports, the report's figures
+    name: str  # the config value (`mode: mappo`)
+    label: str  # how tables, figures and the dashboard name it
+    ism: str | None  # the matrix appended to every robot's observation: "global", "shared" or None
+    actor_reads_ism: bool  # the policy reads that matrix (False: only the critic does)
+    messages: bool  # teammates exchange learned messages every decision
+    radio: bool  # what the robots get depends on the network model `comm`
+    colour: str  # in every plot: the dashboard's charts and exports, the report's figures
 
 
-METHODS = {m.name: m for m in (
-    # (the colours are matplotlib's first of "tab10", as the committed figures have them)
-    Method("local", "Local-MARL", ism=None, actor_reads_ism=False, messages=False, radio=False, colour="#1f77b4"),
-    Method("global", "ISM-Global", ism="global", actor_reads_ism=True, messages=False, radio=False, colour="#ff7f0e"),
-    Method("shared", "ISM-Shared", ism="shared", actor_reads_ism=True, messages=False, radio=True, colour="#2ca02c"),
-    Method("mappo", "MAPPO", ism="global", actor_reads_ism=False, messages=False, radio=False, colour="#9467bd"),
-    Method("commnet", "CommNet", ism=None, actor_reads_ism=False, messages=True, radio=True, colour="#8c564b"),
-)}
+METHODS = {
+    m.name: m
+    for m in (
+        # (the colours are matplotlib's first of "tab10", as the committed figures have them)
+        Method("local", "Local-MARL", ism=None, actor_reads_ism=False, messages=False, radio=False, colour="#1f77b4"),
+        Method(
+            "global", "ISM-Global", ism="global", actor_reads_ism=True, messages=False, radio=False, colour="#ff7f0e"
+        ),
+        Method(
+            "shared", "ISM-Shared", ism="shared", actor_reads_ism=True, messages=False, radio=True, colour="#2ca02c"
+        ),
+        Method("mappo", "MAPPO", ism="global", actor_reads_ism=False, messages=False, radio=False, colour="#9467bd"),
+        Method("commnet", "CommNet", ism=None, actor_reads_ism=False, messages=True, radio=True, colour="#8c564b"),
+    )
+}
 MODES = tuple(METHODS)
 MODE_CHOICES = " | ".join(MODES)  # what a --mode help says: every method, in the table's order
 

@@ -50,29 +50,45 @@ class PPOConfig(BaseModel):
     normalize_value: bool = Field(True, description="learn the value of normalised returns (running mean/std)")
 
     # --- network: one actor-critic shared by all robots ---
-    encoder: Literal["mlp", "cnn"] = Field("mlp", description="mlp: the flat observation; cnn: conv stacks over "
-                                                               "the local grid and the ISM (ism_lab/rl/networks.py)")
-    cnn_channels: list[PositiveInt] = Field([16, 32], min_length=2, max_length=2, description="channels of the two convolutions")
+    encoder: Literal["mlp", "cnn"] = Field(
+        "mlp",
+        description="mlp: the flat observation; cnn: conv stacks over "
+        "the local grid and the ISM (ism_lab/rl/networks.py)",
+    )
+    cnn_channels: list[PositiveInt] = Field(
+        [16, 32], min_length=2, max_length=2, description="channels of the two convolutions"
+    )
     cnn_features: int = Field(64, ge=1, description="features each conv stack hands the trunk")
     hidden_units: int = Field(128, ge=1)
     num_layers: int = Field(2, ge=1)
     shared_trunk: bool = Field(True, description="actor and critic share the hidden layers (half the compute)")
-    message_size: int = Field(16, ge=1, le=1024, description="mode commnet: floats in the message each robot "
-                                                             "sends its teammates every decision")
+    message_size: int = Field(
+        16,
+        ge=1,
+        le=1024,
+        description="mode commnet: floats in the message each robot sends its teammates every decision",
+    )
 
     # --- execution ---
     device: Literal["auto", "cpu", "cuda"] = "auto"
     # One thread by default: measured on the shared 2-core machine, two OpenMP threads run
     # 1.5x faster on an idle machine but 5-8x slower whenever another process holds a core
     # (the workers spin at every barrier of the many small minibatch ops). See docs/ppo.md.
-    torch_threads: int | None = Field(1, ge=1, description="torch CPU threads; null: all cores the process may use "
-                                                            "(async: per side, and null splits the cores in two)")
+    torch_threads: int | None = Field(
+        1,
+        ge=1,
+        description="torch CPU threads; null: all cores the process may use "
+        "(async: per side, and null splits the cores in two)",
+    )
     # sync: collect, then learn, in one process (the ML-Agents loop). async: a collector
     # process steps the worlds and acts with the last weights while this one learns, so
     # every buffer after the first is one update behind (metrics.csv's policy_lag); it
     # keeps two cores busy. See ism_lab/rl/pipeline.py and docs/ppo.md.
-    pipeline: Pipeline = Field("sync", description="sync: collect then learn; async: collect the next buffer in a "
-                                                   "second process while learning (one update of policy lag)")
+    pipeline: Pipeline = Field(
+        "sync",
+        description="sync: collect then learn; async: collect the next buffer in a "
+        "second process while learning (one update of policy lag)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> "PPOConfig":

@@ -26,9 +26,19 @@ RUNS = {
     "mlp_commnet": {"mode": "commnet", "ppo.encoder": "mlp"},
     "cnn_global_office": {"mode": "global", "layout": "office"},
 }
-COMMON = {"seed": 3, "world.episode_length": 40, "ppo.n_envs": 4, "ppo.time_horizon": 32,
-          "ppo.buffer_size": 512, "ppo.batch_size": 128, "ppo.max_steps": 1536, "ppo.summary_freq": 512,
-          "ppo.checkpoint_interval": 100000, "ppo.torch_threads": 1, "ppo.device": "cpu"}
+COMMON = {
+    "seed": 3,
+    "world.episode_length": 40,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.buffer_size": 512,
+    "ppo.batch_size": 128,
+    "ppo.max_steps": 1536,
+    "ppo.summary_freq": 512,
+    "ppo.checkpoint_interval": 100000,
+    "ppo.torch_threads": 1,
+    "ppo.device": "cpu",
+}
 TIMING = ("wall_time", "steps_per_s")
 
 

@@ -101,8 +101,11 @@ def quick_trial(tmp_path_factory):
     from tests.made_once import made_once
 
     def copy(out, layout, mode, seed, stop_at=None):
-        store = made_once(tmp_path_factory, f"quick_trial_{layout}_{mode}_{seed}_{stop_at}",
-                          lambda f: make_trial(load_sweep(quick=True), f, layout, mode, seed, stop_at=stop_at))
+        store = made_once(
+            tmp_path_factory,
+            f"quick_trial_{layout}_{mode}_{seed}_{stop_at}",
+            lambda f: make_trial(load_sweep(quick=True), f, layout, mode, seed, stop_at=stop_at),
+        )
         name = trial_name(layout, mode, seed)
         folder = Path(out) / "runs" / name
         shutil.copytree(store / "runs" / name, folder)

@@ -16,17 +16,37 @@ import yaml
 
 from ism_lab.bench.headless_browser import free_port, wait_for  # noqa: F401 - shared by the dashboard tests
 
-TINY_PPO = {"buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs": 4, "num_epoch": 1,
-            "summary_freq": 512, "checkpoint_interval": 10_000_000, "hidden_units": 32, "num_layers": 1,
-            "torch_threads": 1}
+TINY_PPO = {
+    "buffer_size": 512,
+    "batch_size": 256,
+    "time_horizon": 32,
+    "n_envs": 4,
+    "num_epoch": 1,
+    "summary_freq": 512,
+    "checkpoint_interval": 10_000_000,
+    "hidden_units": 32,
+    "num_layers": 1,
+    "torch_threads": 1,
+}
 
 
 def write_tiny_experiment(folder: Path) -> Path:
     path = Path(folder) / "tiny_experiment.yaml"
     # Short episodes (200 decisions, not 1000) so robot-episodes end, and average
     # rewards appear, within seconds.
-    path.write_text(yaml.safe_dump({"name": "dashboard-test", "layout": "open", "mode": "shared", "seed": 0,
-                                    "world": {"episode_length": 200}, "ism": {}, "ppo": TINY_PPO}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "dashboard-test",
+                "layout": "open",
+                "mode": "shared",
+                "seed": 0,
+                "world": {"episode_length": 200},
+                "ism": {},
+                "ppo": TINY_PPO,
+            }
+        )
+    )
     return path
 
 
@@ -36,8 +56,13 @@ def dashboard_config(folder: Path, **overrides):
     # trainer_nice: a test dashboard's trainer trains on for as long as its module runs,
     # in a session of its own that the kernel weighs as much as the whole test run; on
     # two cores it took a core from the browser and the server the tests wait for
-    data = {"experiment": str(write_tiny_experiment(folder)), "runs_dir": str(Path(folder) / "runs"),
-            "weights_every_s": 0.5, "target_steps": 10_000_000, "trainer_nice": 5}
+    data = {
+        "experiment": str(write_tiny_experiment(folder)),
+        "runs_dir": str(Path(folder) / "runs"),
+        "weights_every_s": 0.5,
+        "target_steps": 10_000_000,
+        "trainer_nice": 5,
+    }
     data.update(overrides)
     return DashboardConfig(**data)
 
@@ -79,8 +104,12 @@ def trainers_reported(d) -> None:
     """Wait until every trainer the dashboard runs has reported its status anew (every
     0.5 s, trained or paused): what it was told before has been carried out."""
     before = {mode: (proc, d.trainers.info[mode].status) for mode, proc in d.trainers.procs.items() if proc.alive}
-    wait_for(lambda: all(d.trainers.info[mode].status is not status or not proc.alive
-                         for mode, (proc, status) in before.items()), what="every trainer's next status")
+    wait_for(
+        lambda: all(
+            d.trainers.info[mode].status is not status or not proc.alive for mode, (proc, status) in before.items()
+        ),
+        what="every trainer's next status",
+    )
 
 
 def pipe_is_full(path) -> bool:
@@ -100,6 +129,7 @@ def pipe_is_full(path) -> bool:
 
 def full_pipes_between(reader: int, writer: int) -> list[str]:
     """The pipes process `writer` shares with process `reader` that are full."""
+
     def pipes(pid: int) -> dict[str, str]:
         out = {}
         for fd in os.listdir(f"/proc/{pid}/fd"):

@@ -16,8 +16,8 @@ def made_once(tmp_path_factory, name: str, make) -> Path:
     it (under a file lock beside it), the others wait and take it as it is."""
     base = tmp_path_factory.getbasetemp()
     if os.environ.get("PYTEST_XDIST_WORKER"):
-        base = base.parent   # the folder all workers' temporary folders are in
-    folder = base / name   # `name` may hold folders: "theatre/sweep" is a folder named sweep
+        base = base.parent  # the folder all workers' temporary folders are in
+    folder = base / name  # `name` may hold folders: "theatre/sweep" is a folder named sweep
     key = name.replace("/", "_")
     done = base / f"{key}.done"
     with FileLock(str(base / f"{key}.lock")):

@@ -21,12 +21,23 @@ from ism_lab.rl.runs import RunDir
 from tests.process_helpers import alive, collector_pids, wait_gone
 
 REPO = Path(__file__).resolve().parent.parent
-INTERVAL = 1024   # checkpoint every 4 updates of 256 agent steps
-TINY = {"world.n_robots": 2, "mode": "local", "world.episode_length": 100, "ppo.n_envs": 4,
-        "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512, "ppo.num_epoch": 1,
-        "ppo.hidden_units": 32, "ppo.checkpoint_interval": INTERVAL, "ppo.pipeline": "async"}
+INTERVAL = 1024  # checkpoint every 4 updates of 256 agent steps
+TINY = {
+    "world.n_robots": 2,
+    "mode": "local",
+    "world.episode_length": 100,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 512,
+    "ppo.num_epoch": 1,
+    "ppo.hidden_units": 32,
+    "ppo.checkpoint_interval": INTERVAL,
+    "ppo.pipeline": "async",
+}
 ARGS = ["--robots", "2", "--mode", "local", "--quiet"] + [
-    a for k, v in TINY.items() if k.startswith(("ppo.", "world.")) for a in ("--set", f"{k}={v}")]
+    a for k, v in TINY.items() if k.startswith(("ppo.", "world.")) for a in ("--set", f"{k}={v}")
+]
 
 
 def rows_without_time(run: RunDir) -> list[dict]:
@@ -35,8 +46,15 @@ def rows_without_time(run: RunDir) -> list[dict]:
 
 def start(tmp_path: Path, *extra: str, **kw) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    return subprocess.Popen([sys.executable, "-m", "ism_lab", "train", "--run-dir", "runs/a", *ARGS, *extra],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ism_lab", "train", "--run-dir", "runs/a", *ARGS, *extra],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
 
 
 def wait_for_rows(proc: subprocess.Popen, run: Path, rows: int, timeout: float = 90.0) -> None:
@@ -124,8 +142,9 @@ def test_no_collector_outlives_a_killed_run_and_at_most_one_interval_is_lost(tmp
     proc.wait(timeout=30)
     assert wait_gone(collector, 5.0), f"the collector {collector} outlived its trainer"
 
-    last_ckpt = max(int(torch.load(p, weights_only=True)["counters"]["steps"])
-                    for p in (run / "checkpoints").glob("ckpt_*.pt"))
+    last_ckpt = max(
+        int(torch.load(p, weights_only=True)["counters"]["steps"]) for p in (run / "checkpoints").glob("ckpt_*.pt")
+    )
     done = max(r["steps"] for r in RunDir("a", root=run.parent).read_metrics())
     assert done - last_ckpt <= INTERVAL + 512  # one interval (+ one window of rounding)
 
@@ -144,8 +163,13 @@ def test_live_changes_reach_the_collectors_worlds_between_two_updates(tmp_path):
     pipeline = session.trainer.pipeline
     try:
         session.update()
-        assert pipeline.worlds() == {"n_envs": 4, "n_robots": 4, "layout": "open", "occlusion": False,
-                                     "comm": CommConfig().model_dump(mode="json")}
+        assert pipeline.worlds() == {
+            "n_envs": 4,
+            "n_robots": 4,
+            "layout": "open",
+            "occlusion": False,
+            "comm": CommConfig().model_dump(mode="json"),
+        }
         lossy = {"drop": 0.4, "delay": 3, "offline": [2], "broadcast_drop": 0.1, "max_age": 50}
         session.configure(comm=lossy, occlusion=True)
         seen = pipeline.worlds()

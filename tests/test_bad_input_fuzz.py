@@ -17,8 +17,9 @@ from ism_lab.layouts import LayoutFile, load_layout
 coord = st.floats(min_value=-70, max_value=70, allow_nan=False, allow_infinity=False)
 point = st.tuples(coord, coord)
 wall = st.tuples(point, point)
-junk = st.one_of(st.none(), st.integers(-5, 5), st.floats(allow_nan=True), st.text(max_size=5),
-                 st.lists(st.integers(), max_size=3))
+junk = st.one_of(
+    st.none(), st.integers(-5, 5), st.floats(allow_nan=True), st.text(max_size=5), st.lists(st.integers(), max_size=3)
+)
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -50,10 +51,26 @@ def names_the_bad_key(message: str, thickness, walls) -> bool:
 
 
 @settings(max_examples=60, deadline=None)
-@given(key=st.sampled_from(["world.n_robots", "world.n_packages", "world.floor", "world.sensing.size",
-                            "world.sensing.cell", "world.laser.length", "world.physics_dt", "ism.grid",
-                            "mode", "layout", "seed", "ppo.batch_size", "world.nonsense"]),
-       value=junk)
+@given(
+    key=st.sampled_from(
+        [
+            "world.n_robots",
+            "world.n_packages",
+            "world.floor",
+            "world.sensing.size",
+            "world.sensing.cell",
+            "world.laser.length",
+            "world.physics_dt",
+            "ism.grid",
+            "mode",
+            "layout",
+            "seed",
+            "ppo.batch_size",
+            "world.nonsense",
+        ]
+    ),
+    value=junk,
+)
 def test_any_override_loads_or_is_refused_naming_the_field(key, value):
     try:
         load_experiment(overrides={key: value})
@@ -78,14 +95,13 @@ def explains(line: str, key: str) -> bool:
     field, _, why = line.strip().partition(": ")
     if field == key:
         return True
-    if key.startswith(field + ".") and key[len(field) + 1:] in why:
+    if key.startswith(field + ".") and key[len(field) + 1 :] in why:
         return True
     return key == "layout" and line.startswith(("unknown layout ", "layout file not found: "))
 
 
 @settings(max_examples=40, deadline=None)
-@given(n=st.integers(0, 30), m=st.integers(0, 30), seed=st.integers(0, 1000),
-       spread=st.floats(1, 80))
+@given(n=st.integers(0, 30), m=st.integers(0, 30), seed=st.integers(0, 1000), spread=st.floats(1, 80))
 def test_ism_totals_for_any_points(n, m, seed, spread):
     rng = np.random.default_rng(seed)
     robots = rng.uniform(-50, 50, (max(n, 1), 2))

@@ -29,8 +29,15 @@ from ism_lab.rl.trainer import Trainer
 from ism_lab.rl.update import ppo_update
 
 # 3 robots x 4 worlds x 32 decisions = 384 agent steps per update, minibatches of 32 teams
-TINY = {"world.n_robots": 3, "world.episode_length": 100, "ppo.n_envs": 4, "ppo.time_horizon": 32,
-        "ppo.batch_size": 96, "ppo.summary_freq": 384, "ppo.checkpoint_interval": 768}
+TINY = {
+    "world.n_robots": 3,
+    "world.episode_length": 100,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 96,
+    "ppo.summary_freq": 384,
+    "ppo.checkpoint_interval": 768,
+}
 NEW = ("mappo", "commnet")
 
 
@@ -49,8 +56,9 @@ def trained(name, mode, steps=768, **extra):
 
 def env_of(mode, n_envs=2, n_robots=3, seed=0, **overrides):
     cfg = load_experiment(None, overrides={"mode": mode, **overrides})
-    return cfg, BatchEnv(cfg.world, cfg.ism, layout="office", mode=mode, n_envs=n_envs, n_robots=n_robots,
-                         seed=seed, comm=cfg.comm)
+    return cfg, BatchEnv(
+        cfg.world, cfg.ism, layout="office", mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed, comm=cfg.comm
+    )
 
 
 def walk(env, steps=5, seed=0):
@@ -63,9 +71,15 @@ def walk(env, steps=5, seed=0):
 
 # ----------------------------------------------------------------------------- the table of modes
 
-@pytest.mark.parametrize("argv", [["train", "--mode", "hybrid", "--steps", "10"],
-                                  ["bench", "train", "--modes", "local", "hybrid"],
-                                  ["reproduce", "--quick", "--modes", "hybrid", "--plan"]])
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["train", "--mode", "hybrid", "--steps", "10"],
+        ["bench", "train", "--modes", "local", "hybrid"],
+        ["reproduce", "--quick", "--modes", "hybrid", "--plan"],
+    ],
+)
 def test_an_unknown_mode_gets_the_list(argv, capsys, in_tmp):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -77,6 +91,7 @@ def test_an_unknown_mode_gets_the_list(argv, capsys, in_tmp):
 
 
 # ----------------------------------------------------------------------------- MAPPO
+
 
 @pytest.mark.parametrize("encoder, shared_trunk", [("cnn", True), ("mlp", True), ("cnn", False)])
 def test_mappo_the_critic_alone_reads_ism_global(encoder, shared_trunk):
@@ -90,34 +105,35 @@ def test_mappo_the_critic_alone_reads_ism_global(encoder, shared_trunk):
     x = torch.from_numpy(obs.reshape(6, -1))
     logits, value = net(x)
     blank = x.clone()
-    blank[:, local:] = torch.rand(6, 300) * 5       # another map: the policy acts the same, the critic judges otherwise
+    blank[:, local:] = torch.rand(6, 300) * 5  # another map: the policy acts the same, the critic judges otherwise
     logits2, value2 = net(blank)
     torch.testing.assert_close(logits2, logits, rtol=0, atol=0)
     assert not torch.allclose(value2, value)
-    torch.testing.assert_close(net.logits(x[:, :local]), logits, rtol=0, atol=0)   # the policy needs no map at all
+    torch.testing.assert_close(net.logits(x[:, :local]), logits, rtol=0, atol=0)  # the policy needs no map at all
 
 
 # ----------------------------------------------------------------------------- CommNet's radio
 
+
 def test_the_relay_follows_the_network_model():
     others = ~np.eye(4, dtype=bool)
-    assert (Relay(CommConfig(), 2, 4).tick() == others).all()                      # perfect: every teammate
+    assert (Relay(CommConfig(), 2, 4).tick() == others).all()  # perfect: every teammate
     off = Relay(CommConfig(offline=[1]), 2, 4).tick()
-    assert not off[:, 1].any() and not off[:, :, 1].any()                          # offline: neither sends nor hears
+    assert not off[:, 1].any() and not off[:, :, 1].any()  # offline: neither sends nor hears
     assert (off[:, [0, 2, 3]][:, :, [0, 2, 3]] == ~np.eye(3, dtype=bool)).all()
-    assert not Relay(CommConfig(delay=3), 2, 4).tick().any()                       # late: lost for its decision
+    assert not Relay(CommConfig(delay=3), 2, 4).tick().any()  # late: lost for its decision
     assert not Relay(CommConfig(drop=1.0), 2, 4).tick().any()
     assert not Relay(CommConfig(broadcast_drop=1.0), 2, 4).tick().any()
     lossy = Relay(CommConfig(drop=0.5), 200, 4, seed=3)
     links = lossy.tick()
-    sent = links.any(axis=1)                                                       # (E, senders) heard by someone
+    sent = links.any(axis=1)  # (E, senders) heard by someone
     # a lost message is lost for every teammate: a sender is heard by all others or none
     assert ((links.sum(axis=1) == 3) | (links.sum(axis=1) == 0)).all()
     assert 0.35 < sent.mean() < 0.65
     again = Relay(CommConfig(drop=0.5), 200, 4, seed=3).tick()
-    assert (again == links).all()                                                  # seeded
+    assert (again == links).all()  # seeded
     dropped_relay = Relay(CommConfig(broadcast_drop=0.5), 200, 4, seed=1).tick()
-    assert ((dropped_relay.sum(axis=2) == 3) | (dropped_relay.sum(axis=2) == 0)).all()   # a robot hears all or none
+    assert ((dropped_relay.sum(axis=2) == 3) | (dropped_relay.sum(axis=2) == 0)).all()  # a robot hears all or none
 
 
 def test_commnet_hears_only_the_teammates_whose_messages_arrive():
@@ -129,13 +145,13 @@ def test_commnet_hears_only_the_teammates_whose_messages_arrive():
     links = torch.tensor([[[False, False, True], [True, False, True], [False, False, False]]])
     base = net.logits(obs, links)
     moved = obs.clone()
-    moved[2] = torch.rand(508)                           # robot 2 sees something else
+    moved[2] = torch.rand(508)  # robot 2 sees something else
     changed = (net.logits(moved, links) - base).abs().amax(dim=1)
-    assert changed[0] > 0 and changed[1] > 0             # robots 0 and 1 hear robot 2
+    assert changed[0] > 0 and changed[1] > 0  # robots 0 and 1 hear robot 2
     moved = obs.clone()
     moved[1] = torch.rand(508)
     changed = (net.logits(moved, links) - base).abs().amax(dim=1)
-    assert changed[0] == 0 and changed[2] == 0           # no one hears robot 1
+    assert changed[0] == 0 and changed[2] == 0  # no one hears robot 1
     # a robot that hears no one reads zeros: the same as a robot alone in its team
     alone = net.logits(obs[2:3], torch.zeros(1, 1, 1, dtype=torch.bool))
     torch.testing.assert_close(alone, base[2:3], rtol=0, atol=1e-6)
@@ -153,13 +169,13 @@ def test_the_commnet_update_sees_the_forward_pass_the_robots_acted_with():
     cfg, env = env_of("commnet", n_envs=6, n_robots=4, **{"comm.drop": 0.5, "comm.offline": [2]})
     net = make_network(cfg.ppo, env.obs_layout, env.action_nvec, "commnet")
     with torch.no_grad():
-        net.actor_head.weight.mul_(300.0)                # a decided policy: what it heard shows in its actions
+        net.actor_head.weight.mul_(300.0)  # a decided policy: what it heard shows in its actions
     norm = RunningMeanStd()
     collector = Collector(env, net, norm, 0.99, "cpu")
     buf = collector.collect(Rollout.allocate(16, 24, env.obs_dim, 4, "cpu", team=(6, 4)))
     assert buf.links.shape == (16, 6, 4, 4) and not buf.links[:, :, 2].any() and buf.links.any()
     opt = torch.optim.Adam(net.parameters(), lr=0.0)
-    pc = cfg.ppo.model_copy(update={"batch_size": 32})   # 8 teams of 4 per minibatch
+    pc = cfg.ppo.model_copy(update={"batch_size": 32})  # 8 teams of 4 per minibatch
     stats = ppo_update(net, opt, collector.dist, norm, buf, pc, 0.2, 0.0)
     assert stats.approx_kl < 1e-7 and stats.clip_fraction == 0.0
     # with the links of other decisions the same actions would be less likely: the check is sharp
@@ -169,6 +185,7 @@ def test_the_commnet_update_sees_the_forward_pass_the_robots_acted_with():
 
 
 # ----------------------------------------------------------------------------- training
+
 
 @pytest.mark.parametrize("mode", NEW)
 def test_same_seed_same_run(in_tmp, mode):
@@ -198,7 +215,7 @@ def test_any_team_size_evaluates_and_exports(in_tmp, mode):
         if mode == "commnet":
             ref = net.logits(x, torch.from_numpy(env.links)).detach().numpy().reshape(2, n, -1)
             logits, _ = session.run(None, {"obs": obs, "links": env.links.astype(np.float32)})
-        else:   # the policy alone, on the local part: the critic's ISM-Global stays out of the file
+        else:  # the policy alone, on the local part: the critic's ISM-Global stays out of the file
             ref = net(x)[0].detach().numpy()
             logits, _ = session.run(None, {"obs": obs.reshape(2 * n, -1)[:, :508]})
         np.testing.assert_allclose(logits, ref, rtol=1e-4, atol=1e-5)
@@ -250,13 +267,16 @@ def test_commnet_needs_a_second_layer_and_one_trunk():
         load_experiment(None, overrides={"mode": "commnet", "ppo.num_layers": 1})
     # the reason on a line of its own, without pydantic's prefix or the whole experiment
     # it was checked on (which the message once ended with, some 1,500 characters)
-    assert str(err.value).splitlines()[1:] == ["  (top level): mode commnet needs ppo.num_layers >= 2 (the message of "
-                                               "the first layer is read by the second), got 1"]
+    assert str(err.value).splitlines()[1:] == [
+        "  (top level): mode commnet needs ppo.num_layers >= 2 (the message of "
+        "the first layer is read by the second), got 1"
+    ]
     with pytest.raises(UserError, match="mode commnet needs ppo.shared_trunk true"):
         load_experiment(None, overrides={"mode": "commnet", "ppo.shared_trunk": False})
 
 
 # ----------------------------------------------------------------------------- around the methods
+
 
 def test_the_dashboard_trains_and_shows_the_new_modes(tmp_path):
     from ism_lab.dashboard.live_world import LiveWorld
@@ -271,9 +291,9 @@ def test_the_dashboard_trains_and_shows_the_new_modes(tmp_path):
         session = TrainingSession(cfg, tmp_path / "runs")
         session.update()
         net = session.trainer.net
-        live.set_mode(mode)                       # the Mode control: same world, this mode's policy
+        live.set_mode(mode)  # the Mode control: same world, this mode's policy
         live.load_weights(mode, net.spec(), net.state_dict(), session.counters.steps)
-        live.set_team_size(5)                     # a team the policy never saw
+        live.set_team_size(5)  # a team the policy never saw
         live.step(3)
         assert live.nets[mode].spec()["method"] == mode and live.hub_view() is None
         session.close("stopped")
@@ -296,10 +316,26 @@ def test_the_theatre_plays_films_and_pits_the_new_modes(in_tmp, capsys):
     trained("mappo_watch", "mappo")
     trained("commnet_watch", "commnet", **{"comm.drop": 0.3})
     out = in_tmp / "both.gif"
-    assert main(["render", "--run", "runs/mappo_watch", "--compare", "runs/commnet_watch", "--robots", "4",
-                 "--decisions", "6", "--out", str(out)]) == 0, capsys.readouterr().err
+    assert (
+        main(
+            [
+                "render",
+                "--run",
+                "runs/mappo_watch",
+                "--compare",
+                "runs/commnet_watch",
+                "--robots",
+                "4",
+                "--decisions",
+                "6",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    ), capsys.readouterr().err
     video = iio.imread(out)
-    assert video.shape[0] == 7 and not np.array_equal(video[0], video[-1])   # the start, then 6 decisions
+    assert video.shape[0] == 7 and not np.array_equal(video[0], video[-1])  # the start, then 6 decisions
     # a recording or replay shows the matrix the robots acted on: these robots act on none
     # (MAPPO's map is its critic's, in training), where ISM-Global's robots all get the full one
     for mode in NEW:
@@ -334,21 +370,26 @@ def test_the_pettingzoo_env_runs_the_new_modes():
     assert infos["robot_0"]["hears"].tolist() == [False, True, False]
     assert not infos["robot_2"]["hears"].any()
     obs, rew, term, trunc, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
-    assert set(infos) == {"robot_0", "robot_1", "robot_2"} and infos["robot_1"]["hears"].tolist() == [True, False, False]
+    assert set(infos) == {"robot_0", "robot_1", "robot_2"} and infos["robot_1"]["hears"].tolist() == [
+        True,
+        False,
+        False,
+    ]
 
 
 def test_bytes_per_robot_per_decision():
     ism = load_experiment().ism
     assert headline("local", ism, 16) == headline("mappo", ism, 16) == 0
-    assert headline("global", ism, 16) == 600                               # the hub's broadcast: 3 x 10 x 10 uint16
+    assert headline("global", ism, 16) == 600  # the hub's broadcast: 3 x 10 x 10 uint16
     assert radio_bytes("shared", ism, 16, items_seen=2) == {"upload": 16 + 2 * 10, "broadcast": 600}
     assert radio_bytes("commnet", ism, 16) == {"upload": 64, "broadcast": 64}
     cfg = load_experiment(None, overrides={"mode": "shared", "comm.offline": [0]})
     from ism_lab.rl.evaluate import scripted_policy
 
-    row = rollout_totals(scripted_policy("greedy", cfg, 0), cfg, layout="open", mode="shared", n_robots=4, steps=40,
-                         n_envs=2)
-    assert 0.75 * 16 <= row["upload_bytes_per_robot_decision"] < 0.75 * (16 + 10 * 35)   # robot 0 is silent
+    row = rollout_totals(
+        scripted_policy("greedy", cfg, 0), cfg, layout="open", mode="shared", n_robots=4, steps=40, n_envs=2
+    )
+    assert 0.75 * 16 <= row["upload_bytes_per_robot_decision"] < 0.75 * (16 + 10 * 35)  # robot 0 is silent
     assert row["broadcast_bytes_per_robot_decision"] == 0.75 * 600
 
 
@@ -356,10 +397,14 @@ def test_the_sweep_files_load():
     from ism_lab.config import STATIC_CONFIGS
     from ism_lab.sweep.config import load_sweep
 
-    for name, modes in (("baselines", MODES), ("baselines_occlusion", ("local", "shared", "mappo", "commnet")),
-                        ("baselines_office_occlusion10", ("local", "shared", "mappo", "commnet")),
-                        ("baselines_commnet_drop", ("local", "shared", "mappo", "commnet")),
-                        ("cnn_width", ("local", "shared")), ("cnn_width_base", ("local", "shared"))):
+    for name, modes in (
+        ("baselines", MODES),
+        ("baselines_occlusion", ("local", "shared", "mappo", "commnet")),
+        ("baselines_office_occlusion10", ("local", "shared", "mappo", "commnet")),
+        ("baselines_commnet_drop", ("local", "shared", "mappo", "commnet")),
+        ("cnn_width", ("local", "shared")),
+        ("cnn_width_base", ("local", "shared")),
+    ):
         sweep = load_sweep(STATIC_CONFIGS / "experiments" / f"{name}.yaml")
         assert tuple(sweep.config.modes) == tuple(modes) and sweep.max_steps == 2_500_000
     drop = load_sweep(STATIC_CONFIGS / "experiments" / "baselines_commnet_drop.yaml").config.conditions[0]
@@ -367,14 +412,33 @@ def test_the_sweep_files_load():
 
 
 def test_bench_train_prints_the_modes_side_by_side(capsys):
-    argv = ["bench", "train", "--modes", "shared", "commnet", "mappo", "--seconds", "0.2", "--robots", "2",
-            "--set", "ppo.n_envs=2", "--set", "ppo.time_horizon=16", "--set", "ppo.batch_size=32"]
+    argv = [
+        "bench",
+        "train",
+        "--modes",
+        "shared",
+        "commnet",
+        "mappo",
+        "--seconds",
+        "0.2",
+        "--robots",
+        "2",
+        "--set",
+        "ppo.n_envs=2",
+        "--set",
+        "ppo.time_horizon=16",
+        "--set",
+        "ppo.batch_size=32",
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    table = out[out.index("mode     method"):].splitlines()
+    table = out[out.index("mode     method") :].splitlines()
     assert "vs ISM-Shared" in table[0]
-    assert [line.split()[:2] for line in table[2:5]] == [["shared", "ISM-Shared"], ["commnet", "CommNet"],
-                                                         ["mappo", "MAPPO"]]
+    assert [line.split()[:2] for line in table[2:5]] == [
+        ["shared", "ISM-Shared"],
+        ["commnet", "CommNet"],
+        ["mappo", "MAPPO"],
+    ]
     assert main(argv + ["--json"]) == 0
     last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(last["median_agent_steps_per_s"]) == {"shared", "commnet", "mappo"} and last["vs_shared"]["shared"] == 1
@@ -392,17 +456,37 @@ def test_a_sweep_reports_and_compares_the_new_methods(tmp_path):
 
     quick = Path(__file__).resolve().parent.parent / "static_configs" / "experiments" / "paper_quick.yaml"
     f = tmp_path / "base.yaml"
-    f.write_text(quick.read_text().replace("name: paper_quick", "name: base").replace(
-        "experiment: default.yaml", f"experiment: {quick.parent / 'default.yaml'}") + """
+    f.write_text(
+        quick.read_text()
+        .replace("name: paper_quick", "name: base")
+        .replace("experiment: default.yaml", f"experiment: {quick.parent / 'default.yaml'}")
+        + """
 conditions:
   - grid:
       comm.drop: [0.0, 0.9]
       comm.delay: [0, 3]
     modes: [commnet]
     robots: 3
-""")
-    common = ["--config", str(f), "--layouts", "office", "--modes", "local", "mappo", "commnet",
-              "--seeds", "1", "--steps", "1024", "--cpus", "1", "--eval-steps", "100"]
+"""
+    )
+    common = [
+        "--config",
+        str(f),
+        "--layouts",
+        "office",
+        "--modes",
+        "local",
+        "mappo",
+        "commnet",
+        "--seeds",
+        "1",
+        "--steps",
+        "1024",
+        "--cpus",
+        "1",
+        "--eval-steps",
+        "100",
+    ]
     out = tmp_path / "base"
     assert main(["reproduce", *common, "--out", str(out)]) == 0
 
@@ -429,4 +513,7 @@ conditions:
     with open(lossy / "compare_base" / "compare.csv", newline="") as fh:
         paired = list(csv.DictReader(fh))
     assert {r["method"] for r in paired} == {"commnet"} and len(paired) == 4
-    assert "| office | CommNet | comm.drop=0.9, comm.delay=3 | 1 / 1 |" in (lossy / "compare_base" / "COMPARE.md").read_text()
+    assert (
+        "| office | CommNet | comm.drop=0.9, comm.delay=3 | 1 / 1 |"
+        in (lossy / "compare_base" / "COMPARE.md").read_text()
+    )

@@ -14,8 +14,20 @@ def rows(capsys, *args) -> dict:
 
 
 def test_the_acting_network_is_counted_layer_by_layer(capsys):
-    out = rows(capsys, "--set", "ppo.encoder=mlp", "--set", "ppo.hidden_units=64", "--set", "ppo.num_layers=2",
-               "--modes", "local", "mappo", "shared", "commnet")
+    out = rows(
+        capsys,
+        "--set",
+        "ppo.encoder=mlp",
+        "--set",
+        "ppo.hidden_units=64",
+        "--set",
+        "ppo.num_layers=2",
+        "--modes",
+        "local",
+        "mappo",
+        "shared",
+        "commnet",
+    )
     local = out["local"]
     # 508 inputs -> 64 -> 64 -> 11 logits (three branches of 3 and one of 2); no value head
     assert local["obs_dim"] == 508

@@ -21,16 +21,19 @@ def run(code: str) -> subprocess.CompletedProcess:
 @pytest.mark.skipif(importlib.util.find_spec("vmas") is None, reason='needs the peers extra: pip install -e ".[peers]"')
 def test_peer_vmas_is_measured_beside_ours_with_the_ratio():
     # the JSON lines, then the table, from one interpreter (VMAS and torch imported once)
-    r = run(f"import sys; from ism_lab.cli import main; rc = main({BENCH + ['--json']!r}); print('-' * 8, flush=True); "
-            f"sys.exit(rc or main({BENCH!r}))")
+    r = run(
+        f"import sys; from ism_lab.cli import main; rc = main({BENCH + ['--json']!r}); print('-' * 8, flush=True); "
+        f"sys.exit(rc or main({BENCH!r}))"
+    )
     assert r.returncode == 0, r.stderr
     json_part, text = r.stdout.split("-" * 8 + "\n")
     ours, peer = [json.loads(line) for line in json_part.splitlines()]
     assert ours["mode"] == "local" and ours["n_envs"] == 8 and ours["agent_steps_per_s"] > 0
     assert peer["peer"] == "vmas" and peer["scenario"] == "discovery" and peer["version"]
     assert (peer["n_envs"], peer["n_agents"], peer["procs"]) == (8, 4, 1) and peer["agent_steps_per_s"] > 0
-    assert peer["ours_over_peer"]["local"] == pytest.approx(ours["agent_steps_per_s"] / peer["agent_steps_per_s"],
-                                                            rel=0.01)
+    assert peer["ours_over_peer"]["local"] == pytest.approx(
+        ours["agent_steps_per_s"] / peer["agent_steps_per_s"], rel=0.01
+    )
     assert "agent decisions/s" in text and "VMAS" in text and "ours / vmas: local " in text
 
 

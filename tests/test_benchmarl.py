@@ -116,9 +116,20 @@ def test_benchmarl_mappo_trains_on_the_open_warehouse(tmp_path, threads, state):
 
     task = IsmLabTask.OPEN.get_task({"mode": "shared", "state": state, "overrides": {"world.episode_length": 16}})
     recorder = Recorder()
-    experiment = mappo_experiment(task, tmp_path, max_iters=3, seed=1, callbacks=[recorder], experiment={
-        "on_policy_collected_frames_per_batch": 128, "on_policy_n_envs_per_worker": 4,
-        "on_policy_minibatch_size": 64, "on_policy_n_minibatch_iters": 2, "evaluation_episodes": 2})
+    experiment = mappo_experiment(
+        task,
+        tmp_path,
+        max_iters=3,
+        seed=1,
+        callbacks=[recorder],
+        experiment={
+            "on_policy_collected_frames_per_batch": 128,
+            "on_policy_n_envs_per_worker": 4,
+            "on_policy_minibatch_size": 64,
+            "on_policy_n_minibatch_iters": 2,
+            "evaluation_episodes": 2,
+        },
+    )
     assert experiment.group_map == {GROUP: ["robot_0", "robot_1", "robot_2", "robot_3"]}
     assert (experiment.state_spec is None) == (state is None)  # the critic: all observations, or the state
     assert experiment.action_spec[GROUP, "action"].space.n == 54
@@ -145,11 +156,13 @@ def test_bench_benchmarl_prints_both_sides(capsys, threads):
 
 
 def test_without_the_extra_the_bench_names_the_pip_command():
-    code = ("import sys; sys.modules['benchmarl'] = None; from ism_lab.cli import main; "
-            "sys.exit(main(['bench', 'benchmarl', '--modes', 'local']))")
+    code = (
+        "import sys; sys.modules['benchmarl'] = None; from ism_lab.cli import main; "
+        "sys.exit(main(['bench', 'benchmarl', '--modes', 'local']))"
+    )
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    assert 'needs BenchMARL, an optional extra' in r.stderr and 'pip install -e ".[benchmarl]"' in r.stderr
+    assert "needs BenchMARL, an optional extra" in r.stderr and 'pip install -e ".[benchmarl]"' in r.stderr
     assert r.stdout == ""
 
 
@@ -168,10 +181,23 @@ def test_benchmarl_films_its_evaluation_of_our_task_with_its_csv_logger(tmp_path
     from ism_lab.integrations.benchmarl_task import IsmLabTask, mappo_experiment
 
     task = IsmLabTask.OPEN.get_task({"mode": "shared", "n_robots": 2, "overrides": {"world.episode_length": 6}})
-    experiment = mappo_experiment(task, tmp_path, max_iters=1, seed=1, experiment={
-        "on_policy_collected_frames_per_batch": 24, "on_policy_n_envs_per_worker": 2,
-        "on_policy_minibatch_size": 24, "on_policy_n_minibatch_iters": 1, "evaluation_episodes": 1,
-        "evaluation": True, "render": True, "evaluation_interval": 24, "loggers": ["csv"]})
+    experiment = mappo_experiment(
+        task,
+        tmp_path,
+        max_iters=1,
+        seed=1,
+        experiment={
+            "on_policy_collected_frames_per_batch": 24,
+            "on_policy_n_envs_per_worker": 2,
+            "on_policy_minibatch_size": 24,
+            "on_policy_n_minibatch_iters": 1,
+            "evaluation_episodes": 1,
+            "evaluation": True,
+            "render": True,
+            "evaluation_interval": 24,
+            "loggers": ["csv"],
+        },
+    )
     mp4 = _torchvision_imports()
     if not mp4:
         # BenchMARL's csv logger writes mp4 through torchvision.io; where torchvision cannot

@@ -25,8 +25,17 @@ PARSERS = parsers()
 
 def test_every_subcommand_is_there():
     names = {name for name, _ in PARSERS}
-    assert {"ism-lab train", "ism-lab eval", "ism-lab export-onnx", "ism-lab serve", "ism-lab reproduce",
-            "ism-lab soak", "ism-lab bench env", "ism-lab bench train", "ism-lab bench dashboard"} <= names
+    assert {
+        "ism-lab train",
+        "ism-lab eval",
+        "ism-lab export-onnx",
+        "ism-lab serve",
+        "ism-lab reproduce",
+        "ism-lab soak",
+        "ism-lab bench env",
+        "ism-lab bench train",
+        "ism-lab bench dashboard",
+    } <= names
 
 
 @pytest.mark.parametrize("name, parser", PARSERS, ids=[n for n, _ in PARSERS])
@@ -34,8 +43,11 @@ def test_help_opens_with_whole_sentences_and_explains_every_option(name, parser,
     first = (parser.description or "").split("\n\n")[0].strip()
     assert first.endswith(".") and first[0].isupper(), f"{name}: description {first!r}"
     assert "ism_lab/" not in first, f"{name}: the description talks about the code, not the command"
-    unexplained = [a.option_strings or a.dest for a in parser._actions
-                   if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction)) and not a.help]
+    unexplained = [
+        a.option_strings or a.dest
+        for a in parser._actions
+        if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction)) and not a.help
+    ]
     assert not unexplained, f"{name}: options without help: {unexplained}"
     with pytest.raises(SystemExit) as stop:
         parser.parse_args(["--help"])

@@ -14,9 +14,17 @@ from ism_lab.rl.networks import ActorCritic, GridEncoder, same_network
 from ism_lab.rl.ppo import train
 from ism_lab.rl.runs import RunDir
 
-TINY = {"world.n_robots": 2, "mode": "shared", "world.episode_length": 100, "ppo.n_envs": 4,
-        "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512, "ppo.checkpoint_interval": 512,
-        "ppo.encoder": "cnn"}
+TINY = {
+    "world.n_robots": 2,
+    "mode": "shared",
+    "world.episode_length": 100,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 512,
+    "ppo.checkpoint_interval": 512,
+    "ppo.encoder": "cnn",
+}
 
 
 @pytest.fixture
@@ -38,15 +46,16 @@ def test_the_cnn_reads_the_grid_and_the_ism_as_images():
     net = ActorCritic.for_env(PPOConfig(encoder="cnn"), layout, [3, 3, 3, 2])
     assert net.obs_dim == 808 and isinstance(net.actor_encoder, GridEncoder)
     convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
-    assert [c.in_channels for c in convs] == [5, 16, 3, 16]            # grid stack, then ISM stack
+    assert [c.in_channels for c in convs] == [5, 16, 3, 16]  # grid stack, then ISM stack
     # a package moved by one cell of the local grid changes what the network sees there
     obs = torch.zeros(2, 808)
-    obs[0, 2 * 100 + 3 * 10 + 4] = 1.0                                 # packages channel, cell (3, 4)
-    obs[1, 2 * 100 + 3 * 10 + 5] = 1.0                                 # cell (3, 5)
+    obs[0, 2 * 100 + 3 * 10 + 4] = 1.0  # packages channel, cell (3, 4)
+    obs[1, 2 * 100 + 3 * 10 + 5] = 1.0  # cell (3, 5)
     features = net.actor_encoder(obs)
     assert features.shape == (2, 64 + 8 + 64) and not torch.allclose(features[0], features[1])
-    local = ActorCritic.for_env(PPOConfig(encoder="cnn"), observation_layout(WorldConfig(), ISMConfig(), "local"),
-                                [3, 3, 3, 2])
+    local = ActorCritic.for_env(
+        PPOConfig(encoder="cnn"), observation_layout(WorldConfig(), ISMConfig(), "local"), [3, 3, 3, 2]
+    )
     assert local.obs_dim == 508 and local.actor_encoder.ism is None
     assert ActorCritic.from_spec(net.spec()).spec() == net.spec()
 
@@ -55,9 +64,13 @@ def test_a_checkpoint_from_before_encoders_still_loads_as_an_mlp():
     old = {"obs_dim": 808, "nvec": [3, 3, 3, 2], "hidden_units": 128, "num_layers": 2, "shared_trunk": True}
     net = ActorCritic.from_spec(old)
     assert net.encoder_name == "mlp" and same_network(old, net.spec())
-    assert not same_network(old, ActorCritic.for_env(PPOConfig(encoder="cnn"), observation_layout(
-        WorldConfig(), ISMConfig(), "shared"), [3, 3, 3, 2]).spec())
-    assert "actor_body.0.weight" in net.state_dict()                   # the old parameter names
+    assert not same_network(
+        old,
+        ActorCritic.for_env(
+            PPOConfig(encoder="cnn"), observation_layout(WorldConfig(), ISMConfig(), "shared"), [3, 3, 3, 2]
+        ).spec(),
+    )
+    assert "actor_body.0.weight" in net.state_dict()  # the old parameter names
 
 
 def test_cnn_trains_resumes_and_refuses_another_encoder(in_tmp):
@@ -98,9 +111,15 @@ def test_a_sweep_task_trains_and_evaluates_a_cnn(tmp_path):
     from ism_lab.sweep.trial import run_task
 
     cfg = load_experiment(None, overrides={**TINY, "ppo.max_steps": 512, "layout": "office"})
-    task = {"kind": "trial", "name": "office_shared_seed0", "config": cfg.model_dump(mode="json"),
-            "train": "fresh", "files": {}, "threads": 1,
-            "eval": {"robots": [3], "steps": 100, "n_envs": 2, "seed": 7, "sampled": False, "baselines": []}}
+    task = {
+        "kind": "trial",
+        "name": "office_shared_seed0",
+        "config": cfg.model_dump(mode="json"),
+        "train": "fresh",
+        "files": {},
+        "threads": 1,
+        "eval": {"robots": [3], "steps": 100, "n_envs": 2, "seed": 7, "sampled": False, "baselines": []},
+    }
     events = list(run_task(task))
     assert events[-1]["event"] == "finished"
     assert "policy.pt" in events[-1]["files"] and "eval.json" in events[-1]["files"]

@@ -28,15 +28,18 @@ def test_default_experiment_is_the_paper_setup():
     assert (cfg.ism.grid, cfg.mode, cfg.layout) == (10, "shared", "open")
 
 
-@pytest.mark.parametrize("overrides,needle", [
-    ({"world.n_robots": 0}, "world.n_robots"),
-    ({"world.n_packages": -3}, "world.n_packages"),
-    ({"world.sensing.size": 200}, "larger than the floor"),
-    ({"world.colour": "blue"}, "world.colour: unknown key"),
-    ({"world.n_trash": "many"}, "world.n_trash"),
-    ({"mode": "telepathy"}, "mode"),
-    ({"ism.grid": 0}, "ism.grid"),
-])
+@pytest.mark.parametrize(
+    "overrides,needle",
+    [
+        ({"world.n_robots": 0}, "world.n_robots"),
+        ({"world.n_packages": -3}, "world.n_packages"),
+        ({"world.sensing.size": 200}, "larger than the floor"),
+        ({"world.colour": "blue"}, "world.colour: unknown key"),
+        ({"world.n_trash": "many"}, "world.n_trash"),
+        ({"mode": "telepathy"}, "mode"),
+        ({"ism.grid": 0}, "ism.grid"),
+    ],
+)
 def test_bad_values_are_refused_naming_the_field_and_file(overrides, needle):
     with pytest.raises(ConfigError) as err:
         load_experiment(overrides=overrides)
@@ -69,14 +72,17 @@ def test_a_user_layout_file_is_accepted_by_path(tmp_path):
     assert cfg.layout == str(f)
 
 
-@pytest.mark.parametrize("walls,needle", [
-    ([[[-60, 0], [0, 0]]], "outside the floor"),
-    ([[[5, 5], [5, 5]]], "zero length"),
-    ([[[-20, 0], [10, 0]], [[0, 0], [20, 0]]], "overlap"),
-    ([[[-50, 0], [50, 0]]], "cut off"),                                  # splits the floor in two
-    ([[[10, 10], [10, 30]], [[10, 30], [30, 30]], [[30, 30], [30, 10]], [[30, 10], [10, 10]]], "cut off"),
-    ([[[-50, 0], [48.5, 0]]], "cut off"),                                # gap too narrow for a robot
-])
+@pytest.mark.parametrize(
+    "walls,needle",
+    [
+        ([[[-60, 0], [0, 0]]], "outside the floor"),
+        ([[[5, 5], [5, 5]]], "zero length"),
+        ([[[-20, 0], [10, 0]], [[0, 0], [20, 0]]], "overlap"),
+        ([[[-50, 0], [50, 0]]], "cut off"),  # splits the floor in two
+        ([[[10, 10], [10, 30]], [[10, 30], [30, 30]], [[30, 30], [30, 10]], [[30, 10], [10, 10]]], "cut off"),
+        ([[[-50, 0], [48.5, 0]]], "cut off"),  # gap too narrow for a robot
+    ],
+)
 def test_broken_layouts_are_refused(tmp_path, walls, needle):
     f = write_layout(tmp_path, walls)
     with pytest.raises(ConfigError, match=needle):
@@ -128,7 +134,9 @@ def test_cli_bad_input_is_one_clear_line_without_traceback():
 
 
 def test_bench_env_prints_json_rows():
-    r = run_cli("bench", "env", "--json", "--seconds", "0.3", "--envs", "8", "--procs", "1", "--modes", "local", "shared")
+    r = run_cli(
+        "bench", "env", "--json", "--seconds", "0.3", "--envs", "8", "--procs", "1", "--modes", "local", "shared"
+    )
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in r.stdout.splitlines()]
     assert [row["mode"] for row in rows] == ["local", "shared"]

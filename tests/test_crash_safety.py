@@ -13,15 +13,40 @@ import torch
 from tests.dashboard_helpers import wait_for
 
 INTERVAL = 1024  # 4 updates of 256 agent steps
-ARGS = ["--robots", "2", "--mode", "local", "--quiet", "--run-dir", "runs/crash",
-        "--set", "world.episode_length=100", "--set", "ppo.n_envs=4", "--set", "ppo.time_horizon=32",
-        "--set", "ppo.batch_size=128", "--set", "ppo.summary_freq=512",
-        "--set", f"ppo.checkpoint_interval={INTERVAL}", "--set", "ppo.keep_checkpoints=3"]
+ARGS = [
+    "--robots",
+    "2",
+    "--mode",
+    "local",
+    "--quiet",
+    "--run-dir",
+    "runs/crash",
+    "--set",
+    "world.episode_length=100",
+    "--set",
+    "ppo.n_envs=4",
+    "--set",
+    "ppo.time_horizon=32",
+    "--set",
+    "ppo.batch_size=128",
+    "--set",
+    "ppo.summary_freq=512",
+    "--set",
+    f"ppo.checkpoint_interval={INTERVAL}",
+    "--set",
+    "ppo.keep_checkpoints=3",
+]
 
 
 def train(tmp_path, *extra, **kw):
-    return subprocess.Popen([sys.executable, "-m", "ism_lab", "train", *ARGS, *extra], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "ism_lab", "train", *ARGS, *extra],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
 
 
 def metric_steps(run: Path) -> list[float]:
@@ -64,7 +89,6 @@ def test_kill_9_then_resume_loses_at_most_one_checkpoint_interval(tmp_path):
         last_ckpt_steps = max(last_ckpt_steps, int(state["counters"]["steps"]))
     done_before_kill = max(metric_steps(run))
     assert done_before_kill - last_ckpt_steps <= INTERVAL + 512  # one interval (+ one buffer of rounding)
-
 
     target = int(done_before_kill) + 1024  # past the kill, a few updates on from the checkpoint
     resumed = train(tmp_path, "--resume", "--steps", str(target))

@@ -15,8 +15,17 @@ from ism_lab.rl.trainer import Trainer
 
 pytestmark = pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device here")
 
-SMALL = {"seed": 1, "world.episode_length": 40, "ppo.n_envs": 4, "ppo.time_horizon": 32, "ppo.buffer_size": 512,
-         "ppo.batch_size": 128, "ppo.max_steps": 1536, "ppo.summary_freq": 512, "ppo.torch_threads": 1}
+SMALL = {
+    "seed": 1,
+    "world.episode_length": 40,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.buffer_size": 512,
+    "ppo.batch_size": 128,
+    "ppo.max_steps": 1536,
+    "ppo.summary_freq": 512,
+    "ppo.torch_threads": 1,
+}
 
 
 def train(tmp_path, name, **overrides):
@@ -30,8 +39,12 @@ def train(tmp_path, name, **overrides):
         # the twin acts with what the learner had when this buffer was collected: after
         # the next collect it holds the learner's weights of now
         trainer.collector.sync_weights()
-        handed_over.append(all(torch.equal(a, b.cpu()) for a, b in zip(trainer.collector.act_net.state_dict().values(),
-                                                                      trainer.net.state_dict().values())))
+        handed_over.append(
+            all(
+                torch.equal(a, b.cpu())
+                for a, b in zip(trainer.collector.act_net.state_dict().values(), trainer.net.state_dict().values())
+            )
+        )
     assert next(trainer.net.parameters()).device.type == "cuda"
     assert next(trainer.collector.act_net.parameters()).device.type == "cpu"
     assert trainer.buf.obs.device.type == "cuda"
@@ -48,7 +61,7 @@ def test_training_on_the_gpu_acts_on_the_cpu_and_leaves_a_policy_any_machine_rea
     assert rows[-1]["episodes"] > 0 and math.isfinite(rows[-1]["avg_reward"])
     policy = torch.load(run.path / "policy.pt", map_location="cpu", weights_only=True)
     net = network_from_spec(policy["spec"])
-    net.load_state_dict(policy["model"])     # a machine without a GPU runs it
+    net.load_state_dict(policy["model"])  # a machine without a GPU runs it
     with torch.inference_mode():
         logits, _ = net(torch.zeros(2, net.obs_dim), torch.ones(1, 2, 2, dtype=torch.bool) if net.team else None)
     assert torch.isfinite(logits).all()

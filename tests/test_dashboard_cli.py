@@ -35,18 +35,26 @@ def test_binding_beyond_localhost_needs_allow_remote(capsys):
 
 def test_serve_prints_its_url_serves_the_gui_and_stops_on_sigterm(tmp_path):
     cfg = tmp_path / "dashboard.yaml"
-    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
-                                   "runs_dir": str(tmp_path / "runs")}))
+    cfg.write_text(
+        yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)), "runs_dir": str(tmp_path / "runs")})
+    )
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(port)],
-                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(port)],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     lines: list[str] = []
     try:
+
         def url():
             line = proc.stdout.readline()
             lines.append(line)
             return line.split("dashboard at ")[1].split()[0] if "dashboard at " in line else None
+
         address = wait_for(url, timeout=90, what="the URL line")
         assert address == f"http://127.0.0.1:{port}"
         html = urllib.request.urlopen(address, timeout=30).read().decode()
@@ -86,13 +94,25 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
     notices, saves and exits, even when its messages had filled the pipe to the server
     (a hung server, then killed); the run can be resumed from what it saved."""
     cfg = tmp_path / "dashboard.yaml"
-    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
-                                   "runs_dir": str(tmp_path / "runs"), "weights_every_s": 0.2}))
-    proc = subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
-                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "experiment": str(write_tiny_experiment(tmp_path)),
+                "runs_dir": str(tmp_path / "runs"),
+                "weights_every_s": 0.2,
+            }
+        )
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120,
-                 what="training to run")
+        wait_for(
+            lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120, what="training to run"
+        )
         # the trainer is the server's child that is in a session of its own
         trainer = wait_for(lambda: [k for k in _children(proc.pid) if os.getsid(k) == k], what="the trainer")[0]
         os.kill(proc.pid, signal.SIGSTOP)  # hung: reads nothing while the trainer sends weights
@@ -112,10 +132,21 @@ def test_a_trainer_whose_server_was_killed_stops_itself_and_keeps_a_checkpoint(t
 
 def _serve(tmp_path: Path) -> subprocess.Popen:
     cfg = tmp_path / "dashboard.yaml"
-    cfg.write_text(yaml.safe_dump({"experiment": str(write_tiny_experiment(tmp_path)),
-                                   "runs_dir": str(tmp_path / "runs"), "weights_every_s": 0.2}))
-    return subprocess.Popen([sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
-                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "experiment": str(write_tiny_experiment(tmp_path)),
+                "runs_dir": str(tmp_path / "runs"),
+                "weights_every_s": 0.2,
+            }
+        )
+    )
+    return subprocess.Popen(
+        [sys.executable, "-m", "ism_lab", "serve", "--config", str(cfg), "--port", str(free_port())],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def _trainers(pid: int) -> list[int]:
@@ -147,8 +178,9 @@ def test_sigterm_then_sigkill_a_second_later_leaves_no_process(tmp_path):
     proc = _serve(tmp_path)
     started = set()
     try:
-        wait_for(lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120,
-                 what="training to run")
+        wait_for(
+            lambda: list((tmp_path / "runs").glob("shared_open_*/metrics.csv")), timeout=120, what="training to run"
+        )
         started = set(_children(proc.pid))
         assert _trainers(proc.pid)
         proc.send_signal(signal.SIGTERM)
@@ -203,8 +235,12 @@ def test_a_trainer_told_to_stop_whose_server_then_dies_exits(tmp_path):
     """The orphan the issue found: the trainer had its stop command and saved, but at
     exit waited forever to flush messages into a pipe nobody would read again."""
     runs = tmp_path / "runs"
-    driver = subprocess.Popen([sys.executable, "-c", STOP_THEN_DIE, str(write_tiny_experiment(tmp_path)), str(runs)],
-                              cwd=REPO, stdout=subprocess.PIPE, text=True)
+    driver = subprocess.Popen(
+        [sys.executable, "-c", STOP_THEN_DIE, str(write_tiny_experiment(tmp_path)), str(runs)],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     trainer = int(driver.stdout.readline())
     try:
         assert driver.wait(180) == -signal.SIGKILL
@@ -221,9 +257,30 @@ def test_bench_dashboard_measures_training_with_and_without_a_viewer(tmp_path):
     viewer"): windows without and with a viewer, each with the trainer's steps/s and what
     the viewer received; refuses bad flags with a message."""
     out = tmp_path / "bench.json"
-    r = subprocess.run([sys.executable, "-m", "ism_lab", "bench", "dashboard", "--viewer", "wire", "--window", "1.5",
-                        "--rounds", "1", "--no-reference", "--set", f"experiment={write_tiny_experiment(tmp_path)}",
-                        "--json", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ism_lab",
+            "bench",
+            "dashboard",
+            "--viewer",
+            "wire",
+            "--window",
+            "1.5",
+            "--rounds",
+            "1",
+            "--no-reference",
+            "--set",
+            f"experiment={write_tiny_experiment(tmp_path)}",
+            "--json",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "median train steps/s: no viewer" in r.stdout
     report = json.loads(out.read_text())

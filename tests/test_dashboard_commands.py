@@ -18,8 +18,13 @@ from ism_lab.dashboard.commands import Cmd, Command, UnknownCommand
 from ism_lab.dashboard.panels import Panels
 from ism_lab.dashboard.server import TRAINER_MESSAGES
 from ism_lab.dashboard.state import LiveState
-from ism_lab.dashboard.trainer_messages import (TrainerCommand, TrainerMessage, UnknownTrainerName, trainer_command,
-                                                trainer_message)
+from ism_lab.dashboard.trainer_messages import (
+    TrainerCommand,
+    TrainerMessage,
+    UnknownTrainerName,
+    trainer_command,
+    trainer_message,
+)
 from tests.dashboard_helpers import free_port
 
 # Commands no control of the panels sends, and who sends them instead.
@@ -81,12 +86,21 @@ def test_every_number_and_text_field_acts_when_committed_not_per_keystroke(panel
     """viser sends a field's value on every keystroke: each number and text control sends
     its command from its form's submit (Enter, or leaving the field), never on_update."""
     fields = [b for b in panels.bindings if isinstance(b.handle, (GuiNumberHandle, GuiTextHandle))]
-    assert {b.handle.label for b in fields} >= {"Team size", "Seed", "Upload drop", "Max age", "Offline robots",
-                                                  "Robots per floor", "World seed", "Video length (decisions)"}
+    assert {b.handle.label for b in fields} >= {
+        "Team size",
+        "Seed",
+        "Upload drop",
+        "Max age",
+        "Offline robots",
+        "Robots per floor",
+        "World seed",
+        "Video length (decisions)",
+    }
     for b in fields:
         assert b.form is not None, b.handle.label
         assert b.handle.min is None and b.handle.max is None if isinstance(b.handle, GuiNumberHandle) else True, (
-            f"{b.handle.label}: a min or max makes the browser clamp the value silently when the field is left")
+            f"{b.handle.label}: a min or max makes the browser clamp the value silently when the field is left"
+        )
 
 
 def test_every_dropdown_option_becomes_a_value_the_handlers_know(panels):

@@ -92,8 +92,11 @@ def test_network_changes_reach_the_live_world_the_trainer_and_events(dash):
     assert [e["changed"] for e in rows[-3:]] == [["drop"], ["delay"], ["max_age"]]
     assert rows[-1]["drop"] == 0.3 and rows[-1]["delay"] == 2 and rows[-1]["max_age"] == 25
     assert all(isinstance(e["step"], int) and e["step"] >= 0 for e in rows)
-    config = json.loads(json.dumps(__import__("yaml").safe_load(
-        (Path(dash.trainers.info["shared"].run_path) / "config.yaml").read_text())))
+    config = json.loads(
+        json.dumps(
+            __import__("yaml").safe_load((Path(dash.trainers.info["shared"].run_path) / "config.yaml").read_text())
+        )
+    )
     assert config["comm"] == want  # eval and resume rebuild the run with its network
 
     dash.submit("occlusion", value=True)
@@ -117,10 +120,18 @@ def test_network_changes_reach_the_live_world_the_trainer_and_events(dash):
     dash.submit("occlusion", value=False)
     settle(dash)
     assert dash.state.comm == PERFECT and dash.live.env.hub is None and not dash.live.occlusion
-    wait_for(lambda: panel.last_hub is None and panel.shared_img.label == SHARED_LABEL
-             and not panel.legend_img.visible, what="the panel back to Algorithm 1")
-    wait_for(lambda: trainer(dash).get("comm") == PERFECT and not trainer(dash).get("hub")
-             and trainer(dash).get("occlusion") is False, what="the trainer back on a perfect network")
+    wait_for(
+        lambda: panel.last_hub is None and panel.shared_img.label == SHARED_LABEL and not panel.legend_img.visible,
+        what="the panel back to Algorithm 1",
+    )
+    wait_for(
+        lambda: (
+            trainer(dash).get("comm") == PERFECT
+            and not trainer(dash).get("hub")
+            and trainer(dash).get("occlusion") is False
+        ),
+        what="the trainer back on a perfect network",
+    )
 
 
 def test_offline_robots_are_drawn_dark_and_the_click_tool_toggles_them(dash):
@@ -143,8 +154,7 @@ def test_offline_robots_are_drawn_dark_and_the_click_tool_toggles_them(dash):
     settle(dash)
     assert dash.state.comm["offline"] == [2, 3]
     robots = dash.live.snapshot()["robots"]
-    far = next(p for p in ((-40, -40), (40, 40), (-40, 40), (40, -40))
-               if np.linalg.norm(robots - p, axis=1).min() > 10)
+    far = next(p for p in ((-40, -40), (40, 40), (-40, 40), (40, -40)) if np.linalg.norm(robots - p, axis=1).min() > 10)
     assert "no robot at" in refused(dash, "click", origin=(*far, 80.0), direction=(0.0, 0.0, -1.0))
     assert dash.state.comm["offline"] == [2, 3]
     wait_for(lambda: trainer(dash).get("comm", {}).get("offline") == [2, 3], what="the trainer's offline robots")
@@ -161,8 +171,10 @@ def test_a_smaller_team_drops_the_marks_of_the_robots_that_leave(dash):
     assert dash.state.team_size == 3 and dash.live.n_robots == 3
     assert dash.state.comm["offline"] == [1] and dash.live.env.comm.offline == [1]
     assert "robot 3 left the team, so it is no longer marked offline (still offline: 1)" in dash.notices[-1][0]
-    wait_for(lambda: trainer(dash).get("team_size") == 3 and trainer(dash)["comm"]["offline"] == [1],
-             what="the trainer's new team with its network")
+    wait_for(
+        lambda: trainer(dash).get("team_size") == 3 and trainer(dash)["comm"]["offline"] == [1],
+        what="the trainer's new team with its network",
+    )
     last = wait_for(lambda: events(dash, "team_size"), what="the team_size event")[-1]
     assert last["value"] == 3 and last["offline"] == [1] and last["offline_left"] == [3]
 

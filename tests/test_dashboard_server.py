@@ -116,10 +116,13 @@ def test_a_mode_the_experiment_cannot_run_is_refused_before_anything_starts(tmp_
     from tests.dashboard_helpers import dashboard_config, free_port
 
     for settings in ({"mode": "commnet"}, {"start_modes": ["shared", "commnet"]}, {"train_all_modes": True}):
-        with pytest.raises(ConfigError, match="the experiment CommNet would run with here:\n  \\(top level\\): mode "
-                                               "commnet needs ppo.num_layers >= 2"):
+        with pytest.raises(
+            ConfigError,
+            match="the experiment CommNet would run with here:\n  \\(top level\\): mode "
+            "commnet needs ppo.num_layers >= 2",
+        ):
             Dashboard(dashboard_config(tmp_path, **settings), host="127.0.0.1", port=free_port())
-    assert not (tmp_path / "runs").exists()   # nothing started, nothing written
+    assert not (tmp_path / "runs").exists()  # nothing started, nothing written
 
 
 def test_click_places_and_removes_items_where_clicked(dash):
@@ -163,8 +166,13 @@ def test_team_size_layout_and_mode_act_live_and_are_recorded(dash):
     settle(dash)
     s = dash.describe()
     assert s["state"]["team_size"] == 6 and s["live_robots"] == 6 and s["layout_walls"] == 6
-    wait_for(lambda: dash.trainers.info["shared"].status.get("team_size") == 6
-             and dash.trainers.info["shared"].status.get("layout") == "simple_walls", what="the trainer to follow")
+    wait_for(
+        lambda: (
+            dash.trainers.info["shared"].status.get("team_size") == 6
+            and dash.trainers.info["shared"].status.get("layout") == "simple_walls"
+        ),
+        what="the trainer to follow",
+    )
 
     # Switching mode: same world on screen, other policy; the new mode trains, the old one waits.
     at = dash.live.decisions

@@ -32,8 +32,9 @@ def watched(theatre_sweep, theatre_run):
 
 @pytest.fixture(scope="module")
 def dash(tmp_path_factory, watched):
-    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("theatre_dash")), host="127.0.0.1", port=free_port(),
-                  watch=watched[0])
+    d = Dashboard(
+        dashboard_config(tmp_path_factory.mktemp("theatre_dash")), host="127.0.0.1", port=free_port(), watch=watched[0]
+    )
     d.start()
     yield d
     d.stop()
@@ -55,8 +56,10 @@ def test_watch_lists_every_policy_and_plays_the_first_without_training(dash, the
     assert "Not training" in dash.panels.status.content and dash.panels.pause.label == "Start training"
     # it plays: the watched world moves on, drawn in the scene
     decisions, frames = dash.watched.decisions, dash.scene.frames
-    wait_for(lambda: dash.watched.decisions > decisions + 3 and dash.scene.frames > frames + 3,
-             what="the watched world to play")
+    wait_for(
+        lambda: dash.watched.decisions > decisions + 3 and dash.scene.frames > frames + 3,
+        what="the watched world to play",
+    )
     # the Runs tab shows every column the issue asks for: the numbers as columns, the
     # settings labelled under each name (so the table fits the panel), and what the scores mean
     table = dash.panels.runs.table.content
@@ -111,7 +114,8 @@ def test_a_chosen_policy_plays_in_its_own_experiment_and_its_team_can_change(das
     assert np.min(np.linalg.norm(dash.watched.snapshot()["packages"] - [10.0, -20.0], axis=1)) < 1e-6
     assert np.array_equal(dash.live.snapshot()["packages"], training_packages)
     assert "the offline tool sets the training network" in refused(
-        dash, "click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0), tool="offline")
+        dash, "click", origin=(0.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0), tool="offline"
+    )
     # the scripted baselines are chosen the same way
     dash.submit("play", key="scripted:greedy")
     settle(dash)
@@ -133,8 +137,9 @@ def test_two_policies_compete_in_lockstep_and_the_results_table_fills(dash, tmp_
     assert s["view"] == "arena" and s["arena"]["labels"] == ["open_local_seed0", "open_shared_seed0"]
     assert dash.arena_view.name_texts == ["open_local_seed0", "open_shared_seed0"]  # each name over its floor
     assert not dash.scene.visible and all(f.visible for f in dash.arena_view.floors[:2])
-    assert "the arena's floors stay alike" in refused(dash, "click", origin=(60.0, 0.0, 80.0),
-                                                      direction=(0.0, 0.0, -1.0))
+    assert "the arena's floors stay alike" in refused(
+        dash, "click", origin=(60.0, 0.0, 80.0), direction=(0.0, 0.0, -1.0)
+    )
     # the floors are built alike: the same robots' starts and items on both
     snaps = [f.env.snapshot(0) for f in dash.arena.floors]
     assert dash.arena.floors[0].env.seed == dash.arena.floors[1].env.seed
@@ -194,8 +199,10 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(dash):
     expected = compute_isms(frame, floor=dash.geom.floor, grid=dash.geom.grid, sensing=dash.geom.sensing)
     assert np.array_equal(dash.isms["global"], expected["global"])
     # and the scene draws that decision's robots
-    wait_for(lambda: np.allclose(np.asarray(dash.scene.robots.handle.batched_positions)[:, :2], frame["robots"]),
-             what="the scene to draw decision 17")
+    wait_for(
+        lambda: np.allclose(np.asarray(dash.scene.robots.handle.batched_positions)[:, :2], frame["robots"]),
+        what="the scene to draw decision 17",
+    )
     dash.submit("replay_forward")
     dash.submit("replay_forward")
     dash.submit("replay_back")
@@ -220,8 +227,10 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(dash):
     dash.submit("replay_speed", value=16.0)
     dash.submit("replay_play")
     settle(dash)
-    wait_for(lambda: dash.replay.cursor.position == len(rec) - 1 and not dash.state.theatre.replay_playing,
-             what="the replay to play to its end and stop there")
+    wait_for(
+        lambda: dash.replay.cursor.position == len(rec) - 1 and not dash.state.theatre.replay_playing,
+        what="the replay to play to its end and stop there",
+    )
     dash.submit("replay_close")
     settle(dash)
     assert dash.state.view == "watching" and not dash.panels.replay_bar.folder.visible
@@ -252,7 +261,9 @@ def test_a_bad_recording_is_refused_and_the_scene_stays(dash):
     bad.write_bytes(b"not a zip at all")
     dash.submit("rescan")  # the listing and the recordings
     settle(dash)
-    assert "broken.npz" in dash.panels.runs.recording.options and "unreadable" in dash.panels.runs.recordings_info.content
+    assert (
+        "broken.npz" in dash.panels.runs.recording.options and "unreadable" in dash.panels.runs.recordings_info.content
+    )
     view = dash.state.view
     assert "is not a readable ism-lab recording" in refused(dash, "replay", name="broken.npz")
     assert "no recording picked" in refused(dash, "replay", name="nothing_here.npz")
@@ -267,8 +278,10 @@ def test_start_training_starts_the_trainers_here_and_shows_them(dash):
     info = dash.trainers.info["shared"]
     wait_for(lambda: info.status.get("steps", 0) > 0, timeout=120, what="the ISM-Shared trainer to train")
     assert Path(info.run_path).parent == dash.runs_root
-    wait_for(lambda: dash.panels.pause.label == "Pause training" and "steps/s" in dash.panels.status.content,
-             what="the Train tab to show training")
+    wait_for(
+        lambda: dash.panels.pause.label == "Pause training" and "steps/s" in dash.panels.status.content,
+        what="the Train tab to show training",
+    )
     dash.submit("pause", value=True)
     settle(dash)
 
@@ -280,8 +293,11 @@ def test_train_from_here_trains_a_copy_and_leaves_the_watched_run_alone(dash, th
     assert dash.state.theatre.training_started and dash.state.view == "training"
     assert dash.state.mode == "global" and dash.state.team_size == 3
     info = dash.trainers.info["global"]
-    wait_for(lambda: info.status.get("steps", 0) > original_steps, timeout=120,
-             what="the copy to train past the run's own steps")
+    wait_for(
+        lambda: info.status.get("steps", 0) > original_steps,
+        timeout=120,
+        what="the copy to train past the run's own steps",
+    )
     run = Path(info.run_path)
     assert run.parent == dash.runs_root and run.name.startswith("global_run_continued")
     assert (run / "checkpoints").is_dir() and "copied from" in (run / "train.log").read_text()
@@ -340,7 +356,19 @@ def test_serve_refuses_a_bad_watch_path_and_a_runs_folder_inside_a_watched_one(t
     (tmp_path / "not_a_run").mkdir()
     assert main(["serve", "--watch", str(tmp_path / "not_a_run"), "--port", str(free_port())]) == 2
     assert "neither a run folder" in capsys.readouterr().err
-    assert main(["serve", "--watch", str(theatre_sweep), "--runs-dir", str(theatre_sweep / "mine"),
-                 "--port", str(free_port())]) == 2
+    assert (
+        main(
+            [
+                "serve",
+                "--watch",
+                str(theatre_sweep),
+                "--runs-dir",
+                str(theatre_sweep / "mine"),
+                "--port",
+                str(free_port()),
+            ]
+        )
+        == 2
+    )
     assert "lies inside the watched folder" in capsys.readouterr().err
     assert not (theatre_sweep / "mine").exists()

@@ -26,6 +26,7 @@ class Inbox:
 
     def wait(self, kind, pred=lambda m: True, since: int = 0, timeout=60.0):
         """The first `kind` message at or after position `since` that satisfies pred."""
+
         def found():
             self.mark()
             for k, m in self.log[since:]:
@@ -33,22 +34,32 @@ class Inbox:
                 if k == kind and pred(m):
                     return m
             return None
+
         return wait_for(found, timeout, what=f"a {kind!r} message")
 
     def statuses(self, n: int, since: int = 0, timeout=60.0) -> list[dict]:
         """The first n status messages at or after position `since`."""
+
         def found():
             self.mark()
             got = [m for k, m in self.log[since:] if k == "status"]
             return got[:n] if len(got) >= n else None
+
         return wait_for(found, timeout, what=f"{n} status messages")
 
 
 @pytest.mark.parametrize("pipeline", ["sync", "async"])
 def test_trainer_process_trains_and_takes_live_changes(tmp_path, pipeline):
     exp = load_experiment(write_tiny_experiment(tmp_path), overrides={"mode": "global", "ppo.pipeline": pipeline})
-    proc = TrainerProcess("global", {"experiment": exp.model_dump(mode="json"), "runs_root": str(tmp_path / "runs"),
-                                     "weights_every_s": 0.0, "running": True})
+    proc = TrainerProcess(
+        "global",
+        {
+            "experiment": exp.model_dump(mode="json"),
+            "runs_root": str(tmp_path / "runs"),
+            "weights_every_s": 0.0,
+            "running": True,
+        },
+    )
     box = Inbox(proc)
     try:
         ready = box.wait("ready")
@@ -116,8 +127,10 @@ def test_trainer_process_trains_and_takes_live_changes(tmp_path, pipeline):
         assert box.wait("notice", lambda m: m.get("error"), since=at)["text"].startswith("checkpoint not found")
         at = box.mark()  # a browser names only the dashboard's own runs
         proc.send("load", path=str(tmp_path / "nope.pt"), client=1)
-        assert "the dashboard loads only its own runs' checkpoints" in box.wait(
-            "notice", lambda m: m.get("error"), since=at)["text"]
+        assert (
+            "the dashboard loads only its own runs' checkpoints"
+            in box.wait("notice", lambda m: m.get("error"), since=at)["text"]
+        )
 
         # Resume goes on from the loaded step (with pause, threads, ... every trainer command was sent).
         proc.send("threads", n=2)  # and an async collector takes the threads it is given ("Train all modes")

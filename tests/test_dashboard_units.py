@@ -37,8 +37,13 @@ def test_yaw_quaternions_turn_about_z():
 
 
 def test_meshes_are_closed_and_indexed_in_range():
-    for v, f in (meshes.unit_box(), meshes.cylinder(), meshes.octahedron_sphere(),
-                 meshes.square_frame(0.1), meshes.flat_tile()):
+    for v, f in (
+        meshes.unit_box(),
+        meshes.cylinder(),
+        meshes.octahedron_sphere(),
+        meshes.square_frame(0.1),
+        meshes.flat_tile(),
+    ):
         assert f.min() >= 0 and f.max() < len(v) and f.shape[1] == 3
     v, _ = meshes.unit_box()
     assert np.allclose(v.min(0), -0.5) and np.allclose(v.max(0), 0.5)
@@ -51,7 +56,7 @@ def test_heatmap_is_drawn_like_the_top_down_camera():
     img = heatmap_strip(layers, np.array([1, 2, 1]))
     side = 10 * CELL_PX
     assert img.shape == (side, 3 * side + 2 * GAP_PX, 3)
-    packages = img[:, side + GAP_PX: 2 * side + GAP_PX]
+    packages = img[:, side + GAP_PX : 2 * side + GAP_PX]
     top_right = packages[CELL_PX // 2, side - CELL_PX // 2]
     bottom_left = packages[side - CELL_PX // 2, CELL_PX // 2]
     assert tuple(top_right) == (235, 170, 30)  # full package colour at the top right
@@ -78,14 +83,30 @@ def test_chart_ranges_are_explicit_round_and_ignore_gaps():
 
 def test_status_line_reports_progress_and_eta():
     text, progress = status_markdown(
-        mode="shared", status={"steps": 250_000, "steps_per_s": 1000.0, "wall_time": 250.0, "episodes_total": 12},
-        error=None, paused=False, train_all=False, target=2_500_000, scene_rate=30.0, live=(4, 25, 10),
-        others={"local": 10_000, "global": None})
+        mode="shared",
+        status={"steps": 250_000, "steps_per_s": 1000.0, "wall_time": 250.0, "episodes_total": 12},
+        error=None,
+        paused=False,
+        train_all=False,
+        target=2_500_000,
+        scene_rate=30.0,
+        live=(4, 25, 10),
+        others={"local": 10_000, "global": None},
+    )
     assert progress == pytest.approx(10.0)
     assert "250,000" in text and "1,000 steps/s" in text and "ETA 0:37:30" in text and "episodes 12" in text
     assert "Local-MARL 10,000" in text
-    paused, _ = status_markdown(mode="local", status={"steps": 5}, error=None, paused=True, train_all=False,
-                                target=10, scene_rate=0, live=(1, 0, 0), others={})
+    paused, _ = status_markdown(
+        mode="local",
+        status={"steps": 5},
+        error=None,
+        paused=True,
+        train_all=False,
+        target=10,
+        scene_rate=0,
+        live=(1, 0, 0),
+        others={},
+    )
     assert "paused" in paused and "ETA -" in paused
 
 
@@ -103,16 +124,34 @@ def test_dashboard_config_refuses_bad_values(tmp_path):
 def test_export_writes_the_four_files_and_a_zip(tmp_path):
     h = History(("local", "global", "shared"))
     for i in range(1, 6):
-        h.add_metrics("shared", {"steps": i * 1000, "wall_time": i, "avg_reward": i * 1.5, "packages": 2.0,
-                                 "trash_cleaned": 0.5, "episodes": 4, "policy_loss": 0.1, "value_loss": 1.0,
-                                 "entropy": 3.0, "steps_per_s": 900})
+        h.add_metrics(
+            "shared",
+            {
+                "steps": i * 1000,
+                "wall_time": i,
+                "avg_reward": i * 1.5,
+                "packages": 2.0,
+                "trash_cleaned": 0.5,
+                "episodes": 4,
+                "policy_loss": 0.1,
+                "value_loss": 1.0,
+                "entropy": 3.0,
+                "steps_per_s": 900,
+            },
+        )
         h.add_metrics("local", {"steps": i * 800, "avg_reward": i * 1.0, "episodes": 4})
     run = tmp_path / "shared_open_x"
     run.mkdir()
     (run / "events.jsonl").write_text(json.dumps({"step": 2000, "kind": "team_size", "value": 6}) + "\n")
-    folder, data = export_summary("shared_open_x", run, h, {"mode": "shared", "layout": "open", "team_size": 6},
-                                  {"robots": 6, "packages": 25, "trash": 10}, "shared",
-                                  {"shared": "shared_open_x", "local": "local_open_y", "global": None})
+    folder, data = export_summary(
+        "shared_open_x",
+        run,
+        h,
+        {"mode": "shared", "layout": "open", "team_size": 6},
+        {"robots": 6, "packages": 25, "trash": 10},
+        "shared",
+        {"shared": "shared_open_x", "local": "local_open_y", "global": None},
+    )
     assert folder == run / "export" and sorted(p.name for p in folder.iterdir()) == sorted(FILES)
     summary = json.loads((folder / "summary.json").read_text())
     shared = next(r for r in summary["modes"] if r["mode"] == "shared")

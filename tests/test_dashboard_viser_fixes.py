@@ -38,8 +38,9 @@ def test_gui_updates_from_another_thread_touch_viser_waiters_only_on_its_event_l
         walked: list = []
         buffer.message_event._waiters = _RecordingDeque(buffer.message_event._waiters, threads=walked)
         text = server.gui.add_text("count", "0")
-        with websockets.sync.client.connect(f"ws://127.0.0.1:{port}", max_size=None,
-                                            subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+        with websockets.sync.client.connect(
+            f"ws://127.0.0.1:{port}", max_size=None, subprotocols=[f"viser-v{viser.__version__}"]
+        ) as ws:
             received = 0
             for i in range(60):  # this thread is the dashboard's loop: it writes, viser sends
                 text.value = str(i)

@@ -40,14 +40,18 @@ def test_the_result_pages_cite_their_figures(name, least):
 
 def test_the_check_fails_when_a_figure_differs(tmp_path):
     table = tmp_path / "t.csv"
-    table.write_text("layout,method,score,low,high\nopen,local,216.47,209.2,224.3\nopen,shared,217.2,213.3,221.1\n"
-                     "office,local,95.5,87.5,102.6\n")
+    table.write_text(
+        "layout,method,score,low,high\nopen,local,216.47,209.2,224.3\nopen,shared,217.2,213.3,221.1\n"
+        "office,local,95.5,87.5,102.6\n"
+    )
     doc = tmp_path / "doc.md"
-    doc.write_text("Local [216.5 [209.2, 224.3]](t.csv#layout=open&method=local&cols=score,low,high) and\n"
-                   "Local [216.4](t.csv#layout=open&method=local&cols=score), off by one in the last digit;\n"
-                   "[the best 217.2](t.csv#layout=open&cols=max:score); [2 methods](t.csv#layout=open&cols=count:score);\n"
-                   "[95.5](t.csv#method=nobody&cols=score); [95.5](t.csv#method=local&cols=score);\n"
-                   "[1.0, 2.0](t.csv#method=shared&cols=score); [1.0](t.csv#method=shared&cols=nothing)\n")
+    doc.write_text(
+        "Local [216.5 [209.2, 224.3]](t.csv#layout=open&method=local&cols=score,low,high) and\n"
+        "Local [216.4](t.csv#layout=open&method=local&cols=score), off by one in the last digit;\n"
+        "[the best 217.2](t.csv#layout=open&cols=max:score); [2 methods](t.csv#layout=open&cols=count:score);\n"
+        "[95.5](t.csv#method=nobody&cols=score); [95.5](t.csv#method=local&cols=score);\n"
+        "[1.0, 2.0](t.csv#method=shared&cols=score); [1.0](t.csv#method=shared&cols=nothing)\n"
+    )
     results = {c.line * 10 + i: check(c) for i, c in enumerate(citations(doc))}
     assert [k for k, v in results.items() if v is None] == [10, 32, 33]
     messages = "\n".join(v for v in results.values() if v)
@@ -57,8 +61,10 @@ def test_the_check_fails_when_a_figure_differs(tmp_path):
 
 
 def test_a_substring_selects_the_cells_of_a_grid(tmp_path):
-    (tmp_path / "c.csv").write_text('condition,score\n"comm.drop=0.0, comm.delay=5",-9.0\n'
-                                    '"comm.drop=0.5, comm.delay=5",-2.0\n"comm.drop=0.5, comm.delay=0",-0.9\n')
+    (tmp_path / "c.csv").write_text(
+        'condition,score\n"comm.drop=0.0, comm.delay=5",-9.0\n'
+        '"comm.drop=0.5, comm.delay=5",-2.0\n"comm.drop=0.5, comm.delay=0",-0.9\n'
+    )
     doc = tmp_path / "doc.md"
     doc.write_text("[-9.0 to -2.0](c.csv#condition*=comm.delay=5&cols=min:score,max:score)\n")
     assert [check(c) for c in citations(doc)] == [None]

@@ -27,8 +27,10 @@ def test_the_link_checker_finds_a_missing_file_and_a_missing_heading(tmp_path, m
     monkeypatch.setattr(check, "REPO", tmp_path)
     (tmp_path / "b.md").write_text("# Where to go next\n")
     page = tmp_path / "a.md"
-    page.write_text("[x](nope.md) [y](b.md#nowhere) [z](b.md#where-to-go-next) `[code](skipped.md)`\n"
-                    "```\n[fenced](skipped.md)\n```\n[w](https://example.org/x.md)\n")
+    page.write_text(
+        "[x](nope.md) [y](b.md#nowhere) [z](b.md#where-to-go-next) `[code](skipped.md)`\n"
+        "```\n[fenced](skipped.md)\n```\n[w](https://example.org/x.md)\n"
+    )
     found = check.broken_links(page)
     assert len(found) == 2 and "no such file" in found[0] and "has no heading #nowhere" in found[1], found
 
@@ -37,8 +39,10 @@ def test_the_readme_quick_start_is_what_ci_runs_and_fits_a_first_visit():
     readme = (REPO / "README.md").read_text()
     quick = readme.split("## Quick start", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
     commands = [line.split("#")[0].strip() for line in quick.splitlines()]
-    assert commands == ["bash scripts/setup.sh && .venv/bin/ism-lab serve",
-                        "bash scripts/setup.sh --test && .venv/bin/python -m pytest -q"]
+    assert commands == [
+        "bash scripts/setup.sh && .venv/bin/ism-lab serve",
+        "bash scripts/setup.sh --test && .venv/bin/python -m pytest -q",
+    ]
     ci = (REPO / ".ci" / "run").read_text()
     assert re.search(r"bash scripts/setup\.sh --test && HOME=\S+ \.venv/bin/python -m pytest -q\n", ci), ci
     assert len(readme.splitlines()) <= 200

@@ -133,9 +133,9 @@ def test_the_ism_can_reach_the_robots_scaled_or_clipped():
         return env.reset()[..., 508:], env.ism("global")
 
     counts, matrix = ism_part()
-    assert counts.max() > 1 and np.array_equal(counts[:, 0], matrix.reshape(2, -1))   # the paper's counts
+    assert counts.max() > 1 and np.array_equal(counts[:, 0], matrix.reshape(2, -1))  # the paper's counts
     scaled, _ = ism_part(scale=0.25)
     np.testing.assert_allclose(scaled, counts * 0.25)
     presence, matrix = ism_part(clip=1.0)
     np.testing.assert_array_equal(presence, np.minimum(counts, 1.0))
-    assert matrix.max() > 1                                     # the hub's matrix itself is unchanged
+    assert matrix.max() > 1  # the hub's matrix itself is unchanged

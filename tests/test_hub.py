@@ -18,8 +18,9 @@ def run(comm=None, steps=30, n_envs=6, seed=4, layout="office", hub_seed=None):
     the hub's matrix (T, E, 300) when there is a hub, for fixed random actions.
     hub_seed: the hub's network draws from a generator of that seed instead (the same
     worlds, another network)."""
-    env = BatchEnv(WorldConfig(), ISMConfig(), layout=layout, mode="shared", n_envs=n_envs, n_robots=4, seed=seed,
-                   comm=comm)
+    env = BatchEnv(
+        WorldConfig(), ISMConfig(), layout=layout, mode="shared", n_envs=n_envs, n_robots=4, seed=seed, comm=comm
+    )
     rng = np.random.default_rng(0)
     obs, held = [env.reset()[..., ISM_SLICE]], [env.ism("shared").reshape(n_envs, -1).copy()]
     if hub_seed is not None:  # after reset, which makes the hub afresh
@@ -47,7 +48,7 @@ def test_a_delay_of_d_decisions_shows_the_world_as_it_was_d_decisions_ago():
     # what the hub holds at decision t is Algorithm 1's matrix of decision t - 5
     np.testing.assert_array_equal(held[5:], direct[:-5, :, 0])
     np.testing.assert_array_equal(late[5:], direct[:-5])
-    assert not late[:5].any()   # nothing has arrived yet: the robots act on zeros
+    assert not late[:5].any()  # nothing has arrived yet: the robots act on zeros
 
 
 def test_lost_uploads_leave_the_hub_with_older_news():
@@ -63,9 +64,9 @@ def test_lost_uploads_leave_the_hub_with_older_news():
 
 def test_silent_robots_are_missing_from_the_matrix_and_keep_the_last_matrix_they_got():
     _, held, env = run(CommConfig(offline=[1, 3]))
-    assert held[-1, :, :100].sum(-1).tolist() == [2.0] * 6       # only robots 0 and 2 are in it
+    assert held[-1, :, :100].sum(-1).tolist() == [2.0] * 6  # only robots 0 and 2 are in it
     obs = env.observe()[..., ISM_SLICE]
-    assert not obs[:, [1, 3]].any() and obs[:, [0, 2]].any()      # they never received one
+    assert not obs[:, [1, 3]].any() and obs[:, [0, 2]].any()  # they never received one
 
 
 def test_a_lost_broadcast_leaves_a_robot_with_its_last_matrix():
@@ -75,8 +76,14 @@ def test_a_lost_broadcast_leaves_a_robot_with_its_last_matrix():
     got = np.array([[True, False, True, False]] * 6)
     w = env.world
     seen = {"packages": np.zeros((6, 4, 25), bool), "trash": np.zeros((6, 4, 10), bool)}
-    hub.tick(w.pos + 3.0, w.angle, seen, {"packages": w.packages.pos, "trash": w.trash.pos},
-             sent=np.ones((6, 4), bool), got=got)
+    hub.tick(
+        w.pos + 3.0,
+        w.angle,
+        seen,
+        {"packages": w.packages.pos, "trash": w.trash.pos},
+        sent=np.ones((6, 4), bool),
+        got=got,
+    )
     np.testing.assert_array_equal(hub.received[:, [1, 3]], before[:, [1, 3]])
     np.testing.assert_array_equal(hub.received[:, 0], hub.matrix)
 
@@ -85,19 +92,32 @@ def test_uploads_older_than_max_age_are_forgotten():
     _, held, env = run(CommConfig(drop=0.8, max_age=2), steps=40)
     age = env.hub.clock - 1 - env.hub.held["time"]
     assert (age[env.hub.valid] <= 2).all() and (~env.hub.valid).any()
-    assert held[:, :, :100].sum(-1).min() < 4                     # some robots were forgotten
+    assert held[:, :, :100].sum(-1).min() < 4  # some robots were forgotten
 
 
 def _one_world_hub():
-    return Hub(CommConfig(drop=0.5), ISMConfig(), floor=100.0, sensing=20.0, n_envs=1, n_robots=2,
-               n_packages=1, n_trash=0, seed=0)
+    return Hub(
+        CommConfig(drop=0.5),
+        ISMConfig(),
+        floor=100.0,
+        sensing=20.0,
+        n_envs=1,
+        n_robots=2,
+        n_packages=1,
+        n_trash=0,
+        seed=0,
+    )
 
 
 def _tick(hub, robots, headings, seen_package, package_at, sent):
-    return hub.tick(np.array([robots], float), np.array([headings], float),
-                    {"packages": np.array([[[s] for s in seen_package]]), "trash": np.zeros((1, 2, 0), bool)},
-                    {"packages": np.array([[package_at]], float), "trash": np.zeros((1, 0, 2))},
-                    sent=np.array([sent]), got=np.ones((1, 2), bool))
+    return hub.tick(
+        np.array([robots], float),
+        np.array([headings], float),
+        {"packages": np.array([[[s] for s in seen_package]]), "trash": np.zeros((1, 2, 0), bool)},
+        {"packages": np.array([[package_at]], float), "trash": np.zeros((1, 0, 2))},
+        sent=np.array([sent]),
+        got=np.ones((1, 2), bool),
+    )
 
 
 def test_the_newer_upload_wins_for_what_it_saw():
@@ -137,12 +157,20 @@ def test_the_network_is_seeded():
     assert not np.array_equal(a, c) and not np.array_equal(held_a, held_c)
 
 
-@pytest.mark.parametrize("override,needle", [
-    ({"comm.drop": 1.5}, "comm.drop"), ({"comm.drop": -0.1}, "comm.drop"),
-    ({"comm.delay": -1}, "comm.delay"), ({"comm.broadcast_drop": 2}, "comm.broadcast_drop"),
-    ({"comm.offline": [7]}, "robot 7"), ({"comm.offline": [-1]}, "0..N-1"), ({"comm.offline": [1, 1]}, "twice"),
-    ({"comm.max_age": -3}, "comm.max_age"), ({"comm.jitter": 1}, "comm.jitter"),
-])
+@pytest.mark.parametrize(
+    "override,needle",
+    [
+        ({"comm.drop": 1.5}, "comm.drop"),
+        ({"comm.drop": -0.1}, "comm.drop"),
+        ({"comm.delay": -1}, "comm.delay"),
+        ({"comm.broadcast_drop": 2}, "comm.broadcast_drop"),
+        ({"comm.offline": [7]}, "robot 7"),
+        ({"comm.offline": [-1]}, "0..N-1"),
+        ({"comm.offline": [1, 1]}, "twice"),
+        ({"comm.max_age": -3}, "comm.max_age"),
+        ({"comm.jitter": 1}, "comm.jitter"),
+    ],
+)
 def test_bad_network_values_are_refused_clearly(override, needle):
     with pytest.raises(ConfigError, match=needle):
         load_experiment(None, overrides=override)
@@ -166,6 +194,6 @@ def test_removing_a_robot_keeps_the_offline_marks_on_the_same_robots():
     gone = env.remove_nearest(0, env.world.pos[0, 0])
     assert gone == ("robot", 0) and env.comm.offline == [0, 2] and env.hub.N == 3
     env.step(np.zeros((1, 3, 4), np.int64))
-    env.remove_robot(0, 2)                                      # a silent robot leaves: its mark too
+    env.remove_robot(0, 2)  # a silent robot leaves: its mark too
     assert env.comm.offline == [0] and env.hub.N == 2
     env.step(np.zeros((1, 2, 4), np.int64))

@@ -10,7 +10,7 @@ from conftest import staged_env
 
 def test_eq2_cells_at_the_edges():
     assert ism_cell(-50.0) == 0
-    assert ism_cell(50.0) == 9           # the far edge lands in the last cell
+    assert ism_cell(50.0) == 9  # the far edge lands in the last cell
     assert ism_cell(-40.0) == 1 and ism_cell(-40.0001) == 0
     assert ism_cell(0.0) == 5 and ism_cell(-0.001) == 4
     assert ism_cell(49.999) == 9
@@ -30,7 +30,7 @@ def test_ism_global_counts_every_object_row_x_column_y():
 def test_ism_shared_counts_a_package_seen_by_two_robots_once():
     robots = np.array([[0.0, 0.0], [4.0, 0.0]])
     headings = np.array([0.0, np.pi])
-    packages = np.array([[2.0, 1.0]])      # inside both sensing squares
+    packages = np.array([[2.0, 1.0]])  # inside both sensing squares
     m = ism_shared(robots, headings, packages, np.zeros((0, 2)))
     assert m[1].sum() == 1
 
@@ -38,10 +38,10 @@ def test_ism_shared_counts_a_package_seen_by_two_robots_once():
 def test_ism_shared_ignores_unseen_items_and_counts_every_robot():
     robots = np.array([[-40.0, -40.0], [40.0, 40.0], [0.0, 0.0]])
     headings = np.zeros(3)
-    packages = np.array([[-35.0, -35.0], [20.0, -20.0]])   # first seen, second seen by none
-    trash = np.array([[0.0, 25.0], [38.0, 45.0]])           # second seen by robot 1
+    packages = np.array([[-35.0, -35.0], [20.0, -20.0]])  # first seen, second seen by none
+    trash = np.array([[0.0, 25.0], [38.0, 45.0]])  # second seen by robot 1
     m = ism_shared(robots, headings, packages, trash)
-    assert m[0].sum() == 3                                   # every robot, seen or not
+    assert m[0].sum() == 3  # every robot, seen or not
     assert m[1].sum() == 1 and m[1][ism_cell(-35.0), ism_cell(-35.0)] == 1
     assert m[2].sum() == 1 and m[2][ism_cell(38.0), ism_cell(45.0)] == 1
     g = ism_global(robots, packages, trash)
@@ -72,7 +72,7 @@ def test_local_grid_is_egocentric():
         obs = env.observe()[0, 0]
         grid = obs[: len(CHANNELS) * C * C].reshape(len(CHANNELS), C, C)
         pk = np.argwhere(grid[CHANNELS.index("packages")])
-        assert pk.tolist() == [[8, 5]] or pk.tolist() == [[8, 4]]   # x = 7 ahead -> row 8, centre column
+        assert pk.tolist() == [[8, 5]] or pk.tolist() == [[8, 4]]  # x = 7 ahead -> row 8, centre column
         assert grid[CHANNELS.index("packages")].sum() == 1
 
 
@@ -80,8 +80,8 @@ def test_walls_channel_and_frozen_channel():
     env = staged_env([(45.0, 0.0, 0.0), (40.0, 0.0, 0.0)], mode="local")
     grid = env.observe()[0, 0, :500].reshape(5, 10, 10)
     walls = grid[CHANNELS.index("walls")]
-    assert walls[9].all() and walls[7].any()          # the outer wall at x = 50 is ahead
-    assert not walls[:4].any()                        # nothing behind
+    assert walls[9].all() and walls[7].any()  # the outer wall at x = 50 is ahead
+    assert not walls[:4].any()  # nothing behind
     assert grid[CHANNELS.index("robots")].sum() == 1  # robot 1 behind robot 0
     env.world.frozen_left[0, 1] = 5
     grid = env.observe()[0, 0, :500].reshape(5, 10, 10)

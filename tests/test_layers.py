@@ -10,8 +10,19 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ism_lab"
 # Lowest first. A module belongs to the entry that names it or the package it is in
 # (the longest such name); "ism_lab" stands for the package's own __init__.py only.
 LAYERS = [
-    ("data", ["ism_lab", "ism_lab.errors", "ism_lab.files", "ism_lab.layouts", "ism_lab.config",
-              "ism_lab.ppo_config", "ism_lab.experiment_flags", "ism_lab.methods"]),
+    (
+        "data",
+        [
+            "ism_lab",
+            "ism_lab.errors",
+            "ism_lab.files",
+            "ism_lab.layouts",
+            "ism_lab.config",
+            "ism_lab.ppo_config",
+            "ism_lab.experiment_flags",
+            "ism_lab.methods",
+        ],
+    ),
     ("world", ["ism_lab.world"]),
     ("sensing and ISM", ["ism_lab.ism"]),
     ("drawing", ["ism_lab.drawing"]),
@@ -80,8 +91,9 @@ def test_every_import_goes_down_the_layers():
     for module, targets in GRAPH.items():
         for target in sorted(targets):
             if layer_of(target) > layer_of(module):
-                upward.append(f"{module} ({LAYERS[layer_of(module)][0]}) imports {target} "
-                              f"({LAYERS[layer_of(target)][0]})")
+                upward.append(
+                    f"{module} ({LAYERS[layer_of(module)][0]}) imports {target} ({LAYERS[layer_of(target)][0]})"
+                )
     assert not upward, "imports against the layers:\n" + "\n".join(upward)
 
 
@@ -92,7 +104,7 @@ def test_no_import_cycles():
         state[module] = "open"
         for target in sorted(GRAPH[module]):
             if state.get(target) == "open":
-                cycles.append(" -> ".join(stack[stack.index(target):] + [target]))
+                cycles.append(" -> ".join(stack[stack.index(target) :] + [target]))
             elif target not in state:
                 visit(target, stack + [target])
         state[module] = "done"

@@ -16,10 +16,26 @@ from ism_lab.cli import main
 from ism_lab.rl.runs import TB_TAGS
 
 EXTRAS = all(importlib.util.find_spec(m) is not None for m in ("wandb", "mlflow"))
-needs_extras = pytest.mark.skipif(not EXTRAS, reason="needs the extras wandb and mlflow: pip install -e '.[wandb,mlflow]'")
-SMALL = ["--set", "ppo.buffer_size=256", "--set", "ppo.batch_size=128", "--set", "ppo.time_horizon=32",
-         "--set", "ppo.n_envs=2", "--set", "ppo.summary_freq=256", "--set", "ppo.checkpoint_interval=256",
-         "--set", "ppo.torch_threads=1", "--quiet"]
+needs_extras = pytest.mark.skipif(
+    not EXTRAS, reason="needs the extras wandb and mlflow: pip install -e '.[wandb,mlflow]'"
+)
+SMALL = [
+    "--set",
+    "ppo.buffer_size=256",
+    "--set",
+    "ppo.batch_size=128",
+    "--set",
+    "ppo.time_horizon=32",
+    "--set",
+    "ppo.n_envs=2",
+    "--set",
+    "ppo.summary_freq=256",
+    "--set",
+    "ppo.checkpoint_interval=256",
+    "--set",
+    "ppo.torch_threads=1",
+    "--quiet",
+]
 
 
 @pytest.fixture
@@ -45,11 +61,11 @@ def wandb_records(run_dir: Path) -> list:
         if left < 7:
             pos += left
             continue
-        _crc, length, kind = struct.unpack("<IHB", data[pos: pos + 7])
+        _crc, length, kind = struct.unpack("<IHB", data[pos : pos + 7])
         if kind == 0 and length == 0:
             pos += left  # the block's zero padding
             continue
-        parts += data[pos + 7: pos + 7 + length]
+        parts += data[pos + 7 : pos + 7 + length]
         pos += 7 + length
         if kind in (1, 4):  # a FULL record, or the LAST chunk of one
             rec = pb.Record()
@@ -87,8 +103,26 @@ def _tensorboard_tags(run_dir: Path) -> dict[str, list[int]]:
 
 @needs_extras
 def test_every_logger_gets_the_same_metrics_params_summary_and_artifacts(offline):
-    assert main(["train", "--steps", "512", "--run-dir", "runs/a", "--logger", "tensorboard", "csv",
-                 "--logger", "wandb,mlflow", "--seed", "3", *SMALL]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--steps",
+                "512",
+                "--run-dir",
+                "runs/a",
+                "--logger",
+                "tensorboard",
+                "csv",
+                "--logger",
+                "wandb,mlflow",
+                "--seed",
+                "3",
+                *SMALL,
+            ]
+        )
+        == 0
+    )
     run = offline / "runs" / "a"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["status"] == "completed"
@@ -110,13 +144,19 @@ def test_every_logger_gets_the_same_metrics_params_summary_and_artifacts(offline
     assert abs(ml.data.metrics["Policy/Entropy"] - float(rows[1]["Policy/Entropy"])) < 1e-9
     assert ml.data.params["ppo.buffer_size"] == "256" and ml.data.params["layout"] == "open"
     assert {k: ml.data.tags[k] for k in ("layout", "mode", "seed", "group")} == {
-        "layout": "open", "mode": "shared", "seed": "3", "group": "default"}
+        "layout": "open",
+        "mode": "shared",
+        "seed": "3",
+        "group": "default",
+    }
     assert ml.data.tags["summary.status"] == "completed" and ml.data.tags["summary.steps"] == "512"
     assert client.get_experiment(ml.info.experiment_id).name == "default"
     files = {a.path for a in client.list_artifacts(ml.info.run_id)}
     assert {"checkpoints", "policy", "summary.json"} <= files
     assert {a.path for a in client.list_artifacts(ml.info.run_id, "checkpoints")} == {
-        "checkpoints/ckpt_000000000256.pt", "checkpoints/ckpt_000000000512.pt"}
+        "checkpoints/ckpt_000000000256.pt",
+        "checkpoints/ckpt_000000000512.pt",
+    }
 
     records = wandb_records(run)
     history = _wandb_items(records, "history")
@@ -136,8 +176,9 @@ def test_every_logger_gets_the_same_metrics_params_summary_and_artifacts(offline
     assert sum(a.type == "checkpoint" for a in artifacts) >= 2 and sum(a.type == "policy" for a in artifacts) == 1
 
     # a resume goes on in the same tracked runs, from where the run's files say
-    assert main(["train", "--run-dir", "runs/a", "--resume", "--steps", "768", "--logger", "csv,mlflow",
-                 "--quiet"]) == 0
+    assert (
+        main(["train", "--run-dir", "runs/a", "--resume", "--steps", "768", "--logger", "csv,mlflow", "--quiet"]) == 0
+    )
     assert json.loads((run / "trackers.json").read_text())["mlflow"] == ids["mlflow"]
     steps = [m.step for m in client.get_metric_history(ml.info.run_id, "Policy/Entropy")]
     assert steps == [256, 512, 768] and client.get_run(ml.info.run_id).data.tags["summary.steps"] == "768"
@@ -159,9 +200,32 @@ def test_an_unknown_or_missing_logger_is_one_clear_message(offline, capsys, monk
 @pytest.mark.slow
 def test_a_sweep_logs_each_trial_as_its_own_run_grouped_by_the_sweep(offline):
     out = offline / "sweep"
-    assert main(["reproduce", "--quick", "--layouts", "open", "--modes", "local", "shared", "--seeds", "1",
-                 "--steps", "512", "--eval-steps", "100", "--cpus", "1", "--out", str(out),
-                 "--logger", "mlflow"]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "--quick",
+                "--layouts",
+                "open",
+                "--modes",
+                "local",
+                "shared",
+                "--seeds",
+                "1",
+                "--steps",
+                "512",
+                "--eval-steps",
+                "100",
+                "--cpus",
+                "1",
+                "--out",
+                str(out),
+                "--logger",
+                "mlflow",
+            ]
+        )
+        == 0
+    )
     import os
 
     from mlflow.tracking import MlflowClient
@@ -171,7 +235,8 @@ def test_a_sweep_logs_each_trial_as_its_own_run_grouped_by_the_sweep(offline):
     experiment = client.get_experiment_by_name("paper_quick")
     runs = client.search_runs([experiment.experiment_id])
     assert sorted(r.info.run_name for r in runs) == ["open_local_seed0", "open_shared_seed0"]
-    assert sorted((r.data.tags["layout"], r.data.tags["mode"], r.data.tags["seed"], r.data.tags["group"])
-                  for r in runs) == [("open", "local", "0", "paper_quick"), ("open", "shared", "0", "paper_quick")]
+    assert sorted(
+        (r.data.tags["layout"], r.data.tags["mode"], r.data.tags["seed"], r.data.tags["group"]) for r in runs
+    ) == [("open", "local", "0", "paper_quick"), ("open", "shared", "0", "paper_quick")]
     assert all(r.info.status == "FINISHED" and "Policy/Entropy" in r.data.metrics for r in runs)
     assert (out / "REPORT.md").is_file()

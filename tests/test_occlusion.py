@@ -24,8 +24,12 @@ def scene(tmp_path, occlusion, comm=None):
     # robot at the origin facing +x; a wall at x = 5; a package behind it at (8, 0) and one
     # beside the robot at (0, 6), both inside the 20 x 20 sensing square; a second robot
     # behind the wall at (9, 3)
-    env = staged_env([(0.0, 0.0, 0.0), (9.0, 3.0, np.pi)], packages=[(8.0, 0.0), (0.0, 6.0)],
-                     layout=one_wall(tmp_path), sensing={"occlusion": occlusion})
+    env = staged_env(
+        [(0.0, 0.0, 0.0), (9.0, 3.0, np.pi)],
+        packages=[(8.0, 0.0), (0.0, 6.0)],
+        layout=one_wall(tmp_path),
+        sensing={"occlusion": occlusion},
+    )
     if comm is not None:
         env.set_comm(comm)
     return env
@@ -45,15 +49,14 @@ def test_without_occlusion_walls_do_not_block_the_view(tmp_path):
 def test_with_occlusion_an_object_behind_a_wall_is_not_observed(tmp_path):
     env = scene(tmp_path, occlusion=True)
     g = grid(env.observe())
-    assert g[PACKAGES].sum() == 1                                   # only the one beside it
-    assert g[CHANNELS.index("robots")].sum() == 0                   # robot 1 stands behind the wall
-    assert g[CHANNELS.index("walls")].any()                         # the wall itself is known
+    assert g[PACKAGES].sum() == 1  # only the one beside it
+    assert g[CHANNELS.index("robots")].sum() == 0  # robot 1 stands behind the wall
+    assert g[CHANNELS.index("walls")].any()  # the wall itself is known
     # ISM-Shared counts the package robot 1 sees from its side, not the hidden one twice
     snap = env.snapshot()
     assert env.ism("shared")[0, 1].sum() == 2
-    alone = ism_shared(snap["robots"][:1], snap["headings"][:1], snap["packages"], snap["trash"],
-                       walls=snap["walls"])
-    assert alone[1].sum() == 1                                      # robot 0 alone misses (8, 0)
+    alone = ism_shared(snap["robots"][:1], snap["headings"][:1], snap["packages"], snap["trash"], walls=snap["walls"])
+    assert alone[1].sum() == 1  # robot 0 alone misses (8, 0)
 
 
 def test_with_occlusion_the_uploads_leave_out_what_a_wall_hides(tmp_path):

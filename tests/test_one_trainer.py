@@ -20,12 +20,30 @@ TIMING = {"wall_time", "steps_per_s"}  # the only columns that may differ: they 
 
 def _experiment(folder: Path) -> Path:
     path = folder / "experiment.yaml"
-    path.write_text(yaml.safe_dump({
-        "name": "one-trainer", "layout": "open", "mode": "shared", "seed": 3,
-        "world": {"n_robots": 2, "episode_length": 100},
-        "ppo": {"max_steps": 2048, "buffer_size": 512, "batch_size": 256, "time_horizon": 32, "n_envs": 8,
-                "num_epoch": 2, "summary_freq": 512, "checkpoint_interval": 1024, "hidden_units": 32,
-                "num_layers": 1, "torch_threads": 1}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "one-trainer",
+                "layout": "open",
+                "mode": "shared",
+                "seed": 3,
+                "world": {"n_robots": 2, "episode_length": 100},
+                "ppo": {
+                    "max_steps": 2048,
+                    "buffer_size": 512,
+                    "batch_size": 256,
+                    "time_horizon": 32,
+                    "n_envs": 8,
+                    "num_epoch": 2,
+                    "summary_freq": 512,
+                    "checkpoint_interval": 1024,
+                    "hidden_units": 32,
+                    "num_layers": 1,
+                    "torch_threads": 1,
+                },
+            }
+        )
+    )
     return path
 
 
@@ -39,8 +57,16 @@ def _train_in_the_dashboards_process(experiment: Path, runs_root: Path) -> Path:
     """The dashboard's own trainer process, started as `ism-lab serve` starts it, run until
     its run completes; returns the run folder it made."""
     cfg = load_experiment(experiment)
-    proc = TrainerProcess(cfg.mode, {"experiment": cfg.model_dump(mode="json"), "runs_root": str(runs_root),
-                                     "running": True, "threads": 1, "weights_every_s": 3600})
+    proc = TrainerProcess(
+        cfg.mode,
+        {
+            "experiment": cfg.model_dump(mode="json"),
+            "runs_root": str(runs_root),
+            "running": True,
+            "threads": 1,
+            "weights_every_s": 3600,
+        },
+    )
     try:
         end, status = time.monotonic() + 180, {}
         while not status.get("completed"):

@@ -18,8 +18,15 @@ from ism_lab.rl.runs import RunDir
 @pytest.mark.parametrize("encoder", ["mlp", "cnn"])
 def test_onnx_logits_match_torch(tmp_path, monkeypatch, capsys, encoder):
     monkeypatch.chdir(tmp_path)
-    overrides = {"world.n_robots": 3, "mode": "shared", "ppo.n_envs": 2, "ppo.time_horizon": 32,
-                 "ppo.batch_size": 96, "ppo.max_steps": 384, "ppo.encoder": encoder}
+    overrides = {
+        "world.n_robots": 3,
+        "mode": "shared",
+        "ppo.n_envs": 2,
+        "ppo.time_horizon": 32,
+        "ppo.batch_size": 96,
+        "ppo.max_steps": 384,
+        "ppo.encoder": encoder,
+    }
     cfg = load_experiment(None, overrides=overrides)
     run = RunDir("onnx")
     run.create(cfg.model_dump(mode="json"))

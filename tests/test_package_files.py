@@ -22,7 +22,10 @@ def test_a_checkout_reads_its_top_level_static_configs():
 
 def test_a_shipped_path_works_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert shipped_path("static_configs/experiments/slow_robots.yaml") == STATIC_CONFIGS / "experiments" / "slow_robots.yaml"
+    assert (
+        shipped_path("static_configs/experiments/slow_robots.yaml")
+        == STATIC_CONFIGS / "experiments" / "slow_robots.yaml"
+    )
     assert load_experiment("static_configs/experiments/slow_robots.yaml").world.max_speed == 5
     # a file of the user's own with that relative path wins: it is what they named
     (tmp_path / "static_configs" / "experiments").mkdir(parents=True)

@@ -6,7 +6,7 @@ import pytest
 from ism_lab.cli import main
 from ism_lab.sweep.pipeline_choice import choose_pipeline, read_measurement, write_measurement
 
-QUICK_PLAN = ["reproduce", "--quick", "--plan"]   # 2 layouts x 3 modes x 2 seeds = 12 trials
+QUICK_PLAN = ["reproduce", "--quick", "--plan"]  # 2 layouts x 3 modes x 2 seeds = 12 trials
 
 
 @pytest.fixture(autouse=True)
@@ -15,8 +15,13 @@ def own_cache(tmp_path, monkeypatch):
 
 
 def measured(faster: str) -> None:
-    write_measurement({"sync_pair_steps_per_s": 20000.0, "async_one_steps_per_s": 14000.0 if faster == "sync"
-                       else 26000.0, "faster": faster})
+    write_measurement(
+        {
+            "sync_pair_steps_per_s": 20000.0,
+            "async_one_steps_per_s": 14000.0 if faster == "sync" else 26000.0,
+            "faster": faster,
+        }
+    )
 
 
 def test_the_rules_in_order():

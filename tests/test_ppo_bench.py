@@ -7,16 +7,41 @@ from ism_lab.cli import main
 
 
 def test_bench_train_json(capsys):
-    argv = ["bench", "train", "--json", "--seconds", "0.5", "--mode", "local", "--robots", "2",
-            "--set", "ppo.n_envs=4", "--set", "ppo.time_horizon=32", "--set", "ppo.batch_size=128"]
+    argv = [
+        "bench",
+        "train",
+        "--json",
+        "--seconds",
+        "0.5",
+        "--mode",
+        "local",
+        "--robots",
+        "2",
+        "--set",
+        "ppo.n_envs=4",
+        "--set",
+        "ppo.time_horizon=32",
+        "--set",
+        "ppo.batch_size=128",
+    ]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["mode"] == "local" and out["n_robots"] == 2
     assert out["agent_steps_per_s"] > 0 and out["steps"] >= 256 and out["steps"] % 256 == 0
 
 
-SMALL = ["--mode", "local", "--robots", "2", "--set", "ppo.n_envs=4", "--set", "ppo.time_horizon=32",
-         "--set", "ppo.batch_size=128"]
+SMALL = [
+    "--mode",
+    "local",
+    "--robots",
+    "2",
+    "--set",
+    "ppo.n_envs=4",
+    "--set",
+    "ppo.time_horizon=32",
+    "--set",
+    "ppo.batch_size=128",
+]
 
 
 def test_bench_train_prints_the_limit_of_the_config_beside_its_figure(capsys):
@@ -36,8 +61,11 @@ def test_the_multiply_adds_per_agent_step_are_the_layers_own():
     layers = [508 * 128, 128 * 128, 128 * 11, 128 * 1]
     forward = sum(layers)
     backward = 2 * forward - layers[0]
-    assert macs_per_step(cfg) == {"acting": forward, "update": 3 * (forward + backward),
-                                  "total": forward + 3 * (forward + backward)}
+    assert macs_per_step(cfg) == {
+        "acting": forward,
+        "update": 3 * (forward + backward),
+        "total": forward + 3 * (forward + backward),
+    }
 
 
 def test_bench_profile_books_every_phase_of_real_training(capsys):
@@ -51,4 +79,4 @@ def test_bench_profile_books_every_phase_of_real_training(capsys):
     assert set(phases) == set(PHASES) and all(phases[k] > 0 for k in PHASES)
     assert abs(sum(phases.values()) - p["us_per_agent_step_total"]) < 0.05 * p["us_per_agent_step_total"]
     assert p["macs_per_step"] == p["macs_acting"] + p["macs_update"] and p["limit_1_core"] > 0
-    assert len(p["layers"]) == 3 + 2 + 2   # the grid's conv stack (local: no ISM), the trunk, the heads
+    assert len(p["layers"]) == 3 + 2 + 2  # the grid's conv stack (local: no ISM), the trunk, the heads

@@ -19,9 +19,16 @@ from ism_lab.rl.rollout import Rollout
 from ism_lab.rl.runs import RunDir
 
 # A few hundred agent steps per update so trainer tests take a second or two.
-TINY = {"world.n_robots": 2, "mode": "local", "world.episode_length": 100, "ppo.n_envs": 4,
-        "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512,
-        "ppo.checkpoint_interval": 1024}
+TINY = {
+    "world.n_robots": 2,
+    "mode": "local",
+    "world.episode_length": 100,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 512,
+    "ppo.checkpoint_interval": 1024,
+}
 
 
 def make_run(tmp_path, name, overrides):
@@ -103,8 +110,9 @@ def test_orthogonal_init_and_shared_trunk():
     assert net.critic_body is None
     logits, value = net(torch.zeros(5, 808))
     assert logits.shape == (5, 11) and value.shape == (5,)
-    assert sum(p.numel() for p in ActorCritic(808, [3, 3, 3, 2], shared_trunk=False).parameters()) > \
-        sum(p.numel() for p in net.parameters())
+    assert sum(p.numel() for p in ActorCritic(808, [3, 3, 3, 2], shared_trunk=False).parameters()) > sum(
+        p.numel() for p in net.parameters()
+    )
 
 
 def test_short_run_learns_clearly_above_random(tmp_path):
@@ -114,10 +122,19 @@ def test_short_run_learns_clearly_above_random(tmp_path):
     many per step as updates of 4096 give: seeds 0-3 end at +4.5 to +5.7 against
     random's -3.9, 9 to 13 above their first window (with 4096, 80k steps end at +0.3
     and it took 160k steps, two and a half times the time, to clear the bars)."""
-    overrides = {"mode": "local", "layout": "open", "world.n_robots": 4, "world.episode_length": 200,
-                 "ppo.max_steps": 65_536, "ppo.buffer_size": 1024, "ppo.time_horizon": 32,
-                 "ppo.batch_size": 512, "ppo.learning_rate": 1e-3, "ppo.summary_freq": 8192,
-                 "ppo.checkpoint_interval": 1_000_000}
+    overrides = {
+        "mode": "local",
+        "layout": "open",
+        "world.n_robots": 4,
+        "world.episode_length": 200,
+        "ppo.max_steps": 65_536,
+        "ppo.buffer_size": 1024,
+        "ppo.time_horizon": 32,
+        "ppo.batch_size": 512,
+        "ppo.learning_rate": 1e-3,
+        "ppo.summary_freq": 8192,
+        "ppo.checkpoint_interval": 1_000_000,
+    }
     cfg, run = make_run(tmp_path, "learn", overrides)
     result = train(cfg, run, progress=False)
     assert result["status"] == "completed" and result["skipped_updates"] == 0
@@ -127,12 +144,13 @@ def test_short_run_learns_clearly_above_random(tmp_path):
     first, last = rows[0]["avg_reward"], np.mean([r["avg_reward"] for r in rows[-2:]])
 
     random_policy = RandomPolicy(seed=0)
-    random_reward = rollout_totals(random_policy, cfg, layout="open", mode="local", n_robots=4,
-                                   steps=2000, seed=123, n_envs=10)["episode_reward"]
+    random_reward = rollout_totals(
+        random_policy, cfg, layout="open", mode="local", n_robots=4, steps=2000, seed=123, n_envs=10
+    )["episode_reward"]
     print(f"random {random_reward:.2f}, first window {first:.2f}, last windows {last:.2f}")
-    assert random_reward < -1.0          # random robots shoot each other
-    assert last > random_reward + 3.0    # clearly above random ...
-    assert last > first + 1.0            # ... and learnt during the run
+    assert random_reward < -1.0  # random robots shoot each other
+    assert last > random_reward + 3.0  # clearly above random ...
+    assert last > first + 1.0  # ... and learnt during the run
     assert result["final_avg_reward"] == pytest.approx(rows[-1]["avg_reward"])
 
 
@@ -172,8 +190,9 @@ class PoisonedEnv(BatchEnv):
 
 def test_nan_observation_skips_the_update_and_never_reaches_a_checkpoint(tmp_path, monkeypatch):
     def make_poisoned(cfg, n_envs, seed):
-        return PoisonedEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
-                           n_robots=cfg.world.n_robots, seed=seed)
+        return PoisonedEnv(
+            cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs, n_robots=cfg.world.n_robots, seed=seed
+        )
 
     monkeypatch.setattr(trainer_mod, "make_env", make_poisoned)
     cfg, run = make_run(tmp_path, "nan", {**TINY, "ppo.max_steps": 1536})

@@ -33,17 +33,24 @@ def test_every_sweep_config_declares_its_primary_endpoint(path):
     sweep = load_sweep(path)
     primary = sweep.config.primary
     assert primary is not None and primary.question
-    assert sweep.departures == []          # each file runs as it declares
+    assert sweep.departures == []  # each file runs as it declares
 
 
-@pytest.mark.parametrize("old, new, needle", [
-    ("  versus: local", "  versus: mappo", "primary.versus 'mappo' is not one of the sweep's modes"),
-    ("  episodes: 4", "  episodes: 50", "primary.episodes is 50 but eval.steps 400 / episode length 100 gives 4"),
-    ("  robots: 4                     # the training team", "  robots: 7", "primary.robots 7 is not one of eval.robots"),
-    ("  actions: sampled\n  policy", "  policy", "declare its actions"),
-    ("  measure: team_score", "  measure: condition_change", "no versus"),
-    ("  family: sweep", "  family: everything", "family"),
-])
+@pytest.mark.parametrize(
+    "old, new, needle",
+    [
+        ("  versus: local", "  versus: mappo", "primary.versus 'mappo' is not one of the sweep's modes"),
+        ("  episodes: 4", "  episodes: 50", "primary.episodes is 50 but eval.steps 400 / episode length 100 gives 4"),
+        (
+            "  robots: 4                     # the training team",
+            "  robots: 7",
+            "primary.robots 7 is not one of eval.robots",
+        ),
+        ("  actions: sampled\n  policy", "  policy", "declare its actions"),
+        ("  measure: team_score", "  measure: condition_change", "no versus"),
+        ("  family: sweep", "  family: everything", "family"),
+    ],
+)
 def test_a_bad_declaration_is_refused_with_a_clear_message(tmp_path, old, new, needle):
     with pytest.raises(UserError, match=needle.replace("(", r"\(").replace(")", r"\)")):
         load_sweep(quick_with(tmp_path, old, new))
@@ -51,15 +58,17 @@ def test_a_bad_declaration_is_refused_with_a_clear_message(tmp_path, old, new, n
 
 def test_a_sweep_without_a_declaration_is_refused(tmp_path):
     text = QUICK.read_text()
-    f = quick_with(tmp_path, text[text.index("# The one number"):], "")
+    f = quick_with(tmp_path, text[text.index("# The one number") :], "")
     with pytest.raises(UserError, match="declares no primary endpoint: add a `primary:` section"):
         load_sweep(f)
 
 
 def test_flags_that_narrow_the_sweep_are_departures_not_errors():
     sweep = load_sweep(QUICK, modes=["shared"], eval_steps=100)
-    assert sweep.departures == ["the reference mode 'local' is not among the modes run",
-                                "1 episodes per seed were evaluated, not the declared 4"]
+    assert sweep.departures == [
+        "the reference mode 'local' is not among the modes run",
+        "1 episodes per seed were evaluated, not the declared 4",
+    ]
     assert sweep.describe(".")["primary_departures"] == sweep.departures
 
 
@@ -75,8 +84,11 @@ def test_a_committed_report_is_rebuilt_from_its_tables(tmp_path):
     folder = tmp_path / "b10"
     shutil.copytree(REPO / "docs" / "results" / "baselines_office_occlusion10", folder)
     report = rerender(folder).read_text()
-    assert report.index("## Primary endpoint") < report.index("## What was run") < report.index(
-        "## The claim, checked (secondary)")
+    assert (
+        report.index("## Primary endpoint")
+        < report.index("## What was run")
+        < report.index("## The claim, checked (secondary)")
+    )
     assert "Family**: all comparisons of the sweep (3 in all)" in report
     rows = {r["method"]: r for r in _rows(folder / "tables" / "primary.csv")}
     assert set(rows) == {"shared", "mappo", "commnet"}
@@ -84,7 +96,7 @@ def test_a_committed_report_is_rebuilt_from_its_tables(tmp_path):
     assert float(mappo["difference_p"]) == pytest.approx(0.054, abs=5e-4)
     assert float(mappo["p_holm"]) == pytest.approx(min(1.0, 3 * float(mappo["difference_p"])))
     assert mappo["verdict"] == "not resolved"
-    assert "Wall time: 2h01m" in report          # What was run: as first written
+    assert "Wall time: 2h01m" in report  # What was run: as first written
     # the same tables give the same report
     assert rerender(folder).read_text() == report
 

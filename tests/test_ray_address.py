@@ -25,21 +25,27 @@ def folder_state(folder: Path) -> dict:
     return {p.relative_to(folder): (p.read_bytes(), p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file()}
 
 
-@pytest.mark.parametrize("address, needle", [
-    ("39:6395", "bad --ray-address '39:6395': 39 is neither a host name nor an IPv4 address"),
-    ("10.0.5:6379", "10.0.5 is neither a host name nor an IPv4 address"),
-    ("headnode", "bad --ray-address 'headnode': no port"),
-    ("headnode:", "bad --ray-address 'headnode:': no port"),
-    ("headnode:63 79", "the port '63 79' is not a number"),
-    ("headnode:http", "the port 'http' is not a number"),
-    ("headnode:70000", "the port 70000 is not between 1 and 65535"),
-    (":6379", "no host"),
-    ("fd00::5:6379", "an IPv6 address goes in brackets"),
-    pytest.param(f"{UNRESOLVABLE}:6379", f"cannot reach a Ray cluster at {UNRESOLVABLE}:6379: the host "
-                 f"{UNRESOLVABLE} does not resolve", id="a host that does not resolve"),
-    ("[::1]:1", "cannot reach a Ray cluster at [::1]:1: nothing answers there"),
-    ("ray://127.0.0.1:1", "cannot reach a Ray cluster at ray://127.0.0.1:1: nothing answers there"),
-])
+@pytest.mark.parametrize(
+    "address, needle",
+    [
+        ("39:6395", "bad --ray-address '39:6395': 39 is neither a host name nor an IPv4 address"),
+        ("10.0.5:6379", "10.0.5 is neither a host name nor an IPv4 address"),
+        ("headnode", "bad --ray-address 'headnode': no port"),
+        ("headnode:", "bad --ray-address 'headnode:': no port"),
+        ("headnode:63 79", "the port '63 79' is not a number"),
+        ("headnode:http", "the port 'http' is not a number"),
+        ("headnode:70000", "the port 70000 is not between 1 and 65535"),
+        (":6379", "no host"),
+        ("fd00::5:6379", "an IPv6 address goes in brackets"),
+        pytest.param(
+            f"{UNRESOLVABLE}:6379",
+            f"cannot reach a Ray cluster at {UNRESOLVABLE}:6379: the host {UNRESOLVABLE} does not resolve",
+            id="a host that does not resolve",
+        ),
+        ("[::1]:1", "cannot reach a Ray cluster at [::1]:1: nothing answers there"),
+        ("ray://127.0.0.1:1", "cannot reach a Ray cluster at ray://127.0.0.1:1: nothing answers there"),
+    ],
+)
 def test_an_address_that_is_wrong_is_one_message_naming_it(address, needle, tmp_path, capsys):
     t0 = time.monotonic()
     assert main(["reproduce", "--quick", "--ray-address", address, "--out", str(tmp_path / "out")]) == 2
@@ -61,14 +67,20 @@ def test_reproduce_at_a_port_where_nothing_listens_says_so_at_once(tmp_path):
     before = folder_state(existing)
     for out in (tmp_path / "new", existing):
         t0 = time.monotonic()
-        res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--ray-address", address,
-                              "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=60)
+        res = subprocess.run(
+            [sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--ray-address", address, "--out", str(out)],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         took = time.monotonic() - t0
         assert res.returncode == 2, res.stdout + res.stderr
         assert res.stderr.strip() == (
             f"ism-lab reproduce: error: cannot reach a Ray cluster at {address}: nothing answers there "
             "(connection refused); start the head with `ray start --head` and pass the address it prints, and "
-            "check that its port is open from this machine"), res.stderr
+            "check that its port is open from this machine"
+        ), res.stderr
         assert took < 60 and "Traceback" not in res.stdout + res.stderr
     assert not (tmp_path / "new").exists()
     assert folder_state(existing) == before and sorted(p.name for p in existing.iterdir()) == ["runs", "sweep.json"]
@@ -89,8 +101,9 @@ def own_home(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("token", [False, True], ids=["no token here", "a token in ~/.ray"])
-def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(token, own_home, tmp_path, capsys,
-                                                                                 monkeypatch):
+def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(
+    token, own_home, tmp_path, capsys, monkeypatch
+):
     """A port that takes connections and never replies (a firewall's, another program's):
     ray.init waits 40 s per try there, twenty times. (The head's answer is waited for
     GCS_TIMEOUT_S, 25 s; 8 here, which is as much of a no-answer and keeps the suite quick.)
@@ -118,4 +131,5 @@ def test_a_port_that_answers_but_is_no_ray_head_is_given_up_on_in_half_a_minute(
     assert not (tmp_path / "out").exists()
     # nothing was written into the home, the token (if any) left as it was
     assert sorted(p.relative_to(own_home).as_posix() for p in own_home.rglob("*")) == (
-        [".ray", ".ray/auth_token"] if token else [])
+        [".ray", ".ray/auth_token"] if token else []
+    )

@@ -35,8 +35,10 @@ def own_address() -> str:
 
     ip = get_node_ip_address()
     if ipaddress.ip_address(ip).is_loopback:
-        pytest.skip(f"this machine has no network address but loopback ({ip}); a head on another address is "
-                    "what the test is for")
+        pytest.skip(
+            f"this machine has no network address but loopback ({ip}); a head on another address is "
+            "what the test is for"
+        )
     return ip
 
 
@@ -46,8 +48,13 @@ def make_token(folder: Path, env: dict) -> Path:
     it runs with a HOME of the test's own."""
     home = folder / "token-home"
     home.mkdir()
-    res = subprocess.run([str(RAY), "get-auth-token", "--generate"], env={**env, "HOME": str(home)},
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [str(RAY), "get-auth-token", "--generate"],
+        env={**env, "HOME": str(home)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr
     token = home / ".ray" / "auth_token"
     assert len(res.stdout.strip()) >= 32 and token.read_text().strip() == res.stdout.strip()
@@ -78,11 +85,34 @@ class RayNode:
         self.log = self.temp / "ray_start.log"
         with open(self.log, "w") as out:
             self.proc = subprocess.Popen(
-                [str(RAY), "start", "--block", "--temp-dir", str(self.temp), "--node-ip-address", self.ip,
-                 "--num-cpus", "1", "--object-store-memory", str(100 * 2**20), "--disable-usage-stats",
-                 "--dashboard-agent-listen-port", str(free_port()), "--dashboard-agent-grpc-port", str(free_port()),
-                 "--runtime-env-agent-port", str(free_port()), "--metrics-export-port", str(free_port()),
-                 *self.args], stdout=out, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+                [
+                    str(RAY),
+                    "start",
+                    "--block",
+                    "--temp-dir",
+                    str(self.temp),
+                    "--node-ip-address",
+                    self.ip,
+                    "--num-cpus",
+                    "1",
+                    "--object-store-memory",
+                    str(100 * 2**20),
+                    "--disable-usage-stats",
+                    "--dashboard-agent-listen-port",
+                    str(free_port()),
+                    "--dashboard-agent-grpc-port",
+                    str(free_port()),
+                    "--runtime-env-agent-port",
+                    str(free_port()),
+                    "--metrics-export-port",
+                    str(free_port()),
+                    *self.args,
+                ],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                start_new_session=True,
+            )
         self.sessions.append(self.proc.pid)
 
     def _wait_started(self) -> bool:
@@ -91,6 +121,7 @@ class RayNode:
             if "Ray runtime started" in text:
                 return "up"
             return "exited" if self.proc.poll() is not None else None
+
         return wait_for(outcome, timeout=240, every=0.5, what=f"ray start ({self.log})") == "up"
 
     def processes(self) -> list[int]:
@@ -131,9 +162,31 @@ class RayNode:
 def reproduce(args: list[str], cwd: Path, env: dict, code: int = 0) -> subprocess.CompletedProcess:
     # trials of 2,048 steps (one checkpoint, then the end) and the short evaluation: the
     # test is about where the tasks run and what comes back, not about their numbers
-    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--layouts", "open",
-                          "--modes", "local", "shared", "--seeds", "1", "--steps", "2048", *EVAL_STEPS, *args],
-                         cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ism_lab",
+            "reproduce",
+            "--quick",
+            "--layouts",
+            "open",
+            "--modes",
+            "local",
+            "shared",
+            "--seeds",
+            "1",
+            "--steps",
+            "2048",
+            *EVAL_STEPS,
+            *args,
+        ],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert res.returncode == code, res.stdout[-4000:] + res.stderr[-4000:]
     return res
 
@@ -161,8 +214,22 @@ def test_reproduce_on_a_two_node_cluster(tmp_path):
     nodes: list[RayNode] = []
     t0 = time.monotonic()
     try:
-        nodes.append(RayNode("head", ip, ["--head", "--port", str(port), "--include-dashboard", "false",
-                                          "--ray-client-server-port", str(free_port())], machine("head")))
+        nodes.append(
+            RayNode(
+                "head",
+                ip,
+                [
+                    "--head",
+                    "--port",
+                    str(port),
+                    "--include-dashboard",
+                    "false",
+                    "--ray-client-server-port",
+                    str(free_port()),
+                ],
+                machine("head"),
+            )
+        )
         nodes.append(RayNode("node", ip, ["--address", address], machine("node")))
         print(f"cluster up in {time.monotonic() - t0:.0f} s")
 
@@ -171,8 +238,10 @@ def test_reproduce_on_a_two_node_cluster(tmp_path):
         driver.mkdir()
         out = tmp_path / "out"
         # without the cluster's token, or with another, the driver is turned away at once
-        for env, needle in ((base, "this machine has no Ray token"),
-                            ({**base, "RAY_AUTH_TOKEN": "0" * 64}, "Authentication token is missing or incorrect")):
+        for env, needle in (
+            (base, "this machine has no Ray token"),
+            ({**base, "RAY_AUTH_TOKEN": "0" * 64}, "Authentication token is missing or incorrect"),
+        ):
             err = reproduce(["--ray-address", address, "--out", "../out"], driver, env, code=2).stderr.strip()
             assert err.startswith(f"ism-lab reproduce: error: cannot connect to the Ray cluster at {address}: ")
             assert needle in err and "RAY_AUTH_TOKEN_PATH" in err and len(err.splitlines()) == 1, err
@@ -190,7 +259,11 @@ def test_reproduce_on_a_two_node_cluster(tmp_path):
         # every task ran on a node of the cluster, and both nodes took work (one CPU each,
         # three tasks): the second node, which shares no folder with anyone, got the code
         # from Ray and sent its files back
-        folders = [out / "runs" / "open_local_seed0", out / "runs" / "open_shared_seed0", out / "baselines" / "open_seed0"]
+        folders = [
+            out / "runs" / "open_local_seed0",
+            out / "runs" / "open_shared_seed0",
+            out / "baselines" / "open_seed0",
+        ]
         ran_on = {json.loads((f / "task.json").read_text())["node"] for f in folders}
         assert ran_on == set(cluster["node_ids"]), (ran_on, cluster)
 

@@ -54,14 +54,18 @@ def lab_groups() -> dict[tuple, np.ndarray]:
             for r in _rows(tables / "evaluations.csv"):
                 if r["source"] == "trained" and r["n_robots"] == "4" and r["actions"] == "sampled":
                     groups.setdefault((sweep, "team", r["layout"], r["method"]), []).append(
-                        float(r["team_score_per_episode"]))
+                        float(r["team_score_per_episode"])
+                    )
     return {k: np.array(v) for k, v in groups.items() if len(v) >= 3}
 
 
 def lab_pairs(groups) -> np.ndarray:
     """[pairs, 2] per-seed sds (method, Local) of every method-vs-Local comparison."""
-    out = [(v.std(ddof=1), groups[(s, m, lay, "local")].std(ddof=1))
-           for (s, m, lay, method), v in groups.items() if method != "local" and (s, m, lay, "local") in groups]
+    out = [
+        (v.std(ddof=1), groups[(s, m, lay, "local")].std(ddof=1))
+        for (s, m, lay, method), v in groups.items()
+        if method != "local" and (s, m, lay, "local") in groups
+    ]
     return np.array(out)
 
 
@@ -82,7 +86,7 @@ def lab():
 
 def draw(rng, pairs, shape, seeds: int, kind: str):
     """N null comparisons: [N, seeds] for each side, means equal (zero)."""
-    sd = pairs[np.arange(N) % len(pairs)]   # every comparison of the lab equally often
+    sd = pairs[np.arange(N) % len(pairs)]  # every comparison of the lab equally often
     if kind == "normal":
         noise = rng.standard_normal((2, N, seeds))
     else:
@@ -109,10 +113,10 @@ def test_welch_resolves_a_null_difference_at_most_6_percent_of_the_time(lab, see
     a, b = draw(rng, pairs, shape, seeds, kind)
     _, low, high, p = welch(a, b, confidence=1 - ALPHA)
     resolved = (low > 0) | (high < 0)
-    assert np.array_equal(resolved, p < ALPHA)   # the interval and the test agree
+    assert np.array_equal(resolved, p < ALPHA)  # the interval and the test agree
     rate = resolved.mean()
     assert rate <= BOUND, f"{kind}, {seeds} seeds: false resolutions {rate:.2%}"
-    assert rate >= 0.03   # and it is a 5 % test, not one that never resolves anything
+    assert rate >= 0.03  # and it is a 5 % test, not one that never resolves anything
 
 
 def test_the_old_percentile_bootstrap_fails_the_same_check(lab):
@@ -149,9 +153,8 @@ def test_holm_keeps_the_family_wise_rate_with_a_shared_local_reference(lab):
 def test_holm_by_hand():
     # sorted: 0.005 x4 = 0.02, 0.01 x3 = 0.03, 0.03 x2 = 0.06, 0.04 x1 = 0.04 -> 0.06 (monotone)
     assert holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
-    got = holm([0.2, float("nan"), 0.01])       # a comparison without a test is no member
+    got = holm([0.2, float("nan"), 0.01])  # a comparison without a test is no member
     assert got[0] == pytest.approx(0.2) and np.isnan(got[1]) and got[2] == pytest.approx(0.02)
-    assert holm([0.6, 0.9]) == pytest.approx([1.0, 1.0])   # capped at 1
+    assert holm([0.6, 0.9]) == pytest.approx([1.0, 1.0])  # capped at 1
     # each comparison's corrected interval is drawn at Holm's step level
-    assert holm_confidence([0.01, 0.04, 0.03, 0.005]) == pytest.approx([1 - 0.05 / 3, 0.95, 1 - 0.05 / 2,
-                                                                        1 - 0.05 / 4])
+    assert holm_confidence([0.01, 0.04, 0.03, 0.005]) == pytest.approx([1 - 0.05 / 3, 0.95, 1 - 0.05 / 2, 1 - 0.05 / 4])

@@ -15,7 +15,10 @@ from ism_lab.report.from_tables import read_table
 REPO = Path(__file__).resolve().parent.parent
 
 
-def curve(f, steps=np.arange(1, 101) * 100_000):
+STEPS = np.arange(1, 101) * 100_000
+
+
+def curve(f, steps=STEPS):
     return [(int(s), float(f(s))) for s in steps]
 
 
@@ -30,8 +33,9 @@ def test_a_curve_that_flattens_converges_where_its_last_fifth_gains_under_2_perc
 
 
 def test_a_curve_that_climbs_again_has_not_converged_before_the_climb():
-    def f(s):   # flat from 2 M to 6 M, then a second rise to 8 M, flat after
+    def f(s):  # flat from 2 M to 6 M, then a second rise to 8 M, flat after
         return 100 * min(s, 2e6) / 2e6 + 40 * min(max(s - 6e6, 0), 2e6) / 2e6
+
     got = converged_budget(curve(f), tail=0.2, gain=0.02, windows=1)
     assert got >= 8_000_000
 
@@ -39,11 +43,17 @@ def test_a_curve_that_climbs_again_has_not_converged_before_the_climb():
 def test_the_budget_of_a_layout_is_its_slowest_mode():
     fast = {s: curve(lambda x: 100 * (1 - np.exp(-x / 5e5))) for s in (0, 1)}
     slow = {s: curve(lambda x: 100 * (1 - np.exp(-x / 2e6))) for s in (0, 1)}
-    rows = budget_rows({("office", "local"): fast, ("office", "shared"): slow}, ["office"], ["local", "shared"],
-                       tail=0.2, gain=0.02, windows=1)
+    rows = budget_rows(
+        {("office", "local"): fast, ("office", "shared"): slow},
+        ["office"],
+        ["local", "shared"],
+        tail=0.2,
+        gain=0.02,
+        windows=1,
+    )
     by = {r["method"]: r for r in rows}
     assert by["local"]["budget"] < by["shared"]["budget"] == by["local"]["layout_budget"]
-    assert mean_curve({0: [(1, 1.0), (2, 3.0)], 1: [(1, 3.0)]}) == [(1, 2.0)]   # only steps all seeds have
+    assert mean_curve({0: [(1, 1.0), (2, 3.0)], 1: [(1, 3.0)]}) == [(1, 2.0)]  # only steps all seeds have
 
 
 def test_the_difference_of_differences_keeps_its_5_percent_under_the_null():
@@ -67,6 +77,9 @@ def test_the_factor_table_on_committed_data():
     shared = next(r for r in rows if r["method"] == "shared")
     assert shared["effect"] == pytest.approx(shared["gain"] - shared["reference_gain"])
     assert shared["effect_p_holm"] >= shared["effect_p"]
-    local = [e["team_score_per_episode"] for e in arm if e["layout"] == "office" and e["method"] == "local"
-             and e["n_robots"] == 4 and e["actions"] == "sampled"]
+    local = [
+        e["team_score_per_episode"]
+        for e in arm
+        if e["layout"] == "office" and e["method"] == "local" and e["n_robots"] == 4 and e["actions"] == "sampled"
+    ]
     assert shared["max_local"] == max(local)

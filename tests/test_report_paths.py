@@ -31,20 +31,29 @@ def config_line(out: Path) -> str:
 @pytest.mark.parametrize("where", ["repository", "output folder", "elsewhere"])
 def test_the_sweep_config_is_named_without_machine_paths(where, tmp_path, monkeypatch):
     out = tmp_path / "runs" / "out"
-    config = {"repository": QUICK, "output folder": out / "my_sweep.yaml",
-              "elsewhere": tmp_path / "scratch" / "my_sweep.yaml"}[where]
+    config = {
+        "repository": QUICK,
+        "output folder": out / "my_sweep.yaml",
+        "elsewhere": tmp_path / "scratch" / "my_sweep.yaml",
+    }[where]
     if where != "repository":
         config.parent.mkdir(parents=True, exist_ok=True)
         # the copy names its base experiment by an absolute path, as a user's own file may
-        config.write_text(QUICK.read_text().replace("experiment: default.yaml", "experiment: "
-                                                    f"{REPO_ROOT / 'static_configs/experiments/default.yaml'}"))
+        config.write_text(
+            QUICK.read_text().replace(
+                "experiment: default.yaml", f"experiment: {REPO_ROOT / 'static_configs/experiments/default.yaml'}"
+            )
+        )
     monkeypatch.chdir(tmp_path)  # a driver started outside the repository
     sweep = load_sweep(config, layouts=["open"], modes=["local"], seeds=1)
     record_invocation(out, sweep, {"argv": ["ism-lab", "reproduce"], "planned": {"fresh": 2}})
     text = published(out)
     assert str(REPO_ROOT) not in text and str(tmp_path) not in text
-    shown = {"repository": "static_configs/experiments/paper_quick.yaml", "output folder": "my_sweep.yaml",
-             "elsewhere": "my_sweep.yaml"}[where]
+    shown = {
+        "repository": "static_configs/experiments/paper_quick.yaml",
+        "output folder": "my_sweep.yaml",
+        "elsewhere": "my_sweep.yaml",
+    }[where]
     assert f"Sweep config: `{shown}`" in config_line(out)
     assert "base experiment `static_configs/experiments/default.yaml`" in config_line(out)
 
@@ -62,7 +71,9 @@ def test_an_older_sweep_json_with_absolute_paths_is_reported_relative(tmp_path):
     write_report(out)
     line = config_line(out)
     assert str(REPO_ROOT) not in line
-    assert "`static_configs/experiments/paper_quick.yaml`" in line and "`static_configs/experiments/default.yaml`" in line
+    assert (
+        "`static_configs/experiments/paper_quick.yaml`" in line and "`static_configs/experiments/default.yaml`" in line
+    )
     shutil.rmtree(out)
 
 
@@ -80,6 +91,8 @@ def test_the_wall_time_counts_killed_invocations_to_their_last_heartbeat(tmp_pat
             update_invocation(out, index, wall_s=wall_s, failed=[])
     published(out)
     line = next(line for line in (out / "REPORT.md").read_text().splitlines() if "Wall time" in line)
-    assert line.startswith("- Wall time: 13m00s over 4 invocation(s) (1 killed before the end: counted to the "
-                           "last heartbeat, at most a minute short each; 1 killed before any heartbeat: not "
-                           "counted); "), line
+    assert line.startswith(
+        "- Wall time: 13m00s over 4 invocation(s) (1 killed before the end: counted to the "
+        "last heartbeat, at most a minute short each; 1 killed before any heartbeat: not "
+        "counted); "
+    ), line

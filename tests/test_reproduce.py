@@ -21,30 +21,37 @@ REPO = Path(__file__).resolve().parent.parent
 
 # ----------------------------------------------------------------------------- bad input
 
-@pytest.mark.parametrize("argv, needle", [
-    (["--layouts", "nowhere"], "unknown layout 'nowhere'; available:"),
-    (["--modes", "local", "hybrid"], "unknown mode 'hybrid'"),
-    (["--seeds", "0"], "--seeds must be at least 1"),
-    (["--steps", "-5"], "--steps must be at least 1"),
-    (["--ray-address", "not an address"], "bad --ray-address"),
-    (["--ray-address", "127.0.0.1:1"], "cannot reach a Ray cluster at 127.0.0.1:1"),
-    (["--config", "static_configs/experiments/paper.yaml"], "either --quick or --config"),
-])
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["--layouts", "nowhere"], "unknown layout 'nowhere'; available:"),
+        (["--modes", "local", "hybrid"], "unknown mode 'hybrid'"),
+        (["--seeds", "0"], "--seeds must be at least 1"),
+        (["--steps", "-5"], "--steps must be at least 1"),
+        (["--ray-address", "not an address"], "bad --ray-address"),
+        (["--ray-address", "127.0.0.1:1"], "cannot reach a Ray cluster at 127.0.0.1:1"),
+        (["--config", "static_configs/experiments/paper.yaml"], "either --quick or --config"),
+    ],
+)
 def test_bad_input_is_one_clear_message(argv, needle, capsys, tmp_path):
     assert main(["reproduce", "--quick", "--out", str(tmp_path / "out"), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
-    assert not (tmp_path / "out").exists()   # refused before anything was written
+    assert not (tmp_path / "out").exists()  # refused before anything was written
 
 
 def test_a_config_that_does_not_validate_names_the_field(tmp_path, capsys):
     bad = tmp_path / "sweep.yaml"
-    bad.write_text("name: x\nexperiment: %s\nseeds: 2\neval: {steps: 0}\n" % (REPO / "static_configs/experiments/default.yaml"))
+    bad.write_text(
+        "name: x\nexperiment: %s\nseeds: 2\neval: {steps: 0}\n" % (REPO / "static_configs/experiments/default.yaml")
+    )
     assert main(["reproduce", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "eval.steps" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- planning
+
 
 def test_plan_skips_resumes_and_refuses_another_config(tmp_path, quick_trial):
     sweep = load_sweep(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1)
@@ -54,17 +61,20 @@ def test_plan_skips_resumes_and_refuses_another_config(tmp_path, quick_trial):
     quick_trial(out, "open", "shared", 0)
     actions = {t.name: (t.action, t.steps_done) for t in plan(sweep, out)}
     assert actions["open_local_seed0"] == ("resume", 2048)
-    assert actions["open_shared_seed0"] == ("eval", 4096)    # trained, never evaluated
-    assert actions["open_seed0"] == ("fresh", 0)             # the baselines
+    assert actions["open_shared_seed0"] == ("eval", 4096)  # trained, never evaluated
+    assert actions["open_seed0"] == ("fresh", 0)  # the baselines
     # a longer run continues the same trials; a shorter one or another config is refused
     longer = load_sweep(quick=True, layouts=["open"], modes=["local", "shared"], seeds=1, steps=8192)
     assert {t.name: t.action for t in plan(longer, out)}["open_shared_seed0"] == "resume"
     with pytest.raises(UserError, match="more than the 1024 asked for"):
         plan(load_sweep(quick=True, layouts=["open"], modes=["shared"], seeds=1, steps=1024), out)
     other = tmp_path / "other.yaml"
-    other.write_text((REPO / "static_configs/experiments/paper_quick.yaml").read_text()
-                     .replace("ppo.batch_size: 256", "ppo.batch_size: 128")
-                     .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}"))
+    other.write_text(
+        (REPO / "static_configs/experiments/paper_quick.yaml")
+        .read_text()
+        .replace("ppo.batch_size: 256", "ppo.batch_size: 128")
+        .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    )
     with pytest.raises(UserError, match=r"another config \(ppo.batch_size \(256 there, 128 now\)"):
         plan(load_sweep(other, layouts=["open"], modes=["local"], seeds=1), out)
 
@@ -82,13 +92,17 @@ def test_files_from_a_task_stay_in_their_folder(tmp_path):
 
 # ----------------------------------------------------------------------------- the quick pipeline
 
+
 def rewards(run_folder):
     return [float(r["avg_reward"]) for r in read_csv(run_folder / "metrics.csv") if r["avg_reward"] != ""]
 
 
 def digest(folder):
-    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.mark.slow
@@ -116,7 +130,7 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
     # the interrupted trial resumed from its checkpoint, keeping what it had
     assert "resumed from ckpt_000000002048.pt" in (stopped.path / "train.log").read_text()
     after = read_csv(stopped.metrics_csv)
-    assert after[:len(before_stop)] == before_stop and after[-1]["steps"] == "4096"
+    assert after[: len(before_stop)] == before_stop and after[-1]["steps"] == "4096"
 
     # ----- Table I: every number from the run folders named in its row
     cfg = sweep.config
@@ -143,14 +157,22 @@ def test_quick_reproduce_end_to_end_and_rerun(tmp_path, quick_trial, capsys):
         for p in row["paths"].split(";"):
             record = json.loads((out / p / "eval.json").read_text())
             policy = "trained" if row["method"] in cfg.modes else row["method"]
-            (hit,) = [r for r in record["rows"] if r["policy"] == policy and r["actions"] == row["actions"]
-                      and r["n_robots"] == int(row["n_robots"])]
+            (hit,) = [
+                r
+                for r in record["rows"]
+                if r["policy"] == policy and r["actions"] == row["actions"] and r["n_robots"] == int(row["n_robots"])
+            ]
             vals.append(hit["team_score"] / (hit["steps"] / record["episode_length"]))
         assert float(row["team_score_per_episode"]) == pytest.approx(sum(vals) / len(vals))
         if row["method"] != "local" and row["inc_pct_vs_local"] != "":
-            (local,) = [r for r in t2 if r["method"] == "local" and r["layout"] == row["layout"]
-                        and r["n_robots"] == row["n_robots"] and r["actions"] == (
-                            row["actions"] if row["method"] in cfg.modes else cfg.report.actions)]
+            (local,) = [
+                r
+                for r in t2
+                if r["method"] == "local"
+                and r["layout"] == row["layout"]
+                and r["n_robots"] == row["n_robots"]
+                and r["actions"] == (row["actions"] if row["method"] in cfg.modes else cfg.report.actions)
+            ]
             base = float(local["team_score_per_episode"])
             assert float(row["inc_pct_vs_local"]) == pytest.approx(100 * (sum(vals) / len(vals) - base) / base)
     baseline_rows = [r for r in t2 if r["method"] in ("random", "greedy")]
@@ -200,7 +222,7 @@ def test_an_interrupted_sweep_in_this_process_keeps_its_checkpoint_and_resumes(t
         time.sleep(0.3)
         # what a SIGKILL here would leave: the time the invocation had run, to a heartbeat
         alive_before_the_signal.append(json.loads((out / "sweep.json").read_text())["invocations"][-1].get("alive_s"))
-        os.kill(os.getpid(), signal.SIGTERM)   # the driver's handler: KeyboardInterrupt in this thread
+        os.kill(os.getpid(), signal.SIGTERM)  # the driver's handler: KeyboardInterrupt in this thread
 
     threading.Thread(target=terminate_after_the_first_checkpoint, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):

@@ -26,8 +26,11 @@ def sweep_file(tmp_path, conditions: str, name="cond", robots=(3, 4, 5)) -> Path
     """The quick sweep with these conditions; its Table II evaluation with the team sizes
     `robots` only (these tests read the conditions' rows, each Table II row is a rollout),
     and every evaluation of 100 team decisions (sweep_helpers.EVAL_STEPS)."""
-    text = QUICK.read_text().replace("name: paper_quick", f"name: {name}").replace(
-        "experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    text = (
+        QUICK.read_text()
+        .replace("name: paper_quick", f"name: {name}")
+        .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+    )
     assert "robots: [3, 4, 5]" in text and "  steps: 400 " in text
     text = text.replace("robots: [3, 4, 5]", f"robots: {list(robots)}").replace("  steps: 400 ", "  steps: 100 ")
     # the declared endpoint follows: one episode of 100 decisions, the first team size
@@ -55,10 +58,12 @@ conditions:
 
 
 def test_bad_conditions_are_refused_before_anything_runs(tmp_path):
-    for text, needle in (("\nconditions: {grid: {ppo.beta: [0.1]}}\n", "conditions cannot change 'ppo.beta'"),
-                         ("\nconditions: {grid: {comm.drop: [1.5]}}\n", "comm.drop"),
-                         ("\nconditions: {grid: {layout: [nowhere]}}\n", "unknown layout 'nowhere'"),
-                         ("\nconditions: {grid: {comm.delay: []}}\n", "lists no values")):
+    for text, needle in (
+        ("\nconditions: {grid: {ppo.beta: [0.1]}}\n", "conditions cannot change 'ppo.beta'"),
+        ("\nconditions: {grid: {comm.drop: [1.5]}}\n", "comm.drop"),
+        ("\nconditions: {grid: {layout: [nowhere]}}\n", "unknown layout 'nowhere'"),
+        ("\nconditions: {grid: {comm.delay: []}}\n", "lists no values"),
+    ):
         with pytest.raises(UserError, match=needle):
             load_sweep(sweep_file(tmp_path, text))
 
@@ -80,10 +85,31 @@ def reused(tmp_path_factory):
     sweep = load_sweep(f, layouts=["office"], modes=["local", "shared"], seeds=1, steps=1000)
     planned = {t.action for t in plan(sweep, out) if t.kind == "trial"}
     with contextlib.redirect_stdout(io.StringIO()) as stdout:
-        rc = main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared", "--seeds",
-                   "1", "--steps", "1000", "--cpus", "1", "--reuse", str(source), "--out", str(out)])
-    return SimpleNamespace(source=source, config=f, sweep=sweep, out=out, planned=planned, rc=rc,
-                           stdout=stdout.getvalue())
+        rc = main(
+            [
+                "reproduce",
+                "--config",
+                str(f),
+                "--layouts",
+                "office",
+                "--modes",
+                "local",
+                "shared",
+                "--seeds",
+                "1",
+                "--steps",
+                "1000",
+                "--cpus",
+                "1",
+                "--reuse",
+                str(source),
+                "--out",
+                str(out),
+            ]
+        )
+    return SimpleNamespace(
+        source=source, config=f, sweep=sweep, out=out, planned=planned, rc=rc, stdout=stdout.getvalue()
+    )
 
 
 @pytest.mark.slow
@@ -101,10 +127,11 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
     got = {(c["set"]["comm.drop"], c["set"]["comm.delay"]): c for c in shared["conditions"] if "comm.drop" in c["set"]}
     assert set(got) == {(0.0, 0), (0.0, 3), (0.9, 0), (0.9, 3)} and all(c["n_robots"] == 3 for c in got.values())
     # the policies came from the source, byte for byte
-    assert (out / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() == \
-        (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
+    assert (out / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() == (
+        source / "runs" / "office_shared_seed0" / "policy.pt"
+    ).read_bytes()
 
-    rows = read_csv(out / "tables" / "conditions.csv")   # ISM-Shared's 7, Local's occlusion
+    rows = read_csv(out / "tables" / "conditions.csv")  # ISM-Shared's 7, Local's occlusion
     assert len(rows) == 8 and {r["method"] for r in rows if "comm.drop" in r["condition"]} == {"shared"}
     report = (out / "REPORT.md").read_text()
     assert "## Evaluation conditions" in report and "comm.drop=0.9, comm.delay=3" in report
@@ -115,20 +142,64 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
     png = (out / "figures" / "network.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     # a rerun has nothing left to do
-    assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
-                 "--seeds", "1", "--out", str(out), "--report-only"]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "--config",
+                str(f),
+                "--layouts",
+                "office",
+                "--modes",
+                "local",
+                "shared",
+                "--seeds",
+                "1",
+                "--out",
+                str(out),
+                "--report-only",
+            ]
+        )
+        == 0
+    )
     assert all(t.action == "skip" for t in plan(sweep, out))
 
     # the same conditions on ISM-Shared trained over a lossy network (Local has no radio:
     # its policy is the source's again), then `ism-lab compare` the two sweeps
     lossy = tmp_path / "cond_drop"
-    assert main(["reproduce", "--config", str(f), "--layouts", "office", "--modes", "local", "shared",
-                 "--seeds", "1", "--steps", "1000", "--cpus", "1", "--set", "comm.drop=0.5",
-                 "--reuse", str(source), "--out", str(lossy)]) == 0
-    assert (lossy / "runs" / "office_local_seed0" / "policy.pt").read_bytes() == \
-        (source / "runs" / "office_local_seed0" / "policy.pt").read_bytes()
-    assert (lossy / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() != \
-        (source / "runs" / "office_shared_seed0" / "policy.pt").read_bytes()
+    assert (
+        main(
+            [
+                "reproduce",
+                "--config",
+                str(f),
+                "--layouts",
+                "office",
+                "--modes",
+                "local",
+                "shared",
+                "--seeds",
+                "1",
+                "--steps",
+                "1000",
+                "--cpus",
+                "1",
+                "--set",
+                "comm.drop=0.5",
+                "--reuse",
+                str(source),
+                "--out",
+                str(lossy),
+            ]
+        )
+        == 0
+    )
+    assert (lossy / "runs" / "office_local_seed0" / "policy.pt").read_bytes() == (
+        source / "runs" / "office_local_seed0" / "policy.pt"
+    ).read_bytes()
+    assert (lossy / "runs" / "office_shared_seed0" / "policy.pt").read_bytes() != (
+        source / "runs" / "office_shared_seed0" / "policy.pt"
+    ).read_bytes()
     assert main(["compare", str(out), str(lossy)]) == 0
     cmp_dir = lossy / "compare_cond"
     rows = read_csv(cmp_dir / "compare.csv")
@@ -142,7 +213,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
     text = (cmp_dir / "COMPARE.md").read_text()
     assert "comm.drop=0.5" in text and "| office | ISM-Shared | comm.drop=0.9, comm.delay=3 | 1 / 1 |" in text
     assert (cmp_dir / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["compare", str(out), str(out)]) == 2      # one sweep against itself says nothing
+    assert main(["compare", str(out), str(out)]) == 2  # one sweep against itself says nothing
     assert not (out / "compare_cond").exists()
 
 
@@ -164,4 +235,7 @@ def test_a_layout_grid_gives_the_transfer_table(reused):
     assert table[0] == "| trained on | open | office |" and table[2].startswith("| office | ")  # one row
     assert len(table) == 3
     shared = json.loads((reused.out / "runs" / "office_shared_seed0" / "eval.json").read_text())
-    assert [c["set"] for c in shared["conditions"] if "layout" in c["set"]] == [{"layout": "open"}, {"layout": "office"}]
+    assert [c["set"] for c in shared["conditions"] if "layout" in c["set"]] == [
+        {"layout": "open"},
+        {"layout": "office"},
+    ]

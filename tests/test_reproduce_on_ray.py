@@ -16,8 +16,13 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def reproduce(*args):
-    res = subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", *args],
-                         capture_output=True, text=True, timeout=600, cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--cpus", "2", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=REPO,
+    )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return res.stdout
 
@@ -33,7 +38,7 @@ def test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder(tmp_path, the
     from theatre_fixtures import SWEEP_ARGV
 
     out = tmp_path / "ray"
-    log = reproduce(*SWEEP_ARGV[1:], "--out", str(out))   # --quick and --cpus 2 come with reproduce()
+    log = reproduce(*SWEEP_ARGV[1:], "--out", str(out))  # --quick and --cpus 2 come with reproduce()
     assert "local Ray on this machine: 2 CPUs" in log
     here = json.loads((theatre_sweep / "sweep.json").read_text())["invocations"][0]
     assert here["cluster"]["where"] == "this process (one CPU, so no Ray)"
@@ -48,8 +53,20 @@ def test_on_ray_and_in_this_process_a_sweep_writes_the_same_folder(tmp_path, the
     for folder in ("runs/open_local_seed0", "runs/open_shared_seed0", "baselines/open_seed0"):
         rows = [json.loads((root / folder / "eval.json").read_text())["rows"] for root in (out, theatre_sweep)]
         assert rows[0] == rows[1] and rows[0], folder
-    keep = ("name", "kind", "layout", "mode", "encoder", "network", "comm", "occlusion", "seed", "n_robots", "steps",
-            "status")
+    keep = (
+        "name",
+        "kind",
+        "layout",
+        "mode",
+        "encoder",
+        "network",
+        "comm",
+        "occlusion",
+        "seed",
+        "n_robots",
+        "steps",
+        "status",
+    )
     describe = lambda entries: [{k: e.row()[k] for k in keep} for e in entries]  # noqa: E731
     assert describe(scan([out])) == describe(scan([theatre_sweep]))
 
@@ -59,14 +76,29 @@ def test_a_failing_trial_is_reported_and_the_rest_finish(tmp_path, quick_trial, 
     out = tmp_path / "out"
     run = quick_trial(out, "open", "local", 0, stop_at=2048)
     run.checkpoints()[-1].write_bytes(b"not a checkpoint")
-    rc = main(["reproduce", "--quick", "--cpus", "2", "--layouts", "open", "--modes", "local", "--seeds", "1",
-               "--out", str(out), *EVAL_STEPS])
+    rc = main(
+        [
+            "reproduce",
+            "--quick",
+            "--cpus",
+            "2",
+            "--layouts",
+            "open",
+            "--modes",
+            "local",
+            "--seeds",
+            "1",
+            "--out",
+            str(out),
+            *EVAL_STEPS,
+        ]
+    )
     stdout = capsys.readouterr().out
     assert rc == 1, stdout
     assert "failed open_local_seed0" in stdout and "1 task(s) failed: open_local_seed0" in stdout
-    assert f"checkpoint {run.path}/checkpoints/" in stdout   # our copy named, not the task's
+    assert f"checkpoint {run.path}/checkpoints/" in stdout  # our copy named, not the task's
     assert "is corrupt" in (run.path / "error.txt").read_text()
-    assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]   # the rest ran
+    assert json.loads((out / "baselines" / "open_seed0" / "eval.json").read_text())["rows"]  # the rest ran
     assert "not finished: open_local_seed0" in (out / "REPORT.md").read_text()
 
 

@@ -14,6 +14,7 @@ from ism_lab.report.stats import difference_ci, fmt_p, iqm, iqm_ci, mean_ci, per
 
 # ----------------------------------------------------------------------------- intervals
 
+
 def test_the_mean_interval_is_students_t():
     x = [98.0, 120.5, 101.2, 87.9, 133.0]
     est = mean_ci(x)
@@ -28,7 +29,7 @@ def test_interval_edge_cases():
     const = mean_ci([7.0, 7.0, 7.0])
     assert (const.value, const.low, const.high) == (7.0, 7.0, 7.0)
     one = mean_ci([4.2])
-    assert (one.value, one.n) == (4.2, 1) and math.isnan(one.low)   # one seed: no interval
+    assert (one.value, one.n) == (4.2, 1) and math.isnan(one.low)  # one seed: no interval
     empty = mean_ci([])
     assert empty.n == 0 and math.isnan(empty.value)
     # a seed without a number is missing, not zero
@@ -45,12 +46,13 @@ def test_more_seeds_give_a_narrower_interval():
 
 # ----------------------------------------------------------------------------- IQM
 
+
 def test_iqm_of_known_arrays():
-    assert iqm([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)        # mean of 3, 4, 5, 6
-    assert iqm([8, 1, 7, 2, 6, 3, 5, 4]) == pytest.approx(4.5)        # order does not matter
-    assert iqm([1, 2, 3, 4, 5]) == pytest.approx(3.0)                 # 2 and 4 count 3/4 each
-    assert iqm([1, 2, 3, 4, 1000]) == pytest.approx(3.0)              # an outlier seed is ignored
-    assert iqm([0, 1, 10]) == pytest.approx(7 / 3)                   # weights 1/12, 1/3, 1/12 of 1/2
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 8]) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    assert iqm([8, 1, 7, 2, 6, 3, 5, 4]) == pytest.approx(4.5)  # order does not matter
+    assert iqm([1, 2, 3, 4, 5]) == pytest.approx(3.0)  # 2 and 4 count 3/4 each
+    assert iqm([1, 2, 3, 4, 1000]) == pytest.approx(3.0)  # an outlier seed is ignored
+    assert iqm([0, 1, 10]) == pytest.approx(7 / 3)  # weights 1/12, 1/3, 1/12 of 1/2
     assert iqm([5.0]) == 5.0
     assert math.isnan(iqm([]))
 
@@ -66,17 +68,18 @@ def test_iqm_interval_is_robust_to_one_bad_seed():
     good = [100.0, 102.0, 98.0, 101.0, 99.0, 100.5, 99.5, 100.2]
     est = iqm_ci(good + [-500.0], seed=0)
     assert 98.0 <= est.value <= 102.0 and est.low <= est.value <= est.high
-    assert mean_ci(good + [-500.0]).value < 40.0   # the mean is not
-    assert iqm_ci(good + [-500.0], seed=0) == est   # the same values, the same interval
+    assert mean_ci(good + [-500.0]).value < 40.0  # the mean is not
+    assert iqm_ci(good + [-500.0], seed=0) == est  # the same values, the same interval
 
 
 # ----------------------------------------------------------------------------- % increase
+
 
 def test_percent_increase_is_the_papers_inc():
     assert percent_increase(110.0, 100.0) == pytest.approx(10.0)
     assert percent_increase(80.0, 100.0) == pytest.approx(-20.0)
     assert math.isnan(percent_increase(5.0, 0.0))
-    assert math.isnan(percent_increase(5.0, -3.0))   # a % of a negative score means nothing
+    assert math.isnan(percent_increase(5.0, -3.0))  # a % of a negative score means nothing
 
 
 def test_difference_intervals():
@@ -105,6 +108,7 @@ def test_p_values_print_as_a_report_prints_them():
 
 # ----------------------------------------------------------------------------- progress
 
+
 class Clock:
     def __init__(self):
         self.t = 0.0
@@ -121,11 +125,11 @@ def test_progress_counts_and_eta():
     p.add("c", "trial", steps_total=1000, steps_start=1000, skipped=True)
     p.add("base", "baseline")
     assert p.counts()["waiting"] == 3 and p.counts()["skipped"] == 1
-    assert p.eta() == (None, False)                      # no speed seen yet
+    assert p.eta() == (None, False)  # no speed seen yet
     assert p.update("a", {"event": "started", "host": "n1"})
     p.update("a", {"event": "progress", "phase": "train", "steps": 0})
     clock.t = 10.0
-    p.update("a", {"event": "progress", "phase": "train", "steps": 100})   # 10 steps/s
+    p.update("a", {"event": "progress", "phase": "train", "steps": 100})  # 10 steps/s
     line = p.line()
     assert "done 1/4 (1 from before)" in line and "running 1: a 100/1000" in line and "waiting 2" in line
     seconds, complete = p.eta()
@@ -138,7 +142,7 @@ def test_progress_counts_and_eta():
     p.update("base", {"event": "started"})
     p.update("base", {"event": "finished", "eval_s": 4.0})
     seconds, complete = p.eta()
-    assert complete and seconds == pytest.approx(1000 / 10 + 20.0)   # only b is left: one slot's work
+    assert complete and seconds == pytest.approx(1000 / 10 + 20.0)  # only b is left: one slot's work
     p.update("b", {"event": "failed"})
     assert "failed 1" in p.line() and p.eta() == (0.0, True)
 

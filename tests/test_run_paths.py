@@ -14,9 +14,24 @@ from ism_lab.errors import UserError
 from ism_lab.rl.runs import RunDir
 from tests.dashboard_helpers import write_tiny_experiment
 
-TINY = ["--robots", "2", "--mode", "shared", "--set", "world.episode_length=100", "--set", "ppo.n_envs=2",
-        "--set", "ppo.time_horizon=32", "--set", "ppo.batch_size=128", "--set", "ppo.summary_freq=128",
-        "--set", "ppo.checkpoint_interval=128"]
+TINY = [
+    "--robots",
+    "2",
+    "--mode",
+    "shared",
+    "--set",
+    "world.episode_length=100",
+    "--set",
+    "ppo.n_envs=2",
+    "--set",
+    "ppo.time_horizon=32",
+    "--set",
+    "ppo.batch_size=128",
+    "--set",
+    "ppo.summary_freq=128",
+    "--set",
+    "ppo.checkpoint_interval=128",
+]
 
 
 @pytest.fixture
@@ -71,7 +86,7 @@ def test_the_dashboards_run_names_stay_in_its_runs_folder(tmp_path):
         for path in (outside, climbing, tmp_path / "runs" / own.name):
             with pytest.raises(UserError, match="not a checkpoint of a run in"):
                 session.load_checkpoint(path)
-        assert session.run.path == own.parent.parent   # nothing changed
+        assert session.run.path == own.parent.parent  # nothing changed
         assert session.load_checkpoint(own).path == own.parent.parent
     finally:
         session.close("stopped")

@@ -12,9 +12,17 @@ from ism_lab.config import load_experiment
 from ism_lab.rl.ppo import train
 from ism_lab.rl.runs import RunDir
 
-TINY = {"world.n_robots": 2, "mode": "shared", "world.episode_length": 100, "ppo.n_envs": 2,
-        "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 128,
-        "ppo.checkpoint_interval": 128, "ppo.max_steps": 512}
+TINY = {
+    "world.n_robots": 2,
+    "mode": "shared",
+    "world.episode_length": 100,
+    "ppo.n_envs": 2,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 128,
+    "ppo.checkpoint_interval": 128,
+    "ppo.max_steps": 512,
+}
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +46,11 @@ def run_copy(trained, tmp_path, monkeypatch):
 
 
 def fingerprint(folder: Path) -> dict:
-    return {str(p.relative_to(folder)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def fails_cleanly(capsys, argv, *needles):
@@ -108,15 +119,18 @@ def test_a_new_run_never_overwrites_an_existing_one(capsys, run_copy):
     assert fingerprint(run_copy) == before
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["--mode", "telepathy"], "unknown mode 'telepathy'"),
-    (["--layout", "no_such_layout"], "unknown layout 'no_such_layout'"),
-    (["--layout", "missing/file.yaml"], "layout file not found"),
-    (["--robots", "0"], "--robots must be at least 1"),
-    (["--device", "tpu"], "unknown device 'tpu'"),
-    (["--set", "ppo.batch_size=99999"], "batch_size"),
-    (["--set", "ppo.no_such_key=1"], "no_such_key"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--mode", "telepathy"], "unknown mode 'telepathy'"),
+        (["--layout", "no_such_layout"], "unknown layout 'no_such_layout'"),
+        (["--layout", "missing/file.yaml"], "layout file not found"),
+        (["--robots", "0"], "--robots must be at least 1"),
+        (["--device", "tpu"], "unknown device 'tpu'"),
+        (["--set", "ppo.batch_size=99999"], "batch_size"),
+        (["--set", "ppo.no_such_key=1"], "no_such_key"),
+    ],
+)
 def test_bad_train_arguments(capsys, tmp_path, monkeypatch, argv, needle):
     monkeypatch.chdir(tmp_path)
     fails_cleanly(capsys, ["train", "--steps", "256", "--quiet", *argv], needle)
@@ -138,8 +152,9 @@ def test_eval_and_export_of_a_missing_or_corrupt_run(capsys, run_copy):
 @pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
 def test_cuda_asked_for_where_there_is_none(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    fails_cleanly(capsys, ["train", "--steps", "256", "--quiet", "--device", "cuda", "--run-dir", "c"],
-                  "no CUDA device")
+    fails_cleanly(
+        capsys, ["train", "--steps", "256", "--quiet", "--device", "cuda", "--run-dir", "c"], "no CUDA device"
+    )
     assert not (tmp_path / "runs" / "c").exists()
 
 

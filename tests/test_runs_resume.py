@@ -22,11 +22,19 @@ from ism_lab.rl.update import decayed
 from ism_lab.rl.runs import METRIC_COLUMNS, RunDir, check_run_name
 
 REPO = Path(__file__).resolve().parent.parent
-TINY = {"world.n_robots": 2, "mode": "local", "world.episode_length": 100, "ppo.n_envs": 4,
-        "ppo.time_horizon": 32, "ppo.batch_size": 128, "ppo.summary_freq": 512,
-        "ppo.checkpoint_interval": 512}
+TINY = {
+    "world.n_robots": 2,
+    "mode": "local",
+    "world.episode_length": 100,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 512,
+    "ppo.checkpoint_interval": 512,
+}
 TINY_ARGS = ["--robots", "2", "--mode", "local", "--quiet"] + [
-    a for k, v in TINY.items() if k.startswith(("ppo.", "world.")) for a in ("--set", f"{k}={v}")]
+    a for k, v in TINY.items() if k.startswith(("ppo.", "world.")) for a in ("--set", f"{k}={v}")
+]
 
 
 @pytest.fixture
@@ -58,8 +66,9 @@ def test_run_folder_contents_and_tensorboard_tags(in_tmp):
     cfg, run = new_run("full", **{"ppo.max_steps": 1536})
     result = train(cfg, run, progress=False)
     p = run.path
-    assert {"config.yaml", "metrics.csv", "metrics.jsonl", "policy.pt", "summary.json", "checkpoints",
-            "train.log"} - {x.name for x in p.iterdir()} <= {"train.log"}
+    assert {"config.yaml", "metrics.csv", "metrics.jsonl", "policy.pt", "summary.json", "checkpoints", "train.log"} - {
+        x.name for x in p.iterdir()
+    } <= {"train.log"}
     assert not list(p.rglob("*.tmp")), "atomic writes leave no temp files"
     # the resolved config reads back as the same experiment
     assert ExperimentConfig.model_validate(yaml.safe_load((p / "config.yaml").read_text())) == cfg
@@ -77,8 +86,14 @@ def test_run_folder_contents_and_tensorboard_tags(in_tmp):
     acc = EventAccumulator(str(p))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
-    assert {"Environment/Cumulative Reward", "Environment/Episode Length", "Policy/Entropy",
-            "Policy/Learning Rate", "Losses/Policy Loss", "Losses/Value Loss"} <= tags
+    assert {
+        "Environment/Cumulative Reward",
+        "Environment/Episode Length",
+        "Policy/Entropy",
+        "Policy/Learning Rate",
+        "Losses/Policy Loss",
+        "Losses/Value Loss",
+    } <= tags
     assert [e.step for e in acc.Scalars("Policy/Learning Rate")] == [512, 1024, 1536]
 
 
@@ -133,8 +148,7 @@ def test_resume_continues_counters_optimiser_and_schedule(in_tmp):
 
 def test_ctrl_c_saves_a_checkpoint_and_the_metrics(in_tmp):
     env = {**os.environ, "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    cmd = [sys.executable, "-m", "ism_lab", "train", "--run-dir", "runs/ctrlc", "--steps", "10000000",
-           *TINY_ARGS]
+    cmd = [sys.executable, "-m", "ism_lab", "train", "--run-dir", "runs/ctrlc", "--steps", "10000000", *TINY_ARGS]
     proc = subprocess.Popen(cmd, cwd=in_tmp, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     metrics = in_tmp / "runs" / "ctrlc" / "metrics.csv"
     deadline = time.time() + 90

@@ -53,21 +53,23 @@ def test_the_same_policy_on_two_floors_scores_the_same_to_the_last_digit(theatre
     assert len(results) == 4 and without_labels(results[:2]) == without_labels(results[2:])
     summary = arena.summary()
     assert without_labels(summary[:1]) == without_labels(summary[1:])
-    assert summary[0]["avg_reward_low"] is not None               # an interval from two episodes
+    assert summary[0]["avg_reward_low"] is not None  # an interval from two episodes
     assert fingerprint(theatre_sweep) == before
 
 
 def test_different_policies_differ_on_the_same_world(theatre_sweep):
     es = entries(theatre_sweep)
-    arena = Arena([load_player(es["open_shared_seed0"]), load_player(es["greedy"]),
-                   load_player(es["random (open_seed0)"])], seed=0)
-    assert [f.env.mode for f in arena.floors] == ["shared", "shared", "local"]   # each in its own mode
+    arena = Arena(
+        [load_player(es["open_shared_seed0"]), load_player(es["greedy"]), load_player(es["random (open_seed0)"])],
+        seed=0,
+    )
+    assert [f.env.mode for f in arena.floors] == ["shared", "shared", "local"]  # each in its own mode
     starts = []
     for t in range(EPISODE + 1):
         if t in (0, EPISODE):
             starts.append([s["robots"].copy() for s in arena.snapshots()])
         arena.step()
-    for robots in starts:        # every episode starts its robots at the same places on every floor
+    for robots in starts:  # every episode starts its robots at the same places on every floor
         np.testing.assert_array_equal(robots[0], robots[1])
         np.testing.assert_array_equal(robots[0], robots[2])
     board = arena.scoreboard()
@@ -83,7 +85,7 @@ def test_different_policies_differ_on_the_same_world(theatre_sweep):
 def test_scripted_players_take_the_trained_world(theatre_sweep):
     es = entries(theatre_sweep)
     arena = Arena([load_player(es["greedy"]), load_player(es["open_local_seed0"])], n_robots=3)
-    assert [f.env.world_cfg.episode_length for f in arena.floors] == [EPISODE, EPISODE]   # not default.yaml's
+    assert [f.env.world_cfg.episode_length for f in arena.floors] == [EPISODE, EPISODE]  # not default.yaml's
     assert [f.env.n_robots for f in arena.floors] == [3, 3] and arena.layout == "open"
 
 
@@ -107,8 +109,11 @@ def test_policies_that_cannot_share_a_world_are_refused(tmp_path, theatre_sweep,
     cfg["layout"] = "office"
     (office / "config.yaml").write_text(yaml.safe_dump(cfg))
     elsewhere = load_player(scan_path(office)[0])
-    with pytest.raises(UserError, match=r"trained on different layouts \(open_local_seed0: open, office_run: "
-                                        r"office\): choose the arena's layout"):
+    with pytest.raises(
+        UserError,
+        match=r"trained on different layouts \(open_local_seed0: open, office_run: "
+        r"office\): choose the arena's layout",
+    ):
         Arena([local, elsewhere])
     assert Arena([local, elsewhere], layout="office").layout == "office"
     with pytest.raises(UserError, match="an arena has 1 to 4 floors, got 5 policies"):
@@ -122,8 +127,11 @@ def test_policies_that_cannot_share_a_world_are_refused(tmp_path, theatre_sweep,
 def test_a_policy_is_refused_by_a_world_it_was_not_trained_for(tmp_path, theatre_sweep):
     es = entries(theatre_sweep)
     local, shared = load_player(es["open_local_seed0"]), load_player(es["open_shared_seed0"])
-    with pytest.raises(UserError, match=r"open_local_seed0 was trained on observations of size 508 \(local mode\), "
-                                        r"but this world gives 808 \(shared mode\)"):
+    with pytest.raises(
+        UserError,
+        match=r"open_local_seed0 was trained on observations of size 508 \(local mode\), "
+        r"but this world gives 808 \(shared mode\)",
+    ):
         local.check_fits(shared.make_env())
     # a config.yaml that says another mode than the policy was trained in
     moved = copy_tree(theatre_sweep / "runs" / "open_local_seed0", tmp_path / "moved")
@@ -157,7 +165,7 @@ def test_a_network_for_a_team_the_floor_lacks_is_refused_and_nothing_changes(the
     assert arena.scoreboard() == before and [f.env.n_robots for f in arena.floors] == [4, 4]
     arena.set_team_size(5)
     a, b = arena.snapshots()
-    assert len(a["robots"]) == 5 and np.array_equal(a["robots"], b["robots"])   # a new team, alike
+    assert len(a["robots"]) == 5 and np.array_equal(a["robots"], b["robots"])  # a new team, alike
 
 
 def test_export_writes_the_table_as_json_and_markdown(tmp_path, theatre_sweep):
@@ -173,7 +181,7 @@ def test_export_writes_the_table_as_json_and_markdown(tmp_path, theatre_sweep):
     md = md_path.read_text()
     s = arena.summary()[1]
     assert f"| greedy | 2 | {s['avg_reward']:.2f} [{s['avg_reward_low']:.2f}, {s['avg_reward_high']:.2f}] |" in md
-    assert md.count("\n| greedy | ") == 5     # the setup, the summary, so far, and its two episodes
+    assert md.count("\n| greedy | ") == 5  # the setup, the summary, so far, and its two episodes
     # the summary says how many episodes it holds (it said "from 2 episodes" for any number)
     assert f"finished episodes ({len(data['results'])} in all)" in md and len(data["results"]) == 4
     assert "Team score: the reward summed over the team" in md and f"{EPISODE} decisions each" in md
@@ -199,7 +207,7 @@ def test_a_players_generator_is_its_own():
     torch.manual_seed(5)
     plain = dist.sample(logits)
     torch.manual_seed(5)
-    assert torch.equal(dist.sample(logits, generator=None), plain)      # existing callers' numbers
+    assert torch.equal(dist.sample(logits, generator=None), plain)  # existing callers' numbers
     state = torch.get_rng_state()
     mine = dist.sample(logits, generator=torch.Generator().manual_seed(5))
-    assert torch.equal(mine, plain) and torch.equal(torch.get_rng_state(), state)   # the global one untouched
+    assert torch.equal(mine, plain) and torch.equal(torch.get_rng_state(), state)  # the global one untouched

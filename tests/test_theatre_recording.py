@@ -24,8 +24,9 @@ SNAPSHOT_KEYS = ("robots", "headings", "frozen", "lasers", "laser_lengths", "pac
 
 def make_env(mode="shared", comm=None, n_robots=4, layout="open", seed=3, episode_length=60):
     cfg = load_experiment(None, overrides={"world.episode_length": episode_length})
-    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=seed,
-                   comm=comm or CommConfig())
+    env = BatchEnv(
+        cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=seed, comm=comm or CommConfig()
+    )
     env.reset()
     return env
 
@@ -37,8 +38,11 @@ def play(env, recorder, decisions, rng):
     def keep(reward=None):
         recorder.add(env, 0, reward)
         snap = env.snapshot(0)
-        snap["isms"] = None if env.mode == "local" else (
-            env.hub.received[0].copy() if env.hub is not None else env.ism(env.mode)[0].copy())
+        snap["isms"] = (
+            None
+            if env.mode == "local"
+            else (env.hub.received[0].copy() if env.hub is not None else env.ism(env.mode)[0].copy())
+        )
         snap["reward"] = np.zeros(env.n_robots) if reward is None else reward
         seen.append(snap)
 
@@ -58,17 +62,23 @@ def same_frame(frame, snap):
     np.testing.assert_array_equal(frame["reward"], np.asarray(snap["reward"], np.float32))
     if snap["isms"] is None:
         assert frame["isms"] is None
-    else:   # (N, L, d, d) or the one matrix every robot got
+    else:  # (N, L, d, d) or the one matrix every robot got
         np.testing.assert_array_equal(frame["isms"], np.broadcast_to(snap["isms"], frame["isms"].shape))
 
 
-@pytest.mark.parametrize("mode, comm", [
-    ("shared", CommConfig(drop=0.4, delay=2, broadcast_drop=0.3)),   # every robot its own matrix
-    ("shared", None), ("global", None), ("local", None)])
+@pytest.mark.parametrize(
+    "mode, comm",
+    [
+        ("shared", CommConfig(drop=0.4, delay=2, broadcast_drop=0.3)),  # every robot its own matrix
+        ("shared", None),
+        ("global", None),
+        ("local", None),
+    ],
+)
 def test_a_recording_reads_back_as_the_world_was(tmp_path, mode, comm):
     env = make_env(mode, comm)
     rec = Recorder("live", policy={"name": "random"})
-    seen = play(env, rec, 70, np.random.default_rng(0))           # across an episode's end (60)
+    seen = play(env, rec, 70, np.random.default_rng(0))  # across an episode's end (60)
     path = rec.save(tmp_path / "r.npz")
     back = load_recording(path)
     assert len(back) == 71 and back.labels == ["live"]
@@ -77,12 +87,12 @@ def test_a_recording_reads_back_as_the_world_was(tmp_path, mode, comm):
     assert back.meta["version"] == VERSION
     for i in (0, 1, 35, 59, 60, 61, 70, -1):
         same_frame(back.frame(i), seen[i])
-    assert back.frame(60)["step"] == 0 and back.frame(59)["step"] == 59     # a new episode at 60
+    assert back.frame(60)["step"] == 0 and back.frame(59)["step"] == 59  # a new episode at 60
     ep = back.frame(59)["episode"]
     assert ep["reward"] == pytest.approx(np.sum([s["reward"] for s in seen[1:60]], axis=0), abs=1e-4)
     if comm is not None:
         isms = back.array("ism")
-        assert not all(np.array_equal(isms[t, 0], isms[t, 1]) for t in range(71))   # robots got different ones
+        assert not all(np.array_equal(isms[t, 0], isms[t, 1]) for t in range(71))  # robots got different ones
     assert ("f0/ism" in back._a) == (mode != "local") and (mode == "local" or back.array("ism").dtype == np.uint8)
     with pytest.raises(IndexError):
         back.frame(71)
@@ -104,12 +114,15 @@ def test_team_and_item_edits_are_recorded_across_and_a_new_layout_is_refused(tmp
     seen = play(env, rec, 5, rng)
     env.set_team_size(5)
     seen += play(env, rec, 5, rng)
-    for k in range(12):                     # more packages than the slots: the slots grow
+    for k in range(12):  # more packages than the slots: the slots grow
         env.place_item(0, "package", (-40.0 + 6 * k, 30.0))
     env.remove_robot(0, 1)
     seen += play(env, rec, 5, rng)
-    with pytest.raises(UserError, match=r"the layout changed \(open -> office\) during the recording of edited: "
-                                        r"save it and start a new one"):
+    with pytest.raises(
+        UserError,
+        match=r"the layout changed \(open -> office\) during the recording of edited: "
+        r"save it and start a new one",
+    ):
         env.set_layout("office")
         rec.add(env, 0)
     back = load_recording(rec.save(tmp_path / "edited.npz"))
@@ -171,9 +184,11 @@ def corrupt_cases(good: bytes):
         (b"hello, not a zip", "is not a readable ism-lab recording: corrupt or truncated"),
         (plain.getvalue(), "is not a readable ism-lab recording: it has no ism-lab metadata"),
         (with_meta(lambda m: m.update(format="something-else")), "format 'something-else', not 'ism-lab-recording'"),
-        (with_meta(lambda m: m.update(version=VERSION + 1, ism_lab="9.9")),
-         f"was written in recording format version {VERSION + 1} \\(by ism-lab 9.9\\); this ism-lab reads version "
-         f"{VERSION}"),
+        (
+            with_meta(lambda m: m.update(version=VERSION + 1, ism_lab="9.9")),
+            f"was written in recording format version {VERSION + 1} \\(by ism-lab 9.9\\); this ism-lab reads version "
+            f"{VERSION}",
+        ),
         (without("f0/robots"), "floor 0 lacks robots"),
         (with_meta(lambda m: m.update(decisions=99)), "do not fit 99 decisions of 4 robots"),
     ]
@@ -201,5 +216,5 @@ def test_a_corrupt_foreign_or_other_version_file_is_refused_with_one_message(tmp
         rec.save(tmp_path / "runs" / "r.npz", watched=[tmp_path / "runs"])
     frame = load_recording(tmp_path / "good.npz").frame(2)
     with pytest.raises(ValueError, match="read-only"):
-        frame["robots"][0, 0] = 99.0       # a replay cannot change the recording it shows
+        frame["robots"][0, 0] = 99.0  # a replay cannot change the recording it shows
     assert not (tmp_path / "r.mp4").exists() and not (tmp_path / "empty.npz").exists()

@@ -62,8 +62,11 @@ def _closure(requirements: list[str]) -> set[str]:
             continue
         seen.add(name)
         for extra in req.extras:  # ray[default]: the extra's own requirements too
-            todo += [Requirement(r) for r in md.requires(name) or []
-                     if Requirement(r).marker is not None and Requirement(r).marker.evaluate({"extra": extra})]
+            todo += [
+                Requirement(r)
+                for r in md.requires(name) or []
+                if Requirement(r).marker is not None and Requirement(r).marker.evaluate({"extra": extra})
+            ]
         todo += [Requirement(r) for r in md.requires(name) or []]
     return seen
 
@@ -97,7 +100,7 @@ def test_the_wheel_installed_elsewhere_trains_from_a_far_folder(tmp_path):
     # the build backend of this venv (no isolated build env to download); the wheel from the
     # repository as `python -m build` makes it (docs/PACKAGE.md)
     _run([sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(dist), str(REPO)])
-    wheel, = dist.glob("ism_lab-*.whl")
+    (wheel,) = dist.glob("ism_lab-*.whl")
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", str(venv)])
     py = venv / "bin" / "python"
@@ -115,33 +118,60 @@ def test_the_wheel_installed_elsewhere_trains_from_a_far_folder(tmp_path):
     far = tmp_path / "elsewhere"
     (far / "my_layouts").mkdir(parents=True)
     (far / "my_layouts" / "corridor.yaml").write_text(
-        "name: corridor\nwalls:\n  - [[-20, -50], [-20, 30]]\n  - [[20, 50], [20, -30]]\n")
+        "name: corridor\nwalls:\n  - [[-20, -50], [-20, 30]]\n  - [[20, 50], [20, -30]]\n"
+    )
     env = {**os.environ, "ISM_LAB_LAYOUTS": str(far / "my_layouts")}
     env.pop("PYTHONPATH", None)
-    where = _run([str(py), "-c", "import ism_lab, ism_lab.files as f, importlib.metadata as md; "
-                  "print(ism_lab.__file__); print(f.STATIC_CONFIGS); print(f.CHECKOUT); "
-                  "print('\\n'.join(md.requires('ism_lab')))"], cwd=far, env=env).stdout.splitlines()
+    where = _run(
+        [
+            str(py),
+            "-c",
+            "import ism_lab, ism_lab.files as f, importlib.metadata as md; "
+            "print(ism_lab.__file__); print(f.STATIC_CONFIGS); print(f.CHECKOUT); "
+            "print('\\n'.join(md.requires('ism_lab')))",
+        ],
+        cwd=far,
+        env=env,
+    ).stdout.splitlines()
     assert Path(where[0]).is_relative_to(site) and Path(where[1]) == site / "ism_lab" / "static_configs"
     assert where[2] == "None"  # not a checkout: nothing read from the repository
     shipped = {p.relative_to(REPO / "static_configs") for p in (REPO / "static_configs").rglob("*.yaml")}
     assert {p.relative_to(Path(where[1])) for p in Path(where[1]).rglob("*.yaml")} == shipped
 
     # the installed distribution's own requirements hold in that venv
-    check = ("import importlib.metadata as md, sys\nfrom packaging.requirements import Requirement\n"
-             "bad = []\nfor r in map(Requirement, md.requires('ism_lab')):\n"
-             "    if r.marker is not None and not r.marker.evaluate({'extra': ''}): continue\n"
-             "    try: v = md.version(r.name)\n    except md.PackageNotFoundError: bad.append(str(r)); continue\n"
-             "    if not r.specifier.contains(v, prereleases=True): bad.append(f'{r} (has {v})')\n"
-             "sys.exit('\\n'.join(bad) or None)\n")
+    check = (
+        "import importlib.metadata as md, sys\nfrom packaging.requirements import Requirement\n"
+        "bad = []\nfor r in map(Requirement, md.requires('ism_lab')):\n"
+        "    if r.marker is not None and not r.marker.evaluate({'extra': ''}): continue\n"
+        "    try: v = md.version(r.name)\n    except md.PackageNotFoundError: bad.append(str(r)); continue\n"
+        "    if not r.specifier.contains(v, prereleases=True): bad.append(f'{r} (has {v})')\n"
+        "sys.exit('\\n'.join(bad) or None)\n"
+    )
     _run([str(py), "-c", check], cwd=far, env=env)
 
     cli = venv / "bin" / "ism-lab"
     version = _run([str(cli), "--version"], cwd=far, env=env).stdout.strip()
     assert version == f"ism-lab {md.version('ism_lab')}"
-    small = ["--set", "ppo.buffer_size=256", "--set", "ppo.batch_size=128", "--set", "ppo.time_horizon=32",
-             "--set", "ppo.torch_threads=1", "--set", "ppo.n_envs=2", "--set", "ppo.summary_freq=256"]
-    _run([str(cli), "train", "--steps", "512", "--layout", "corridor", "--run-dir", "runs/a", *small],
-         cwd=far, env=env, timeout=300)
+    small = [
+        "--set",
+        "ppo.buffer_size=256",
+        "--set",
+        "ppo.batch_size=128",
+        "--set",
+        "ppo.time_horizon=32",
+        "--set",
+        "ppo.torch_threads=1",
+        "--set",
+        "ppo.n_envs=2",
+        "--set",
+        "ppo.summary_freq=256",
+    ]
+    _run(
+        [str(cli), "train", "--steps", "512", "--layout", "corridor", "--run-dir", "runs/a", *small],
+        cwd=far,
+        env=env,
+        timeout=300,
+    )
     run = far / "runs" / "a"
     assert (run / "policy.pt").is_file() and (run / "summary.json").is_file()
     assert "layout: corridor" in (run / "config.yaml").read_text()

@@ -59,6 +59,9 @@ def test_without_a_respawn_seed_respawns_follow_the_worlds_generator():
     # training's worlds: one generator per batch, as before (the same seed, the same run)
     a_places, _, _ = _play(_greedy_ish, respawn_seed=None)
     b_places, _, _ = _play(_random, respawn_seed=None)
-    differs = any(a[:min(len(a), len(b))] != b[:min(len(a), len(b))]
-                  for kind in a_places for a, b in zip(a_places[kind], b_places[kind]))
+    differs = any(
+        a[: min(len(a), len(b))] != b[: min(len(a), len(b))]
+        for kind in a_places
+        for a, b in zip(a_places[kind], b_places[kind])
+    )
     assert differs

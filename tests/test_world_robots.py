@@ -28,7 +28,7 @@ def test_removing_a_robot_keeps_every_other_robots_state_and_an_added_one_starts
     assert not snap["frozen"][3] and not snap["lasers"][3] and snap["laser_lengths"][3] == 0.0
     assert all(v[0, 3] == 0.0 for v in env.world.stats.values())
 
-    env.remove_robot(0, 0)   # the shooter goes: robot 1 is robot 0 now, and so on
+    env.remove_robot(0, 0)  # the shooter goes: robot 1 is robot 0 now, and so on
     snap = env.snapshot()
     np.testing.assert_array_equal(snap["robots"][:2], before["robots"][1:])
     np.testing.assert_array_equal(snap["headings"][:2], before["headings"][1:])
@@ -50,7 +50,7 @@ def test_a_new_episode_starts_every_robot_at_rest_unfrozen_with_its_laser_off():
     env = staged_env([(0.0, 0.0, 0.0), (10.0, 0.0, np.pi / 2)], episode_length=3)
     env.step(act(env, FIRE, NONE))
     env.step(act(env, FIRE, NONE))
-    _, _, done, info = env.step(act(env, FIRE, NONE))   # the episode ends with a beam out
+    _, _, done, info = env.step(act(env, FIRE, NONE))  # the episode ends with a beam out
     assert done[0] and info["episodes"]["robots_shot"].tolist() == [3.0, 0.0]
     snap = env.snapshot()
     assert not snap["frozen"].any() and not snap["lasers"].any() and (snap["laser_lengths"] == 0.0).all()

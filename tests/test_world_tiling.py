@@ -42,9 +42,10 @@ def test_at_the_largest_floor_every_robot_of_a_batch_stops_at_its_own_walls(tmp_
         world.step(actions)
 
     p = world.pos
-    out = np.stack([p[:, 0, 0], p[:, 1, 1], -p[:, 2, 0], -p[:, 3, 1]], axis=1)      # (world, robot)
+    out = np.stack([p[:, 0, 0], p[:, 1, 1], -p[:, 2, 0], -p[:, 3, 1]], axis=1)  # (world, robot)
     aside = np.stack([p[:, 0, 1], p[:, 1, 0], p[:, 2, 1], p[:, 3, 0]], axis=1)
-    stop = FLOOR / 2 - thickness / 2 - cfg.robot_size / 2   # its front face on the wall's inner surface
-    assert np.all((out > stop - 0.05) & (out <= stop + 0.03)), \
+    stop = FLOOR / 2 - thickness / 2 - cfg.robot_size / 2  # its front face on the wall's inner surface
+    assert np.all((out > stop - 0.05) & (out <= stop + 0.03)), (
         f"robots should stop {stop:g} out from the centre of their world; they stopped at\n{np.round(out, 2)}"
+    )
     assert np.all(np.abs(aside) < 0.01) and np.all(np.abs(world.vel) < 0.5)

@@ -24,11 +24,32 @@ from tests.made_once import made_once
 
 EPISODE = 50
 # `ism-lab reproduce` arguments of the theatre's sweep (without --cpus and --out)
-SWEEP_ARGV = ["--quick", "--layouts", "open", "--modes", "local", "shared", "--seeds", "1", "--steps", "1024",
-              "--eval-steps", "100", "--set", f"world.episode_length={EPISODE}"]
-TRAIN_SET = {"world.n_robots": 3, "world.episode_length": EPISODE, "ppo.n_envs": 4, "ppo.time_horizon": 32,
-             "ppo.batch_size": 128, "ppo.summary_freq": 384, "ppo.checkpoint_interval": 768,
-             "ppo.torch_threads": 1}
+SWEEP_ARGV = [
+    "--quick",
+    "--layouts",
+    "open",
+    "--modes",
+    "local",
+    "shared",
+    "--seeds",
+    "1",
+    "--steps",
+    "1024",
+    "--eval-steps",
+    "100",
+    "--set",
+    f"world.episode_length={EPISODE}",
+]
+TRAIN_SET = {
+    "world.n_robots": 3,
+    "world.episode_length": EPISODE,
+    "ppo.n_envs": 4,
+    "ppo.time_horizon": 32,
+    "ppo.batch_size": 128,
+    "ppo.summary_freq": 384,
+    "ppo.checkpoint_interval": 768,
+    "ppo.torch_threads": 1,
+}
 
 
 def make_sweep_folder(out: Path) -> Path:
@@ -58,8 +79,12 @@ def fingerprint(folder: Path) -> dict:
     out = {}
     for p in sorted(Path(folder).rglob("*")):
         st = p.lstat()
-        out[p.relative_to(folder).as_posix()] = (p.is_dir(), st.st_size, st.st_mtime_ns,
-                                                  None if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest())
+        out[p.relative_to(folder).as_posix()] = (
+            p.is_dir(),
+            st.st_size,
+            st.st_mtime_ns,
+            None if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest(),
+        )
     return out
 
 

@@ -28,25 +28,55 @@ INSTALL = 'pip install -e ".[benchmarl]" (or bash scripts/setup.sh --benchmarl)'
 
 
 def add_benchmarl_bench_args(p) -> None:
-    p.add_argument("--config", metavar="YAML", default=None,
-                   help="experiment config (default: static_configs/experiments/default.yaml)")
+    p.add_argument(
+        "--config",
+        metavar="YAML",
+        default=None,
+        help="experiment config (default: static_configs/experiments/default.yaml)",
+    )
     p.add_argument("--layout", default=None, help="layout (default: the config's, open)")
-    p.add_argument("--modes", nargs="+", default=["local", "shared"], metavar="MODE",
-                   help="observation modes, each measured on both sides (default: local shared)")
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        default=["local", "shared"],
+        metavar="MODE",
+        help="observation modes, each measured on both sides (default: local shared)",
+    )
     p.add_argument("--robots", type=int, default=None, metavar="N", help="robots per team (default: the config's)")
-    p.add_argument("--profile", choices=PROFILES, default="matched",
-                   help="BenchMARL's rollout and minibatching: matched to ours (default) or its own defaults")
-    p.add_argument("--iters", type=int, default=8, metavar="N",
-                   help="BenchMARL iterations (collection + update) per mode (default 8: about 20 s with "
-                        "--profile matched on 2 cores)")
-    p.add_argument("--seconds", type=float, default=20.0, metavar="S",
-                   help="our trainer's time per mode, in whole updates (default 20)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="any experiment key, e.g. --set ppo.torch_threads=2 (repeatable); torch_threads "
-                        "sets both sides' threads")
-    p.add_argument("--pettingzoo", action="store_true",
-                   help="also: the simulator alone behind TorchRL, native (this env) against TorchRL's "
-                        "PettingZoo wrapper over parallel_env, random actions")
+    p.add_argument(
+        "--profile",
+        choices=PROFILES,
+        default="matched",
+        help="BenchMARL's rollout and minibatching: matched to ours (default) or its own defaults",
+    )
+    p.add_argument(
+        "--iters",
+        type=int,
+        default=8,
+        metavar="N",
+        help="BenchMARL iterations (collection + update) per mode (default 8: about 20 s with "
+        "--profile matched on 2 cores)",
+    )
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="our trainer's time per mode, in whole updates (default 20)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="any experiment key, e.g. --set ppo.torch_threads=2 (repeatable); torch_threads sets both sides' threads",
+    )
+    p.add_argument(
+        "--pettingzoo",
+        action="store_true",
+        help="also: the simulator alone behind TorchRL, native (this env) against TorchRL's "
+        "PettingZoo wrapper over parallel_env, random actions",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
 
@@ -71,9 +101,12 @@ def profile_settings(profile: str, cfg) -> dict:
         return {}
     n = cfg.world.n_robots
     n_envs, horizon = cfg.ppo.envs_for(n), cfg.ppo.time_horizon
-    return {"on_policy_n_envs_per_worker": n_envs, "on_policy_collected_frames_per_batch": n_envs * horizon,
-            "on_policy_minibatch_size": max(1, cfg.ppo.batch_size // n),
-            "on_policy_n_minibatch_iters": cfg.ppo.num_epoch}
+    return {
+        "on_policy_n_envs_per_worker": n_envs,
+        "on_policy_collected_frames_per_batch": n_envs * horizon,
+        "on_policy_minibatch_size": max(1, cfg.ppo.batch_size // n),
+        "on_policy_n_minibatch_iters": cfg.ppo.num_epoch,
+    }
 
 
 def benchmarl_side(cfg, task_config: dict, mode: str, profile: str, iters: int, threads: int) -> dict:
@@ -85,8 +118,10 @@ def benchmarl_side(cfg, task_config: dict, mode: str, profile: str, iters: int, 
 
     torch.set_num_threads(threads)
     if cfg.layout.upper() not in IsmLabTask.__members__:
-        raise UserError(f"bench benchmarl takes a named layout ({', '.join(m.lower() for m in IsmLabTask.__members__)}), "
-                        f"not {cfg.layout!r}")
+        raise UserError(
+            f"bench benchmarl takes a named layout ({', '.join(m.lower() for m in IsmLabTask.__members__)}), "
+            f"not {cfg.layout!r}"
+        )
     # BenchMARL's Task is an Enum, which mypy cannot see through BenchMARL's missing annotations
     task = IsmLabTask[cfg.layout.upper()].get_task({**task_config, "mode": mode})  # type: ignore[misc]
     settings = profile_settings(profile, cfg)
@@ -96,24 +131,38 @@ def benchmarl_side(cfg, task_config: dict, mode: str, profile: str, iters: int, 
         # that BenchMARL's SyncDataCollector is deprecated
         warnings.filterwarnings("ignore", message="No episode terminated", category=UserWarning)
         warnings.filterwarnings("ignore", message="SyncDataCollector has been deprecated", category=DeprecationWarning)
-        experiment = mappo_experiment(task, folder, max_iters=iters, seed=cfg.seed, callbacks=[timer],
-                                      experiment=settings)
+        experiment = mappo_experiment(
+            task, folder, max_iters=iters, seed=cfg.seed, callbacks=[timer], experiment=settings
+        )
         t0 = time.perf_counter()
         experiment.run()
         seconds = time.perf_counter() - t0
     n = cfg.world.n_robots
     loss = experiment.losses[GROUP]
-    params = {f"{part}_params": sum(p.numel() for p in getattr(loss, f"{part}_network_params").values(True, True))
-              for part in ("actor", "critic")}
+    params = {
+        f"{part}_params": sum(p.numel() for p in getattr(loss, f"{part}_network_params").values(True, True))
+        for part in ("actor", "critic")
+    }
     collect = sum(c - (t0 if i == 0 else timer.trained[i - 1]) for i, c in enumerate(timer.collected))
     ec = experiment.config
-    return {"side": "benchmarl_mappo", "mode": mode, "profile": profile, "n_robots": n,
-            "agent_steps_per_s": round(timer.frames * n / seconds, 1), "agent_steps": timer.frames * n,
-            "seconds": round(seconds, 2), "iterations": experiment.n_iters_performed,
-            "n_envs": ec.on_policy_n_envs_per_worker, "batch_agent_steps": ec.on_policy_collected_frames_per_batch * n,
-            "minibatch_agent_steps": ec.on_policy_minibatch_size * n, "epochs": ec.on_policy_n_minibatch_iters,
-            "collect_s": round(collect, 2), "update_s": round(seconds - collect, 2),
-            **params, "torch_threads": torch.get_num_threads()}
+    return {
+        "side": "benchmarl_mappo",
+        "mode": mode,
+        "profile": profile,
+        "n_robots": n,
+        "agent_steps_per_s": round(timer.frames * n / seconds, 1),
+        "agent_steps": timer.frames * n,
+        "seconds": round(seconds, 2),
+        "iterations": experiment.n_iters_performed,
+        "n_envs": ec.on_policy_n_envs_per_worker,
+        "batch_agent_steps": ec.on_policy_collected_frames_per_batch * n,
+        "minibatch_agent_steps": ec.on_policy_minibatch_size * n,
+        "epochs": ec.on_policy_n_minibatch_iters,
+        "collect_s": round(collect, 2),
+        "update_s": round(seconds - collect, 2),
+        **params,
+        "torch_threads": torch.get_num_threads(),
+    }
 
 
 def ours_side(cfg, mode: str, seconds: float) -> dict:
@@ -131,13 +180,24 @@ def ours_side(cfg, mode: str, seconds: float) -> dict:
         result = train(cfg, run, progress=False, time_limit=seconds)
     session = result["session"]
     net = ActorCritic.for_env(cfg.ppo, observation_layout(cfg.world, cfg.ism, mode), ACTION_NVEC.tolist())
-    return {"side": "ism_lab_ppo", "mode": mode, "n_robots": cfg.world.n_robots,
-            "agent_steps_per_s": round(result["steps_per_s"], 1), "agent_steps": result["steps"],
-            "seconds": result["wall_time"], "iterations": result["updates"], "n_envs": result["n_envs"],
-            "batch_agent_steps": result["batch_steps"], "minibatch_agent_steps": cfg.ppo.batch_size,
-            "epochs": cfg.ppo.num_epoch, "collect_s": round(session["collect_s"], 2),
-            "update_s": round(session["update_s"], 2), "encoder": cfg.ppo.encoder,
-            "params": sum(p.numel() for p in net.parameters()), "torch_threads": torch.get_num_threads()}
+    return {
+        "side": "ism_lab_ppo",
+        "mode": mode,
+        "n_robots": cfg.world.n_robots,
+        "agent_steps_per_s": round(result["steps_per_s"], 1),
+        "agent_steps": result["steps"],
+        "seconds": result["wall_time"],
+        "iterations": result["updates"],
+        "n_envs": result["n_envs"],
+        "batch_agent_steps": result["batch_steps"],
+        "minibatch_agent_steps": cfg.ppo.batch_size,
+        "epochs": cfg.ppo.num_epoch,
+        "collect_s": round(session["collect_s"], 2),
+        "update_s": round(session["update_s"], 2),
+        "encoder": cfg.ppo.encoder,
+        "params": sum(p.numel() for p in net.parameters()),
+        "torch_threads": torch.get_num_threads(),
+    }
 
 
 def pettingzoo_side(cfg, mode: str, seconds: float, threads: int) -> list[dict]:
@@ -163,10 +223,13 @@ def pettingzoo_side(cfg, mode: str, seconds: float, threads: int) -> list[dict]:
         return round(steps * worlds * n / (time.perf_counter() - start), 1)
 
     native = make_torchrl_env(cfg, n_envs=n_envs, mode=mode)
-    wrapped = PettingZooWrapper(IsmParallelEnv(cfg.world, cfg.ism, layout=cfg.layout, n_robots=n, mode=mode,
-                                               seed=cfg.seed, comm=cfg.comm))
-    return [{"side": "torchrl_native_env", "mode": mode, "n_envs": n_envs, "agent_steps_per_s": rate(native, n_envs)},
-            {"side": "torchrl_pettingzoo_wrapper", "mode": mode, "n_envs": 1, "agent_steps_per_s": rate(wrapped, 1)}]
+    wrapped = PettingZooWrapper(
+        IsmParallelEnv(cfg.world, cfg.ism, layout=cfg.layout, n_robots=n, mode=mode, seed=cfg.seed, comm=cfg.comm)
+    )
+    return [
+        {"side": "torchrl_native_env", "mode": mode, "n_envs": n_envs, "agent_steps_per_s": rate(native, n_envs)},
+        {"side": "torchrl_pettingzoo_wrapper", "mode": mode, "n_envs": 1, "agent_steps_per_s": rate(wrapped, 1)},
+    ]
 
 
 def run_benchmarl_bench(args) -> int:
@@ -188,12 +251,17 @@ def run_benchmarl_bench(args) -> int:
     rows = []
     emit = (lambda row: print(json.dumps(row), flush=True)) if args.json else _print_row
     if not args.json:
-        print(f"{cfg.layout}, {cfg.world.n_robots} robots, torch {versions['torch']} ({threads} thread(s)); "
-              f"BenchMARL {versions['benchmarl']}, TorchRL {versions['torchrl']}, TensorDict "
-              f"{versions['tensordict']}; BenchMARL profile: {args.profile}", flush=True)
+        print(
+            f"{cfg.layout}, {cfg.world.n_robots} robots, torch {versions['torch']} ({threads} thread(s)); "
+            f"BenchMARL {versions['benchmarl']}, TorchRL {versions['torchrl']}, TensorDict "
+            f"{versions['tensordict']}; BenchMARL profile: {args.profile}",
+            flush=True,
+        )
     for mode in args.modes:
-        for row in (benchmarl_side(cfg, task_config, mode, args.profile, args.iters, threads),
-                    ours_side(cfg, mode, args.seconds)):
+        for row in (
+            benchmarl_side(cfg, task_config, mode, args.profile, args.iters, threads),
+            ours_side(cfg, mode, args.seconds),
+        ):
             rows.append(row)
             emit(row)
         if not args.json:
@@ -208,12 +276,21 @@ def run_benchmarl_bench(args) -> int:
 
 def _print_row(row: dict) -> None:
     if row["side"].startswith("torchrl_"):
-        print(f"{row['side']:<26} {row['mode']:<6} {row['n_envs']:>3} worlds: {row['agent_steps_per_s']:>8.0f} "
-              "agent steps/s (simulator behind TorchRL, random actions)", flush=True)
+        print(
+            f"{row['side']:<26} {row['mode']:<6} {row['n_envs']:>3} worlds: {row['agent_steps_per_s']:>8.0f} "
+            "agent steps/s (simulator behind TorchRL, random actions)",
+            flush=True,
+        )
         return
-    extra = (f"profile {row['profile']}, actor {row['actor_params']} + critic {row['critic_params']} params"
-             if "profile" in row else f"encoder {row['encoder']}, {row['params']} params")
-    print(f"{row['side']:<16} {row['mode']:<6} {row['agent_steps_per_s']:>7.0f} agent steps/s ({row['agent_steps']} "
-          f"in {row['seconds']:.1f} s, {row['iterations']} updates of {row['batch_agent_steps']} agent steps from "
-          f"{row['n_envs']} worlds, {row['epochs']} epochs of minibatch {row['minibatch_agent_steps']}; collect "
-          f"{row['collect_s']:.1f} s, update {row['update_s']:.1f} s; {extra})", flush=True)
+    extra = (
+        f"profile {row['profile']}, actor {row['actor_params']} + critic {row['critic_params']} params"
+        if "profile" in row
+        else f"encoder {row['encoder']}, {row['params']} params"
+    )
+    print(
+        f"{row['side']:<16} {row['mode']:<6} {row['agent_steps_per_s']:>7.0f} agent steps/s ({row['agent_steps']} "
+        f"in {row['seconds']:.1f} s, {row['iterations']} updates of {row['batch_agent_steps']} agent steps from "
+        f"{row['n_envs']} worlds, {row['epochs']} epochs of minibatch {row['minibatch_agent_steps']}; collect "
+        f"{row['collect_s']:.1f} s, update {row['update_s']:.1f} s; {extra})",
+        flush=True,
+    )

@@ -55,15 +55,30 @@ COUNTER = """
 
 def add_dashboard_bench_args(p) -> None:
     p.add_argument("--window", type=float, default=20.0, metavar="S", help="seconds per window (default 20)")
-    p.add_argument("--rounds", type=int, default=3, metavar="N",
-                   help="pairs of windows, without and then with a viewer (default 3)")
-    p.add_argument("--viewer", choices=("chromium", "wire"), default="chromium",
-                   help="chromium: a headless Chromium page on this machine (default); wire: a non-rendering "
-                        "websocket client, like a browser on another computer")
+    p.add_argument(
+        "--rounds",
+        type=int,
+        default=3,
+        metavar="N",
+        help="pairs of windows, without and then with a viewer (default 3)",
+    )
+    p.add_argument(
+        "--viewer",
+        choices=("chromium", "wire"),
+        default="chromium",
+        help="chromium: a headless Chromium page on this machine (default); wire: a non-rendering "
+        "websocket client, like a browser on another computer",
+    )
     p.add_argument("--viewport", default="1600x1000", metavar="WxH", help="Chromium's window size (default 1600x1000)")
     p.add_argument("--no-reference", action="store_true", help="skip the headless `bench train` runs")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="set_items",
-                   help="a dashboard setting (static_configs/dashboard.yaml), e.g. scene_hz=20")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="a dashboard setting (static_configs/dashboard.yaml), e.g. scene_hz=20",
+    )
     p.add_argument("--json", metavar="FILE", help="also write the windows and the summary as JSON")
 
 
@@ -100,12 +115,17 @@ def descendants_cpu(root: int, name_prefix: str) -> float:
 
 
 def headless_reference(seconds: float) -> float:
-    out = subprocess.run([sys.executable, "-m", "ism_lab", "bench", "train", "--seconds", str(seconds), "--json"],
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "ism_lab", "bench", "train", "--seconds", str(seconds), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     return json.loads(out.strip().splitlines()[-1])["agent_steps_per_s"]
 
 
 # ----------------------------------------------------------------------------- wire viewer
+
 
 def _wire_viewer(url: str, frames, stop) -> None:
     """Speaks viser's websocket protocol and counts the frames that move the robots.
@@ -120,8 +140,9 @@ def _wire_viewer(url: str, frames, stop) -> None:
     unzip = zstandard.ZstdDecompressor()
 
     async def run() -> None:
-        async with websockets.connect(url.replace("http", "ws"), subprotocols=[f"viser-v{viser.__version__}"],
-                                      max_size=None) as ws:
+        async with websockets.connect(
+            url.replace("http", "ws"), subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+        ) as ws:
             while not stop.is_set():
                 try:
                     msg = await asyncio.wait_for(ws.recv(), 0.5)
@@ -129,7 +150,7 @@ def _wire_viewer(url: str, frames, stop) -> None:
                     continue
                 if isinstance(msg, bytes):
                     size, csize = int.from_bytes(msg[:8], "little"), int.from_bytes(msg[8:16], "little")
-                    head = unzip.decompress(msg[16:16 + csize], max_output_size=size)
+                    head = unzip.decompress(msg[16 : 16 + csize], max_output_size=size)
                     if b"/robots" in head and b"batched_positions" in head:
                         with frames.get_lock():
                             frames.value += 1
@@ -155,6 +176,7 @@ class WireViewer:
 
 
 # ----------------------------------------------------------------------------- windows
+
 
 def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: dict, log=print) -> list[dict]:
     from ism_lab.dashboard.server import Dashboard
@@ -183,8 +205,12 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                         wire = WireViewer(dash.url)
                         # connected (its start, spawned, can take far more than 2 s on a
                         # loaded machine), then past the initial scene replay
-                        wait_for(lambda w=wire: w.frames.value > 0 or not w.process.is_alive(), 120, 0.05,
-                                 "the wire viewer's first scene update")
+                        wait_for(
+                            lambda w=wire: w.frames.value > 0 or not w.process.is_alive(),
+                            120,
+                            0.05,
+                            "the wire viewer's first scene update",
+                        )
                         if not wire.process.is_alive():
                             raise RuntimeError(f"the wire viewer ended (exit code {wire.process.exitcode})")
                         time.sleep(2)
@@ -199,26 +225,38 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                         page.evaluate(f"window.__ismIds = {json.dumps(ids)}")
                         time.sleep(2)
                         page.evaluate("window.__scene = []; window.__ism = []")
-                    viewer_cpu = (wire.cpu if wire else lambda: descendants_cpu(os.getpid(), "chrom"))
+                    viewer_cpu = wire.cpu if wire else lambda: descendants_cpu(os.getpid(), "chrom")
                     # from one update boundary to another (the status sent after an update)
                     s0 = status()
-                    first = wait_for(lambda s0=s0: status() if status()["steps"] > s0["steps"] else None, 300, 0.02,
-                                     "a trainer update")
+                    first = wait_for(
+                        lambda s0=s0: status() if status()["steps"] > s0["steps"] else None,
+                        300,
+                        0.02,
+                        "a trainer update",
+                    )
                     t0, c0 = time.monotonic(), (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())
                     page_t0 = page.evaluate("performance.now()") if page else 0.0
                     time.sleep(window)
                     s1 = status()
-                    last = wait_for(lambda s1=s1: status() if status()["steps"] > s1["steps"] else None, 300, 0.02,
-                                    "a trainer update")
+                    last = wait_for(
+                        lambda s1=s1: status() if status()["steps"] > s1["steps"] else None,
+                        300,
+                        0.02,
+                        "a trainer update",
+                    )
                     el = time.monotonic() - t0
                     c1 = (cpu_seconds(trainer_pid), time.process_time(), viewer_cpu())
-                    row = {"round": r, "viewer": viewer if connected else None,
-                           "train_steps_per_s": round((last["steps"] - first["steps"]) /
-                                                      (last["wall_time"] - first["wall_time"]), 1),
-                           "trainer_cpu": round((c1[0] - c0[0]) / el, 2),
-                           "server_cpu": round((c1[1] - c0[1]) / el, 2),
-                           "viewer_cpu": round((c1[2] - c0[2]) / el, 2) if connected else 0.0,
-                           "server_scene_rate": round(dash.scene_rate, 1)}
+                    row = {
+                        "round": r,
+                        "viewer": viewer if connected else None,
+                        "train_steps_per_s": round(
+                            (last["steps"] - first["steps"]) / (last["wall_time"] - first["wall_time"]), 1
+                        ),
+                        "trainer_cpu": round((c1[0] - c0[0]) / el, 2),
+                        "server_cpu": round((c1[1] - c0[1]) / el, 2),
+                        "viewer_cpu": round((c1[2] - c0[2]) / el, 2) if connected else 0.0,
+                        "server_scene_rate": round(dash.scene_rate, 1),
+                    }
                     if wire:
                         row["viewer_scene_updates_per_s"] = round(wire.frames.value / el, 1)
                         wire.close()
@@ -244,13 +282,17 @@ def summarise(rows: list[dict], reference: list[float]) -> dict:
         return round(statistics.median(vals), 2) if vals else None
 
     on, off = med(True, "train_steps_per_s"), med(False, "train_steps_per_s")
-    out = {"viewer": next((r["viewer"] for r in rows if r["viewer"]), None),
-           "no_viewer_steps_per_s": off, "one_viewer_steps_per_s": on,
-           "one_viewer_vs_no_viewer": round(on / off, 3) if on and off else None,
-           "viewer_scene_updates_per_s": med(True, "viewer_scene_updates_per_s"),
-           "viewer_ism_updates_per_s": med(True, "viewer_ism_updates_per_s"),
-           "viewer_cpu": med(True, "viewer_cpu"), "server_cpu": med(True, "server_cpu"),
-           "trainer_cpu_with_viewer": med(True, "trainer_cpu")}
+    out = {
+        "viewer": next((r["viewer"] for r in rows if r["viewer"]), None),
+        "no_viewer_steps_per_s": off,
+        "one_viewer_steps_per_s": on,
+        "one_viewer_vs_no_viewer": round(on / off, 3) if on and off else None,
+        "viewer_scene_updates_per_s": med(True, "viewer_scene_updates_per_s"),
+        "viewer_ism_updates_per_s": med(True, "viewer_ism_updates_per_s"),
+        "viewer_cpu": med(True, "viewer_cpu"),
+        "server_cpu": med(True, "server_cpu"),
+        "trainer_cpu_with_viewer": med(True, "trainer_cpu"),
+    }
     if reference:
         ref = statistics.mean(reference)
         out.update(headless_steps_per_s=round(ref, 1), one_viewer_vs_headless=round(on / ref, 3) if on else None)
@@ -274,16 +316,19 @@ def run_dashboard_bench(args) -> int:
     reference = [] if args.no_reference else [headless_reference(args.window)]
     if reference:
         print(f"headless bench train: {reference[0]:.0f} agent steps/s", flush=True)
-    rows = measure(args.window, args.rounds, args.viewer, {"width": w, "height": h}, overrides,
-                   log=lambda s: print(s, flush=True))
+    rows = measure(
+        args.window, args.rounds, args.viewer, {"width": w, "height": h}, overrides, log=lambda s: print(s, flush=True)
+    )
     if not args.no_reference:
         reference.append(headless_reference(args.window))
         print(f"headless bench train again: {reference[1]:.0f} agent steps/s", flush=True)
     s = summarise(rows, reference)
-    print(f"median train steps/s: no viewer {s['no_viewer_steps_per_s']:.0f}, one {s['viewer']} viewer "
-          f"{s['one_viewer_steps_per_s']:.0f} ({s['one_viewer_vs_no_viewer']:.0%} of no viewer); the viewer "
-          f"received {s['viewer_scene_updates_per_s']} scene updates/s and used {s['viewer_cpu']} cores, "
-          f"the dashboard server {s['server_cpu']}")
+    print(
+        f"median train steps/s: no viewer {s['no_viewer_steps_per_s']:.0f}, one {s['viewer']} viewer "
+        f"{s['one_viewer_steps_per_s']:.0f} ({s['one_viewer_vs_no_viewer']:.0%} of no viewer); the viewer "
+        f"received {s['viewer_scene_updates_per_s']} scene updates/s and used {s['viewer_cpu']} cores, "
+        f"the dashboard server {s['server_cpu']}"
+    )
     if reference:
         print(f"one viewer vs headless bench train (mean of before and after): {s['one_viewer_vs_headless']:.0%}")
     if args.json:

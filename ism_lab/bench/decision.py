@@ -25,18 +25,38 @@ from ism_lab.methods import MODE_CHOICES
 
 
 def add_decision_bench_args(p) -> None:
-    p.add_argument("--config", metavar="YAML", default=None,
-                   help="experiment config (default: static_configs/experiments/default.yaml)")
+    p.add_argument(
+        "--config",
+        metavar="YAML",
+        default=None,
+        help="experiment config (default: static_configs/experiments/default.yaml)",
+    )
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
-    p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE",
-                   help=f"{MODE_CHOICES} (default: all)")
+    p.add_argument(
+        "--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE", help=f"{MODE_CHOICES} (default: all)"
+    )
     p.add_argument("--robots", type=int, default=4, metavar="N", help="robots per team (default 4)")
-    p.add_argument("--envs", type=int, default=64, metavar="N",
-                   help="worlds acted for at once, as a trainer's batch does (default 64)")
-    p.add_argument("--decisions", type=int, default=50, metavar="N",
-                   help="decisions played (random actions) to collect observations and count items (default 50)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="any experiment key, e.g. --set ppo.encoder=mlp (repeatable)")
+    p.add_argument(
+        "--envs",
+        type=int,
+        default=64,
+        metavar="N",
+        help="worlds acted for at once, as a trainer's batch does (default 64)",
+    )
+    p.add_argument(
+        "--decisions",
+        type=int,
+        default=50,
+        metavar="N",
+        help="decisions played (random actions) to collect observations and count items (default 50)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="any experiment key, e.g. --set ppo.encoder=mlp (repeatable)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per mode")
 
 
@@ -56,8 +76,11 @@ def count_multiply_adds(net, obs, links) -> tuple[int, int]:
         macs[0] += output.numel() * (module.in_channels // module.groups) * kh * kw
         used[id(module)] = module
 
-    hooks = [m.register_forward_hook(linear if isinstance(m, nn.Linear) else conv)
-             for m in net.modules() if isinstance(m, (nn.Linear, nn.Conv2d))]
+    hooks = [
+        m.register_forward_hook(linear if isinstance(m, nn.Linear) else conv)
+        for m in net.modules()
+        if isinstance(m, (nn.Linear, nn.Conv2d))
+    ]
     try:
         with torch.inference_mode():
             net.logits(obs, links)
@@ -75,8 +98,9 @@ def measure_mode(cfg, mode: str, n_envs: int, n_robots: int, decisions: int, see
     from ism_lab.ism.bandwidth import radio_bytes
     from ism_lab.rl.networks import MultiCategorical, make_network
 
-    env = BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
-                   comm=cfg.comm)
+    env = BatchEnv(
+        cfg.world, cfg.ism, layout=cfg.layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed, comm=cfg.comm
+    )
     torch.manual_seed(seed)
     net = make_network(cfg.ppo, env.obs_layout, env.action_nvec, mode).eval()
     dist = MultiCategorical(env.action_nvec)
@@ -96,19 +120,26 @@ def measure_mode(cfg, mode: str, n_envs: int, n_robots: int, decisions: int, see
     macs, params = count_multiply_adds(net, *tensors(*batches[0]))
     inputs = [tensors(*b) for b in batches]
     with torch.inference_mode():
-        dist.sample(net.logits(*inputs[0]))   # warm-up
+        dist.sample(net.logits(*inputs[0]))  # warm-up
         started = time.perf_counter()
         for x, links in inputs:
             dist.sample(net.logits(x, links))
         seconds = (time.perf_counter() - started) / len(inputs)
     radio = radio_bytes(mode, cfg.ism, cfg.ppo.message_size, items_seen / (decisions * robots))
-    return {"mode": mode, "layout": str(cfg.layout), "encoder": cfg.ppo.encoder, "n_robots": n_robots,
-            "batch_robots": robots, "obs_dim": env.obs_dim,
-            "actor_multiply_adds_per_robot": macs // robots, "actor_params": params,
-            "actor_us_per_robot": round(seconds / robots * 1e6, 2),
-            "items_seen_per_robot": round(items_seen / (decisions * robots), 2),
-            "upload_bytes_per_robot": round(radio["upload"], 1),
-            "broadcast_bytes_per_robot": round(radio["broadcast"], 1)}
+    return {
+        "mode": mode,
+        "layout": str(cfg.layout),
+        "encoder": cfg.ppo.encoder,
+        "n_robots": n_robots,
+        "batch_robots": robots,
+        "obs_dim": env.obs_dim,
+        "actor_multiply_adds_per_robot": macs // robots,
+        "actor_params": params,
+        "actor_us_per_robot": round(seconds / robots * 1e6, 2),
+        "items_seen_per_robot": round(items_seen / (decisions * robots), 2),
+        "upload_bytes_per_robot": round(radio["upload"], 1),
+        "broadcast_bytes_per_robot": round(radio["broadcast"], 1),
+    }
 
 
 def run_decision_bench(args) -> int:
@@ -123,7 +154,7 @@ def run_decision_bench(args) -> int:
     overrides = parse_set_option(args.set_items)
     if args.layout:
         overrides["layout"] = args.layout
-    torch.set_num_threads(1)   # as a robot's single computer, and as the trainers act
+    torch.set_num_threads(1)  # as a robot's single computer, and as the trainers act
     rows = []
     for mode in args.modes:
         cfg = load_experiment(args.config, {**overrides, "mode": mode})
@@ -132,12 +163,17 @@ def run_decision_bench(args) -> int:
         if args.json:
             print(json.dumps(row), flush=True)
             continue
-        print(f"{mode:>8}: actor {row['actor_multiply_adds_per_robot']:>9,} multiply-adds "
-              f"({row['actor_params']:>7,} parameters), {row['actor_us_per_robot']:6.1f} us per robot "
-              f"(a batch of {row['batch_robots']}, 1 thread); radio: up {row['upload_bytes_per_robot']:g} B, "
-              f"down {row['broadcast_bytes_per_robot']:g} B per robot per decision", flush=True)
+        print(
+            f"{mode:>8}: actor {row['actor_multiply_adds_per_robot']:>9,} multiply-adds "
+            f"({row['actor_params']:>7,} parameters), {row['actor_us_per_robot']:6.1f} us per robot "
+            f"(a batch of {row['batch_robots']}, 1 thread); radio: up {row['upload_bytes_per_robot']:g} B, "
+            f"down {row['broadcast_bytes_per_robot']:g} B per robot per decision",
+            flush=True,
+        )
     if not args.json and rows:
         seen = ", ".join(f"{r['mode']} {r['items_seen_per_robot']:g}" for r in rows)
-        print(f"({rows[0]['layout']}, {rows[0]['encoder']} encoder, {args.robots} robots; items a robot "
-              f"observes per decision, random actions: {seen})")
+        print(
+            f"({rows[0]['layout']}, {rows[0]['encoder']} encoder, {args.robots} robots; items a robot "
+            f"observes per decision, random actions: {seen})"
+        )
     return 0

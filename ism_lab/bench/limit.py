@@ -29,11 +29,11 @@ from dataclasses import dataclass
 
 @dataclass
 class Layer:
-    name: str            # the module's path in the network, e.g. actor_encoder.grid.0
-    kind: str            # "linear" or "conv"
-    shape: tuple         # the input of one sample (C, H, W) or (features,)
-    macs: int            # multiply-adds of its forward for one sample
-    input_grad: bool     # whether its backward computes the input's gradient
+    name: str  # the module's path in the network, e.g. actor_encoder.grid.0
+    kind: str  # "linear" or "conv"
+    shape: tuple  # the input of one sample (C, H, W) or (features,)
+    macs: int  # multiply-adds of its forward for one sample
+    input_grad: bool  # whether its backward computes the input's gradient
     module: object
 
 
@@ -68,8 +68,9 @@ def layers(cfg) -> list[Layer]:
         else:
             kh, kw = module.kernel_size
             kind, per = "conv", (module.in_channels // module.groups) * kh * kw
-        found.append(Layer(names[id(module)], kind, tuple(x.shape[1:]), output[0].numel() * per,
-                           bool(x.requires_grad), module))
+        found.append(
+            Layer(names[id(module)], kind, tuple(x.shape[1:]), output[0].numel() * per, bool(x.requires_grad), module)
+        )
 
     hooks = [m.register_forward_hook(hook) for m in net.modules() if isinstance(m, (nn.Linear, nn.Conv2d))]
     try:
@@ -136,8 +137,9 @@ def matmul_rate(threads: int, n: int = 1024) -> float:
     import subprocess
     import sys
 
-    done = subprocess.run([sys.executable, "-c", _MATMUL, str(threads), str(n)], capture_output=True, text=True,
-                          check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", _MATMUL, str(threads), str(n)], capture_output=True, text=True, check=True
+    )
     return float(done.stdout.strip().splitlines()[-1])
 
 
@@ -157,11 +159,14 @@ def layer_rates(cfg) -> list[dict]:
             x = (torch.rand(batch, *layer.shape) < 0.1).float().requires_grad_(layer.input_grad)
             w, b = m.weight.detach().clone().requires_grad_(), m.bias.detach().clone().requires_grad_()
             if layer.kind == "conv":
+
                 def fwd(x=x, w=w, b=b, m=m):
                     return F.conv2d(x, w, b, m.stride, m.padding)
             else:
+
                 def fwd(x=x, w=w, b=b):
                     return F.linear(x, w, b)
+
             grad = torch.ones_like(fwd())
 
             def both(fwd=fwd, grad=grad):
@@ -172,9 +177,18 @@ def layer_rates(cfg) -> list[dict]:
             fb = _best_seconds(both, 3)
             macs = layer.macs * batch
             macs_fb = macs * (3 if layer.input_grad else 2)
-            out.append({"layer": layer.name, "kind": layer.kind, "shape": list(layer.shape), "out": _out_shape(m, layer),
-                        "macs": layer.macs, "forward_gmacs": macs / f / 1e9, "train_gmacs": macs_fb / fb / 1e9,
-                        "train_seconds_per_sample": fb / batch})
+            out.append(
+                {
+                    "layer": layer.name,
+                    "kind": layer.kind,
+                    "shape": list(layer.shape),
+                    "out": _out_shape(m, layer),
+                    "macs": layer.macs,
+                    "forward_gmacs": macs / f / 1e9,
+                    "train_gmacs": macs_fb / fb / 1e9,
+                    "train_seconds_per_sample": fb / batch,
+                }
+            )
     finally:
         torch.set_num_threads(before)
     return out
@@ -194,19 +208,29 @@ def limit(cfg, with_layers: bool = False) -> dict:
     macs = macs_per_step(cfg)
     n = cores()
     one, every = matmul_rate(1), matmul_rate(n)
-    out = {"macs_acting": macs["acting"], "macs_update": macs["update"], "macs_per_step": macs["total"],
-           "matmul_gmacs_1": round(one, 2), f"matmul_gmacs_{n}": round(every, 2), "cores": n,
-           "limit_1_core": round(one * 1e9 / macs["total"]), "limit_all_cores": round(every * 1e9 / macs["total"])}
+    out = {
+        "macs_acting": macs["acting"],
+        "macs_update": macs["update"],
+        "macs_per_step": macs["total"],
+        "matmul_gmacs_1": round(one, 2),
+        f"matmul_gmacs_{n}": round(every, 2),
+        "cores": n,
+        "limit_1_core": round(one * 1e9 / macs["total"]),
+        "limit_all_cores": round(every * 1e9 / macs["total"]),
+    }
     if with_layers:
         rates = layer_rates(cfg)
         # acting at the forward rates, the update at the forward + backward rates
-        seconds = sum(r["macs"] / (r["forward_gmacs"] * 1e9) for r in rates) + \
-            cfg.ppo.num_epoch * sum(r["train_seconds_per_sample"] for r in rates)
+        seconds = sum(r["macs"] / (r["forward_gmacs"] * 1e9) for r in rates) + cfg.ppo.num_epoch * sum(
+            r["train_seconds_per_sample"] for r in rates
+        )
         out["layers"] = rates
         out["limit_layers_1_core"] = round(1.0 / seconds)
     return out
 
 
 def limit_text(lim: dict) -> str:
-    return (f"limit {lim['limit_1_core']:,} agent steps/s on 1 core, {lim['limit_all_cores']:,} on {lim['cores']} "
-            f"(matmul rate; {lim['macs_per_step'] / 1e6:.2f} M multiply-adds per agent step)")
+    return (
+        f"limit {lim['limit_1_core']:,} agent steps/s on 1 core, {lim['limit_all_cores']:,} on {lim['cores']} "
+        f"(matmul rate; {lim['macs_per_step'] / 1e6:.2f} M multiply-adds per agent step)"
+    )

@@ -48,8 +48,15 @@ def vmas_worker(job: tuple) -> dict:
         raise UserError(f"--peer vmas: {exc}; {INSTALL}") from None
 
     torch.set_num_threads(1)
-    env = vmas.make_env(scenario="discovery", num_envs=n_envs, device="cpu", continuous_actions=False,
-                        n_agents=n_agents, n_targets=VMAS_TARGETS, seed=seed)
+    env = vmas.make_env(
+        scenario="discovery",
+        num_envs=n_envs,
+        device="cpu",
+        continuous_actions=False,
+        n_agents=n_agents,
+        n_targets=VMAS_TARGETS,
+        seed=seed,
+    )
     env.reset()
     actions = [[env.get_random_action(agent) for agent in env.agents] for _ in range(64)]
     return time_steps(env.step, actions, seconds, n_envs * n_agents)

@@ -18,23 +18,47 @@ import sys
 
 
 def add_pipeline_bench_args(p) -> None:
-    p.add_argument("--config", metavar="YAML", default=None,
-                   help="experiment config (default: static_configs/experiments/default.yaml)")
+    p.add_argument(
+        "--config",
+        metavar="YAML",
+        default=None,
+        help="experiment config (default: static_configs/experiments/default.yaml)",
+    )
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument("--mode", default=None, help="local | global | shared | mappo | commnet (default: the config's)")
     p.add_argument("--robots", type=int, default=None, metavar="N", help="robots per team (default: the config's)")
-    p.add_argument("--seconds", type=float, default=30.0, metavar="S",
-                   help="how long each trial trains, in whole updates (default 30)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="how long each trial trains, in whole updates (default 30)",
+    )
     p.add_argument("--rounds", type=int, default=3, metavar="R", help="rounds of both arms, alternating (default 3)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="any config key, e.g. --set ppo.encoder=cnn (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="any config key, e.g. --set ppo.encoder=cnn (repeatable)",
+    )
     p.add_argument("--no-save", action="store_true", help="do not keep the result for `ism-lab reproduce`")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
 def _trial_argv(args, pipeline: str) -> list[str]:
-    argv = [sys.executable, "-m", "ism_lab", "bench", "train", "--json", "--seconds", str(args.seconds),
-            "--set", f"ppo.pipeline={pipeline}"]
+    argv = [
+        sys.executable,
+        "-m",
+        "ism_lab",
+        "bench",
+        "train",
+        "--json",
+        "--seconds",
+        str(args.seconds),
+        "--set",
+        f"ppo.pipeline={pipeline}",
+    ]
     for flag in ("config", "layout", "mode", "robots"):
         if getattr(args, flag) is not None:
             argv += [f"--{flag}", str(getattr(args, flag))]
@@ -69,21 +93,29 @@ def run_pipeline_bench(args) -> int:
     arms = {"sync_pair": [_trial_argv(args, "sync")] * 2, "async_one": [_trial_argv(args, "async")]}
     rates: dict[str, list[float]] = {k: [] for k in arms}
     for r in range(args.rounds):
-        for name in (list(arms) if r % 2 == 0 else list(reversed(arms))):
+        for name in list(arms) if r % 2 == 0 else list(reversed(arms)):
             rate = sum(t["agent_steps_per_s"] for t in _side_by_side(arms[name]))
             rates[name].append(rate)
             if not args.json:
                 print(f"round {r + 1}: {name.replace('_', ' ')}: {rate:,.0f} agent steps/s summed", flush=True)
     sync, async_ = statistics.median(rates["sync_pair"]), statistics.median(rates["async_one"])
-    result = {"machine": machine_key(), "seconds": args.seconds, "rounds": args.rounds,
-              "sync_pair_steps_per_s": round(sync, 1), "async_one_steps_per_s": round(async_, 1),
-              "async_over_sync": round(async_ / sync, 3) if sync else None,
-              "rates": rates, "faster": "async" if async_ > sync else "sync"}
+    result = {
+        "machine": machine_key(),
+        "seconds": args.seconds,
+        "rounds": args.rounds,
+        "sync_pair_steps_per_s": round(sync, 1),
+        "async_one_steps_per_s": round(async_, 1),
+        "async_over_sync": round(async_ / sync, 3) if sync else None,
+        "rates": rates,
+        "faster": "async" if async_ > sync else "sync",
+    }
     saved = None if args.no_save else write_measurement(result)
     if args.json:
         print(json.dumps({**result, "saved": str(saved) if saved else None}))
     else:
-        print(f"per two cores: two sync trials side by side {sync:,.0f} agent steps/s, one async trial "
-              f"{async_:,.0f} (x{async_ / sync:.2f}; medians of {args.rounds} rounds): {result['faster']} is the "
-              "faster for sweeps here" + (f"; kept for `ism-lab reproduce` in {saved}" if saved else ""))
+        print(
+            f"per two cores: two sync trials side by side {sync:,.0f} agent steps/s, one async trial "
+            f"{async_:,.0f} (x{async_ / sync:.2f}; medians of {args.rounds} rounds): {result['faster']} is the "
+            "faster for sweeps here" + (f"; kept for `ism-lab reproduce` in {saved}" if saved else "")
+        )
     return 0

@@ -36,8 +36,18 @@ import sys
 import tempfile
 import time
 
-PHASES = ("env: world step", "env: observations", "env: the rest", "acting", "collect: copies", "GAE",
-          "update: forward", "update: backward", "update: optimiser", "update: copies, loss")
+PHASES = (
+    "env: world step",
+    "env: observations",
+    "env: the rest",
+    "acting",
+    "collect: copies",
+    "GAE",
+    "update: forward",
+    "update: backward",
+    "update: optimiser",
+    "update: copies, loss",
+)
 
 
 class _Timers:
@@ -47,7 +57,7 @@ class _Timers:
     def __init__(self, timer):
         self.timer = timer
         self.seconds = {k: 0.0 for k in PHASES}
-        self._stack: list[list] = []   # [name, start, seconds of timed calls inside]
+        self._stack: list[list] = []  # [name, start, seconds of timed calls inside]
 
     def enter(self, name: str) -> None:
         self._stack.append([name, self.timer(), 0.0])
@@ -66,11 +76,13 @@ class _Timers:
                 return fn(*args, **kwargs)
             finally:
                 self.leave()
+
         return timed
 
 
-def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cpu_time: bool = False,
-                config: str | None = None) -> dict:
+def time_phases(
+    overrides: dict, updates: int = 3, device: str | None = None, cpu_time: bool = False, config: str | None = None
+) -> dict:
     """Train the experiment (`config` with `overrides`) for 1 + `updates` updates in a
     temporary run folder, timing every phase (process CPU time with `cpu_time`)."""
     import torch
@@ -90,20 +102,26 @@ def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cp
         run.create(cfg.model_dump(mode="json"))
         trainer = Trainer(cfg, run, device=device)
         if trainer.pc.pipeline != "sync":
-            raise UserError("bench profile times the sync pipeline's phases one after another: "
-                            "run it with ppo.pipeline=sync (async overlaps them in two processes)")
+            raise UserError(
+                "bench profile times the sync pipeline's phases one after another: "
+                "run it with ppo.pipeline=sync (async overlaps them in two processes)"
+            )
         pc, col, env = trainer.pc, trainer.pipeline.collector, trainer.env
 
         def one_update(t=None):
             col.log = EpisodeLog()
             (t.wrap("collect: copies", col.collect) if t else col.collect)(trainer.buf)
             (t.wrap("update: copies, loss", update_module.ppo_update) if t else update_module.ppo_update)(
-                trainer.net, trainer.optimizer, col.dist, trainer.value_norm, trainer.buf, pc, pc.epsilon, pc.beta)
+                trainer.net, trainer.optimizer, col.dist, trainer.value_norm, trainer.buf, pc, pc.epsilon, pc.beta
+            )
 
         one_update()  # warm-up: first calls, allocator, caches
         t = _Timers(timer)
-        saved = {"backward": torch.Tensor.backward, "clip": torch.nn.utils.clip_grad_norm_,
-                 "gae": update_module.compute_gae}
+        saved = {
+            "backward": torch.Tensor.backward,
+            "clip": torch.nn.utils.clip_grad_norm_,
+            "gae": update_module.compute_gae,
+        }
         env.step = t.wrap("env: the rest", env.step)
         env.world.step = t.wrap("env: world step", env.world.step)
         env.observe = t.wrap("env: observations", env.observe)
@@ -115,8 +133,10 @@ def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cp
         update_module.compute_gae = t.wrap("GAE", saved["gae"])
         # the update's forwards (acting's run in inference mode and are acting's)
         learning = lambda: torch.is_grad_enabled() and not torch.is_inference_mode_enabled()  # noqa: E731
-        hooks = [trainer.net.register_forward_pre_hook(lambda m, a: t.enter("update: forward") if learning() else None),
-                 trainer.net.register_forward_hook(lambda m, a, o: t.leave() if learning() else None)]
+        hooks = [
+            trainer.net.register_forward_pre_hook(lambda m, a: t.enter("update: forward") if learning() else None),
+            trainer.net.register_forward_hook(lambda m, a, o: t.leave() if learning() else None),
+        ]
         try:
             t0 = timer()
             for _ in range(updates):
@@ -131,19 +151,28 @@ def time_phases(overrides: dict, updates: int = 3, device: str | None = None, cp
             for h in hooks:
                 h.remove()
         steps = updates * trainer.batch_steps
-        out = {"mode": cfg.mode, "layout": cfg.layout, "encoder": pc.encoder, "n_robots": cfg.world.n_robots,
-               "n_envs": trainer.n_envs, "updates": updates, "batch_steps": trainer.batch_steps,
-               "device": str(trainer.dev), "torch_threads": torch.get_num_threads(),
-               "clock": "process CPU time" if cpu_time else "wall time",
-               "agent_steps_per_s": round(steps / total, 1),
-               "us_per_agent_step": {k: round(v / steps * 1e6, 3) for k, v in t.seconds.items()},
-               "us_per_agent_step_total": round(total / steps * 1e6, 3)}
+        out = {
+            "mode": cfg.mode,
+            "layout": cfg.layout,
+            "encoder": pc.encoder,
+            "n_robots": cfg.world.n_robots,
+            "n_envs": trainer.n_envs,
+            "updates": updates,
+            "batch_steps": trainer.batch_steps,
+            "device": str(trainer.dev),
+            "torch_threads": torch.get_num_threads(),
+            "clock": "process CPU time" if cpu_time else "wall time",
+            "agent_steps_per_s": round(steps / total, 1),
+            "us_per_agent_step": {k: round(v / steps * 1e6, 3) for k, v in t.seconds.items()},
+            "us_per_agent_step_total": round(total / steps * 1e6, 3),
+        }
         trainer.close("stopped")
     return out
 
 
-def profile_config(cfg_overrides: dict, updates: int = 3, device: str | None = None, cpu_time: bool = False,
-                   config: str | None = None) -> dict:
+def profile_config(
+    cfg_overrides: dict, updates: int = 3, device: str | None = None, cpu_time: bool = False, config: str | None = None
+) -> dict:
     """The phases and, beside them, the multiply-adds, the measured rates and the limit."""
     from ism_lab.bench.limit import limit
     from ism_lab.config import load_experiment
@@ -158,8 +187,10 @@ def phases_table(profiles: list[tuple[str, dict]]) -> list[str]:
     head = f"{'per agent step':<22}" + "".join(f" {label:>16}" for label, _ in profiles)
     lines = [head, "-" * len(head)]
     for k in PHASES:
-        cells = "".join(f" {p['us_per_agent_step'][k]:>8.2f} us {p['us_per_agent_step'][k] / p['us_per_agent_step_total']:>4.0%}"
-                        for _, p in profiles)
+        cells = "".join(
+            f" {p['us_per_agent_step'][k]:>8.2f} us {p['us_per_agent_step'][k] / p['us_per_agent_step_total']:>4.0%}"
+            for _, p in profiles
+        )
         lines.append(f"  {k:<20}{cells}")
     lines.append(f"  {'total':<20}" + "".join(f" {p['us_per_agent_step_total']:>8.2f} us     " for _, p in profiles))
     lines.append(f"  {'= agent steps/s':<20}" + "".join(f" {p['agent_steps_per_s']:>16,.0f}" for _, p in profiles))
@@ -168,25 +199,33 @@ def phases_table(profiles: list[tuple[str, dict]]) -> list[str]:
 
 def limit_lines(p: dict) -> list[str]:
     n = p["cores"]
-    lines = [f"multiply-adds per agent step: acting {p['macs_acting']:,}, update {p['macs_update']:,} "
-             f"(num_epoch x forward + backward), total {p['macs_per_step']:,}",
-             f"measured rate: matmul 1024^3 {p['matmul_gmacs_1']:.1f} GMAC/s on 1 thread, "
-             f"{p[f'matmul_gmacs_{n}']:.1f} on {n}; the network's layers at minibatch shape, 1 thread "
-             "(forward / forward + backward):"]
+    lines = [
+        f"multiply-adds per agent step: acting {p['macs_acting']:,}, update {p['macs_update']:,} "
+        f"(num_epoch x forward + backward), total {p['macs_per_step']:,}",
+        f"measured rate: matmul 1024^3 {p['matmul_gmacs_1']:.1f} GMAC/s on 1 thread, "
+        f"{p[f'matmul_gmacs_{n}']:.1f} on {n}; the network's layers at minibatch shape, 1 thread "
+        "(forward / forward + backward):",
+    ]
     for r in p["layers"]:
-        lines.append(f"  {r['layer']:<28} {r['kind']:<6} {r['out']:<22} {r['macs']:>8,} MAC/sample "
-                     f"{r['forward_gmacs']:>6.1f} / {r['train_gmacs']:>5.1f} GMAC/s")
+        lines.append(
+            f"  {r['layer']:<28} {r['kind']:<6} {r['out']:<22} {r['macs']:>8,} MAC/sample "
+            f"{r['forward_gmacs']:>6.1f} / {r['train_gmacs']:>5.1f} GMAC/s"
+        )
     lim1, limn, liml = p["limit_1_core"], p["limit_all_cores"], p["limit_layers_1_core"]
-    lines.append(f"limit: {lim1:,} agent steps/s on 1 core, {limn:,} on {n} (every multiply-add at the matmul "
-                 f"rate); {liml:,} on 1 core at the layers' own rates; measured {p['agent_steps_per_s']:,.0f} "
-                 f"= {p['agent_steps_per_s'] / lim1:.0%} of the 1-core limit")
+    lines.append(
+        f"limit: {lim1:,} agent steps/s on 1 core, {limn:,} on {n} (every multiply-add at the matmul "
+        f"rate); {liml:,} on 1 core at the layers' own rates; measured {p['agent_steps_per_s']:,.0f} "
+        f"= {p['agent_steps_per_s'] / lim1:.0%} of the 1-core limit"
+    )
     return lines
 
 
 def title(p: dict) -> str:
-    return (f"profile: {p['mode']} {p['layout']}, {p['encoder']} encoder, {p['n_robots']} robots x {p['n_envs']} "
-            f"worlds, {p['updates']} updates of {p['batch_steps']} agent steps, {p['device']}, "
-            f"{p['torch_threads']} thread(s), {p['clock']}")
+    return (
+        f"profile: {p['mode']} {p['layout']}, {p['encoder']} encoder, {p['n_robots']} robots x {p['n_envs']} "
+        f"worlds, {p['updates']} updates of {p['batch_steps']} agent steps, {p['device']}, "
+        f"{p['torch_threads']} thread(s), {p['clock']}"
+    )
 
 
 def run_profile(args, overrides: dict) -> int:
@@ -209,8 +248,9 @@ def old_python(baseline: str) -> str:
 
     old = Path(baseline).expanduser() / ".venv" / "bin" / "python"
     if not old.is_file():
-        raise UserError(f"--baseline {baseline}: no {old}; give a checkout with its own venv "
-                        "(bash scripts/setup.sh there)")
+        raise UserError(
+            f"--baseline {baseline}: no {old}; give a checkout with its own venv (bash scripts/setup.sh there)"
+        )
     return str(old)
 
 
@@ -225,15 +265,24 @@ def profile_before_after(args, overrides: dict) -> int:
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
 
-    request = json.dumps({"overrides": overrides, "updates": args.updates, "device": getattr(args, "device", None),
-                          "cpu_time": args.cpu_time, "config": args.config})
+    request = json.dumps(
+        {
+            "overrides": overrides,
+            "updates": args.updates,
+            "device": getattr(args, "device", None),
+            "cpu_time": args.cpu_time,
+            "config": args.config,
+        }
+    )
     sides = {"old": old_python(args.baseline), "new": sys.executable}
     runs: dict[str, list[dict]] = {"old": [], "new": []}
     for r in range(max(1, args.rounds)):
-        for side in (("old", "new") if r % 2 == 0 else ("new", "old")):
+        for side in ("old", "new") if r % 2 == 0 else ("new", "old"):
             # run as a script from a neutral folder, so each side imports its own ism_lab
             here = str(Path(__file__).resolve())
-            code = f"import runpy, sys; sys.argv = [{here!r}, {request!r}]; runpy.run_path({here!r}, run_name='__main__')"
+            code = (
+                f"import runpy, sys; sys.argv = [{here!r}, {request!r}]; runpy.run_path({here!r}, run_name='__main__')"
+            )
             done = subprocess.run([sides[side], "-c", code], capture_output=True, text=True, cwd=tempfile.gettempdir())
             if done.returncode != 0:
                 raise UserError(f"the {side} side's profile failed: {done.stderr.strip()[-800:]}")
@@ -252,12 +301,19 @@ def profile_before_after(args, overrides: dict) -> int:
     if args.json:
         print(json.dumps({"old": old, "new": new}))
         return 0
-    print("\n".join([title(new) + f"; medians of {len(runs['new'])} round(s)",
-                     *phases_table([(f"old ({Path(args.baseline).name})", old), ("new", new)]),
-                     f"  {'new / old':<20} {new['agent_steps_per_s'] / old['agent_steps_per_s']:>16.2f}x", *limit_lines(new)]))
+    print(
+        "\n".join(
+            [
+                title(new) + f"; medians of {len(runs['new'])} round(s)",
+                *phases_table([(f"old ({Path(args.baseline).name})", old), ("new", new)]),
+                f"  {'new / old':<20} {new['agent_steps_per_s'] / old['agent_steps_per_s']:>16.2f}x",
+                *limit_lines(new),
+            ]
+        )
+    )
     return 0
 
 
-if __name__ == "__main__":   # the other side of --baseline: timings only, as JSON
+if __name__ == "__main__":  # the other side of --baseline: timings only, as JSON
     req = json.loads(sys.argv[1])
     print(json.dumps(time_phases(req["overrides"], req["updates"], req["device"], req["cpu_time"], req["config"])))

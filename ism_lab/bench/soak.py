@@ -59,15 +59,15 @@ class SoakReport:
     memory_end_mb: float = 0.0
     memory_max_mb: float = 0.0
     memory_growth_mb: float = 0.0
-    server_growth_mb: float = 0.0    # the two parts of memory_growth_mb, by the same rule
+    server_growth_mb: float = 0.0  # the two parts of memory_growth_mb, by the same rule
     trainers_growth_mb: float = 0.0
     steps_start: int = 0
     steps_end: int = 0
     longest_stall_s: float = 0.0
     stalled: bool = False
     server_errors: list = field(default_factory=list)
-    client_errors: list = field(default_factory=list)     # errors in the pages' JavaScript
-    client_timeouts: list = field(default_factory=list)   # a GUI action that took > 30 s (a loaded machine)
+    client_errors: list = field(default_factory=list)  # errors in the pages' JavaScript
+    client_timeouts: list = field(default_factory=list)  # a GUI action that took > 30 s (a loaded machine)
     samples: list = field(default_factory=list)  # (elapsed s, memory MB, of it the server's MB, trainer steps)
 
     @property
@@ -75,16 +75,18 @@ class SoakReport:
         return not (self.stalled or self.server_errors or self.client_errors)
 
     def summary(self) -> str:
-        lines = [f"soak: {self.seconds:.0f} s, {self.clients_opened} browser clients opened, "
-                 f"{self.clients_closed} closed, {self.actions} actions",
-                 f"memory (server + trainers, median of a minute): {self.memory_start_mb:.0f} MB after the "
-                 f"warm-up -> {self.memory_end_mb:.0f} MB at the end (max {self.memory_max_mb:.0f}); "
-                 f"growth {self.memory_growth_mb:+.1f} MB (server {self.server_growth_mb:+.1f}, trainers "
-                 f"{self.trainers_growth_mb:+.1f}; goal < 50 MB over 30 min)",
-                 f"training: {self.steps_start:,} -> {self.steps_end:,} agent steps; longest gap without "
-                 f"progress {self.longest_stall_s:.0f} s ({'STALLED' if self.stalled else 'never stalled'})",
-                 f"errors: {len(self.server_errors)} on the server, {len(self.client_errors)} in the browsers; "
-                 f"{len(self.client_timeouts)} slow GUI actions (over 30 s)"]
+        lines = [
+            f"soak: {self.seconds:.0f} s, {self.clients_opened} browser clients opened, "
+            f"{self.clients_closed} closed, {self.actions} actions",
+            f"memory (server + trainers, median of a minute): {self.memory_start_mb:.0f} MB after the "
+            f"warm-up -> {self.memory_end_mb:.0f} MB at the end (max {self.memory_max_mb:.0f}); "
+            f"growth {self.memory_growth_mb:+.1f} MB (server {self.server_growth_mb:+.1f}, trainers "
+            f"{self.trainers_growth_mb:+.1f}; goal < 50 MB over 30 min)",
+            f"training: {self.steps_start:,} -> {self.steps_end:,} agent steps; longest gap without "
+            f"progress {self.longest_stall_s:.0f} s ({'STALLED' if self.stalled else 'never stalled'})",
+            f"errors: {len(self.server_errors)} on the server, {len(self.client_errors)} in the browsers; "
+            f"{len(self.client_timeouts)} slow GUI actions (over 30 s)",
+        ]
         for e in (self.server_errors + self.client_errors + self.client_timeouts)[:10]:
             lines.append(f"  - {e}")
         lines.append("result: " + ("OK" if self.ok else "FAILED"))
@@ -126,8 +128,10 @@ class _Clients:
         else:
             box = page.locator("canvas").first.bounding_box()
             if box:
-                page.mouse.click(box["x"] + box["width"] * self.rng.uniform(0.3, 0.7),
-                                 box["y"] + box["height"] * self.rng.uniform(0.3, 0.7))
+                page.mouse.click(
+                    box["x"] + box["width"] * self.rng.uniform(0.3, 0.7),
+                    box["y"] + box["height"] * self.rng.uniform(0.3, 0.7),
+                )
         self.report.actions += 1
 
     @staticmethod
@@ -146,13 +150,23 @@ class _Clients:
             self.close_oldest()
 
 
-def run_soak(seconds: float, clients: int = 3, config: str | None = None, experiment: str | None = None,
-             hold_s: float = 20.0, warmup_s: float = 180.0, sample_s: float = 10.0, seed: int = 0,
-             runs_dir: str | None = None, log=print) -> SoakReport:
+def run_soak(
+    seconds: float,
+    clients: int = 3,
+    config: str | None = None,
+    experiment: str | None = None,
+    hold_s: float = 20.0,
+    warmup_s: float = 180.0,
+    sample_s: float = 10.0,
+    seed: int = 0,
+    runs_dir: str | None = None,
+    log=print,
+) -> SoakReport:
     require_playwright_and_chromium("the soak")
     from playwright.sync_api import Error as PlaywrightError
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
     from playwright.sync_api import sync_playwright
+
     if seconds <= 0 or clients < 1:
         raise UserError("--minutes must be positive and --clients at least 1")
 
@@ -181,8 +195,10 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
             pool = _Clients(browser, dash.url, rng, report)
-            log(f"soak: dashboard at {dash.url}, {clients} clients, {warmup_s:.0f} s of warm-up, then until "
-                f"+{seconds + warmup_s:.0f} s")
+            log(
+                f"soak: dashboard at {dash.url}, {clients} clients, {warmup_s:.0f} s of warm-up, then until "
+                f"+{seconds + warmup_s:.0f} s"
+            )
             last_steps, last_progress, t_sample = 0, start, -1e9
             warm_until = start + warmup_s
             end = None  # set when the warm-up is over
@@ -218,8 +234,10 @@ def run_soak(seconds: float, clients: int = 3, config: str | None = None, experi
                         report.memory_max_mb = max(report.memory_max_mb, mem)
                     report.samples.append((round(now - start, 1), round(mem, 1), round(server, 1), s))
                     t_sample = now
-                    log(f"  +{now - start:5.0f} s  memory {mem:6.0f} MB (server {server:.0f}, trainers "
-                        f"{mem - server:.0f})  steps {s:,}  clients {len(pool.open)}")
+                    log(
+                        f"  +{now - start:5.0f} s  memory {mem:6.0f} MB (server {server:.0f}, trainers "
+                        f"{mem - server:.0f})  steps {s:,}  clients {len(pool.open)}"
+                    )
                 # The warm-up (same churn) ends once training runs: every code path has
                 # run (updates, metrics rows, a checkpoint, clients coming and going).
                 if end is None and now >= warm_until and s > 0:

@@ -17,5 +17,8 @@ def time_steps(step, actions, seconds: float, decisions_per_step: int) -> dict:
     while time.perf_counter() - start < seconds:
         step(actions[steps % len(actions)])
         steps += 1
-    return {"decisions": steps * decisions_per_step, "elapsed": time.perf_counter() - start,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return {
+        "decisions": steps * decisions_per_step,
+        "elapsed": time.perf_counter() - start,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }

@@ -13,12 +13,15 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compare", help="two sweeps' policies under the same evaluation conditions, side by side",
-                       description="Two sweeps' policies under the evaluation conditions both ran (the\n"
-                                   "`conditions` of their configs), with the difference OTHER - BASE and a\n"
-                                   "bootstrap interval over seeds; writes COMPARE.md, compare.csv and a figure.",
-                       epilog="example:\n" + "\n".join(__doc__.split("\n")[3:]),
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "compare",
+        help="two sweeps' policies under the same evaluation conditions, side by side",
+        description="Two sweeps' policies under the evaluation conditions both ran (the\n"
+        "`conditions` of their configs), with the difference OTHER - BASE and a\n"
+        "bootstrap interval over seeds; writes COMPARE.md, compare.csv and a figure.",
+        epilog="example:\n" + "\n".join(__doc__.split("\n")[3:]),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("base", metavar="BASE", help="a sweep output folder (`ism-lab reproduce --out`): the reference")
     p.add_argument("other", metavar="OTHER", help="another sweep output folder, compared against BASE")
     p.add_argument("--out", metavar="DIR", help="where the comparison goes (default: OTHER/compare_<BASE's name>)")

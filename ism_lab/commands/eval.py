@@ -17,18 +17,25 @@ worlds for every policy."""
 
 
 def register(sub) -> None:
-    p = sub.add_parser("eval", help="evaluate a trained policy against random and greedy baselines",
-                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="example:\n  ism-lab eval --run runs/open_shared --robots 3 4 5 --steps 50000 --json")
-    p.add_argument("--run", required=True, metavar="DIR",
-                   help="the run folder to evaluate: any path, or a bare name under runs/")
+    p = sub.add_parser(
+        "eval",
+        help="evaluate a trained policy against random and greedy baselines",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="example:\n  ism-lab eval --run runs/open_shared --robots 3 4 5 --steps 50000 --json",
+    )
+    p.add_argument(
+        "--run", required=True, metavar="DIR", help="the run folder to evaluate: any path, or a bare name under runs/"
+    )
     p.add_argument("--robots", type=int, nargs="+", default=[3, 4, 5], metavar="N", help="team sizes (default 3 4 5)")
-    p.add_argument("--steps", type=int, default=50_000, metavar="N",
-                   help="team decision steps per team size (default 50000)")
+    p.add_argument(
+        "--steps", type=int, default=50_000, metavar="N", help="team decision steps per team size (default 50000)"
+    )
     p.add_argument("--layout", help="layout to evaluate on (default: the run's)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the worlds (default 0)")
-    p.add_argument("--envs", type=int, default=10, metavar="N",
-                   help="parallel worlds the steps are spread over (default 10)")
+    p.add_argument(
+        "--envs", type=int, default=10, metavar="N", help="parallel worlds the steps are spread over (default 10)"
+    )
     p.add_argument("--no-baselines", action="store_true", help="only the trained policy")
     p.add_argument("--json", action="store_true", help="one JSON object per line instead of a table")
     p.set_defaults(func=run_eval)
@@ -43,8 +50,15 @@ def run_eval(args) -> int:
     for note in relay_notes_of(args.run):
         print(f"ism-lab eval: note: {note}", file=sys.stderr)
     rows = []
-    for row in evaluate_run(args.run, robots=args.robots, steps=args.steps, layout=args.layout, seed=args.seed,
-                            n_envs=args.envs, baselines=() if args.no_baselines else ("random", "greedy")):
+    for row in evaluate_run(
+        args.run,
+        robots=args.robots,
+        steps=args.steps,
+        layout=args.layout,
+        seed=args.seed,
+        n_envs=args.envs,
+        baselines=() if args.no_baselines else ("random", "greedy"),
+    ):
         rows.append(row)
         if args.json:
             print(json.dumps(row), flush=True)
@@ -64,6 +78,6 @@ def relay_notes_of(run_arg) -> list[str]:
 
     run = RunDir.from_cli(run_arg)
     if not run.config_path.is_file():
-        return []   # evaluate_run says what is missing
+        return []  # evaluate_run says what is missing
     cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
     return relay_notes(cfg.comm) if METHODS[cfg.mode].messages else []

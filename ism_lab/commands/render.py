@@ -23,26 +23,50 @@ dashboard's arena. With --recording, a recorded episode is filmed instead."""
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="a video of policies playing, or of a recording (.mp4, .gif)",
-                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="examples:\n" + "\n".join(__doc__.split("\n")[3:]))
+    p = sub.add_parser(
+        "render",
+        help="a video of policies playing, or of a recording (.mp4, .gif)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n" + "\n".join(__doc__.split("\n")[3:]),
+    )
     what = p.add_mutually_exclusive_group(required=True)
-    what.add_argument("--run", metavar="PATH",
-                      help="the policy to film: a run folder (any path, or a bare name under runs/), or random / greedy")
+    what.add_argument(
+        "--run",
+        metavar="PATH",
+        help="the policy to film: a run folder (any path, or a bare name under runs/), or random / greedy",
+    )
     what.add_argument("--recording", metavar="FILE", help="film a recording (.npz) instead of playing policies")
-    p.add_argument("--compare", nargs="+", default=[], metavar="PATH",
-                   help="up to three more policies (run folders, random, greedy), side by side on the same world")
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        default=[],
+        metavar="PATH",
+        help="up to three more policies (run folders, random, greedy), side by side on the same world",
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="the video to write: FILE.mp4 or FILE.gif")
-    p.add_argument("--decisions", type=int, metavar="N",
-                   help="decisions to play (default 1000 = 100 s), or at most to film of a recording (default: all)")
+    p.add_argument(
+        "--decisions",
+        type=int,
+        metavar="N",
+        help="decisions to play (default 1000 = 100 s), or at most to film of a recording (default: all)",
+    )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the world and of the actions (default 0)")
     p.add_argument("--layout", help="layout to play on (default: the policies' own)")
     p.add_argument("--robots", type=int, metavar="N", help="team size (default: the first trained policy's)")
     p.add_argument("--ism", action="store_true", help="draw the ISM the robots received beside each floor")
-    p.add_argument("--fps", type=float, default=10.0, metavar="F",
-                   help="pictures per second (default 10: real time, one decision is 0.1 s)")
-    p.add_argument("--deterministic", action="store_true",
-                   help="trained policies take their most likely action instead of sampling one")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=10.0,
+        metavar="F",
+        help="pictures per second (default 10: real time, one decision is 0.1 s)",
+    )
+    p.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="trained policies take their most likely action instead of sampling one",
+    )
     p.add_argument("--floor-px", type=int, default=480, metavar="PX", help="pixels per floor side (default 480)")
     p.set_defaults(func=run_render)
 
@@ -87,8 +111,10 @@ def run_render(args) -> int:
         from ism_lab.theatre.players import player_for
 
         experiment = load_experiment(overrides={"layout": args.layout}) if args.layout else None
-        players = [player_for(text, experiment=experiment, seed=args.seed, deterministic=args.deterministic)
-                   for text in [args.run, *args.compare]]
+        players = [
+            player_for(text, experiment=experiment, seed=args.seed, deterministic=args.deterministic)
+            for text in [args.run, *args.compare]
+        ]
         arena = Arena(players, layout=args.layout, n_robots=args.robots, seed=args.seed)
         decisions = args.decisions or 1000
         path = film.film_arena(args.out, arena, decisions, fps=args.fps, ism=args.ism, floor_px=args.floor_px)

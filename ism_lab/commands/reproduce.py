@@ -23,41 +23,67 @@ from ism_lab.methods import MODE_CHOICES
 
 
 def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="the paper's sweep (layouts x modes x seeds) on Ray, then REPORT.md",
-                       description="The paper's Tables I and II as a sweep on Ray (one trial per layout, mode\n"
-                                   "and seed, each evaluated with every team size), then REPORT.md.",
-                       epilog="examples:\n" + "\n".join(__doc__.split("\n")[2:]),
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's sweep (layouts x modes x seeds) on Ray, then REPORT.md",
+        description="The paper's Tables I and II as a sweep on Ray (one trial per layout, mode\n"
+        "and seed, each evaluated with every team size), then REPORT.md.",
+        epilog="examples:\n" + "\n".join(__doc__.split("\n")[2:]),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--config", metavar="YAML", help="sweep config (default: static_configs/experiments/paper.yaml)")
-    p.add_argument("--quick", action="store_true",
-                   help="tiny budget end to end (static_configs/experiments/paper_quick.yaml)")
+    p.add_argument(
+        "--quick", action="store_true", help="tiny budget end to end (static_configs/experiments/paper_quick.yaml)"
+    )
     p.add_argument("--seeds", type=int, metavar="K", help="seeds per layout and mode (seeds 0 .. K-1)")
-    p.add_argument("--steps", type=int, metavar="N",
-                   help="agent steps per trial: robot decisions, summed over the team")
+    p.add_argument(
+        "--steps", type=int, metavar="N", help="agent steps per trial: robot decisions, summed over the team"
+    )
     p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size when evaluating")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
     p.add_argument("--modes", nargs="+", metavar="MODE", help=f"{MODE_CHOICES}")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items",
-                   help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        dest="set_items",
+        help="an experiment key for every trial, e.g. --set ppo.encoder=cnn (repeatable)",
+    )
     add_logger_arg(p)
-    p.add_argument("--ray-address", metavar="ADDR",
-                   help="an existing Ray cluster (HOST:PORT as `ray start --head` prints it, ray://HOST:PORT or "
-                        "auto); its token is read as Ray reads it (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or "
-                        "~/.ray/auth_token); default: a local Ray")
-    p.add_argument("--cpus", type=int, metavar="N",
-                   help="CPUs of the local Ray (default: all cores); 1 runs the tasks one after another "
-                        "in this process, without Ray. Where the sweep does not set ppo.pipeline, the trials "
-                        "take the faster on these CPUs (ism_lab/sweep/pipeline_choice.py): an async trial uses two")
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="an existing Ray cluster (HOST:PORT as `ray start --head` prints it, ray://HOST:PORT or "
+        "auto); its token is read as Ray reads it (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or "
+        "~/.ray/auth_token); default: a local Ray",
+    )
+    p.add_argument(
+        "--cpus",
+        type=int,
+        metavar="N",
+        help="CPUs of the local Ray (default: all cores); 1 runs the tasks one after another "
+        "in this process, without Ray. Where the sweep does not set ppo.pipeline, the trials "
+        "take the faster on these CPUs (ism_lab/sweep/pipeline_choice.py): an async trial uses two",
+    )
     p.add_argument("--out", metavar="DIR", help="output folder, any path (default: runs/reproduce/<config name>)")
-    p.add_argument("--reuse", metavar="DIR",
-                   help="another sweep's output folder: trials it trained with the same config are copied, "
-                        "not trained again (e.g. evaluate the paper sweep's policies under new conditions)")
-    p.add_argument("--report-only", action="store_true",
-                   help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs; a "
-                        "folder with tables/ but no sweep.json, as under docs/results/, is rebuilt from its tables)")
-    p.add_argument("--plan", action="store_true",
-                   help="only check the sweep and say what it would run (trials, evaluations, what --reuse would "
-                        "take); writes nothing and starts no Ray")
+    p.add_argument(
+        "--reuse",
+        metavar="DIR",
+        help="another sweep's output folder: trials it trained with the same config are copied, "
+        "not trained again (e.g. evaluate the paper sweep's policies under new conditions)",
+    )
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="only rebuild REPORT.md from what the output folder holds (also while a sweep runs; a "
+        "folder with tables/ but no sweep.json, as under docs/results/, is rebuilt from its tables)",
+    )
+    p.add_argument(
+        "--plan",
+        action="store_true",
+        help="only check the sweep and say what it would run (trials, evaluations, what --reuse would "
+        "take); writes nothing and starts no Ray",
+    )
     p.set_defaults(func=run_reproduce)
 
 
@@ -81,8 +107,16 @@ def run_reproduce(args) -> int:
     loggers = logger_names(args.logger)
     if loggers is not None:  # every trial its own tracked run, grouped by the sweep's name (rl/loggers.py)
         overrides["log.loggers"] = loggers
-    sweep = load_sweep(args.config, quick=args.quick, seeds=args.seeds, steps=args.steps, layouts=args.layouts,
-                       modes=args.modes, eval_steps=args.eval_steps, overrides=overrides)
+    sweep = load_sweep(
+        args.config,
+        quick=args.quick,
+        seeds=args.seeds,
+        steps=args.steps,
+        layouts=args.layouts,
+        modes=args.modes,
+        eval_steps=args.eval_steps,
+        overrides=overrides,
+    )
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.report_only:
         from ism_lab.report.from_tables import can_rerender, rerender
@@ -98,13 +132,16 @@ def run_reproduce(args) -> int:
     if args.plan:
         print(describe_plan(sweep, out, Path(args.reuse) if args.reuse else None))
         return 0
-    result = run_sweep(sweep, out, address=args.ray_address, cpus=args.cpus,
-                       reuse=Path(args.reuse) if args.reuse else None)
+    result = run_sweep(
+        sweep, out, address=args.ray_address, cpus=args.cpus, reuse=Path(args.reuse) if args.reuse else None
+    )
     report = write_report(out)
     print(f"report: {report}")
     if result.failed:
-        print(f"{len(result.failed)} task(s) failed: {', '.join(result.failed)}; the report leaves them out; "
-              "see error.txt in their folders, then run the same command again")
+        print(
+            f"{len(result.failed)} task(s) failed: {', '.join(result.failed)}; the report leaves them out; "
+            "see error.txt in their folders, then run the same command again"
+        )
         return 1
     return 0
 
@@ -118,7 +155,8 @@ def sweep_pipeline(sweep, out: Path, cpus: int | None, address: str | None) -> t
     from ism_lab.sweep.plan import tasks_of
 
     explicit = sweep.config.overrides.get("ppo.pipeline") or (read_yaml(sweep.experiment_path).get("ppo") or {}).get(
-        "pipeline")
+        "pipeline"
+    )
     trials = [t for t in tasks_of(sweep, out) if t.kind == "trial"]
     todo = 0
     for t in trials:
@@ -142,17 +180,24 @@ def describe_plan(sweep, out: Path, reuse: Path | None) -> str:
     taken = {t.name: other for t, other in reusable_trials(tasks_of(sweep, out), reuse)} if reuse else {}
     trials = [t for t in tasks if t.kind == "trial"]
     steps = trials[0].config.ppo.max_steps if trials else 0
-    lines = [f"sweep {c.name} ({sweep.source}): layouts {', '.join(c.layouts)}; modes {', '.join(c.modes)}; "
-             f"seeds {', '.join(map(str, sweep.seeds))}; {steps:,} agent steps per trial; evaluated with "
-             f"{', '.join(map(str, c.eval.robots))} robots, {c.eval.steps:,} team decision steps each",
-             f"{len(expand(c.conditions))} evaluation condition(s)" + (
-                 ": " + "; ".join(f"{len(expand([g]))} for {', '.join(g.modes or c.modes)}" for g in c.conditions)
-                 if c.conditions else ""),
-             f"into {out}:"]
+    lines = [
+        f"sweep {c.name} ({sweep.source}): layouts {', '.join(c.layouts)}; modes {', '.join(c.modes)}; "
+        f"seeds {', '.join(map(str, sweep.seeds))}; {steps:,} agent steps per trial; evaluated with "
+        f"{', '.join(map(str, c.eval.robots))} robots, {c.eval.steps:,} team decision steps each",
+        f"{len(expand(c.conditions))} evaluation condition(s)"
+        + (
+            ": " + "; ".join(f"{len(expand([g]))} for {', '.join(g.modes or c.modes)}" for g in c.conditions)
+            if c.conditions
+            else ""
+        ),
+        f"into {out}:",
+    ]
     for t in tasks:
         what = f"take from {taken[t.name]}, evaluate only" if t.name in taken and t.action == "fresh" else t.action
         lines.append(f"  {t.kind:<8} {t.name:<36} {what}")
     todo = [t for t in trials if t.action in ("fresh", "resume") and t.name not in taken]
-    lines.append(f"{len(trials)} trial(s): {len(todo)} to train ({sum(steps - t.steps_done for t in todo):,} agent "
-                 f"steps), {len(taken)} taken from --reuse; {len(tasks) - len(trials)} baseline evaluation(s)")
+    lines.append(
+        f"{len(trials)} trial(s): {len(todo)} to train ({sum(steps - t.steps_done for t in todo):,} agent "
+        f"steps), {len(taken)} taken from --reuse; {len(tasks) - len(trials)} baseline evaluation(s)"
+    )
     return "\n".join(lines)

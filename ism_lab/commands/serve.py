@@ -41,22 +41,38 @@ examples:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("serve", help="live dashboard: train and watch in the browser",
-                       description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "serve",
+        help="live dashboard: train and watch in the browser",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--config", metavar="YAML", help="dashboard config (default: static_configs/dashboard.yaml)")
-    p.add_argument("--host", default="127.0.0.1",
-                   help="address to bind (default 127.0.0.1: this machine only; anything else needs --allow-remote)")
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1: this machine only; anything else needs --allow-remote)",
+    )
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; if it is busy, the next free one)")
-    p.add_argument("--allow-remote", action="store_true",
-                   help="let --host reach beyond this machine; there is no login, so anyone who reaches the port "
-                        "controls training")
+    p.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="let --host reach beyond this machine; there is no login, so anyone who reaches the port "
+        "controls training",
+    )
     p.add_argument("--mode", help=f"mode on screen at start: {MODE_CHOICES} (default from the config: shared)")
     p.add_argument("--layout", help="layout at start: a name or a layout file (default from the config: open)")
     p.add_argument("--robots", type=int, metavar="N", help="team size at start, 1 to 16 (default from the config: 4)")
     p.add_argument("--runs-dir", metavar="DIR", help="where the runs go (default from the config: runs/dashboard)")
-    p.add_argument("--watch", nargs="+", metavar="PATH", default=[],
-                   help="run folders, sweep output folders or folders of runs to list and play, read only; "
-                        "no trainer starts until asked")
+    p.add_argument(
+        "--watch",
+        nargs="+",
+        metavar="PATH",
+        default=[],
+        help="run folders, sweep output folders or folders of runs to list and play, read only; "
+        "no trainer starts until asked",
+    )
     add_logger_arg(p)
     p.set_defaults(func=run_serve)
 
@@ -67,10 +83,16 @@ def check_host(host: str, allow_remote: bool) -> None:
     if host in LOCAL_HOSTS:
         return
     if not allow_remote:
-        raise UserError(f"--host {host} would let other machines reach the dashboard; pass --allow-remote "
-                        "as well if that is what you want (default: 127.0.0.1)")
-    print(f"ism-lab serve: WARNING: binding {host}: anyone who can reach this port can control "
-          "training and write files in the run folders. There is no login.", file=sys.stderr, flush=True)
+        raise UserError(
+            f"--host {host} would let other machines reach the dashboard; pass --allow-remote "
+            "as well if that is what you want (default: 127.0.0.1)"
+        )
+    print(
+        f"ism-lab serve: WARNING: binding {host}: anyone who can reach this port can control "
+        "training and write files in the run folders. There is no login.",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _stop_like_ctrl_c(signum, frame) -> None:
@@ -84,9 +106,17 @@ def run_serve(args) -> int:
     if not 0 < args.port < 65536:
         raise UserError(f"--port must be 1..65535 (got {args.port})")
     check_host(args.host, args.allow_remote)
-    overrides = {k: v for k, v in {"mode": args.mode, "layout": args.layout, "team_size": args.robots,
-                                   "runs_dir": args.runs_dir, "loggers": logger_names(args.logger)}.items()
-                 if v is not None}
+    overrides = {
+        k: v
+        for k, v in {
+            "mode": args.mode,
+            "layout": args.layout,
+            "team_size": args.robots,
+            "runs_dir": args.runs_dir,
+            "loggers": logger_names(args.logger),
+        }.items()
+        if v is not None
+    }
     cfg = load_dashboard_config(args.config, overrides)
     if cfg.loggers is not None:
         from ism_lab.rl.loggers import check_loggers
@@ -101,8 +131,11 @@ def run_serve(args) -> int:
     if dash.port != args.port:
         print(f"ism-lab serve: port {args.port} is busy, using {dash.port}", flush=True)
     if args.watch:
-        print(f"ism-lab serve: watching {len(dash.watch_paths)} folder(s), {len(dash.catalog)} policies listed; "
-              "nothing trains until asked", flush=True)
+        print(
+            f"ism-lab serve: watching {len(dash.watch_paths)} folder(s), {len(dash.catalog)} policies listed; "
+            "nothing trains until asked",
+            flush=True,
+        )
     print(f"ism-lab serve: dashboard at {dash.url}  (Ctrl+C to stop)", flush=True)
     try:
         dash.wait()

@@ -30,15 +30,26 @@ RESUME_MAY_CHANGE = {"steps", "device", "logger"}
 
 
 def register(sub) -> None:
-    p = sub.add_parser("train", help="train a team policy with PPO, headless, into a run folder",
-                       description=DESCRIPTION, epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "train",
+        help="train a team policy with PPO, headless, into a run folder",
+        description=DESCRIPTION,
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_experiment_args(p)
     add_logger_arg(p)
-    p.add_argument("--run-dir", metavar="DIR",
-                   help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
-                        "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --run-dir from its last checkpoint (only --steps, --device and --logger may change)")
+    p.add_argument(
+        "--run-dir",
+        metavar="DIR",
+        help="run folder: any path (/scratch/exp1, ../runs/a) or a bare name, which goes under runs/ "
+        "(default: runs/<name>_<layout>_<mode>_<N>r_seed<S> from the config)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --run-dir from its last checkpoint (only --steps, --device and --logger may change)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
 
@@ -77,13 +88,17 @@ def resume_config(run, args):
             refused.append(f"{flag} {value} (the run has {saved_flat[key]})")
     if args.config:  # the same config file again is fine; one that differs is not
         given = flatten(load_config(args).model_dump(mode="json"))
-        refused += [f"--config {args.config}: {k} {given[k]} (the run has {v})"
-                    for k, v in saved_flat.items() if k not in may_change and given.get(k) != v
-                    and k not in changes]
+        refused += [
+            f"--config {args.config}: {k} {given[k]} (the run has {v})"
+            for k, v in saved_flat.items()
+            if k not in may_change and given.get(k) != v and k not in changes
+        ]
     if refused:
         what = refused
-        raise UserError(f"cannot change {', '.join(what)} when resuming {run.path}; a resumed run keeps its "
-                        "config (only --steps, --device and --logger may change); start a new --run-dir instead")
+        raise UserError(
+            f"cannot change {', '.join(what)} when resuming {run.path}; a resumed run keeps its "
+            "config (only --steps, --device and --logger may change); start a new --run-dir instead"
+        )
     allowed = {OVERRIDES[f]: changes[OVERRIDES[f]] for f in RESUME_MAY_CHANGE if OVERRIDES[f] in changes}
     return validate_section(ExperimentConfig, apply_overrides(data, allowed), str(run.config_path))
 
@@ -103,18 +118,19 @@ def run_train(args) -> int:
         cfg = resume_config(run, args)
         check_loggers(cfg.log.loggers)
         run.load_last_checkpoint()  # refuse a missing or corrupt checkpoint before anything else
-        result = train(cfg, run, resume=True, progress=not args.quiet,
-                       config_to_write=cfg.model_dump(mode="json"))
+        result = train(cfg, run, resume=True, progress=not args.quiet, config_to_write=cfg.model_dump(mode="json"))
     else:
         cfg = load_config(args)
         run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
-        check_trainable(cfg)            # and a method that could not learn here (CommNet, no message arrives)
+        check_trainable(cfg)  # and a method that could not learn here (CommNet, no message arrives)
         check_loggers(cfg.log.loggers)  # and a tracker that is not installed
         run.create(cfg.model_dump(mode="json"))
         result = train(cfg, run, progress=not args.quiet)
     reward = result.get("final_avg_reward")
     shown = f"{reward:.2f}" if isinstance(reward, float) and math.isfinite(reward) else "n/a (no episode ended yet)"
-    print(f"{result['status']}: {result['steps']} steps in {result['wall_time']:.0f} s "
-          f"({result['steps_per_s'] or 0:.0f} steps/s), final average reward {shown}; run folder {run.path}")
+    print(
+        f"{result['status']}: {result['steps']} steps in {result['wall_time']:.0f} s "
+        f"({result['steps_per_s'] or 0:.0f} steps/s), final average reward {shown}; run folder {run.path}"
+    )
     return 0

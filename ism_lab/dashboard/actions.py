@@ -86,9 +86,12 @@ class TrainController(Controller):
             # one message: the trainer rebuilds once, for the new team with its network
             self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n, comm=self.state.comm)
             self.trainers.record_event(MODES, kind="team_size", value=n, offline=comm.offline, offline_left=left)
-            self.notify(client, f"robot{'s' if len(left) > 1 else ''} {format_offline(left)} left the team, so "
-                                f"{'they are' if len(left) > 1 else 'it is'} no longer marked offline"
-                                + (f" (still offline: {format_offline(comm.offline)})" if comm.offline else ""))
+            self.notify(
+                client,
+                f"robot{'s' if len(left) > 1 else ''} {format_offline(left)} left the team, so "
+                f"{'they are' if len(left) > 1 else 'it is'} no longer marked offline"
+                + (f" (still offline: {format_offline(comm.offline)})" if comm.offline else ""),
+            )
         else:
             self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n)
             self.trainers.record_event(MODES, kind="team_size", value=n)
@@ -212,8 +215,10 @@ class WorldController(Controller):
         training = world is self.live  # only the training world's edits are the runs' events
         if tool == "offline":
             if not training:
-                raise UserError("the offline tool sets the training network (Network tab); a watched policy "
-                                "plays on its own network: go back to training to use it")
+                raise UserError(
+                    "the offline tool sets the training network (Network tab); a watched policy "
+                    "plays on its own network: go back to training to use it"
+                )
             self.network._toggle_offline(client, xy)
             return
         if tool == "remove":
@@ -221,8 +226,9 @@ class WorldController(Controller):
             if removed is None:
                 raise UserError("nothing to remove")
             if training:
-                self.trainers.record_event([self.state.mode], kind="remove", object=removed[0],
-                                           x=round(xy[0], 2), y=round(xy[1], 2))
+                self.trainers.record_event(
+                    [self.state.mode], kind="remove", object=removed[0], x=round(xy[0], 2), y=round(xy[1], 2)
+                )
                 if removed[0] == "robot":
                     self.network._follow_live_comm(reason=f"robot {removed[1]} removed")
             return
@@ -230,8 +236,9 @@ class WorldController(Controller):
             raise UserError(f"the live world already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
         world.place(tool, xy)
         if training:
-            self.trainers.record_event([self.state.mode], kind="place", object=tool, x=round(xy[0], 2),
-                                       y=round(xy[1], 2))
+            self.trainers.record_event(
+                [self.state.mode], kind="place", object=tool, x=round(xy[0], 2), y=round(xy[1], 2)
+            )
 
     def respawn_items(self, client) -> None:
         world = self._editable_world()
@@ -244,9 +251,12 @@ class WorldController(Controller):
         watched policy's); the arena's floors stay alike and a recording stays as it was."""
         world = self.stage.shown.world
         if world is None:
-            raise UserError("the World tab's tools edit the live world: the arena's floors stay alike and a "
-                            "replay shows a recording as it was")
+            raise UserError(
+                "the World tab's tools edit the live world: the arena's floors stay alike and a "
+                "replay shows a recording as it was"
+            )
         return world
+
 
 class ExportController(Controller):
     """The Export tab's run summary (its video: record_actions.py)."""
@@ -265,11 +275,15 @@ class ExportController(Controller):
         if not info.run_path:
             raise UserError("the trainer of this mode has not started its run yet; try again in a moment")
         snap = self.live.snapshot()
-        args = dict(run_name=info.run, run_path=Path(info.run_path), history=self.history,
-                    settings={k: v for k, v in asdict(self.state).items()}, selected=self.state.mode,
-                    live={"robots": len(snap["robots"]), "packages": len(snap["packages"]),
-                          "trash": len(snap["trash"])},
-                    runs_by_mode={m: self.trainers.info[m].run for m in MODES})
+        args = dict(
+            run_name=info.run,
+            run_path=Path(info.run_path),
+            history=self.history,
+            settings={k: v for k, v in asdict(self.state).items()},
+            selected=self.state.mode,
+            live={"robots": len(snap["robots"]), "packages": len(snap["packages"]), "trash": len(snap["trash"])},
+            runs_by_mode={m: self.trainers.info[m].run for m in MODES},
+        )
         # Matplotlib takes a second or so: off the loop thread, so the scene keeps moving.
         threading.Thread(target=self._write_export, args=(client, args), daemon=True).start()
 

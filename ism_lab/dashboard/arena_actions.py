@@ -60,16 +60,21 @@ class ArenaController(Controller):
             raise UserError(f"the arena holds at most {MAX_FLOORS} policies; clear the picks to choose others")
         entry.check_playable()
         picks.append(entry.key)
-        self.notify(client, f"{entry.name} is pick {len(picks)} of the arena"
-                            + ("" if len(picks) >= 2 else ": add one more, then Start arena (Arena tab)"))
+        self.notify(
+            client,
+            f"{entry.name} is pick {len(picks)} of the arena"
+            + ("" if len(picks) >= 2 else ": add one more, then Start arena (Arena tab)"),
+        )
 
     def arena_clear(self, client) -> None:
         self.state.theatre.arena = []
 
     def arena_layout(self, client, value) -> None:
         if value not in ARENA_LAYOUTS.values():
-            raise UserError(f"unknown arena layout {value!r}; use one of "
-                            f"{', '.join(v for v in ARENA_LAYOUTS.values() if v)} (or none: the policies' own)")
+            raise UserError(
+                f"unknown arena layout {value!r}; use one of "
+                f"{', '.join(v for v in ARENA_LAYOUTS.values() if v)} (or none: the policies' own)"
+            )
         self.state.theatre.arena_layout = value
 
     def arena_ism_floor(self, client, value) -> None:
@@ -81,11 +86,14 @@ class ArenaController(Controller):
         """A new arena of the picks, on the world seed and team of the Runs tab."""
         picks = self.state.theatre.arena
         if not 2 <= len(picks) <= MAX_FLOORS:
-            raise UserError(f"the arena needs two to {MAX_FLOORS} policies, {len(picks)} picked: "
-                            "pick them in the Runs tab with Add to arena")
+            raise UserError(
+                f"the arena needs two to {MAX_FLOORS} policies, {len(picks)} picked: "
+                "pick them in the Runs tab with Add to arena"
+            )
         keys = list(picks)
-        view = ArenaPlayView(self._build_arena(keys),
-                             lambda n_robots, seed: self._build_arena(keys, n_robots=n_robots, seed=seed))
+        view = ArenaPlayView(
+            self._build_arena(keys), lambda n_robots, seed: self._build_arena(keys, n_robots=n_robots, seed=seed)
+        )
         self.stage.arena = view
         self._show(view, client)
 
@@ -97,8 +105,9 @@ class ArenaController(Controller):
     def arena_export(self, client) -> None:
         if self.arena is None:
             raise UserError("no arena yet: start one first (Arena tab)")
-        folder = cat.ensure_outside(self.runs_root / "arena" / stamp_name(" vs ".join(self.arena.labels)),
-                                    self.watch_paths)
+        folder = cat.ensure_outside(
+            self.runs_root / "arena" / stamp_name(" vs ".join(self.arena.labels)), self.watch_paths
+        )
         folder.mkdir(parents=True, exist_ok=True)
         json_path, md_path = self.arena.export(folder, watched=self.watch_paths)
         self.last_arena_export = folder

@@ -36,32 +36,47 @@ def _n(v, digits: int = 2) -> str:
 def html_table(headers: list[str], rows: list[list[str]], testid: str) -> str:
     """A small-type table that fits the narrow tab: the first column (a policy's name)
     left and wrapping anywhere, the numbers right and whole."""
+
     def cells(values, tag):
-        return "".join(f"<{tag} style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
-                       + ("overflow-wrap:anywhere;word-break:break-word" if i == 0 else "white-space:nowrap")
-                       + f"'>{html.escape(v)}</{tag}>" for i, v in enumerate(values))
+        return "".join(
+            f"<{tag} style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
+            + ("overflow-wrap:anywhere;word-break:break-word" if i == 0 else "white-space:nowrap")
+            + f"'>{html.escape(v)}</{tag}>"
+            for i, v in enumerate(values)
+        )
+
     body = "".join(f"<tr>{cells(r, 'td')}</tr>" for r in rows)
-    return (f"<div style='overflow-x:auto;padding:0 12px'><table data-testid='{testid}' style='border-collapse:"
-            f"collapse;font-size:10px;font-family:sans-serif;width:100%'><thead><tr style='background:#f1f3f5'>"
-            f"{cells(headers, 'th')}</tr></thead><tbody>{body}</tbody></table></div>")
+    return (
+        f"<div style='overflow-x:auto;padding:0 12px'><table data-testid='{testid}' style='border-collapse:"
+        f"collapse;font-size:10px;font-family:sans-serif;width:100%'><thead><tr style='background:#f1f3f5'>"
+        f"{cells(headers, 'th')}</tr></thead><tbody>{body}</tbody></table></div>"
+    )
 
 
 def scoreboard_html(board: list[dict]) -> str:
     if not board:
         return ""
     d = board[0]
-    rows = [[f"{i + 1}. {r['floor']}", _n(r["team_score"], 1), _n(r["packages"], 0), _n(r["trash"], 0),
-             _n(r["avg_reward"])] for i, r in enumerate(board)]
+    rows = [
+        [f"{i + 1}. {r['floor']}", _n(r["team_score"], 1), _n(r["packages"], 0), _n(r["trash"], 0), _n(r["avg_reward"])]
+        for i, r in enumerate(board)
+    ]
     note = team_note(board)
-    return (f"<div style='padding:0 12px;font-size:13px'><b>Scoreboard</b> · episode {d['episode']}, decision "
-            f"{d['episode_decision']:,} · {d.get('n_robots', '?')} robots per floor</div>"
-            + (f"<div style='padding:2px 12px;font-size:11px;color:#b35c00' data-testid='arena-team-note'>"
-               f"{html.escape(note)}</div>" if note else "")
-            + html_table(["policy", "team score", "pack.", "trash", "avg reward"], rows, "arena-scoreboard")
-            + "<div style='padding:2px 12px;font-size:11px;color:#666'>So far, over every decision played, in "
-              f"episodes of {d.get('episode_length', '?')} decisions. Team score: the reward summed over the "
-              "team. Average reward: each robot's episode reward, averaged over the robot-episodes that ended "
-              f"(the paper's, as in training). {html.escape(SCORES_DIFFER)}</div>")
+    return (
+        f"<div style='padding:0 12px;font-size:13px'><b>Scoreboard</b> · episode {d['episode']}, decision "
+        f"{d['episode_decision']:,} · {d.get('n_robots', '?')} robots per floor</div>"
+        + (
+            f"<div style='padding:2px 12px;font-size:11px;color:#b35c00' data-testid='arena-team-note'>"
+            f"{html.escape(note)}</div>"
+            if note
+            else ""
+        )
+        + html_table(["policy", "team score", "pack.", "trash", "avg reward"], rows, "arena-scoreboard")
+        + "<div style='padding:2px 12px;font-size:11px;color:#666'>So far, over every decision played, in "
+        f"episodes of {d.get('episode_length', '?')} decisions. Team score: the reward summed over the "
+        "team. Average reward: each robot's episode reward, averaged over the robot-episodes that ended "
+        f"(the paper's, as in training). {html.escape(SCORES_DIFFER)}</div>"
+    )
 
 
 def _interval_cell(row: dict, key: str) -> str:
@@ -74,49 +89,80 @@ def _interval_cell(row: dict, key: str) -> str:
 
 def results_html(summary: list[dict], results: list[dict], confidence: float = 0.95) -> str:
     if not results:
-        return ("<div style='padding:0 12px;font-size:12px;color:#666'><b>Results</b>: a row per finished "
-                "episode appears here.</div>")
+        return (
+            "<div style='padding:0 12px;font-size:12px;color:#666'><b>Results</b>: a row per finished "
+            "episode appears here.</div>"
+        )
     pct = round(100 * confidence)
     number = {s["floor"]: f"{i + 1}. {s['floor']}" for i, s in enumerate(summary)}
-    mean_rows = [[number[s["floor"]], str(s["episodes"]), _interval_cell(s, "avg_reward"),
-                  _interval_cell(s, "team_score")] for s in summary]
+    mean_rows = [
+        [number[s["floor"]], str(s["episodes"]), _interval_cell(s, "avg_reward"), _interval_cell(s, "team_score")]
+        for s in summary
+    ]
     latest = [r for s in summary for r in [x for x in results if x["floor"] == s["floor"]][-12:]]
-    episode_rows = [[number[r["floor"]], str(r["episode"]), _n(r["team_score"], 1), _n(r["packages"], 0), _n(r["trash"], 0),
-                     _n(r["avg_reward"])] for r in latest]
-    return (f"<div style='padding:0 12px;font-size:13px'><b>Results</b> · mean over finished episodes "
-            f"({pct}% interval once there are two)</div>"
-            + html_table(["policy", "episodes", "avg reward", "team score"], mean_rows, "arena-summary")
-            + "<div style='height:6px'></div>"
-            + html_table(["policy", "ep.", "team score", "pack.", "trash", "avg reward"], episode_rows,
-                         "arena-results"))
+    episode_rows = [
+        [
+            number[r["floor"]],
+            str(r["episode"]),
+            _n(r["team_score"], 1),
+            _n(r["packages"], 0),
+            _n(r["trash"], 0),
+            _n(r["avg_reward"]),
+        ]
+        for r in latest
+    ]
+    return (
+        f"<div style='padding:0 12px;font-size:13px'><b>Results</b> · mean over finished episodes "
+        f"({pct}% interval once there are two)</div>"
+        + html_table(["policy", "episodes", "avg reward", "team score"], mean_rows, "arena-summary")
+        + "<div style='height:6px'></div>"
+        + html_table(["policy", "ep.", "team score", "pack.", "trash", "avg reward"], episode_rows, "arena-results")
+    )
 
 
 def picks_markdown(names: list[str], running: list[str] | None) -> str:
-    picked = ", ".join(f"{i + 1}. `{n}`" for i, n in enumerate(names)) if names else \
-        "none yet: pick a policy in the Runs tab and press *Add to arena* (two to four)"
+    picked = (
+        ", ".join(f"{i + 1}. `{n}`" for i, n in enumerate(names))
+        if names
+        else "none yet: pick a policy in the Runs tab and press *Add to arena* (two to four)"
+    )
     line = f"**Picked:** {picked}"
     if running:
-        line += "  \n**Playing** (floors 1 to " + str(len(running)) + ", left to right" + \
-            (", top row first" if len(running) == 4 else "") + "): " + \
-            " vs ".join(f"{i + 1}. `{n}`" for i, n in enumerate(running))
+        line += (
+            "  \n**Playing** (floors 1 to "
+            + str(len(running))
+            + ", left to right"
+            + (", top row first" if len(running) == 4 else "")
+            + "): "
+            + " vs ".join(f"{i + 1}. `{n}`" for i, n in enumerate(running))
+        )
     return line
 
 
 class ArenaTab:
     def __init__(self, gui: viser.GuiApi) -> None:
-        gui.add_markdown("Two to four policies, one floor each, side by side on the same seeded world "
-                         "(the same starts, items and respawns), stepping in lockstep at the watch speed.")
+        gui.add_markdown(
+            "Two to four policies, one floor each, side by side on the same seeded world "
+            "(the same starts, items and respawns), stepping in lockstep at the watch speed."
+        )
         self.picks = gui.add_markdown(picks_markdown([], None))
-        self.layout = gui.add_dropdown("Arena layout", tuple(ARENA_LAYOUTS), initial_value=OWN_LAYOUT,
-                                       hint="The policies' own layout (they must agree), or one for all floors")
+        self.layout = gui.add_dropdown(
+            "Arena layout",
+            tuple(ARENA_LAYOUTS),
+            initial_value=OWN_LAYOUT,
+            hint="The policies' own layout (they must agree), or one for all floors",
+        )
         self.start = gui.add_button("Start arena", icon=viser.Icon.PLAYER_PLAY)
         self.stop = gui.add_button("Stop arena", icon=viser.Icon.PLAYER_STOP)
         self.clear = gui.add_button("Clear picks", icon=viser.Icon.TRASH)
         self.ism_floor = gui.add_dropdown("ISM panel shows", tuple(ISM_FLOORS), initial_value="floor 1")
         # above the scoreboard and the results, which grow as episodes end: a button
         # below them would move under the pointer while the arena plays
-        self.export = gui.add_button("Export arena results", icon=viser.Icon.TABLE_EXPORT,
-                                     hint="JSON and Markdown, like a run summary, in the runs folder's arena/")
+        self.export = gui.add_button(
+            "Export arena results",
+            icon=viser.Icon.TABLE_EXPORT,
+            hint="JSON and Markdown, like a run summary, in the runs folder's arena/",
+        )
         self.export_info = gui.add_markdown("")
         self.scoreboard = gui.add_html("")
         self.results = gui.add_html("")
@@ -134,8 +180,9 @@ class ArenaTab:
     def show_state(self, state, pick_names: list[str], running: list[str] | None) -> None:
         t = state.theatre
         self.picks.content = picks_markdown(pick_names, running)
-        self.layout.value = label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() \
-            else OWN_LAYOUT
+        self.layout.value = (
+            label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT
+        )
         self.ism_floor.value = label_of(ISM_FLOORS, t.arena_ism_floor)
         self.stop.visible = running is not None  # the arena is on screen
 

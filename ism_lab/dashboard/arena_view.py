@@ -73,9 +73,16 @@ class _Text:
     def __init__(self, scene, name: str, y: float, width: float, color) -> None:
         self.color, self.text = color, ""
         height = width * TEXT_PX[1] / TEXT_PX[0]
-        self.handle = scene.add_image(name, text_image("", color), render_width=width, render_height=height,
-                                      position=(0.0, y, 0.3), format="png", cast_shadow=False,
-                                      receive_shadow=False)
+        self.handle = scene.add_image(
+            name,
+            text_image("", color),
+            render_width=width,
+            render_height=height,
+            position=(0.0, y, 0.3),
+            format="png",
+            cast_shadow=False,
+            receive_shadow=False,
+        )
 
     def set(self, text: str) -> None:
         if text != self.text:

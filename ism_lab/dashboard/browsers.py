@@ -27,8 +27,12 @@ class Browsers:
         self.notices = (self.notices + [(text, error)])[-50:]
         for c in self._targets(client):
             with contextlib.suppress(Exception):  # a browser that just closed
-                c.add_notification(title or ("Not possible" if error else "ISM Lab"), text,
-                                   auto_close_seconds=6.0, color="red" if error else "blue")
+                c.add_notification(
+                    title or ("Not possible" if error else "ISM Lab"),
+                    text,
+                    auto_close_seconds=6.0,
+                    color="red" if error else "blue",
+                )
 
     def download(self, client, name: str, data: bytes) -> None:
         """Send a file to save (from any thread: it changes nothing of the dashboard's)."""

@@ -25,8 +25,15 @@ Handler = Callable[..., None]
 
 # The controllers whose public methods are the handlers (one per tab; recording and
 # replay are the Record button's and the timeline's).
-CONTROLLERS: tuple[type[Controller], ...] = (TrainController, WorldController, NetworkController, ExportController,
-                                             RunsController, ArenaController, RecordController)
+CONTROLLERS: tuple[type[Controller], ...] = (
+    TrainController,
+    WorldController,
+    NetworkController,
+    ExportController,
+    RunsController,
+    ArenaController,
+    RecordController,
+)
 
 COMMANDS: dict[Cmd, Handler] = {
     # the Train tab

@@ -28,10 +28,12 @@ class Experiments:
         s = self.state
         sensing = base.world.sensing.model_copy(update={"occlusion": s.occlusion})
         world = base.world.model_copy(update={"n_robots": s.team_size, "sensing": sensing})
-        exp = base.model_copy(update={"mode": mode, "layout": s.layout, "seed": s.seed,
-                                      "world": world, "comm": CommConfig(**s.comm)})
-        return validate_section(ExperimentConfig, exp.model_dump(mode="json"),
-                                f"the experiment {MODE_LABELS[mode]} would run with here")
+        exp = base.model_copy(
+            update={"mode": mode, "layout": s.layout, "seed": s.seed, "world": world, "comm": CommConfig(**s.comm)}
+        )
+        return validate_section(
+            ExperimentConfig, exp.model_dump(mode="json"), f"the experiment {MODE_LABELS[mode]} would run with here"
+        )
 
     def training(self) -> ExperimentConfig:
         """The training world's: what a built-in scripted policy plays on."""

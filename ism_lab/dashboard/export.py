@@ -56,26 +56,44 @@ def _fmt(v, digits: int = 2) -> str:
 
 
 def markdown(summary: dict) -> str:
-    lines = [f"# ISM Lab run summary: {summary['run']}", "",
-             f"Exported {summary['exported_at']} from `ism-lab serve`. Mode on screen: "
-             f"**{MODE_LABELS[summary['settings']['mode']]}**, layout **{summary['settings']['layout']}**, "
-             f"team of **{summary['settings']['team_size']}**.", "",
-             "## Training, per mode", "",
-             "| mode | steps | episodes | average reward | max average reward (at step) | packages / episode "
-             "| trash / episode | steps/s | run |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    lines = [
+        f"# ISM Lab run summary: {summary['run']}",
+        "",
+        f"Exported {summary['exported_at']} from `ism-lab serve`. Mode on screen: "
+        f"**{MODE_LABELS[summary['settings']['mode']]}**, layout **{summary['settings']['layout']}**, "
+        f"team of **{summary['settings']['team_size']}**.",
+        "",
+        "## Training, per mode",
+        "",
+        "| mode | steps | episodes | average reward | max average reward (at step) | packages / episode "
+        "| trash / episode | steps/s | run |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
     for r in summary["modes"]:
         at = f" ({_fmt(r['max_avg_reward_step'], 0)})" if r.get("max_avg_reward_step") is not None else ""
-        lines.append(f"| {MODE_LABELS[r['mode']]} | {_fmt(r['steps'])} | {_fmt(r['episodes'])} | "
-                     f"{_fmt(r['avg_reward'])} | {_fmt(r['max_avg_reward'])}{at} | {_fmt(r['packages_per_episode'])} | "
-                     f"{_fmt(r['trash_per_episode'])} | {_fmt(r['steps_per_s'], 0)} | {r.get('run') or '-'} |")
+        lines.append(
+            f"| {MODE_LABELS[r['mode']]} | {_fmt(r['steps'])} | {_fmt(r['episodes'])} | "
+            f"{_fmt(r['avg_reward'])} | {_fmt(r['max_avg_reward'])}{at} | {_fmt(r['packages_per_episode'])} | "
+            f"{_fmt(r['trash_per_episode'])} | {_fmt(r['steps_per_s'], 0)} | {r.get('run') or '-'} |"
+        )
     st = summary["settings"]
     if "comm" in st:
-        lines += ["", "## Network and sensing", "",
-                  f"ISM-Shared's network: {describe_comm(st['comm'])}. "
-                  f"Walls block the view: **{'on' if st.get('occlusion') else 'off'}**."]
-    lines += ["", "## Live world", "", "| robots | packages | trash |", "| ---: | ---: | ---: |",
-              f"| {summary['live']['robots']} | {summary['live']['packages']} | {summary['live']['trash']} |", ""]
+        lines += [
+            "",
+            "## Network and sensing",
+            "",
+            f"ISM-Shared's network: {describe_comm(st['comm'])}. "
+            f"Walls block the view: **{'on' if st.get('occlusion') else 'off'}**.",
+        ]
+    lines += [
+        "",
+        "## Live world",
+        "",
+        "| robots | packages | trash |",
+        "| ---: | ---: | ---: |",
+        f"| {summary['live']['robots']} | {summary['live']['packages']} | {summary['live']['trash']} |",
+        "",
+    ]
     lines += ["## Live changes in this run (events.jsonl)", ""]
     if summary["events"]:
         lines += ["| step | change | details |", "| ---: | --- | --- |"]
@@ -130,16 +148,29 @@ def curves_png(history: History, selected: str, events: list[dict]) -> bytes:
     return buf.getvalue()
 
 
-def export_summary(run_name: str, run_path: Path, history: History, settings: dict, live: dict,
-                   selected: str, runs_by_mode: dict[str, str | None]) -> tuple[Path, bytes]:
+def export_summary(
+    run_name: str,
+    run_path: Path,
+    history: History,
+    settings: dict,
+    live: dict,
+    selected: str,
+    runs_by_mode: dict[str, str | None],
+) -> tuple[Path, bytes]:
     """Write the four files into `<run>/export/`; return that folder and a zip of it."""
     out = Path(run_path) / "export"
     events = read_events(run_path)
     table = history.table()
     for row in table:
         row["run"] = runs_by_mode.get(row["mode"])
-    summary = {"run": run_name, "exported_at": time.strftime("%Y-%m-%d %H:%M:%S"), "settings": settings,
-               "live": live, "modes": table, "events": events}
+    summary = {
+        "run": run_name,
+        "exported_at": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "settings": settings,
+        "live": live,
+        "modes": table,
+        "events": events,
+    }
     files = {
         "summary.json": json.dumps(summary, indent=2, default=float).encode(),
         "summary.md": markdown(summary).encode(),
@@ -153,4 +184,3 @@ def export_summary(run_name: str, run_path: Path, history: History, settings: di
         for name, data in files.items():
             z.writestr(f"{run_name}/{name}", data)
     return out, zbuf.getvalue()
-

@@ -12,8 +12,18 @@ import numpy as np
 from ism_lab.files import finite_number
 
 # One row per summary window of a trainer (a metrics.csv row, renamed by from_metrics).
-FIELDS = ("step", "elapsed", "steps_per_s", "episodes", "avg_reward", "packages", "trash",
-          "policy_loss", "value_loss", "entropy")
+FIELDS = (
+    "step",
+    "elapsed",
+    "steps_per_s",
+    "episodes",
+    "avg_reward",
+    "packages",
+    "trash",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+)
 MAX_ROWS = 20_000  # about 2e8 steps at one report per 10k steps; then thin out the old half
 
 
@@ -47,9 +57,18 @@ class ModeHistory:
 
 
 # metrics.csv column (ism_lab.rl.runs.METRIC_COLUMNS) -> history field
-FROM_METRICS = {"steps": "step", "wall_time": "elapsed", "steps_per_s": "steps_per_s", "episodes": "episodes",
-                "avg_reward": "avg_reward", "packages": "packages", "trash_cleaned": "trash",
-                "policy_loss": "policy_loss", "value_loss": "value_loss", "entropy": "entropy"}
+FROM_METRICS = {
+    "steps": "step",
+    "wall_time": "elapsed",
+    "steps_per_s": "steps_per_s",
+    "episodes": "episodes",
+    "avg_reward": "avg_reward",
+    "packages": "packages",
+    "trash_cleaned": "trash",
+    "policy_loss": "policy_loss",
+    "value_loss": "value_loss",
+    "entropy": "entropy",
+}
 
 
 def from_metrics(row: dict) -> dict:
@@ -83,18 +102,22 @@ class History:
         with self.lock:
             for mode, h in self.modes.items():
                 last = h.last
-                out.append({
-                    "mode": mode, "steps": int(last.get("step") or 0), "episodes": h.episodes_total,
-                    "avg_reward": last.get("avg_reward"),
-                    "max_avg_reward": None if h.max_reward == -math.inf else h.max_reward,
-                    "max_avg_reward_step": h.max_reward_step if h.max_reward != -math.inf else None,
-                    "packages_per_episode": last.get("packages"), "trash_per_episode": last.get("trash"),
-                    "steps_per_s": last.get("steps_per_s"), "elapsed_s": last.get("elapsed"),
-                })
+                out.append(
+                    {
+                        "mode": mode,
+                        "steps": int(last.get("step") or 0),
+                        "episodes": h.episodes_total,
+                        "avg_reward": last.get("avg_reward"),
+                        "max_avg_reward": None if h.max_reward == -math.inf else h.max_reward,
+                        "max_avg_reward_step": h.max_reward_step if h.max_reward != -math.inf else None,
+                        "packages_per_episode": last.get("packages"),
+                        "trash_per_episode": last.get("trash"),
+                        "steps_per_s": last.get("steps_per_s"),
+                        "elapsed_s": last.get("elapsed"),
+                    }
+                )
         return out
 
     def all_rows(self) -> list[dict]:
         with self.lock:
             return [{"mode": m, **r} for m, h in self.modes.items() for r in h.rows]
-
-

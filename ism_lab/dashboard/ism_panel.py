@@ -32,8 +32,7 @@ def compute_isms(snap: dict, *, floor: float, grid: int, sensing: float) -> dict
     robots, pk, tr = snap["robots"], snap["packages"], snap["trash"]
     return {
         "global": np.asarray(ism.ism_global(robots, pk, tr, floor=floor, grid=grid)),
-        "shared": np.asarray(ism.ism_shared(robots, snap["headings"], pk, tr, floor=floor, grid=grid,
-                                            sensing=sensing)),
+        "shared": np.asarray(ism.ism_shared(robots, snap["headings"], pk, tr, floor=floor, grid=grid, sensing=sensing)),
     }
 
 
@@ -58,13 +57,14 @@ def age_alpha(ages: np.ndarray) -> np.ndarray:
     never = ~np.isfinite(ages)
     old = np.where(never, 0.0, ages)
     strength = np.where(never, 0.22, np.where(old >= 1, 0.3 + 0.6 * np.clip(old / AGE_FULL, 0, 1), 0.0))
-    pattern = never[:, :, None, None] | stripe                              # (d, d, px, px)
+    pattern = never[:, :, None, None] | stripe  # (d, d, px, px)
     alpha = strength[:, :, None, None] * pattern
     return alpha.transpose(0, 2, 1, 3).reshape(d * CELL_PX, d * CELL_PX)
 
 
-def heatmap_strip(layers: np.ndarray, scale: np.ndarray, *, missing: np.ndarray | None = None,
-                  ages: np.ndarray | None = None) -> np.ndarray:
+def heatmap_strip(
+    layers: np.ndarray, scale: np.ndarray, *, missing: np.ndarray | None = None, ages: np.ndarray | None = None
+) -> np.ndarray:
     """Three layers side by side as one RGB image. Each layer is tinted in its scene
     colour, white = 0 and full colour = `scale[k]`; cells in `missing` get a dark
     border (present in the world, absent from the shared matrix); with `ages` (d, d,
@@ -90,12 +90,12 @@ def heatmap_strip(layers: np.ndarray, scale: np.ndarray, *, missing: np.ndarray 
             m = np.transpose(missing[i], (1, 0))[::-1]
             for r, c in np.argwhere(m):
                 y0, x0 = r * CELL_PX, c * CELL_PX
-                block[y0:y0 + CELL_PX, x0:x0 + 2] = 20
-                block[y0:y0 + CELL_PX, x0 + CELL_PX - 2:x0 + CELL_PX] = 20
-                block[y0:y0 + 2, x0:x0 + CELL_PX] = 20
-                block[y0 + CELL_PX - 2:y0 + CELL_PX, x0:x0 + CELL_PX] = 20
+                block[y0 : y0 + CELL_PX, x0 : x0 + 2] = 20
+                block[y0 : y0 + CELL_PX, x0 + CELL_PX - 2 : x0 + CELL_PX] = 20
+                block[y0 : y0 + 2, x0 : x0 + CELL_PX] = 20
+                block[y0 + CELL_PX - 2 : y0 + CELL_PX, x0 : x0 + CELL_PX] = 20
         x = i * (side + GAP_PX)
-        img[:, x:x + side] = block
+        img[:, x : x + side] = block
     return img
 
 
@@ -109,17 +109,22 @@ def age_legend() -> np.ndarray:
         cell = np.kron(cell * (1 - a) + HATCH * a, np.ones((2, 2, 1)))
         cell[[0, -1], :], cell[:, [0, -1]] = 215, 215
         x = k * (CELL_PX * 2 + GAP_PX)
-        img[:, x:x + CELL_PX * 2] = cell.astype(np.uint8)
+        img[:, x : x + CELL_PX * 2] = cell.astype(np.uint8)
     return img
 
 
 def hub_markdown(hub: dict) -> str:
     ages = hub["ages"]
     seen = np.isfinite(ages)
-    fresh = (f"the newest news of a covered cell is {ages[seen].min():.0f} to {ages[seen].max():.0f} decisions old"
-             if seen.any() else "no held upload covers any cell yet")
-    return (f"**Hub**: holds uploads of {hub['held']} of {hub['robots']} robots; {fresh}; "
-            f"{int((~seen).sum())} of {ages.size} cells not covered.")
+    fresh = (
+        f"the newest news of a covered cell is {ages[seen].min():.0f} to {ages[seen].max():.0f} decisions old"
+        if seen.any()
+        else "no held upload covers any cell yet"
+    )
+    return (
+        f"**Hub**: holds uploads of {hub['held']} of {hub['robots']} robots; {fresh}; "
+        f"{int((~seen).sum())} of {ages.size} cells not covered."
+    )
 
 
 class IsmPanel:
@@ -127,13 +132,17 @@ class IsmPanel:
 
     def __init__(self, gui: viser.GuiApi, grid: int) -> None:
         blank = heatmap_strip(np.zeros((3, grid, grid)), np.ones(3))
-        gui.add_markdown("Layers left to right: **robots**, **packages**, **trash**. "
-                         "x to the right, y up (as the camera).")
+        gui.add_markdown(
+            "Layers left to right: **robots**, **packages**, **trash**. x to the right, y up (as the camera)."
+        )
         self.global_img = gui.add_image(blank, label="ISM-Global (everything in the world)", format="png")
         self.shared_img = gui.add_image(blank, label=SHARED_LABEL, format="png")
-        self.legend_img = gui.add_image(age_legend(), format="png", visible=False,
-                                        label="Age of the hub's news of a cell: 0, 2, 5, 10, 20+ decisions "
-                                              "(0.1 s each); grey: no news")
+        self.legend_img = gui.add_image(
+            age_legend(),
+            format="png",
+            visible=False,
+            label="Age of the hub's news of a cell: 0, 2, 5, 10, 20+ decisions (0.1 s each); grey: no news",
+        )
         self.missed_img = gui.add_image(blank, label="Missed by ISM-Shared (global - shared)", format="png")
         self.summary = gui.add_markdown("")
         self.updates = 0
@@ -156,8 +165,11 @@ class IsmPanel:
         tot_g, tot_s = g.reshape(3, -1).sum(axis=1), s.reshape(3, -1).sum(axis=1)
         self.summary.content = (
             "| layer | global | shared | missed |\n| --- | --- | --- | --- |\n"
-            + "\n".join(f"| {name} | {tot_g[i]:.0f} | {tot_s[i]:.0f} | {tot_g[i] - tot_s[i]:.0f} |"
-                        for i, name in enumerate(LAYERS))
-            + ("" if hub is None else "\n\n" + hub_markdown(hub)))
+            + "\n".join(
+                f"| {name} | {tot_g[i]:.0f} | {tot_s[i]:.0f} | {tot_g[i] - tot_s[i]:.0f} |"
+                for i, name in enumerate(LAYERS)
+            )
+            + ("" if hub is None else "\n\n" + hub_markdown(hub))
+        )
         self.last_hub = hub
         self.updates += 1

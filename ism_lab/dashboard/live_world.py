@@ -25,9 +25,14 @@ def hub_view(env) -> dict | None:
     hub = env.hub
     if hub is None:
         return None
-    return {"matrix": np.array(env.ism("shared")[0]), "layers": list(env.ism_cfg.layers),
-            "ages": hub.ages(0), "held": int(hub.valid[0].sum()),
-            "robots": env.n_robots, "comm": env.comm.model_dump(mode="json")}
+    return {
+        "matrix": np.array(env.ism("shared")[0]),
+        "layers": list(env.ism_cfg.layers),
+        "ages": hub.ages(0),
+        "held": int(hub.valid[0].sum()),
+        "robots": env.n_robots,
+        "comm": env.comm.model_dump(mode="json"),
+    }
 
 
 class LiveWorld:
@@ -38,8 +43,16 @@ class LiveWorld:
         # thread would only contend with the trainer processes for the cores.
         torch.set_num_threads(1)
         self.cfg = exp_cfg
-        self.env = BatchEnv(exp_cfg.world, exp_cfg.ism, layout=layout, mode=mode, n_envs=1,
-                            n_robots=n_robots, seed=seed, comm=exp_cfg.comm)
+        self.env = BatchEnv(
+            exp_cfg.world,
+            exp_cfg.ism,
+            layout=layout,
+            mode=mode,
+            n_envs=1,
+            n_robots=n_robots,
+            seed=seed,
+            comm=exp_cfg.comm,
+        )
         self.layout_name = layout
         self.player = player
         if player is not None:
@@ -152,8 +165,16 @@ class LiveWorld:
         if mode == self.mode:
             return
         # the running env's world config and network: they carry the live changes
-        env = BatchEnv(self.env.world_cfg, self.cfg.ism, layout=self.env.layout, mode=mode, n_envs=1,
-                       n_robots=self.n_robots, seed=self.env.seed, comm=self.env.comm)
+        env = BatchEnv(
+            self.env.world_cfg,
+            self.cfg.ism,
+            layout=self.env.layout,
+            mode=mode,
+            n_envs=1,
+            n_robots=self.n_robots,
+            seed=self.env.seed,
+            comm=self.env.comm,
+        )
         env.world = self.env.world  # keep robots, items and clock where they are
         self.env = env
         self.obs = env.observe()
@@ -197,4 +218,3 @@ class LiveWorld:
     def respawn_items(self) -> None:
         self.env.respawn_items(0)
         self.obs = self.env.observe()
-

@@ -10,14 +10,23 @@ def unit_box() -> tuple[np.ndarray, np.ndarray]:
     """A cube of side 1 centred on the origin; per-axis scales make walls and beams."""
     v = np.array([[x, y, z] for z in (-0.5, 0.5) for y in (-0.5, 0.5) for x in (-0.5, 0.5)], np.float32)
     # vertex index = x + 2y + 4z (each 0/1); faces wound outward
-    f = np.array([
-        [0, 2, 1], [1, 2, 3],  # bottom (z-)
-        [4, 5, 6], [5, 7, 6],  # top (z+)
-        [0, 1, 4], [1, 5, 4],  # y-
-        [2, 6, 3], [3, 6, 7],  # y+
-        [0, 4, 2], [2, 4, 6],  # x-
-        [1, 3, 5], [3, 7, 5],  # x+
-    ], np.uint32)
+    f = np.array(
+        [
+            [0, 2, 1],
+            [1, 2, 3],  # bottom (z-)
+            [4, 5, 6],
+            [5, 7, 6],  # top (z+)
+            [0, 1, 4],
+            [1, 5, 4],  # y-
+            [2, 6, 3],
+            [3, 6, 7],  # y+
+            [0, 4, 2],
+            [2, 4, 6],  # x-
+            [1, 3, 5],
+            [3, 7, 5],  # x+
+        ],
+        np.uint32,
+    )
     return v, f
 
 
@@ -63,8 +72,9 @@ def square_frame(border: float) -> tuple[np.ndarray, np.ndarray]:
     """The outline of a unit square (side 1, centred, in the z=0 plane) as a flat ring
     of width `border` (in the same unit): a sensing area scaled to 20 x 20."""
     o, i = 0.5, 0.5 - border
-    v = np.array([[-o, -o, 0], [o, -o, 0], [o, o, 0], [-o, o, 0],
-                  [-i, -i, 0], [i, -i, 0], [i, i, 0], [-i, i, 0]], np.float32)
+    v = np.array(
+        [[-o, -o, 0], [o, -o, 0], [o, o, 0], [-o, o, 0], [-i, -i, 0], [i, -i, 0], [i, i, 0], [-i, i, 0]], np.float32
+    )
     f = []
     for k in range(4):
         n = (k + 1) % 4

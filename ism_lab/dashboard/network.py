@@ -20,6 +20,7 @@ MAX_DELAY = 1000  # CommConfig's bound
 
 # ----------------------------------------------------------------------------- parsing
 
+
 def probability(label: str, value) -> float:
     v = _number(value)
     if v is None or not 0.0 <= v <= 1.0:
@@ -56,7 +57,7 @@ def offline(value) -> list[int]:
             continue
         v = _number(item)
         if v is None or v != int(v) or v < 0:
-            raise UserError(f"offline robots are robot numbers 0, 1, 2, ... such as \"1, 3\"; got {value!r}")
+            raise UserError(f'offline robots are robot numbers 0, 1, 2, ... such as "1, 3"; got {value!r}')
         out.add(int(v))
     return sorted(out)
 
@@ -77,8 +78,13 @@ def comm_update(current: CommConfig, changes: dict, team: int, live: int) -> Com
     if unknown:
         raise UserError(f"unknown network setting {unknown[0]!r}; use one of {', '.join(COMM_FIELDS)}")
     new = current.model_dump()
-    parse = {"drop": lambda v: probability("upload drop", v), "delay": delay,
-             "broadcast_drop": lambda v: probability("broadcast drop", v), "max_age": max_age, "offline": offline}
+    parse = {
+        "drop": lambda v: probability("upload drop", v),
+        "delay": delay,
+        "broadcast_drop": lambda v: probability("broadcast drop", v),
+        "max_age": max_age,
+        "offline": offline,
+    }
     for key, value in changes.items():
         new[key] = parse[key](value)
     n = min(team, live)
@@ -103,10 +109,14 @@ def describe_comm(comm: dict) -> str:
     """One line for the Network tab and the export."""
     c = CommConfig(**comm)
     if c.perfect:
-        return ("perfect (every upload arrives at once and every robot gets the matrix: the paper's ISM-Shared"
-                + (f"; max age {c.max_age} has no effect without losses)" if c.max_age is not None else ")"))
-    parts = [f"upload drop {c.drop * 100:g}%", f"delay {c.delay} decision{'s' if c.delay != 1 else ''}",
-             f"broadcast drop {c.broadcast_drop * 100:g}%",
-             "never forgets" if c.max_age is None else f"forgets after {c.max_age} decisions",
-             f"offline robots {format_offline(c.offline)}" if c.offline else "no robot offline"]
+        return "perfect (every upload arrives at once and every robot gets the matrix: the paper's ISM-Shared" + (
+            f"; max age {c.max_age} has no effect without losses)" if c.max_age is not None else ")"
+        )
+    parts = [
+        f"upload drop {c.drop * 100:g}%",
+        f"delay {c.delay} decision{'s' if c.delay != 1 else ''}",
+        f"broadcast drop {c.broadcast_drop * 100:g}%",
+        "never forgets" if c.max_age is None else f"forgets after {c.max_age} decisions",
+        f"offline robots {format_offline(c.offline)}" if c.offline else "no robot offline",
+    ]
     return ", ".join(parts)

@@ -60,8 +60,9 @@ class NetworkController(Controller):
         dist = np.linalg.norm(robots - np.asarray(xy, float), axis=1)
         j = int(dist.argmin())
         if dist[j] > 2 * self.stage.geom.robot_size:
-            raise UserError(f"no robot at ({xy[0]:.1f}, {xy[1]:.1f}): click on a robot to take it offline "
-                            "or bring it back")
+            raise UserError(
+                f"no robot at ({xy[0]:.1f}, {xy[1]:.1f}): click on a robot to take it offline or bring it back"
+            )
         now = set(self.state.comm["offline"])
         self.change_comm(client, offline=sorted(now ^ {j}))
         self.notify(client, f"robot {j} is {'offline' if j not in now else 'online again'}")

@@ -80,6 +80,7 @@ TIMELINE_IN_VIEW = """<script>
 SCRIPTS = (LEAVE_COMMITS, ROW_PICKS, TIMELINE_IN_VIEW)
 _installed = False
 
+
 def install() -> None:
     """Serve viser's page with SCRIPTS in it, for every ViserServer made after this
     (idempotent)."""
@@ -95,8 +96,9 @@ def install() -> None:
     except OSError:
         html = ""
     if "</body>" not in html:
-        warnings.warn("viser's page changed: number fields commit on Enter only, and table rows pick nothing",
-                      stacklevel=2)
+        warnings.warn(
+            "viser's page changed: number fields commit on Enter only, and table rows pick nothing", stacklevel=2
+        )
         return
     folder = Path(tempfile.mkdtemp(prefix="ism-lab-viser-page-"))
     (folder / "index.html").write_text(html.replace("</body>", "".join(SCRIPTS) + "</body>", 1), encoding="utf-8")

@@ -49,19 +49,31 @@ class Plots:
         self.reward = gui.add_uplot(
             (empty,) * (1 + len(modes)),
             (_x_series(),) + tuple(_line(MODE_LABELS[m], MODE_COLORS[m]) for m in modes),
-            title="Average reward vs steps (Fig. 3)", scales={"x": uplot.Scale(time=False)},
-            axes=axes, aspect=1.4)
+            title="Average reward vs steps (Fig. 3)",
+            scales={"x": uplot.Scale(time=False)},
+            axes=axes,
+            aspect=1.4,
+        )
         self.items = gui.add_uplot(
-            (empty,) * 3, (_x_series(), _line("packages", _hex(PACKAGE)), _line("trash cleaned", _hex(TRASH))),
-            title="Packages and trash per robot-episode", scales={"x": uplot.Scale(time=False)}, aspect=1.8)
+            (empty,) * 3,
+            (_x_series(), _line("packages", _hex(PACKAGE)), _line("trash cleaned", _hex(TRASH))),
+            title="Packages and trash per robot-episode",
+            scales={"x": uplot.Scale(time=False)},
+            aspect=1.8,
+        )
         self.losses = gui.add_uplot(
             (empty,) * 4,
-            (_x_series(), _line("policy loss", "#1f77b4"), _line("entropy", "#2ca02c"),
-             _line("value loss", "#ff7f0e", scale="v")),
+            (
+                _x_series(),
+                _line("policy loss", "#1f77b4"),
+                _line("entropy", "#2ca02c"),
+                _line("value loss", "#ff7f0e", scale="v"),
+            ),
             title="Losses and entropy",
             scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True), "v": uplot.Scale(auto=True)},
             axes=(uplot.Axis(), uplot.Axis(scale="y"), uplot.Axis(scale="v", side=1, grid={"show": False})),
-            aspect=1.8)
+            aspect=1.8,
+        )
         self.updates = 0
 
     def update(self, history: History, selected: str) -> None:
@@ -102,8 +114,11 @@ def _range(series, pad: bool = True) -> uplot.Scale:
         return uplot.Scale(time=False, auto=False, range=(min(lo, 0.0), _nice(max(hi, 1.0))))
     step = _nice(max(hi - lo, abs(hi) * 0.1, 1e-3) / 4)
     # at least a quarter step of room on each side, so no curve runs along the border
-    return uplot.Scale(time=False, auto=False, range=(float(np.floor(lo / step - 0.25) * step),
-                                                       float(np.ceil(hi / step + 0.25) * step)))
+    return uplot.Scale(
+        time=False,
+        auto=False,
+        range=(float(np.floor(lo / step - 0.25) * step), float(np.ceil(hi / step + 0.25) * step)),
+    )
 
 
 def _nice(x: float) -> float:

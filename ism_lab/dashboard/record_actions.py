@@ -63,8 +63,11 @@ def recordings_index(folder: Path) -> list[dict]:
         try:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(z["meta"].tobytes().decode())
-            row.update(decisions=int(meta["decisions"]), floors=[f["label"] for f in meta["floors"]],
-                       created=str(meta.get("created", "")))
+            row.update(
+                decisions=int(meta["decisions"]),
+                floors=[f["label"] for f in meta["floors"]],
+                created=str(meta.get("created", "")),
+            )
         except Exception as exc:  # noqa: BLE001 - listed as it is; replaying it gives the full message
             row["problem"] = f"unreadable ({type(exc).__name__})"
         out.append(row)
@@ -145,8 +148,10 @@ class RecordController(Controller):
         name = name or self.state.theatre.recording_selected
         known = {r["name"] for r in recordings_index(self.recordings_dir)}
         if not name or name not in known:
-            raise UserError("no recording picked: record one (the Record button over the tabs), then pick it "
-                            "in the Runs tab's Recordings")
+            raise UserError(
+                "no recording picked: record one (the Record button over the tabs), then pick it "
+                "in the Runs tab's Recordings"
+            )
         recording = load_recording(self.recordings_dir / name)  # refuses a corrupt file
         stage = self.stage
         back = stage.replay.back if stage.replay is not None and stage.shown is stage.replay else stage.shown
@@ -183,8 +188,9 @@ class RecordController(Controller):
 
     def replay_speed(self, client, value) -> None:
         if value not in REPLAY_SPEEDS.values():
-            raise UserError(f"replay speed must be one of {', '.join(str(v) for v in REPLAY_SPEEDS.values())}, "
-                            f"got {value!r}")
+            raise UserError(
+                f"replay speed must be one of {', '.join(str(v) for v in REPLAY_SPEEDS.values())}, got {value!r}"
+            )
         self.state.theatre.replay_speed = float(value)
 
     def replay_close(self, client) -> None:
@@ -267,9 +273,11 @@ class RecordController(Controller):
         cap.left -= 1
         if cap.left <= 0:
             self.capture = None
-            self._film(cap.client, cap.path,
-                       lambda: film_states(cap.path, cap.scenes, cap.states, ism=cap.ism,
-                                          watched=self.watch_paths))
+            self._film(
+                cap.client,
+                cap.path,
+                lambda: film_states(cap.path, cap.scenes, cap.states, ism=cap.ism, watched=self.watch_paths),
+            )
 
     def _abort_capture(self, reason: str) -> None:
         if self.capture is not None:

@@ -52,12 +52,12 @@ class ReplayBar:
         self.folder = gui.add_folder("Replay", visible=False)
         with self.folder:
             self.info = gui.add_markdown("")
-            self.slider = gui.add_slider("Decision", min=0, max=1, step=1, initial_value=0,
-                                         hint="Drag to any decision of the recording")
+            self.slider = gui.add_slider(
+                "Decision", min=0, max=1, step=1, initial_value=0, hint="Drag to any decision of the recording"
+            )
             self.play = gui.add_button("Pause replay", icon=viser.Icon.PLAYER_PAUSE)
             self.back = gui.add_button("Step back", icon=viser.Icon.PLAYER_SKIP_BACK, hint="One decision back")
-            self.forward = gui.add_button("Step forward", icon=viser.Icon.PLAYER_SKIP_FORWARD,
-                                          hint="One decision on")
+            self.forward = gui.add_button("Step forward", icon=viser.Icon.PLAYER_SKIP_FORWARD, hint="One decision on")
             self.speed = gui.add_dropdown("Replay speed", tuple(REPLAY_SPEEDS), initial_value="1x (real time)")
             self.close = gui.add_button("Close replay", icon=viser.Icon.X)
         self._pushed: int | None = None  # the decision the loop last put into the slider
@@ -78,8 +78,16 @@ class ReplayBar:
             Binding(self.close, Cmd.REPLAY_CLOSE),
         )
 
-    def show(self, visible: bool, *, length: int = 1, position: int = 0, playing: bool = False,
-             speed: float = 1.0, info: str = "") -> None:
+    def show(
+        self,
+        visible: bool,
+        *,
+        length: int = 1,
+        position: int = 0,
+        playing: bool = False,
+        speed: float = 1.0,
+        info: str = "",
+    ) -> None:
         if self.folder.visible != visible:
             self.folder.visible = visible
         if not visible:

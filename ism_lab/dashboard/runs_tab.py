@@ -29,9 +29,15 @@ ALL_MODES = "all modes"
 LAYOUT_FILTERS = {ALL_LAYOUTS: None, **{label: name for name, label in layout_labels().items()}}
 MODE_FILTERS = {ALL_MODES: None, **{label: name for name, label in MODE_LABELS.items()}}
 # label -> (catalog column, descending)
-SORTS = {"name": ("name", False), "layout": ("layout", False), "mode": ("mode", False), "seed": ("seed", False),
-         "steps (most first)": ("steps", True), "final reward (best first)": ("final_avg_reward", True),
-         "score (best first)": ("eval_score", True)}
+SORTS = {
+    "name": ("name", False),
+    "layout": ("layout", False),
+    "mode": ("mode", False),
+    "seed": ("seed", False),
+    "steps (most first)": ("steps", True),
+    "final reward (best first)": ("final_avg_reward", True),
+    "score (best first)": ("eval_score", True),
+}
 NO_POLICY = "(no policy found)"
 NO_RECORDING = "(no recording yet)"
 OWN = "this dashboard"
@@ -77,10 +83,12 @@ def policy_labels(entries: list[PolicyEntry], own_root: str | None = None) -> di
 # numbers a comparison starts from. Every setting is labelled in its line.
 COLUMNS = ("policy", "layout · mode", "score", "final avg reward", "steps")
 SETTINGS = ("seed", "robots", "encoder", "network", "occlusion", "from")
-SCORE_LEGEND = ("<b>score</b>: the sweep's evaluation, reward per robot per episode with the run's own team "
-                "(hover a row: its decisions and actions). <b>final avg reward</b>: training's last average "
-                "reward per robot-episode, on its training world's episodes. Other episodes, so other numbers; "
-                "the arena's are of its own episodes (Arena tab).")
+SCORE_LEGEND = (
+    "<b>score</b>: the sweep's evaluation, reward per robot per episode with the run's own team "
+    "(hover a row: its decisions and actions). <b>final avg reward</b>: training's last average "
+    "reward per robot-episode, on its training world's episodes. Other episodes, so other numbers; "
+    "the arena's are of its own episodes (Arena tab)."
+)
 
 
 def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
@@ -92,41 +100,60 @@ def row_cells(e: PolicyEntry, own_root: str | None) -> list[str]:
 
 
 def settings_line(e: PolicyEntry, own_root: str | None) -> str:
-    values = ("-" if e.seed is None else str(e.seed), "-" if e.n_robots is None else str(e.n_robots),
-              e.encoder or "-", e.network or "-", "on" if e.occlusion else "off", origin(e, own_root))
+    values = (
+        "-" if e.seed is None else str(e.seed),
+        "-" if e.n_robots is None else str(e.n_robots),
+        e.encoder or "-",
+        e.network or "-",
+        "on" if e.occlusion else "off",
+        origin(e, own_root),
+    )
     return " · ".join(f"{label} {value}" for label, value in zip(SETTINGS, values))
 
 
-def listing_html(entries: list[PolicyEntry], own_root: str | None = None, selected: str | None = None,
-                 total: int | None = None) -> str:
+def listing_html(
+    entries: list[PolicyEntry], own_root: str | None = None, selected: str | None = None, total: int | None = None
+) -> str:
     """The table of policies: small type, scrolling inside the tab; the picked policy's row
     highlighted, and one that cannot be played greyed out with the reason on hover."""
-    head = "".join(f"<th style='text-align:{'left' if i < 2 else 'right'};padding:2px 3px;position:sticky;top:0;"
-                   f"background:#f1f3f5'>{html.escape(c)}</th>" for i, c in enumerate(COLUMNS))
+    head = "".join(
+        f"<th style='text-align:{'left' if i < 2 else 'right'};padding:2px 3px;position:sticky;top:0;"
+        f"background:#f1f3f5'>{html.escape(c)}</th>"
+        for i, c in enumerate(COLUMNS)
+    )
     rows = []
     label_of_key = {key: label for label, key in policy_labels(entries, own_root).items()}
     for e in entries:
-        style = "cursor:pointer" + (";background:#d0ebff" if e.key == selected else
-                                     ";color:#999" if not e.playable else "")
-        title = f" title='{html.escape(e.problem or e.eval_note or '', quote=True)}'" if (e.problem or e.eval_note) else ""
+        style = "cursor:pointer" + (
+            ";background:#d0ebff" if e.key == selected else ";color:#999" if not e.playable else ""
+        )
+        title = (
+            f" title='{html.escape(e.problem or e.eval_note or '', quote=True)}'" if (e.problem or e.eval_note) else ""
+        )
         values = row_cells(e, own_root)
-        name = (f"<td style='padding:1px 3px;overflow-wrap:anywhere;word-break:break-word'>"
-                f"<b>{html.escape(values[0])}</b>"
-                f"<div style='color:#666;font-size:9px'>{html.escape(settings_line(e, own_root))}</div></td>")
-        cells = name + "".join(f"<td style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
-                               f"{'' if i == 0 else 'white-space:nowrap'}'>{html.escape(c)}</td>"
-                               for i, c in enumerate(values[1:]))
+        name = (
+            f"<td style='padding:1px 3px;overflow-wrap:anywhere;word-break:break-word'>"
+            f"<b>{html.escape(values[0])}</b>"
+            f"<div style='color:#666;font-size:9px'>{html.escape(settings_line(e, own_root))}</div></td>"
+        )
+        cells = name + "".join(
+            f"<td style='padding:1px 3px;text-align:{'left' if i == 0 else 'right'};"
+            f"{'' if i == 0 else 'white-space:nowrap'}'>{html.escape(c)}</td>"
+            for i, c in enumerate(values[1:])
+        )
         # a click on the row picks it in Policy (page_scripts.ROW_PICKS)
         pick = html.escape(label_of_key[e.key], quote=True)
         rows.append(f"<tr style='{style}'{title} data-policy='{pick}'>{cells}</tr>")
     shown = len(entries)
     count = f"{shown} of {total} policies" if total is not None and total != shown else f"{shown} policies"
     body = "".join(rows) or f"<tr><td colspan='{len(COLUMNS)}' style='padding:4px 6px'>none match</td></tr>"
-    return (f"<div style='padding:0 12px'><div style='font-size:11px;color:#555;margin-bottom:2px'>{count}</div>"
-            "<div style='max-height:260px;overflow:auto;border:1px solid #dee2e6;border-radius:4px'>"
-            "<table style='border-collapse:collapse;font-size:10px;font-family:sans-serif;width:100%' "
-            f"data-testid='runs-table'><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
-            f"<div style='font-size:10px;color:#666;margin-top:2px'>{SCORE_LEGEND}</div></div>")
+    return (
+        f"<div style='padding:0 12px'><div style='font-size:11px;color:#555;margin-bottom:2px'>{count}</div>"
+        "<div style='max-height:260px;overflow:auto;border:1px solid #dee2e6;border-radius:4px'>"
+        "<table style='border-collapse:collapse;font-size:10px;font-family:sans-serif;width:100%' "
+        f"data-testid='runs-table'><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
+        f"<div style='font-size:10px;color:#666;margin-top:2px'>{SCORE_LEGEND}</div></div>"
+    )
 
 
 def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
@@ -138,12 +165,16 @@ def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
     if e.kind == "trained":
         comm = e.comm or {}
         net = ", ".join(f"{k} {v}" for k, v in comm.items() if v not in (0, 0.0, None, [])) or "perfect"
-        parts.append(f"{MODE_LABELS.get(e.mode, e.mode)} on {e.layout}, {e.encoder} {e.network}, "
-                     f"occlusion {'on' if e.occlusion else 'off'}, network {net}, seed {e.seed}, "
-                     f"{e.n_robots} robots, {_num(e.steps)} steps ({e.status or 'no summary'})")
+        parts.append(
+            f"{MODE_LABELS.get(e.mode, e.mode)} on {e.layout}, {e.encoder} {e.network}, "
+            f"occlusion {'on' if e.occlusion else 'off'}, network {net}, seed {e.seed}, "
+            f"{e.n_robots} robots, {_num(e.steps)} steps ({e.status or 'no summary'})"
+        )
     else:
-        parts.append("scripted policy: reads only the local grid, plays in any mode"
-                     + (f", on the sweep's {e.layout} world" if e.layout else ", on the training world's settings"))
+        parts.append(
+            "scripted policy: reads only the local grid, plays in any mode"
+            + (f", on the sweep's {e.layout} world" if e.layout else ", on the training world's settings")
+        )
     if e.eval_note:
         parts.append(f"score {_num(e.eval_score)}: {e.eval_note}")
     if e.problem:
@@ -164,22 +195,41 @@ class RunsTab:
         self.table = gui.add_html(listing_html([]))
         self.policy = gui.add_dropdown("Policy", (NO_POLICY,), hint="The policy the buttons below act on")
         self.details = gui.add_markdown("")
-        self.play = gui.add_button("Play in the live world", icon=viser.Icon.PLAYER_PLAY,
-                                   hint="Run this policy in a world of its own experiment")
-        self.add_arena = gui.add_button("Add to arena", icon=viser.Icon.LAYOUT_COLUMNS,
-                                        hint="Up to four policies play side by side (Arena tab)")
-        self.train_here = gui.add_button("Train from here", icon=viser.Icon.COPY,
-                                         hint="Copy this run into the dashboard's runs folder and train the copy")
-        self.robots, self.robots_form = self.fields.add(gui.add_number, "Robots per floor", state.team_size, step=1,
-                                                  hint=f"Team of the watched world and of every arena floor "
-                                                       f"(1 to {GUI_MAX_TEAM})")
-        self.world_seed, self.world_seed_form = self.fields.add(gui.add_number, "World seed", t.world_seed, step=1,
-                                                          hint="Seed of the watched world and of the arena's floors")
-        self.deterministic = gui.add_checkbox("Most likely actions", t.deterministic,
-                                              hint="Off: actions sampled from the policy, as in training. "
-                                                   "On: each branch's most likely action")
-        self.show_training = gui.add_button("Back to training", icon=viser.Icon.ARROW_BACK,
-                                            hint="The live world shows the trainers' policy again")
+        self.play = gui.add_button(
+            "Play in the live world",
+            icon=viser.Icon.PLAYER_PLAY,
+            hint="Run this policy in a world of its own experiment",
+        )
+        self.add_arena = gui.add_button(
+            "Add to arena", icon=viser.Icon.LAYOUT_COLUMNS, hint="Up to four policies play side by side (Arena tab)"
+        )
+        self.train_here = gui.add_button(
+            "Train from here",
+            icon=viser.Icon.COPY,
+            hint="Copy this run into the dashboard's runs folder and train the copy",
+        )
+        self.robots, self.robots_form = self.fields.add(
+            gui.add_number,
+            "Robots per floor",
+            state.team_size,
+            step=1,
+            hint=f"Team of the watched world and of every arena floor (1 to {GUI_MAX_TEAM})",
+        )
+        self.world_seed, self.world_seed_form = self.fields.add(
+            gui.add_number,
+            "World seed",
+            t.world_seed,
+            step=1,
+            hint="Seed of the watched world and of the arena's floors",
+        )
+        self.deterministic = gui.add_checkbox(
+            "Most likely actions",
+            t.deterministic,
+            hint="Off: actions sampled from the policy, as in training. On: each branch's most likely action",
+        )
+        self.show_training = gui.add_button(
+            "Back to training", icon=viser.Icon.ARROW_BACK, hint="The live world shows the trainers' policy again"
+        )
         self.refresh = gui.add_button("Look for new runs", icon=viser.Icon.REFRESH)
         with gui.add_folder("Recordings"):
             self.recordings_info = gui.add_markdown("")
@@ -192,7 +242,9 @@ class RunsTab:
             Binding(self.filter_layout, Cmd.RUNS_FILTER, lambda v: {"layout": LAYOUT_FILTERS[v]}),
             Binding(self.filter_mode, Cmd.RUNS_FILTER, lambda v: {"mode": MODE_FILTERS[v]}),
             Binding(self.sort, Cmd.RUNS_SORT, value()),
-            Binding(self.policy, Cmd.SELECT_POLICY, lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)}),
+            Binding(
+                self.policy, Cmd.SELECT_POLICY, lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)}
+            ),
             Binding(self.robots, Cmd.WATCH_ROBOTS, value(), form=self.robots_form),
             Binding(self.world_seed, Cmd.WORLD_SEED, value(), form=self.world_seed_form),
             Binding(self.deterministic, Cmd.DETERMINISTIC, value()),
@@ -206,8 +258,15 @@ class RunsTab:
         )
 
     # -- the loop writes back ------------------------------------------------------------
-    def show_listing(self, shown: list[PolicyEntry], total: int, selected: str | None, own_root: str | None,
-                     selected_entry: PolicyEntry | None, info: str) -> None:
+    def show_listing(
+        self,
+        shown: list[PolicyEntry],
+        total: int,
+        selected: str | None,
+        own_root: str | None,
+        selected_entry: PolicyEntry | None,
+        info: str,
+    ) -> None:
         self.table.content = listing_html(shown, own_root, selected, total)
         self.labels = policy_labels(shown, own_root)
         if selected_entry is not None and selected not in self.labels.values():
@@ -231,10 +290,12 @@ class RunsTab:
 
     def show_state(self, state: LiveState) -> None:
         t: TheatreState = state.theatre
-        self.filter_layout.value = label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in \
-            LAYOUT_FILTERS.values() else ALL_LAYOUTS
-        self.filter_mode.value = label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in \
-            MODE_FILTERS.values() else ALL_MODES
+        self.filter_layout.value = (
+            label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS
+        )
+        self.filter_mode.value = (
+            label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES
+        )
         self.sort.value = t.sort if t.sort in SORTS else "name"
         # none chosen yet: each policy plays with its own team, and the field keeps what it showed
         self.fields.show(self.robots, t.robots if t.robots is not None else self.fields.shown(self.robots))

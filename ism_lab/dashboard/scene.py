@@ -14,8 +14,7 @@ import numpy as np
 import viser
 
 from ism_lab.dashboard import meshes
-from ism_lab.drawing.palette import (FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT,
-                                     TRASH, WALL)
+from ism_lab.drawing.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
 
 # The world's colours are the lab's one palette (drawing/palette.py). A robot the network
 # marks offline (its radio off: it uploads nothing, gets no matrix) is drawn near-black,
@@ -41,9 +40,15 @@ class Geometry:
 
     @classmethod
     def from_config(cls, world, ism) -> "Geometry":
-        return cls(floor=world.floor, robot_size=world.robot_size, item_radius=world.item_radius,
-                   sensing=world.sensing.size, laser_length=world.laser.length,
-                   laser_radius=world.laser.radius, grid=ism.grid)
+        return cls(
+            floor=world.floor,
+            robot_size=world.robot_size,
+            item_radius=world.item_radius,
+            sensing=world.sensing.size,
+            laser_length=world.laser.length,
+            laser_radius=world.laser.radius,
+            grid=ism.grid,
+        )
 
 
 class _Batch:
@@ -52,16 +57,21 @@ class _Batch:
     def __init__(self, scene: viser.SceneApi, name: str, mesh, color, **kwargs) -> None:
         v, f = mesh
         self.handle = scene.add_batched_meshes_simple(
-            name, v, f, batched_wxyzs=np.zeros((0, 4), np.float32),
-            batched_positions=np.zeros((0, 3), np.float32), batched_colors=color, **kwargs)
+            name,
+            v,
+            f,
+            batched_wxyzs=np.zeros((0, 4), np.float32),
+            batched_positions=np.zeros((0, 3), np.float32),
+            batched_colors=color,
+            **kwargs,
+        )
         self.count = 0
 
     def set(self, **arrays: np.ndarray) -> None:
         """Assign per-instance arrays (the caller holds `server.atomic()`, so a change
         of instance count lands in one piece). viser sends only arrays that differ
         from what the browser has, so parked items and walls cost nothing per frame."""
-        for name in ("batched_positions", "batched_wxyzs", "batched_scales", "batched_colors",
-                     "batched_opacities"):
+        for name in ("batched_positions", "batched_wxyzs", "batched_scales", "batched_colors", "batched_opacities"):
             if name in arrays:
                 setattr(self.handle, name, arrays[name])
         self.count = len(arrays.get("batched_positions", np.zeros((self.count, 3))))
@@ -81,8 +91,7 @@ def setup_scene(server: viser.ViserServer, geom: Geometry) -> None:
     scene.configure_environment_map(None)
     scene.configure_default_lights(enabled=False, cast_shadow=False)
     scene.add_light_ambient("/light/ambient", intensity=1.1)
-    scene.add_light_directional("/light/sun", intensity=1.6, cast_shadow=False,
-                                wxyz=(0.97, 0.17, -0.17, 0.0))
+    scene.add_light_directional("/light/sun", intensity=1.6, cast_shadow=False, wxyz=(0.97, 0.17, -0.17, 0.0))
 
 
 def camera_height(span: tuple[float, float], aspect: float = 0.75) -> float:
@@ -93,8 +102,9 @@ def camera_height(span: tuple[float, float], aspect: float = 0.75) -> float:
     return float(max(span[1] * 0.5 / t, span[0] * 0.5 / (t * max(aspect, 0.2))) * 1.06)
 
 
-def set_camera(server: viser.ViserServer, span: tuple[float, float], centre: tuple[float, float],
-               clients: bool = True) -> None:
+def set_camera(
+    server: viser.ViserServer, span: tuple[float, float], centre: tuple[float, float], clients: bool = True
+) -> None:
     """Look straight down on `centre` from high enough to see `span`: for browsers that
     connect later (the initial camera) and, with `clients`, for the ones already there."""
     look_at = (float(centre[0]), float(centre[1]), 0.0)
@@ -118,8 +128,9 @@ class FloorView:
     """One floor and everything on it, under the scene node `prefix` placed at `offset`
     (x, y): the live world's floor, or one of the arena's."""
 
-    def __init__(self, server: viser.ViserServer, geom: Geometry, prefix: str = "/live",
-                 offset: tuple[float, float] = (0.0, 0.0)) -> None:
+    def __init__(
+        self, server: viser.ViserServer, geom: Geometry, prefix: str = "/live", offset: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
         self.server = server
         self.geom = geom
         self.prefix = prefix
@@ -127,15 +138,23 @@ class FloorView:
         self.frames = 0  # scene updates sent, for the status line and the benchmarks
         # The parent node: moving or hiding it moves or hides the whole floor.
         self.root = scene.add_frame(prefix, position=(float(offset[0]), float(offset[1]), 0.0), show_axes=False)
-        scene.add_box(f"{prefix}/floor", color=FLOOR, dimensions=(geom.floor, geom.floor, 0.2),
-                      position=(0.0, 0.0, -0.1), cast_shadow=False, receive_shadow=False)
+        scene.add_box(
+            f"{prefix}/floor",
+            color=FLOOR,
+            dimensions=(geom.floor, geom.floor, 0.2),
+            position=(0.0, 0.0, -0.1),
+            cast_shadow=False,
+            receive_shadow=False,
+        )
         box, flat = meshes.unit_box(), dict(cast_shadow=False, receive_shadow=False)
         self.walls = _Batch(scene, f"{prefix}/walls", box, WALL, **flat)
-        self.overlay = _Batch(scene, f"{prefix}/ism_overlay", meshes.flat_tile(), (255, 255, 255),
-                              opacity=1.0, side="double", **flat)
+        self.overlay = _Batch(
+            scene, f"{prefix}/ism_overlay", meshes.flat_tile(), (255, 255, 255), opacity=1.0, side="double", **flat
+        )
         border = 0.25 / geom.sensing  # a quarter unit wide, whatever the square's size
-        self.sensing = _Batch(scene, f"{prefix}/sensing", meshes.square_frame(border), SENSING,
-                              opacity=0.55, side="double", **flat)
+        self.sensing = _Batch(
+            scene, f"{prefix}/sensing", meshes.square_frame(border), SENSING, opacity=0.55, side="double", **flat
+        )
         self.robots = _Batch(scene, f"{prefix}/robots", box, ROBOT, **flat)
         self.heading = _Batch(scene, f"{prefix}/heading", box, HEADING, **flat)
         self.packages = _Batch(scene, f"{prefix}/packages", meshes.cylinder(), PACKAGE, **flat)
@@ -166,12 +185,21 @@ class FloorView:
         pos = np.column_stack([mid, np.full(n, WALL_HEIGHT / 2)]).astype(np.float32)
         # + thickness so that walls meeting at a corner close it
         scales = np.column_stack([length + thickness, np.full(n, thickness), np.full(n, WALL_HEIGHT)])
-        return dict(batched_positions=pos, batched_wxyzs=meshes.yaw_quaternions(np.arctan2(d[:, 1], d[:, 0])),
-                    batched_scales=scales.astype(np.float32))
+        return dict(
+            batched_positions=pos,
+            batched_wxyzs=meshes.yaw_quaternions(np.arctan2(d[:, 1], d[:, 0])),
+            batched_scales=scales.astype(np.float32),
+        )
 
     # -- one frame -----------------------------------------------------------------
-    def draw(self, snap: dict, thickness: float, overlay: np.ndarray | None = None,
-             overlay_layer: str = "packages", offline: np.ndarray | None = None) -> None:
+    def draw(
+        self,
+        snap: dict,
+        thickness: float,
+        overlay: np.ndarray | None = None,
+        overlay_layer: str = "packages",
+        offline: np.ndarray | None = None,
+    ) -> None:
         """Send one frame. `overlay` is a (grid, grid) array of ISM counts to lay on the
         floor, or None to hide it; `offline` (n,) bool marks the robots that are offline."""
         g = self.geom
@@ -193,23 +221,39 @@ class FloorView:
             off = np.zeros(n, bool) if offline is None or len(offline) != n else np.asarray(offline, bool)
             colors = np.where(frozen[:, None], np.array(FROZEN, np.uint8), np.array(ROBOT, np.uint8))
             colors = np.where(off[:, None], np.array(OFFLINE, np.uint8), colors).astype(np.uint8)
-            self.robots.set(batched_positions=_xyz(robots, s / 2), batched_wxyzs=q,
-                            batched_scales=np.full((n, 3), s, np.float32), batched_colors=colors)
+            self.robots.set(
+                batched_positions=_xyz(robots, s / 2),
+                batched_wxyzs=q,
+                batched_scales=np.full((n, 3), s, np.float32),
+                batched_colors=colors,
+            )
             # A white stripe on the roof from the centre to the front: the heading.
-            self.heading.set(batched_positions=_xyz(robots + fwd * s / 4, s + 0.1), batched_wxyzs=q,
-                             batched_scales=np.tile(np.array([s / 2, s / 4, 0.2], np.float32), (n, 1)))
+            self.heading.set(
+                batched_positions=_xyz(robots + fwd * s / 4, s + 0.1),
+                batched_wxyzs=q,
+                batched_scales=np.tile(np.array([s / 2, s / 4, 0.2], np.float32), (n, 1)),
+            )
             frame = np.where(off[:, None], np.array(OFFLINE_SENSING, np.uint8), np.array(SENSING, np.uint8))
-            self.sensing.set(batched_positions=_xyz(robots, 0.06), batched_wxyzs=q,
-                             batched_scales=np.full((n, 3), g.sensing, np.float32),
-                             batched_colors=frame.astype(np.uint8))
+            self.sensing.set(
+                batched_positions=_xyz(robots, 0.06),
+                batched_wxyzs=q,
+                batched_scales=np.full((n, 3), g.sensing, np.float32),
+                batched_colors=frame.astype(np.uint8),
+            )
 
             r = g.item_radius
             packages = np.asarray(snap["packages"], np.float64).reshape(-1, 2)
             trash = np.asarray(snap["trash"], np.float64).reshape(-1, 2)
-            self.packages.set(batched_positions=_xyz(packages, r / 2), batched_wxyzs=_ident(len(packages)),
-                              batched_scales=np.tile(np.array([r, r, r], np.float32), (len(packages), 1)))
-            self.trash.set(batched_positions=_xyz(trash, r), batched_wxyzs=_ident(len(trash)),
-                           batched_scales=np.full((len(trash), 3), r, np.float32))
+            self.packages.set(
+                batched_positions=_xyz(packages, r / 2),
+                batched_wxyzs=_ident(len(packages)),
+                batched_scales=np.tile(np.array([r, r, r], np.float32), (len(packages), 1)),
+            )
+            self.trash.set(
+                batched_positions=_xyz(trash, r),
+                batched_wxyzs=_ident(len(trash)),
+                batched_scales=np.full((len(trash), 3), r, np.float32),
+            )
 
             # Beams from the robot's front to the first thing they hit (`laser_lengths`
             # when the snapshot has it, else the full range); a frozen robot cannot fire.
@@ -218,15 +262,17 @@ class FloorView:
             L = lengths[firing]
             start = robots[firing] + fwd[firing] * s / 2
             scales = np.column_stack([L, np.full(len(L), g.laser_radius), np.full(len(L), 0.3)])
-            self.lasers.set(batched_positions=_xyz(start + fwd[firing] * L[:, None] / 2, s / 2),
-                            batched_wxyzs=q[firing], batched_scales=scales.astype(np.float32))
+            self.lasers.set(
+                batched_positions=_xyz(start + fwd[firing] * L[:, None] / 2, s / 2),
+                batched_wxyzs=q[firing],
+                batched_scales=scales.astype(np.float32),
+            )
             self._draw_overlay(overlay, overlay_layer)
         self.frames += 1
 
     def _draw_overlay(self, counts: np.ndarray | None, layer: str) -> None:
         if counts is None:
-            self.overlay.set(batched_positions=np.zeros((0, 3), np.float32),
-                             batched_wxyzs=np.zeros((0, 4), np.float32))
+            self.overlay.set(batched_positions=np.zeros((0, 3), np.float32), batched_wxyzs=np.zeros((0, 4), np.float32))
             return
         d = counts.shape[0]
         cell = self.geom.floor / d
@@ -239,9 +285,13 @@ class FloorView:
         colors = (255 - (255 - base)[None, :] * level[:, None]).astype(np.uint8)
         # Empty cells stay faintly visible so the grid itself reads on the floor.
         opacities = (0.12 + 0.6 * level).astype(np.float32)
-        self.overlay.set(batched_positions=pos, batched_wxyzs=_ident(d * d),
-                         batched_scales=np.tile(np.array([cell * 0.94, cell * 0.94, 1.0], np.float32), (d * d, 1)),
-                         batched_colors=colors, batched_opacities=opacities)
+        self.overlay.set(
+            batched_positions=pos,
+            batched_wxyzs=_ident(d * d),
+            batched_scales=np.tile(np.array([cell * 0.94, cell * 0.94, 1.0], np.float32), (d * d, 1)),
+            batched_colors=colors,
+            batched_opacities=opacities,
+        )
 
 
 def _xyz(xy: np.ndarray, z: float) -> np.ndarray:

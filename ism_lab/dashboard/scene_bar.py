@@ -13,9 +13,12 @@ from ism_lab.dashboard.commands import Cmd
 class SceneBar:
     def __init__(self, gui: viser.GuiApi) -> None:
         self.info = gui.add_markdown("")
-        self.record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD,
-                                     hint="Record what the scene plays, decision by decision, into the runs "
-                                          "folder's recordings/ (press again to stop and save)")
+        self.record = gui.add_button(
+            "Record",
+            icon=viser.Icon.PLAYER_RECORD,
+            hint="Record what the scene plays, decision by decision, into the runs "
+            "folder's recordings/ (press again to stop and save)",
+        )
 
     def bindings(self) -> tuple[Binding, ...]:
         return (Binding(self.record, Cmd.RECORD),)

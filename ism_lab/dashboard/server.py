@@ -73,18 +73,37 @@ class Dashboard:
     """Builds the pieces (the state, the stage and its views, the panels, the trainers,
     one controller per tab) and runs the loop; what the commands do is the controllers'."""
 
-    def __init__(self, cfg: DashboardConfig, host: str = "127.0.0.1", port: int = 8080,
-                 start_trainers: bool = True, watch: list[str | Path] | None = None) -> None:
+    def __init__(
+        self,
+        cfg: DashboardConfig,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        start_trainers: bool = True,
+        watch: list[str | Path] | None = None,
+    ) -> None:
         """`watch`: run folders and sweep output folders to list and play, read only. With
         any, no trainer starts until the user asks for training (as `start_trainers=False`),
         and the scene opens playing the first policy of the first folder."""
         self.cfg = cfg
-        self.state = LiveState(mode=cfg.mode, layout=cfg.layout, team_size=cfg.team_size, seed=cfg.seed,
-                               train_all=cfg.train_all_modes, speed=cfg.watch_speed)
+        self.state = LiveState(
+            mode=cfg.mode,
+            layout=cfg.layout,
+            team_size=cfg.team_size,
+            seed=cfg.seed,
+            train_all=cfg.train_all_modes,
+            speed=cfg.watch_speed,
+        )
         load_layout(cfg.layout)  # refuse a bad layout before anything starts
-        exp = load_experiment(cfg.resolve(cfg.experiment), overrides={
-            "layout": cfg.layout, "world.n_robots": cfg.team_size, "seed": cfg.seed,
-            "ppo.max_steps": cfg.target_steps, **({"log.loggers": cfg.loggers} if cfg.loggers is not None else {})})
+        exp = load_experiment(
+            cfg.resolve(cfg.experiment),
+            overrides={
+                "layout": cfg.layout,
+                "world.n_robots": cfg.team_size,
+                "seed": cfg.seed,
+                "ppo.max_steps": cfg.target_steps,
+                **({"log.loggers": cfg.loggers} if cfg.loggers is not None else {}),
+            },
+        )
         self.runs_root = cfg.resolve(cfg.runs_dir)
         # The watched folders: each checked now (one clear message for a bad one, before
         # anything starts), and the dashboard's own runs folder must not lie inside one.
@@ -124,16 +143,28 @@ class Dashboard:
         with self.panels.plots_tab:
             self.plots = Plots(self.server.gui, MODES)
         self.panels.place()
-        self.stage = Stage(live, self.state, self.server, self.scene, self.arena_view, self.ism_panel, self.panels,
-                           geom)
+        self.stage = Stage(
+            live, self.state, self.server, self.scene, self.arena_view, self.ism_panel, self.panels, geom
+        )
         self.server.scene.on_click()(self._on_click)
         self.trainers = TrainerPool(MODES, self._trainer_spec, cfg.trainer_threads or exp.ppo.torch_threads)
 
         # one controller per tab, each given the context (context.py), not the dashboard
-        ctx = Context(cfg=cfg, state=self.state, stage=self.stage, trainers=self.trainers, history=self.history,
-                      experiments=self.experiments, panels=self.panels, runs_root=self.runs_root,
-                      watch_paths=self.watch_paths, notify=self.notify, download=self.browsers.download,
-                      submit=self.submit, show=self._show)
+        ctx = Context(
+            cfg=cfg,
+            state=self.state,
+            stage=self.stage,
+            trainers=self.trainers,
+            history=self.history,
+            experiments=self.experiments,
+            panels=self.panels,
+            runs_root=self.runs_root,
+            watch_paths=self.watch_paths,
+            notify=self.notify,
+            download=self.browsers.download,
+            submit=self.submit,
+            show=self._show,
+        )
         self.train = TrainController(ctx)
         self.network = NetworkController(ctx)
         self.world = WorldController(ctx, self.network)
@@ -141,8 +172,7 @@ class Dashboard:
         self.record = RecordController(ctx)
         self.runs = RunsController(ctx, self.record._show_recordings)
         self.arenas = ArenaController(ctx, self.runs)
-        self.handlers = bind([self.train, self.network, self.world, self.export, self.record, self.runs,
-                              self.arenas])
+        self.handlers = bind([self.train, self.network, self.world, self.export, self.record, self.runs, self.arenas])
 
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ism-lab-dashboard", daemon=True)
@@ -357,9 +387,12 @@ class Dashboard:
 
     # -- the loop ---------------------------------------------------------------------------
     def _trainer_spec(self, mode: str) -> dict:
-        return {"experiment": self.experiments.for_mode(mode).model_dump(mode="json"),
-                "runs_root": str(self.runs_root), "weights_every_s": self.cfg.weights_every_s,
-                "nice": self.cfg.trainer_nice}
+        return {
+            "experiment": self.experiments.for_mode(mode).model_dump(mode="json"),
+            "runs_root": str(self.runs_root),
+            "weights_every_s": self.cfg.weights_every_s,
+            "nice": self.cfg.trainer_nice,
+        }
 
     def _loop(self) -> None:
         period = 1.0 / self.cfg.scene_hz
@@ -445,16 +478,23 @@ class Dashboard:
         if not self.state.theatre.training_started:
             self.panels.status.content = (
                 "**Not training** (`--watch`): *Start training* (Train tab) trains here, *Train from here* "
-                f"(Runs tab) goes on with a watched run; runs go to `{self.runs_root}`.")
+                f"(Runs tab) goes on with a watched run; runs go to `{self.runs_root}`."
+            )
             self.panels.progress.value = 0.0
             self.panels.run_info.content = "Run folder: (none yet)"
             return
         snap = self.live.snapshot()
         text, progress = status_markdown(
-            mode=mode, status=info.status, error=info.error, paused=self.state.paused,
-            train_all=self.state.train_all, target=self.cfg.target_steps, scene_rate=self.scene_rate,
+            mode=mode,
+            status=info.status,
+            error=info.error,
+            paused=self.state.paused,
+            train_all=self.state.train_all,
+            target=self.cfg.target_steps,
+            scene_rate=self.scene_rate,
             live=(len(snap["robots"]), len(snap["packages"]), len(snap["trash"])),
-            others={m: self.trainers.info[m].status.get("steps") for m in MODES if m != mode})
+            others={m: self.trainers.info[m].status.get("steps") for m in MODES if m != mode},
+        )
         self.panels.status.content = text
         self.panels.progress.value = progress
         self.panels.run_info.content = f"Run folder: `{info.run_path or '(starting)'}`"
@@ -462,23 +502,41 @@ class Dashboard:
     def describe(self) -> dict:
         """The server's state, for tests and the CLI: plain values only."""
         snap = self.live.snapshot()
-        return {"state": asdict(self.state), "live_mode": self.live.mode, "live_robots": len(snap["robots"]),
-                "live_packages": snap["packages"].copy(), "live_trash": snap["trash"].copy(),
-                "layout_walls": len(snap["walls"]), "scene_frames": self.scene.frames,
-                "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
-                "runs": {m: i.run_path for m, i in self.trainers.info.items()}, "errors": list(self.errors),
-                "notices": list(self.notices), "live_comm": self.live.env.comm.model_dump(mode="json"),
-                "live_occlusion": self.live.occlusion, "live_hub": self.live.env.hub is not None,
-                "view": self.state.view, "catalog": len(self.runs.catalog),
-                "watching": None if self.watched is None else self.watched.player.name,
-                "watched_robots": None if self.watched is None else self.watched.n_robots,
-                "arena": None if self.arena is None else {"labels": self.arena.labels,
-                                                          "decisions": self.arena.decisions,
-                                                          "episodes": len(self.arena.results())},
-                "replay": None if self.replay is None else {"name": self.replay.name,
-                                                            "decision": self.replay.cursor.position,
-                                                            "length": self.replay.cursor.length},
-                "isms_decision": self.isms_decision}
+        return {
+            "state": asdict(self.state),
+            "live_mode": self.live.mode,
+            "live_robots": len(snap["robots"]),
+            "live_packages": snap["packages"].copy(),
+            "live_trash": snap["trash"].copy(),
+            "layout_walls": len(snap["walls"]),
+            "scene_frames": self.scene.frames,
+            "trainers": {m: dict(i.status) for m, i in self.trainers.info.items()},
+            "runs": {m: i.run_path for m, i in self.trainers.info.items()},
+            "errors": list(self.errors),
+            "notices": list(self.notices),
+            "live_comm": self.live.env.comm.model_dump(mode="json"),
+            "live_occlusion": self.live.occlusion,
+            "live_hub": self.live.env.hub is not None,
+            "view": self.state.view,
+            "catalog": len(self.runs.catalog),
+            "watching": None if self.watched is None else self.watched.player.name,
+            "watched_robots": None if self.watched is None else self.watched.n_robots,
+            "arena": None
+            if self.arena is None
+            else {
+                "labels": self.arena.labels,
+                "decisions": self.arena.decisions,
+                "episodes": len(self.arena.results()),
+            },
+            "replay": None
+            if self.replay is None
+            else {
+                "name": self.replay.name,
+                "decision": self.replay.cursor.position,
+                "length": self.replay.cursor.length,
+            },
+            "isms_decision": self.isms_decision,
+        }
 
 
 # What the loop does with each message from a trainer (a test checks every message has

@@ -22,8 +22,13 @@ MAX_VIDEO_DECISIONS = 3_000  # the longest video of the live scene (5 minutes at
 # table's names, as the reports and `ism-lab compare` print them
 MODE_LABELS = {name: m.label for name, m in METHODS.items()}
 # the World tab's click tools and floor overlays: label -> the value a command carries
-TOOLS = {"Place package": "package", "Place trash": "trash", "Place robot": "robot",
-         "Remove nearest": "remove", "Robot offline / online": "offline"}
+TOOLS = {
+    "Place package": "package",
+    "Place trash": "trash",
+    "Place robot": "robot",
+    "Remove nearest": "remove",
+    "Robot offline / online": "offline",
+}
 OVERLAYS = {"Off": None, "ISM-Global": "global", "ISM-Shared": "shared"}
 PAPER_LAYOUTS = ("open", "simple_walls", "office")  # listed first, in the paper's order
 

@@ -30,8 +30,17 @@ if TYPE_CHECKING:
 
 
 class Stage:
-    def __init__(self, live: LiveWorld, state: LiveState, server: viser.ViserServer, scene: SceneView,
-                 arena_view: ArenaView, ism_panel: IsmPanel, panels: Panels, geom: Geometry) -> None:
+    def __init__(
+        self,
+        live: LiveWorld,
+        state: LiveState,
+        server: viser.ViserServer,
+        scene: SceneView,
+        arena_view: ArenaView,
+        ism_panel: IsmPanel,
+        panels: Panels,
+        geom: Geometry,
+    ) -> None:
         self.state = state
         self.server = server
         self.scene = scene
@@ -122,10 +131,14 @@ class Stage:
         if r is None:
             self.panels.replay_bar.show(False)
         else:
-            self.panels.replay_bar.show(True, length=r.cursor.length, position=r.cursor.position,
-                                        playing=t.replay_playing, speed=t.replay_speed,
-                                        info=" vs ".join(f"{i + 1}. {label}"
-                                                         for i, label in enumerate(r.recording.labels)))
+            self.panels.replay_bar.show(
+                True,
+                length=r.cursor.length,
+                position=r.cursor.position,
+                playing=t.replay_playing,
+                speed=t.replay_speed,
+                info=" vs ".join(f"{i + 1}. {label}" for i, label in enumerate(r.recording.labels)),
+            )
 
     def show_theatre(self, names: dict[str, str]) -> None:
         """The Arena tab and the Runs tab's robots, and the scene line, from the state.

@@ -13,9 +13,18 @@ def hms(seconds: float | None) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
-def status_markdown(*, mode: str, status: dict, error: str | None, paused: bool, train_all: bool,
-                    target: int, scene_rate: float, live: tuple[int, int, int],
-                    others: dict[str, int | None]) -> tuple[str, float]:
+def status_markdown(
+    *,
+    mode: str,
+    status: dict,
+    error: str | None,
+    paused: bool,
+    train_all: bool,
+    target: int,
+    scene_rate: float,
+    live: tuple[int, int, int],
+    others: dict[str, int | None],
+) -> tuple[str, float]:
     """(markdown, progress in percent)."""
     steps = int(status.get("steps") or 0)
     rate = status.get("steps_per_s")

@@ -27,9 +27,9 @@ STATUS_EVERY_S = 0.5
 
 class TrainerChild:
     session: TrainingSession
-    messages: object          # the multiprocessing queue to the dashboard
-    running: bool             # training between commands (else paused)
-    weights_every: float      # seconds between two weight messages for the live world
+    messages: object  # the multiprocessing queue to the dashboard
+    running: bool  # training between commands (else paused)
+    weights_every: float  # seconds between two weight messages for the live world
 
     @classmethod
     def start(cls, spec: dict, messages) -> "TrainerChild | None":
@@ -61,17 +61,28 @@ class TrainerChild:
 
     def status(self) -> None:
         s, c = self.session, self.session.counters
-        self.send(TrainerMessage.STATUS, steps=c.steps, wall_time=c.wall_time, episodes_total=s.episodes_total,
-                  steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None,
-                  running=self.running and not s.completed, completed=s.completed, run=s.run.name,
-                  run_path=str(s.run.path), team_size=s.cfg.world.n_robots, layout=s.cfg.layout,
-                  threads=torch.get_num_threads(), pipeline=s.cfg.ppo.pipeline,
-                  # async: the collector process and the threads it last collected with
-                  collector_pid=s.trainer.pipeline.collector_pid,
-                  collector_threads=getattr(s.trainer.pipeline, "collector_threads", None),
-                  # what the training worlds run with (not just the config): tests and the GUI read it
-                  comm=s.env.comm.model_dump(mode="json"), occlusion=s.env.world_cfg.sensing.occlusion,
-                  hub=s.env.hub is not None)
+        self.send(
+            TrainerMessage.STATUS,
+            steps=c.steps,
+            wall_time=c.wall_time,
+            episodes_total=s.episodes_total,
+            steps_per_s=c.steps / c.wall_time if c.wall_time > 0 else None,
+            running=self.running and not s.completed,
+            completed=s.completed,
+            run=s.run.name,
+            run_path=str(s.run.path),
+            team_size=s.cfg.world.n_robots,
+            layout=s.cfg.layout,
+            threads=torch.get_num_threads(),
+            pipeline=s.cfg.ppo.pipeline,
+            # async: the collector process and the threads it last collected with
+            collector_pid=s.trainer.pipeline.collector_pid,
+            collector_threads=getattr(s.trainer.pipeline, "collector_threads", None),
+            # what the training worlds run with (not just the config): tests and the GUI read it
+            comm=s.env.comm.model_dump(mode="json"),
+            occlusion=s.env.world_cfg.sensing.occlusion,
+            hub=s.env.hub is not None,
+        )
 
     def checkpoints(self, saved: Path | None = None) -> None:
         items = [str(p) for p in self.session.checkpoints()]
@@ -117,12 +128,16 @@ class TrainerChild:
         self.history()
         self.weights()
         self.checkpoints()
-        self.notice(client, f"Loaded {Path(path).name}: run {run.name} continues at "
-                            f"{self.session.counters.steps} steps")
+        self.notice(
+            client, f"Loaded {Path(path).name}: run {run.name} continues at {self.session.counters.steps} steps"
+        )
 
     def probe(self, client) -> None:
-        self.send(TrainerMessage.PROBE, client=client,
-                  modules=sorted(m for m in ("viser", "pymunk", "torch") if m in sys.modules))
+        self.send(
+            TrainerMessage.PROBE,
+            client=client,
+            modules=sorted(m for m in ("viser", "pymunk", "torch") if m in sys.modules),
+        )
 
     def handle(self, kind: str, args: dict) -> bool:
         """Apply one command; False means stop the process."""
@@ -172,8 +187,11 @@ class TrainerChild:
                     if row is not None:
                         self.send(TrainerMessage.METRICS, row=row)
                     if s.completed:
-                        self.notice(None, f"{s.cfg.mode}: reached {s.counters.steps} steps; training finished "
-                                          "(start a new run to go on)")
+                        self.notice(
+                            None,
+                            f"{s.cfg.mode}: reached {s.counters.steps} steps; training finished "
+                            "(start a new run to go on)",
+                        )
                         self.checkpoints()
                     now = time.monotonic()
                     if now - last_weights >= self.weights_every:

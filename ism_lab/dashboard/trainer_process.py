@@ -26,8 +26,8 @@ import time
 
 from ism_lab.dashboard.trainer_messages import TrainerCommand, TrainerMessage, trainer_command, trainer_message
 
-PARENT_POLL_S = 0.2      # how often the watchdog looks for the server
-ORPHAN_GRACE_S = 60.0    # time an orphaned trainer gets to save its checkpoint and go
+PARENT_POLL_S = 0.2  # how often the watchdog looks for the server
+ORPHAN_GRACE_S = 60.0  # time an orphaned trainer gets to save its checkpoint and go
 
 
 def _watch_parent(parent: int, messages, finished: threading.Event) -> None:
@@ -48,13 +48,13 @@ def _watch_parent(parent: int, messages, finished: threading.Event) -> None:
 
 # ----------------------------------------------------------------------------- child side
 
+
 def _child(spec: dict, commands, messages) -> None:
     # The server that started us, from the spec: if it died before this line ran, our
     # parent is already someone else, and os.getppid() would not tell.
     parent = int(spec.get("parent_pid") or os.getppid())
     finished = threading.Event()
-    threading.Thread(target=_watch_parent, args=(parent, messages, finished), name="watch-server",
-                     daemon=True).start()
+    threading.Thread(target=_watch_parent, args=(parent, messages, finished), name="watch-server", daemon=True).start()
     try:
         _train_until_stopped(spec, commands, messages, parent)
     finally:
@@ -96,6 +96,7 @@ def give_way(nice: int) -> None:
 
 # ----------------------------------------------------------------------------- parent side
 
+
 class TrainerProcess:
     """Parent-side handle of one mode's trainer process."""
 
@@ -106,8 +107,9 @@ class TrainerProcess:
         spec = {**spec, "parent_pid": os.getpid()}
         self.commands = ctx.Queue()
         self.messages = ctx.Queue()
-        self.process = ctx.Process(target=_child, args=(spec, self.commands, self.messages),
-                                   name=f"ism-lab-trainer-{mode}", daemon=True)
+        self.process = ctx.Process(
+            target=_child, args=(spec, self.commands, self.messages), name=f"ism-lab-trainer-{mode}", daemon=True
+        )
         self.process.start()
 
     def send(self, command: TrainerCommand, **args) -> None:

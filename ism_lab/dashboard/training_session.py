@@ -32,8 +32,9 @@ def new_run_name(root: Path, mode: str, layout: str) -> str:
 
 
 class TrainingSession:
-    def __init__(self, cfg: ExperimentConfig, runs_root: Path, device: str | None = None,
-                 resume: str | Path | None = None) -> None:
+    def __init__(
+        self, cfg: ExperimentConfig, runs_root: Path, device: str | None = None, resume: str | Path | None = None
+    ) -> None:
         """A new run, or with `resume` (a checkpoint of a run in `runs_root`: "Train from
         here"'s copy) that run going on with `cfg`, its own experiment."""
         self.root = Path(runs_root)
@@ -47,24 +48,35 @@ class TrainingSession:
 
     # what the trainer process reports, read from the one trainer
     @property
-    def cfg(self) -> ExperimentConfig: return self.trainer.cfg
+    def cfg(self) -> ExperimentConfig:
+        return self.trainer.cfg
+
     @property
-    def env(self): return self.trainer.env
+    def env(self):
+        return self.trainer.env
+
     @property
-    def counters(self): return self.trainer.counters
+    def counters(self):
+        return self.trainer.counters
+
     @property
-    def run(self) -> RunDir: return self.trainer.run
+    def run(self) -> RunDir:
+        return self.trainer.run
+
     @property
-    def completed(self) -> bool: return self.trainer.completed
+    def completed(self) -> bool:
+        return self.trainer.completed
+
     @property
-    def episodes_total(self) -> int: return self.trainer.episodes_total
+    def episodes_total(self) -> int:
+        return self.trainer.episodes_total
 
     def new_run(self, seed: int) -> None:
         """A fresh network and run folder (the previous run is closed with a checkpoint)."""
         cfg = (self.trainer.cfg if self.trainer else self._cfg).model_copy(update={"seed": int(seed)})
         if self.trainer is not None:
             self.close("stopped")
-        check_trainable(cfg)   # before a run folder is made (CommNet where no message arrives)
+        check_trainable(cfg)  # before a run folder is made (CommNet where no message arrives)
         run = RunDir(new_run_name(self.root, cfg.mode, cfg.layout), root=self.root)
         run.create(cfg.model_dump(mode="json"))
         self.trainer = Trainer(cfg, run, device=self.device, source=SOURCE)
@@ -73,8 +85,14 @@ class TrainingSession:
         """Go on with the run that holds the checkpoint `path` (in the runs folder), with
         this session's experiment, as `ism-lab train --resume` would."""
         run, state = self._own_checkpoint(path)
-        self.trainer = Trainer(self._cfg, run, device=self.device, checkpoint=(state, path),
-                               config_to_write=self._cfg.model_dump(mode="json"), source=SOURCE)
+        self.trainer = Trainer(
+            self._cfg,
+            run,
+            device=self.device,
+            checkpoint=(state, path),
+            config_to_write=self._cfg.model_dump(mode="json"),
+            source=SOURCE,
+        )
         self.trainer.run.log(f"dashboard: training goes on from {path.name} at {self.counters.steps} steps")
 
     def _own_checkpoint(self, path: Path) -> tuple[RunDir, dict]:
@@ -83,8 +101,10 @@ class TrainingSession:
         path = Path(path)
         folder = path.parent.parent
         if path.parent.name != "checkpoints" or folder.parent.resolve() != self.root.resolve():
-            raise UserError(f"{path} is not a checkpoint of a run in {self.root}: the dashboard loads only "
-                            "its own runs' checkpoints")
+            raise UserError(
+                f"{path} is not a checkpoint of a run in {self.root}: the dashboard loads only "
+                "its own runs' checkpoints"
+            )
         run = RunDir(folder.name, root=self.root)  # and the run's name follows the runs folder's rule
         state = load_torch_file(path, "checkpoint")
         if state.get("format") != CHECKPOINT_FORMAT:
@@ -111,8 +131,12 @@ class TrainingSession:
     def record_event(self, event: dict) -> None:
         """events.jsonl: every live change with the step it happened at, so a curve can
         be read against what changed in the world."""
-        row = {"step": self.counters.steps, "wall_time": round(self.counters.wall_time, 3),
-               "time": time.strftime("%Y-%m-%dT%H:%M:%S"), **event}
+        row = {
+            "step": self.counters.steps,
+            "wall_time": round(self.counters.wall_time, 3),
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            **event,
+        }
         with open(self.run.path / "events.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
 
@@ -131,14 +155,22 @@ class TrainingSession:
         path = Path(path)
         run, state = self._own_checkpoint(path)
         net_spec = self.trainer.net.spec()
-        check_method(state.get("spec") or {}, self.cfg.mode, path.name)   # another method: both named
+        check_method(state.get("spec") or {}, self.cfg.mode, path.name)  # another method: both named
         if not _fits(state.get("spec"), net_spec):
-            raise UserError(f"{path.name} holds a network {state.get('spec')} that does not fit mode "
-                            f"{self.cfg.mode!r} (needs {net_spec})")
+            raise UserError(
+                f"{path.name} holds a network {state.get('spec')} that does not fit mode "
+                f"{self.cfg.mode!r} (needs {net_spec})"
+            )
         # the new trainer first: if the checkpoint cannot be restored, the running one goes on
         old = self.trainer
-        self.trainer = Trainer(old.cfg, run, device=self.device, checkpoint=(state, path),
-                               config_to_write=old.cfg.model_dump(mode="json"), source=SOURCE)
+        self.trainer = Trainer(
+            old.cfg,
+            run,
+            device=self.device,
+            checkpoint=(state, path),
+            config_to_write=old.cfg.model_dump(mode="json"),
+            source=SOURCE,
+        )
         if run.path.resolve() == old.run.path.resolve():
             old.run.close()  # the same run goes on from an earlier point: nothing of the old to keep
         elif not old.closed:

@@ -230,8 +230,13 @@ class WorldView(View):
         isms = received_isms(world.env, 0)
         snap["isms"] = None if isms is None else np.array(isms, np.float32)
         st = world.env.world.robots.stats
-        snap["caption"] = caption(world.episodes + 1, int(world.env.world.t[0]), float(st["reward"][0].sum()),
-                                  float(st["packages"][0].sum()), float(st["trash_cleaned"][0].sum()))
+        snap["caption"] = caption(
+            world.episodes + 1,
+            int(world.env.world.t[0]),
+            float(st["reward"][0].sum()),
+            float(st["packages"][0].sum()),
+            float(st["trash_cleaned"][0].sum()),
+        )
         return [snap]
 
 
@@ -246,8 +251,12 @@ class TrainingView(WorldView):
 
     def policy(self) -> dict:
         w = self.world
-        return {"name": f"training {MODE_LABELS[w.mode]}", "kind": "trained", "mode": w.mode,
-                "steps": w.weights_step.get(w.mode)}
+        return {
+            "name": f"training {MODE_LABELS[w.mode]}",
+            "kind": "trained",
+            "mode": w.mode,
+            "steps": w.weights_step.get(w.mode),
+        }
 
 
 class WatchingView(WorldView):
@@ -259,10 +268,12 @@ class WatchingView(WorldView):
     def text(self, rec: str) -> str:
         world = self.world
         p = world.player
-        return (f"**Scene: watching** `{p.name}` ({MODE_LABELS.get(world.mode, world.mode)}, "
-                f"{layout_label(world.layout_name)}, {world.n_robots} robots, "
-                f"{'most likely' if p.deterministic else 'sampled'} actions) · episode {world.episodes + 1}, "
-                f"decision {int(world.env.world.t[0]):,}{rec}")
+        return (
+            f"**Scene: watching** `{p.name}` ({MODE_LABELS.get(world.mode, world.mode)}, "
+            f"{layout_label(world.layout_name)}, {world.n_robots} robots, "
+            f"{'most likely' if p.deterministic else 'sampled'} actions) · episode {world.episodes + 1}, "
+            f"decision {int(world.env.world.t[0]):,}{rec}"
+        )
 
     def policy(self) -> dict:
         return self.world.player.describe()
@@ -306,8 +317,10 @@ class ArenaPlayView(View):
         return self.arena.labels
 
     def frames(self, alpha: float) -> list[dict]:
-        return [{"snap": f.env.snapshot(0), "thickness": float(f.env.layout.thickness),
-                 "offline": f.env.offline_mask()} for f in self.arena.floors]
+        return [
+            {"snap": f.env.snapshot(0), "thickness": float(f.env.layout.thickness), "offline": f.env.offline_mask()}
+            for f in self.arena.floors
+        ]
 
     def ism_source(self, floor: int) -> IsmSource:
         f = self.arena.floors[min(floor, len(self.arena.floors) - 1)]
@@ -318,8 +331,10 @@ class ArenaPlayView(View):
 
     def text(self, rec: str) -> str:
         a = self.arena
-        return (f"**Scene: arena** · {len(a.floors)} floors, {layout_label(a.layout)}, "
-                f"{a.n_robots} robots, seed {a.seed} · decision {a.decisions:,}{rec}")
+        return (
+            f"**Scene: arena** · {len(a.floors)} floors, {layout_label(a.layout)}, "
+            f"{a.n_robots} robots, seed {a.seed} · decision {a.decisions:,}{rec}"
+        )
 
     def start_take(self) -> Take:
         return ArenaTake(self.arena)
@@ -348,8 +363,10 @@ class ArenaPlayView(View):
         return self.arena.labels
 
     def scores(self) -> list[str] | None:
-        return [f"score {r['team_score']:.1f} · packages {r['packages']:.0f} · trash {r['trash']:.0f}"
-                for r in self.arena.scoreboard()]
+        return [
+            f"score {r['team_score']:.1f} · packages {r['packages']:.0f} · trash {r['trash']:.0f}"
+            for r in self.arena.scoreboard()
+        ]
 
     def arena_numbers(self) -> tuple[list, list, list, float] | None:
         a = self.arena
@@ -391,16 +408,23 @@ class ReplayView(View):
 
     def geometry(self) -> Geometry:
         m = self.recording.floors[0]
-        return Geometry(floor=m["floor"], robot_size=m["robot_size"], item_radius=m["item_radius"],
-                        sensing=m["sensing_size"], laser_length=m["laser_length"],
-                        laser_radius=m["laser_radius"], grid=m["ism_grid"])
+        return Geometry(
+            floor=m["floor"],
+            robot_size=m["robot_size"],
+            item_radius=m["item_radius"],
+            sensing=m["sensing_size"],
+            laser_length=m["laser_length"],
+            laser_radius=m["laser_radius"],
+            grid=m["ism_grid"],
+        )
 
     def floor_labels(self) -> list[str] | None:
         return self.recording.labels if self.floors > 1 else None
 
     def frames(self, alpha: float) -> list[dict]:
-        return [{"snap": self.frame(k), "thickness": float(m["thickness"])}
-                for k, m in enumerate(self.recording.floors)]
+        return [
+            {"snap": self.frame(k), "thickness": float(m["thickness"])} for k, m in enumerate(self.recording.floors)
+        ]
 
     def ism_source(self, floor: int) -> IsmSource:
         k = min(floor, self.floors - 1)
@@ -422,8 +446,10 @@ class ReplayView(View):
 
     def film_whole(self, path: Path, ism: bool, watched: list[Path]) -> tuple[Callable[[], Path], str] | None:
         recording, watched = self.recording, list(watched)
-        return (lambda: film_recording(path, recording, ism=ism, watched=watched),
-                f"{self.name} ({len(recording) - 1:,} decisions)")
+        return (
+            lambda: film_recording(path, recording, ism=ism, watched=watched),
+            f"{self.name} ({len(recording) - 1:,} decisions)",
+        )
 
     def scores(self) -> list[str] | None:
         if self.floors < 2:
@@ -431,8 +457,10 @@ class ReplayView(View):
         lines = []
         for k in range(self.floors):  # the recorded floors' running episodes
             ep = self.frame(k)["episode"]
-            lines.append(f"episode score {float(ep['reward'].sum()):.1f} · packages "
-                         f"{float(ep['packages'].sum()):.0f} · trash {float(ep['trash_cleaned'].sum()):.0f}")
+            lines.append(
+                f"episode score {float(ep['reward'].sum()):.1f} · packages "
+                f"{float(ep['packages'].sum()):.0f} · trash {float(ep['trash_cleaned'].sum()):.0f}"
+            )
         return lines
 
     def timeline(self) -> ReplayView | None:

@@ -30,10 +30,11 @@ FILTERS = {"layout": tuple(v for v in LAYOUT_FILTERS.values() if v), "mode": MOD
 
 
 # "Train from here" puts the copy's training on screen; what it replaces is said
-LEFT_VIEW = {"arena": "; the scene shows the training now, no longer the arena",
-             "watching": "; the scene shows the training now, no longer the watched policy",
-             "replay": "; the scene shows the training now, no longer the replay"}
-
+LEFT_VIEW = {
+    "arena": "; the scene shows the training now, no longer the arena",
+    "watching": "; the scene shows the training now, no longer the watched policy",
+    "replay": "; the scene shows the training now, no longer the replay",
+}
 
 
 class RunsController(Controller):
@@ -141,16 +142,25 @@ class RunsController(Controller):
         self.stage.replace_live(LiveWorld(cfg, cfg.layout, mode, cfg.world.n_robots, s.seed))
         for other in MODES:
             if other != mode:
-                self.trainers.broadcast_to(other, TrainerCommand.CONFIGURE, team_size=s.team_size, layout=s.layout,
-                                           comm=s.comm, occlusion=s.occlusion)
+                self.trainers.broadcast_to(
+                    other,
+                    TrainerCommand.CONFIGURE,
+                    team_size=s.team_size,
+                    layout=s.layout,
+                    comm=s.comm,
+                    occlusion=s.occlusion,
+                )
         s.theatre.training_started = True
         s.paused = False
         self.trainers.restart(mode, resume=str(ckpt))
         self.trainers.apply(s.mode, s.paused, s.train_all)
         self._show(self.stage.training, client)
         self._scan()
-        self.notify(client, f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
-                            f"({MODE_LABELS[mode]}, seed {cfg.seed}, up to {target:,} steps){left}")
+        self.notify(
+            client,
+            f"Copied {entry.name} to {run.path} and training it from {ckpt.name} "
+            f"({MODE_LABELS[mode]}, seed {cfg.seed}, up to {target:,} steps){left}",
+        )
 
     # -- helpers ----------------------------------------------------------------------------
     def _entry(self, key: str | None) -> PolicyEntry:
@@ -162,8 +172,9 @@ class RunsController(Controller):
     def _player(self, entry: PolicyEntry, seed: int) -> Player:
         """A player for the entry; a built-in scripted one plays on the training world's
         settings (layout, team, network, occlusion)."""
-        return load_player(entry, experiment=self.ctx.experiments.training(), seed=seed,
-                           deterministic=self.state.theatre.deterministic)
+        return load_player(
+            entry, experiment=self.ctx.experiments.training(), seed=seed, deterministic=self.state.theatre.deterministic
+        )
 
     def _scan(self) -> None:
         """The catalog: this dashboard's own runs, then the watched folders, then random
@@ -199,8 +210,10 @@ class RunsController(Controller):
             t.selected = shown[0].key if shown else None  # filter leaves it (Policy says it is hidden)
         selected = next((e for e in self.catalog if e.key == t.selected), None)
         where = ", ".join(f"`{p}`" for p in self.watch_paths) or "none"
-        info = (f"Policies of this dashboard's runs (`{self.runs_root}`), of the watched folders ({where}, "
-                "read only) and the scripted baselines.")
+        info = (
+            f"Policies of this dashboard's runs (`{self.runs_root}`), of the watched folders ({where}, "
+            "read only) and the scripted baselines."
+        )
         if self.catalog_problems:
             info += "  \n" + "  \n".join(f"Not listed: {p}" for p in self.catalog_problems)
         self.panels.runs.show_listing(shown, len(self.catalog), t.selected, str(self.runs_root), selected, info)

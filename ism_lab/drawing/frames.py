@@ -24,11 +24,11 @@ from ism_lab.drawing.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS
 
 # the world's things in the dashboard's colours (palette.py); the rest is the pictures' own
 BACKGROUND = (250, 250, 250)
-SENSING = (150, 180, 235)   # a pale outline: in full blue, every robot's square crowds a small picture
+SENSING = (150, 180, 235)  # a pale outline: in full blue, every robot's square crowds a small picture
 TEXT = (30, 30, 30)
 MUTED = (110, 110, 110)
 HEAT_EMPTY = (255, 255, 255)
-HEAT_LEVELS = 4          # 0, 1, 2, 3, 4+ items in a cell: one flat colour each
+HEAT_LEVELS = 4  # 0, 1, 2, 3, 4+ items in a cell: one flat colour each
 
 
 def heat_colour(layer: str, level: int) -> tuple[int, int, int]:
@@ -41,8 +41,9 @@ def heat_colour(layer: str, level: int) -> tuple[int, int, int]:
     return r, g, b
 
 
-PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED,
-           (0, 0, 0)] + [heat_colour(layer, k) for layer in LAYER_COLOURS for k in range(HEAT_LEVELS + 1)]
+PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED, (0, 0, 0)] + [
+    heat_colour(layer, k) for layer in LAYER_COLOURS for k in range(HEAT_LEVELS + 1)
+]
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ class FloorScene:
     label: str
     floor: float
     thickness: float
-    walls: np.ndarray               # (W, 2, 2) wall centre lines, the outer four included
+    walls: np.ndarray  # (W, 2, 2) wall centre lines, the outer four included
     robot_size: float = 2.0
     item_radius: float = 0.75
     sensing_size: float = 20.0
@@ -61,18 +62,35 @@ class FloorScene:
     @classmethod
     def of_env(cls, env, label: str) -> "FloorScene":
         w = env.world_cfg
-        return cls(label, float(w.floor), float(env.layout.thickness), np.asarray(env.layout.walls, float),
-                   float(w.robot_size), float(w.item_radius), float(w.sensing.size), tuple(env.ism_cfg.layers))
+        return cls(
+            label,
+            float(w.floor),
+            float(env.layout.thickness),
+            np.asarray(env.layout.walls, float),
+            float(w.robot_size),
+            float(w.item_radius),
+            float(w.sensing.size),
+            tuple(env.ism_cfg.layers),
+        )
 
     @classmethod
     def of_meta(cls, meta: dict, walls: np.ndarray) -> "FloorScene":
         """From a recording's floor metadata (`recording.floor_meta`)."""
-        return cls(meta["label"], meta["floor"], meta["thickness"], np.asarray(walls, float), meta["robot_size"],
-                   meta["item_radius"], meta["sensing_size"], tuple(meta["ism_layers"]))
+        return cls(
+            meta["label"],
+            meta["floor"],
+            meta["thickness"],
+            np.asarray(walls, float),
+            meta["robot_size"],
+            meta["item_radius"],
+            meta["sensing_size"],
+            tuple(meta["ism_layers"]),
+        )
 
 
-def caption(episode: int, decision: int, score: float, packages: float, trash: float,
-            total: float | None = None) -> str:
+def caption(
+    episode: int, decision: int, score: float, packages: float, trash: float, total: float | None = None
+) -> str:
     text = f"episode {episode}, decision {decision}: score {score:.1f}, packages {packages:.0f}, trash {trash:.0f}"
     return text if total is None else f"{text}; total {total:.1f}"
 
@@ -94,9 +112,9 @@ class Painter:
     `states[k]` is floor k's snapshot dict, with optional `caption` (a line of text
     under the label) and `ism` (L, d, d) counts to draw beside the floor."""
 
-    HEADER = 40       # px above each floor: the label, then the caption
-    GAP = 12          # px between floors and around the picture
-    HEAT_TITLE = 16   # px above each ISM layer: its name
+    HEADER = 40  # px above each floor: the label, then the caption
+    GAP = 12  # px between floors and around the picture
+    HEAT_TITLE = 16  # px above each ISM layer: its name
 
     def __init__(self, scenes: list[FloorScene], *, ism: bool = False, floor_px: int = 480):
         if not scenes:
@@ -152,7 +170,7 @@ class Painter:
         im = Image.new("RGB", (self.floor_px, self.floor_px), FLOOR)
         d = ImageDraw.Draw(im)
         half = s.thickness / 2
-        for (a, b) in np.asarray(s.walls, float):
+        for a, b in np.asarray(s.walls, float):
             u = b - a
             length = float(np.hypot(*u))
             if length < 1e-9:
@@ -245,12 +263,15 @@ class Painter:
             levels = np.clip(np.ceil(counts), 0, HEAT_LEVELS).astype(np.int64)
             # the ISM's rows are x cells and its columns y cells: transpose, then y up
             lut = np.array([heat_colour(layer, v) for v in range(HEAT_LEVELS + 1)], np.uint8)
-            tile = Image.fromarray(lut[levels.T[::-1]]).resize((self.heat_px, self.heat_px),
-                                                               Image.Resampling.NEAREST)
+            tile = Image.fromarray(lut[levels.T[::-1]]).resize((self.heat_px, self.heat_px), Image.Resampling.NEAREST)
             im.paste(tile, (x0, y0))
             d.rectangle([x0 - 1, y0 - 1, x0 + self.heat_px, y0 + self.heat_px], outline=MUTED)
             if cell >= 12:
                 for cx, cy in zip(*np.nonzero(counts > 0)):
                     c = counts[cx, cy]
-                    d.text((x0 + cx * cell + 2, y0 + (g - 1 - cy) * cell + 1),
-                           f"{int(c)}" if c == int(c) else f"{c:.1f}", fill=TEXT, font=self.small_font)
+                    d.text(
+                        (x0 + cx * cell + 2, y0 + (g - 1 - cy) * cell + 1),
+                        f"{int(c)}" if c == int(c) else f"{c:.1f}",
+                        fill=TEXT,
+                        font=self.small_font,
+                    )

@@ -6,9 +6,9 @@ in an exported video. Each medium keeps
 only what is its own (the dashboard's offline robots, the pictures' text and background).
 """
 
-ROBOT = (35, 85, 220)       # the paper's blue cubes
-FROZEN = (165, 165, 175)    # a robot frozen after hitting trash or being shot
-HEADING = (255, 255, 255)   # the stripe that shows where a robot faces
+ROBOT = (35, 85, 220)  # the paper's blue cubes
+FROZEN = (165, 165, 175)  # a robot frozen after hitting trash or being shot
+HEADING = (255, 255, 255)  # the stripe that shows where a robot faces
 PACKAGE = (235, 170, 30)
 TRASH = (215, 35, 35)
 LASER = (240, 40, 200)

@@ -36,8 +36,7 @@ def observation_layout(world_cfg: WorldConfig, ism_cfg: ISMConfig, mode: str) ->
     cells = world_cfg.sensing.cells
     m = method(mode)
     shape = [len(ism_cfg.layers), ism_cfg.grid, ism_cfg.grid] if m.ism is not None else None
-    layout = {"grid": [len(CHANNELS), cells, cells], "own": len(OWN_STATE),
-              "ism": shape if m.actor_reads_ism else None}
+    layout = {"grid": [len(CHANNELS), cells, cells], "own": len(OWN_STATE), "ism": shape if m.actor_reads_ism else None}
     if shape is not None and not m.actor_reads_ism:
         layout["critic_ism"] = shape
     return layout
@@ -56,9 +55,18 @@ def check_mode(mode: str) -> str:
 class BatchEnv:
     action_nvec = ACTION_NVEC
 
-    def __init__(self, world_cfg: WorldConfig, ism_cfg: ISMConfig, layout: str | Layout = "open",
-                 mode: str = "shared", n_envs: int = 1, n_robots: int | None = None, seed: int = 0,
-                 comm: CommConfig | None = None, respawn_seed: int | None = None):
+    def __init__(
+        self,
+        world_cfg: WorldConfig,
+        ism_cfg: ISMConfig,
+        layout: str | Layout = "open",
+        mode: str = "shared",
+        n_envs: int = 1,
+        n_robots: int | None = None,
+        seed: int = 0,
+        comm: CommConfig | None = None,
+        respawn_seed: int | None = None,
+    ):
         self.world_cfg, self.ism_cfg = world_cfg, ism_cfg
         self.comm = comm or CommConfig()
         self.mode = check_mode(mode)
@@ -67,23 +75,29 @@ class BatchEnv:
         self.n_envs = n_envs
         self.seed = seed
         self.respawn_seed = respawn_seed  # items respawn from their slots' own streams (the arena)
-        self.world = BatchWorld(world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed,
-                                respawn_seed=respawn_seed)
+        self.world = BatchWorld(
+            world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed, respawn_seed=respawn_seed
+        )
         self._make_sensor()
         self.grid_size = self.sensor.size_flat
-        self.ism_size = len(ism_cfg.layers) * ism_cfg.grid ** 2 if self.method.ism is not None else 0
+        self.ism_size = len(ism_cfg.layers) * ism_cfg.grid**2 if self.method.ism is not None else 0
         self.obs_layout = observation_layout(world_cfg, ism_cfg, self.mode)
         self.obs_dim = observation_size(self.obs_layout)  # grid, own state, then the ISM where there is one
         self.hub: Hub | None = None
         self.relay: Relay | None = None
-        self.links: np.ndarray | None = None   # commnet: (E, N, N) bool, who hears whom this decision
+        self.links: np.ndarray | None = None  # commnet: (E, N, N) bool, who hears whom this decision
         self.seen: dict[str, np.ndarray] | None = None  # what each robot observed at the last look (observe)
         self._make_hub()
 
     def _make_sensor(self) -> None:
         s = self.world_cfg.sensing
-        self.sensor = LocalGridSensor(s.size, s.cell, self.layout.wall_distance_raster(), self.layout.thickness,
-                                      walls=self.layout.walls if s.occlusion else None)
+        self.sensor = LocalGridSensor(
+            s.size,
+            s.cell,
+            self.layout.wall_distance_raster(),
+            self.layout.thickness,
+            walls=self.layout.walls if s.occlusion else None,
+        )
 
     def _make_hub(self) -> None:
         """A fresh hub when ISM-Shared runs over an imperfect network (none otherwise: the
@@ -98,8 +112,17 @@ class BatchEnv:
             return
         w = self.world
         seed = int(np.random.SeedSequence([self.seed, 0x4855_4221]).generate_state(1)[0])
-        self.hub = Hub(self.comm, self.ism_cfg, self.world_cfg.floor, self.world_cfg.sensing.size, self.n_envs,
-                       self.n_robots, w.packages.pos.shape[1], w.trash.pos.shape[1], seed=seed)
+        self.hub = Hub(
+            self.comm,
+            self.ism_cfg,
+            self.world_cfg.floor,
+            self.world_cfg.sensing.size,
+            self.n_envs,
+            self.n_robots,
+            w.packages.pos.shape[1],
+            w.trash.pos.shape[1],
+            seed=seed,
+        )
 
     def set_occlusion(self, on: bool) -> np.ndarray:
         """Walls block the view from now on (or stop blocking it): a live change."""
@@ -131,8 +154,9 @@ class BatchEnv:
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:
             self.seed = seed
-            self.world = BatchWorld(self.world_cfg, self.layout, self.n_envs, self.n_robots, seed,
-                                    respawn_seed=self.respawn_seed)
+            self.world = BatchWorld(
+                self.world_cfg, self.layout, self.n_envs, self.n_robots, seed, respawn_seed=self.respawn_seed
+            )
         else:
             self.world.reset_worlds(np.ones(self.n_envs, dtype=bool))
         self._make_hub()
@@ -141,15 +165,20 @@ class BatchEnv:
     def step(self, actions):
         actions = self.check_actions(actions)
         ev = self.world.step(actions)
-        info = {"episodes": ev.episodes, "packages": ev.packages, "trash_cleaned": ev.trash_cleaned,
-                "robots_shot": ev.robots_shot, "trash_touched": ev.trash_touched}
+        info = {
+            "episodes": ev.episodes,
+            "packages": ev.packages,
+            "trash_cleaned": ev.trash_cleaned,
+            "robots_shot": ev.robots_shot,
+            "trash_touched": ev.trash_touched,
+        }
         if ev.done.any():
             # Auto-reset: keep the last observation of each ended episode (for bootstrapping
             # a truncated episode), then start the next one. (With a hub, that observation
             # holds the matrices of the decision before: the hub takes this decision's
             # uploads once, below, after the reset.)
             info["final_obs"] = self.observe()[ev.done]
-            if self.links is not None:   # and who heard whom in it
+            if self.links is not None:  # and who heard whom in it
                 info["final_links"] = self.links[ev.done]
             self.world.reset_worlds(ev.done)
         return self.observe(tick=True), ev.reward, ev.done, info
@@ -166,8 +195,10 @@ class BatchEnv:
                 raise UserError(f"actions must be integers, got dtype {a.dtype}")
         if a.min(initial=0) < 0 or np.any(a >= ACTION_NVEC):
             bad = np.argwhere((a < 0) | (a >= ACTION_NVEC))[0]
-            raise UserError(f"action value {int(a[tuple(bad)])} at {tuple(int(i) for i in bad)} is out of "
-                            f"range; branch sizes are {ACTION_NVEC.tolist()} (values 0..size-1)")
+            raise UserError(
+                f"action value {int(a[tuple(bad)])} at {tuple(int(i) for i in bad)} is out of "
+                f"range; branch sizes are {ACTION_NVEC.tolist()} (values 0..size-1)"
+            )
         return a
 
     # ----- observation ------------------------------------------------------------------
@@ -179,10 +210,18 @@ class BatchEnv:
         E, N = self.n_envs, self.n_robots
         frozen = w.frozen_left > 0
         obs = np.empty((E, N, self.obs_dim), dtype=np.float32)
-        _, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, frozen, w.packages.pos, w.packages.active,
-                                             w.trash.pos, w.trash.active, out=obs[..., : self.grid_size])
-        self.seen = {"packages": seen_p, "trash": seen_t}   # (E, N, K): what each robot observes now
-        own = obs[..., self.grid_size: self.grid_size + len(OWN_STATE)]
+        _, seen_p, seen_t = self.sensor.grid(
+            w.pos,
+            w.angle,
+            frozen,
+            w.packages.pos,
+            w.packages.active,
+            w.trash.pos,
+            w.trash.active,
+            out=obs[..., : self.grid_size],
+        )
+        self.seen = {"packages": seen_p, "trash": seen_t}  # (E, N, K): what each robot observes now
+        own = obs[..., self.grid_size : self.grid_size + len(OWN_STATE)]
         c, s = np.cos(w.angle), np.sin(w.angle)
         vmax = self.world_cfg.top_speed
         own[..., 0] = (w.vel[..., 0] * c + w.vel[..., 1] * s) / vmax
@@ -195,10 +234,10 @@ class BatchEnv:
         if self.hub is not None:
             if tick:
                 self._tick_hub(seen_p, seen_t)
-            obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(self.hub.received).reshape(E, N, -1)
+            obs[..., self.grid_size + len(OWN_STATE) :] = self._as_seen(self.hub.received).reshape(E, N, -1)
         elif self.method.ism is not None:
             ism = self.ism(self.method.ism, seen_p, seen_t)
-            obs[..., self.grid_size + len(OWN_STATE):] = self._as_seen(ism).reshape(E, 1, -1)
+            obs[..., self.grid_size + len(OWN_STATE) :] = self._as_seen(ism).reshape(E, 1, -1)
         if self.relay is not None and (tick or self.links is None or self.links.shape[1:] != (N, N)):
             self.links = self.relay.tick()
         return obs
@@ -216,8 +255,9 @@ class BatchEnv:
         w = self.world
         if self.hub.kinds != {"packages": w.packages.pos.shape[1], "trash": w.trash.pos.shape[1]}:
             self._make_hub()  # the dashboard added item slots: a hub sized for them
-        self.hub.tick(w.pos, w.angle, {"packages": seen_p, "trash": seen_t},
-                      {"packages": w.packages.pos, "trash": w.trash.pos})
+        self.hub.tick(
+            w.pos, w.angle, {"packages": seen_p, "trash": seen_t}, {"packages": w.packages.pos, "trash": w.trash.pos}
+        )
 
     def ism(self, mode: str, seen_p=None, seen_t=None) -> np.ndarray:
         """The hub's matrix for every world (E, L, d, d), `global` or `shared` (over an
@@ -228,8 +268,9 @@ class BatchEnv:
         pk, tr = w.packages, w.trash
         if mode == "shared":
             if seen_p is None:
-                _, seen_p, seen_t = self.sensor.grid(w.pos, w.angle, w.frozen_left > 0, pk.pos, pk.active,
-                                                     tr.pos, tr.active)
+                _, seen_p, seen_t = self.sensor.grid(
+                    w.pos, w.angle, w.frozen_left > 0, pk.pos, pk.active, tr.pos, tr.active
+                )
             pk_mask, tr_mask = shared_item_masks(seen_p), shared_item_masks(seen_t)
         else:
             pk_mask, tr_mask = pk.active, tr.active

@@ -34,18 +34,27 @@ from ism_lab.errors import UserError
 class IsmParallelEnv(ParallelEnv):
     metadata = {"name": "ism_lab_v0", "render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
 
-    def __init__(self, world: WorldConfig, ism: ISMConfig, layout="open", n_robots: int = 4,
-                 mode: str = "shared", seed: int | None = None, comm: CommConfig | None = None,
-                 render_mode: str | None = None):
+    def __init__(
+        self,
+        world: WorldConfig,
+        ism: ISMConfig,
+        layout="open",
+        n_robots: int = 4,
+        mode: str = "shared",
+        seed: int | None = None,
+        comm: CommConfig | None = None,
+        render_mode: str | None = None,
+    ):
         self._world_cfg, self._ism_cfg, self._comm = world, ism, comm
         self._layout, self._mode = layout, mode
         self._n_robots = n_robots
         self._seed = 0 if seed is None else seed
         self._renderer = FloorRenderer(render_mode)
         self.render_mode = render_mode
-        self._env = BatchEnv(world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed,
-                             comm=comm)
-        self._episode = 0      # episodes begun, for the picture's caption
+        self._env = BatchEnv(
+            world, ism, layout=layout, mode=mode, n_envs=1, n_robots=n_robots, seed=self._seed, comm=comm
+        )
+        self._episode = 0  # episodes begun, for the picture's caption
         self._unplayed = False  # the world stands at the start of episode _episode
         self._set_agents(n_robots)
         self._make_spaces()
@@ -76,8 +85,16 @@ class IsmParallelEnv(ParallelEnv):
         n = int((options or {}).get("n_robots", self._env.n_robots))
         if seed is not None:
             self._seed = seed
-            self._env = BatchEnv(self._world_cfg, self._ism_cfg, layout=self._layout, mode=self._mode, comm=self._comm,
-                                 n_envs=1, n_robots=n, seed=seed)
+            self._env = BatchEnv(
+                self._world_cfg,
+                self._ism_cfg,
+                layout=self._layout,
+                mode=self._mode,
+                comm=self._comm,
+                n_envs=1,
+                n_robots=n,
+                seed=seed,
+            )
             obs = self._env.observe()
         elif n != self._env.n_robots:
             obs = self._env.set_team_size(n)
@@ -106,8 +123,11 @@ class IsmParallelEnv(ParallelEnv):
             raise UserError(f"no action for {', '.join(missing)}")
         batch = np.zeros((1, len(self.agents), len(ACTION_NVEC)), dtype=np.int64)
         for a in self.agents:
-            batch[0, self._index[a]] = np.asarray(actions[a]).reshape(-1)[: len(ACTION_NVEC)] \
-                if np.asarray(actions[a]).size == len(ACTION_NVEC) else self._bad_action(a, actions[a])
+            batch[0, self._index[a]] = (
+                np.asarray(actions[a]).reshape(-1)[: len(ACTION_NVEC)]
+                if np.asarray(actions[a]).size == len(ACTION_NVEC)
+                else self._bad_action(a, actions[a])
+            )
         obs, rew, done, info = self._env.step(batch)
         agents = list(self.agents)
         rewards = {a: float(rew[0, self._index[a]]) for a in agents}
@@ -124,8 +144,10 @@ class IsmParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def _bad_action(self, agent, action):
-        raise UserError(f"action for {agent} must have {len(ACTION_NVEC)} entries {ACTION_NVEC.tolist()}, "
-                        f"got {np.asarray(action).tolist()}")
+        raise UserError(
+            f"action for {agent} must have {len(ACTION_NVEC)} entries {ACTION_NVEC.tolist()}, "
+            f"got {np.asarray(action).tolist()}"
+        )
 
     def snapshot(self) -> dict:
         return self._env.snapshot(0)
@@ -142,16 +164,31 @@ class IsmParallelEnv(ParallelEnv):
         self._renderer.close()
 
 
-def parallel_env(layout: str = "open", n_robots: int = 4, mode: str = "shared", seed: int | None = 0,
-                 config: str | None = None, render_mode: str | None = None, **world_overrides) -> IsmParallelEnv:
+def parallel_env(
+    layout: str = "open",
+    n_robots: int = 4,
+    mode: str = "shared",
+    seed: int | None = 0,
+    config: str | None = None,
+    render_mode: str | None = None,
+    **world_overrides,
+) -> IsmParallelEnv:
     """Make the PettingZoo env. `config` is an experiment YAML (default: the default
     experiment); keyword arguments override its `world` section (e.g. n_packages=30).
     Its `comm` section is the network of ISM-Shared. `render_mode`: None, "rgb_array" or
     "human" (ism_lab/env/render.py)."""
     check_render_mode(render_mode)
     cfg = load_experiment(config, {f"world.{k}": v for k, v in world_overrides.items()})
-    return IsmParallelEnv(cfg.world, cfg.ism, layout=layout, n_robots=n_robots, mode=mode, seed=seed, comm=cfg.comm,
-                          render_mode=render_mode)
+    return IsmParallelEnv(
+        cfg.world,
+        cfg.ism,
+        layout=layout,
+        n_robots=n_robots,
+        mode=mode,
+        seed=seed,
+        comm=cfg.comm,
+        render_mode=render_mode,
+    )
 
 
 def env(**kwargs) -> AECEnv:

@@ -24,8 +24,8 @@ from ism_lab.drawing.frames import FloorScene, Painter, caption
 from ism_lab.errors import UserError
 
 RENDER_MODES = ("rgb_array", "human")
-RENDER_FPS = 10        # decisions per second of a video: the theatre's default (ism-lab render --fps)
-FLOOR_PX = 480         # the theatre's default picture of one floor
+RENDER_FPS = 10  # decisions per second of a video: the theatre's default (ism-lab render --fps)
+FLOOR_PX = 480  # the theatre's default picture of one floor
 _NO_SCREEN = {"agg", "pdf", "ps", "svg", "pgf", "cairo", "template"}  # matplotlib's non-interactive backends
 
 
@@ -44,7 +44,7 @@ class FloorRenderer:
         self.label, self.floor_px = label, int(floor_px)
         self._painter: Painter | None = None
         self._painted_for: tuple | None = None
-        self._window: Any = None   # human mode: (figure, image) once shown
+        self._window: Any = None  # human mode: (figure, image) once shown
         self._no_screen = False
 
     def picture(self, env, e: int = 0, episode: int = 1) -> np.ndarray:
@@ -56,14 +56,21 @@ class FloorRenderer:
             self._painted_for = key
         state = env.snapshot(e)
         st = env.world.robots.stats
-        state["caption"] = caption(episode, state["step"], float(st["reward"][e].sum()),
-                                   float(st["packages"][e].sum()), float(st["trash_cleaned"][e].sum()))
+        state["caption"] = caption(
+            episode,
+            state["step"],
+            float(st["reward"][e].sum()),
+            float(st["packages"][e].sum()),
+            float(st["trash_cleaned"][e].sum()),
+        )
         return self._painter.paint([state])
 
     def render(self, env, e: int = 0, episode: int = 1) -> np.ndarray | None:
         if self.mode is None:
-            warnings.warn("render() was called without a render_mode: make the env with "
-                          "render_mode='rgb_array' (or 'human')", stacklevel=3)
+            warnings.warn(
+                "render() was called without a render_mode: make the env with render_mode='rgb_array' (or 'human')",
+                stacklevel=3,
+            )
             return None
         frame = self.picture(env, e, episode)
         if self.mode == "rgb_array":
@@ -76,9 +83,12 @@ class FloorRenderer:
 
         if self._no_screen or matplotlib.get_backend().lower() in _NO_SCREEN:
             if not self._no_screen:
-                warnings.warn(f"render_mode='human': no screen here (matplotlib's backend is "
-                              f"{matplotlib.get_backend()}), so nothing is shown; use render_mode='rgb_array' "
-                              "for the pictures", stacklevel=4)
+                warnings.warn(
+                    f"render_mode='human': no screen here (matplotlib's backend is "
+                    f"{matplotlib.get_backend()}), so nothing is shown; use render_mode='rgb_array' "
+                    "for the pictures",
+                    stacklevel=4,
+                )
             self._no_screen = True
             return
         import matplotlib.pyplot as plt

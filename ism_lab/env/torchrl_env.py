@@ -62,9 +62,9 @@ def team_state(env: BatchEnv) -> StateFn:
     g, own = env.grid_size, len(OWN_STATE)
 
     def state(obs: np.ndarray) -> np.ndarray:
-        parts = [obs[:, :, g: g + own].reshape(len(obs), -1)]
+        parts = [obs[:, :, g : g + own].reshape(len(obs), -1)]
         if env.ism_size:
-            parts.append(obs[:, 0, g + own:])
+            parts.append(obs[:, 0, g + own :])
         return np.concatenate(parts, axis=1)
 
     return state
@@ -78,8 +78,15 @@ class IsmLabEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, env: BatchEnv, *, actions: str = "joint", state: str | StateFn | None = None,
-                 device: str | torch.device = "cpu", group: str = GROUP):
+    def __init__(
+        self,
+        env: BatchEnv,
+        *,
+        actions: str = "joint",
+        state: str | StateFn | None = None,
+        device: str | torch.device = "cpu",
+        group: str = GROUP,
+    ):
         if actions not in ACTIONS:
             raise UserError(f"unknown actions {actions!r}; use one of: {', '.join(ACTIONS)}")
         super().__init__(device=device, batch_size=torch.Size([env.n_envs]))
@@ -90,7 +97,7 @@ class IsmLabEnv(EnvBase):
             state = STATES[state](env)
         self.state_fn = state
         self._pending_obs: np.ndarray | None = None  # observations after the last step's auto-reset,
-        self._ended: np.ndarray | None = None         # and which worlds it reset
+        self._ended: np.ndarray | None = None  # and which worlds it reset
         self._episodes = np.ones(env.n_envs, np.int64)  # each world's running episode, for render()'s caption
         self._renderers: dict[str, FloorRenderer] = {}
         self._make_specs()
@@ -110,8 +117,9 @@ class IsmLabEnv(EnvBase):
 
     def _make_specs(self) -> None:
         n, d = self.n_robots, self.batch_env.obs_dim
-        obs = {self.group: Composite(observation=Unbounded((n, d), dtype=torch.float32, device=self.device),
-                                     shape=(n,))}
+        obs = {
+            self.group: Composite(observation=Unbounded((n, d), dtype=torch.float32, device=self.device), shape=(n,))
+        }
         if self.state_fn is not None:
             size = self.state_fn(np.zeros((1, n, d), np.float32)).shape[-1]
             obs["state"] = Unbounded((size,), dtype=torch.float32, device=self.device)
@@ -119,16 +127,23 @@ class IsmLabEnv(EnvBase):
         if self.actions == "joint":
             action = Categorical(N_JOINT, shape=(n,), dtype=torch.int64, device=self.device)
         else:
-            action = MultiCategorical(torch.as_tensor(ACTION_NVEC).expand(n, -1), shape=(n, len(ACTION_NVEC)),
-                                      dtype=torch.int64, device=self.device)
-        self.full_action_spec_unbatched = Composite({self.group: Composite(action=action, shape=(n,))},
-                                                    device=self.device)
+            action = MultiCategorical(
+                torch.as_tensor(ACTION_NVEC).expand(n, -1),
+                shape=(n, len(ACTION_NVEC)),
+                dtype=torch.int64,
+                device=self.device,
+            )
+        self.full_action_spec_unbatched = Composite(
+            {self.group: Composite(action=action, shape=(n,))}, device=self.device
+        )
         self.full_reward_spec_unbatched = Composite(
             {self.group: Composite(reward=Unbounded((n, 1), dtype=torch.float32, device=self.device), shape=(n,))},
-            device=self.device)
+            device=self.device,
+        )
         flag = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
-        self.full_done_spec_unbatched = Composite(done=flag.clone(), terminated=flag.clone(),
-                                                  truncated=flag.clone(), device=self.device)
+        self.full_done_spec_unbatched = Composite(
+            done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), device=self.device
+        )
 
     # ----- the API ------------------------------------------------------------------------
     def branch_actions(self, action: torch.Tensor) -> np.ndarray:
@@ -139,8 +154,7 @@ class IsmLabEnv(EnvBase):
     def _tensordict(self, obs: np.ndarray, group: dict, flags: dict) -> TensorDict:
         """One step's (or reset's) TensorDict: the group's entries with batch [E, N]."""
         group["observation"] = torch.from_numpy(obs).to(self.device)
-        out = {self.group: TensorDict(group, batch_size=(*self.batch_size, self.n_robots), device=self.device),
-               **flags}
+        out = {self.group: TensorDict(group, batch_size=(*self.batch_size, self.n_robots), device=self.device), **flags}
         if self.state_fn is not None:
             out["state"] = torch.from_numpy(np.ascontiguousarray(self.state_fn(obs), np.float32)).to(self.device)
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
@@ -156,21 +170,30 @@ class IsmLabEnv(EnvBase):
             self._pending_obs = self._ended = None
         done_t = torch.from_numpy(done).to(self.device).unsqueeze(-1)
         reward_t = torch.from_numpy(reward).to(self.device).unsqueeze(-1)
-        return self._tensordict(obs, {"reward": reward_t},
-                                {"done": done_t, "truncated": done_t.clone(), "terminated": torch.zeros_like(done_t)})
+        return self._tensordict(
+            obs,
+            {"reward": reward_t},
+            {"done": done_t, "truncated": done_t.clone(), "terminated": torch.zeros_like(done_t)},
+        )
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy()
-        if mask is not None and self._pending_obs is not None and self._ended is not None \
-                and np.array_equal(mask, self._ended):
+        if (
+            mask is not None
+            and self._pending_obs is not None
+            and self._ended is not None
+            and np.array_equal(mask, self._ended)
+        ):
             obs = self._pending_obs  # BatchEnv reset the ended worlds already; the others are where they were
         elif mask is None or mask.all():
             obs = self.batch_env.reset()
         else:
-            raise RuntimeError("a partial reset of worlds whose episodes have not ended: BatchEnv resets "
-                               "a world only when its episode ends (auto-reset)")
+            raise RuntimeError(
+                "a partial reset of worlds whose episodes have not ended: BatchEnv resets "
+                "a world only when its episode ends (auto-reset)"
+            )
         self._pending_obs = self._ended = None
         flag = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._tensordict(obs, {}, {"done": flag, "truncated": flag.clone(), "terminated": flag.clone()})
@@ -190,11 +213,28 @@ class IsmLabEnv(EnvBase):
             self._episodes[:] = 1
 
 
-def make_torchrl_env(cfg, *, n_envs: int, seed: int | None = None, n_robots: int | None = None,
-                     layout: str | None = None, mode: str | None = None, actions: str = "joint",
-                     state: str | StateFn | None = None, device: str | torch.device = "cpu") -> IsmLabEnv:
+def make_torchrl_env(
+    cfg,
+    *,
+    n_envs: int,
+    seed: int | None = None,
+    n_robots: int | None = None,
+    layout: str | None = None,
+    mode: str | None = None,
+    actions: str = "joint",
+    state: str | StateFn | None = None,
+    device: str | torch.device = "cpu",
+) -> IsmLabEnv:
     """The TorchRL env of an experiment (`ism_lab.config.ExperimentConfig`): its world, ISM,
     network model, layout and mode unless given."""
-    env = BatchEnv(cfg.world, cfg.ism, layout=layout or cfg.layout, mode=mode or cfg.mode, n_envs=n_envs,
-                   n_robots=n_robots or cfg.world.n_robots, seed=cfg.seed if seed is None else seed, comm=cfg.comm)
+    env = BatchEnv(
+        cfg.world,
+        cfg.ism,
+        layout=layout or cfg.layout,
+        mode=mode or cfg.mode,
+        n_envs=n_envs,
+        n_robots=n_robots or cfg.world.n_robots,
+        seed=cfg.seed if seed is None else seed,
+        comm=cfg.comm,
+    )
     return IsmLabEnv(env, actions=actions, state=state, device=device)

@@ -46,8 +46,14 @@ from ism_lab.errors import UserError
 
 TASK_KEYS = ("config", "overrides", "mode", "n_robots", "state")
 # ours: quiet and file-free beyond the experiment's folder (BenchMARL writes config.pkl there)
-QUIET = {"loggers": [], "create_json": False, "evaluation": False, "render": False,
-         "checkpoint_interval": 0, "checkpoint_at_end": False}
+QUIET = {
+    "loggers": [],
+    "create_json": False,
+    "evaluation": False,
+    "render": False,
+    "checkpoint_interval": 0,
+    "checkpoint_at_end": False,
+}
 
 
 class IsmLabClass(TaskClass):
@@ -71,8 +77,7 @@ class IsmLabClass(TaskClass):
             overrides["world.n_robots"] = int(self.config["n_robots"])
         return load_experiment(self.config.get("config"), overrides=overrides)
 
-    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
-                    device) -> Callable[[], EnvBase]:
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device) -> Callable[[], EnvBase]:
         if continuous_actions:
             raise UserError("ISM Lab's actions are discrete (four branches, 54 joint actions)")
         cfg = self.experiment_config()
@@ -134,9 +139,17 @@ class IsmLabTask(Task):
         return self.get_task(config=_read_yaml_config(path) if path else {})
 
 
-def mappo_experiment(task: TaskClass, folder, *, max_iters: int, seed: int = 0, callbacks=(),
-                     experiment: dict[str, Any] | None = None, algorithm: dict[str, Any] | None = None,
-                     model: dict[str, Any] | None = None):
+def mappo_experiment(
+    task: TaskClass,
+    folder,
+    *,
+    max_iters: int,
+    seed: int = 0,
+    callbacks=(),
+    experiment: dict[str, Any] | None = None,
+    algorithm: dict[str, Any] | None = None,
+    model: dict[str, Any] | None = None,
+):
     """BenchMARL's MAPPO on `task` with BenchMARL's own defaults (its conf/ YAMLs: MAPPO,
     the MLP of 256 x 256 tanh for actor and critic, the base experiment), for `max_iters`
     iterations, quiet (QUIET). `experiment`, `algorithm`, `model`: fields of BenchMARL's
@@ -146,8 +159,13 @@ def mappo_experiment(task: TaskClass, folder, *, max_iters: int, seed: int = 0, 
     from benchmarl.models.mlp import MlpConfig
 
     exp_cfg = ExperimentConfig.get_from_yaml()
-    for key, value in {**QUIET, "max_n_frames": None, "max_n_iters": int(max_iters), "save_folder": str(folder),
-                       **(experiment or {})}.items():
+    for key, value in {
+        **QUIET,
+        "max_n_frames": None,
+        "max_n_iters": int(max_iters),
+        "save_folder": str(folder),
+        **(experiment or {}),
+    }.items():
         setattr(exp_cfg, key, value)
     algo_cfg = MappoConfig.get_from_yaml()
     for key, value in (algorithm or {}).items():
@@ -155,9 +173,15 @@ def mappo_experiment(task: TaskClass, folder, *, max_iters: int, seed: int = 0, 
     model_cfg = MlpConfig.get_from_yaml()
     for key, value in (model or {}).items():
         setattr(model_cfg, key, value)
-    return Experiment(task=task, algorithm_config=algo_cfg, model_config=model_cfg,
-                      critic_model_config=copy.deepcopy(model_cfg), seed=seed, config=exp_cfg,
-                      callbacks=list(callbacks))
+    return Experiment(
+        task=task,
+        algorithm_config=algo_cfg,
+        model_config=model_cfg,
+        critic_model_config=copy.deepcopy(model_cfg),
+        seed=seed,
+        config=exp_cfg,
+        callbacks=list(callbacks),
+    )
 
 
 class Recorder(Callback):
@@ -181,8 +205,13 @@ class Recorder(Callback):
 
     def on_train_end(self, training_td, group: str) -> None:
         self.trained.append(time.perf_counter())
-        self.losses.append({key: float(training_td.get(key).mean())
-                            for key in ("loss_objective", "loss_critic", "loss_entropy") if key in training_td.keys()})
+        self.losses.append(
+            {
+                key: float(training_td.get(key).mean())
+                for key in ("loss_objective", "loss_critic", "loss_entropy")
+                if key in training_td.keys()
+            }
+        )
 
     def finite(self) -> bool:
         """Every recorded reward and loss is a finite number."""

@@ -10,5 +10,11 @@
 The matrix's public names are importable from here: `from ism_lab.ism import ism_shared`.
 """
 
-from ism_lab.ism.matrix import (LAYER_NAMES, count_layers, ism_cell, ism_global, ism_shared,  # noqa: F401
-                                shared_item_masks)
+from ism_lab.ism.matrix import (
+    LAYER_NAMES,  # noqa: F401
+    count_layers,  # noqa: F401
+    ism_cell,  # noqa: F401
+    ism_global,  # noqa: F401
+    ism_shared,  # noqa: F401
+    shared_item_masks,  # noqa: F401
+)

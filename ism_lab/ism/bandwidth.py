@@ -28,8 +28,8 @@ from ism_lab.methods import method
 
 FLOAT, COUNT, ITEM_ID = 4, 2, 2
 POSE = 3 * FLOAT
-UPLOAD_HEADER = POSE + 2 * COUNT          # the pose and the two item counts
-PER_ITEM = ITEM_ID + 2 * FLOAT            # an item's number and where it was seen
+UPLOAD_HEADER = POSE + 2 * COUNT  # the pose and the two item counts
+PER_ITEM = ITEM_ID + 2 * FLOAT  # an item's number and where it was seen
 
 
 def expected_items_seen(world) -> float:
@@ -41,7 +41,7 @@ def expected_items_seen(world) -> float:
 def radio_bytes(mode: str, ism, message_size: int, items_seen: float = 0.0) -> dict[str, float]:
     """{"upload": robot -> hub, "broadcast": hub -> robot}, bytes per robot per decision."""
     m = method(mode)
-    matrix = len(ism.layers) * ism.grid ** 2 * COUNT
+    matrix = len(ism.layers) * ism.grid**2 * COUNT
     if m.messages:
         return {"upload": message_size * FLOAT, "broadcast": message_size * FLOAT}
     if m.ism == "shared":

@@ -36,8 +36,18 @@ from ism_lab.ism.matrix import count_layers, ism_cell
 
 
 class Hub:
-    def __init__(self, comm: CommConfig, ism_cfg: ISMConfig, floor: float, sensing: float,
-                 n_envs: int, n_robots: int, n_packages: int, n_trash: int, seed: int = 0):
+    def __init__(
+        self,
+        comm: CommConfig,
+        ism_cfg: ISMConfig,
+        floor: float,
+        sensing: float,
+        n_envs: int,
+        n_robots: int,
+        n_packages: int,
+        n_trash: int,
+        seed: int = 0,
+    ):
         comm.check_team(n_robots)
         self.comm, self.ism_cfg, self.floor, self.sensing = comm, ism_cfg, floor, sensing
         self.rng = np.random.default_rng(seed)
@@ -45,11 +55,11 @@ class Hub:
         self.E, self.N = E, N
         self.online = np.ones((E, N), dtype=bool)
         self.online[:, comm.offline] = False
-        S = comm.delay + 1                           # uploads in flight: one slot per decision
+        S = comm.delay + 1  # uploads in flight: one slot per decision
         self.clock = 0
         self.flight = {"valid": np.zeros((S, E, N), dtype=bool), "pose": np.zeros((S, E, N, 3))}
         self.held = {"time": np.full((E, N), -1, dtype=np.int64), "pose": np.zeros((E, N, 3))}
-        self.valid = np.zeros((E, N), dtype=bool)    # the held uploads the hub still believes
+        self.valid = np.zeros((E, N), dtype=bool)  # the held uploads the hub still believes
         self.kinds = {"packages": n_packages, "trash": n_trash}
         for kind, K in self.kinds.items():
             self.flight[f"seen_{kind}"] = np.zeros((S, E, N, K), dtype=bool)
@@ -57,12 +67,19 @@ class Hub:
             self.held[f"seen_{kind}"] = np.zeros((E, N, K), dtype=bool)
             self.held[f"where_{kind}"] = np.zeros((E, N, K, 2))
         L, d = len(ism_cfg.layers), ism_cfg.grid
-        self.matrix = np.zeros((E, L, d, d), dtype=np.float32)      # what the hub holds
+        self.matrix = np.zeros((E, L, d, d), dtype=np.float32)  # what the hub holds
         self.received = np.zeros((E, N, L, d, d), dtype=np.float32)  # what each robot acts on
 
     # ----- one decision ------------------------------------------------------------------
-    def tick(self, robots: np.ndarray, headings: np.ndarray, seen: dict, where: dict,
-             sent: np.ndarray | None = None, got: np.ndarray | None = None) -> np.ndarray:
+    def tick(
+        self,
+        robots: np.ndarray,
+        headings: np.ndarray,
+        seen: dict,
+        where: dict,
+        sent: np.ndarray | None = None,
+        got: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Uploads of this decision in, matrices out. robots (E, N, 2), headings (E, N);
         seen[kind] (E, N, K): robot n observes item k now; where[kind] (E, K, 2): the items'
         positions now. Which uploads get through (`sent`) and which robots get the matrix
@@ -120,9 +137,9 @@ class Hub:
             return np.zeros((E, 0, 2)), np.zeros((E, 0), dtype=bool)
         t = self.held["time"]
         reported = seen & valid[..., None]
-        when = np.where(reported, t[..., None], -1)                      # (E, N, K)
-        newest = when.argmax(axis=1)                                      # robot with the newest report
-        t_report = np.take_along_axis(when, newest[:, None, :], axis=1)[:, 0]      # (E, K), -1: none
+        when = np.where(reported, t[..., None], -1)  # (E, N, K)
+        newest = when.argmax(axis=1)  # robot with the newest report
+        t_report = np.take_along_axis(when, newest[:, None, :], axis=1)[:, 0]  # (E, K), -1: none
         place = np.take_along_axis(where, newest[:, None, :, None], axis=1)[:, 0]  # (E, K, 2)
         # a newer upload that looked at that place and did not see the item there
         pose = self.held["pose"]
@@ -152,9 +169,8 @@ class Hub:
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
         px = pose[:, :1] + gx * c - gy * s
         py = pose[:, 1:2] + gx * s + gy * c
-        cells = ism_cell(np.stack([px, py], axis=-1), self.floor, d)     # (robots, 100, 2)
+        cells = ism_cell(np.stack([px, py], axis=-1), self.floor, d)  # (robots, 100, 2)
         flat = cells[..., 0] * d + cells[..., 1]
         best = np.full(d * d, np.inf)
         np.minimum.at(best, flat.ravel(), np.repeat(age, flat.shape[1]))
         return best.reshape(d, d)
-

@@ -29,8 +29,9 @@ def ism_cell(coords: np.ndarray, floor: float = 100.0, grid: int = 10) -> np.nda
     return np.clip(cell, 0, grid - 1)
 
 
-def count_layers(layers: Sequence[tuple[np.ndarray, np.ndarray | None]], n_envs: int,
-                 floor: float = 100.0, grid: int = 10) -> np.ndarray:
+def count_layers(
+    layers: Sequence[tuple[np.ndarray, np.ndarray | None]], n_envs: int, floor: float = 100.0, grid: int = 10
+) -> np.ndarray:
     """Count points per cell for each layer, for a batch of worlds.
     layers: [(points (E, K, 2), mask (E, K) or None), ...] -> (E, L, grid, grid) float32.
     Row = x cell, column = y cell."""
@@ -41,8 +42,7 @@ def count_layers(layers: Sequence[tuple[np.ndarray, np.ndarray | None]], n_envs:
         if pts.shape[1] == 0:
             continue
         cell = ism_cell(pts, floor, grid)
-        flat = (np.arange(n_envs)[:, None] * per_world + layer * grid * grid
-                + cell[..., 0] * grid + cell[..., 1])
+        flat = np.arange(n_envs)[:, None] * per_world + layer * grid * grid + cell[..., 0] * grid + cell[..., 1]
         ids.append(flat[mask] if mask is not None else flat.ravel())
     counts = np.bincount(np.concatenate(ids) if ids else np.zeros(0, np.int64), minlength=n_envs * per_world)
     return counts.reshape(n_envs, L, grid, grid).astype(np.float32)
@@ -65,8 +65,9 @@ def ism_global(robots, packages, trash, *, floor: float = 100.0, grid: int = 10)
     return count_layers(layers, 1, floor, grid)[0]
 
 
-def ism_shared(robots, headings, packages, trash, *, floor: float = 100.0, grid: int = 10,
-               sensing: float = 20.0, walls=None) -> np.ndarray:
+def ism_shared(
+    robots, headings, packages, trash, *, floor: float = 100.0, grid: int = 10, sensing: float = 20.0, walls=None
+) -> np.ndarray:
     """ISM-Shared (Algorithm 1): all robots (each reports its own position), and the
     packages and trash inside at least one robot's sensing square, each counted once.
     `walls` (W, 2, 2): with occlusion, an item behind a wall from a robot is not its to report."""

@@ -36,7 +36,7 @@ class Relay:
         self.rng = np.random.default_rng(seed)
         self.online = np.ones((n_envs, n_robots), dtype=bool)
         self.online[:, comm.offline] = False
-        self.others = ~np.eye(n_robots, dtype=bool)[None].repeat(n_envs, axis=0)   # (E, N, N)
+        self.others = ~np.eye(n_robots, dtype=bool)[None].repeat(n_envs, axis=0)  # (E, N, N)
 
     def tick(self) -> np.ndarray:
         """Who hears whom in this decision: (E, N, N) bool, [e, receiver, sender]."""
@@ -46,7 +46,7 @@ class Relay:
         sent = self.online & (self.rng.random((E, N)) >= c.drop if c.drop > 0 else True)
         got = self.online & (self.rng.random((E, N)) >= c.broadcast_drop if c.broadcast_drop > 0 else True)
         if c.delay > 0:
-            sent = np.zeros_like(sent)   # every message arrives after its decision: lost
+            sent = np.zeros_like(sent)  # every message arrives after its decision: lost
         return self.others & got[:, :, None] & sent[:, None, :]
 
 
@@ -55,8 +55,10 @@ def unheard(comm: CommConfig) -> str | None:
     a network cannot learn messages (their layer only ever reads zeros), so the trainer
     refuses it; a trained CommNet may still be evaluated there."""
     if comm.delay > 0:
-        return (f"comm.delay {comm.delay}: a CommNet message is read in the decision it is sent, so a late "
-                "one is lost and no robot would ever hear a teammate")
+        return (
+            f"comm.delay {comm.delay}: a CommNet message is read in the decision it is sent, so a late "
+            "one is lost and no robot would ever hear a teammate"
+        )
     if comm.drop >= 1:
         return "comm.drop 1: every message would be lost"
     if comm.broadcast_drop >= 1:
@@ -69,11 +71,15 @@ def relay_notes(comm: CommConfig) -> list[str]:
     (see the module docstring), one sentence each; empty when there are none."""
     notes = []
     if comm.delay > 0:
-        notes.append(f"comm.delay {comm.delay}: late messages are lost (a CommNet message belongs to the decision "
-                     "it was sent in), so no robot hears a teammate")
+        notes.append(
+            f"comm.delay {comm.delay}: late messages are lost (a CommNet message belongs to the decision "
+            "it was sent in), so no robot hears a teammate"
+        )
     if comm.broadcast_drop > 0:
-        notes.append(f"comm.broadcast_drop {comm.broadcast_drop:g}: a robot that misses the relay hears no one "
-                     "in that decision (it keeps no last mean, as an ISM-Shared robot keeps its last matrix)")
+        notes.append(
+            f"comm.broadcast_drop {comm.broadcast_drop:g}: a robot that misses the relay hears no one "
+            "in that decision (it keeps no last mean, as an ISM-Shared robot keeps its last matrix)"
+        )
     if comm.max_age is not None:
         notes.append(f"comm.max_age {comm.max_age}: no effect, CommNet keeps no message past its decision")
     return notes

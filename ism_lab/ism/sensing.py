@@ -50,14 +50,14 @@ def line_of_sight(a: np.ndarray, b: np.ndarray, walls: np.ndarray) -> np.ndarray
     if len(walls) == 0 or len(a) == 0:
         return np.ones(len(a), dtype=bool)
     px, py = a[:, :1], a[:, 1:]
-    rx, ry = b[:, :1] - px, b[:, 1:] - py                                # sight line, (M, 1)
+    rx, ry = b[:, :1] - px, b[:, 1:] - py  # sight line, (M, 1)
     qx, qy = walls[:, 0, 0], walls[:, 0, 1]
-    sx, sy = walls[:, 1, 0] - qx, walls[:, 1, 1] - qy                    # walls, (W,)
+    sx, sy = walls[:, 1, 0] - qx, walls[:, 1, 1] - qy  # walls, (W,)
     denom = rx * sy - ry * sx
     wx, wy = qx - px, qy - py
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (wx * sy - wy * sx) / denom                                  # along the sight line
-        u = (wx * ry - wy * rx) / denom                                  # along the wall
+        t = (wx * sy - wy * sx) / denom  # along the sight line
+        u = (wx * ry - wy * rx) / denom  # along the wall
     crosses = (np.abs(denom) > 1e-12) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
     return ~crosses.any(axis=1)
 
@@ -66,8 +66,14 @@ class LocalGridSensor:
     """Builds the egocentric local grid for every robot of a batch in a few numpy calls.
     `walls` (W, 2, 2): given, walls block the view (occlusion); None: they do not."""
 
-    def __init__(self, size: float, cell: float, wall_raster: tuple[np.ndarray, float, float], thickness: float,
-                 walls: np.ndarray | None = None):
+    def __init__(
+        self,
+        size: float,
+        cell: float,
+        wall_raster: tuple[np.ndarray, float, float],
+        thickness: float,
+        walls: np.ndarray | None = None,
+    ):
         self.size, self.cell = size, cell
         self.walls = walls
         self.cells = int(round(size / cell))
@@ -117,7 +123,7 @@ class LocalGridSensor:
         ix *= R
         ix += iy
         out[..., : 4 * CC] = 0.0
-        out[..., 4 * CC:] = np.take(self._wall_flat, ix)                           # (E, N, C*C)
+        out[..., 4 * CC :] = np.take(self._wall_flat, ix)  # (E, N, C*C)
 
         # Every object (robots, then packages, then trash) against every robot. A cheap
         # axis-aligned test on the square's circumscribed box keeps a few percent of the
@@ -146,4 +152,4 @@ class LocalGridSensor:
         is_frozen_robot = (k < N) & frozen[e, np.minimum(k, N - 1)]
         np.add.at(out, (e, n, col), 1.0)
         np.add.at(out, (e[is_frozen_robot], n[is_frozen_robot], col[is_frozen_robot] + CC), 1.0)
-        return out, seen[..., N:N + P], seen[..., N + P:]
+        return out, seen[..., N : N + P], seen[..., N + P :]

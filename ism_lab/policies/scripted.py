@@ -39,7 +39,7 @@ class GreedyPolicy:
         self.rng = np.random.default_rng(seed)
         centres = -cells * cell / 2 + (np.arange(cells) + 0.5) * cell
         gx, gy = np.meshgrid(centres, centres, indexing="ij")
-        self.x, self.y = gx.ravel(), gy.ravel()            # cell centres, robot frame
+        self.x, self.y = gx.ravel(), gy.ravel()  # cell centres, robot frame
         self.dist = np.hypot(self.x, self.y)
         self.angle = np.arctan2(self.y, self.x)
         self.in_beam = (np.abs(self.y) < 1.75) & (self.x > 0)  # cells the laser sweeps
@@ -58,8 +58,9 @@ class GreedyPolicy:
         target = d.argmin(axis=-1)
         has_target = np.isfinite(d.min(axis=-1))
         bearing = self.angle[target]
-        act[..., 2] = np.where(has_target & (bearing > 0.3), ROT_LEFT,
-                               np.where(has_target & (bearing < -0.3), ROT_RIGHT, NONE))
+        act[..., 2] = np.where(
+            has_target & (bearing > 0.3), ROT_LEFT, np.where(has_target & (bearing < -0.3), ROT_RIGHT, NONE)
+        )
         act[..., 0] = np.where(has_target & (np.abs(bearing) < 1.2), FORWARD, NONE)
 
         # Fire at a trash in the beam's path unless a robot stands nearer on that path.
@@ -77,7 +78,9 @@ class GreedyPolicy:
         act[..., 2][idle] = self._wander[idle]
 
         # A wall or a trash right ahead: turn instead of driving into it.
-        blocked = ((walls > 0) & self.ahead).any(axis=-1) | ((trash > 0) & self.ahead).any(axis=-1) & ~act[..., 3].astype(bool)
+        blocked = ((walls > 0) & self.ahead).any(axis=-1) | ((trash > 0) & self.ahead).any(axis=-1) & ~act[
+            ..., 3
+        ].astype(bool)
         act[..., 0][blocked] = NONE
         act[..., 2][blocked & (act[..., 2] == NONE)] = ROT_LEFT
         return act

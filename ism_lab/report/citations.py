@@ -117,7 +117,7 @@ def check(c: Citation) -> str | None:
     if len(shown) != len(got):
         return f"{c}: {len(shown)} number(s) in the text, {len(c.cols)} column(s) cited"
     for (x, d), v, col in zip(shown, got, c.cols):
-        if not math.isfinite(v) or abs(v - x) > 0.5 * 10 ** -d + 1e-9:
+        if not math.isfinite(v) or abs(v - x) > 0.5 * 10**-d + 1e-9:
             return f"{c}: {col} is {v:.{d + 2}f} in the table, the text says {x:.{d}f}"
     return None
 
@@ -133,7 +133,7 @@ def _parse(query: str):
     return {k: v for k, v in pairs if k != "cols"}, next((v.split(",") for k, v in pairs if k == "cols"), [])
 
 
-if __name__ == "__main__":   # python -m ism_lab.report.citations TABLE 'key=v&cols=a,b'
+if __name__ == "__main__":  # python -m ism_lab.report.citations TABLE 'key=v&cols=a,b'
     import sys
 
     print(cite(sys.argv[1], sys.argv[2], *(sys.argv[3:4] or [])))

@@ -33,9 +33,15 @@ def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> 
     """Seed -> score of the trials under their own training settings (the ordinary
     evaluation, the report's actions), with the team size the conditions use."""
     actions = data.config["report"]["actions"]
-    return {e["seed"]: e[SCORE] for e in data.evals
-            if e["layout"] == layout and e["method"] == mode and e["source"] == "trained"
-            and e["n_robots"] == robots and e["actions"] == actions}
+    return {
+        e["seed"]: e[SCORE]
+        for e in data.evals
+        if e["layout"] == layout
+        and e["method"] == mode
+        and e["source"] == "trained"
+        and e["n_robots"] == robots
+        and e["actions"] == actions
+    }
 
 
 def condition_table(data: SweepData) -> list[dict]:
@@ -44,20 +50,32 @@ def condition_table(data: SweepData) -> list[dict]:
     for layout in data.layouts:
         for mode in data.modes:
             for name in names:
-                got = [c for c in data.conditions if c["layout"] == layout and c["method"] == mode
-                       and c["condition"] == name]
+                got = [
+                    c
+                    for c in data.conditions
+                    if c["layout"] == layout and c["method"] == mode and c["condition"] == name
+                ]
                 if not got:
                     continue
                 robots = got[0]["n_robots"]
                 base = own_setting_scores(data, layout, mode, robots)
                 by_seed = {c["seed"]: c[SCORE] for c in got}
                 est = mean_ci(list(by_seed.values()), **_conf(data))
-                seeds = sorted(set(by_seed) & set(base))   # the same policies: paired by seed
+                seeds = sorted(set(by_seed) & set(base))  # the same policies: paired by seed
                 change = mean_ci([by_seed[s] - base[s] for s in seeds], test=True, **_conf(data)) if seeds else None
-                rows.append({"layout": layout, "method": mode, "condition": name, "set": got[0]["set"],
-                             "robots": robots, "seeds": len(by_seed), **est.as_dict("score"),
-                             **(change.as_dict("vs_own") if change else {}),
-                             "paths": sorted({c["path"] for c in got})})
+                rows.append(
+                    {
+                        "layout": layout,
+                        "method": mode,
+                        "condition": name,
+                        "set": got[0]["set"],
+                        "robots": robots,
+                        "seeds": len(by_seed),
+                        **est.as_dict("score"),
+                        **(change.as_dict("vs_own") if change else {}),
+                        "paths": sorted({c["path"] for c in got}),
+                    }
+                )
     return rows
 
 
@@ -66,8 +84,14 @@ def transfer_table(data: SweepData, rows: list[dict]) -> list[dict]:
     out = []
     for r in rows:
         if "layout" in r["set"]:
-            out.append({"trained_on": r["layout"], "evaluated_on": Path(str(r["set"]["layout"])).stem,
-                        "method": r["method"], **{k: v for k, v in r.items() if k.startswith(("score", "vs_own"))}})
+            out.append(
+                {
+                    "trained_on": r["layout"],
+                    "evaluated_on": Path(str(r["set"]["layout"])).stem,
+                    "method": r["method"],
+                    **{k: v for k, v in r.items() if k.startswith(("score", "vs_own"))},
+                }
+            )
     return out
 
 
@@ -87,22 +111,31 @@ def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]
     for section in data.config["conditions"]:
         grid = ", ".join(f"`{k}` in {v}" for k, v in section["grid"].items())
         modes = ", ".join(METHOD_NAMES[m] for m in (section.get("modes") or data.modes))
-        lines.append(f"- every trained policy of {modes} under each combination of {grid}, with "
-                     f"{section['robots']} robots")
-    lines += ["", f"Each condition: {data.config['eval']['steps']:,} team decision steps on the evaluation worlds, "
-              f"{data.config['report']['actions']} actions. Score per robot and episode, mean over seeds "
-              "[95% t interval]; *vs own*: the change against the same policies under their own training "
-              "settings (paired by seed, paired t interval).", ""]
+        lines.append(
+            f"- every trained policy of {modes} under each combination of {grid}, with {section['robots']} robots"
+        )
+    lines += [
+        "",
+        f"Each condition: {data.config['eval']['steps']:,} team decision steps on the evaluation worlds, "
+        f"{data.config['report']['actions']} actions. Score per robot and episode, mean over seeds "
+        "[95% t interval]; *vs own*: the change against the same policies under their own training "
+        "settings (paired by seed, paired t interval).",
+        "",
+    ]
     transfer = transfer_table(data, rows)
     if transfer:
         lines += _transfer_md(transfer)
     if figure:
         lines += [f"![score against drop rate]({figure})", ""]
-    lines += ["| layout | method | condition | seeds | score [95% CI] | vs own [95% CI] |",
-              "| --- | --- | --- | --- | --- | --- |"]
+    lines += [
+        "| layout | method | condition | seeds | score [95% CI] | vs own [95% CI] |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for r in rows:
-        lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['seeds']} | "
-                     f"{fmt(r, 'score')} | {fmt(r, 'vs_own')} |")
+        lines.append(
+            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['seeds']} | "
+            f"{fmt(r, 'score')} | {fmt(r, 'vs_own')} |"
+        )
     return lines + [""]
 
 
@@ -110,13 +143,20 @@ def _transfer_md(transfer: list[dict]) -> list[str]:
     lines = []
     evaluated = list(dict.fromkeys(t["evaluated_on"] for t in transfer))
     for method in dict.fromkeys(t["method"] for t in transfer):
-        lines += [f"**Layout transfer, {METHOD_NAMES[method]}** (rows: trained on; columns: evaluated on):", "",
-                  "| trained on | " + " | ".join(evaluated) + " |", "| --- |" + " --- |" * len(evaluated)]
+        lines += [
+            f"**Layout transfer, {METHOD_NAMES[method]}** (rows: trained on; columns: evaluated on):",
+            "",
+            "| trained on | " + " | ".join(evaluated) + " |",
+            "| --- |" + " --- |" * len(evaluated),
+        ]
         for trained in dict.fromkeys(t["trained_on"] for t in transfer):
             cells = []
             for ev in evaluated:
-                hit = [t for t in transfer if t["method"] == method and t["trained_on"] == trained
-                       and t["evaluated_on"] == ev]
+                hit = [
+                    t
+                    for t in transfer
+                    if t["method"] == method and t["trained_on"] == trained and t["evaluated_on"] == ev
+                ]
                 cells.append(fmt(hit[0], "score") if hit else "—")
             lines.append(f"| {trained} | " + " | ".join(cells) + " |")
         lines.append("")
@@ -158,10 +198,18 @@ def fig_network(data: SweepData, rows: list[dict], path: Path) -> Path | None:
                 x = [r["set"]["comm.drop"] for r in pts]
                 label = ", ".join(f"{k.split('.')[-1]} {v}" for k, v in key) or METHOD_NAMES[mode]
                 color = cmap(i / max(len(series) - 1, 1)) if len(series) > 1 else COLORS[mode]
-                ax.plot(x, [r["score"] for r in pts], marker, color=color, lw=1.5, ms=3,
-                        label=f"{METHOD_NAMES[mode]}, {label}")
-                ax.fill_between(x, [r["score_low"] for r in pts], [r["score_high"] for r in pts], color=color,
-                                alpha=0.2, lw=0)
+                ax.plot(
+                    x,
+                    [r["score"] for r in pts],
+                    marker,
+                    color=color,
+                    lw=1.5,
+                    ms=3,
+                    label=f"{METHOD_NAMES[mode]}, {label}",
+                )
+                ax.fill_between(
+                    x, [r["score_low"] for r in pts], [r["score_high"] for r in pts], color=color, alpha=0.2, lw=0
+                )
         ax.set_xticks(drops)
         ax.set_title(layout)
         ax.set_xlabel("upload drop rate (comm.drop)")

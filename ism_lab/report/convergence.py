@@ -51,8 +51,9 @@ def mean_curve(per_seed: dict[int, list[tuple[int, float]]]) -> list[tuple[int, 
     return [(s, float(np.mean(v))) for s, v in sorted(by_step.items()) if len(v) == len(per_seed)]
 
 
-def budget_rows(curves: dict, layouts: list[str], modes: list[str], *, tail: float, gain: float,
-                windows: int, at: int = 2_500_000) -> list[dict]:
+def budget_rows(
+    curves: dict, layouts: list[str], modes: list[str], *, tail: float, gain: float, windows: int, at: int = 2_500_000
+) -> list[dict]:
     """Per layout and mode: the converged budget of the mean curve, the reward at the
     paper's 2.5 M steps and at the end; per layout, the largest budget over its modes
     (None when any mode has not converged)."""
@@ -67,10 +68,17 @@ def budget_rows(curves: dict, layouts: list[str], modes: list[str], *, tail: flo
             reward = np.array([p[1] for p in curve], dtype=float)
             budget = converged_budget(curve, tail=tail, gain=gain, windows=windows)
             mine.append(budget)
-            rows.append({"layout": layout, "method": mode, "seeds": len(curves[(layout, mode)]),
-                         "budget": budget, "last_step": int(steps[-1]),
-                         "reward_at_2_5m": _smoothed(steps, reward, at, windows),
-                         "reward_at_end": _smoothed(steps, reward, steps[-1], windows)})
+            rows.append(
+                {
+                    "layout": layout,
+                    "method": mode,
+                    "seeds": len(curves[(layout, mode)]),
+                    "budget": budget,
+                    "last_step": int(steps[-1]),
+                    "reward_at_2_5m": _smoothed(steps, reward, at, windows),
+                    "reward_at_end": _smoothed(steps, reward, steps[-1], windows),
+                }
+            )
         budgets = mine and (None if None in mine else max(mine))
         for r in rows:
             if r["layout"] == layout:

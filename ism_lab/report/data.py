@@ -33,22 +33,32 @@ def training_numbers(rows: list[dict], final_windows: int) -> dict:
     episodes ended carry an average reward (all worlds end their episodes together)."""
     pts = [(int(r["steps"]), r["avg_reward"]) for r in rows if math.isfinite(r.get("avg_reward", math.nan))]
     if not pts:
-        return {"max_avg_reward": math.nan, "max_at_step": None, "final_avg_reward": math.nan,
-                "final_windows_used": 0, "reward_windows": 0}
+        return {
+            "max_avg_reward": math.nan,
+            "max_at_step": None,
+            "final_avg_reward": math.nan,
+            "final_windows_used": 0,
+            "reward_windows": 0,
+        }
     best = max(pts, key=lambda p: p[1])
     tail = [p[1] for p in pts[-final_windows:]]
-    return {"max_avg_reward": best[1], "max_at_step": best[0], "final_avg_reward": sum(tail) / len(tail),
-            "final_windows_used": len(tail), "reward_windows": len(pts)}
+    return {
+        "max_avg_reward": best[1],
+        "max_at_step": best[0],
+        "final_avg_reward": sum(tail) / len(tail),
+        "final_windows_used": len(tail),
+        "reward_windows": len(pts),
+    }
 
 
 @dataclass
 class SweepData:
     out: Path
-    sweep: dict                                  # sweep.json
+    sweep: dict  # sweep.json
     runs: list[dict] = field(default_factory=list)
     evals: list[dict] = field(default_factory=list)
-    conditions: list[dict] = field(default_factory=list)   # evaluations under other settings
-    curves: dict = field(default_factory=dict)   # (layout, mode) -> {seed: [(steps, avg_reward)]}
+    conditions: list[dict] = field(default_factory=list)  # evaluations under other settings
+    curves: dict = field(default_factory=dict)  # (layout, mode) -> {seed: [(steps, avg_reward)]}
     missing: list[str] = field(default_factory=list)
 
     @property
@@ -74,17 +84,31 @@ def _eval_rows(record: dict, base: dict, path: str) -> list[dict]:
     for r in record.get("rows", []):
         episodes = r["steps"] / length
         method = base["method"] if r["policy"] == "trained" else r["policy"]
-        rows.append({**base, "method": method, "actions": r["actions"], "n_robots": r["n_robots"],
-                     "eval_steps": r["steps"], "episodes": episodes, "eval_seed": record["spec"]["seed"],
-                     "packages": r["packages"], "trash": r["trash"], "team_score": r["team_score"],
-                     "robots_shot": r["robots_shot"], "trash_touched": r["trash_touched"],
-                     "packages_per_episode": r["packages"] / episodes, "trash_per_episode": r["trash"] / episodes,
-                     "team_score_per_episode": r["team_score"] / episodes,
-                     "score_per_robot_per_episode": r["episode_reward"],
-                     "coverage_packages": r.get("coverage_packages"), "coverage_trash": r.get("coverage_trash"),
-                     "upload_bytes": r.get("upload_bytes_per_robot_decision"),
-                     "broadcast_bytes": r.get("broadcast_bytes_per_robot_decision"),
-                     "path": path})
+        rows.append(
+            {
+                **base,
+                "method": method,
+                "actions": r["actions"],
+                "n_robots": r["n_robots"],
+                "eval_steps": r["steps"],
+                "episodes": episodes,
+                "eval_seed": record["spec"]["seed"],
+                "packages": r["packages"],
+                "trash": r["trash"],
+                "team_score": r["team_score"],
+                "robots_shot": r["robots_shot"],
+                "trash_touched": r["trash_touched"],
+                "packages_per_episode": r["packages"] / episodes,
+                "trash_per_episode": r["trash"] / episodes,
+                "team_score_per_episode": r["team_score"] / episodes,
+                "score_per_robot_per_episode": r["episode_reward"],
+                "coverage_packages": r.get("coverage_packages"),
+                "coverage_trash": r.get("coverage_trash"),
+                "upload_bytes": r.get("upload_bytes_per_robot_decision"),
+                "broadcast_bytes": r.get("broadcast_bytes_per_robot_decision"),
+                "path": path,
+            }
+        )
     return rows
 
 
@@ -116,19 +140,37 @@ def load(out: Path) -> SweepData:
                     continue
                 rows = run.read_metrics()
                 task = read_json(run.path / TASK_FILE)
-                data.runs.append({"layout": stem, "method": mode, "seed": seed, "path": rel,
-                                  "steps": summary["steps"], "wall_time_s": summary.get("wall_time"),
-                                  "steps_per_s": summary.get("steps_per_s"), "host": task.get("host"),
-                                  **training_numbers(rows, final_windows)})
+                data.runs.append(
+                    {
+                        "layout": stem,
+                        "method": mode,
+                        "seed": seed,
+                        "path": rel,
+                        "steps": summary["steps"],
+                        "wall_time_s": summary.get("wall_time"),
+                        "steps_per_s": summary.get("steps_per_s"),
+                        "host": task.get("host"),
+                        **training_numbers(rows, final_windows),
+                    }
+                )
                 data.curves.setdefault((stem, mode), {})[seed] = [
-                    (int(r["steps"]), r["avg_reward"]) for r in rows if math.isfinite(r["avg_reward"])]
+                    (int(r["steps"]), r["avg_reward"]) for r in rows if math.isfinite(r["avg_reward"])
+                ]
                 if evaluated:
-                    data.evals += _eval_rows(record, {"layout": stem, "method": mode, "seed": seed,
-                                                      "source": "trained"}, rel)
-                    data.conditions += [{**row, "condition": c["condition"], "set": c["set"]} for c, row in zip(
-                        record.get("conditions", []),
-                        _eval_rows({**record, "rows": record.get("conditions", [])},
-                                   {"layout": stem, "method": mode, "seed": seed, "source": "trained"}, rel))]
+                    data.evals += _eval_rows(
+                        record, {"layout": stem, "method": mode, "seed": seed, "source": "trained"}, rel
+                    )
+                    data.conditions += [
+                        {**row, "condition": c["condition"], "set": c["set"]}
+                        for c, row in zip(
+                            record.get("conditions", []),
+                            _eval_rows(
+                                {**record, "rows": record.get("conditions", [])},
+                                {"layout": stem, "method": mode, "seed": seed, "source": "trained"},
+                                rel,
+                            ),
+                        )
+                    ]
         for seed in sweep["seeds_list"]:
             if not cfg["eval"]["baselines"]:
                 break
@@ -137,8 +179,11 @@ def load(out: Path) -> SweepData:
             if not record:
                 data.missing.append(f"baselines/{folder.name}")
                 continue
-            data.evals += _eval_rows(record, {"layout": stem, "method": None, "seed": seed, "source": "scripted"},
-                                     folder.relative_to(out).as_posix())
+            data.evals += _eval_rows(
+                record,
+                {"layout": stem, "method": None, "seed": seed, "source": "scripted"},
+                folder.relative_to(out).as_posix(),
+            )
     return data
 
 

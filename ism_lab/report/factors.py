@@ -36,14 +36,15 @@ def difference_of_differences(a1, b1, a2, b2, *, confidence: float = 0.95):
     effect = groups[0].mean(-1) - groups[1].mean(-1) - groups[2].mean(-1) + groups[3].mean(-1)
     se2 = sum(v)
     with np.errstate(divide="ignore", invalid="ignore"):
-        df = se2 ** 2 / sum(vi ** 2 / (k - 1) for vi, k in zip(v, n))
+        df = se2**2 / sum(vi**2 / (k - 1) for vi, k in zip(v, n))
         t = effect / np.sqrt(se2)
     half = stats.t.ppf(0.5 + confidence / 2, df) * np.sqrt(se2)
     return effect, effect - half, effect + half, 2 * stats.t.sf(np.abs(t), df)
 
 
-def effect_ci(a1: Sequence[float], b1: Sequence[float], a2: Sequence[float], b2: Sequence[float], *,
-              confidence: float = 0.95) -> Estimate:
+def effect_ci(
+    a1: Sequence[float], b1: Sequence[float], a2: Sequence[float], b2: Sequence[float], *, confidence: float = 0.95
+) -> Estimate:
     groups = [finite(g) for g in (a1, b1, a2, b2)]
     if min(len(g) for g in groups) < 2:
         return Estimate(math.nan, math.nan, math.nan, min(len(g) for g in groups))
@@ -52,12 +53,20 @@ def effect_ci(a1: Sequence[float], b1: Sequence[float], a2: Sequence[float], b2:
 
 
 def _scores(evals: list[dict], layout: str, method: str) -> list[float]:
-    return [e[MEASURE] for e in evals if e["layout"] == layout and e["method"] == method
-            and e["source"] == "trained" and e["n_robots"] == 4 and e["actions"] == "sampled"]
+    return [
+        e[MEASURE]
+        for e in evals
+        if e["layout"] == layout
+        and e["method"] == method
+        and e["source"] == "trained"
+        and e["n_robots"] == 4
+        and e["actions"] == "sampled"
+    ]
 
 
-def factor_rows(reference: tuple[str, list[dict]], arms: list[tuple[str, list[dict]]], *,
-                confidence: float = 0.95) -> list[dict]:
+def factor_rows(
+    reference: tuple[str, list[dict]], arms: list[tuple[str, list[dict]]], *, confidence: float = 0.95
+) -> list[dict]:
     """One row per (arm, layout, method): the gain over Local in the arm and in the
     reference, the effect with its interval, Holm over all rows, and the maximum over
     seeds. `reference`, `arms`: (name, evaluation rows) of each sweep."""
@@ -71,31 +80,52 @@ def factor_rows(reference: tuple[str, list[dict]], arms: list[tuple[str, list[di
                 a1, b1 = _scores(evals, layout, method), _scores(evals, layout, "local")
                 a2, b2 = _scores(ref, layout, method), _scores(ref, layout, "local")
                 est = effect_ci(a1, b1, a2, b2, confidence=confidence)
-                rows.append({"arm": name, "reference": ref_name, "layout": layout, "method": method,
-                             "gain": float(np.mean(a1) - np.mean(b1)) if a1 and b1 else math.nan,
-                             "reference_gain": float(np.mean(a2) - np.mean(b2)) if a2 and b2 else math.nan,
-                             **est.as_dict("effect"),
-                             "max_method": max(a1, default=math.nan), "max_local": max(b1, default=math.nan),
-                             "reference_max_method": max(a2, default=math.nan),
-                             "reference_max_local": max(b2, default=math.nan)})
+                rows.append(
+                    {
+                        "arm": name,
+                        "reference": ref_name,
+                        "layout": layout,
+                        "method": method,
+                        "gain": float(np.mean(a1) - np.mean(b1)) if a1 and b1 else math.nan,
+                        "reference_gain": float(np.mean(a2) - np.mean(b2)) if a2 and b2 else math.nan,
+                        **est.as_dict("effect"),
+                        "max_method": max(a1, default=math.nan),
+                        "max_local": max(b1, default=math.nan),
+                        "reference_max_method": max(a2, default=math.nan),
+                        "reference_max_local": max(b2, default=math.nan),
+                    }
+                )
     for r, adjusted in zip(rows, holm([r.get("effect_p", math.nan) for r in rows])):
         r["effect_p_holm"] = adjusted
-        r["verdict"] = ("no test" if not math.isfinite(adjusted) else "not resolved" if adjusted >= 1 - confidence
-                        else "raises the gain" if r["effect"] > 0 else "lowers the gain")
+        r["verdict"] = (
+            "no test"
+            if not math.isfinite(adjusted)
+            else "not resolved"
+            if adjusted >= 1 - confidence
+            else "raises the gain"
+            if r["effect"] > 0
+            else "lowers the gain"
+        )
     return rows
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = [f"Gain: method minus Local-MARL, team score per episode (4 robots, sampled actions); effect: the arm's "
-             f"gain minus the reference's, Welch-type interval, Holm over all {len(rows)} effects. Max: the "
-             "paper's statistic, the best seed's score (method / Local).", "",
-             "| arm | layout | method | gain | reference gain | effect [95% CI] | p | Holm p | verdict "
-             "| max over seeds (arm) | max over seeds (reference) |", "|" + " --- |" * 11]
+    lines = [
+        f"Gain: method minus Local-MARL, team score per episode (4 robots, sampled actions); effect: the arm's "
+        f"gain minus the reference's, Welch-type interval, Holm over all {len(rows)} effects. Max: the "
+        "paper's statistic, the best seed's score (method / Local).",
+        "",
+        "| arm | layout | method | gain | reference gain | effect [95% CI] | p | Holm p | verdict "
+        "| max over seeds (arm) | max over seeds (reference) |",
+        "|" + " --- |" * 11,
+    ]
     for r in rows:
-        lines.append(f"| {r['arm']} | {r['layout']} | {r['method']} | {r['gain']:+.1f} | {r['reference_gain']:+.1f} "
-                     f"| {r['effect']:+.1f} [{r['effect_low']:.1f}, {r['effect_high']:.1f}] | {fmt_p(r.get('effect_p'))} "
-                     f"| {fmt_p(r['effect_p_holm'])} | {r['verdict']} | {r['max_method']:.1f} / {r['max_local']:.1f} "
-                     f"| {r['reference_max_method']:.1f} / {r['reference_max_local']:.1f} |")
+        lines.append(
+            f"| {r['arm']} | {r['layout']} | {r['method']} | {r['gain']:+.1f} | {r['reference_gain']:+.1f} "
+            f"| {r['effect']:+.1f} [{r['effect_low']:.1f}, {r['effect_high']:.1f}] | {fmt_p(r.get('effect_p'))} "
+            f"| {fmt_p(r['effect_p_holm'])} | {r['verdict']} | {r['max_method']:.1f} / {r['max_local']:.1f} "
+            f"| {r['reference_max_method']:.1f} / {r['reference_max_local']:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 

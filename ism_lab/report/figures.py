@@ -57,8 +57,11 @@ def fig3_training_curves(data: SweepData, path: Path) -> Path:
             ax.plot(steps, mean, color=COLORS[mode], lw=1.6, label=f"{METHOD_NAMES[mode]} (n={len(per_seed)})")
             ax.fill_between(steps, low, high, color=COLORS[mode], alpha=0.2, lw=0)
         for base in data.config["eval"]["baselines"]:
-            vals = [e["score_per_robot_per_episode"] for e in data.evals
-                    if e["layout"] == layout and e["method"] == base and e["n_robots"] == 4]
+            vals = [
+                e["score_per_robot_per_episode"]
+                for e in data.evals
+                if e["layout"] == layout and e["method"] == base and e["n_robots"] == 4
+            ]
             if vals:
                 ax.axhline(float(np.mean(vals)), color=COLORS[base], ls="--", lw=1, label=f"{base} (4 robots)")
         ax.set_title(layout)
@@ -82,8 +85,11 @@ def fig4_score_per_robot(data: SweepData, t2: list[dict], path: Path) -> Path:
     for ax, layout in zip(axes[0], layouts):
         paper_label = "paper (text, 4 robots)"
         for i, method in enumerate(methods):
-            rows = {r["n_robots"]: r for r in t2 if r["layout"] == layout and r["method"] == method
-                    and r["actions"] in (actions, "scripted")}
+            rows = {
+                r["n_robots"]: r
+                for r in t2
+                if r["layout"] == layout and r["method"] == method and r["actions"] in (actions, "scripted")
+            }
             vals = np.array([rows[n]["score_per_robot_per_episode"] if n in rows else np.nan for n in robots], float)
             lo = np.array([rows[n]["score_per_robot_per_episode_low"] if n in rows else np.nan for n in robots], float)
             hi = np.array([rows[n]["score_per_robot_per_episode_high"] if n in rows else np.nan for n in robots], float)

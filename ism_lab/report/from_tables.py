@@ -82,7 +82,9 @@ def load_tables(folder: Path, old_report: str) -> SweepData:
     seeds = sorted({r["seed"] for r in runs})
     config = _config_file(old_report)
     declared = load_sweep(config)
-    layouts = [lay for lay in map(lambda x: Path(x).stem, declared.config.layouts) if any(r["layout"] == lay for r in runs)]
+    layouts = [
+        lay for lay in map(lambda x: Path(x).stem, declared.config.layouts) if any(r["layout"] == lay for r in runs)
+    ]
     layouts += [lay for lay in dict.fromkeys(r["layout"] for r in runs) if lay not in layouts]
     modes = [m for m in declared.config.modes if any(r["method"] == m for r in runs)]
     trained = [e for e in evals if e["source"] == "trained"]
@@ -93,8 +95,10 @@ def load_tables(folder: Path, old_report: str) -> SweepData:
     data = SweepData(folder, described, runs=runs, evals=evals)
     per_seed = folder / "tables" / "condition_evaluations.csv"
     if per_seed.is_file():
-        data.conditions = [{**r, "set": ast.literal_eval(r["set"]) if isinstance(r.get("set"), str) else r.get("set")}
-                           for r in read_table(per_seed)]
+        data.conditions = [
+            {**r, "set": ast.literal_eval(r["set"]) if isinstance(r.get("set"), str) else r.get("set")}
+            for r in read_table(per_seed)
+        ]
     elif (folder / "tables" / "conditions.csv").is_file():
         data.conditions = own_setting_conditions(data, read_table(folder / "tables" / "conditions.csv"))
     return data
@@ -113,8 +117,15 @@ def own_setting_conditions(data: SweepData, summary: list[dict]) -> list[dict]:
         same = all(c.get(k) == 0 for k in ("vs_own", "vs_own_low", "vs_own_high")) and c.get("vs_own_n") == c["seeds"]
         if not same:
             return []
-        own = [e for e in data.evals if e["layout"] == c["layout"] and e["method"] == c["method"]
-               and e["source"] == "trained" and e["n_robots"] == c["robots"] and e["actions"] == actions]
+        own = [
+            e
+            for e in data.evals
+            if e["layout"] == c["layout"]
+            and e["method"] == c["method"]
+            and e["source"] == "trained"
+            and e["n_robots"] == c["robots"]
+            and e["actions"] == actions
+        ]
         if len(own) != c["seeds"]:
             return []
         rows += [{**e, "condition": c["condition"], "set": ast.literal_eval(c["set"])} for e in own]
@@ -142,8 +153,14 @@ def rerender(folder: Path) -> Path:
     cl, prim = claims(data, t2), primary_rows(data)
     cov, radio = coverage_table(data), radio_table(data)
     tables = folder / "tables"
-    for name, rows in (("table1", t1), ("table2", t2), ("primary", prim), ("claims", cl), ("coverage", cov),
-                       ("radio", radio)):
+    for name, rows in (
+        ("table1", t1),
+        ("table2", t2),
+        ("primary", prim),
+        ("claims", cl),
+        ("coverage", cov),
+        ("radio", radio),
+    ):
         if rows or (tables / f"{name}.csv").is_file():
             atomic_write_text(tables / f"{name}.csv", csv_text(rows))
     figures = "figures" if (folder / "figures").is_dir() else ""
@@ -156,22 +173,48 @@ def rerender(folder: Path) -> Path:
         kept = [line for line in parts.get("Evaluation conditions", []) if not line.startswith(NOTE)]
         while len(kept) > 1 and not kept[1]:
             kept.pop(1)
-        cond_md = ([kept[0], "", f"{NOTE}, with the percentile bootstrap intervals of then: the "
-                    "committed tables hold only its summary (`tables/conditions.csv`), not the per-seed rows a new "
-                    "interval needs.*", *kept[1:]] if kept else [])
+        cond_md = (
+            [
+                kept[0],
+                "",
+                f"{NOTE}, with the percentile bootstrap intervals of then: the "
+                "committed tables hold only its summary (`tables/conditions.csv`), not the per-seed rows a new "
+                "interval needs.*",
+                *kept[1:],
+            ]
+            if kept
+            else []
+        )
     if prim == [] and data.config["primary"]["measure"] == "condition_change" and not data.conditions:
-        data.sweep["primary_departures"] = [*data.sweep.get("primary_departures", []),
-                                            "its per-seed condition rows are not in the committed tables, so the "
-                                            "primary endpoint cannot be recomputed here (see the conditions section)"]
+        data.sweep["primary_departures"] = [
+            *data.sweep.get("primary_departures", []),
+            "its per-seed condition rows are not in the committed tables, so the "
+            "primary endpoint cannot be recomputed here (see the conditions section)",
+        ]
     what = parts.get("What was run") or []
-    header = ["Rebuilt by `ism-lab reproduce --report-only` from the committed tables in `tables/` (`runs.csv`: one "
-              "row per trial; `evaluations.csv`: one row per policy, team size, actions and seed), with Welch's "
-              "intervals and Holm's correction; the run folders these came from are not in the repository, so "
-              f"*What was run*, Fig. 3 and any evaluation conditions are {KEPT}. Every row names its run folder "
-              "(`path`).", ""]
-    text = render(data, t1, t2, cl, paper, cond_md, cov, radio, prim, header=header,
-                  what_was_run=[*what] if what else [], figures=figures,
-                  fig3_note=f" ({KEPT}: its t band was a bootstrap band then)")
+    header = [
+        "Rebuilt by `ism-lab reproduce --report-only` from the committed tables in `tables/` (`runs.csv`: one "
+        "row per trial; `evaluations.csv`: one row per policy, team size, actions and seed), with Welch's "
+        "intervals and Holm's correction; the run folders these came from are not in the repository, so "
+        f"*What was run*, Fig. 3 and any evaluation conditions are {KEPT}. Every row names its run folder "
+        "(`path`).",
+        "",
+    ]
+    text = render(
+        data,
+        t1,
+        t2,
+        cl,
+        paper,
+        cond_md,
+        cov,
+        radio,
+        prim,
+        header=header,
+        what_was_run=[*what] if what else [],
+        figures=figures,
+        fig3_note=f" ({KEPT}: its t band was a bootstrap band then)",
+    )
     atomic_write_text(path, text)
     return path
 
@@ -179,4 +222,3 @@ def rerender(folder: Path) -> Path:
 def can_rerender(folder: Path) -> bool:
     folder = Path(folder)
     return not (folder / "sweep.json").is_file() and (folder / "tables" / "runs.csv").is_file()
-

@@ -28,8 +28,15 @@ def endpoint(data: SweepData) -> PrimaryEndpoint | None:
 def _mode_values(data: SweepData, ep: PrimaryEndpoint, layout: str, mode: str) -> list[float]:
     if ep.measure == "final_reward":
         return [r["final_avg_reward"] for r in data.runs if r["layout"] == layout and r["method"] == mode]
-    return [e["team_score_per_episode"] for e in data.evals if e["layout"] == layout and e["method"] == mode
-            and e["source"] == "trained" and e["n_robots"] == ep.robots and e["actions"] == ep.actions]
+    return [
+        e["team_score_per_episode"]
+        for e in data.evals
+        if e["layout"] == layout
+        and e["method"] == mode
+        and e["source"] == "trained"
+        and e["n_robots"] == ep.robots
+        and e["actions"] == ep.actions
+    ]
 
 
 def _comparisons(data: SweepData, ep: PrimaryEndpoint) -> list[dict]:
@@ -40,17 +47,37 @@ def _comparisons(data: SweepData, ep: PrimaryEndpoint) -> list[dict]:
         names = list(dict.fromkeys(c["condition"] for c in data.conditions))
         for layout in data.layouts:
             for mode in data.modes:
-                own = {e["seed"]: e[SCORE] for e in data.evals if e["layout"] == layout and e["method"] == mode
-                       and e["source"] == "trained" and e["n_robots"] == ep.robots and e["actions"] == ep.actions}
+                own = {
+                    e["seed"]: e[SCORE]
+                    for e in data.evals
+                    if e["layout"] == layout
+                    and e["method"] == mode
+                    and e["source"] == "trained"
+                    and e["n_robots"] == ep.robots
+                    and e["actions"] == ep.actions
+                }
                 for name in names:
-                    got = {c["seed"]: c[SCORE] for c in data.conditions if c["layout"] == layout
-                           and c["method"] == mode and c["condition"] == name and c["n_robots"] == ep.robots}
+                    got = {
+                        c["seed"]: c[SCORE]
+                        for c in data.conditions
+                        if c["layout"] == layout
+                        and c["method"] == mode
+                        and c["condition"] == name
+                        and c["n_robots"] == ep.robots
+                    }
                     seeds = sorted(set(got) & set(own))
                     if not seeds:
                         continue
                     changes = [got[s] - own[s] for s in seeds]
-                    rows.append({"layout": layout, "method": mode, "condition": name, "n": len(seeds),
-                                 "_recompute": (lambda c, ch=changes: mean_ci(ch, confidence=c, test=True))})
+                    rows.append(
+                        {
+                            "layout": layout,
+                            "method": mode,
+                            "condition": name,
+                            "n": len(seeds),
+                            "_recompute": (lambda c, ch=changes: mean_ci(ch, confidence=c, test=True)),
+                        }
+                    )
         return rows
     for layout in data.layouts:
         ref = _mode_values(data, ep, layout, ep.versus)
@@ -58,10 +85,18 @@ def _comparisons(data: SweepData, ep: PrimaryEndpoint) -> list[dict]:
             if mode == ep.versus:
                 continue
             mine = _mode_values(data, ep, layout, mode)
-            rows.append({"layout": layout, "method": mode, "condition": None, "n": min(len(mine), len(ref)),
-                         "seeds": f"{len(mine)} / {len(ref)}", "reference_mean": (sum(ref) / len(ref)) if ref else None,
-                         "_recompute": (lambda c, a=mine, b=ref: difference_ci(a, b, confidence=c)),
-                         "_relative": (lambda c, a=mine, b=ref: difference_ci(a, b, relative=True, confidence=c))})
+            rows.append(
+                {
+                    "layout": layout,
+                    "method": mode,
+                    "condition": None,
+                    "n": min(len(mine), len(ref)),
+                    "seeds": f"{len(mine)} / {len(ref)}",
+                    "reference_mean": (sum(ref) / len(ref)) if ref else None,
+                    "_recompute": (lambda c, a=mine, b=ref: difference_ci(a, b, confidence=c)),
+                    "_relative": (lambda c, a=mine, b=ref: difference_ci(a, b, relative=True, confidence=c)),
+                }
+            )
     return rows
 
 
@@ -74,8 +109,14 @@ def primary_rows(data: SweepData) -> list[dict]:
     if ep.measure == "converged_budget":
         from ism_lab.report.convergence import budget_rows
 
-        return budget_rows(data.curves, data.layouts, data.modes, tail=ep.tail, gain=ep.gain,
-                           windows=data.config["report"]["final_windows"])
+        return budget_rows(
+            data.curves,
+            data.layouts,
+            data.modes,
+            tail=ep.tail,
+            gain=ep.gain,
+            windows=data.config["report"]["final_windows"],
+        )
     conf = data.config["report"]["confidence"]
     alpha = 1.0 - conf
     rows = _comparisons(data, ep)
@@ -96,10 +137,17 @@ def primary_rows(data: SweepData) -> list[dict]:
             r["corrected_confidence"] = level
             if math.isfinite(level):
                 r.update(r["_recompute"](level).as_dict("corrected"))
-            r["verdict"] = ("no test" if not math.isfinite(adjusted) else "not resolved" if adjusted >= alpha
-                            else "higher" if r["difference"] > 0 else "lower")
+            r["verdict"] = (
+                "no test"
+                if not math.isfinite(adjusted)
+                else "not resolved"
+                if adjusted >= alpha
+                else "higher"
+                if r["difference"] > 0
+                else "lower"
+            )
     for r in rows:
-        for key in ("_recompute", "_relative", "inc_pct_p", "corrected_p"):   # the p is the difference's
+        for key in ("_recompute", "_relative", "inc_pct_p", "corrected_p"):  # the p is the difference's
             r.pop(key, None)
     return rows
 
@@ -112,16 +160,26 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     ep = endpoint(data)
     lines = ["## Primary endpoint", ""]
     if ep is None:
-        return lines + ["This sweep declared no primary endpoint (it ran before sweeps declared one): every "
-                        "comparison in this report is secondary.", ""]
+        return lines + [
+            "This sweep declared no primary endpoint (it ran before sweeps declared one): every "
+            "comparison in this report is secondary.",
+            "",
+        ]
     conf = data.config["report"]["confidence"]
-    lines += [f"**Question**: {ep.question}", "",
-              f"- **Endpoint**: {ep.words().replace(f'minus {ep.versus}', f'minus {METHOD_NAMES.get(ep.versus)}')}.",
-              f"- **Family**: {'all comparisons of the sweep' if ep.family == 'sweep' else 'the comparisons within each layout'}"
-              f" ({len(rows)} in all), Holm-corrected at {1 - conf:.0%}.",
-              "- **Declared**: " + ("after the trials ran (issue 29): the measure the docs already quoted, so a "
-                                    "post-hoc choice; a fresh sweep declares it before it starts."
-                                    if ep.declared_after_runs else "in the sweep file, before the runs.")]
+    lines += [
+        f"**Question**: {ep.question}",
+        "",
+        f"- **Endpoint**: {ep.words().replace(f'minus {ep.versus}', f'minus {METHOD_NAMES.get(ep.versus)}')}.",
+        f"- **Family**: {'all comparisons of the sweep' if ep.family == 'sweep' else 'the comparisons within each layout'}"
+        f" ({len(rows)} in all), Holm-corrected at {1 - conf:.0%}.",
+        "- **Declared**: "
+        + (
+            "after the trials ran (issue 29): the measure the docs already quoted, so a "
+            "post-hoc choice; a fresh sweep declares it before it starts."
+            if ep.declared_after_runs
+            else "in the sweep file, before the runs."
+        ),
+    ]
     departures = data.sweep.get("primary_departures") or []
     if ep.versus and ep.versus not in data.modes:
         departures = [*departures, f"the reference mode {ep.versus!r} was not run"]
@@ -133,15 +191,31 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     if not rows:
         return lines + ["(nothing to compare in this run)", ""]
     resolved = [r for r in rows if r["verdict"] in ("higher", "lower")]
-    lines += [f"**{len(resolved)} of {len(rows)} comparisons resolved after Holm's correction**"
-              + (": " + "; ".join(f"{r['layout']} {METHOD_NAMES[r['method']]}"
-                                  + (f" {r['condition']}" if r["condition"] else "") + f" {r['verdict']}"
-                                  for r in resolved) if resolved else "") + ".", ""]
+    lines += [
+        f"**{len(resolved)} of {len(rows)} comparisons resolved after Holm's correction**"
+        + (
+            ": "
+            + "; ".join(
+                f"{r['layout']} {METHOD_NAMES[r['method']]}"
+                + (f" {r['condition']}" if r["condition"] else "")
+                + f" {r['verdict']}"
+                for r in resolved
+            )
+            if resolved
+            else ""
+        )
+        + ".",
+        "",
+    ]
     cond = ep.measure == "condition_change"
     unit = "change vs own setting" if cond else f"minus {METHOD_NAMES[ep.versus]}"
-    head = (["layout", "method"] + (["condition"] if cond else []) + ["seeds", f"{unit} [{conf:.0%} CI]"]
-            + ([] if cond or ep.measure == "final_reward" else ["in % of the reference [CI]"])
-            + ["p", "Holm p", "corrected interval", "verdict"])
+    head = (
+        ["layout", "method"]
+        + (["condition"] if cond else [])
+        + ["seeds", f"{unit} [{conf:.0%} CI]"]
+        + ([] if cond or ep.measure == "final_reward" else ["in % of the reference [CI]"])
+        + ["p", "Holm p", "corrected interval", "verdict"]
+    )
     lines += ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in rows:
         cells = [r["layout"], METHOD_NAMES[r["method"]]] + ([r["condition"]] if cond else [])
@@ -149,14 +223,27 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
         if not (cond or ep.measure == "final_reward"):
             cells.append(_ci(r, "inc_pct"))
         level = r.get("corrected_confidence", math.nan)
-        cells += [fmt_p(r.get("difference_p")), fmt_p(r.get("p_holm")),
-                  (f"{_ci(r, 'corrected')} at {level:.2%}" if math.isfinite(level) else "—"), r["verdict"]]
+        cells += [
+            fmt_p(r.get("difference_p")),
+            fmt_p(r.get("p_holm")),
+            (f"{_ci(r, 'corrected')} at {level:.2%}" if math.isfinite(level) else "—"),
+            r["verdict"],
+        ]
         lines.append("| " + " | ".join(cells) + " |")
-    how = ("a paired t interval over seeds (the same policies under both settings)" if cond else
-           "Welch's t interval (the two modes' seeds are separate runs); the % is the same interval in % of the "
-           "reference's mean")
-    lines += ["", f"Intervals: {how}. *Corrected interval*: at Holm's level for the comparison's step, so it "
-              "excludes zero when that step rejects (Holm stops at the first step that does not). Measure: " + MEASURE_WORDS[ep.measure] + ".", ""]
+    how = (
+        "a paired t interval over seeds (the same policies under both settings)"
+        if cond
+        else "Welch's t interval (the two modes' seeds are separate runs); the % is the same interval in % of the "
+        "reference's mean"
+    )
+    lines += [
+        "",
+        f"Intervals: {how}. *Corrected interval*: at Holm's level for the comparison's step, so it "
+        "excludes zero when that step rejects (Holm stops at the first step that does not). Measure: "
+        + MEASURE_WORDS[ep.measure]
+        + ".",
+        "",
+    ]
     return lines
 
 
@@ -164,12 +251,22 @@ def _budget_md(rows: list[dict]) -> list[str]:
     """A pilot's lead: the budget per layout and mode (no comparisons, nothing to correct)."""
     if not rows:
         return ["(no training curves in this run)", ""]
-    lines = ["| layout | method | seeds | converged at | layout's budget | reward at 2.5 M | reward at the end |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| layout | method | seeds | converged at | layout's budget | reward at 2.5 M | reward at the end |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in rows:
-        def steps(v):
+
+        def steps(v, r=r):
             return f"{v / 1e6:g} M" if v else f"not by {r['last_step'] / 1e6:g} M"
-        lines.append(f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['seeds']} | {steps(r['budget'])} | "
-                     f"{steps(r['layout_budget'])} | {r['reward_at_2_5m']:.1f} | {r['reward_at_end']:.1f} |")
-    return lines + ["", "The mean curve over seeds; *converged at*: the first budget from which the rule holds to "
-                    "the end (ism_lab/report/convergence.py); a layout's budget is the largest over its modes.", ""]
+
+        lines.append(
+            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['seeds']} | {steps(r['budget'])} | "
+            f"{steps(r['layout_budget'])} | {r['reward_at_2_5m']:.1f} | {r['reward_at_end']:.1f} |"
+        )
+    return lines + [
+        "",
+        "The mean curve over seeds; *converged at*: the first budget from which the rule holds to "
+        "the end (ism_lab/report/convergence.py); a layout's budget is the largest over its modes.",
+        "",
+    ]

@@ -59,7 +59,7 @@ def mean_ci(values: Sequence[float], *, confidence: float = 0.95, test: bool = F
     point = float(x.mean())
     if len(x) == 1:
         return Estimate(point, math.nan, math.nan, 1)
-    if np.ptp(x) == 0:   # no spread: the own setting again, or a count that never moved
+    if np.ptp(x) == 0:  # no spread: the own setting again, or a count that never moved
         return Estimate(point, point, point, len(x))
     res = stats.ttest_1samp(x, 0.0)
     band = res.confidence_interval(confidence)
@@ -86,8 +86,9 @@ def percent_increase(value, base):
     return float(out) if out.ndim == 0 else out
 
 
-def difference_ci(values: Sequence[float], baseline: Sequence[float], *, relative: bool = False,
-                  confidence: float = 0.95) -> Estimate:
+def difference_ci(
+    values: Sequence[float], baseline: Sequence[float], *, relative: bool = False, confidence: float = 0.95
+) -> Estimate:
     """mean(values) - mean(baseline) with Welch's t interval and p-value.
 
     `relative=True`: the same difference in % of the baseline's mean (the paper's "inc"),
@@ -105,7 +106,7 @@ def difference_ci(values: Sequence[float], baseline: Sequence[float], *, relativ
         return Estimate(math.nan, math.nan, math.nan, n)
     if len(x) < 2 or len(b) < 2:
         return Estimate(point, math.nan, math.nan, n)
-    if np.ptp(x) == 0 and np.ptp(b) == 0:   # no spread at all: nothing to test against
+    if np.ptp(x) == 0 and np.ptp(b) == 0:  # no spread at all: nothing to test against
         return Estimate(point, point, point, n)
     _, low, high, p = welch(x, b, confidence=confidence)
     return Estimate(point, float(low * scale), float(high * scale), n, float(p))
@@ -178,9 +179,16 @@ def iqm_ci(values: Sequence[float], *, confidence: float = 0.95, n_boot: int = 9
     import warnings
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")   # BCa's "degenerate distribution" warning: NaNs below
-        band = stats.bootstrap((x,), _iqm_rows, vectorized=True, n_resamples=n_boot, confidence_level=confidence,
-                               method="BCa", rng=np.random.default_rng(seed)).confidence_interval
+        warnings.simplefilter("ignore")  # BCa's "degenerate distribution" warning: NaNs below
+        band = stats.bootstrap(
+            (x,),
+            _iqm_rows,
+            vectorized=True,
+            n_resamples=n_boot,
+            confidence_level=confidence,
+            method="BCa",
+            rng=np.random.default_rng(seed),
+        ).confidence_interval
     return Estimate(point, float(band.low), float(band.high), len(x))
 
 

@@ -46,24 +46,34 @@ def table1(data: SweepData, paper: dict) -> list[dict]:
             finals = [r["final_avg_reward"] for r in runs]
             ranked = [r for r in runs if math.isfinite(r["max_avg_reward"])]
             best = max(ranked, key=lambda r: r["max_avg_reward"]) if ranked else None
-            rows.append({
-                "layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_seeds": len(runs),
-                # the paper's statistic: the highest window of the best of all runs
-                "max_avg_reward": best["max_avg_reward"] if best else math.nan,
-                "max_seed": best["seed"] if best else None, "max_path": best["path"] if best else None,
-                **mean_ci(maxes, **_conf(rcfg)).as_dict("max_avg_reward_mean"),
-                **mean_ci(finals, **_conf(rcfg)).as_dict("final_avg_reward_mean"),
-                **iqm_ci(finals, **_conf(rcfg), n_boot=rcfg["bootstrap_samples"]).as_dict("final_avg_reward_iqm"),
-                "paper_max_avg_reward": _paper(paper, "table1", layout, mode),
-                "slow_world_max_avg_reward": _paper(paper, "slow_world", "table1", layout, mode, "max"),
-                **_triple(_paper(paper, "slow_world", "table1", layout, mode, "final"), "slow_world_final_avg_reward"),
-                "paths": ";".join(r["path"] for r in runs)})
+            rows.append(
+                {
+                    "layout": layout,
+                    "method": mode,
+                    "method_name": METHOD_NAMES[mode],
+                    "n_seeds": len(runs),
+                    # the paper's statistic: the highest window of the best of all runs
+                    "max_avg_reward": best["max_avg_reward"] if best else math.nan,
+                    "max_seed": best["seed"] if best else None,
+                    "max_path": best["path"] if best else None,
+                    **mean_ci(maxes, **_conf(rcfg)).as_dict("max_avg_reward_mean"),
+                    **mean_ci(finals, **_conf(rcfg)).as_dict("final_avg_reward_mean"),
+                    **iqm_ci(finals, **_conf(rcfg), n_boot=rcfg["bootstrap_samples"]).as_dict("final_avg_reward_iqm"),
+                    "paper_max_avg_reward": _paper(paper, "table1", layout, mode),
+                    "slow_world_max_avg_reward": _paper(paper, "slow_world", "table1", layout, mode, "max"),
+                    **_triple(
+                        _paper(paper, "slow_world", "table1", layout, mode, "final"), "slow_world_final_avg_reward"
+                    ),
+                    "paths": ";".join(r["path"] for r in runs),
+                }
+            )
     return rows
 
 
 def _best_seed(data: SweepData, layout: str, mode: str) -> int | None:
-    runs = [r for r in data.runs if r["layout"] == layout and r["method"] == mode
-            and math.isfinite(r["max_avg_reward"])]
+    runs = [
+        r for r in data.runs if r["layout"] == layout and r["method"] == mode and math.isfinite(r["max_avg_reward"])
+    ]
     return max(runs, key=lambda r: r["max_avg_reward"])["seed"] if runs else None
 
 
@@ -78,36 +88,67 @@ def table2(data: SweepData, paper: dict) -> list[dict]:
                 local = [e for e in here if e["method"] == "local" and e["actions"] == actions]
                 local_scores = [e["team_score_per_episode"] for e in local]
                 local_best = _best_seed(data, layout, "local")
-                local_best_score = next((e["team_score_per_episode"] for e in local if e["seed"] == local_best),
-                                        math.nan)
+                local_best_score = next(
+                    (e["team_score_per_episode"] for e in local if e["seed"] == local_best), math.nan
+                )
                 for method in data.methods:
                     trained = method in data.modes
                     if not trained and actions != rcfg["actions"]:
                         continue  # a baseline once, beside the actions the report shows
-                    sel = [e for e in here if e["method"] == method
-                           and e["actions"] == (actions if trained else "scripted")]
+                    sel = [
+                        e
+                        for e in here
+                        if e["method"] == method and e["actions"] == (actions if trained else "scripted")
+                    ]
                     if trained and not sel:
                         continue  # e.g. no sampled evaluation in this sweep
                     scores = [e["team_score_per_episode"] for e in sel]
-                    row = {"n_robots": n, "layout": layout, "method": method, "method_name": METHOD_NAMES[method],
-                           "actions": actions if trained else "scripted", "n_seeds": len(sel)}
-                    for key in ("packages_per_episode", "trash_per_episode", "team_score_per_episode",
-                                "score_per_robot_per_episode"):
+                    row = {
+                        "n_robots": n,
+                        "layout": layout,
+                        "method": method,
+                        "method_name": METHOD_NAMES[method],
+                        "actions": actions if trained else "scripted",
+                        "n_seeds": len(sel),
+                    }
+                    for key in (
+                        "packages_per_episode",
+                        "trash_per_episode",
+                        "team_score_per_episode",
+                        "score_per_robot_per_episode",
+                    ):
                         row.update(mean_ci([e[key] for e in sel], **_conf(rcfg)).as_dict(key))
-                    inc = (difference_ci(scores, local_scores, relative=True, **_conf(rcfg))
-                           if method != "local" else NAN_ESTIMATE)
+                    inc = (
+                        difference_ci(scores, local_scores, relative=True, **_conf(rcfg))
+                        if method != "local"
+                        else NAN_ESTIMATE
+                    )
                     row.update(inc.as_dict("inc_pct_vs_local"))
                     best = _best_seed(data, layout, method) if trained else None
                     best_score = next((e["team_score_per_episode"] for e in sel if e["seed"] == best), math.nan)
-                    row.update({"best_seed": best, "best_seed_team_score_per_episode": best_score,
-                                "best_seed_inc_pct_vs_local": percent_increase(best_score, local_best_score)
-                                if method != "local" else math.nan})
+                    row.update(
+                        {
+                            "best_seed": best,
+                            "best_seed_team_score_per_episode": best_score,
+                            "best_seed_inc_pct_vs_local": percent_increase(best_score, local_best_score)
+                            if method != "local"
+                            else math.nan,
+                        }
+                    )
                     p = _paper(paper, "table2", n, layout, method) or [None, None, None]
-                    row.update({"paper_packages": p[0], "paper_trash": p[1], "paper_inc_pct": p[2],
-                                "paper_score_per_robot": _paper(paper, "fig4_per_robot", n, layout, method),
-                                **_triple(_paper(paper, "slow_world", "table2_team_score", n, layout, method),
-                                          "slow_world_team_score"),
-                                "paths": ";".join(e["path"] for e in sel)})
+                    row.update(
+                        {
+                            "paper_packages": p[0],
+                            "paper_trash": p[1],
+                            "paper_inc_pct": p[2],
+                            "paper_score_per_robot": _paper(paper, "fig4_per_robot", n, layout, method),
+                            **_triple(
+                                _paper(paper, "slow_world", "table2_team_score", n, layout, method),
+                                "slow_world_team_score",
+                            ),
+                            "paths": ";".join(e["path"] for e in sel),
+                        }
+                    )
                     rows.append(row)
     return rows
 
@@ -120,11 +161,16 @@ def coverage_table(data: SweepData) -> list[dict]:
     rcfg = data.config["report"]
     rows = []
     for layout, mode, robots, sel in _training_team_evals(data, "coverage_packages"):
-        rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
-                     **mean_ci([e["coverage_packages"] * 100 for e in sel], **_conf(rcfg)).as_dict(
-                         "coverage_packages_pct"),
-                     **mean_ci([e["coverage_trash"] * 100 for e in sel], **_conf(rcfg)).as_dict(
-                         "coverage_trash_pct")})
+        rows.append(
+            {
+                "layout": layout,
+                "method": mode,
+                "method_name": METHOD_NAMES[mode],
+                "n_robots": robots,
+                **mean_ci([e["coverage_packages"] * 100 for e in sel], **_conf(rcfg)).as_dict("coverage_packages_pct"),
+                **mean_ci([e["coverage_trash"] * 100 for e in sel], **_conf(rcfg)).as_dict("coverage_trash_pct"),
+            }
+        )
     return rows
 
 
@@ -135,10 +181,17 @@ def radio_table(data: SweepData) -> list[dict]:
     evaluation measured it."""
     rows = []
     for layout, mode, robots, sel in _training_team_evals(data, "upload_bytes"):
-        rows.append({"layout": layout, "method": mode, "method_name": METHOD_NAMES[mode], "n_robots": robots,
-                     "upload_bytes": float(np.mean([e["upload_bytes"] for e in sel])),
-                     "broadcast_bytes": float(np.mean([e["broadcast_bytes"] for e in sel])),
-                     "n_seeds": len(sel)})
+        rows.append(
+            {
+                "layout": layout,
+                "method": mode,
+                "method_name": METHOD_NAMES[mode],
+                "n_robots": robots,
+                "upload_bytes": float(np.mean([e["upload_bytes"] for e in sel])),
+                "broadcast_bytes": float(np.mean([e["broadcast_bytes"] for e in sel])),
+                "n_seeds": len(sel),
+            }
+        )
     return rows
 
 
@@ -150,8 +203,15 @@ def _training_team_evals(data: SweepData, measured: str):
     robots = 4 if 4 in data.config["eval"]["robots"] else data.config["eval"]["robots"][0]
     for layout in data.layouts:
         for mode in data.modes:
-            sel = [e for e in data.evals if e["layout"] == layout and e["method"] == mode and e["n_robots"] == robots
-                   and e["actions"] == actions and e.get(measured) is not None]
+            sel = [
+                e
+                for e in data.evals
+                if e["layout"] == layout
+                and e["method"] == mode
+                and e["n_robots"] == robots
+                and e["actions"] == actions
+                and e.get(measured) is not None
+            ]
             if sel:
                 yield layout, mode, robots, sel
 
@@ -182,10 +242,19 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
                 continue
             mine = [r["final_avg_reward"] for r in data.runs if r["layout"] == layout and r["method"] == mode]
             est = difference_ci(mine, local, **_conf(rcfg))
-            out.append({"claim": "training", "layout": layout, "method": mode, "n_robots": None,
-                        "measure": "final avg reward minus Local's", **est.as_dict("difference"),
-                        "n_seeds_method": len(mine), "n_seeds_local": len(local),
-                        "verdict": _verdict(est, METHOD_NAMES[mode])})
+            out.append(
+                {
+                    "claim": "training",
+                    "layout": layout,
+                    "method": mode,
+                    "n_robots": None,
+                    "measure": "final avg reward minus Local's",
+                    **est.as_dict("difference"),
+                    "n_seeds_method": len(mine),
+                    "n_seeds_local": len(local),
+                    "verdict": _verdict(est, METHOD_NAMES[mode]),
+                }
+            )
     actions = rcfg["actions"]
     for row in t2:
         if row["method"] == "local" or row["method"] not in data.modes or row["actions"] != actions:
@@ -193,16 +262,30 @@ def claims(data: SweepData, t2: list[dict]) -> list[dict]:
         n, layout, mode = row["n_robots"], row["layout"], row["method"]
 
         def scores(method, n=n, layout=layout):
-            return [e["team_score_per_episode"] for e in data.evals if e["n_robots"] == n
-                    and e["layout"] == layout and e["method"] == method and e["actions"] == actions]
+            return [
+                e["team_score_per_episode"]
+                for e in data.evals
+                if e["n_robots"] == n and e["layout"] == layout and e["method"] == method and e["actions"] == actions
+            ]
 
         # the verdict from the difference of team scores, always defined; the % beside it
         # (the paper's unit) only when Local's score is positive
         est = difference_ci(scores(mode), scores("local"), **_conf(rcfg))
-        out.append({"claim": "transfer" if n != 4 else "evaluation", "layout": layout, "method": mode,
-                    "n_robots": n, "measure": "team score per episode minus Local's", **est.as_dict("difference"),
-                    "inc_pct": row["inc_pct_vs_local"], "inc_pct_low": row["inc_pct_vs_local_low"],
-                    "inc_pct_high": row["inc_pct_vs_local_high"], "inc_pct_n": row["inc_pct_vs_local_n"],
-                    "n_seeds_method": row["n_seeds"], "n_seeds_local": len(scores("local")),
-                    "verdict": _verdict(est, METHOD_NAMES[mode])})
+        out.append(
+            {
+                "claim": "transfer" if n != 4 else "evaluation",
+                "layout": layout,
+                "method": mode,
+                "n_robots": n,
+                "measure": "team score per episode minus Local's",
+                **est.as_dict("difference"),
+                "inc_pct": row["inc_pct_vs_local"],
+                "inc_pct_low": row["inc_pct_vs_local_low"],
+                "inc_pct_high": row["inc_pct_vs_local_high"],
+                "inc_pct_n": row["inc_pct_vs_local_n"],
+                "n_seeds_method": row["n_seeds"],
+                "n_seeds_local": len(scores("local")),
+                "verdict": _verdict(est, METHOD_NAMES[mode]),
+            }
+        )
     return out

@@ -17,8 +17,13 @@ def _read(metrics_csv: Path) -> dict[str, list[float]]:
     return cols
 
 
-def plot_training_curve(metrics_csv, out_png, baselines: dict[str, float] | None = None,
-                        title: str | None = None, episode_length: int | None = None) -> Path:
+def plot_training_curve(
+    metrics_csv,
+    out_png,
+    baselines: dict[str, float] | None = None,
+    title: str | None = None,
+    episode_length: int | None = None,
+) -> Path:
     """Average reward (mean undiscounted robot-episode reward per summary window) against
     agent steps, with optional horizontal baselines, e.g. {"random": -20.5, "greedy": 31.4}
     (per-episode rewards from `ism-lab eval`'s episode_reward). With `episode_length`, a
@@ -41,8 +46,15 @@ def plot_training_curve(metrics_csv, out_png, baselines: dict[str, float] | None
         ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color="C0", ms=3, label="average reward (trained)")
     if episode_length and "step_reward" in cols:
         dense = [(s, r * episode_length) for s, r in zip(steps, cols["step_reward"]) if math.isfinite(r)]
-        ax.plot([p[0] for p in dense], [p[1] for p in dense], "-", color="C0", alpha=0.3, lw=1,
-                label=f"step reward x {episode_length}")
+        ax.plot(
+            [p[0] for p in dense],
+            [p[1] for p in dense],
+            "-",
+            color="C0",
+            alpha=0.3,
+            lw=1,
+            label=f"step reward x {episode_length}",
+        )
     for i, (name, value) in enumerate((baselines or {}).items()):
         ax.axhline(value, ls="--", color=f"C{i + 1}", lw=1, label=f"{name} ({value:.1f})")
     ax.set_xlabel("agent steps (robot decisions)")

@@ -58,8 +58,16 @@ def write_report(out: Path) -> Path:
     radio = radio_table(data)
     tables = out / "tables"
     tables.mkdir(parents=True, exist_ok=True)
-    for name, rows in (("runs", data.runs), ("evaluations", data.evals), ("table1", t1), ("table2", t2),
-                       ("primary", prim), ("claims", cl), ("coverage", cov), ("radio", radio)):
+    for name, rows in (
+        ("runs", data.runs),
+        ("evaluations", data.evals),
+        ("table1", t1),
+        ("table2", t2),
+        ("primary", prim),
+        ("claims", cl),
+        ("coverage", cov),
+        ("radio", radio),
+    ):
         atomic_write_text(tables / f"{name}.csv", csv_text(rows))
     fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
     fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
@@ -68,8 +76,20 @@ def write_report(out: Path) -> Path:
         atomic_write_text(tables / "conditions.csv", csv_text(cond))
         atomic_write_text(tables / "condition_evaluations.csv", csv_text(data.conditions))
     fig = conditions.fig_network(data, cond, out / "figures" / "network.png")
-    results = {"sweep": data.sweep, "runs": data.runs, "evaluations": data.evals, "table1": t1, "table2": t2,
-               "primary": prim, "claims": cl, "coverage": cov, "radio": radio, "conditions": cond, "missing": data.missing, "paper": paper}
+    results = {
+        "sweep": data.sweep,
+        "runs": data.runs,
+        "evaluations": data.evals,
+        "table1": t1,
+        "table2": t2,
+        "primary": prim,
+        "claims": cl,
+        "coverage": cov,
+        "radio": radio,
+        "conditions": cond,
+        "missing": data.missing,
+        "paper": paper,
+    }
     atomic_write_text(out / "results.json", json.dumps(json_ready(results), indent=1) + "\n")
     path = out / "REPORT.md"
     cond_md = conditions.markdown(data, cond, fig.relative_to(out).as_posix() if fig else None)

@@ -21,10 +21,25 @@ import torch
 from ism_lab.errors import UserError
 from ism_lab.rl.fits import observation_misfit
 
-RESULT_KEYS = ("policy", "actions", "n_robots", "layout", "mode", "steps", "packages", "trash",
-               "team_score", "score_per_robot", "robots_shot", "trash_touched", "coverage_packages",
-               "coverage_trash", "episode_reward", "upload_bytes_per_robot_decision",
-               "broadcast_bytes_per_robot_decision")
+RESULT_KEYS = (
+    "policy",
+    "actions",
+    "n_robots",
+    "layout",
+    "mode",
+    "steps",
+    "packages",
+    "trash",
+    "team_score",
+    "score_per_robot",
+    "robots_shot",
+    "trash_touched",
+    "coverage_packages",
+    "coverage_trash",
+    "episode_reward",
+    "upload_bytes_per_robot_decision",
+    "broadcast_bytes_per_robot_decision",
+)
 
 
 @dataclass
@@ -51,8 +66,11 @@ class TrainedPolicy:
         # a non-finite observation (a bug upstream) must not turn into NaN logits and actions
         x = torch.nan_to_num(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32)).reshape(E * N, D))
         logits = self.net.logits(x, None if links is None else torch.from_numpy(np.ascontiguousarray(links)))
-        return self.dist.sample(logits, deterministic=self.deterministic,
-                                generator=self.generator).reshape(E, N, -1).numpy()
+        return (
+            self.dist.sample(logits, deterministic=self.deterministic, generator=self.generator)
+            .reshape(E, N, -1)
+            .numpy()
+        )
 
 
 def load_run(run_name: str, root=None):
@@ -77,27 +95,31 @@ def load_run(run_name: str, root=None):
     return cfg, net, record
 
 
-def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps: int,
-                   seed: int = 0, n_envs: int = 10) -> dict:
+def rollout_totals(
+    policy, cfg, *, layout: str, mode: str, n_robots: int, steps: int, seed: int = 0, n_envs: int = 10
+) -> dict:
     """Run `policy` for `steps` team decision steps and total what happened."""
     from ism_lab.env import BatchEnv
 
     n_envs = max(1, min(n_envs, steps))
     per_world = math.ceil(steps / n_envs)
-    env = BatchEnv(cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed,
-                   comm=cfg.comm)
+    env = BatchEnv(
+        cfg.world, cfg.ism, layout=layout, mode=mode, n_envs=n_envs, n_robots=n_robots, seed=seed, comm=cfg.comm
+    )
     net = getattr(policy, "net", None)
     if net is not None:
         from ism_lab.rl.networks import check_method
 
         check_method(net.spec(), mode, "this network")
     if net is not None and observation_misfit(net.spec(), env.obs_dim) is not None:
-        raise UserError(f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "
-                        f"{env.obs_dim}; evaluate it in the mode it was trained in")
-    team = net is not None and net.team   # a CommNet acts for the team, with who hears whom
+        raise UserError(
+            f"the policy expects observations of size {net.obs_dim} but mode {mode!r} gives "
+            f"{env.obs_dim}; evaluate it in the mode it was trained in"
+        )
+    team = net is not None and net.team  # a CommNet acts for the team, with who hears whom
     obs = env.reset()
     tot = {"reward": 0.0, "packages": 0.0, "trash_cleaned": 0.0, "robots_shot": 0.0, "trash_touched": 0.0}
-    seen = {"packages": [0, 0], "trash": [0, 0]}   # items the team observes, items on the floor
+    seen = {"packages": [0, 0], "trash": [0, 0]}  # items the team observes, items on the floor
     # the radio: which robots talk (offline ones do not, where the method has a radio), and
     # how many items each talking robot observes (ISM-Shared's upload grows with them)
     online = ~env.offline_mask() if env.method.radio else np.ones(n_robots, dtype=bool)
@@ -118,19 +140,27 @@ def rollout_totals(policy, cfg, *, layout: str, mode: str, n_robots: int, steps:
 
     talking = online.mean()
     radio = radio_bytes(mode, cfg.ism, cfg.ppo.message_size, items_seen / max(done_steps * online.sum(), 1))
-    return {"n_robots": n_robots, "layout": str(layout), "mode": mode, "steps": done_steps,
-            "packages": tot["packages"], "trash": tot["trash_cleaned"], "team_score": tot["reward"],
-            "score_per_robot": round(tot["reward"] / n_robots, 4), "robots_shot": tot["robots_shot"],
-            "trash_touched": tot["trash_touched"],
-            # what ISM-Shared holds of what ISM-Global holds: the share of the items on the
-            # floor that at least one robot observes, over the whole evaluation
-            "coverage_packages": round(seen["packages"][0] / max(seen["packages"][1], 1), 4),
-            "coverage_trash": round(seen["trash"][0] / max(seen["trash"][1], 1), 4),
-            # per robot per episode: the unit of the training curve's average reward
-            "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4),
-            # what the method puts on the radio (ism_lab/ism/bandwidth.py), mean over robots
-            "upload_bytes_per_robot_decision": round(radio["upload"] * talking, 2),
-            "broadcast_bytes_per_robot_decision": round(radio["broadcast"] * talking, 2)}
+    return {
+        "n_robots": n_robots,
+        "layout": str(layout),
+        "mode": mode,
+        "steps": done_steps,
+        "packages": tot["packages"],
+        "trash": tot["trash_cleaned"],
+        "team_score": tot["reward"],
+        "score_per_robot": round(tot["reward"] / n_robots, 4),
+        "robots_shot": tot["robots_shot"],
+        "trash_touched": tot["trash_touched"],
+        # what ISM-Shared holds of what ISM-Global holds: the share of the items on the
+        # floor that at least one robot observes, over the whole evaluation
+        "coverage_packages": round(seen["packages"][0] / max(seen["packages"][1], 1), 4),
+        "coverage_trash": round(seen["trash"][0] / max(seen["trash"][1], 1), 4),
+        # per robot per episode: the unit of the training curve's average reward
+        "episode_reward": round(tot["reward"] / n_robots * cfg.world.episode_length / done_steps, 4),
+        # what the method puts on the radio (ism_lab/ism/bandwidth.py), mean over robots
+        "upload_bytes_per_robot_decision": round(radio["upload"] * talking, 2),
+        "broadcast_bytes_per_robot_decision": round(radio["broadcast"] * talking, 2),
+    }
 
 
 def scripted_policy(name: str, cfg, seed: int):
@@ -139,9 +169,19 @@ def scripted_policy(name: str, cfg, seed: int):
     return make_scripted(name, seed=seed, cells=cfg.world.sensing.cells, cell=cfg.world.sensing.cell)
 
 
-def evaluate_policies(cfg, net=None, *, robots=(3, 4, 5), steps: int = 50_000, layout: str | None = None,
-                      mode: str | None = None, seed: int = 0, n_envs: int = 10,
-                      baselines=("random", "greedy"), sampled: bool = True):
+def evaluate_policies(
+    cfg,
+    net=None,
+    *,
+    robots=(3, 4, 5),
+    steps: int = 50_000,
+    layout: str | None = None,
+    mode: str | None = None,
+    seed: int = 0,
+    n_envs: int = 10,
+    baselines=("random", "greedy"),
+    sampled: bool = True,
+):
     """Yield one result dict per (policy, team size): the trained net (deterministic, and
     sampled if asked) and each baseline, all on the same seeded worlds."""
     layout = layout or cfg.layout
@@ -156,31 +196,53 @@ def evaluate_policies(cfg, net=None, *, robots=(3, 4, 5), steps: int = 50_000, l
         for name in baselines:
             runs.append((name, "scripted", scripted_policy(name, cfg, seed)))
         for name, actions, policy in runs:
-            res = rollout_totals(policy, cfg, layout=layout, mode=mode, n_robots=int(n), steps=steps,
-                                 seed=seed, n_envs=n_envs)
+            res = rollout_totals(
+                policy, cfg, layout=layout, mode=mode, n_robots=int(n), steps=steps, seed=seed, n_envs=n_envs
+            )
             yield {"policy": name, "actions": actions, **res}
 
 
-def evaluate_run(run_name: str, *, robots=(3, 4, 5), steps: int = 50_000, layout: str | None = None,
-                 seed: int = 0, n_envs: int = 10, baselines=("random", "greedy"), sampled: bool = True,
-                 root=None):
+def evaluate_run(
+    run_name: str,
+    *,
+    robots=(3, 4, 5),
+    steps: int = 50_000,
+    layout: str | None = None,
+    seed: int = 0,
+    n_envs: int = 10,
+    baselines=("random", "greedy"),
+    sampled: bool = True,
+    root=None,
+):
     """Evaluate a run folder's policy (its own mode; any layout and team size)."""
     cfg, net, _ = load_run(run_name, root)
     if layout is not None:
         from ism_lab.layouts import load_layout
 
         load_layout(layout, floor=cfg.world.floor)  # unknown layout: one clear message
-    yield from evaluate_policies(cfg, net, robots=robots, steps=steps, layout=layout, seed=seed,
-                                 n_envs=n_envs, baselines=baselines, sampled=sampled)
+    yield from evaluate_policies(
+        cfg,
+        net,
+        robots=robots,
+        steps=steps,
+        layout=layout,
+        seed=seed,
+        n_envs=n_envs,
+        baselines=baselines,
+        sampled=sampled,
+    )
 
 
 def format_table(rows: list[dict]) -> str:
-    head = f"{'policy':<8} {'actions':<13} {'robots':>6} {'packages':>9} {'trash':>7} {'team score':>11} " \
-           f"{'per robot':>10} {'per episode':>12}"
+    head = (
+        f"{'policy':<8} {'actions':<13} {'robots':>6} {'packages':>9} {'trash':>7} {'team score':>11} "
+        f"{'per robot':>10} {'per episode':>12}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r['policy']:<8} {r['actions']:<13} {r['n_robots']:>6} {r['packages']:>9.0f} "
-                     f"{r['trash']:>7.0f} {r['team_score']:>11.1f} {r['score_per_robot']:>10.1f} "
-                     f"{r['episode_reward']:>12.2f}")
+        lines.append(
+            f"{r['policy']:<8} {r['actions']:<13} {r['n_robots']:>6} {r['packages']:>9.0f} "
+            f"{r['trash']:>7.0f} {r['team_score']:>11.1f} {r['score_per_robot']:>10.1f} "
+            f"{r['episode_reward']:>12.2f}"
+        )
     return "\n".join(lines)
-

@@ -55,11 +55,15 @@ def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> P
 
     if net.team:
         module = OnnxTeamPolicy(net).eval()
-        n = 3   # any team size: the axes are dynamic
+        n = 3  # any team size: the axes are dynamic
         example = (torch.zeros(1, n, net.obs_dim), 1.0 - torch.eye(n)[None])
         names = ["obs", "links"]
-        axes = {"obs": {0: "teams", 1: "robots"}, "links": {0: "teams", 1: "robots", 2: "robots"},
-                "logits": {0: "teams", 1: "robots"}, "actions": {0: "teams", 1: "robots"}}
+        axes = {
+            "obs": {0: "teams", 1: "robots"},
+            "links": {0: "teams", 1: "robots", 2: "robots"},
+            "logits": {0: "teams", 1: "robots"},
+            "actions": {0: "teams", 1: "robots"},
+        }
     else:
         module = OnnxPolicy(net).eval()
         example = (torch.zeros(1, net.actor_dim),)
@@ -70,11 +74,23 @@ def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> P
         # The TorchScript exporter is deprecated in favour of the dynamo one, which needs
         # the onnxscript package; for a plain MLP both write the same graph.
         warnings.simplefilter("ignore")
-        torch.onnx.export(module, example, buf, dynamo=False, input_names=names,
-                          output_names=["logits", "actions"], opset_version=OPSET, dynamic_axes=axes)
+        torch.onnx.export(
+            module,
+            example,
+            buf,
+            dynamo=False,
+            input_names=names,
+            output_names=["logits", "actions"],
+            opset_version=OPSET,
+            dynamic_axes=axes,
+        )
     model = onnx.load_from_string(buf.getvalue())
-    for key, value in {"nvec": ",".join(map(str, net.nvec)), "obs_dim": str(net.actor_dim),
-                       "method": str(net.method), **(metadata or {})}.items():
+    for key, value in {
+        "nvec": ",".join(map(str, net.nvec)),
+        "obs_dim": str(net.actor_dim),
+        "method": str(net.method),
+        **(metadata or {}),
+    }.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = str(key), str(value)
     onnx.checker.check_model(model)

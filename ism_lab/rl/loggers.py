@@ -49,8 +49,10 @@ def check_loggers(names: Sequence[str]) -> None:
     """Refuse a tracker whose package is not installed, before anything is written."""
     for name in names:
         if name in EXTRAS and importlib.util.find_spec(EXTRAS[name][0]) is None:
-            raise UserError(f"--logger {name} needs the optional extra {EXTRAS[name][1]!r}: "
-                            f"pip install 'ism_lab[{EXTRAS[name][1]}]'")
+            raise UserError(
+                f"--logger {name} needs the optional extra {EXTRAS[name][1]!r}: "
+                f"pip install 'ism_lab[{EXTRAS[name][1]}]'"
+            )
 
 
 # what points a tracker somewhere: a user's own settings win; a sweep sets the rest for its
@@ -91,19 +93,25 @@ def flatten(data: dict, prefix: str = "") -> dict[str, Any]:
 class RunInfo:
     """What every tracker is told about a run when it opens."""
 
-    path: Path                 # the run folder
-    name: str                  # the run's name: its folder's
-    group: str                 # the experiment's (or the sweep's) name
-    tags: dict[str, str]       # layout, mode, seed
-    params: dict[str, Any]     # the resolved config, flattened
-    project: str               # the W&B project
-    resume_from: int | None    # a resumed run: the first step it rewrites, else None
+    path: Path  # the run folder
+    name: str  # the run's name: its folder's
+    group: str  # the experiment's (or the sweep's) name
+    tags: dict[str, str]  # layout, mode, seed
+    params: dict[str, Any]  # the resolved config, flattened
+    project: str  # the W&B project
+    resume_from: int | None  # a resumed run: the first step it rewrites, else None
 
     @classmethod
     def of(cls, cfg, path: Path, name: str, resume_from: int | None) -> "RunInfo":
-        return cls(Path(path), name, cfg.name, {"layout": Path(cfg.layout).stem, "mode": cfg.mode,
-                                                "seed": str(cfg.seed)},
-                   flatten(cfg.model_dump(mode="json")), cfg.log.project, resume_from)
+        return cls(
+            Path(path),
+            name,
+            cfg.name,
+            {"layout": Path(cfg.layout).stem, "mode": cfg.mode, "seed": str(cfg.seed)},
+            flatten(cfg.model_dump(mode="json")),
+            cfg.log.project,
+            resume_from,
+        )
 
     def ids(self) -> dict:
         try:
@@ -142,8 +150,9 @@ class CsvTracker:
         self.path, self.columns = info.path / SCALARS_CSV, ["step", *tags]
         if info.resume_from is not None and self.path.is_file():
             with open(self.path, newline="") as f:
-                keep = [r for r in csv.DictReader(f) if r.get("step", "").isdigit()
-                        and int(r["step"]) < info.resume_from]
+                keep = [
+                    r for r in csv.DictReader(f) if r.get("step", "").isdigit() and int(r["step"]) < info.resume_from
+                ]
             self._write_all(keep)
 
     def _write_all(self, rows: list[dict]) -> None:
@@ -176,11 +185,19 @@ class WandbTracker:
 
         self.wandb = wandb
         run_id = info.ids().get("wandb", {}).get("id") or uuid.uuid4().hex[:12]
-        self.run = wandb.init(project=info.project, name=info.name, group=info.group, id=run_id, resume="allow",
-                              tags=[f"{k}:{v}" for k, v in info.tags.items()], config=info.params,
-                              dir=None if "WANDB_DIR" in os.environ else str(info.path),
-                              mode=os.environ.get("WANDB_MODE") or "offline",  # type: ignore[arg-type]  # W&B checks the value
-                              reinit="create_new", settings=wandb.Settings(silent=True, console="off"))
+        self.run = wandb.init(
+            project=info.project,
+            name=info.name,
+            group=info.group,
+            id=run_id,
+            resume="allow",
+            tags=[f"{k}:{v}" for k, v in info.tags.items()],
+            config=info.params,
+            dir=None if "WANDB_DIR" in os.environ else str(info.path),
+            mode=os.environ.get("WANDB_MODE") or "offline",  # type: ignore[arg-type]  # W&B checks the value
+            reinit="create_new",
+            settings=wandb.Settings(silent=True, console="off"),
+        )
         info.keep_id("wandb", {"id": run_id, "project": info.project, "dir": self.run.dir})
         # the agent step is the x axis of every chart (a resumed run goes back in steps)
         self.run.define_metric("steps")
@@ -219,13 +236,14 @@ class MlflowTracker:
             self.client.update_run(self.run_id, status="RUNNING")
         else:
             experiment = self._experiment(info.group)
-            self.run_id = self.client.create_run(experiment, run_name=info.name,
-                                                 tags={**info.tags, "group": info.group}).info.run_id
+            self.run_id = self.client.create_run(
+                experiment, run_name=info.name, tags={**info.tags, "group": info.group}
+            ).info.run_id
             info.keep_id("mlflow", {"tracking_uri": uri, "run_id": self.run_id})
         have = self.client.get_run(self.run_id).data.params  # a param is set once: a resume adds new ones only
         params = [Param(k, str(v)[:6000]) for k, v in info.params.items() if k not in have]
         for i in range(0, len(params), 100):  # MLflow's most params per batch
-            self.client.log_batch(self.run_id, params=params[i: i + 100])
+            self.client.log_batch(self.run_id, params=params[i : i + 100])
 
     def _experiment(self, name: str) -> str:
         for _ in range(3):  # parallel trials of a sweep may create it at once
@@ -261,8 +279,12 @@ class Trackers:
 
     def __init__(self, names: Sequence[str], info: RunInfo, tags: list[str], log=None):
         check_loggers(names)
-        makers = {"tensorboard": lambda: TensorBoardTracker(info), "csv": lambda: CsvTracker(info, tags),
-                  "wandb": lambda: WandbTracker(info), "mlflow": lambda: MlflowTracker(info)}
+        makers = {
+            "tensorboard": lambda: TensorBoardTracker(info),
+            "csv": lambda: CsvTracker(info, tags),
+            "wandb": lambda: WandbTracker(info),
+            "mlflow": lambda: MlflowTracker(info),
+        }
         self.log = log
         self.open: dict[str, Any] = {}
         for name in names:

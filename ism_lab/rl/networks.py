@@ -106,7 +106,9 @@ def make_encoder(encoder: str, obs_dim: int, layout: dict | None, channels, feat
 def ism_branch(encoder: str, shape, hidden_units: int, channels, features: int) -> tuple[nn.Module, int]:
     """A flat ISM [B, L*d*d] -> features: a conv stack (cnn) or one dense layer (mlp)."""
     if encoder == "cnn":
-        return nn.Sequential(nn.Unflatten(1, tuple(int(v) for v in shape)), conv_stack(shape, channels, features)), features
+        return nn.Sequential(
+            nn.Unflatten(1, tuple(int(v) for v in shape)), conv_stack(shape, channels, features)
+        ), features
     return mlp(int(np.prod(shape)), hidden_units, 1), hidden_units
 
 
@@ -124,11 +126,21 @@ class ActorCritic(nn.Module):
     The value is in normalised-return units when the trainer normalises values; the
     trainer owns that scale (`ism_lab.rl.normalise`)."""
 
-    team = False   # one robot's observation is enough to act (CommNetActorCritic: the whole team)
+    team = False  # one robot's observation is enough to act (CommNetActorCritic: the whole team)
 
-    def __init__(self, obs_dim: int, nvec, hidden_units: int = 128, num_layers: int = 2,
-                 shared_trunk: bool = True, encoder: str = "mlp", layout: dict | None = None,
-                 cnn_channels=(16, 32), cnn_features: int = 64, method: str | None = None):
+    def __init__(
+        self,
+        obs_dim: int,
+        nvec,
+        hidden_units: int = 128,
+        num_layers: int = 2,
+        shared_trunk: bool = True,
+        encoder: str = "mlp",
+        layout: dict | None = None,
+        cnn_channels=(16, 32),
+        cnn_features: int = 64,
+        method: str | None = None,
+    ):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.nvec = [int(n) for n in nvec]
@@ -154,8 +166,9 @@ class ActorCritic(nn.Module):
 
         self.actor_encoder, self.actor_body = encoder_and_trunk(actor_layout, self.actor_dim)
         critic_layout = {**actor_layout, "ism": critic_ism} if critic_ism else self.layout
-        self.critic_encoder, self.critic_body = (None, None) if shared_trunk else \
-            encoder_and_trunk(critic_layout, self.obs_dim)
+        self.critic_encoder, self.critic_body = (
+            (None, None) if shared_trunk else encoder_and_trunk(critic_layout, self.obs_dim)
+        )
         # Small policy-head gain: near-uniform first actions, so early exploration is even.
         self.actor_head = layer_init(nn.Linear(hidden_units, sum(self.nvec)), std=0.01)
         self.critic_head = layer_init(nn.Linear(hidden_units, 1), std=1.0)
@@ -166,29 +179,54 @@ class ActorCritic(nn.Module):
 
     def spec(self) -> dict:
         """Everything needed to rebuild this network (stored in checkpoints)."""
-        return {"obs_dim": self.obs_dim, "nvec": list(self.nvec), "hidden_units": self.hidden_units,
-                "num_layers": self.num_layers, "shared_trunk": self.shared_trunk, "encoder": self.encoder_name,
-                "layout": self.layout, "cnn_channels": list(self.cnn_channels), "cnn_features": self.cnn_features,
-                "method": self.method}
+        return {
+            "obs_dim": self.obs_dim,
+            "nvec": list(self.nvec),
+            "hidden_units": self.hidden_units,
+            "num_layers": self.num_layers,
+            "shared_trunk": self.shared_trunk,
+            "encoder": self.encoder_name,
+            "layout": self.layout,
+            "cnn_channels": list(self.cnn_channels),
+            "cnn_features": self.cnn_features,
+            "method": self.method,
+        }
 
     @classmethod
     def from_spec(cls, spec: dict) -> "ActorCritic":
         # checkpoints written before encoders existed hold an mlp and no layout
-        return cls(spec["obs_dim"], spec["nvec"], spec["hidden_units"], spec["num_layers"], spec["shared_trunk"],
-                   encoder=spec.get("encoder", "mlp"), layout=spec.get("layout"),
-                   cnn_channels=spec.get("cnn_channels", (16, 32)), cnn_features=spec.get("cnn_features", 64),
-                   method=spec.get("method"))
+        return cls(
+            spec["obs_dim"],
+            spec["nvec"],
+            spec["hidden_units"],
+            spec["num_layers"],
+            spec["shared_trunk"],
+            encoder=spec.get("encoder", "mlp"),
+            layout=spec.get("layout"),
+            cnn_channels=spec.get("cnn_channels", (16, 32)),
+            cnn_features=spec.get("cnn_features", 64),
+            method=spec.get("method"),
+        )
 
     @classmethod
     def for_env(cls, ppo, layout: dict, nvec, method: str | None = None) -> "ActorCritic":
         """The network a PPOConfig asks for, for observations laid out as `layout`
         (`ism_lab.env.observation_layout`)."""
-        return cls(observation_size(layout), nvec, ppo.hidden_units, ppo.num_layers, ppo.shared_trunk,
-                   encoder=ppo.encoder, layout=layout, cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features,
-                   method=method)
+        return cls(
+            observation_size(layout),
+            nvec,
+            ppo.hidden_units,
+            ppo.num_layers,
+            ppo.shared_trunk,
+            encoder=ppo.encoder,
+            layout=layout,
+            cnn_channels=ppo.cnn_channels,
+            cnn_features=ppo.cnn_features,
+            method=method,
+        )
 
     def _actor_features(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs if obs.shape[1] == self.actor_dim else obs[:, :self.actor_dim]
+        x = obs if obs.shape[1] == self.actor_dim else obs[:, : self.actor_dim]
         return self.actor_body(x if self.actor_encoder is None else self.actor_encoder(x))
 
     def logits(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
@@ -202,7 +240,7 @@ class ActorCritic(nn.Module):
         if self.critic_body is not None:
             h = self.critic_body(obs if self.critic_encoder is None else self.critic_encoder(obs))
         elif self.critic_ism is not None:
-            h = self.critic_mix(torch.cat([h, self.critic_ism(obs[:, self.actor_dim:])], dim=1))
+            h = self.critic_mix(torch.cat([h, self.critic_ism(obs[:, self.actor_dim :])], dim=1))
         value = self.critic_head(h).squeeze(-1)
         return logits, value
 
@@ -222,10 +260,20 @@ class CommNetActorCritic(nn.Module):
     Gradients flow through the mean into the senders' messages: they are learned end to
     end with the PPO loss. Nothing depends on N, so one policy runs with any team size."""
 
-    team = True   # the forward needs a world's whole team at once, and who hears whom
+    team = True  # the forward needs a world's whole team at once, and who hears whom
 
-    def __init__(self, obs_dim: int, nvec, hidden_units: int = 128, num_layers: int = 2, encoder: str = "mlp",
-                 layout: dict | None = None, cnn_channels=(16, 32), cnn_features: int = 64, message_size: int = 16):
+    def __init__(
+        self,
+        obs_dim: int,
+        nvec,
+        hidden_units: int = 128,
+        num_layers: int = 2,
+        encoder: str = "mlp",
+        layout: dict | None = None,
+        cnn_channels=(16, 32),
+        cnn_features: int = 64,
+        message_size: int = 16,
+    ):
         super().__init__()
         if int(num_layers) < 2:
             raise ValueError("a CommNet needs num_layers >= 2: the second layer reads the messages of the first")
@@ -249,21 +297,47 @@ class CommNetActorCritic(nn.Module):
         self.critic_head = layer_init(nn.Linear(hidden_units, 1), std=1.0)
 
     def spec(self) -> dict:
-        return {"obs_dim": self.obs_dim, "nvec": list(self.nvec), "hidden_units": self.hidden_units,
-                "num_layers": self.num_layers, "shared_trunk": True, "encoder": self.encoder_name,
-                "layout": self.layout, "cnn_channels": list(self.cnn_channels), "cnn_features": self.cnn_features,
-                "message_size": self.message_size, "method": self.method}
+        return {
+            "obs_dim": self.obs_dim,
+            "nvec": list(self.nvec),
+            "hidden_units": self.hidden_units,
+            "num_layers": self.num_layers,
+            "shared_trunk": True,
+            "encoder": self.encoder_name,
+            "layout": self.layout,
+            "cnn_channels": list(self.cnn_channels),
+            "cnn_features": self.cnn_features,
+            "message_size": self.message_size,
+            "method": self.method,
+        }
 
     @classmethod
     def from_spec(cls, spec: dict) -> "CommNetActorCritic":
-        return cls(spec["obs_dim"], spec["nvec"], spec["hidden_units"], spec["num_layers"], encoder=spec["encoder"],
-                   layout=spec.get("layout"), cnn_channels=spec["cnn_channels"], cnn_features=spec["cnn_features"],
-                   message_size=spec["message_size"])
+        return cls(
+            spec["obs_dim"],
+            spec["nvec"],
+            spec["hidden_units"],
+            spec["num_layers"],
+            encoder=spec["encoder"],
+            layout=spec.get("layout"),
+            cnn_channels=spec["cnn_channels"],
+            cnn_features=spec["cnn_features"],
+            message_size=spec["message_size"],
+        )
 
     @classmethod
     def for_env(cls, ppo, layout: dict, nvec, method: str = "commnet") -> "CommNetActorCritic":
-        return cls(observation_size(layout), nvec, ppo.hidden_units, ppo.num_layers, encoder=ppo.encoder, layout=layout,
-                   cnn_channels=ppo.cnn_channels, cnn_features=ppo.cnn_features, message_size=ppo.message_size)
+        return cls(
+            observation_size(layout),
+            nvec,
+            ppo.hidden_units,
+            ppo.num_layers,
+            encoder=ppo.encoder,
+            layout=layout,
+            cnn_channels=ppo.cnn_channels,
+            cnn_features=ppo.cnn_features,
+            message_size=ppo.message_size,
+        )
 
     def sent(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(h1 [B, hidden], the messages [B, message_size]) of every robot in obs [B, obs_dim]."""
@@ -276,7 +350,7 @@ class CommNetActorCritic(nn.Module):
         E, N = links.shape[0], links.shape[1]
         h1, m = self.sent(obs)
         w = links.to(m.dtype)
-        heard = torch.bmm(w, m.view(E, N, -1)) / w.sum(-1, keepdim=True).clamp(min=1.0)   # [E, N, message]
+        heard = torch.bmm(w, m.view(E, N, -1)) / w.sum(-1, keepdim=True).clamp(min=1.0)  # [E, N, message]
         return self.rest((self.second(h1) + self.listen(heard.reshape(E * N, -1))).relu_())
 
     def logits(self, obs: torch.Tensor, links: torch.Tensor | None = None) -> torch.Tensor:
@@ -306,8 +380,11 @@ def network_from_spec(spec: dict) -> nn.Module:
 def _plain_layout(layout: dict | None) -> dict | None:
     if layout is None:
         return None
-    out = {"grid": [int(v) for v in layout["grid"]], "own": int(layout["own"]),
-           "ism": [int(v) for v in layout["ism"]] if layout.get("ism") else None}
+    out = {
+        "grid": [int(v) for v in layout["grid"]],
+        "own": int(layout["own"]),
+        "ism": [int(v) for v in layout["ism"]] if layout.get("ism") else None,
+    }
     if layout.get("critic_ism"):
         out["critic_ism"] = [int(v) for v in layout["critic_ism"]]
     return out
@@ -319,8 +396,10 @@ def check_method(spec: dict, mode: str, what: str, detail: str = "") -> None:
     observation size decides)."""
     had = spec.get("method")
     if had is not None and had != mode:
-        raise UserError(f"{what} holds a {METHODS[had].label if had in METHODS else had} ({had}) policy, not "
-                        f"{METHODS[mode].label} ({mode}){detail}: a policy runs only in the mode it was trained in")
+        raise UserError(
+            f"{what} holds a {METHODS[had].label if had in METHODS else had} ({had}) policy, not "
+            f"{METHODS[mode].label} ({mode}){detail}: a policy runs only in the mode it was trained in"
+        )
 
 
 def same_network(spec_a: dict, spec_b: dict) -> bool:
@@ -361,8 +440,9 @@ class MultiCategorical:
         padded = torch.cat([logits, pad], dim=1)[:, self.index].view(-1, *self.shape)
         return torch.log_softmax(padded, dim=-1)
 
-    def sample(self, logits: torch.Tensor, deterministic: bool = False,
-               generator: torch.Generator | None = None) -> torch.Tensor:
+    def sample(
+        self, logits: torch.Tensor, deterministic: bool = False, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
         """Actions [B, branches] (int64). Gumbel-max draws from the torch global RNG, so a
         seeded run samples the same actions, or from `generator` when given (the arena:
         each floor's player has its own, so the same policy on two floors draws the same

@@ -51,33 +51,44 @@ import torch
 from ism_lab.rl.networks import MultiCategorical
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
 
-STOP_WAIT_S = 5.0          # a collector told to go gets this long before SIGKILL
+STOP_WAIT_S = 5.0  # a collector told to go gets this long before SIGKILL
 # the collector's program: SIGINT ignored before anything else (a Ctrl+C in the terminal
 # reaches the whole process group; the learner ends the collector itself)
-CHILD_MAIN = ("import signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-              "from ism_lab.rl.pipeline import main; sys.exit(main(sys.argv[1:]))")
+CHILD_MAIN = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+    "from ism_lab.rl.pipeline import main; sys.exit(main(sys.argv[1:]))"
+)
 ROLLOUT_FIELDS = ("obs", "actions", "logprobs", "values", "rewards", "dones", "links")
 
 
 @dataclass
 class Batch:
-    buf: Rollout          # valid until the next `next_batch`
-    log: EpisodeLog       # the robot-episodes that ended while it was collected
-    lag: int              # updates between the weights that collected it and the learner's
+    buf: Rollout  # valid until the next `next_batch`
+    log: EpisodeLog  # the robot-episodes that ended while it was collected
+    lag: int  # updates between the weights that collected it and the learner's
 
 
 def make_env(cfg, n_envs: int, seed: int):
     """The batch of worlds a run trains in (the trainer's `make_env`, which tests replace)."""
     from ism_lab.env import BatchEnv
 
-    return BatchEnv(cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs,
-                    n_robots=cfg.world.n_robots, seed=seed, comm=cfg.comm)
+    return BatchEnv(
+        cfg.world,
+        cfg.ism,
+        layout=cfg.layout,
+        mode=cfg.mode,
+        n_envs=n_envs,
+        n_robots=cfg.world.n_robots,
+        seed=seed,
+        comm=cfg.comm,
+    )
 
 
 def allocate_rollout(pc, n_envs: int, n_robots: int, obs_dim: int, branches: int, team: bool, device) -> Rollout:
     """One buffer: n_envs x n_robots agents x time_horizon steps (a team network keeps the links)."""
-    return Rollout.allocate(pc.time_horizon, n_envs * n_robots, obs_dim, branches, device,
-                            team=(n_envs, n_robots) if team else None)
+    return Rollout.allocate(
+        pc.time_horizon, n_envs * n_robots, obs_dim, branches, device, team=(n_envs, n_robots) if team else None
+    )
 
 
 def retarget(env, cfg, collector: Collector | None = None) -> None:
@@ -95,6 +106,7 @@ def retarget(env, cfg, collector: Collector | None = None) -> None:
 
 # ----------------------------------------------------------------------------- sync
 
+
 class SyncPipeline:
     """Collection in this process, between two updates."""
 
@@ -107,8 +119,9 @@ class SyncPipeline:
         self.env = env
         self.collector = Collector(env, self.net, self.value_norm, self.pc.gamma, self.device)
         self.dist = self.collector.dist
-        self.buf = allocate_rollout(self.pc, env.n_envs, env.n_robots, int(env.obs_dim), len(env.action_nvec),
-                                    self.net.team, self.device)
+        self.buf = allocate_rollout(
+            self.pc, env.n_envs, env.n_robots, int(env.obs_dim), len(env.action_nvec), self.net.team, self.device
+        )
 
     def next_batch(self, version: int) -> Batch:
         self.collector.log = EpisodeLog()
@@ -138,14 +151,22 @@ class SyncPipeline:
 
 # ----------------------------------------------------------------------------- shared memory
 
+
 def _layout(weights: dict, pc, n_envs: int, n_robots: int, obs_dim: int, branches: int, team: bool) -> list:
     """(name, dtype, shape) of everything the two processes share: the network's
     weights and two rollout slots. Both sides build their tensors from this list."""
     out = [(f"w.{k}", str(v.dtype).removeprefix("torch."), tuple(v.shape)) for k, v in weights.items()]
     probe = allocate_rollout(pc, 1, n_robots, 1, 1, team, "cpu")  # only for the dtypes
     T, A = pc.time_horizon, n_envs * n_robots
-    shapes = {"obs": (T, A, obs_dim), "actions": (T, A, branches), "logprobs": (T, A), "values": (T, A),
-              "rewards": (T, A), "dones": (T, A), "links": (T, n_envs, n_robots, n_robots)}
+    shapes = {
+        "obs": (T, A, obs_dim),
+        "actions": (T, A, branches),
+        "logprobs": (T, A),
+        "values": (T, A),
+        "rewards": (T, A),
+        "dones": (T, A),
+        "links": (T, n_envs, n_robots, n_robots),
+    }
     for s in (0, 1):
         for name in ROLLOUT_FIELDS:
             t = getattr(probe, name)
@@ -174,8 +195,11 @@ class SharedTensors:
         self.tensors = {}
         for (name, dtype, shape), off in zip(layout, offsets):
             n = math.prod(shape)
-            self.tensors[name] = torch.frombuffer(self._map, dtype=getattr(torch, dtype), count=n,
-                                                  offset=off).view(shape) if n else torch.empty(shape)
+            self.tensors[name] = (
+                torch.frombuffer(self._map, dtype=getattr(torch, dtype), count=n, offset=off).view(shape)
+                if n
+                else torch.empty(shape)
+            )
 
     def rollout(self, slot: int) -> Rollout:
         t = self.tensors
@@ -198,6 +222,7 @@ def _anonymous_file(size: int) -> int:
 
 # ----------------------------------------------------------------------------- async, learner side
 
+
 class CollectorFailed(RuntimeError):
     """The collector process raised or died: training cannot go on (the last periodic
     checkpoint stays the resume point)."""
@@ -206,21 +231,23 @@ class CollectorFailed(RuntimeError):
 class AsyncPipeline:
     """The learner's handle of its collector process."""
 
-    def __init__(self, cfg, n_envs: int, env_seed: int, rng_seed: int, net, value_norm, env, device,
-                 build_env) -> None:
+    def __init__(self, cfg, n_envs: int, env_seed: int, rng_seed: int, net, value_norm, env, device, build_env) -> None:
         """`env`: this process's one-world copy of the training worlds (built with
         `build_env(cfg, 1, env_seed)`); the collector builds the `n_envs` worlds that train."""
         self.net, self.value_norm, self.device, self._build_env = net, value_norm, device, build_env
         self.env = env
         self.dist = MultiCategorical(env.action_nvec, device=device)
         self.threads = torch.get_num_threads()
-        self.pending: tuple[int, int] | None = None   # (slot, weights version) being collected
-        self.collected: dict | None = None            # its answer, when it came in early (`worlds`)
+        self.pending: tuple[int, int] | None = None  # (slot, weights version) being collected
+        self.collected: dict | None = None  # its answer, when it came in early (`worlds`)
         self.slot = 0
         self.collector_threads: int | None = None
         ours, theirs = socket.socketpair()
-        self.process = subprocess.Popen([sys.executable, "-c", CHILD_MAIN, str(theirs.fileno()), str(os.getpid())],
-                                        pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", CHILD_MAIN, str(theirs.fileno()), str(os.getpid())],
+            pass_fds=(theirs.fileno(),),
+            stdin=subprocess.DEVNULL,
+        )
         theirs.close()
         self.conn = Connection(ours.detach())
         self._closed = weakref.finalize(self, _end, self.process, self.conn)
@@ -235,17 +262,28 @@ class AsyncPipeline:
         and after a new team or layout, when the buffers change shape)."""
         env, team = self.env, bool(self.net.team)
         weights = self.net.state_dict()
-        layout = _layout(weights, cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim),
-                         len(env.action_nvec), team)
+        layout = _layout(weights, cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim), len(env.action_nvec), team)
         self.shared = SharedTensors(layout)
         self.slots = [self.shared.rollout(0), self.shared.rollout(1)]
         if self.device.type != "cpu":  # the update runs where the network is; collection on the CPU
-            self.learn_buf = allocate_rollout(cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim),
-                                              len(env.action_nvec), team, self.device)
+            self.learn_buf = allocate_rollout(
+                cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim), len(env.action_nvec), team, self.device
+            )
         else:
             self.learn_buf = None
-        self._send(("setup", {"config": cfg.model_dump(mode="json"), "n_envs": n_envs, "env_seed": env_seed,
-                              "rng_seed": rng_seed, "layout": layout, "threads": self.threads}))
+        self._send(
+            (
+                "setup",
+                {
+                    "config": cfg.model_dump(mode="json"),
+                    "n_envs": n_envs,
+                    "env_seed": env_seed,
+                    "rng_seed": rng_seed,
+                    "layout": layout,
+                    "threads": self.threads,
+                },
+            )
+        )
         send_handle(self.conn, self.shared.fd, self.process.pid)
         self._expect("ready")
         os.close(self.shared.fd)  # both processes map it now; it goes with the last mapping
@@ -284,12 +322,12 @@ class AsyncPipeline:
         self.slot = 1 - self.slot
 
     def next_batch(self, version: int) -> Batch:
-        if self.pending is None:       # the first, or the first after a live change: no overlap
+        if self.pending is None:  # the first, or the first after a live change: no overlap
             self._request(version)
         slot, used = self.pending
         reply = self._take_collected()
         self.pending = None
-        self._request(version)         # the next one is collected while this one is learned
+        self._request(version)  # the next one is collected while this one is learned
         buf = self.slots[slot]
         buf.next_value = torch.from_numpy(reply["next_value"])
         buf.finite = reply["finite"]
@@ -359,6 +397,7 @@ def _end(process: subprocess.Popen, conn: Connection) -> None:
 
 # ----------------------------------------------------------------------------- async, collector side
 
+
 class CollectorSide:
     """The collector process's state: the training worlds, a copy of the network, the
     value normalisation it acts with, and its view of the shared memory."""
@@ -373,14 +412,14 @@ class CollectorSide:
 
         cfg = ExperimentConfig.model_validate(args["config"])
         self.cfg = cfg
-        self.collector = self.env = None                     # the old worlds go first
+        self.collector = self.env = None  # the old worlds go first
         self.env = make_env(cfg, args["n_envs"], args["env_seed"])
-        if self.net is None:                                  # the network outlives a rebuild
+        if self.net is None:  # the network outlives a rebuild
             torch.set_num_threads(max(1, int(args["threads"])))
             self.net = make_network(cfg.ppo, self.env.obs_layout, self.env.action_nvec, cfg.mode)
-            self.params = self.net.state_dict()               # views of the parameters
+            self.params = self.net.state_dict()  # views of the parameters
             self.value_norm = RunningMeanStd() if cfg.ppo.normalize_value else IdentityNorm()
-            torch.manual_seed(args["rng_seed"])               # the actions' generator
+            torch.manual_seed(args["rng_seed"])  # the actions' generator
         self.collector = Collector(self.env, self.net, self.value_norm, cfg.ppo.gamma, torch.device("cpu"))
         self.shared = SharedTensors(args["layout"], fd)
         os.close(fd)
@@ -391,18 +430,28 @@ class CollectorSide:
         with torch.no_grad():
             for k, v in self.shared.weights().items():
                 self.params[k].copy_(v)
-        self.value_norm.load_state_dict({k: torch.tensor(v, dtype=torch.float64)
-                                         for k, v in args["value_norm"].items()})
+        self.value_norm.load_state_dict(
+            {k: torch.tensor(v, dtype=torch.float64) for k, v in args["value_norm"].items()}
+        )
         buf = self.shared.rollout(args["slot"])
         self.collector.log = EpisodeLog()
         self.collector.collect(buf)
-        return {"next_value": buf.next_value.numpy().copy(), "finite": bool(buf.finite), "log": self.collector.log,
-                "threads": torch.get_num_threads()}
+        return {
+            "next_value": buf.next_value.numpy().copy(),
+            "finite": bool(buf.finite),
+            "log": self.collector.log,
+            "threads": torch.get_num_threads(),
+        }
 
     def describe(self) -> dict:
         env = self.env
-        return {"n_envs": env.n_envs, "n_robots": env.n_robots, "layout": self.cfg.layout,
-                "comm": env.comm.model_dump(mode="json"), "occlusion": env.world_cfg.sensing.occlusion}
+        return {
+            "n_envs": env.n_envs,
+            "n_robots": env.n_robots,
+            "layout": self.cfg.layout,
+            "comm": env.comm.model_dump(mode="json"),
+            "occlusion": env.world_cfg.sensing.occlusion,
+        }
 
     def retarget(self, args: dict) -> None:
         from ism_lab.config import ExperimentConfig
@@ -458,4 +507,3 @@ def main(argv: list[str]) -> int:
             traceback.print_exc()
         return 1
     return 0
-

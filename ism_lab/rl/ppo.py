@@ -28,9 +28,17 @@ from ism_lab.rl.ctrl_c import CtrlC
 from ism_lab.rl.trainer import Trainer, set_threads
 
 
-def train(cfg, run, *, resume: bool = False, device: str | None = None, progress: bool = True,
-          stop_at: int | None = None, time_limit: float | None = None,
-          config_to_write: dict | None = None) -> dict:
+def train(
+    cfg,
+    run,
+    *,
+    resume: bool = False,
+    device: str | None = None,
+    progress: bool = True,
+    stop_at: int | None = None,
+    time_limit: float | None = None,
+    config_to_write: dict | None = None,
+) -> dict:
     """Train (or resume) the run in `run` (a `ism_lab.rl.runs.RunDir` whose config.yaml is
     already written). `cfg` is the ExperimentConfig.
 
@@ -46,15 +54,25 @@ def train(cfg, run, *, resume: bool = False, device: str | None = None, progress
     checkpoint = run.load_last_checkpoint() if resume else None
     trainer = Trainer(cfg, run, device=device, checkpoint=checkpoint, config_to_write=config_to_write)
     max_steps = cfg.ppo.max_steps
-    bar = tqdm(total=max_steps, initial=min(trainer.counters.steps, max_steps), unit="step", unit_scale=True,
-               dynamic_ncols=True, disable=not progress, desc=run.name)
+    bar = tqdm(
+        total=max_steps,
+        initial=min(trainer.counters.steps, max_steps),
+        unit="step",
+        unit_scale=True,
+        dynamic_ncols=True,
+        disable=not progress,
+        desc=run.name,
+    )
 
     status = "stopped"
     t_begin = time.perf_counter()
     ctrl_c = CtrlC().install()  # a Ctrl+C or SIGTERM is raised at the checks, before and after each rollout
     try:
-        while not trainer.completed and (stop_at is None or trainer.counters.steps < stop_at) \
-                and (time_limit is None or time.perf_counter() - t_begin < time_limit):
+        while (
+            not trainer.completed
+            and (stop_at is None or trainer.counters.steps < stop_at)
+            and (time_limit is None or time.perf_counter() - t_begin < time_limit)
+        ):
             ctrl_c.check()
             batch = trainer.collect()
             ctrl_c.check()

@@ -27,27 +27,32 @@ EPISODE_KEYS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", 
 class Rollout:
     """One update's worth of experience, time-major: [T, A, ...]."""
 
-    obs: torch.Tensor        # float32 [T, A, obs_dim]
-    actions: torch.Tensor    # int64 [T, A, branches]
-    logprobs: torch.Tensor   # float32 [T, A]
-    values: torch.Tensor     # float32 [T, A], real return units
-    rewards: torch.Tensor    # float32 [T, A], after time-limit bootstrapping (see collect)
-    dones: torch.Tensor      # float32 [T, A], 1 where the robot's episode ended at step t
+    obs: torch.Tensor  # float32 [T, A, obs_dim]
+    actions: torch.Tensor  # int64 [T, A, branches]
+    logprobs: torch.Tensor  # float32 [T, A]
+    values: torch.Tensor  # float32 [T, A], real return units
+    rewards: torch.Tensor  # float32 [T, A], after time-limit bootstrapping (see collect)
+    dones: torch.Tensor  # float32 [T, A], 1 where the robot's episode ended at step t
     next_value: torch.Tensor | None = None  # float32 [A], V(obs after the last step)
-    finite: bool = True      # False when an observation or reward was NaN/Inf
+    finite: bool = True  # False when an observation or reward was NaN/Inf
     links: torch.Tensor | None = None  # bool [T, E, N, N] for a team network: who heard whom at step t
 
     @classmethod
-    def allocate(cls, horizon: int, agents: int, obs_dim: int, branches: int, device,
-                 team: tuple[int, int] | None = None) -> "Rollout":
+    def allocate(
+        cls, horizon: int, agents: int, obs_dim: int, branches: int, device, team: tuple[int, int] | None = None
+    ) -> "Rollout":
         """`team` = (worlds, robots) for a team network, whose links the buffer keeps."""
         f = dict(dtype=torch.float32, device=device)
         links = torch.zeros((horizon, *team, team[1]), dtype=torch.bool, device=device) if team else None
-        return cls(obs=torch.zeros((horizon, agents, obs_dim), **f),
-                   actions=torch.zeros((horizon, agents, branches), dtype=torch.int64, device=device),
-                   logprobs=torch.zeros((horizon, agents), **f), values=torch.zeros((horizon, agents), **f),
-                   rewards=torch.zeros((horizon, agents), **f), dones=torch.zeros((horizon, agents), **f),
-                   links=links)
+        return cls(
+            obs=torch.zeros((horizon, agents, obs_dim), **f),
+            actions=torch.zeros((horizon, agents, branches), dtype=torch.int64, device=device),
+            logprobs=torch.zeros((horizon, agents), **f),
+            values=torch.zeros((horizon, agents), **f),
+            rewards=torch.zeros((horizon, agents), **f),
+            dones=torch.zeros((horizon, agents), **f),
+            links=links,
+        )
 
 
 @dataclass
@@ -99,7 +104,7 @@ class Collector:
     def __init__(self, env, net: ActorCritic, value_norm: RunningMeanStd, gamma: float, device):
         self.env, self.net, self.value_norm, self.gamma = env, net, value_norm, gamma
         self.device = torch.device(device)
-        self.dist = MultiCategorical(env.action_nvec, device=device)   # the update's (on the network's device)
+        self.dist = MultiCategorical(env.action_nvec, device=device)  # the update's (on the network's device)
         on_cpu = self.device.type == "cpu"
         self.act_net = net if on_cpu else copy.deepcopy(net).to("cpu")
         self.act_dist = self.dist if on_cpu else MultiCategorical(env.action_nvec)
@@ -146,8 +151,12 @@ class Collector:
         if buf.obs.device.type == "cpu":
             return buf
         s = self._staging
-        if s is None or s.obs.shape != buf.obs.shape or (s.links is None) != (buf.links is None) or \
-                (s.links is not None and s.links.shape != buf.links.shape):
+        if (
+            s is None
+            or s.obs.shape != buf.obs.shape
+            or (s.links is None) != (buf.links is None)
+            or (s.links is not None and s.links.shape != buf.links.shape)
+        ):
             T, A, D = buf.obs.shape
             team = None if buf.links is None else tuple(buf.links.shape[1:3])
             s = self._staging = Rollout.allocate(T, A, D, buf.actions.shape[-1], "cpu", team=team)
@@ -209,7 +218,7 @@ class Collector:
                 out.rewards[t] = rew_t
                 out.dones[t].zero_()
         out.next_value = self.value(torch.nan_to_num(self.obs), self.links)
-        if out is not buf:   # one transfer to the learner's device
+        if out is not buf:  # one transfer to the learner's device
             for name in ("obs", "actions", "logprobs", "values", "rewards", "dones", "links"):
                 if getattr(buf, name) is not None:
                     getattr(buf, name).copy_(getattr(out, name), non_blocking=True)

@@ -38,10 +38,26 @@ POLICY_FORMAT = "ism-lab-ppo-policy/1"
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 
 METRIC_COLUMNS = [
-    "steps", "wall_time", "avg_reward", "episode_length", "packages", "trash_cleaned",
-    "robots_shot", "trash_touched", "episodes", "step_reward", "policy_loss", "value_loss",
-    "entropy", "approx_kl", "clip_fraction", "learning_rate", "beta", "epsilon",
-    "skipped_updates", "steps_per_s",
+    "steps",
+    "wall_time",
+    "avg_reward",
+    "episode_length",
+    "packages",
+    "trash_cleaned",
+    "robots_shot",
+    "trash_touched",
+    "episodes",
+    "step_reward",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "learning_rate",
+    "beta",
+    "epsilon",
+    "skipped_updates",
+    "steps_per_s",
     "policy_lag",  # updates between the weights that collected a window's buffers and the learner's (async: 1)
 ]
 # metrics column -> TensorBoard tag (the names ML-Agents writes, so existing dashboards work)
@@ -68,11 +84,13 @@ def check_run_name(name: str) -> str:
     takes any path instead (`RunDir.from_cli`)."""
     raw = str(name).strip()
     if raw.startswith(f"{RUNS_ROOT.as_posix()}/"):
-        raw = raw[len(RUNS_ROOT.as_posix()) + 1:]
+        raw = raw[len(RUNS_ROOT.as_posix()) + 1 :]
     raw = raw.rstrip("/")
     if not raw or ".." in raw or "/" in raw or "\\" in raw or not _NAME_RE.match(raw):
-        raise UserError(f"invalid run name {name!r}: use one folder name under runs/ made of letters, "
-                        "digits, '.', '_' or '-' (no '..', no slashes), e.g. --run-dir runs/open_shared_4")
+        raise UserError(
+            f"invalid run name {name!r}: use one folder name under runs/ made of letters, "
+            "digits, '.', '_' or '-' (no '..', no slashes), e.g. --run-dir runs/open_shared_4"
+        )
     return raw
 
 
@@ -102,6 +120,7 @@ def _complete(row: dict) -> bool:
 
 # ----------------------------------------------------------------------------- the run folder
 
+
 class RunDir:
     def __init__(self, name: str, root: Path | str | None = None):
         """The run `name` under `root` (default runs/); the name must pass check_run_name."""
@@ -121,8 +140,10 @@ class RunDir:
         bare = "/" not in raw and raw not in (".", "..") and not raw.startswith("~")
         path = RUNS_ROOT / raw if bare else Path(raw).expanduser()
         if not raw or not path.resolve().name:
-            raise UserError(f"{str(text)!r} is not a run folder: give a path (e.g. /scratch/exp1, runs/open_shared) "
-                            "or a name under runs/")
+            raise UserError(
+                f"{str(text)!r} is not a run folder: give a path (e.g. /scratch/exp1, runs/open_shared) "
+                "or a name under runs/"
+            )
         run = cls.__new__(cls)
         run.name, run.root, run.path = path.resolve().name, path.parent, path
         run._trackers, run._summary = None, None
@@ -130,19 +151,32 @@ class RunDir:
 
     # paths
     @property
-    def config_path(self) -> Path: return self.path / "config.yaml"
+    def config_path(self) -> Path:
+        return self.path / "config.yaml"
+
     @property
-    def metrics_csv(self) -> Path: return self.path / "metrics.csv"
+    def metrics_csv(self) -> Path:
+        return self.path / "metrics.csv"
+
     @property
-    def metrics_jsonl(self) -> Path: return self.path / "metrics.jsonl"
+    def metrics_jsonl(self) -> Path:
+        return self.path / "metrics.jsonl"
+
     @property
-    def checkpoint_dir(self) -> Path: return self.path / "checkpoints"
+    def checkpoint_dir(self) -> Path:
+        return self.path / "checkpoints"
+
     @property
-    def policy_path(self) -> Path: return self.path / "policy.pt"
+    def policy_path(self) -> Path:
+        return self.path / "policy.pt"
+
     @property
-    def summary_path(self) -> Path: return self.path / "summary.json"
+    def summary_path(self) -> Path:
+        return self.path / "summary.json"
+
     @property
-    def onnx_path(self) -> Path: return self.path / "policy.onnx"
+    def onnx_path(self) -> Path:
+        return self.path / "policy.onnx"
 
     def exists(self) -> bool:
         return self.config_path.is_file()
@@ -151,8 +185,9 @@ class RunDir:
     def create(self, config_dict: dict) -> None:
         """A new run; refuses to touch an existing one."""
         if self.path.exists() and any(self.path.iterdir()):
-            raise UserError(f"run folder {self.path} already exists; pass --resume to continue it "
-                            "or choose another --run-dir")
+            raise UserError(
+                f"run folder {self.path} already exists; pass --resume to continue it or choose another --run-dir"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
         self.checkpoint_dir.mkdir(exist_ok=True)
         self.write_config(config_dict)
@@ -182,8 +217,10 @@ class RunDir:
             f.flush()
             os.fsync(f.fileno())
         if self._trackers is not None:
-            self._trackers.scalars(int(row["steps"]), {tag: float(clean[col]) for col, tag in TB_TAGS.items()
-                                                       if clean.get(col) is not None})
+            self._trackers.scalars(
+                int(row["steps"]),
+                {tag: float(clean[col]) for col, tag in TB_TAGS.items() if clean.get(col) is not None},
+            )
 
     def read_metrics(self) -> list[dict]:
         if not self.metrics_csv.is_file():
@@ -258,15 +295,19 @@ class RunDir:
         found = self.checkpoints()
         if not found:
             raise UserError(f"run {self.path} has no checkpoint to resume from ({self.checkpoint_dir} is empty)")
-        hint = (f"; to resume from the previous one ({found[-2].name}), move this file out of "
-                f"{self.checkpoint_dir}") if len(found) > 1 else ""
+        hint = (
+            (f"; to resume from the previous one ({found[-2].name}), move this file out of {self.checkpoint_dir}")
+            if len(found) > 1
+            else ""
+        )
         try:
             state = load_torch_file(found[-1], "checkpoint")
         except UserError as exc:
             raise UserError(f"{exc}{hint}") from None
         if state.get("format") != CHECKPOINT_FORMAT:
-            raise UserError(f"checkpoint {found[-1]} is not an ism-lab PPO checkpoint "
-                            f"(format {state.get('format')!r}){hint}")
+            raise UserError(
+                f"checkpoint {found[-1]} is not an ism-lab PPO checkpoint (format {state.get('format')!r}){hint}"
+            )
         return state, found[-1]
 
     # final policy and summary
@@ -290,7 +331,9 @@ class RunDir:
 
     def write_summary(self, summary: dict) -> None:
         self._summary = summary  # the trackers get the last one when the run closes
-        atomic_write_text(self.summary_path, json.dumps({k: json_value(v) for k, v in summary.items()}, indent=2) + "\n")
+        atomic_write_text(
+            self.summary_path, json.dumps({k: json_value(v) for k, v in summary.items()}, indent=2) + "\n"
+        )
 
     def read_summary(self) -> dict:
         if not self.summary_path.is_file():

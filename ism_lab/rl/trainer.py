@@ -48,6 +48,7 @@ LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fract
 
 # ----------------------------------------------------------------------------- process settings
 
+
 def resolve_device(name: str | None) -> torch.device:
     name = name or "auto"
     if name == "auto":
@@ -56,7 +57,7 @@ def resolve_device(name: str | None) -> torch.device:
         raise UserError("--device cuda: no CUDA device is available to torch here (use --device cpu or auto)")
     if name not in ("cpu", "cuda"):
         raise UserError(f"unknown device {name!r}: use auto, cpu or cuda")
-    if name == "cuda":   # the same seed, the same run: cuDNN's deterministic kernels, no autotuning
+    if name == "cuda":  # the same seed, the same run: cuDNN's deterministic kernels, no autotuning
         torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = True, False
     return torch.device(name)
 
@@ -94,19 +95,22 @@ def check_trainable(cfg) -> None:
 
     why = unheard(cfg.comm) if METHODS[cfg.mode].messages else None
     if why:
-        raise UserError(f"mode commnet cannot learn its messages over this network: {why}; train it over a "
-                        "network where messages arrive in their decision (comm.delay 0, drop and broadcast_drop "
-                        "below 1) and evaluate it under this one")
+        raise UserError(
+            f"mode commnet cannot learn its messages over this network: {why}; train it over a "
+            "network where messages arrive in their decision (comm.delay 0, drop and broadcast_drop "
+            "below 1) and evaluate it under this one"
+        )
 
 
 # ----------------------------------------------------------------------------- what a checkpoint holds
 
+
 @dataclass
 class Counters:
-    steps: int = 0            # agent steps so far
+    steps: int = 0  # agent steps so far
     updates: int = 0
     skipped_updates: int = 0
-    wall_time: float = 0.0    # seconds of training, summed over resumes
+    wall_time: float = 0.0  # seconds of training, summed over resumes
     next_summary: int = 0
     next_checkpoint: int = 0
 
@@ -147,16 +151,29 @@ def restore(state: dict, net, optimizer, value_norm, with_rng: bool) -> None:
 
 def policy_record(state: dict, meta: dict) -> dict:
     """What policy.pt holds: enough to rebuild and run the network, nothing to resume."""
-    return {"spec": state["spec"], "model": state["model"], "value_norm": state["value_norm"],
-            "steps": state["steps"], **meta}
+    return {
+        "spec": state["spec"],
+        "model": state["model"],
+        "value_norm": state["value_norm"],
+        "steps": state["steps"],
+        **meta,
+    }
 
 
 # ----------------------------------------------------------------------------- the trainer
 
+
 class Trainer:
-    def __init__(self, cfg, run: RunDir, *, device: str | None = None,
-                 checkpoint: tuple[dict, Path] | None = None, config_to_write: dict | None = None,
-                 source: str = "ism-lab train") -> None:
+    def __init__(
+        self,
+        cfg,
+        run: RunDir,
+        *,
+        device: str | None = None,
+        checkpoint: tuple[dict, Path] | None = None,
+        config_to_write: dict | None = None,
+        source: str = "ism-lab train",
+    ) -> None:
         """Build the run in `run` (a RunDir whose config.yaml is already written) from the
         ExperimentConfig `cfg`, or continue it from `checkpoint` = (state, path): then every
         check is made before anything is written, and `config_to_write` (a resume that
@@ -191,13 +208,13 @@ class Trainer:
             run.log(f"resumed from {ckpt_path.name} at {self.counters.steps} steps")
 
         self._build_pipeline(env)
-        self.window = EpisodeLog()                   # robot-episodes since the last metrics row
+        self.window = EpisodeLog()  # robot-episodes since the last metrics row
         self.window_updates: list[UpdateStats] = []
-        self.window_lags: list[int] = []             # policy lag of each update in the window
+        self.window_lags: list[int] = []  # policy lag of each update in the window
         self.lr = self.clip = self.beta = float("nan")  # this update's annealed values
         self.timing = {"collect_s": 0.0, "update_s": 0.0}
-        self.skipped: str | None = None              # why the last update was skipped, if it was
-        self.checkpointed: Path | None = None        # the checkpoint the last update saved, if any
+        self.skipped: str | None = None  # why the last update was skipped, if it was
+        self.checkpointed: Path | None = None  # the checkpoint the last update saved, if any
         self.final_avg = self.best_avg = float("nan")
         self.episodes_total = 0
         for row in run.read_metrics():
@@ -216,16 +233,25 @@ class Trainer:
     def _restore_checkpoint(self, state: dict, path: Path) -> None:
         spec, obs_dim = state.get("spec", {}), int(self._env0.obs_dim)
         other_size = observation_misfit(spec, obs_dim) == SIZE
-        sizes = (f"; it was trained on observations of size {spec.get('obs_dim')}, but mode {self.cfg.mode!r} with "
-                 f"this config gives {obs_dim}") if other_size else ""
+        sizes = (
+            (
+                f"; it was trained on observations of size {spec.get('obs_dim')}, but mode {self.cfg.mode!r} with "
+                f"this config gives {obs_dim}"
+            )
+            if other_size
+            else ""
+        )
         check_method(spec, self.cfg.mode, f"checkpoint {path}", sizes)
         if other_size:
-            raise UserError(f"checkpoint {path} was trained on observations of size {spec.get('obs_dim')}, "
-                            f"but mode {self.cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
-                            "own mode and ISM settings")
+            raise UserError(
+                f"checkpoint {path} was trained on observations of size {spec.get('obs_dim')}, "
+                f"but mode {self.cfg.mode!r} with this config gives {obs_dim}; resume with the run's "
+                "own mode and ISM settings"
+            )
         if not same_network(spec, self.net.spec()):
-            raise UserError(f"checkpoint {path} holds a network {spec} that does not match the "
-                            f"config's {self.net.spec()}")
+            raise UserError(
+                f"checkpoint {path} holds a network {spec} that does not match the config's {self.net.spec()}"
+            )
         try:
             restore(state, self.net, self.optimizer, self.value_norm, with_rng=True)
             self.counters = Counters(**state["counters"])
@@ -239,9 +265,17 @@ class Trainer:
         build = lambda cfg, n_envs, seed: make_env(cfg, n_envs, seed)  # noqa: E731 - looked up when called
         if self.overlap:
             steps = self.counters.steps
-            self.pipeline = AsyncPipeline(self.cfg, self.n_envs, env_seed(self.cfg.seed, steps),
-                                          collector_seed(self.cfg.seed, steps), self.net, self.value_norm, env,
-                                          self.dev, build)
+            self.pipeline = AsyncPipeline(
+                self.cfg,
+                self.n_envs,
+                env_seed(self.cfg.seed, steps),
+                collector_seed(self.cfg.seed, steps),
+                self.net,
+                self.value_norm,
+                env,
+                self.dev,
+                build,
+            )
             self.run.log(f"async pipeline: collector process {self.pipeline.collector_pid}")
         else:
             self.pipeline = SyncPipeline(env, self.net, self.value_norm, self.pc, self.dev, build)
@@ -259,8 +293,14 @@ class Trainer:
     @property
     def meta(self) -> dict:
         """What the policy and every checkpoint say about the problem they were trained on."""
-        return {"mode": self.cfg.mode, "layout": self.cfg.layout, "n_robots": self.cfg.world.n_robots,
-                "obs_dim": int(self.env.obs_dim), "seed": self.cfg.seed, "config_name": self.cfg.name}
+        return {
+            "mode": self.cfg.mode,
+            "layout": self.cfg.layout,
+            "n_robots": self.cfg.world.n_robots,
+            "obs_dim": int(self.env.obs_dim),
+            "seed": self.cfg.seed,
+            "config_name": self.cfg.name,
+        }
 
     def start_clock(self) -> None:
         """From now on is training time (wall_time, steps/s); a pause before it is not."""
@@ -302,8 +342,9 @@ class Trainer:
         # 3-4. GAE and the clipped-objective epochs (skipped on NaN/Inf)
         stats = None
         if buf.finite:
-            stats = ppo_update(self.net, self.optimizer, self.pipeline.dist, self.value_norm, buf, pc,
-                               self.clip, self.beta)
+            stats = ppo_update(
+                self.net, self.optimizer, self.pipeline.dist, self.value_norm, buf, pc, self.clip, self.beta
+            )
         self.skipped = None
         if stats is None:
             restore(self.boundary, self.net, self.optimizer, self.value_norm, with_rng=False)
@@ -343,14 +384,23 @@ class Trainer:
     def _close_window(self) -> dict:
         """The metrics row of the window since the last one (appended to the run's files)."""
         c, ep, now = self.counters, self.window.take(), time.perf_counter()
-        row = {"steps": c.steps, "wall_time": round(c.wall_time, 3),
-               "avg_reward": ep["reward"], "episode_length": ep["length"],
-               "packages": ep["packages"], "trash_cleaned": ep["trash_cleaned"],
-               "robots_shot": ep["robots_shot"], "trash_touched": ep["trash_touched"],
-               "episodes": ep["episodes"], "step_reward": ep["step_reward"],
-               "learning_rate": self.lr, "beta": self.beta, "epsilon": self.clip,
-               "skipped_updates": c.skipped_updates,
-               "steps_per_s": (c.steps - self.window_start[0]) / max(now - self.window_start[1], 1e-9)}
+        row = {
+            "steps": c.steps,
+            "wall_time": round(c.wall_time, 3),
+            "avg_reward": ep["reward"],
+            "episode_length": ep["length"],
+            "packages": ep["packages"],
+            "trash_cleaned": ep["trash_cleaned"],
+            "robots_shot": ep["robots_shot"],
+            "trash_touched": ep["trash_touched"],
+            "episodes": ep["episodes"],
+            "step_reward": ep["step_reward"],
+            "learning_rate": self.lr,
+            "beta": self.beta,
+            "epsilon": self.clip,
+            "skipped_updates": c.skipped_updates,
+            "steps_per_s": (c.steps - self.window_start[0]) / max(now - self.window_start[1], 1e-9),
+        }
         for k in LOSS_COLUMNS:
             vals = [getattr(u, k) for u in self.window_updates]
             row[k] = float(np.mean(vals)) if vals else float("nan")
@@ -361,12 +411,19 @@ class Trainer:
         self.window_start = (c.steps, now)
         if math.isfinite(row["avg_reward"]):
             self.final_avg = row["avg_reward"]
-            self.best_avg = row["avg_reward"] if not math.isfinite(self.best_avg) else max(self.best_avg, row["avg_reward"])
+            self.best_avg = (
+                row["avg_reward"] if not math.isfinite(self.best_avg) else max(self.best_avg, row["avg_reward"])
+            )
         return row
 
     # -- live changes --------------------------------------------------------------------------
-    def reconfigure(self, team_size: int | None = None, layout: str | None = None, comm: dict | None = None,
-                    occlusion: bool | None = None) -> bool:
+    def reconfigure(
+        self,
+        team_size: int | None = None,
+        layout: str | None = None,
+        comm: dict | None = None,
+        occlusion: bool | None = None,
+    ) -> bool:
         """Live changes between updates, all checked before any is made (a refusal changes
         nothing). A new team or layout rebuilds the worlds (the network and optimiser go
         on); a new network or occlusion alone retargets the running worlds, so their
@@ -381,7 +438,9 @@ class Trainer:
         if team_size is not None and int(team_size) != world.n_robots:
             world = world.model_copy(update={"n_robots": int(team_size)})
         if occlusion is not None and bool(occlusion) != world.sensing.occlusion:
-            world = world.model_copy(update={"sensing": world.sensing.model_copy(update={"occlusion": bool(occlusion)})})
+            world = world.model_copy(
+                update={"sensing": world.sensing.model_copy(update={"occlusion": bool(occlusion)})}
+            )
         if world is not self.cfg.world:
             update["world"] = world
         if comm is not None:
@@ -419,15 +478,28 @@ class Trainer:
     def write_summary(self, status: str) -> dict:
         c = self.counters
         ckpts = self.run.checkpoints()
-        out = {"status": status, "name": self.run.name, "steps": c.steps, "updates": c.updates,
-               "skipped_updates": c.skipped_updates, "wall_time": round(c.wall_time, 3),
-               "steps_per_s": c.steps / c.wall_time if c.wall_time > 0 else None,
-               "final_avg_reward": self.final_avg, "best_avg_reward": self.best_avg, "device": str(self.dev),
-               "n_envs": self.n_envs, "batch_steps": self.batch_steps, "torch_threads": torch.get_num_threads(),
-               "pipeline": self.pc.pipeline,
-               "session": {k: round(v, 3) for k, v in self.timing.items()}, "source": self.source, **self.meta,
-               "comm": self.cfg.comm.model_dump(mode="json"), "occlusion": self.cfg.world.sensing.occlusion,
-               "checkpoint": ckpts[-1].name if ckpts else None}
+        out = {
+            "status": status,
+            "name": self.run.name,
+            "steps": c.steps,
+            "updates": c.updates,
+            "skipped_updates": c.skipped_updates,
+            "wall_time": round(c.wall_time, 3),
+            "steps_per_s": c.steps / c.wall_time if c.wall_time > 0 else None,
+            "final_avg_reward": self.final_avg,
+            "best_avg_reward": self.best_avg,
+            "device": str(self.dev),
+            "n_envs": self.n_envs,
+            "batch_steps": self.batch_steps,
+            "torch_threads": torch.get_num_threads(),
+            "pipeline": self.pc.pipeline,
+            "session": {k: round(v, 3) for k, v in self.timing.items()},
+            "source": self.source,
+            **self.meta,
+            "comm": self.cfg.comm.model_dump(mode="json"),
+            "occlusion": self.cfg.world.sensing.occlusion,
+            "checkpoint": ckpts[-1].name if ckpts else None,
+        }
         self.run.write_summary(out)
         return out
 
@@ -461,5 +533,8 @@ class Trainer:
 
     def weights(self) -> dict:
         """The current policy's weights as numpy arrays (for a viewer in another process)."""
-        return {"spec": self.net.spec(), "steps": self.counters.steps,
-                "state": {k: v.detach().cpu().numpy().copy() for k, v in self.net.state_dict().items()}}
+        return {
+            "spec": self.net.spec(),
+            "steps": self.counters.steps,
+            "state": {k: v.detach().cpu().numpy().copy() for k, v in self.net.state_dict().items()},
+        }

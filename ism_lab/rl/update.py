@@ -36,6 +36,7 @@ def decayed(schedule: str, initial: float, minimum: float, step: int, max_steps:
 
 # ----------------------------------------------------------------------------- GAE
 
+
 def compute_gae(buf: Rollout, gamma: float, lambd: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Generalised advantage estimation over the [T, A] rollout (real return units).
     A done at step t cuts the trace after t (its bootstrap is already in the reward)."""
@@ -72,9 +73,16 @@ class UpdateStats:
     clip_fraction: float
 
 
-def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCategorical,
-               value_norm: RunningMeanStd, buf: Rollout, cfg: PPOConfig,
-               clip: float, beta: float) -> UpdateStats | None:
+def ppo_update(
+    net: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    dist: MultiCategorical,
+    value_norm: RunningMeanStd,
+    buf: Rollout,
+    cfg: PPOConfig,
+    clip: float,
+    beta: float,
+) -> UpdateStats | None:
     """num_epoch passes over the rollout in shuffled minibatches of batch_size.
     Returns None (and changes nothing the caller cannot restore) on a NaN/Inf."""
     advantages, returns = compute_gae(buf, cfg.gamma, cfg.lambd)
@@ -94,8 +102,14 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
     value_norm.update(b_returns)
     # the per-sample numbers in the rows of one block, so one gather serves a minibatch
     # (and each stays contiguous: a reduction over a strided view may round otherwise)
-    b_scalars = torch.stack([buf.logprobs.reshape(-1), advantages.reshape(-1), value_norm.normalise(b_returns),
-                             value_norm.normalise(buf.values.reshape(-1))])
+    b_scalars = torch.stack(
+        [
+            buf.logprobs.reshape(-1),
+            advantages.reshape(-1),
+            value_norm.normalise(b_returns),
+            value_norm.normalise(buf.values.reshape(-1)),
+        ]
+    )
 
     n_groups = b_obs.shape[0] // G
     per_batch = max(1, cfg.batch_size // G)
@@ -110,7 +124,7 @@ def ppo_update(net: ActorCritic, optimizer: torch.optim.Optimizer, dist: MultiCa
     for _epoch in range(cfg.num_epoch):
         perm = torch.randperm(n_groups, device=b_obs.device)
         for start in range(0, n_groups, per_batch):
-            groups = perm[start:start + per_batch]
+            groups = perm[start : start + per_batch]
             idx = groups if G == 1 else (groups[:, None] * G + team).reshape(-1)
             links = None if b_links is None else b_links[groups]
             n = idx.shape[0]

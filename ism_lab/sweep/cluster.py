@@ -29,15 +29,25 @@ from ism_lab.layouts import LAYOUT_PATH_VAR, layout_folders
 from ism_lab.rl.loggers import store_env
 from ism_lab.errors import UserError
 
-PROBE_TIMEOUT_S = 5.0      # a TCP connect to the head
-GCS_TIMEOUT_S = 25.0       # a Ray GCS's answer, Python's start and `import ray` included
+PROBE_TIMEOUT_S = 5.0  # a TCP connect to the head
+GCS_TIMEOUT_S = 25.0  # a Ray GCS's answer, Python's start and `import ray` included
 # what a cluster's workers do not need from the repository (Ray itself leaves out .git
 # and .venv, and files that .gitignore names)
-WORKING_DIR_EXCLUDES = ["runs", "**/__pycache__", ".pytest_cache", ".hypothesis", ".benchmarks", "*.pt",
-                        "*.onnx", "*.egg-info"]
+WORKING_DIR_EXCLUDES = [
+    "runs",
+    "**/__pycache__",
+    ".pytest_cache",
+    ".hypothesis",
+    ".benchmarks",
+    "*.pt",
+    "*.onnx",
+    "*.egg-info",
+]
 _HOST_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
-_USAGE = ("use HOST:PORT, the address `ray start --head` prints (e.g. 10.0.0.5:6379), ray://HOST:PORT "
-          "(Ray Client) or auto (a cluster started on this machine)")
+_USAGE = (
+    "use HOST:PORT, the address `ray start --head` prints (e.g. 10.0.0.5:6379), ray://HOST:PORT "
+    "(Ray Client) or auto (a cluster started on this machine)"
+)
 _START_HEAD = "start the head with `ray start --head` and pass the address it prints"
 _checked: set[str] = set()  # addresses that answered as a Ray head in this process
 
@@ -73,7 +83,7 @@ def parse_address(address: str) -> tuple[str, int]:
     """(host, port) of HOST:PORT or ray://HOST:PORT, or a UserError saying what is wrong
     with it. A host of digits and dots must be an IPv4 address of four numbers: the
     resolver would read `39` as 0.0.0.39 and `10.5` as 10.0.0.5."""
-    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    rest = address[len("ray://") :] if address.startswith("ray://") else address
 
     def bad(why: str):
         return UserError(f"bad --ray-address {address!r}: {why}; {_USAGE}")
@@ -118,8 +128,10 @@ def check_address(address: str) -> None:
     try:
         targets = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError) as exc:
-        raise UserError(f"{cannot}: the host {host} does not resolve ({getattr(exc, 'strerror', None) or exc}); "
-                        "check the name, or give the address `ray start --head` prints on the head") from None
+        raise UserError(
+            f"{cannot}: the host {host} does not resolve ({getattr(exc, 'strerror', None) or exc}); "
+            "check the name, or give the address `ray start --head` prints on the head"
+        ) from None
     reason = None
     for family, kind, proto, _, target in targets:
         try:
@@ -133,8 +145,10 @@ def check_address(address: str) -> None:
         except OSError as exc:
             reason = (exc.strerror or str(exc)).lower()
     if reason is not None:
-        raise UserError(f"{cannot}: nothing answers there ({reason}); {_START_HEAD}, "
-                        "and check that its port is open from this machine")
+        raise UserError(
+            f"{cannot}: nothing answers there ({reason}); {_START_HEAD}, "
+            "and check that its port is open from this machine"
+        )
     if not address.startswith("ray://"):
         _check_gcs(address, cannot)
     _checked.add(address)
@@ -145,17 +159,26 @@ def _probe_gcs(address: str, cannot: str, env: dict | None = None, token_note: s
     or a UserError when nothing at the address replies as a Ray GCS in GCS_TIMEOUT_S
     (token_note is added to that message)."""
     try:
-        res = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
-                             timeout=GCS_TIMEOUT_S, stdin=subprocess.DEVNULL,
-                             env=None if env is None else {**os.environ, **env})
+        res = subprocess.run(
+            [sys.executable, "-c", _GCS_PROBE, address],
+            capture_output=True,
+            text=True,
+            timeout=GCS_TIMEOUT_S,
+            stdin=subprocess.DEVNULL,
+            env=None if env is None else {**os.environ, **env},
+        )
     except subprocess.TimeoutExpired as exc:
         said = exc.stdout or ""
         if "imported" not in (said.decode(errors="replace") if isinstance(said, bytes) else said):
-            raise UserError(f"cannot check the Ray cluster at {address}: `import ray` took more than "
-                            f"{GCS_TIMEOUT_S:.0f} s on this machine; is it overloaded?") from None
-        raise UserError(f"{cannot}: something answers there, but no Ray head replied in {GCS_TIMEOUT_S:.0f} s; "
-                        f"{_START_HEAD} (the GCS port, 6379 unless --port; not the dashboard's 8265, and "
-                        f"Ray Client's 10001 takes ray://){token_note}") from None
+            raise UserError(
+                f"cannot check the Ray cluster at {address}: `import ray` took more than "
+                f"{GCS_TIMEOUT_S:.0f} s on this machine; is it overloaded?"
+            ) from None
+        raise UserError(
+            f"{cannot}: something answers there, but no Ray head replied in {GCS_TIMEOUT_S:.0f} s; "
+            f"{_START_HEAD} (the GCS port, 6379 unless --port; not the dashboard's 8265, and "
+            f"Ray Client's 10001 takes ray://){token_note}"
+        ) from None
     try:
         return json.loads(res.stdout.strip().splitlines()[-1])
     except (IndexError, ValueError):
@@ -177,17 +200,25 @@ def _check_gcs(address: str, cannot: str) -> None:
     said = _probe_gcs(address, cannot) or {}
     error, message = said.get("error"), said.get("message", "").split(". ")[0]
     if error == "no token":
-        _probe_gcs(address, cannot, {"RAY_AUTH_MODE": "disabled"},
-                   token_note="; this machine also has no Ray token, which a head started with Ray's default "
-                              "token auth will ask for (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or ~/.ray/auth_token)")
-        raise UserError(f"cannot connect to the Ray cluster at {address}: this machine has no Ray token; copy "
-                        "the head's (`ray get-auth-token` prints it there) into a file and set "
-                        "RAY_AUTH_TOKEN_PATH to that file (or RAY_AUTH_TOKEN to the token); a head started with "
-                        "RAY_AUTH_MODE=disabled needs RAY_AUTH_MODE=disabled here too")
+        _probe_gcs(
+            address,
+            cannot,
+            {"RAY_AUTH_MODE": "disabled"},
+            token_note="; this machine also has no Ray token, which a head started with Ray's default "
+            "token auth will ask for (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN or ~/.ray/auth_token)",
+        )
+        raise UserError(
+            f"cannot connect to the Ray cluster at {address}: this machine has no Ray token; copy "
+            "the head's (`ray get-auth-token` prints it there) into a file and set "
+            "RAY_AUTH_TOKEN_PATH to that file (or RAY_AUTH_TOKEN to the token); a head started with "
+            "RAY_AUTH_MODE=disabled needs RAY_AUTH_MODE=disabled here too"
+        )
     if error == "token":
-        raise UserError(f"cannot connect to the Ray cluster at {address}: {message}; every node and this "
-                        "machine need the token the head was started with (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN "
-                        "or ~/.ray/auth_token)")
+        raise UserError(
+            f"cannot connect to the Ray cluster at {address}: {message}; every node and this "
+            "machine need the token the head was started with (RAY_AUTH_TOKEN_PATH, RAY_AUTH_TOKEN "
+            "or ~/.ray/auth_token)"
+        )
     if error:
         raise UserError(f"cannot connect to the Ray cluster at {address}: {message[:300]}")
 
@@ -199,8 +230,14 @@ def connect(address: str | None, cpus: int | None, out: Path) -> dict:
     # the driver's layout folders and trackers' stores (rl/loggers.py), for workers on this machine
     env_vars = {LAYOUT_PATH_VAR: os.pathsep.join(map(str, layout_folders())), **store_env()}
     if address is None:
-        ray.init(address="local", num_cpus=cpus or os.cpu_count(), include_dashboard=False,
-                 logging_level=logging.WARNING, log_to_driver=True, runtime_env={"env_vars": env_vars})
+        ray.init(
+            address="local",
+            num_cpus=cpus or os.cpu_count(),
+            include_dashboard=False,
+            logging_level=logging.WARNING,
+            log_to_driver=True,
+            runtime_env={"env_vars": env_vars},
+        )
         where = "local Ray on this machine"
     else:
         check_address(address)
@@ -219,9 +256,14 @@ def connect(address: str | None, cpus: int | None, out: Path) -> dict:
         where = f"Ray cluster at {address}"
     resources = ray.cluster_resources()
     nodes = [n for n in ray.nodes() if n.get("Alive")]
-    return {"where": where, "address": address, "cpus": int(resources.get("CPU", 0)), "nodes": len(nodes),
-            "hosts": sorted({n.get("NodeManagerHostname", "?") for n in nodes}),
-            "node_ids": sorted(n["NodeID"] for n in nodes)}
+    return {
+        "where": where,
+        "address": address,
+        "cpus": int(resources.get("CPU", 0)),
+        "nodes": len(nodes),
+        "hosts": sorted({n.get("NodeManagerHostname", "?") for n in nodes}),
+        "node_ids": sorted(n["NodeID"] for n in nodes),
+    }
 
 
 def shutdown() -> None:
@@ -275,7 +317,16 @@ def describe_machine() -> dict:
     commit = _git("rev-parse", "HEAD")
     # changed or new files in the code and configs (not in runs/, which holds results)
     dirty = _git("status", "--porcelain", "--", "ism_lab", "static_configs")
-    return {"host": socket.gethostname(), "platform": platform.platform(), "cpu": _cpu_model(),
-            "cpu_count": os.cpu_count(), "memory_gib": _memory_gib(), "python": sys.version.split()[0],
-            "torch": torch.__version__, "numpy": numpy.__version__, "ray": ray_version,
-            "git_commit": commit, "git_dirty": bool(dirty) if dirty is not None else None}
+    return {
+        "host": socket.gethostname(),
+        "platform": platform.platform(),
+        "cpu": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "memory_gib": _memory_gib(),
+        "python": sys.version.split()[0],
+        "torch": torch.__version__,
+        "numpy": numpy.__version__,
+        "ray": ray_version,
+        "git_commit": commit,
+        "git_dirty": bool(dirty) if dirty is not None else None,
+    }

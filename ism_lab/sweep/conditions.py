@@ -27,7 +27,7 @@ from pydantic import Field, field_validator
 
 from ism_lab.config import MAX_TEAM, Mode, Strict
 
-FIXED = ("mode", "seed", "name")   # what makes the trial the trial
+FIXED = ("mode", "seed", "name")  # what makes the trial the trial
 
 
 class ConditionsSection(Strict):
@@ -40,8 +40,9 @@ class ConditionsSection(Strict):
     def _keys(cls, grid: dict) -> dict:
         for key, values in grid.items():
             if key in FIXED or key.startswith("ppo."):
-                raise ValueError(f"conditions cannot change {key!r}: it is part of the trained trial, not of "
-                                 "where it is evaluated")
+                raise ValueError(
+                    f"conditions cannot change {key!r}: it is part of the trained trial, not of where it is evaluated"
+                )
             if not values:
                 raise ValueError(f"conditions.grid.{key} lists no values")
         return grid
@@ -95,10 +96,23 @@ def run_conditions(cfg, net, spec: dict, deterministic: bool):
 
     for cond in expand(spec["conditions"]):
         c = condition_config(cfg, {**cond["set"], "world.n_robots": cond["robots"]})
-        load_layout(c.layout, floor=c.world.floor)   # an unknown layout: one clear message
+        load_layout(c.layout, floor=c.world.floor)  # an unknown layout: one clear message
         torch.manual_seed(spec["seed"])
         policy = TrainedPolicy(net, deterministic=deterministic)
-        row = rollout_totals(policy, c, layout=c.layout, mode=cfg.mode, n_robots=cond["robots"],
-                             steps=spec["steps"], seed=spec["seed"], n_envs=spec["n_envs"])
-        yield {"condition": cond["name"], "set": cond["set"], "policy": "trained",
-               "actions": "deterministic" if deterministic else "sampled", **row}
+        row = rollout_totals(
+            policy,
+            c,
+            layout=c.layout,
+            mode=cfg.mode,
+            n_robots=cond["robots"],
+            steps=spec["steps"],
+            seed=spec["seed"],
+            n_envs=spec["n_envs"],
+        )
+        yield {
+            "condition": cond["name"],
+            "set": cond["set"],
+            "policy": "trained",
+            "actions": "deterministic" if deterministic else "sampled",
+            **row,
+        }

@@ -15,8 +15,16 @@ from typing import Any, Literal, get_args
 
 from pydantic import Field, field_validator, model_validator
 
-from ism_lab.config import (MODES, STATIC_CONFIGS, ExperimentConfig, Mode, Strict, load_experiment,
-                            read_yaml, validate_section)
+from ism_lab.config import (
+    MODES,
+    STATIC_CONFIGS,
+    ExperimentConfig,
+    Mode,
+    Strict,
+    load_experiment,
+    read_yaml,
+    validate_section,
+)
 from ism_lab.files import SHIPPED_ROOT, shipped_path
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
 from ism_lab.sweep.endpoint import EVALUATION_MEASURES, PrimaryEndpoint, check_against, check_declaration
@@ -72,9 +80,11 @@ class SweepConfig(Strict):
         if self.report.actions == "sampled" and not self.eval.sampled:
             raise ValueError("report.actions is 'sampled' but eval.sampled is false")
         if self.primary is None:
-            raise ValueError("the sweep declares no primary endpoint: add a `primary:` section naming the one "
-                             "measure its verdict rests on and the family of comparisons it is corrected over "
-                             "(ism_lab/sweep/endpoint.py; e.g. static_configs/experiments/paper.yaml)")
+            raise ValueError(
+                "the sweep declares no primary endpoint: add a `primary:` section naming the one "
+                "measure its verdict rests on and the family of comparisons it is corrected over "
+                "(ism_lab/sweep/endpoint.py; e.g. static_configs/experiments/paper.yaml)"
+            )
         for key in ("name", "layout", "mode", "seed"):
             if key in self.overrides:
                 raise ValueError(f"overrides may not set {key!r}: the sweep sets it per trial")
@@ -118,15 +128,14 @@ class Sweep:
     config: SweepConfig
     source: Path
     experiment_path: Path
-    departures: list[str] = field(default_factory=list)   # how this run departs from its declared endpoint
+    departures: list[str] = field(default_factory=list)  # how this run departs from its declared endpoint
 
     @property
     def seeds(self) -> list[int]:
         return list(range(self.config.first_seed, self.config.first_seed + self.config.seeds))
 
     def trial_config(self, layout: str, mode: str, seed: int) -> ExperimentConfig:
-        overrides = {**self.config.overrides, "name": self.config.name, "layout": layout, "mode": mode,
-                     "seed": seed}
+        overrides = {**self.config.overrides, "name": self.config.name, "layout": layout, "mode": mode, "seed": seed}
         return load_experiment(self.experiment_path, overrides=overrides)
 
     @property
@@ -136,13 +145,21 @@ class Sweep:
     def describe(self, out: str | Path) -> dict:
         """Everything that decides the numbers, for sweep.json and the report (files named
         relative to the repository or the output folder `out`)."""
-        return _portable({"name": self.config.name, "config_file": portable_name(self.source, out),
-                          "experiment_file": portable_name(self.experiment_path, out),
-                          "sweep": self.config.model_dump(mode="json"),
-                          "seeds_list": self.seeds, "max_steps": self.max_steps,
-                          "primary_departures": self.departures,
-                          "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0],
-                                                          self.seeds[0]).model_dump(mode="json")}, out)
+        return _portable(
+            {
+                "name": self.config.name,
+                "config_file": portable_name(self.source, out),
+                "experiment_file": portable_name(self.experiment_path, out),
+                "sweep": self.config.model_dump(mode="json"),
+                "seeds_list": self.seeds,
+                "max_steps": self.max_steps,
+                "primary_departures": self.departures,
+                "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0], self.seeds[0]).model_dump(
+                    mode="json"
+                ),
+            },
+            out,
+        )
 
 
 def _resolve_experiment(source: Path, experiment: str) -> Path:
@@ -152,9 +169,17 @@ def _resolve_experiment(source: Path, experiment: str) -> Path:
     return path
 
 
-def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: int | None = None,
-               steps: int | None = None, layouts: list[str] | None = None, modes: list[str] | None = None,
-               eval_steps: int | None = None, overrides: dict | None = None) -> Sweep:
+def load_sweep(
+    path: str | Path | None = None,
+    *,
+    quick: bool = False,
+    seeds: int | None = None,
+    steps: int | None = None,
+    layouts: list[str] | None = None,
+    modes: list[str] | None = None,
+    eval_steps: int | None = None,
+    overrides: dict | None = None,
+) -> Sweep:
     """Read a sweep file (default paper.yaml; --quick: paper_quick.yaml) and apply the
     command-line changes (`overrides`: experiment keys for every trial, on top of the
     file's); refuse bad input with one clear message before anything runs."""
@@ -162,7 +187,7 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
     source = shipped_path(path) if path is not None else (QUICK_CONFIG if quick else PAPER_CONFIG)
     data = read_yaml(source)
-    declared = validate_section(SweepConfig, data, str(source))   # the file as written, before any flag
+    declared = validate_section(SweepConfig, data, str(source))  # the file as written, before any flag
     try:
         check_declaration(declared.primary, declared)
     except ValueError as exc:
@@ -198,14 +223,16 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
         load_layout(layout)  # an unknown layout: the one message that lists the available ones
         stem = layout_stem(layout)
         if stem in stems:
-            raise UserError(f"layouts {stems[stem]!r} and {layout!r} have the same name {stem!r}; "
-                            "run folders are named by it, so rename one file")
+            raise UserError(
+                f"layouts {stems[stem]!r} and {layout!r} have the same name {stem!r}; "
+                "run folders are named by it, so rename one file"
+            )
         stems[stem] = layout
     # the whole experiment once, so a bad base file or override fails here, not in a task
     first = sweep.trial_config(cfg.layouts[0], cfg.modes[0], sweep.seeds[0])
     from ism_lab.rl.trainer import check_trainable
 
-    for mode in cfg.modes:   # and what each method needs to learn (CommNet: messages that can arrive)
+    for mode in cfg.modes:  # and what each method needs to learn (CommNet: messages that can arrive)
         check_trainable(sweep.trial_config(cfg.layouts[0], mode, sweep.seeds[0]))
     from ism_lab.rl.loggers import check_loggers
 
@@ -217,8 +244,10 @@ def load_sweep(path: str | Path | None = None, *, quick: bool = False, seeds: in
     as_written = Sweep(declared, source, _resolve_experiment(source, declared.experiment))
     length = as_written.trial_config(declared.layouts[0], declared.modes[0], as_written.seeds[0]).world.episode_length
     if declared.primary.measure in EVALUATION_MEASURES and declared.eval.steps / length != declared.primary.episodes:
-        raise UserError(f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
-                        f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}")
+        raise UserError(
+            f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
+            f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}"
+        )
     sweep.departures = check_against(declared.primary, cfg, first.world.episode_length)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known
@@ -231,4 +260,3 @@ def threads_per_task(sweep: Sweep) -> int:
     learner and its collector process each run that many)."""
     cfg = sweep.trial_config(sweep.config.layouts[0], sweep.config.modes[0], sweep.seeds[0])
     return int(cfg.ppo.torch_threads or 1) * (2 if cfg.ppo.pipeline == "async" else 1)
-

@@ -37,10 +37,11 @@ from ism_lab.sweep.trial import read_json, run_task, write_files
 
 SWEEP_FILE = "sweep.json"
 TASK_FILE = "task.json"
-HEARTBEAT_S = 60.0   # a status line at least this often while tasks run
+HEARTBEAT_S = 60.0  # a status line at least this often while tasks run
 
 
 # ----------------------------------------------------------------------------- the output folder
+
 
 class OutputLock:
     """One sweep per output folder at a time: two would write the same run folders."""
@@ -56,8 +57,9 @@ class OutputLock:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             fd.close()
-            raise UserError(f"another `ism-lab reproduce` is running on {self.path.parent}; wait for it or "
-                            "choose another --out") from None
+            raise UserError(
+                f"another `ism-lab reproduce` is running on {self.path.parent}; wait for it or choose another --out"
+            ) from None
         return self
 
     def __exit__(self, *exc):
@@ -88,6 +90,7 @@ def update_invocation(out: Path, index: int, **info) -> None:
 
 # ----------------------------------------------------------------------------- the driver
 
+
 @dataclass
 class SweepResult:
     planned: dict[str, int]
@@ -103,14 +106,25 @@ def _echo(msg: str) -> None:
 def _finished_line(task: Task) -> str:
     if task.kind == "baseline":
         return f"finished baselines {task.name}"
-    rewards = [r["avg_reward"] for r in RunDir(task.folder.name, task.folder.parent).read_metrics()
-               if r["avg_reward"] == r["avg_reward"]]
+    rewards = [
+        r["avg_reward"]
+        for r in RunDir(task.folder.name, task.folder.parent).read_metrics()
+        if r["avg_reward"] == r["avg_reward"]
+    ]
     shown = f"max avg reward {max(rewards):.1f}, last {rewards[-1]:.1f}" if rewards else "no episode ended"
     return f"finished {task.name}: {shown}"
 
 
-def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int | None = None,
-              echo=_echo, heartbeat_s: float = HEARTBEAT_S, reuse: Path | None = None) -> SweepResult:
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    *,
+    address: str | None = None,
+    cpus: int | None = None,
+    echo=_echo,
+    heartbeat_s: float = HEARTBEAT_S,
+    reuse: Path | None = None,
+) -> SweepResult:
     """Plan from the output folder, run what is left on Ray (in this process when only one
     CPU is asked for: `cpus=1`, or a machine of one core), mirror results into it.
     `reuse`: another sweep's output folder to take finished trials from (`reuse_trials`)."""
@@ -126,12 +140,21 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
         counts = {a: sum(t.action == a for t in tasks) for a in ("skip", "fresh", "resume", "eval")}
         result = SweepResult(planned=counts)
         todo = [t for t in tasks if t.action != "skip"]
-        echo(f"{len(tasks)} tasks into {out}: {counts['skip']} finished before, {counts['fresh']} to start, "
-             f"{counts['resume']} to resume from a checkpoint, {counts['eval']} to evaluate only")
-        index = record_invocation(out, sweep, {"started": time.strftime("%Y-%m-%d %H:%M:%S %z"),
-                                               # the command as typed, not where its script lives
-                                               "argv": ["ism-lab", *sys.argv[1:]], "machine": describe_machine(),
-                                               "planned": counts})
+        echo(
+            f"{len(tasks)} tasks into {out}: {counts['skip']} finished before, {counts['fresh']} to start, "
+            f"{counts['resume']} to resume from a checkpoint, {counts['eval']} to evaluate only"
+        )
+        index = record_invocation(
+            out,
+            sweep,
+            {
+                "started": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+                # the command as typed, not where its script lives
+                "argv": ["ism-lab", *sys.argv[1:]],
+                "machine": describe_machine(),
+                "planned": counts,
+            },
+        )
         if not todo:
             update_invocation(out, index, wall_s=round(time.time() - t_start, 1), failed=[])
             return result
@@ -145,8 +168,14 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
             if address is None and (cpus or os.cpu_count() or 1) == 1:
                 # one task at a time: Ray would only add its start-up (10-30 s) and a
                 # worker process per task; the tasks and the files they send are the same
-                result.cluster = {"where": "this process (one CPU, so no Ray)", "address": None, "cpus": 1,
-                                  "nodes": 1, "hosts": [socket.gethostname()], "node_ids": []}
+                result.cluster = {
+                    "where": "this process (one CPU, so no Ray)",
+                    "address": None,
+                    "cpus": 1,
+                    "nodes": 1,
+                    "hosts": [socket.gethostname()],
+                    "node_ids": [],
+                }
                 echo(f"{result.cluster['where']}: one task at a time")
                 _run_here(todo, _progress(tasks, slots=1), result, echo, alive, threads)
             else:
@@ -157,16 +186,20 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
                 # aborts the driver: ours again, or a SIGTERM leaves no record of the run
                 _term_as_interrupt()
                 slots = max(1, result.cluster["cpus"] // threads)
-                echo(f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} "
-                     f"node(s), {threads} CPU(s) per task: {slots} at a time")
+                echo(
+                    f"{result.cluster['where']}: {result.cluster['cpus']} CPUs on {result.cluster['nodes']} "
+                    f"node(s), {threads} CPU(s) per task: {slots} at a time"
+                )
                 # max_retries=0: a retry would restart from the files the task was first given,
                 # not from its newest checkpoint; a rerun of the sweep does that instead
                 remote = ray.remote(num_cpus=threads, max_retries=0)(run_task)
                 streams = {remote.options(name=f"ism-lab {t.name}").remote(payload(t, threads)): t for t in todo}
                 _drive(streams, _progress(tasks, slots), result, echo, alive)
         except KeyboardInterrupt:
-            echo("interrupted: finished tasks and the last checkpoint of each running one are kept in "
-                 f"{out}; run the same command again to resume")
+            echo(
+                "interrupted: finished tasks and the last checkpoint of each running one are kept in "
+                f"{out}; run the same command again to resume"
+            )
             update_invocation(out, index, wall_s=round(time.time() - t_start, 1), interrupted=True)
             raise
         finally:
@@ -175,8 +208,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, cpus: int 
             if previous_term is not _NOT_INSTALLED:
                 signal.signal(signal.SIGTERM, previous_term or signal.SIG_DFL)
         result.wall_s = time.time() - t_start
-        update_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed,
-                          cluster=result.cluster)
+        update_invocation(out, index, wall_s=round(result.wall_s, 1), failed=result.failed, cluster=result.cluster)
     return result
 
 
@@ -194,8 +226,7 @@ def _failed(task: Task, exc: Exception, progress: Progress, result: SweepResult,
     echo(f"failed {task.name}: {_short(task, exc)} (details in {task.folder / 'error.txt'})")
 
 
-def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, alive: "_Alive",
-              threads: int) -> None:
+def _run_here(todo: list[Task], progress: Progress, result: SweepResult, echo, alive: "_Alive", threads: int) -> None:
     """The tasks one after another in this process, each event mirrored as `_drive`
     mirrors a Ray task's (a task that raises is recorded and the next one starts)."""
     last_line = 0.0
@@ -264,6 +295,7 @@ _NOT_INSTALLED = object()
 def _term_as_interrupt():
     """A SIGTERM (a closed session, `kill`) stops the sweep like Ctrl+C: the local Ray is
     shut down and the invocation recorded, instead of orphaning Ray's processes."""
+
     def handler(signum, frame):
         raise KeyboardInterrupt
 
@@ -283,8 +315,14 @@ def _apply(task: Task, event: dict, progress: Progress, echo) -> bool:
         write_files(task.folder, event["files"])
     changed = progress.update(task.name, event)
     if kind == "finished":
-        info = {"host": task.host, "node": task.node, "action": task.action, "train_s": event.get("train_s"),
-                "eval_s": event.get("eval_s"), "finished": time.strftime("%Y-%m-%d %H:%M:%S %z")}
+        info = {
+            "host": task.host,
+            "node": task.node,
+            "action": task.action,
+            "train_s": event.get("train_s"),
+            "eval_s": event.get("eval_s"),
+            "finished": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+        }
         atomic_write_text(task.folder / TASK_FILE, json.dumps(info, indent=1) + "\n")
         (task.folder / "error.txt").unlink(missing_ok=True)
         echo(_finished_line(task))

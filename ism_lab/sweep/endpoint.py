@@ -41,7 +41,7 @@ MEASURE_WORDS = {
     "team_score": "team score per episode of the team in the evaluation",
     "final_reward": "final average training reward per robot-episode (mean of the last windows)",
     "condition_change": "score per robot-episode under each evaluation condition minus the same policies' "
-                        "under their own training settings (paired by seed)",
+    "under their own training settings (paired by seed)",
     "converged_budget": "the budget from which the mean training curve over seeds stops rising by the stated rule",
 }
 
@@ -57,8 +57,10 @@ class PrimaryEndpoint(Strict):
     family: Literal["sweep", "layout"] = Field("sweep", description="Holm over the whole sweep or each layout")
     tail: float | None = Field(None, gt=0, lt=1, description="converged_budget: the last part of training looked at")
     gain: float | None = Field(None, gt=0, lt=1, description="converged_budget: the most it may gain, of the reward")
-    declared_after_runs: bool = Field(False, description="true for a sweep that ran before it declared this "
-                                      "endpoint: its report calls the choice post hoc")
+    declared_after_runs: bool = Field(
+        False,
+        description="true for a sweep that ran before it declared this endpoint: its report calls the choice post hoc",
+    )
 
     @model_validator(mode="after")
     def _complete(self) -> "PrimaryEndpoint":

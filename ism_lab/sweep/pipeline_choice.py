@@ -77,25 +77,34 @@ def write_measurement(result: dict) -> Path:
     return path
 
 
-def choose_pipeline(*, explicit: str | None, cpus: int | None, address: str | None,
-                    trials_to_train: int) -> tuple[str, str]:
+def choose_pipeline(
+    *, explicit: str | None, cpus: int | None, address: str | None, trials_to_train: int
+) -> tuple[str, str]:
     """(pipeline, why) by the rules above; `explicit`: what the sweep itself says."""
     if explicit is not None:
         return explicit, "as the sweep says"
     if address is not None:
-        return "sync", ("on a Ray cluster (--ray-address), whose machines this one cannot measure; "
-                        "--set ppo.pipeline=async to overlap")
+        return "sync", (
+            "on a Ray cluster (--ray-address), whose machines this one cannot measure; "
+            "--set ppo.pipeline=async to overlap"
+        )
     cores = cpus or os.cpu_count() or 1
     if cores < 2:
         return "sync", f"{cores} CPU: nothing to overlap collection with"
     measured = read_measurement()
     if measured is not None:
-        return measured["faster"], (f"the faster on this machine by `ism-lab bench pipeline` "
-                                    f"({measured.get('measured', '?')}: two sync trials "
-                                    f"{measured.get('sync_pair_steps_per_s', 0):,.0f} agent steps/s against one "
-                                    f"async {measured.get('async_one_steps_per_s', 0):,.0f}, per two cores)")
+        return measured["faster"], (
+            f"the faster on this machine by `ism-lab bench pipeline` "
+            f"({measured.get('measured', '?')}: two sync trials "
+            f"{measured.get('sync_pair_steps_per_s', 0):,.0f} agent steps/s against one "
+            f"async {measured.get('async_one_steps_per_s', 0):,.0f}, per two cores)"
+        )
     if trials_to_train <= cores // 2:
-        return "async", (f"{trials_to_train} trial(s) to train on {cores} CPUs: sync would leave cores idle "
-                         "(not measured here: `ism-lab bench pipeline`)")
-    return "sync", (f"{trials_to_train} trials on {cores} CPUs: one sync trial per core beats one async trial per "
-                    "two cores (not measured here: `ism-lab bench pipeline`)")
+        return "async", (
+            f"{trials_to_train} trial(s) to train on {cores} CPUs: sync would leave cores idle "
+            "(not measured here: `ism-lab bench pipeline`)"
+        )
+    return "sync", (
+        f"{trials_to_train} trials on {cores} CPUs: one sync trial per core beats one async trial per "
+        "two cores (not measured here: `ism-lab bench pipeline`)"
+    )

@@ -29,18 +29,18 @@ from ism_lab.sweep.trial import EVAL_FILE, pack_folder, read_json
 
 @dataclass
 class Task:
-    kind: str                       # "trial" | "baseline"
+    kind: str  # "trial" | "baseline"
     name: str
     layout: str
-    mode: str | None                # None for baselines
+    mode: str | None  # None for baselines
     seed: int
     folder: Path
     config: ExperimentConfig
     eval_spec: dict
-    action: str = "fresh"           # skip | fresh | resume | eval
-    steps_done: int = 0             # training steps the output folder already holds
-    host: str = ""                  # the machine it ran on
-    node: str | None = None         # the Ray node it ran on
+    action: str = "fresh"  # skip | fresh | resume | eval
+    steps_done: int = 0  # training steps the output folder already holds
+    host: str = ""  # the machine it ran on
+    node: str | None = None  # the Ray node it ran on
 
     @property
     def steps_total(self) -> int:
@@ -57,8 +57,14 @@ def baseline_name(layout: str, seed: int) -> str:
 
 def eval_spec(sweep: Sweep, seed: int, trained: bool, mode: str | None = None) -> dict:
     e = sweep.config.eval
-    spec = {"robots": list(e.robots), "steps": e.steps, "n_envs": e.n_envs, "seed": e.seed_offset + seed,
-            "sampled": e.sampled if trained else False, "baselines": [] if trained else list(e.baselines)}
+    spec = {
+        "robots": list(e.robots),
+        "steps": e.steps,
+        "n_envs": e.n_envs,
+        "seed": e.seed_offset + seed,
+        "sampled": e.sampled if trained else False,
+        "baselines": [] if trained else list(e.baselines),
+    }
     cond = for_mode(sweep.config.conditions, mode) if trained else []
     if cond:
         spec["conditions"] = cond
@@ -76,15 +82,35 @@ def tasks_of(sweep: Sweep, out: Path) -> list[Task]:
         for mode in c.modes:
             for seed in sweep.seeds:
                 name = trial_name(layout, mode, seed)
-                tasks.append(Task("trial", name, layout, mode, seed, out / "runs" / name,
-                                  sweep.trial_config(layout, mode, seed), eval_spec(sweep, seed, True, mode)))
+                tasks.append(
+                    Task(
+                        "trial",
+                        name,
+                        layout,
+                        mode,
+                        seed,
+                        out / "runs" / name,
+                        sweep.trial_config(layout, mode, seed),
+                        eval_spec(sweep, seed, True, mode),
+                    )
+                )
     if c.eval.baselines:
         for layout in c.layouts:
             for seed in sweep.seeds:
                 name = baseline_name(layout, seed)
                 # the scripted policies read only the local grid: evaluate them in local mode
-                tasks.append(Task("baseline", name, layout, None, seed, out / "baselines" / name,
-                                  sweep.trial_config(layout, "local", seed), eval_spec(sweep, seed, False)))
+                tasks.append(
+                    Task(
+                        "baseline",
+                        name,
+                        layout,
+                        None,
+                        seed,
+                        out / "baselines" / name,
+                        sweep.trial_config(layout, "local", seed),
+                        eval_spec(sweep, seed, False),
+                    )
+                )
     return tasks
 
 
@@ -111,7 +137,7 @@ def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> 
         if not METHODS[d["mode"]].radio:
             d["comm"] = None
         if d["mode"] != "commnet":
-            d["ppo"].pop("message_size", None)   # shapes only a CommNet
+            d["ppo"].pop("message_size", None)  # shapes only a CommNet
     return _config_differences(saved_d, wanted_d)
 
 
@@ -138,8 +164,11 @@ def reusable_trials(tasks: list[Task], source: Path) -> list[tuple[Task, Path]]:
         summary = run.read_summary()
         # a run ends at the first whole update past max_steps (2.5 M steps are 245 updates
         # of 10240, 2,508,800 steps), so its budget is its config's, not its step count
-        if summary.get("status") != "completed" or not run.policy_path.is_file() \
-                or int(summary.get("steps") or 0) < task.config.ppo.max_steps:
+        if (
+            summary.get("status") != "completed"
+            or not run.policy_path.is_file()
+            or int(summary.get("steps") or 0) < task.config.ppo.max_steps
+        ):
             continue
         saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
         if saved.ppo.max_steps != task.config.ppo.max_steps or _training_differences(saved, task.config):
@@ -157,16 +186,21 @@ def _plan_trial(task: Task) -> str:
     # the length may grow (the trainer's resume extends a run), nothing else may change
     diffs = _training_differences(saved, wanted)
     if diffs:
-        raise UserError(f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
-                        "a sweep only continues its own trials: choose another --out")
+        raise UserError(
+            f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
+            "a sweep only continues its own trials: choose another --out"
+        )
     if saved.ppo.max_steps > wanted.ppo.max_steps:
-        raise UserError(f"{task.folder} is a trial of {saved.ppo.max_steps} steps, more than the "
-                        f"{wanted.ppo.max_steps} asked for; a report must not mix budgets: choose another --out "
-                        "or the same --steps")
+        raise UserError(
+            f"{task.folder} is a trial of {saved.ppo.max_steps} steps, more than the "
+            f"{wanted.ppo.max_steps} asked for; a report must not mix budgets: choose another --out "
+            "or the same --steps"
+        )
     summary = run.read_summary()
     task.steps_done = int(summary.get("steps") or 0)
-    trained = (summary.get("status") == "completed" and run.policy_path.is_file()
-               and task.steps_done >= wanted.ppo.max_steps)
+    trained = (
+        summary.get("status") == "completed" and run.policy_path.is_file() and task.steps_done >= wanted.ppo.max_steps
+    )
     if trained:
         record = read_json(task.folder / EVAL_FILE)
         if record.get("spec") == task.eval_spec and record.get("policy_steps") == task.steps_done:
@@ -199,5 +233,12 @@ def payload(task: Task, threads: int) -> dict:
         files = pack_folder(task.folder, checkpoints=task.action == "resume")
         files.pop(EVAL_FILE, None)
     train = {"fresh": "fresh", "resume": "resume"}.get(task.action) if task.kind == "trial" else None
-    return {"kind": task.kind, "name": task.name, "config": task.config.model_dump(mode="json"), "train": train,
-            "eval": task.eval_spec, "files": files, "threads": threads}
+    return {
+        "kind": task.kind,
+        "name": task.name,
+        "config": task.config.model_dump(mode="json"),
+        "train": train,
+        "eval": task.eval_spec,
+        "files": files,
+        "threads": threads,
+    }

@@ -19,15 +19,15 @@ import time
 from dataclasses import dataclass, field
 
 WAITING, RUNNING, DONE, FAILED, SKIPPED = "waiting", "running", "done", "failed", "skipped"
-SHOW_RUNNING = 4   # running tasks named on the line (a cluster may run hundreds)
+SHOW_RUNNING = 4  # running tasks named on the line (a cluster may run hundreds)
 
 
 @dataclass
 class TaskState:
     name: str
-    kind: str                   # "trial" | "baseline"
-    steps_total: int = 0        # training steps this task must reach (0: no training)
-    steps_start: int = 0        # steps already done when the task was submitted (resume)
+    kind: str  # "trial" | "baseline"
+    steps_total: int = 0  # training steps this task must reach (0: no training)
+    steps_start: int = 0  # steps already done when the task was submitted (resume)
     state: str = WAITING
     steps: int = 0
     phase: str = ""
@@ -63,12 +63,13 @@ class Progress:
     slots: int = 1
     clock: Callable[[], float] = time.monotonic
     tasks: dict[str, TaskState] = field(default_factory=dict)
-    train_rates: list[float] = field(default_factory=list)   # steps/s of finished trainings
+    train_rates: list[float] = field(default_factory=list)  # steps/s of finished trainings
     eval_times: dict[str, list[float]] = field(default_factory=dict)  # kind -> seconds
 
     def add(self, name: str, kind: str, steps_total: int = 0, steps_start: int = 0, skipped: bool = False):
-        self.tasks[name] = TaskState(name, kind, steps_total, steps_start, SKIPPED if skipped else WAITING,
-                                     steps=steps_start)
+        self.tasks[name] = TaskState(
+            name, kind, steps_total, steps_start, SKIPPED if skipped else WAITING, steps=steps_start
+        )
 
     # ---------------------------------------------------------------- events
     def update(self, name: str, event: dict) -> bool:

@@ -29,10 +29,11 @@ from ism_lab.files import atomic_write_bytes, atomic_write_text
 from ism_lab.rl.runs import RunDir
 
 EVAL_FILE = "eval.json"
-PROGRESS_EVERY_S = 5.0   # a running trial reports its step count at most this often
+PROGRESS_EVERY_S = 5.0  # a running trial reports its step count at most this often
 
 
 # ----------------------------------------------------------------------------- files as bytes
+
 
 def read_json(path: Path) -> dict:
     """A JSON file the sweep wrote, or {} when it is missing or torn."""
@@ -84,6 +85,7 @@ def write_files(folder: Path, files: dict[str, bytes]) -> None:
 
 # ----------------------------------------------------------------------------- the trainer, streaming
 
+
 class StreamingRunDir(RunDir):
     """A RunDir that also reports what the trainer writes: its step count as it goes and
     the whole folder at every checkpoint (the trainer's own hooks, no change to it)."""
@@ -92,17 +94,18 @@ class StreamingRunDir(RunDir):
         super().__init__(name, root)
         self._notify = notify
         self._last_progress = 0.0
-        self.stop = threading.Event()   # set: the trainer stops at its next metrics row
+        self.stop = threading.Event()  # set: the trainer stops at its next metrics row
 
     def append_metrics(self, row: dict) -> None:
-        if self.stop.is_set():   # the trainer's Ctrl+C path: a checkpoint, then it ends
+        if self.stop.is_set():  # the trainer's Ctrl+C path: a checkpoint, then it ends
             raise KeyboardInterrupt
         super().append_metrics(row)
         now = time.monotonic()
         if now - self._last_progress >= PROGRESS_EVERY_S:
             self._last_progress = now
-            self._notify({"event": "progress", "phase": "train", "steps": int(row["steps"]),
-                          "avg_reward": row.get("avg_reward")})
+            self._notify(
+                {"event": "progress", "phase": "train", "steps": int(row["steps"]), "avg_reward": row.get("avg_reward")}
+            )
 
     def save_checkpoint(self, state: dict, keep: int) -> Path:
         path = super().save_checkpoint(state, keep)
@@ -129,8 +132,9 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 
     def body():
         try:
-            outcome["summary"] = train(cfg, run, resume=resume, progress=False,
-                                       config_to_write=task["config"] if resume else None)
+            outcome["summary"] = train(
+                cfg, run, resume=resume, progress=False, config_to_write=task["config"] if resume else None
+            )
         except BaseException as exc:  # handed to the generator, which raises it
             outcome["error"] = exc
         finally:
@@ -154,6 +158,7 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 
 # ----------------------------------------------------------------------------- evaluation
 
+
 def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     from ism_lab.sweep.conditions import expand, run_conditions
     from ism_lab.config import ExperimentConfig, validate_section
@@ -171,9 +176,18 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     total += len(expand(spec.get("conditions")))
     t0 = time.perf_counter()
     rows = []
-    for row in evaluate_policies(cfg, net, robots=spec["robots"], steps=spec["steps"], layout=cfg.layout,
-                                 mode=cfg.mode, seed=spec["seed"], n_envs=spec["n_envs"],
-                                 baselines=spec["baselines"], sampled=spec["sampled"]):
+    for row in evaluate_policies(
+        cfg,
+        net,
+        robots=spec["robots"],
+        steps=spec["steps"],
+        layout=cfg.layout,
+        mode=cfg.mode,
+        seed=spec["seed"],
+        n_envs=spec["n_envs"],
+        baselines=spec["baselines"],
+        sampled=spec["sampled"],
+    ):
         rows.append(row)
         yield {"event": "progress", "phase": "eval", "done": len(rows), "total": total}
     if spec.get("conditions"):
@@ -181,8 +195,13 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
         for row in run_conditions(cfg, net, spec, deterministic=spec["condition_actions"] == "deterministic"):
             conditions.append(row)
             yield {"event": "progress", "phase": "eval", "done": len(rows) + len(conditions), "total": total}
-    record = {"spec": spec, "policy_steps": policy_steps, "episode_length": cfg.world.episode_length,
-              "wall_s": round(time.perf_counter() - t0, 3), "rows": rows}
+    record = {
+        "spec": spec,
+        "policy_steps": policy_steps,
+        "episode_length": cfg.world.episode_length,
+        "wall_s": round(time.perf_counter() - t0, 3),
+        "rows": rows,
+    }
     if spec.get("conditions"):
         record["conditions"] = conditions
     folder.mkdir(parents=True, exist_ok=True)
@@ -190,6 +209,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
 
 
 # ----------------------------------------------------------------------------- the task
+
 
 def _ray_node_id() -> str | None:
     """The Ray node this task runs on (two nodes may share a host name), or None

@@ -44,8 +44,12 @@ MAX_FLOORS = 4
 EXPORT_FORMAT = "ism-lab-arena/1"
 COUNTS = ("team_score", "packages", "trash", "robots_shot", "trash_touched")
 # the env's per-robot event arrays, by the name the scoreboard gives their sums
-EVENT_KEYS = {"packages": "packages", "trash": "trash_cleaned", "robots_shot": "robots_shot",
-              "trash_touched": "trash_touched"}
+EVENT_KEYS = {
+    "packages": "packages",
+    "trash": "trash_cleaned",
+    "robots_shot": "robots_shot",
+    "trash_touched": "trash_touched",
+}
 
 
 def world_differences(a: Player, b: Player) -> list[str]:
@@ -63,6 +67,7 @@ def world_differences(a: Player, b: Player) -> list[str]:
                 walk(x[k], y[k], f"{prefix}{k}.")
             elif x.get(k) != y.get(k):
                 out.append(f"world.{prefix}{k} ({x.get(k)!r} for {a.name}, {y.get(k)!r} for {b.name})")
+
     walk(wa, wb, "")
     return out
 
@@ -103,12 +108,20 @@ class Floor:
             ep = info["episodes"]
             reward = np.asarray(ep["reward"], np.float64)
             self.robot_episode_rewards += reward.tolist()
-            self.episodes.append({
-                "floor": self.label, "episode": len(self.episodes) + 1, "decisions": int(ep["length"][0]),
-                "team_score": _r(reward.sum()), "packages": _r(np.sum(ep["packages"])),
-                "trash": _r(np.sum(ep["trash_cleaned"])), "robots_shot": _r(np.sum(ep["robots_shot"])),
-                "trash_touched": _r(np.sum(ep["trash_touched"])), "avg_reward": _r(reward.mean()),
-                "n_robots": int(reward.size)})
+            self.episodes.append(
+                {
+                    "floor": self.label,
+                    "episode": len(self.episodes) + 1,
+                    "decisions": int(ep["length"][0]),
+                    "team_score": _r(reward.sum()),
+                    "packages": _r(np.sum(ep["packages"])),
+                    "trash": _r(np.sum(ep["trash_cleaned"])),
+                    "robots_shot": _r(np.sum(ep["robots_shot"])),
+                    "trash_touched": _r(np.sum(ep["trash_touched"])),
+                    "avg_reward": _r(reward.mean()),
+                    "n_robots": int(reward.size),
+                }
+            )
         return bool(done[0])
 
     def score(self) -> dict:
@@ -116,16 +129,22 @@ class Floor:
         st = self.env.world.robots.stats
         ep_reward = st["reward"][0]
         n = len(self.robot_episode_rewards)
-        return {"floor": self.label, "policy": self.player.name, "mode": self.env.mode,
-                "n_robots": int(self.env.n_robots),
-                "trained_robots": int(self.player.cfg.world.n_robots) if self.player.kind == "trained" else None,
-                "episode": len(self.episodes) + 1, "episode_decision": int(self.env.world.t[0]),
-                **{k: _r(v) for k, v in self.totals.items()},
-                "episode_team_score": _r(ep_reward.sum()), "episode_packages": _r(st["packages"][0].sum()),
-                "episode_trash": _r(st["trash_cleaned"][0].sum()),
-                "episode_avg_reward": _r(ep_reward.mean()) if ep_reward.size else None,
-                "avg_reward": _r(sum(self.robot_episode_rewards) / n) if n else None,
-                "episodes_finished": len(self.episodes)}
+        return {
+            "floor": self.label,
+            "policy": self.player.name,
+            "mode": self.env.mode,
+            "n_robots": int(self.env.n_robots),
+            "trained_robots": int(self.player.cfg.world.n_robots) if self.player.kind == "trained" else None,
+            "episode": len(self.episodes) + 1,
+            "episode_decision": int(self.env.world.t[0]),
+            **{k: _r(v) for k, v in self.totals.items()},
+            "episode_team_score": _r(ep_reward.sum()),
+            "episode_packages": _r(st["packages"][0].sum()),
+            "episode_trash": _r(st["trash_cleaned"][0].sum()),
+            "episode_avg_reward": _r(ep_reward.mean()) if ep_reward.size else None,
+            "avg_reward": _r(sum(self.robot_episode_rewards) / n) if n else None,
+            "episodes_finished": len(self.episodes),
+        }
 
 
 def _r(v) -> float:
@@ -135,8 +154,16 @@ def _r(v) -> float:
 
 
 class Arena:
-    def __init__(self, players: list[Player], *, layout: str | None = None, n_robots: int | None = None,
-                 seed: int = 0, respawn_seed: int | None = None, confidence: float = 0.95):
+    def __init__(
+        self,
+        players: list[Player],
+        *,
+        layout: str | None = None,
+        n_robots: int | None = None,
+        seed: int = 0,
+        respawn_seed: int | None = None,
+        confidence: float = 0.95,
+    ):
         """Floors for 1 to 4 players (the dashboard asks for 2 to 4; `ism-lab render`
         films one the same way). Every check is made and every floor built before the
         arena holds any of them."""
@@ -147,13 +174,18 @@ class Arena:
         for p in trained[1:]:
             diffs = world_differences(ref, p)
             if diffs:
-                raise UserError(f"{ref.name} and {p.name} cannot share a world: they differ in "
-                                f"{'; '.join(diffs[:4])}{' and more' if len(diffs) > 4 else ''}")
+                raise UserError(
+                    f"{ref.name} and {p.name} cannot share a world: they differ in "
+                    f"{'; '.join(diffs[:4])}{' and more' if len(diffs) > 4 else ''}"
+                )
         if layout is None:
             layouts = {p.layout for p in trained} or {ref.layout}
             if len(layouts) > 1:
-                raise UserError("the policies were trained on different layouts (" + ", ".join(
-                    f"{p.name}: {p.layout}" for p in trained) + "): choose the arena's layout")
+                raise UserError(
+                    "the policies were trained on different layouts ("
+                    + ", ".join(f"{p.name}: {p.layout}" for p in trained)
+                    + "): choose the arena's layout"
+                )
             layout = layouts.pop()
         self.layout = layout
         self.seed = int(seed)
@@ -165,8 +197,7 @@ class Arena:
         floors = []
         for label, p in zip(labels, players):
             player = p.on_world(ref.cfg).fresh(self.action_seed)
-            env = player.make_env(layout=layout, n_robots=self.n_robots, seed=self.seed,
-                                  respawn_seed=self.respawn_seed)
+            env = player.make_env(layout=layout, n_robots=self.n_robots, seed=self.seed, respawn_seed=self.respawn_seed)
             floors.append(Floor(label, player, env))
         self.floors = floors
         self.world_cfg = ref.cfg.world
@@ -235,8 +266,10 @@ class Arena:
 
     # ----- numbers ------------------------------------------------------------------------
     def scoreboard(self) -> list[dict]:
-        return [{**f.score(), "decisions": self.decisions, "episode_length": self.world_cfg.episode_length}
-                for f in self.floors]
+        return [
+            {**f.score(), "decisions": self.decisions, "episode_length": self.world_cfg.episode_length}
+            for f in self.floors
+        ]
 
     def results(self) -> list[dict]:
         """One row per finished episode per floor, floor by floor."""
@@ -259,10 +292,17 @@ class Arena:
         return out
 
     def describe(self) -> dict:
-        return {"layout": self.layout, "n_robots": self.n_robots, "seed": self.seed,
-                "respawn_seed": self.respawn_seed, "action_seed": self.action_seed, "decisions": self.decisions,
-                "episode_length": self.world_cfg.episode_length, "confidence": self.confidence,
-                "floors": [{"floor": f.label, **f.player.describe(), "mode": f.env.mode} for f in self.floors]}
+        return {
+            "layout": self.layout,
+            "n_robots": self.n_robots,
+            "seed": self.seed,
+            "respawn_seed": self.respawn_seed,
+            "action_seed": self.action_seed,
+            "decisions": self.decisions,
+            "episode_length": self.world_cfg.episode_length,
+            "confidence": self.confidence,
+            "floors": [{"floor": f.label, **f.player.describe(), "mode": f.env.mode} for f in self.floors],
+        }
 
     def export(self, folder: str | Path, stem: str = "arena", watched=()) -> tuple[Path, Path]:
         """The arena's numbers as JSON and Markdown in `folder` (written atomically):
@@ -271,9 +311,15 @@ class Arena:
 
         folder = Path(folder)
         ensure_outside(folder, watched)
-        data = {"format": EXPORT_FORMAT, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **self.describe(),
-                "world": self.world_cfg.model_dump(mode="json"), "scoreboard": self.scoreboard(),
-                "summary": self.summary(), "results": self.results()}
+        data = {
+            "format": EXPORT_FORMAT,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            **self.describe(),
+            "world": self.world_cfg.model_dump(mode="json"),
+            "scoreboard": self.scoreboard(),
+            "summary": self.summary(),
+            "results": self.results(),
+        }
         json_path, md_path = folder / f"{stem}.json", folder / f"{stem}.md"
         atomic_write_text(json_path, json.dumps(json_ready(data), indent=1) + "\n")
         atomic_write_text(md_path, arena_markdown(data))
@@ -295,10 +341,12 @@ def _with_interval(row: dict, key: str) -> str:
 
 
 # Why the arena's numbers are not the Runs tab's (said wherever both are shown)
-SCORES_DIFFER = ("A policy's score in the Runs tab (its sweep's evaluation: reward per robot per episode of the "
-                 "evaluation's length, with the run's team) and its final average reward (training: per "
-                 "robot-episode of its training world) come from other episodes than the arena's, of another "
-                 "length and team, so the three numbers differ; compare like with like.")
+SCORES_DIFFER = (
+    "A policy's score in the Runs tab (its sweep's evaluation: reward per robot per episode of the "
+    "evaluation's length, with the run's team) and its final average reward (training: per "
+    "robot-episode of its training world) come from other episodes than the arena's, of another "
+    "length and team, so the three numbers differ; compare like with like."
+)
 
 
 def team_note(board: list[dict]) -> str:
@@ -308,47 +356,81 @@ def team_note(board: list[dict]) -> str:
     if not board:
         return ""
     n = board[0]["n_robots"]
-    other = [f"{r['floor']} trained with {r['trained_robots']}" for r in board
-             if r.get("trained_robots") is not None and r["trained_robots"] != n]
+    other = [
+        f"{r['floor']} trained with {r['trained_robots']}"
+        for r in board
+        if r.get("trained_robots") is not None and r["trained_robots"] != n
+    ]
     if not other:
         return ""
-    return (f"Every floor plays {n} robots; {', '.join(other)} (Robots per floor, in the Runs tab, "
-            "sets the arena's team).")
+    return (
+        f"Every floor plays {n} robots; {', '.join(other)} (Robots per floor, in the Runs tab, sets the arena's team)."
+    )
 
 
 def arena_markdown(data: dict) -> str:
     pct = round(100 * data["confidence"])
-    lines = [f"# Arena: {', '.join(f['floor'] for f in data['floors'])}", "",
-             f"Layout {data['layout']}, {data['n_robots']} robots, seed {data['seed']} (respawns "
-             f"{data['respawn_seed']}), {data['decisions']} decisions of episodes of {data['episode_length']}; "
-             f"every floor the same world. Written {data['created']}.", "",
-             *([team_note(data["scoreboard"]), ""] if team_note(data["scoreboard"]) else []),
-             "| floor | policy | mode | actions | path |", "| --- | --- | --- | --- | --- |"]
+    lines = [
+        f"# Arena: {', '.join(f['floor'] for f in data['floors'])}",
+        "",
+        f"Layout {data['layout']}, {data['n_robots']} robots, seed {data['seed']} (respawns "
+        f"{data['respawn_seed']}), {data['decisions']} decisions of episodes of {data['episode_length']}; "
+        f"every floor the same world. Written {data['created']}.",
+        "",
+        *([team_note(data["scoreboard"]), ""] if team_note(data["scoreboard"]) else []),
+        "| floor | policy | mode | actions | path |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for f in data["floors"]:
         lines.append(f"| {f['floor']} | {f['kind']} | {f['mode']} | {f['actions']} | {f['path'] or '–'} |")
     finished = sum(r["episodes"] for r in data["summary"])
-    lines += ["", f"## Summary: the mean over each floor's finished episodes ({finished} in all), with its "
-              f"[{pct}% t interval] once the floor has two or more", "",
-              "| floor | episodes | average reward | team score | packages | trash |",
-              "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    lines += [
+        "",
+        f"## Summary: the mean over each floor's finished episodes ({finished} in all), with its "
+        f"[{pct}% t interval] once the floor has two or more",
+        "",
+        "| floor | episodes | average reward | team score | packages | trash |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for s in data["summary"]:
-        lines.append(f"| {s['floor']} | {s['episodes']} | {_with_interval(s, 'avg_reward')} | "
-                     f"{_with_interval(s, 'team_score')} | {_with_interval(s, 'packages')} | "
-                     f"{_with_interval(s, 'trash')} |")
-    lines += ["", "## So far", "", "| floor | episode | team score | packages | trash | average reward |",
-              "| --- | ---: | ---: | ---: | ---: | ---: |"]
+        lines.append(
+            f"| {s['floor']} | {s['episodes']} | {_with_interval(s, 'avg_reward')} | "
+            f"{_with_interval(s, 'team_score')} | {_with_interval(s, 'packages')} | "
+            f"{_with_interval(s, 'trash')} |"
+        )
+    lines += [
+        "",
+        "## So far",
+        "",
+        "| floor | episode | team score | packages | trash | average reward |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for s in data["scoreboard"]:
-        lines.append(f"| {s['floor']} | {s['episode']} ({s['episode_decision']} decisions in) | "
-                     f"{_cell(s['team_score'], 1)} | {_cell(s['packages'], 0)} | {_cell(s['trash'], 0)} | "
-                     f"{_cell(s['avg_reward'])} |")
-    lines += ["", "## Episodes", "", "| floor | episode | team score | packages | trash | robots shot | "
-              "trash touched | average reward |", "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        lines.append(
+            f"| {s['floor']} | {s['episode']} ({s['episode_decision']} decisions in) | "
+            f"{_cell(s['team_score'], 1)} | {_cell(s['packages'], 0)} | {_cell(s['trash'], 0)} | "
+            f"{_cell(s['avg_reward'])} |"
+        )
+    lines += [
+        "",
+        "## Episodes",
+        "",
+        "| floor | episode | team score | packages | trash | robots shot | trash touched | average reward |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for r in data["results"]:
-        lines.append(f"| {r['floor']} | {r['episode']} | {_cell(r['team_score'], 1)} | {_cell(r['packages'], 0)} | "
-                     f"{_cell(r['trash'], 0)} | {_cell(r['robots_shot'], 0)} | {_cell(r['trash_touched'], 0)} | "
-                     f"{_cell(r['avg_reward'])} |")
-    lines += ["", f"Every number here is of this arena's episodes, {data['episode_length']} decisions each. "
-              "Average reward: each robot's cumulative Eq. 1 reward over an episode, averaged over the "
-              "robot-episodes (the training curve's unit). Team score: the reward summed over the team.",
-              "", SCORES_DIFFER, ""]
+        lines.append(
+            f"| {r['floor']} | {r['episode']} | {_cell(r['team_score'], 1)} | {_cell(r['packages'], 0)} | "
+            f"{_cell(r['trash'], 0)} | {_cell(r['robots_shot'], 0)} | {_cell(r['trash_touched'], 0)} | "
+            f"{_cell(r['avg_reward'])} |"
+        )
+    lines += [
+        "",
+        f"Every number here is of this arena's episodes, {data['episode_length']} decisions each. "
+        "Average reward: each robot's cumulative Eq. 1 reward over an episode, averaged over the "
+        "robot-episodes (the training curve's unit). Team score: the reward summed over the team.",
+        "",
+        SCORES_DIFFER,
+        "",
+    ]
     return "\n".join(lines)

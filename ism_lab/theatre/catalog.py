@@ -41,8 +41,8 @@ if TYPE_CHECKING:
 
 SCRIPTED = ("random", "greedy")
 KINDS = ("trained", "scripted")
-SWEEP_FILE = "sweep.json"     # the sweep's driver writes it (ism_lab/sweep/driver.py)
-EVAL_FILE = "eval.json"       # a sweep task's evaluation (ism_lab/sweep/trial.py)
+SWEEP_FILE = "sweep.json"  # the sweep's driver writes it (ism_lab/sweep/driver.py)
+EVAL_FILE = "eval.json"  # a sweep task's evaluation (ism_lab/sweep/trial.py)
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # the C parser: ~10x faster
 
 
@@ -50,26 +50,26 @@ _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # the C parser: ~1
 class PolicyEntry:
     """One policy the theatre can play, as the Runs tab lists it."""
 
-    key: str                        # stable id: "run:<folder>", "baseline:<folder>:<name>", "scripted:<name>"
-    name: str                       # the folder name (a baseline: "<name> (<folder>)"; built-in: the name)
-    kind: str                       # "trained" | "scripted"
-    path: Path | None               # the run folder, the baselines folder, or None (built-in)
-    source: Path | None             # the watched path it was found under
-    sweep: str | None = None        # the sweep's name, when found in a sweep output folder
-    layout: str | None = None       # None: any layout (a built-in scripted policy)
-    mode: str | None = None         # None: any mode (scripted policies read only the local grid)
-    encoder: str | None = None      # mlp | cnn
-    network: str | None = None      # the trunk: "2x128"
+    key: str  # stable id: "run:<folder>", "baseline:<folder>:<name>", "scripted:<name>"
+    name: str  # the folder name (a baseline: "<name> (<folder>)"; built-in: the name)
+    kind: str  # "trained" | "scripted"
+    path: Path | None  # the run folder, the baselines folder, or None (built-in)
+    source: Path | None  # the watched path it was found under
+    sweep: str | None = None  # the sweep's name, when found in a sweep output folder
+    layout: str | None = None  # None: any layout (a built-in scripted policy)
+    mode: str | None = None  # None: any mode (scripted policies read only the local grid)
+    encoder: str | None = None  # mlp | cnn
+    network: str | None = None  # the trunk: "2x128"
     comm: dict = field(default_factory=dict)  # the network to the hub (drop, delay, offline, ...)
     occlusion: bool = False
     seed: int | None = None
     n_robots: int | None = None
-    steps: int | None = None        # agent steps trained
-    status: str | None = None       # the summary's: completed, running, stopped, ...
+    steps: int | None = None  # agent steps trained
+    status: str | None = None  # the summary's: completed, running, stopped, ...
     final_avg_reward: float | None = None
     eval_score: float | None = None  # score per robot per episode in the evaluation (eval_note says which)
     eval_note: str = ""
-    problem: str | None = None      # why it cannot be played, or None
+    problem: str | None = None  # why it cannot be played, or None
     config: dict | None = field(default=None, compare=False, repr=False)  # the experiment, as read
 
     @property
@@ -98,6 +98,7 @@ class PolicyEntry:
 
 
 # ----------------------------------------------------------------------------- small files
+
 
 def _read_json(path: Path) -> dict:
     try:
@@ -148,7 +149,6 @@ def _parse_config(path: Path) -> tuple[dict | None, str | None]:
         return None, f"{path.name} does not validate ({where}: {first['msg']})"
 
 
-
 def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -> tuple[float | None, str]:
     """Score per robot per episode of `policy` with the team's own size, from eval.json."""
     rows = [r for r in record.get("rows", []) if isinstance(r, dict) and r.get("policy") == policy]
@@ -157,8 +157,9 @@ def _eval_score(record: dict, policy: str, n_robots: int | None, actions: str) -
     for wanted in (actions, "deterministic", "sampled", "scripted"):
         hit = [r for r in rows if r.get("actions") == wanted and r.get("n_robots") == n_robots]
         if hit:
-            return finite_number(hit[0].get("episode_reward")), \
-                f"score per robot per episode, {n_robots} robots, {wanted} actions, {hit[0].get('steps')} decisions"
+            return finite_number(
+                hit[0].get("episode_reward")
+            ), f"score per robot per episode, {n_robots} robots, {wanted} actions, {hit[0].get('steps')} decisions"
     return None, f"evaluated, but not with {n_robots} robots"
 
 
@@ -171,6 +172,7 @@ def _has_policy(folder: Path) -> bool:
 
 # ----------------------------------------------------------------------------- entries
 
+
 def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions: str = "deterministic") -> PolicyEntry:
     """The trained policy of one run folder, from its small files."""
     folder = Path(folder)
@@ -179,19 +181,37 @@ def run_entry(folder: Path, source: Path, sweep: str | None = None, eval_actions
     summary = _read_json(folder / "summary.json")
     if problem is None and not _has_policy(folder):
         problem = "no policy.pt and no checkpoint yet"
-    base: dict[str, Any] = dict(key=f"run:{folder.resolve()}", name=folder.name, kind="trained", path=folder, source=source,
-                sweep=sweep, status=summary.get("status"), steps=_int(summary.get("steps")),
-                final_avg_reward=finite_number(summary.get("final_avg_reward")), problem=problem, config=cfg)
+    base: dict[str, Any] = dict(
+        key=f"run:{folder.resolve()}",
+        name=folder.name,
+        kind="trained",
+        path=folder,
+        source=source,
+        sweep=sweep,
+        status=summary.get("status"),
+        steps=_int(summary.get("steps")),
+        final_avg_reward=finite_number(summary.get("final_avg_reward")),
+        problem=problem,
+        config=cfg,
+    )
     if cfg is None:
         return PolicyEntry(**base)
     ppo, world = cfg["ppo"], cfg["world"]
     n_robots = world["n_robots"]
     score, note = _eval_score(_read_json(folder / EVAL_FILE), "trained", n_robots, eval_actions)
-    return PolicyEntry(**base, layout=Path(cfg["layout"]).stem if "/" in cfg["layout"] else cfg["layout"],
-                       mode=cfg["mode"], encoder=ppo["encoder"],
-                       network=f"{ppo['num_layers']}x{ppo['hidden_units']}",
-                       comm=cfg["comm"] if on_the_radio(cfg["mode"]) else {}, occlusion=world["sensing"]["occlusion"],
-                       seed=cfg["seed"], n_robots=n_robots, eval_score=score, eval_note=note)
+    return PolicyEntry(
+        **base,
+        layout=Path(cfg["layout"]).stem if "/" in cfg["layout"] else cfg["layout"],
+        mode=cfg["mode"],
+        encoder=ppo["encoder"],
+        network=f"{ppo['num_layers']}x{ppo['hidden_units']}",
+        comm=cfg["comm"] if on_the_radio(cfg["mode"]) else {},
+        occlusion=world["sensing"]["occlusion"],
+        seed=cfg["seed"],
+        n_robots=n_robots,
+        eval_score=score,
+        eval_note=note,
+    )
 
 
 def _int(value) -> int | None:
@@ -219,18 +239,32 @@ def baseline_entries(folder: Path, source: Path, sweep: dict) -> list[PolicyEntr
     out = []
     for name in names:
         score, note = _eval_score(record, name, n_robots, "scripted")
-        out.append(PolicyEntry(key=f"baseline:{folder.resolve()}:{name}", name=f"{name} ({folder.name})",
-                               kind="scripted", path=folder, source=source, sweep=sweep.get("name"),
-                               layout=Path(layout).stem if "/" in layout else layout, mode=None,
-                               occlusion=bool(((cfg.get("world") or {}).get("sensing") or {}).get("occlusion")),
-                               seed=seed, n_robots=n_robots, eval_score=score, eval_note=note, config=cfg or None))
+        out.append(
+            PolicyEntry(
+                key=f"baseline:{folder.resolve()}:{name}",
+                name=f"{name} ({folder.name})",
+                kind="scripted",
+                path=folder,
+                source=source,
+                sweep=sweep.get("name"),
+                layout=Path(layout).stem if "/" in layout else layout,
+                mode=None,
+                occlusion=bool(((cfg.get("world") or {}).get("sensing") or {}).get("occlusion")),
+                seed=seed,
+                n_robots=n_robots,
+                eval_score=score,
+                eval_note=note,
+                config=cfg or None,
+            )
+        )
     return out
 
 
 def builtin_entries() -> list[PolicyEntry]:
     """random and greedy, to play on any world."""
-    return [PolicyEntry(key=f"scripted:{name}", name=name, kind="scripted", path=None, source=None)
-            for name in SCRIPTED]
+    return [
+        PolicyEntry(key=f"scripted:{name}", name=name, kind="scripted", path=None, source=None) for name in SCRIPTED
+    ]
 
 
 def sweep_entries(out: Path, source: Path) -> list[PolicyEntry]:
@@ -238,8 +272,11 @@ def sweep_entries(out: Path, source: Path) -> list[PolicyEntry]:
     if not sweep:
         raise UserError(f"{out}/{SWEEP_FILE} cannot be read: is {out} a finished `ism-lab reproduce` output folder?")
     actions = ((sweep.get("sweep") or {}).get("report") or {}).get("actions", "deterministic")
-    entries = [run_entry(d, source, sweep.get("name"), actions) for d in _subfolders(out / "runs")
-               if (d / "config.yaml").is_file()]
+    entries = [
+        run_entry(d, source, sweep.get("name"), actions)
+        for d in _subfolders(out / "runs")
+        if (d / "config.yaml").is_file()
+    ]
     for d in _subfolders(out / "baselines"):
         entries += baseline_entries(d, source, sweep)
     return entries
@@ -266,8 +303,10 @@ def scan_path(path: str | Path) -> list[PolicyEntry]:
     runs = [d for d in _subfolders(path) if (d / "config.yaml").is_file()]
     if runs:
         return [run_entry(d, path) for d in runs]
-    raise UserError(f"{path} is neither a run folder (no config.yaml) nor a sweep output folder (no {SWEEP_FILE}), "
-                    "and holds no run folders")
+    raise UserError(
+        f"{path} is neither a run folder (no config.yaml) nor a sweep output folder (no {SWEEP_FILE}), "
+        "and holds no run folders"
+    )
 
 
 def scan(paths, *, builtins: bool = True) -> list[PolicyEntry]:
@@ -296,13 +335,25 @@ def sort_entries(entries: list[PolicyEntry], by: str = "name", descending: bool 
     return have + sorted(lack, key=lambda e: e.name)
 
 
-def filter_entries(entries: list[PolicyEntry], *, layout: str | None = None, mode: str | None = None,
-                   kind: str | None = None, playable: bool | None = None) -> list[PolicyEntry]:
+def filter_entries(
+    entries: list[PolicyEntry],
+    *,
+    layout: str | None = None,
+    mode: str | None = None,
+    kind: str | None = None,
+    playable: bool | None = None,
+) -> list[PolicyEntry]:
     """Entries that match every filter given. A scripted policy plays in any mode and a
     built-in one on any layout, so those pass the mode and layout filters."""
+
     def keep(e: PolicyEntry) -> bool:
-        return ((layout is None or e.layout in (None, layout)) and (mode is None or e.mode in (None, mode))
-                and (kind is None or e.kind == kind) and (playable is None or e.playable == playable))
+        return (
+            (layout is None or e.layout in (None, layout))
+            and (mode is None or e.mode in (None, mode))
+            and (kind is None or e.kind == kind)
+            and (playable is None or e.playable == playable)
+        )
+
     return [e for e in entries if keep(e)]
 
 
@@ -315,6 +366,7 @@ def find(entries: list[PolicyEntry], key: str) -> PolicyEntry:
 
 # ----------------------------------------------------------------------------- writing elsewhere
 
+
 def ensure_outside(target: str | Path, watched) -> Path:
     """`target` resolved, if it lies outside every watched path; else one clear refusal.
     What the theatre writes (a copy to train, a recording, an export) goes through this."""
@@ -324,8 +376,10 @@ def ensure_outside(target: str | Path, watched) -> Path:
             continue
         w = Path(w).expanduser().resolve()
         if t == w or w in t.parents:
-            raise UserError(f"{target} lies inside the watched folder {w}; nothing is written into a watched "
-                            "folder: choose a place outside it (the dashboard's runs folder)")
+            raise UserError(
+                f"{target} lies inside the watched folder {w}; nothing is written into a watched "
+                "folder: choose a place outside it (the dashboard's runs folder)"
+            )
     return t
 
 
@@ -372,7 +426,8 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     run = RunDir(name, root)
-    run.log(f"copied from {entry.path.resolve()} at {ckpt.name} to be trained further "
-            f"({time.strftime('%Y-%m-%d %H:%M:%S')}); that checkpoint stays as checkpoints/{STARTED_FROM}{ckpt.name}")
+    run.log(
+        f"copied from {entry.path.resolve()} at {ckpt.name} to be trained further "
+        f"({time.strftime('%Y-%m-%d %H:%M:%S')}); that checkpoint stays as checkpoints/{STARTED_FROM}{ckpt.name}"
+    )
     return run
-

@@ -29,8 +29,16 @@ def _with_ism(state: dict) -> dict:
     return state
 
 
-def film_states(path: str | Path, scenes: list[FloorScene], states: Iterable[list[dict]], *, fps: float = 10.0,
-                ism: bool = False, floor_px: int = 480, watched=()) -> Path:
+def film_states(
+    path: str | Path,
+    scenes: list[FloorScene],
+    states: Iterable[list[dict]],
+    *,
+    fps: float = 10.0,
+    ism: bool = False,
+    floor_px: int = 480,
+    watched=(),
+) -> Path:
     """One picture per item of `states` (a list with one state dict per floor of
     `scenes`) into `path` (.mp4 or .gif); refused inside any of the `watched` folders."""
     from ism_lab.theatre.catalog import ensure_outside
@@ -54,8 +62,14 @@ def arena_captioned(arena) -> list[dict]:
     """Each floor of the arena as it is now, captioned with its episode and its total."""
     states = []
     for snap, score in zip(arena.snapshots(), arena.scoreboard()):
-        snap["caption"] = caption(score["episode"], score["episode_decision"], score["episode_team_score"],
-                                  score["episode_packages"], score["episode_trash"], score["team_score"])
+        snap["caption"] = caption(
+            score["episode"],
+            score["episode_decision"],
+            score["episode_team_score"],
+            score["episode_packages"],
+            score["episode_trash"],
+            score["team_score"],
+        )
         states.append(snap)
     return states
 
@@ -68,15 +82,17 @@ def arena_states(arena, decisions: int):
         yield arena_captioned(arena)
 
 
-def film_arena(path: str | Path, arena, decisions: int, *, fps: float = 10.0, ism: bool = False,
-               floor_px: int = 480, watched=()) -> Path:
+def film_arena(
+    path: str | Path, arena, decisions: int, *, fps: float = 10.0, ism: bool = False, floor_px: int = 480, watched=()
+) -> Path:
     """Play `arena` for `decisions` decisions and film every floor side by side
     (decisions + 1 pictures: the start, then each decision)."""
     check_video_path(path)
     decisions = check_decisions(decisions)
     scenes = [FloorScene.of_env(f.env, f.label) for f in arena.floors]
-    return film_states(path, scenes, arena_states(arena, decisions), fps=fps, ism=ism, floor_px=floor_px,
-                       watched=watched)
+    return film_states(
+        path, scenes, arena_states(arena, decisions), fps=fps, ism=ism, floor_px=floor_px, watched=watched
+    )
 
 
 def recording_states(recording, start: int = 0, stop: int | None = None):
@@ -93,15 +109,31 @@ def recording_states(recording, start: int = 0, stop: int | None = None):
         for k in floors:
             fr = recording.frame(i, k)
             ep = fr["episode"]
-            fr["caption"] = caption(int(episodes[k][i]), fr["step"], float(ep["reward"].sum()),
-                                    float(ep["packages"].sum()), float(ep["trash_cleaned"].sum()), float(totals[k][i]))
+            fr["caption"] = caption(
+                int(episodes[k][i]),
+                fr["step"],
+                float(ep["reward"].sum()),
+                float(ep["packages"].sum()),
+                float(ep["trash_cleaned"].sum()),
+                float(totals[k][i]),
+            )
             states.append(fr)
         yield states
 
 
-def film_recording(path: str | Path, recording, *, fps: float = 10.0, ism: bool = False, floor_px: int = 480,
-                   start: int = 0, stop: int | None = None, watched=()) -> Path:
+def film_recording(
+    path: str | Path,
+    recording,
+    *,
+    fps: float = 10.0,
+    ism: bool = False,
+    floor_px: int = 480,
+    start: int = 0,
+    stop: int | None = None,
+    watched=(),
+) -> Path:
     check_video_path(path)
     scenes = [FloorScene.of_meta(m, recording.array("walls", k)) for k, m in enumerate(recording.floors)]
-    return film_states(path, scenes, recording_states(recording, start, stop), fps=fps, ism=ism, floor_px=floor_px,
-                       watched=watched)
+    return film_states(
+        path, scenes, recording_states(recording, start, stop), fps=fps, ism=ism, floor_px=floor_px, watched=watched
+    )

@@ -32,16 +32,27 @@ class Player:
     """One policy ready to act on a floor: `act(obs [E, N, D], links) -> actions [E, N, 4]`
     (`links` [E, N, N], who hears whom this decision: the env's, which a CommNet needs)."""
 
-    def __init__(self, name: str, cfg: ExperimentConfig, *, entry: PolicyEntry | None = None, net=None,
-                 scripted: str | None = None, deterministic: bool = False, seed: int = 0, steps: int | None = None):
+    def __init__(
+        self,
+        name: str,
+        cfg: ExperimentConfig,
+        *,
+        entry: PolicyEntry | None = None,
+        net=None,
+        scripted: str | None = None,
+        deterministic: bool = False,
+        seed: int = 0,
+        steps: int | None = None,
+    ):
         if (net is None) == (scripted is None):
             raise ValueError("a player has either a network or a scripted policy")
         self.name, self.cfg, self.entry = name, cfg, entry
         self.net, self.scripted, self.deterministic, self.seed = net, scripted, bool(deterministic), int(seed)
         self.steps = steps
         if net is not None:
-            self.policy = TrainedPolicy(net, deterministic=self.deterministic, name=name,
-                                        generator=torch.Generator().manual_seed(self.seed))
+            self.policy = TrainedPolicy(
+                net, deterministic=self.deterministic, name=name, generator=torch.Generator().manual_seed(self.seed)
+            )
         else:
             s = cfg.world.sensing
             assert scripted is not None, "a player without a network plays a scripted policy"
@@ -68,19 +79,33 @@ class Player:
 
     def describe(self) -> dict:
         c = self.cfg
-        return {"name": self.name, "kind": self.kind, "path": str(self.entry.path) if self.entry and self.entry.path
-                else None, "trained_layout": c.layout if self.kind == "trained" else None, "mode": c.mode,
-                "encoder": c.ppo.encoder if self.kind == "trained" else None,
-                "comm": c.comm.model_dump(mode="json") if on_the_radio(c.mode) else None,
-                "occlusion": c.world.sensing.occlusion, "steps": self.steps,
-                "actions": ("deterministic" if self.deterministic else "sampled") if self.kind == "trained"
-                else "scripted", "seed": self.seed}
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "path": str(self.entry.path) if self.entry and self.entry.path else None,
+            "trained_layout": c.layout if self.kind == "trained" else None,
+            "mode": c.mode,
+            "encoder": c.ppo.encoder if self.kind == "trained" else None,
+            "comm": c.comm.model_dump(mode="json") if on_the_radio(c.mode) else None,
+            "occlusion": c.world.sensing.occlusion,
+            "steps": self.steps,
+            "actions": ("deterministic" if self.deterministic else "sampled") if self.kind == "trained" else "scripted",
+            "seed": self.seed,
+        }
 
     # new players of the same policy
     def fresh(self, seed: int) -> "Player":
         """The same policy (the same network object) with its own generator from `seed`."""
-        return Player(self.name, self.cfg, entry=self.entry, net=self.net, scripted=self.scripted,
-                      deterministic=self.deterministic, seed=seed, steps=self.steps)
+        return Player(
+            self.name,
+            self.cfg,
+            entry=self.entry,
+            net=self.net,
+            scripted=self.scripted,
+            deterministic=self.deterministic,
+            seed=seed,
+            steps=self.steps,
+        )
 
     def on_world(self, cfg: ExperimentConfig) -> "Player":
         """A scripted player takes another experiment's world and layout, keeping its own
@@ -98,20 +123,39 @@ class Player:
             return
         misfit = observation_misfit(self.net.spec(), env.obs_dim, env.obs_layout)
         if misfit == SIZE:
-            raise UserError(f"{self.name} was trained on observations of size {self.net.obs_dim} ({self.cfg.mode} "
-                            f"mode), but this world gives {env.obs_dim} ({env.mode} mode): play it in its own mode "
-                            "and ISM settings")
+            raise UserError(
+                f"{self.name} was trained on observations of size {self.net.obs_dim} ({self.cfg.mode} "
+                f"mode), but this world gives {env.obs_dim} ({env.mode} mode): play it in its own mode "
+                "and ISM settings"
+            )
         if misfit == LAYOUT:
-            raise UserError(f"{self.name} reads observations laid out as {self.net.layout}, but this world's are "
-                            f"{env.obs_layout}")
+            raise UserError(
+                f"{self.name} reads observations laid out as {self.net.layout}, but this world's are {env.obs_layout}"
+            )
 
-    def make_env(self, *, layout: str | None = None, n_robots: int | None = None, seed: int = 0,
-                 respawn_seed: int | None = None, n_envs: int = 1) -> BatchEnv:
+    def make_env(
+        self,
+        *,
+        layout: str | None = None,
+        n_robots: int | None = None,
+        seed: int = 0,
+        respawn_seed: int | None = None,
+        n_envs: int = 1,
+    ) -> BatchEnv:
         """A world in this player's own experiment (layout, mode, world, ISM, network to
         the hub); the layout and team size may be changed. Checked to fit the policy."""
         c = self.cfg
-        env = BatchEnv(c.world, c.ism, layout=layout or c.layout, mode=c.mode, n_envs=n_envs,
-                       n_robots=n_robots or c.world.n_robots, seed=seed, comm=c.comm, respawn_seed=respawn_seed)
+        env = BatchEnv(
+            c.world,
+            c.ism,
+            layout=layout or c.layout,
+            mode=c.mode,
+            n_envs=n_envs,
+            n_robots=n_robots or c.world.n_robots,
+            seed=seed,
+            comm=c.comm,
+            respawn_seed=respawn_seed,
+        )
         self.check_fits(env)
         return env
 
@@ -125,8 +169,10 @@ class Player:
 
 # ----------------------------------------------------------------------------- loading
 
-def load_player(entry: PolicyEntry, *, experiment: ExperimentConfig | None = None, seed: int = 0,
-                deterministic: bool = False) -> Player:
+
+def load_player(
+    entry: PolicyEntry, *, experiment: ExperimentConfig | None = None, seed: int = 0, deterministic: bool = False
+) -> Player:
     """A player for a catalog entry. A trained run brings its own experiment (and the
     policy is read now, so a corrupt one is refused here); a scripted policy takes the
     baseline's sweep experiment, else `experiment`, else the default experiment."""
@@ -148,13 +194,23 @@ def _trained_player(entry: PolicyEntry, seed: int, deterministic: bool) -> Playe
     cfg, net, record = load_run(str(Path(entry.path).resolve()))
     own = observation_size(observation_layout(cfg.world, cfg.ism, cfg.mode))
     if observation_misfit(net.spec(), own) is not None:
-        raise UserError(f"the policy in {entry.path} reads observations of size {net.obs_dim}, but its own "
-                        f"config.yaml ({cfg.mode} mode) gives {own}: the policy and the config do not belong together")
+        raise UserError(
+            f"the policy in {entry.path} reads observations of size {net.obs_dim}, but its own "
+            f"config.yaml ({cfg.mode} mode) gives {own}: the policy and the config do not belong together"
+        )
     if record.get("mode") not in (None, cfg.mode):
-        raise UserError(f"the policy in {entry.path} was trained in {record['mode']} mode, but its config.yaml "
-                        f"says {cfg.mode}")
-    return Player(entry.name, cfg, entry=entry, net=net, deterministic=deterministic, seed=seed,
-                  steps=int(record.get("steps") or 0))
+        raise UserError(
+            f"the policy in {entry.path} was trained in {record['mode']} mode, but its config.yaml says {cfg.mode}"
+        )
+    return Player(
+        entry.name,
+        cfg,
+        entry=entry,
+        net=net,
+        deterministic=deterministic,
+        seed=seed,
+        steps=int(record.get("steps") or 0),
+    )
 
 
 def entry_for(text: str | Path) -> PolicyEntry:
@@ -169,11 +225,14 @@ def entry_for(text: str | Path) -> PolicyEntry:
         path = RUNS_ROOT / raw  # a bare name is a run under runs/, as for every other command
     entries = [e for e in scan_path(path) if e.kind == "trained"]
     if len(entries) != 1:
-        raise UserError(f"{raw} holds {len(entries)} trained policies: name one run folder "
-                        f"(e.g. {entries[0].path if entries else raw + '/runs/NAME'}), or random / greedy")
+        raise UserError(
+            f"{raw} holds {len(entries)} trained policies: name one run folder "
+            f"(e.g. {entries[0].path if entries else raw + '/runs/NAME'}), or random / greedy"
+        )
     return entries[0]
 
 
-def player_for(text: str | Path, *, experiment: ExperimentConfig | None = None, seed: int = 0,
-               deterministic: bool = False) -> Player:
+def player_for(
+    text: str | Path, *, experiment: ExperimentConfig | None = None, seed: int = 0, deterministic: bool = False
+) -> Player:
     return load_player(entry_for(text), experiment=experiment, seed=seed, deterministic=deterministic)

@@ -83,8 +83,11 @@ def received_isms(env, e: int = 0) -> np.ndarray | None:
         return np.array(env.hub.received[e])
     seen = env.seen  # what the robots observed at the env's last look (None before the first)
     w = env.world
-    fresh = seen is not None and seen["packages"].shape[1:] == (env.n_robots, w.packages.pos.shape[1]) \
+    fresh = (
+        seen is not None
+        and seen["packages"].shape[1:] == (env.n_robots, w.packages.pos.shape[1])
         and seen["trash"].shape[1:] == (env.n_robots, w.trash.pos.shape[1])
+    )
     if env.mode == "shared" and fresh:
         m = env.ism("shared", seen["packages"], seen["trash"])[e]
     else:  # global, or an env that has not looked since an edit (or at all): the world's now
@@ -95,14 +98,29 @@ def received_isms(env, e: int = 0) -> np.ndarray | None:
 def floor_meta(env, label: str, policy: dict | None = None) -> dict:
     """What it takes to draw and describe a floor, from its env."""
     w, c = env.world_cfg, env.ism_cfg
-    return {"label": label, "policy": policy or {}, "layout": env.layout.name, "mode": env.mode,
-            "comm": env.comm.model_dump(mode="json") if env.method.radio else None,
-            "occlusion": bool(w.sensing.occlusion), "floor": float(w.floor), "thickness": float(env.layout.thickness),
-            "robot_size": float(w.robot_size), "item_radius": float(w.item_radius),
-            "sensing_size": float(w.sensing.size), "laser_radius": float(w.laser.radius),
-            "laser_length": float(w.laser.length), "episode_length": int(w.episode_length),
-            "decision_dt": float(w.decision_dt), "ism_layers": list(c.layers), "ism_grid": int(c.grid),
-            "ism_scale": float(c.scale), "ism_clip": c.clip, "seed": int(env.seed), "respawn_seed": env.respawn_seed}
+    return {
+        "label": label,
+        "policy": policy or {},
+        "layout": env.layout.name,
+        "mode": env.mode,
+        "comm": env.comm.model_dump(mode="json") if env.method.radio else None,
+        "occlusion": bool(w.sensing.occlusion),
+        "floor": float(w.floor),
+        "thickness": float(env.layout.thickness),
+        "robot_size": float(w.robot_size),
+        "item_radius": float(w.item_radius),
+        "sensing_size": float(w.sensing.size),
+        "laser_radius": float(w.laser.radius),
+        "laser_length": float(w.laser.length),
+        "episode_length": int(w.episode_length),
+        "decision_dt": float(w.decision_dt),
+        "ism_layers": list(c.layers),
+        "ism_grid": int(c.grid),
+        "ism_scale": float(c.scale),
+        "ism_clip": c.clip,
+        "seed": int(env.seed),
+        "respawn_seed": env.respawn_seed,
+    }
 
 
 class Recorder:
@@ -125,8 +143,10 @@ class Recorder:
             return
         for key in ("layout", "mode", "floor", "thickness", "ism_grid", "ism_layers"):
             if meta[key] != self.meta[key]:
-                raise UserError(f"the {key.replace('_', ' ')} changed ({self.meta[key]} -> {meta[key]}) during the "
-                                f"recording of {self.label}: save it and start a new one")
+                raise UserError(
+                    f"the {key.replace('_', ' ')} changed ({self.meta[key]} -> {meta[key]}) during the "
+                    f"recording of {self.label}: save it and start a new one"
+                )
         if self.walls is not None and not np.array_equal(np.asarray(env.layout.walls), self.walls):
             raise UserError(f"the walls changed during the recording of {self.label}: save it and start a new one")
 
@@ -138,15 +158,24 @@ class Recorder:
         n = env.n_robots
         pk, tr = w.packages, w.trash
         isms = received_isms(env, e)
-        self.frames.append({
-            "robots": w.pos[e].astype(np.float32), "headings": w.angle[e].astype(np.float32),
-            "frozen": w.frozen_left[e] > 0, "lasers": w.laser_on[e].copy(),
-            "laser_lengths": w.robots.laser_length[e].astype(np.float32),
-            "reward": np.zeros(n, np.float32) if reward is None else np.asarray(reward, np.float32).reshape(n),
-            "episode": w.robots.episode[e].astype(np.float32),
-            "packages": pk.pos[e].astype(np.float32), "packages_active": pk.active[e].copy(),
-            "trash": tr.pos[e].astype(np.float32), "trash_active": tr.active[e].copy(),
-            "step": int(w.t[e]), "n_robots": n, "ism": None if isms is None else np.array(isms, np.float32)})
+        self.frames.append(
+            {
+                "robots": w.pos[e].astype(np.float32),
+                "headings": w.angle[e].astype(np.float32),
+                "frozen": w.frozen_left[e] > 0,
+                "lasers": w.laser_on[e].copy(),
+                "laser_lengths": w.robots.laser_length[e].astype(np.float32),
+                "reward": np.zeros(n, np.float32) if reward is None else np.asarray(reward, np.float32).reshape(n),
+                "episode": w.robots.episode[e].astype(np.float32),
+                "packages": pk.pos[e].astype(np.float32),
+                "packages_active": pk.active[e].copy(),
+                "trash": tr.pos[e].astype(np.float32),
+                "trash_active": tr.active[e].copy(),
+                "step": int(w.t[e]),
+                "n_robots": n,
+                "ism": None if isms is None else np.array(isms, np.float32),
+            }
+        )
 
     def arrays(self) -> dict[str, np.ndarray | None]:
         """The floor's arrays, padded to the largest team and slot count."""
@@ -154,8 +183,11 @@ class Recorder:
             raise UserError(f"nothing recorded on {self.label} yet")
         T, fr = len(self.frames), self.frames
         N = max(f["n_robots"] for f in fr)
-        out: dict[str, np.ndarray | None] = {"walls": self.walls, "n_robots": np.array([f["n_robots"] for f in fr], np.int16),
-               "step": np.array([f["step"] for f in fr], np.int32)}
+        out: dict[str, np.ndarray | None] = {
+            "walls": self.walls,
+            "n_robots": np.array([f["n_robots"] for f in fr], np.int16),
+            "step": np.array([f["step"] for f in fr], np.int32),
+        }
         for key in PER_ROBOT:
             first = fr[0][key]
             arr = np.zeros((T, N, *first.shape[1:]), dtype=first.dtype)
@@ -206,9 +238,14 @@ def save_recording(path: str | Path, recorders: list[Recorder], watched=()) -> P
     arrays = {}
     for k, r in enumerate(recorders):
         arrays.update({f"f{k}/{name}": a for name, a in r.arrays().items()})
-    meta = {"format": FORMAT, "version": VERSION, "ism_lab": _ism_version(),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "decisions": lengths.pop(),
-            "floors": [r.meta for r in recorders]}
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "ism_lab": _ism_version(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "decisions": lengths.pop(),
+        "floors": [r.meta for r in recorders],
+    }
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub takes the first keyword for allow_pickle
@@ -251,11 +288,20 @@ class Recording:
         a = lambda name: self._a[f"f{floor}/{name}"]  # noqa: E731
         n = int(a("n_robots")[i])
         ep = a("episode")[i, :n]
-        out = {"robots": a("robots")[i, :n], "headings": a("headings")[i, :n], "frozen": a("frozen")[i, :n],
-               "lasers": a("lasers")[i, :n], "laser_lengths": a("laser_lengths")[i, :n],
-               "packages": a("packages")[i][a("packages_active")[i]], "trash": a("trash")[i][a("trash_active")[i]],
-               "walls": a("walls"), "step": int(a("step")[i]), "reward": a("reward")[i, :n],
-               "episode": {k: ep[:, j] for j, k in enumerate(EPISODE_STATS)}, "isms": None}
+        out = {
+            "robots": a("robots")[i, :n],
+            "headings": a("headings")[i, :n],
+            "frozen": a("frozen")[i, :n],
+            "lasers": a("lasers")[i, :n],
+            "laser_lengths": a("laser_lengths")[i, :n],
+            "packages": a("packages")[i][a("packages_active")[i]],
+            "trash": a("trash")[i][a("trash_active")[i]],
+            "walls": a("walls"),
+            "step": int(a("step")[i]),
+            "reward": a("reward")[i, :n],
+            "episode": {k: ep[:, j] for j, k in enumerate(EPISODE_STATS)},
+            "isms": None,
+        }
         if f"f{floor}/ism" in self._a:
             out["isms"] = a("ism")[i, :n].astype(np.float32)
         return out
@@ -273,9 +319,9 @@ def load_recording(path: str | Path) -> Recording:
         raise UserError(f"no recording at {path}")
     try:
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}   # read everything now: a bad zip fails here, not later
+            arrays = {k: z[k] for k in z.files}  # read everything now: a bad zip fails here, not later
         for a in arrays.values():
-            a.flags.writeable = False             # frames are views into these: look, do not touch
+            a.flags.writeable = False  # frames are views into these: look, do not touch
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise _refuse(path, f"corrupt or truncated ({type(exc).__name__}: {str(exc)[:120]})") from None
     if "meta" not in arrays:
@@ -287,9 +333,11 @@ def load_recording(path: str | Path) -> Recording:
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise _refuse(path, f"format {meta.get('format') if isinstance(meta, dict) else None!r}, not {FORMAT!r}")
     if meta.get("version") != VERSION:
-        raise UserError(f"{path} was written in recording format version {meta.get('version')!r} (by ism-lab "
-                        f"{meta.get('ism_lab', '?')}); this ism-lab reads version {VERSION}: replay it with the "
-                        "version that wrote it")
+        raise UserError(
+            f"{path} was written in recording format version {meta.get('version')!r} (by ism-lab "
+            f"{meta.get('ism_lab', '?')}); this ism-lab reads version {VERSION}: replay it with the "
+            "version that wrote it"
+        )
     _check_shapes(path, meta, arrays)
     return Recording(path, meta, arrays)
 

@@ -34,8 +34,10 @@ def check_video_path(path: str | Path) -> Path:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
-        raise UserError(f"cannot write {path.name}: unknown video extension {path.suffix or '(none)'!r}; "
-                        f"use {' or '.join(SUFFIXES)}")
+        raise UserError(
+            f"cannot write {path.name}: unknown video extension {path.suffix or '(none)'!r}; "
+            f"use {' or '.join(SUFFIXES)}"
+        )
     if path.is_dir():
         raise UserError(f"{path} is a folder; give a file name ending in {suffix}")
     if not path.parent.exists():
@@ -56,10 +58,18 @@ class _Mp4:
     def __init__(self, path: Path, fps: float):
         import imageio.v2 as imageio
 
-        self.writer = imageio.get_writer(str(path), format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                         pixelformat="yuv420p", macro_block_size=1, quality=None,
-                                         output_params=["-preset", "veryfast", "-crf", "23"],
-                                         ffmpeg_log_level="error")
+        self.writer = imageio.get_writer(
+            str(path),
+            format="FFMPEG",
+            mode="I",
+            fps=fps,
+            codec="libx264",
+            pixelformat="yuv420p",
+            macro_block_size=1,
+            quality=None,
+            output_params=["-preset", "veryfast", "-crf", "23"],
+            ffmpeg_log_level="error",
+        )
 
     def append(self, frame: np.ndarray) -> None:
         self.writer.append_data(frame)
@@ -100,8 +110,7 @@ class VideoWriter:
         self.fps = float(fps)
         self.frames = 0
         self.size: tuple[int, int] | None = None
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix.lower(),
-                                   dir=self.path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix.lower(), dir=self.path.parent)
         os.close(fd)
         self.tmp = Path(tmp)
         self._out = (_Mp4 if self.path.suffix.lower() == ".mp4" else _Gif)(self.tmp, self.fps)
@@ -144,4 +153,3 @@ class VideoWriter:
             self.close()
         else:
             self.abort()
-

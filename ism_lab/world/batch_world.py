@@ -34,8 +34,8 @@ class StepEvents:
     trash_cleaned: np.ndarray
     robots_shot: np.ndarray
     trash_touched: np.ndarray
-    done: np.ndarray            # (E,) the episode of that world ended (the caller resets it)
-    episodes: dict              # robots.EPISODE_STATS -> 1-D arrays, one entry per ended robot-episode
+    done: np.ndarray  # (E,) the episode of that world ended (the caller resets it)
+    episodes: dict  # robots.EPISODE_STATS -> 1-D arrays, one entry per ended robot-episode
 
 
 def _action_signs(actions: np.ndarray):
@@ -54,8 +54,15 @@ def _nearest_per_item(e: np.ndarray, k: np.ndarray, d: np.ndarray) -> np.ndarray
 
 
 class BatchWorld:
-    def __init__(self, cfg: WorldConfig, layout: Layout, n_envs: int, n_robots: int, seed: int = 0,
-                 respawn_seed: int | None = None):
+    def __init__(
+        self,
+        cfg: WorldConfig,
+        layout: Layout,
+        n_envs: int,
+        n_robots: int,
+        seed: int = 0,
+        respawn_seed: int | None = None,
+    ):
         """`respawn_seed`: items respawn from streams of their own slots (see items.py), so
         that worlds built alike stay alike whatever their robots do (the arena)."""
         if n_envs < 1:
@@ -248,8 +255,9 @@ class BatchWorld:
         cfg, r = self.cfg, self.robots
         half = cfg.robot_size / 2
         beams = laser.Beams.ahead_of(r.pos, r.angle, half, firing, cfg.laser.length, cfg.laser.radius)
-        targets = laser.Targets(r.pos, half, self.trash.pos, self.trash.active, cfg.item_radius,
-                                self.walls, self.layout.thickness / 2)
+        targets = laser.Targets(
+            r.pos, half, self.trash.pos, self.trash.active, cfg.item_radius, self.walls, self.layout.thickness / 2
+        )
         shot = laser.fire(beams, targets)
         r.laser_on = firing
         r.laser_length = np.where(firing, shot.dist, 0.0)
@@ -268,8 +276,9 @@ class BatchWorld:
         counts = np.zeros((self.n_envs, self.n_robots))
         if slots.pos.shape[1] == 0:
             return counts
-        e, n, k, key = touch.swept_contacts(path, headings, slots.pos, slots.active,
-                                            self.cfg.robot_size / 2, self.cfg.item_radius)
+        e, n, k, key = touch.swept_contacts(
+            path, headings, slots.pos, slots.active, self.cfg.robot_size / 2, self.cfg.item_radius
+        )
         if len(e) == 0:
             return counts
         win = _nearest_per_item(e, k, key)

@@ -74,8 +74,9 @@ def remove_robot(world: BatchWorld, e: int, index: int) -> None:
 def _single_world(world: BatchWorld, what: str) -> None:
     # Every world of a batch has the same team size (the arrays are (E, N)).
     if world.n_envs != 1:
-        raise UserError(f"{what} needs a single world (this batch has {world.n_envs}); "
-                        "use set_team_size for a whole batch")
+        raise UserError(
+            f"{what} needs a single world (this batch has {world.n_envs}); use set_team_size for a whole batch"
+        )
 
 
 def place_item(world: BatchWorld, e: int, kind: str, xy) -> int:

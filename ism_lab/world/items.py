@@ -51,8 +51,7 @@ def sample_free(rng: np.random.Generator, cells: np.ndarray, cell_size: float, n
     return cells[idx] + rng.uniform(-cell_size / 2, cell_size / 2, size=(n, 2))
 
 
-def slot_stream_points(seed: int, slots: ItemSlots, due: np.ndarray, cells: np.ndarray,
-                       cell_size: float) -> np.ndarray:
+def slot_stream_points(seed: int, slots: ItemSlots, due: np.ndarray, cells: np.ndarray, cell_size: float) -> np.ndarray:
     """New points (n, 2) for the slots `due` (E, K), in the order of np.nonzero(due): each
     from the slot's own stream (its respawn count goes up by one)."""
     out = np.empty((int(due.sum()), 2))
@@ -62,4 +61,3 @@ def slot_stream_points(seed: int, slots: ItemSlots, due: np.ndarray, cells: np.n
         rng = np.random.default_rng([seed, slots.kind, int(e), int(s), k])
         out[j] = sample_free(rng, cells, cell_size, 1)[0]
     return out
-

@@ -35,7 +35,7 @@ def _capsule_entry(ox, oy, dx, dy, walls, radius):
     bx, by = walls[:, 1, 0] - ax, walls[:, 1, 1] - ay
     seg_len = np.maximum(np.sqrt(bx * bx + by * by), 1e-12)
     ux, uy = bx / seg_len, by / seg_len
-    qx, qy = ox - ax, oy - ay                                                    # (M, W)
+    qx, qy = ox - ax, oy - ay  # (M, W)
     # the flat sides: |p| shrinks to radius while 0 <= s <= length
     p0 = qx * uy - qy * ux
     dp = dx * uy - dy * ux
@@ -75,11 +75,11 @@ def _wall_hits(origin, direction, walls, beam_radius, wall_half, length):
 class Beams:
     """One decision's beams, one per robot (E, N); only the `firing` ones are cast."""
 
-    origin: np.ndarray      # (E, N, 2) the middle of the robot's front
-    direction: np.ndarray   # (E, N, 2) its heading, a unit vector
-    firing: np.ndarray      # (E, N)
-    length: float           # L: how far the sphere travels
-    radius: float           # r: the sphere's radius
+    origin: np.ndarray  # (E, N, 2) the middle of the robot's front
+    direction: np.ndarray  # (E, N, 2) its heading, a unit vector
+    firing: np.ndarray  # (E, N)
+    length: float  # L: how far the sphere travels
+    radius: float  # r: the sphere's radius
 
     @classmethod
     def ahead_of(cls, pos, angle, half_size: float, firing, length: float, radius: float) -> "Beams":
@@ -93,13 +93,13 @@ class Targets:
     """What a beam can meet: robots and trash of its own world, seen as circles, and the
     walls, the same segments in every world, seen as capsules."""
 
-    robots: np.ndarray        # (E, N, 2)
+    robots: np.ndarray  # (E, N, 2)
     robot_radius: float
-    trash: np.ndarray         # (E, K, 2)
+    trash: np.ndarray  # (E, K, 2)
     trash_active: np.ndarray  # (E, K): on the floor (not waiting to reappear)
     item_radius: float
-    walls: np.ndarray         # (W, 2, 2) centre segments
-    wall_half: float          # half the wall thickness
+    walls: np.ndarray  # (W, 2, 2) centre segments
+    wall_half: float  # half the wall thickness
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,16 @@ from ism_lab.config import WorldConfig
 class MoveAgent:
     """One decision's actions for every robot (E, N), applied step by step."""
 
-    def __init__(self, cfg: WorldConfig, angle: np.ndarray, angvel: np.ndarray, forward: np.ndarray,
-                 strafe: np.ndarray, firing: np.ndarray, frozen: np.ndarray):
+    def __init__(
+        self,
+        cfg: WorldConfig,
+        angle: np.ndarray,
+        angvel: np.ndarray,
+        forward: np.ndarray,
+        strafe: np.ndarray,
+        firing: np.ndarray,
+        frozen: np.ndarray,
+    ):
         self.cfg = cfg
         self.keep = max(0.0, 1.0 - cfg.drag * cfg.physics_dt)
         factor = np.where(firing, cfg.laser_velocity_factor, np.where(frozen, cfg.frozen_velocity_factor, 1.0))
@@ -39,7 +47,7 @@ class MoveAgent:
         a = angle[None] + angvel[None] * (cfg.physics_dt * np.arange(S)[:, None, None])
         c, s = np.cos(a), np.sin(a)
         self.dv = np.empty(a.shape + (2,))
-        self.dv[..., 0] = (forward * c + strafe * s) * push       # right of heading (c, s) is (s, -c)
+        self.dv[..., 0] = (forward * c + strafe * s) * push  # right of heading (c, s) is (s, -c)
         self.dv[..., 1] = (forward * s - strafe * c) * push
 
     def step(self, k: int, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -49,7 +57,7 @@ class MoveAgent:
         cfg = self.cfg
         v = vel * self.factor
         if cfg.slowdown_factor < 1.0:
-            fast = (v[..., 0] ** 2 + v[..., 1] ** 2) > cfg.slowdown_speed ** 2
+            fast = (v[..., 0] ** 2 + v[..., 1] ** 2) > cfg.slowdown_speed**2
             v[fast] *= cfg.slowdown_factor
         v *= self.keep
         if cfg.max_speed is not None:

@@ -14,8 +14,13 @@ import numpy as np
 from ism_lab.config import RewardConfig
 
 
-def eq1_reward(r: RewardConfig, packages: np.ndarray, trash_cleaned: np.ndarray,
-               robots_shot: np.ndarray, trash_touched: np.ndarray) -> np.ndarray:
+def eq1_reward(
+    r: RewardConfig, packages: np.ndarray, trash_cleaned: np.ndarray, robots_shot: np.ndarray, trash_touched: np.ndarray
+) -> np.ndarray:
     """Event counts per robot (E, N) in, reward per robot (E, N) out."""
-    return (r.package * packages + r.trash_cleaned * trash_cleaned
-            + r.robot_shot * robots_shot + r.trash_touched * trash_touched).astype(np.float32)
+    return (
+        r.package * packages
+        + r.trash_cleaned * trash_cleaned
+        + r.robot_shot * robots_shot
+        + r.trash_touched * trash_touched
+    ).astype(np.float32)

@@ -31,12 +31,12 @@ def _per_robot(dtype, tail: tuple = (), start=0):
 class RobotState:
     n_envs: InitVar[int]
     n_robots: InitVar[int]
-    pos: np.ndarray = _per_robot(np.float64, (2,))          # in its own world's frame
-    angle: np.ndarray = _per_robot(np.float64)              # heading, radians in [-pi, pi)
-    vel: np.ndarray = _per_robot(np.float64, (2,))          # what the next physics step starts from
-    frozen_left: np.ndarray = _per_robot(np.int64)          # decisions until it may act again
+    pos: np.ndarray = _per_robot(np.float64, (2,))  # in its own world's frame
+    angle: np.ndarray = _per_robot(np.float64)  # heading, radians in [-pi, pi)
+    vel: np.ndarray = _per_robot(np.float64, (2,))  # what the next physics step starts from
+    frozen_left: np.ndarray = _per_robot(np.int64)  # decisions until it may act again
     laser_on: np.ndarray = _per_robot(np.bool_, start=False)
-    laser_length: np.ndarray = _per_robot(np.float64)       # how far the beam went; 0 while off
+    laser_length: np.ndarray = _per_robot(np.float64)  # how far the beam went; 0 while off
     # sums over the running episode, one column per EPISODE_STATS entry
     episode: np.ndarray = _per_robot(np.float64, (len(EPISODE_STATS),))
 

@@ -37,34 +37,40 @@ def segment_square_distance(A: np.ndarray, D: np.ndarray, h: float) -> np.ndarra
     kx = (_CORNERS[:, 0] * h).reshape((4,) + (1,) * ax.ndim)
     ky = (_CORNERS[:, 1] * h).reshape((4,) + (1,) * ax.ndim)
     len2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    t = np.clip(-((kx - ax) * dx + (ky - ay) * dy) / len2, 0.0, 1.0)                 # along A -> A - D
+    t = np.clip(-((kx - ax) * dx + (ky - ay) * dy) / len2, 0.0, 1.0)  # along A -> A - D
     qx, qy = ax - t * dx - kx, ay - t * dy - ky
     best = np.minimum(best, (qx * qx + qy * qy).min(axis=0))
     return np.where(lo <= hi, 0.0, np.sqrt(best))
 
 
-def swept_contacts(path: np.ndarray, headings: np.ndarray, items: np.ndarray, active: np.ndarray,
-                   half: float, radius: float):
+def swept_contacts(
+    path: np.ndarray, headings: np.ndarray, items: np.ndarray, active: np.ndarray, half: float, radius: float
+):
     """Every (world e, robot n, item k) whose item circle the robot's square met during
     the decision. path (S+1, E, N, 2): the robot's centre when each physics step began
     and where it ended; headings (S+1, E, N) likewise. Returns (e, n, k, key) with key =
     the step of first contact * 1000 + the centre distance then: the lower key touched first."""
     reach = half * np.sqrt(2.0) + radius
-    lo, hi = path.min(axis=0), path.max(axis=0)                                      # (E, N, 2)
+    lo, hi = path.min(axis=0), path.max(axis=0)  # (E, N, 2)
     x, y = items[:, None, :, 0], items[:, None, :, 1]
-    near = ((x > lo[..., 0, None] - reach) & (x < hi[..., 0, None] + reach)
-            & (y > lo[..., 1, None] - reach) & (y < hi[..., 1, None] + reach) & active[:, None, :])
+    near = (
+        (x > lo[..., 0, None] - reach)
+        & (x < hi[..., 0, None] + reach)
+        & (y > lo[..., 1, None] - reach)
+        & (y < hi[..., 1, None] + reach)
+        & active[:, None, :]
+    )
     e, n, k = np.nonzero(near)
     if len(e) == 0:
         return e, n, k, np.zeros(0)
-    start = path[:, e, n]                                                            # (S+1, C, 2)
+    start = path[:, e, n]  # (S+1, C, 2)
     moved = np.concatenate([start[1:] - start[:-1], np.zeros((1,) + start.shape[1:])], axis=0)
     th = headings[:, e, n]
     c, s = np.cos(th), np.sin(th)
-    rel = items[e, k][None] - start                                                  # item - robot
+    rel = items[e, k][None] - start  # item - robot
     A = np.stack([rel[..., 0] * c + rel[..., 1] * s, -rel[..., 0] * s + rel[..., 1] * c], axis=-1)
     D = np.stack([moved[..., 0] * c + moved[..., 1] * s, -moved[..., 0] * s + moved[..., 1] * c], axis=-1)
-    hit = segment_square_distance(A, D, half) < radius                               # (S+1, C)
+    hit = segment_square_distance(A, D, half) < radius  # (S+1, C)
     touched = hit.any(axis=0)
     first = hit.argmax(axis=0)
     e, n, k, first = e[touched], n[touched], k[touched], first[touched]

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-CONTACT_DEPTH = 0.02   # how far into a wall a step may end: enough for pymunk to see the contact
-SHOVE_SPEED = 10.0     # units/s a robot may gain within a decision from being shoved by another
+CONTACT_DEPTH = 0.02  # how far into a wall a step may end: enough for pymunk to see the contact
+SHOVE_SPEED = 10.0  # units/s a robot may gain within a decision from being shoved by another
 _CORNER_X = np.array([1.0, 1.0, -1.0, -1.0])
 _CORNER_Y = np.array([1.0, -1.0, 1.0, -1.0])
 
@@ -28,8 +28,8 @@ _CORNER_Y = np.array([1.0, -1.0, 1.0, -1.0])
 class WallGuard:
     def __init__(self, walls: np.ndarray, thickness: float, half_size: float):
         walls = np.asarray(walls, dtype=np.float64).reshape(-1, 2, 2)
-        self.ax, self.ay = walls[:, 0, 0].copy(), walls[:, 0, 1].copy()         # (W,)
-        self.bx, self.by = walls[:, 1, 0] - self.ax, walls[:, 1, 1] - self.ay   # a -> b
+        self.ax, self.ay = walls[:, 0, 0].copy(), walls[:, 0, 1].copy()  # (W,)
+        self.bx, self.by = walls[:, 1, 0] - self.ax, walls[:, 1, 1] - self.ay  # a -> b
         self.len2 = np.maximum(self.bx * self.bx + self.by * self.by, 1e-12)
         self.w = thickness / 2
         self.h = half_size
@@ -43,7 +43,7 @@ class WallGuard:
             return None
         px, py = pos[..., 0].reshape(-1, 1), pos[..., 1].reshape(-1, 1)
         vx, vy = vel[..., 0].reshape(-1), vel[..., 1].reshape(-1)
-        qx, qy = px - self.ax, py - self.ay                                        # (M, W)
+        qx, qy = px - self.ax, py - self.ay  # (M, W)
         t = np.clip((qx * self.bx + qy * self.by) / self.len2, 0.0, 1.0)
         qx -= t * self.bx
         qy -= t * self.by
@@ -64,11 +64,11 @@ class WallGuard:
         allowed = np.maximum(gap + CONTACT_DEPTH, 0.0) / dt
         # Two walls near one robot (a corner): take the worst first, then look again.
         for _ in range(3):
-            excess = -(v[m, 0] * nx + v[m, 1] * ny) - allowed                        # approach - allowed
+            excess = -(v[m, 0] * nx + v[m, 1] * ny) - allowed  # approach - allowed
             rows = np.flatnonzero(excess > 1e-12)
             if len(rows) == 0:
                 break
-            rows = rows[np.lexsort((-excess[rows], m[rows]))]                        # per robot, worst first
+            rows = rows[np.lexsort((-excess[rows], m[rows]))]  # per robot, worst first
             rows = rows[np.unique(m[rows], return_index=True)[1]]
             v[m[rows], 0] += excess[rows] * nx[rows]
             v[m[rows], 1] += excess[rows] * ny[rows]
@@ -80,8 +80,8 @@ class WallGuard:
         of pair k starts at (ax, ay)[k] and runs by (bx, by)[k]."""
         c, s = np.cos(angle), np.sin(angle)
         ox, oy = ax - p[:, 0], ay - p[:, 1]
-        Ax, Ay = ox * c + oy * s, -ox * s + oy * c                                   # wall start, robot frame
-        Dx, Dy = bx * c + by * s, -bx * s + by * c                                   # start -> end
+        Ax, Ay = ox * c + oy * s, -ox * s + oy * c  # wall start, robot frame
+        Dx, Dy = bx * c + by * s, -bx * s + by * c  # start -> end
         h = self.h
         # six candidate square -> segment vectors (6, K): the two segment ends against the
         # square, then each corner of the square against the segment
@@ -95,5 +95,5 @@ class WallGuard:
         cols = np.arange(len(p))
         vx, vy, d = vx[best, cols], vy[best, cols], np.sqrt(d2[best, cols])
         inv = 1.0 / np.maximum(d, 1e-12)
-        nx_rf, ny_rf = -vx * inv, -vy * inv                                          # wall -> robot
+        nx_rf, ny_rf = -vx * inv, -vy * inv  # wall -> robot
         return d - self.w, nx_rf * c - ny_rf * s, nx_rf * s + ny_rf * c

@@ -142,8 +142,10 @@ def fits(locator) -> bool:
 
 
 def in_view(locator) -> bool:
-    return locator.evaluate("e => { const r = e.getBoundingClientRect(); "
-                            "return r.height > 0 && r.top >= 0 && r.bottom <= window.innerHeight; }")
+    return locator.evaluate(
+        "e => { const r = e.getBoundingClientRect(); "
+        "return r.height > 0 && r.top >= 0 && r.bottom <= window.innerHeight; }"
+    )
 
 
 def text_input(page, label: str):

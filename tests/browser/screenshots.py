@@ -34,8 +34,13 @@ from tests.dashboard_helpers import free_port, settle, wait_for  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=150.0, help="training time before the pictures")
-    ap.add_argument("--theatre", nargs="?", const="", metavar="SWEEP",
-                    help="the theatre's pictures, of this sweep output folder (default: a quick sweep made now)")
+    ap.add_argument(
+        "--theatre",
+        nargs="?",
+        const="",
+        metavar="SWEEP",
+        help="the theatre's pictures, of this sweep output folder (default: a quick sweep made now)",
+    )
     args = ap.parse_args()
     if args.theatre is not None:
         theatre(args.theatre)
@@ -47,14 +52,25 @@ def main() -> None:
 
     docs = REPO / "docs"
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = load_dashboard_config(overrides={"runs_dir": tmp, "train_all_modes": True, "layout": "office",
-                                               "start_modes": ["local", "global", "shared"]})
+        cfg = load_dashboard_config(
+            overrides={
+                "runs_dir": tmp,
+                "train_all_modes": True,
+                "layout": "office",
+                "start_modes": ["local", "global", "shared"],
+            }
+        )
         dash = Dashboard(cfg, port=free_port()).start()
         try:
             dash.submit("overlay", value="shared")
-            wait_for(lambda: all(dash.history.modes[m].series("avg_reward")[0].size >= 2
-                                 for m in ("local", "global", "shared")), timeout=args.seconds * 4,
-                     every=1.0, what="reward points for every mode")
+            wait_for(
+                lambda: all(
+                    dash.history.modes[m].series("avg_reward")[0].size >= 2 for m in ("local", "global", "shared")
+                ),
+                timeout=args.seconds * 4,
+                every=1.0,
+                what="reward points for every mode",
+            )
             time.sleep(max(0.0, args.seconds - (time.time() - dash.history.started)))
             with sync_playwright() as p:
                 browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -70,12 +86,15 @@ def main() -> None:
                 # the analysis panel is docked left, 400 px wide
                 left = page.get_by_role("tab", name="ISM").bounding_box()
                 x0 = max(0.0, left["x"] - 12)
-                page.screenshot(path=str(docs / "dashboard_ism.png"),
-                                clip={"x": x0, "y": 0, "width": 404 - x0, "height": 690})
+                page.screenshot(
+                    path=str(docs / "dashboard_ism.png"), clip={"x": x0, "y": 0, "width": 404 - x0, "height": 690}
+                )
                 page.get_by_role("tab", name="Plots").click()
                 page.wait_for_timeout(2500)
-                page.screenshot(path=str(docs / "dashboard_plots.png"),
-                                clip={"x": x0, "y": 0, "width": 404 - x0, "height": VIEWPORT["height"]})
+                page.screenshot(
+                    path=str(docs / "dashboard_plots.png"),
+                    clip={"x": x0, "y": 0, "width": 404 - x0, "height": VIEWPORT["height"]},
+                )
                 browser.close()
         finally:
             dash.stop()
@@ -111,8 +130,11 @@ def theatre(sweep: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         if not sweep:
             sweep = str(Path(tmp) / "sweep")
-            subprocess.run([sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--seeds", "1", "--out", sweep],
-                           cwd=REPO, check=True)
+            subprocess.run(
+                [sys.executable, "-m", "ism_lab", "reproduce", "--quick", "--seeds", "1", "--out", sweep],
+                cwd=REPO,
+                check=True,
+            )
         cfg = load_dashboard_config(overrides={"runs_dir": str(Path(tmp) / "runs"), "layout": "office"})
         dash = Dashboard(cfg, port=free_port(), watch=[sweep]).start()
         try:
@@ -137,8 +159,12 @@ def theatre(sweep: str) -> None:
                 dash.submit("arena_start")
                 dash.submit("speed", value=16.0)
                 page.get_by_role("tab", name="Arena").click()
-                wait_for(lambda: dash.arena is not None and len(dash.arena.results()) >= 6, timeout=600,
-                         every=0.5, what="two episodes on every floor")
+                wait_for(
+                    lambda: dash.arena is not None and len(dash.arena.results()) >= 6,
+                    timeout=600,
+                    every=0.5,
+                    what="two episodes on every floor",
+                )
                 dash.submit("speed", value=1.0)
                 dash.submit("record")
                 settle(dash, ticks=2)

@@ -18,13 +18,20 @@ from PIL import Image
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 
-from tests.browser.conftest import (open_dashboard, scene_canvas, select, set_number, tab, text_input,  # noqa: E402
-                                    type_then)
+from tests.browser.conftest import (
+    open_dashboard,
+    scene_canvas,
+    select,
+    set_number,
+    tab,
+    text_input,  # noqa: E402
+    type_then,
+)
 from ism_lab.methods import METHODS  # noqa: E402
 from tests.dashboard_helpers import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.browser
-SHARED_RGB = [int(METHODS["shared"].colour[i:i + 2], 16) for i in (1, 3, 5)]
+SHARED_RGB = [int(METHODS["shared"].colour[i : i + 2], 16) for i in (1, 3, 5)]
 
 
 def test_page_loads_with_its_controls(page):
@@ -59,8 +66,9 @@ def test_mode_team_size_and_layout_change_the_server(page, dash):
     assert dash.state.team_size == 7 and dash.live.n_robots == 7
 
     select(page, "Layout", "office")
-    wait_for(lambda: dash.state.layout == "office" and len(dash.live.snapshot()["walls"]) == 11,
-             what="the office layout")
+    wait_for(
+        lambda: dash.state.layout == "office" and len(dash.live.snapshot()["walls"]) == 11, what="the office layout"
+    )
     select(page, "Layout", "open")
     select(page, "Mode", "ISM-Shared")
     wait_for(lambda: dash.state.mode == "shared" and dash.state.layout == "open", what="back to the default")
@@ -73,6 +81,7 @@ def test_a_number_field_acts_once_when_committed_whole_or_not_at_all(page, dash)
     (20 robots per floor do not become 16)."""
     start = dash.state.team_size
     run = Path(wait_for(lambda: dash.trainers.info[dash.state.mode].run_path, what="the trainer's run"))
+
     def team_events() -> list:
         path = run / "events.jsonl"
         rows = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
@@ -122,12 +131,16 @@ def test_floor_click_places_a_package_where_clicked(page, dash):
     # The camera looks straight down on the floor's centre, x to the right, y up.
     x, y = floor_click(page, dash, 0.5, 0.5)
     assert abs(x) < 3 and abs(y) < 3
-    wait_for(lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x, y], axis=1)) < 1e-6,
-             what="a package at the clicked point")
+    wait_for(
+        lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x, y], axis=1)) < 1e-6,
+        what="a package at the clicked point",
+    )
     x2, y2 = floor_click(page, dash, 0.35, 0.35)
     assert x2 < -5 and y2 > 5
-    wait_for(lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x2, y2], axis=1)) < 1e-6,
-             what="a second package")
+    wait_for(
+        lambda: np.min(np.linalg.norm(dash.live.snapshot()["packages"] - [x2, y2], axis=1)) < 1e-6,
+        what="a second package",
+    )
     # Above the floor's top edge: refused with a notification, nothing placed.
     n = len(dash.live.snapshot()["packages"])
     _, y3 = floor_click(page, dash, 0.5, 0.02)
@@ -137,8 +150,11 @@ def test_floor_click_places_a_package_where_clicked(page, dash):
 
 
 def test_plots_draw_the_reward_curve(page, dash):
-    wait_for(lambda: dash.history.modes["shared"].series("avg_reward")[0].size >= 2, timeout=120,
-             what="two average-reward points (robot-episodes ending)")
+    wait_for(
+        lambda: dash.history.modes["shared"].series("avg_reward")[0].size >= 2,
+        timeout=120,
+        what="two average-reward points (robot-episodes ending)",
+    )
     tab(page, "Plots")
     chart = page.locator(".uplot").first  # the reward chart, built first
     chart.get_by_text("Average reward vs steps (Fig. 3)").wait_for()
@@ -182,7 +198,7 @@ def test_scene_screenshot_is_not_blank(page):
     page.wait_for_timeout(2000)  # software WebGL: give it a few frames
     img = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB")).astype(int)
     assert img.std() > 10
-    colours = {tuple(c) for c in img.reshape(-1, 3)[:: 7]}
+    colours = {tuple(c) for c in img.reshape(-1, 3)[::7]}
     assert len(colours) > 50
     blue = (img[..., 2] > 150) & (img[..., 0] < 90) & (img[..., 1] < 140)  # the robots
     red = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)  # the trash
@@ -203,6 +219,7 @@ def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
     for _ in range(5):
         other.mouse.wheel(0, -400)
         other.wait_for_timeout(100)
+
     def cam(cid):
         return np.asarray(dash.server.get_clients()[cid].camera.position)
 
@@ -223,6 +240,7 @@ def test_several_browsers_each_with_its_own_camera(chromium, dash, page):
 # -- the Network tab (ISM-Shared over a lossy network; occlusion) ----------------------
 # In this module, after the others, to share its dashboard (a second one would cost half
 # a minute on two loaded cores); each test leaves the network perfect again.
+
 
 def _grey_pixels(img: np.ndarray) -> int:
     """Neutral mid-grey pixels: the ISM panel's age hatching (its cell lines are 215,
@@ -254,8 +272,9 @@ def test_network_controls_act_and_the_ism_panel_shows_the_hub(page, dash):
     # A bad value: a notification, the field goes back, nothing changes.
     set_number(page, "Upload drop", 1.5)
     page.get_by_text("upload drop must be a probability from 0 to 1").first.wait_for()
-    wait_for(lambda: page.get_by_label("Upload drop", exact=True).input_value() in ("0.5", "0.50"),
-             what="the field to reset")
+    wait_for(
+        lambda: page.get_by_label("Upload drop", exact=True).input_value() in ("0.5", "0.50"), what="the field to reset"
+    )
     assert dash.state.comm["drop"] == 0.5
     set_number(page, "Upload delay", 3)
     wait_for(lambda: dash.state.comm["delay"] == 3, what="delay 3")
@@ -267,8 +286,10 @@ def test_network_controls_act_and_the_ism_panel_shows_the_hub(page, dash):
     wait_for(lambda: dash.state.occlusion and dash.live.occlusion, what="occlusion on")
     page.get_by_role("button", name="Perfect network").click()
     page.get_by_role("checkbox", name="Walls block the view").uncheck()
-    wait_for(lambda: dash.state.comm["drop"] == 0 and dash.live.env.hub is None and not dash.state.occlusion,
-             what="back to a perfect network")
+    wait_for(
+        lambda: dash.state.comm["drop"] == 0 and dash.live.env.hub is None and not dash.state.occlusion,
+        what="back to a perfect network",
+    )
     page.get_by_text(SHARED_LABEL).wait_for()
     assert text_input(page, "Max age").input_value() == ""
 
@@ -278,6 +299,7 @@ def test_an_offline_robot_is_drawn_dark(page, dash):
 
     canvas = scene_canvas(page)
     page.wait_for_timeout(1500)
+
     def dark(img):
         return int((img.max(axis=-1) < 70).sum())  # nothing else in the scene is this dark
 
@@ -286,8 +308,10 @@ def test_an_offline_robot_is_drawn_dark(page, dash):
     text_input(page, "Offline robots").fill("0, 2")
     text_input(page, "Offline robots").press("Enter")
     wait_for(lambda: dash.state.comm["offline"] == [0, 2], what="robots 0 and 2 offline")
-    wait_for(lambda: np.asarray(dash.scene.robots.handle.batched_colors)[[0, 2]].tolist() == [list(OFFLINE)] * 2,
-             what="their scene colour")
+    wait_for(
+        lambda: np.asarray(dash.scene.robots.handle.batched_colors)[[0, 2]].tolist() == [list(OFFLINE)] * 2,
+        what="their scene colour",
+    )
     wait_for(lambda: dark(_shot(canvas)) > before + 250, what="two dark robots on screen")
     # A robot the team does not have: refused in the browser, the text goes back.
     text_input(page, "Offline robots").fill("0, 9")

@@ -22,9 +22,29 @@ def test_short_soak_has_no_errors_and_training_never_stalls(tmp_path):
     # beside another one that draws its scene in software WebGL takes 15-20 s on two
     # cores, one opening alone about 3 s; two browsers at once are
     # test_dashboard_browser.py's test_several_browsers_each_with_its_own_camera.
-    r = subprocess.run([sys.executable, "-m", "ism_lab", "soak", "--minutes", "0.4", "--clients", "1",
-                        "--experiment", str(exp), "--hold", "1", "--warmup", "5", "--json", str(out)],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ism_lab",
+            "soak",
+            "--minutes",
+            "0.4",
+            "--clients",
+            "1",
+            "--experiment",
+            str(exp),
+            "--hold",
+            "1",
+            "--warmup",
+            "5",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "result: OK" in r.stdout
     report = json.loads(out.read_text())

@@ -24,8 +24,12 @@ pytestmark = pytest.mark.browser
 def dash(tmp_path_factory, theatre_sweep, theatre_run):
     from ism_lab.dashboard.server import Dashboard
 
-    d = Dashboard(dashboard_config(tmp_path_factory.mktemp("theatre_browser")), host="127.0.0.1",
-                  port=free_port(), watch=[theatre_sweep, theatre_run])
+    d = Dashboard(
+        dashboard_config(tmp_path_factory.mktemp("theatre_browser")),
+        host="127.0.0.1",
+        port=free_port(),
+        watch=[theatre_sweep, theatre_run],
+    )
     d.start()
     yield d
     d.stop()
@@ -61,8 +65,10 @@ def test_a_watched_run_is_listed_and_plays(page, dash):
         assert name in text
     assert "ISM-Global" in text and "final avg reward" in text
     select(page, "Policy", "global_run")
-    wait_for(lambda: dash.state.theatre.selected and "global_run" in dash.state.theatre.selected,
-             what="the pick to reach the server")
+    wait_for(
+        lambda: dash.state.theatre.selected and "global_run" in dash.state.theatre.selected,
+        what="the pick to reach the server",
+    )
     page.get_by_role("button", name="Play in the live world").click()
     wait_for(lambda: dash.watched is not None and dash.watched.player.name == "global_run", what="global_run to play")
     page.get_by_text("Scene: watching global_run").first.wait_for()
@@ -143,8 +149,10 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(page, dash):
     page.get_by_role("button", name="Record").click()
     wait_for(lambda: dash.recorder is not None and len(dash.recorder) > 30, what="30 recorded decisions")
     page.get_by_role("button", name="Stop recording").click()
-    name = wait_for(lambda: dash.state.theatre.recording is None and dash.state.theatre.recording_selected,
-                    what="the recording to be saved")
+    name = wait_for(
+        lambda: dash.state.theatre.recording is None and dash.state.theatre.recording_selected,
+        what="the recording to be saved",
+    )
     tab(page, "Runs")
     page.get_by_role("button", name="Replay", exact=True).click()
     wait_for(lambda: dash.state.view == "replay" and dash.replay.name == name, what="the replay")
@@ -156,12 +164,15 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(page, dash):
     # scrub: the slider to its start, then ten decisions on with the keyboard, then one step
     slider = page.get_by_role("slider").first
     # the last decisions played may still be on their way to the slider: let them land first
-    wait_for(lambda: slider.get_attribute("aria-valuenow") == str(dash.replay.cursor.position),
-             what="the slider to show the paused decision")
+    wait_for(
+        lambda: slider.get_attribute("aria-valuenow") == str(dash.replay.cursor.position),
+        what="the slider to show the paused decision",
+    )
     slider.focus()
     slider.press("Home")
-    wait_for(lambda: dash.replay.cursor.position == 0 and slider.get_attribute("aria-valuenow") == "0",
-             what="decision 0")
+    wait_for(
+        lambda: dash.replay.cursor.position == 0 and slider.get_attribute("aria-valuenow") == "0", what="decision 0"
+    )
     for _ in range(10):
         slider.press("ArrowRight")
     wait_for(lambda: dash.replay.cursor.position == 10, what="decision 10")
@@ -170,8 +181,10 @@ def test_an_episode_is_recorded_and_replayed_to_a_chosen_decision(page, dash):
     page.get_by_text(f"decision 11 / {dash.replay.cursor.last:,}").first.wait_for()
     wait_for(lambda: dash.isms_decision == 11, what="the ISM panel at decision 11")
     frame = dash.replay.recording.frame(11)
-    wait_for(lambda: np.allclose(np.asarray(dash.scene.robots.handle.batched_positions)[:, :2], frame["robots"]),
-             what="the scene at decision 11")
+    wait_for(
+        lambda: np.allclose(np.asarray(dash.scene.robots.handle.batched_positions)[:, :2], frame["robots"]),
+        what="the scene at decision 11",
+    )
     page.get_by_role("button", name="Step back").click()
     wait_for(lambda: dash.replay.cursor.position == 10, what="decision 10 again")
     page.get_by_role("button", name="Close replay").click()

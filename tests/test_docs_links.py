@@ -44,5 +44,6 @@ def test_the_readme_quick_start_is_what_ci_runs_and_fits_a_first_visit():
         "bash scripts/setup.sh --test && .venv/bin/python -m pytest -q",
     ]
     ci = (REPO / ".ci" / "run").read_text()
-    assert re.search(r"bash scripts/setup\.sh --test && HOME=\S+ \.venv/bin/python -m pytest -q\n", ci), ci
+    # CI runs the README's two steps (with lint, format and types between them), the tests in an empty HOME
+    assert re.search(r"^bash scripts/setup\.sh --test\n(.*\n)*HOME=\S+ \.venv/bin/python -m pytest -q\n", ci, re.M), ci
     assert len(readme.splitlines()) <= 200

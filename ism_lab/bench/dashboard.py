@@ -24,6 +24,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from playwright.sync_api import ViewportSize
 
 TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 
@@ -93,12 +97,12 @@ def descendants_cpu(root: int, name_prefix: str) -> float:
     (the Chromium this bench started, not other people's browsers)."""
     parent: dict[int, int] = {}
     comm: dict[int, str] = {}
-    for pid in filter(str.isdigit, os.listdir("/proc")):
+    for entry in filter(str.isdigit, os.listdir("/proc")):
         try:
-            with open(f"/proc/{pid}/stat") as f:
+            with open(f"/proc/{entry}/stat") as f:
                 head, tail = f.read().rsplit(")", 1)
-            parent[int(pid)] = int(tail.split()[1])
-            comm[int(pid)] = head.split("(", 1)[1]
+            parent[int(entry)] = int(tail.split()[1])
+            comm[int(entry)] = head.split("(", 1)[1]
         except (OSError, IndexError, ValueError):
             continue
     total = 0.0
@@ -136,12 +140,13 @@ def _wire_viewer(url: str, frames, stop) -> None:
     import viser
     import websockets
     import zstandard
+    from websockets.typing import Subprotocol
 
     unzip = zstandard.ZstdDecompressor()
 
     async def run() -> None:
         async with websockets.connect(
-            url.replace("http", "ws"), subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+            url.replace("http", "ws"), subprotocols=[Subprotocol(f"viser-v{viser.__version__}")], max_size=None
         ) as ws:
             while not stop.is_set():
                 try:
@@ -166,6 +171,7 @@ class WireViewer:
         self.process.start()
 
     def cpu(self) -> float:
+        assert self.process.pid is not None  # started in __init__
         return cpu_seconds(self.process.pid)
 
     def close(self) -> None:
@@ -178,7 +184,7 @@ class WireViewer:
 # ----------------------------------------------------------------------------- windows
 
 
-def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: dict, log=print) -> list[dict]:
+def measure(window: float, rounds: int, viewer: str, viewport: ViewportSize, overrides: dict, log=print) -> list[dict]:
     from ism_lab.dashboard.server import Dashboard
     from ism_lab.dashboard.settings import load_dashboard_config
     from ism_lab.bench.headless_browser import CHROMIUM_ARGS, chromium_path, free_port, wait_for
@@ -198,6 +204,7 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
             status = lambda: dict(dash.trainers.info[mode].status)  # noqa: E731
             wait_for(lambda: status().get("steps", 0) > 0, 300, what="the first update")
             trainer_pid = dash.trainers.procs[mode].process.pid
+            assert trainer_pid is not None  # the trainer is running: it made an update
             for r in range(rounds):
                 for connected in (False, True):
                     page = wire = None
@@ -216,6 +223,7 @@ def measure(window: float, rounds: int, viewer: str, viewport: dict, overrides: 
                         time.sleep(2)
                         wire.frames.value = 0
                     elif connected:
+                        assert browser is not None  # viewer chromium: launched above
                         ctx = browser.new_context(viewport=viewport)
                         ctx.add_init_script(COUNTER)
                         page = ctx.new_page()

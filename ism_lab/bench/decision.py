@@ -110,7 +110,9 @@ def measure_mode(cfg, mode: str, n_envs: int, n_robots: int, decisions: int, see
     for _ in range(decisions):
         batches.append((obs, None if env.links is None else env.links.copy()))
         obs, *_ = env.step(rng.integers(0, env.action_nvec, size=(n_envs, n_robots, len(env.action_nvec))))
-        items_seen += int(env.seen["packages"].sum() + env.seen["trash"].sum())
+        seen = env.seen
+        assert seen is not None  # every step observes
+        items_seen += int(seen["packages"].sum() + seen["trash"].sum())
 
     def tensors(o, links):
         x = torch.from_numpy(np.ascontiguousarray(o, dtype=np.float32)).reshape(n_envs * n_robots, -1)

@@ -23,8 +23,14 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Callable
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import torch
+    from torch import nn
 
 
 @dataclass
@@ -34,7 +40,7 @@ class Layer:
     shape: tuple  # the input of one sample (C, H, W) or (features,)
     macs: int  # multiply-adds of its forward for one sample
     input_grad: bool  # whether its backward computes the input's gradient
-    module: object
+    module: nn.Linear | nn.Conv2d
 
 
 def _net_and_input(cfg, batch: int):
@@ -157,15 +163,21 @@ def layer_rates(cfg) -> list[dict]:
         for layer in layers(cfg):
             m = layer.module
             x = (torch.rand(batch, *layer.shape) < 0.1).float().requires_grad_(layer.input_grad)
+            assert m.bias is not None  # every layer of the networks has one (networks.layer_init)
             w, b = m.weight.detach().clone().requires_grad_(), m.bias.detach().clone().requires_grad_()
+            fwd: Callable[[], torch.Tensor]
             if layer.kind == "conv":
 
-                def fwd(x=x, w=w, b=b, m=m):
+                def conv(x=x, w=w, b=b, m=m):
                     return F.conv2d(x, w, b, m.stride, m.padding)
+
+                fwd = conv
             else:
 
-                def fwd(x=x, w=w, b=b):
+                def linear(x=x, w=w, b=b):
                     return F.linear(x, w, b)
+
+                fwd = linear
 
             grad = torch.ones_like(fwd())
 

@@ -35,6 +35,8 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
 
 PHASES = (
     "env: world step",
@@ -48,6 +50,10 @@ PHASES = (
     "update: optimiser",
     "update: copies, loss",
 )
+
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class _Timers:
@@ -69,8 +75,8 @@ class _Timers:
         if self._stack:
             self._stack[-1][2] += dt
 
-    def wrap(self, name: str, fn):
-        def timed(*args, **kwargs):
+    def wrap(self, name: str, fn: Callable[P, R]) -> Callable[P, R]:
+        def timed(*args: P.args, **kwargs: P.kwargs) -> R:
             self.enter(name)
             try:
                 return fn(*args, **kwargs)
@@ -90,6 +96,7 @@ def time_phases(
     import ism_lab.rl.update as update_module
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
+    from ism_lab.rl.pipeline import SyncPipeline
     from ism_lab.rl.rollout import EpisodeLog
     from ism_lab.rl.runs import RunDir
     from ism_lab.rl.trainer import Trainer, set_threads
@@ -106,6 +113,7 @@ def time_phases(
                 "bench profile times the sync pipeline's phases one after another: "
                 "run it with ppo.pipeline=sync (async overlaps them in two processes)"
             )
+        assert isinstance(trainer.pipeline, SyncPipeline)  # ppo.pipeline is sync (just checked)
         pc, col, env = trainer.pc, trainer.pipeline.collector, trainer.env
 
         def one_update(t=None):
@@ -117,20 +125,21 @@ def time_phases(
 
         one_update()  # warm-up: first calls, allocator, caches
         t = _Timers(timer)
-        saved = {
-            "backward": torch.Tensor.backward,
-            "clip": torch.nn.utils.clip_grad_norm_,
-            "gae": update_module.compute_gae,
-        }
+        saved_backward, saved_clip, saved_gae = (
+            torch.Tensor.backward,
+            torch.nn.utils.clip_grad_norm_,
+            update_module.compute_gae,
+        )
         env.step = t.wrap("env: the rest", env.step)
         env.world.step = t.wrap("env: world step", env.world.step)
         env.observe = t.wrap("env: observations", env.observe)
-        col._act = t.wrap("acting", col._act)
-        col.value = t.wrap("acting", col.value)
-        trainer.optimizer.step = t.wrap("update: optimiser", trainer.optimizer.step)
-        torch.Tensor.backward = t.wrap("update: backward", saved["backward"])
-        torch.nn.utils.clip_grad_norm_ = t.wrap("update: optimiser", saved["clip"])
-        update_module.compute_gae = t.wrap("GAE", saved["gae"])
+        # timing wrappers on this run's own objects, on purpose (the same calls, timed)
+        col._act = t.wrap("acting", col._act)  # type: ignore[method-assign]  # timed on purpose
+        col.value = t.wrap("acting", col.value)  # type: ignore[method-assign]  # timed on purpose
+        trainer.optimizer.step = t.wrap("update: optimiser", trainer.optimizer.step)  # type: ignore[method-assign]  # timed on purpose
+        torch.Tensor.backward = t.wrap("update: backward", saved_backward)  # type: ignore[method-assign]  # timed on purpose, restored below
+        torch.nn.utils.clip_grad_norm_ = t.wrap("update: optimiser", saved_clip)
+        update_module.compute_gae = t.wrap("GAE", saved_gae)
         # the update's forwards (acting's run in inference mode and are acting's)
         learning = lambda: torch.is_grad_enabled() and not torch.is_inference_mode_enabled()  # noqa: E731
         hooks = [
@@ -145,9 +154,9 @@ def time_phases(
                 torch.cuda.synchronize()
             total = timer() - t0
         finally:
-            torch.Tensor.backward = saved["backward"]
-            torch.nn.utils.clip_grad_norm_ = saved["clip"]
-            update_module.compute_gae = saved["gae"]
+            torch.Tensor.backward = saved_backward  # type: ignore[method-assign]  # the timing wrapper undone
+            torch.nn.utils.clip_grad_norm_ = saved_clip
+            update_module.compute_gae = saved_gae
             for h in hooks:
                 h.remove()
         steps = updates * trainer.batch_steps

@@ -389,7 +389,7 @@ def before_after(args) -> int:
         for c in configs
     }
     here = str(Path.cwd())
-    rates = {c: {"old": [], "new": []} for c in configs}
+    rates: dict[tuple[str, str], dict[str, list[float]]] = {c: {"old": [], "new": []} for c in configs}
     print(
         f"old: {args.baseline} ({sides['old'][0]}), new: this checkout ({sides['new'][0]}); "
         f"{args.seconds:g} s per figure, {args.rounds} round(s), alternating",

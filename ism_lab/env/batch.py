@@ -252,6 +252,7 @@ class BatchEnv:
         return counts
 
     def _tick_hub(self, seen_p, seen_t) -> None:
+        assert self.hub is not None, "called only where ISM-Shared runs over an imperfect network"
         w = self.world
         if self.hub.kinds != {"packages": w.packages.pos.shape[1], "trash": w.trash.pos.shape[1]}:
             self._make_hub()  # the dashboard added item slots: a hub sized for them

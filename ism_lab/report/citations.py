@@ -25,6 +25,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import unquote
@@ -32,7 +33,12 @@ from urllib.parse import unquote
 # [text](path.csv#query), the text may hold one level of balanced brackets: [x [a, b]]
 LINK = re.compile(r"\[((?:[^\[\]]|\[[^\[\]]*\])*)\]\(([^()\s]+\.csv)#([^()\s]+)\)")
 NUMBER = re.compile(r"(?<![\w.])[-+−]?\d+(?:,\d{3})*(?:\.\d+)?")
-AGGREGATES = {"min": min, "max": max, "mean": lambda v: sum(v) / len(v), "count": len}
+AGGREGATES: dict[str, Callable[[list[float]], float]] = {
+    "min": min,
+    "max": max,
+    "mean": lambda v: sum(v) / len(v),
+    "count": len,
+}
 
 
 @dataclass

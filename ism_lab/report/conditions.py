@@ -100,7 +100,7 @@ def fmt(r: dict, key: str) -> str:
     if v is None or not np.isfinite(v):
         return "—"
     lo, hi = r.get(f"{key}_low"), r.get(f"{key}_high")
-    band = f" [{lo:.1f}, {hi:.1f}]" if lo is not None and np.isfinite(lo) and np.isfinite(hi) else ""
+    band = f" [{lo:.1f}, {hi:.1f}]" if lo is not None and hi is not None and np.isfinite(lo) and np.isfinite(hi) else ""
     return f"{v:.1f}{band}"
 
 

@@ -79,7 +79,8 @@ def budget_rows(
                     "reward_at_end": _smoothed(steps, reward, steps[-1], windows),
                 }
             )
-        budgets = mine and (None if None in mine else max(mine))
+        known = [b for b in mine if b is not None]
+        budgets = None if not mine or len(known) < len(mine) else max(known)  # None: some mode never converged
         for r in rows:
             if r["layout"] == layout:
                 r["layout_budget"] = budgets or None

@@ -83,7 +83,7 @@ def fig4_score_per_robot(data: SweepData, t2: list[dict], path: Path) -> Path:
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(robots))
     for ax, layout in zip(axes[0], layouts):
-        paper_label = "paper (text, 4 robots)"
+        paper_label: str | None = "paper (text, 4 robots)"  # on the first bar with a paper figure only
         for i, method in enumerate(methods):
             rows = {
                 r["n_robots"]: r

@@ -86,7 +86,7 @@ def load_tables(folder: Path, old_report: str) -> SweepData:
         lay for lay in map(lambda x: Path(x).stem, declared.config.layouts) if any(r["layout"] == lay for r in runs)
     ]
     layouts += [lay for lay in dict.fromkeys(r["layout"] for r in runs) if lay not in layouts]
-    modes = [m for m in declared.config.modes if any(r["method"] == m for r in runs)]
+    modes: list[str] = [m for m in declared.config.modes if any(r["method"] == m for r in runs)]
     trained = [e for e in evals if e["source"] == "trained"]
     eval_steps = trained[0]["eval_steps"] if trained else None
     sweep = load_sweep(config, seeds=seeds[-1] + 1 - seeds[0], layouts=layouts, modes=modes, eval_steps=eval_steps)

@@ -4,6 +4,7 @@ paper's numbers, the figures and the notes on the paper's numbers."""
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 
 from ism_lab.report.cells import ci, f
 from ism_lab.report.data import METHOD_NAMES, SweepData
@@ -247,10 +248,10 @@ def render(
     t2,
     cl,
     paper: dict,
-    conditions: list[str] = (),
-    coverage: list[dict] = (),
-    radio: list[dict] = (),
-    primary: list[dict] = (),
+    conditions: Sequence[str] = (),
+    coverage: Sequence[dict] = (),
+    radio: Sequence[dict] = (),
+    primary: Sequence[dict] = (),
     *,
     header: list[str] | None = None,
     what_was_run: list[str] | None = None,

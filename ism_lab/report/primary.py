@@ -79,8 +79,10 @@ def _comparisons(data: SweepData, ep: PrimaryEndpoint) -> list[dict]:
                         }
                     )
         return rows
+    versus = ep.versus
+    assert versus is not None  # PrimaryEndpoint's validator: a comparison of modes declares its versus
     for layout in data.layouts:
-        ref = _mode_values(data, ep, layout, ep.versus)
+        ref = _mode_values(data, ep, layout, versus)
         for mode in data.modes:
             if mode == ep.versus:
                 continue
@@ -109,6 +111,7 @@ def primary_rows(data: SweepData) -> list[dict]:
     if ep.measure == "converged_budget":
         from ism_lab.report.convergence import budget_rows
 
+        assert ep.tail is not None and ep.gain is not None  # the validator: converged_budget declares its rule
         return budget_rows(
             data.curves,
             data.layouts,
@@ -124,7 +127,7 @@ def primary_rows(data: SweepData) -> list[dict]:
         r.update(r["_recompute"](conf).as_dict("difference"))
         if "_relative" in r:
             r.update(r["_relative"](conf).as_dict("inc_pct"))
-    families = {}
+    families: dict[str, list[int]] = {}
     for i, r in enumerate(rows):
         families.setdefault(r["layout"] if ep.family == "layout" else "sweep", []).append(i)
     for members in families.values():
@@ -156,6 +159,13 @@ def _ci(r: dict, key: str, nd: int = 1) -> str:
     return ci(r, key, nd)
 
 
+def _endpoint_words(ep: PrimaryEndpoint) -> str:
+    """The endpoint's line with the reference mode's name in place of its key."""
+    if ep.versus is None:
+        return ep.words()
+    return ep.words().replace(f"minus {ep.versus}", f"minus {METHOD_NAMES.get(ep.versus)}")
+
+
 def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     ep = endpoint(data)
     lines = ["## Primary endpoint", ""]
@@ -169,7 +179,7 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
     lines += [
         f"**Question**: {ep.question}",
         "",
-        f"- **Endpoint**: {ep.words().replace(f'minus {ep.versus}', f'minus {METHOD_NAMES.get(ep.versus)}')}.",
+        f"- **Endpoint**: {_endpoint_words(ep)}.",
         f"- **Family**: {'all comparisons of the sweep' if ep.family == 'sweep' else 'the comparisons within each layout'}"
         f" ({len(rows)} in all), Holm-corrected at {1 - conf:.0%}.",
         "- **Declared**: "
@@ -208,7 +218,8 @@ def markdown(data: SweepData, rows: list[dict]) -> list[str]:
         "",
     ]
     cond = ep.measure == "condition_change"
-    unit = "change vs own setting" if cond else f"minus {METHOD_NAMES[ep.versus]}"
+    # the validator: condition_change has no versus, every other measure here has one
+    unit = "change vs own setting" if cond or ep.versus is None else f"minus {METHOD_NAMES[ep.versus]}"
     head = (
         ["layout", "method"]
         + (["condition"] if cond else [])

@@ -43,7 +43,7 @@ class Estimate:
 NAN_ESTIMATE = Estimate(math.nan, math.nan, math.nan, 0)
 
 
-def finite(values: Sequence[float]) -> np.ndarray:
+def finite(values: Sequence[float] | np.ndarray) -> np.ndarray:
     arr = np.asarray(values, dtype=float).ravel()
     return arr[np.isfinite(arr)]
 
@@ -148,7 +148,7 @@ def _iqm_weights(n: int) -> np.ndarray:
     return w / w.sum()
 
 
-def iqm(values: Sequence[float]) -> float:
+def iqm(values: Sequence[float] | np.ndarray) -> float:
     """Interquartile mean: the mean of the middle 50% of the empirical distribution.
 
     Each of the n sorted values owns a 1/n slice of probability; values whose slice

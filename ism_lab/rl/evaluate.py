@@ -14,12 +14,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from ism_lab.errors import UserError
 from ism_lab.rl.fits import observation_misfit
+
+if TYPE_CHECKING:
+    from ism_lab.rl.networks import Policy
 
 RESULT_KEYS = (
     "policy",
@@ -49,7 +53,7 @@ class TrainedPolicy:
     alone runs (MAPPO's critic is not needed to act); sampled actions come from `generator`
     when given (the theatre's players: one each), else from torch's global one."""
 
-    net: torch.nn.Module
+    net: Policy
     deterministic: bool = True
     name: str = "trained"
     generator: torch.Generator | None = None
@@ -129,10 +133,12 @@ def rollout_totals(
         tot["reward"] += float(np.sum(rew, dtype=np.float64))
         for k in ("packages", "trash_cleaned", "robots_shot", "trash_touched"):
             tot[k] += float(np.sum(info[k], dtype=np.float64))
+        seen_now = env.seen
+        assert seen_now is not None  # every step observes
         for kind, slots in (("packages", env.world.packages), ("trash", env.world.trash)):
-            seen[kind][0] += int(env.seen[kind].any(axis=1).sum())
+            seen[kind][0] += int(seen_now[kind].any(axis=1).sum())
             seen[kind][1] += int(slots.active.sum())
-            items_seen += int(env.seen[kind][:, online].sum())
+            items_seen += int(seen_now[kind][:, online].sum())
     # Eq. 1 rewards are multiples of 0.2 summed in float32 by the env: round off the noise
     tot = {k: round(v, 4) for k, v in tot.items()}
     done_steps = per_world * n_envs

@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from ism_lab.rl.networks import ActorCritic
+from ism_lab.rl.networks import Policy
 
 OPSET = 17
 
@@ -26,20 +26,24 @@ def _actions(logits: torch.Tensor, nvec) -> torch.Tensor:
     return torch.stack([part.argmax(dim=-1) for part in torch.split(logits, nvec, dim=-1)], dim=-1)
 
 
-class OnnxPolicy(nn.Module):
-    """obs [B, actor_dim] -> (logits [B, sum(nvec)], actions [B, branches] int64: per-branch argmax)."""
+class _Exported(nn.Module):
+    """A network's policy with its per-branch argmax: what the ONNX file computes."""
 
-    def __init__(self, net: ActorCritic):
+    def __init__(self, net: Policy):
         super().__init__()
         self.net = net
         self.nvec = list(net.nvec)
+
+
+class OnnxPolicy(_Exported):
+    """obs [B, actor_dim] -> (logits [B, sum(nvec)], actions [B, branches] int64: per-branch argmax)."""
 
     def forward(self, obs: torch.Tensor):
         logits = self.net.logits(obs)
         return logits, _actions(logits, self.nvec)
 
 
-class OnnxTeamPolicy(OnnxPolicy):
+class OnnxTeamPolicy(_Exported):
     """obs [E, N, obs_dim], links [E, N, N] -> (logits [E, N, sum(nvec)], actions [E, N, branches])."""
 
     def forward(self, obs: torch.Tensor, links: torch.Tensor):
@@ -48,11 +52,13 @@ class OnnxTeamPolicy(OnnxPolicy):
         return logits, _actions(logits, self.nvec)
 
 
-def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> Path:
+def export_onnx(net: Policy, path: Path, metadata: dict | None = None) -> Path:
     import onnx
 
     from ism_lab.files import atomic_write_bytes
 
+    module: _Exported
+    example: tuple[torch.Tensor, ...]
     if net.team:
         module = OnnxTeamPolicy(net).eval()
         n = 3  # any team size: the axes are dynamic
@@ -77,7 +83,9 @@ def export_onnx(net: ActorCritic, path: Path, metadata: dict | None = None) -> P
         torch.onnx.export(
             module,
             example,
-            buf,
+            # the TorchScript exporter (dynamo=False) writes to a file object as well; torch's
+            # annotation names only paths
+            buf,  # type: ignore[arg-type]
             dynamo=False,
             input_names=names,
             output_names=["logits", "actions"],

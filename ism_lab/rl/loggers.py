@@ -194,7 +194,7 @@ class WandbTracker:
             tags=[f"{k}:{v}" for k, v in info.tags.items()],
             config=info.params,
             dir=None if "WANDB_DIR" in os.environ else str(info.path),
-            mode=os.environ.get("WANDB_MODE") or "offline",  # type: ignore[arg-type]  # W&B checks the value
+            mode=os.environ.get("WANDB_MODE") or "offline",  # W&B checks the value
             reinit="create_new",
             settings=wandb.Settings(silent=True, console="off"),
         )

@@ -21,6 +21,7 @@ features with the robot's own state before the trunk.
 from __future__ import annotations
 
 import math
+from typing import TypeVar
 
 import numpy as np
 import torch
@@ -35,10 +36,14 @@ from ism_lab.methods import METHODS
 _PAD_LOGIT = -1e8
 
 
-def layer_init(layer: nn.Linear, std: float = math.sqrt(2), bias: float = 0.0) -> nn.Linear:
+_Layer = TypeVar("_Layer", nn.Linear, nn.Conv2d)
+
+
+def layer_init(layer: _Layer, std: float = math.sqrt(2), bias: float = 0.0) -> _Layer:
     """Orthogonal weights, constant bias (CleanRL / the PPO implementation-details list)."""
     nn.init.orthogonal_(layer.weight, std)
-    nn.init.constant_(layer.bias, bias)
+    if layer.bias is not None:  # every layer here is built with one
+        nn.init.constant_(layer.bias, bias)
     return layer
 
 
@@ -86,16 +91,22 @@ class GridEncoder(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         g, o = self.grid_size, self.grid_size + self.own
         parts = [self.grid(obs[:, :g].reshape(-1, *self.grid_shape)), obs[:, g:o]]
-        if self.ism is not None:
+        if self.ism is not None and self.ism_shape is not None:  # set together in __init__
             parts.append(self.ism(obs[:, o:].reshape(-1, *self.ism_shape)))
         return torch.cat(parts, dim=1)
 
 
-def make_encoder(encoder: str, obs_dim: int, layout: dict | None, channels, features: int) -> nn.Module:
+class FlatEncoder(nn.Identity):
+    """The mlp encoder: the flat observation as it is, `out_dim` values."""
+
+    def __init__(self, out_dim: int):
+        super().__init__()
+        self.out_dim = out_dim
+
+
+def make_encoder(encoder: str, obs_dim: int, layout: dict | None, channels, features: int) -> FlatEncoder | GridEncoder:
     if encoder == "mlp":
-        enc = nn.Identity()
-        enc.out_dim = obs_dim
-        return enc
+        return FlatEncoder(obs_dim)
     if encoder == "cnn":
         if layout is None:
             raise ValueError("the cnn encoder needs the observation layout (grid, own, ism shapes)")
@@ -156,23 +167,27 @@ class ActorCritic(nn.Module):
             raise ValueError(f"observation layout {self.layout} does not add up to obs_dim {self.obs_dim}")
         critic_ism = self.layout.get("critic_ism") if self.layout else None
         actor_layout = {k: v for k, v in self.layout.items() if k != "critic_ism"} if self.layout else None
-        self.actor_dim = observation_size(actor_layout) if critic_ism else self.obs_dim
+        # critic_ism is set only where there is a layout, so actor_layout is then a dict
+        self.actor_dim = observation_size(actor_layout) if critic_ism and actor_layout is not None else self.obs_dim
 
-        def encoder_and_trunk(layout, width):
+        def encoder_and_trunk(layout: dict | None, width: int) -> tuple[nn.Module | None, nn.Sequential]:
             enc = make_encoder(encoder, width, layout, self.cnn_channels, self.cnn_features)
             # an mlp reads the observation as it is (and keeps the parameter names of
             # checkpoints from before encoders existed)
             return (None if encoder == "mlp" else enc), mlp(enc.out_dim, hidden_units, num_layers)
 
         self.actor_encoder, self.actor_body = encoder_and_trunk(actor_layout, self.actor_dim)
-        critic_layout = {**actor_layout, "ism": critic_ism} if critic_ism else self.layout
+        critic_layout = {**actor_layout, "ism": critic_ism} if critic_ism and actor_layout is not None else self.layout
+        self.critic_encoder: nn.Module | None
+        self.critic_body: nn.Sequential | None
         self.critic_encoder, self.critic_body = (
             (None, None) if shared_trunk else encoder_and_trunk(critic_layout, self.obs_dim)
         )
         # Small policy-head gain: near-uniform first actions, so early exploration is even.
         self.actor_head = layer_init(nn.Linear(hidden_units, sum(self.nvec)), std=0.01)
         self.critic_head = layer_init(nn.Linear(hidden_units, 1), std=1.0)
-        self.critic_ism = self.critic_mix = None
+        self.critic_ism: nn.Module | None = None
+        self.critic_mix: nn.Sequential | None = None
         if critic_ism and shared_trunk:
             self.critic_ism, width = ism_branch(encoder, critic_ism, hidden_units, self.cnn_channels, self.cnn_features)
             self.critic_mix = mlp(hidden_units + width, hidden_units, 1)
@@ -239,7 +254,7 @@ class ActorCritic(nn.Module):
         logits = self.actor_head(h)
         if self.critic_body is not None:
             h = self.critic_body(obs if self.critic_encoder is None else self.critic_encoder(obs))
-        elif self.critic_ism is not None:
+        elif self.critic_ism is not None and self.critic_mix is not None:  # set together in __init__
             h = self.critic_mix(torch.cat([h, self.critic_ism(obs[:, self.actor_dim :])], dim=1))
         value = self.critic_head(h).squeeze(-1)
         return logits, value
@@ -344,7 +359,7 @@ class CommNetActorCritic(nn.Module):
         h1 = self.first(obs if self.encoder is None else self.encoder(obs)).relu_()
         return h1, torch.tanh(self.message(h1))
 
-    def trunk(self, obs: torch.Tensor, links: torch.Tensor) -> torch.Tensor:
+    def trunk(self, obs: torch.Tensor, links: torch.Tensor | None) -> torch.Tensor:
         if links is None:
             raise ValueError("a CommNet acts for a whole team: pass links [worlds, robots, robots] (who hears whom)")
         E, N = links.shape[0], links.shape[1]
@@ -361,18 +376,23 @@ class CommNetActorCritic(nn.Module):
         return self.actor_head(h), self.critic_head(h).squeeze(-1)
 
 
-def network_class(mode: str | None):
+# Either network: what make_network and network_from_spec give, and what the trainer,
+# the collectors and the benchmarks hold.
+Policy = ActorCritic | CommNetActorCritic
+
+
+def network_class(mode: str | None) -> type[ActorCritic] | type[CommNetActorCritic]:
     """The network class of a method (`ism_lab/methods.py`): messages make a CommNet."""
     return CommNetActorCritic if mode in METHODS and METHODS[mode].messages else ActorCritic
 
 
-def make_network(ppo, layout: dict, nvec, mode: str) -> nn.Module:
+def make_network(ppo, layout: dict, nvec, mode: str) -> Policy:
     """The network that `mode` trains, as the PPOConfig asks, for observations laid out as
     `layout` (`ism_lab.env.observation_layout`)."""
     return network_class(mode).for_env(ppo, layout, nvec, method=mode)
 
 
-def network_from_spec(spec: dict) -> nn.Module:
+def network_from_spec(spec: dict) -> Policy:
     """Rebuild a network from the spec a checkpoint or policy.pt holds."""
     return network_class(spec.get("method")).from_spec(spec)
 

@@ -43,13 +43,17 @@ import tempfile
 import traceback
 import weakref
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from multiprocessing.connection import Connection
 from multiprocessing.reduction import recv_handle, send_handle
 
 import torch
 
-from ism_lab.rl.networks import MultiCategorical
+from ism_lab.rl.networks import MultiCategorical, Policy
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
+
+if TYPE_CHECKING:
+    from ism_lab.env.batch import BatchEnv
 
 STOP_WAIT_S = 5.0  # a collector told to go gets this long before SIGKILL
 # the collector's program: SIGINT ignored before anything else (a Ctrl+C in the terminal
@@ -135,7 +139,7 @@ class SyncPipeline:
         retarget(self.env, cfg, self.collector)
 
     def rebuild(self, cfg, n_envs: int, seed: int) -> None:
-        self.env = self.collector = self.buf = None  # drop the old worlds before building the new
+        del self.env, self.collector, self.buf  # drop the old worlds before building the new
         self._attach(self._build_env(cfg, n_envs, seed))
 
     def set_threads(self, n: int) -> None:
@@ -202,8 +206,16 @@ class SharedTensors:
             )
 
     def rollout(self, slot: int) -> Rollout:
-        t = self.tensors
-        return Rollout(**{k: t.get(f"{slot}.{k}") for k in ROLLOUT_FIELDS})
+        t = {k: self.tensors[f"{slot}.{k}"] for k in ROLLOUT_FIELDS if f"{slot}.{k}" in self.tensors}
+        return Rollout(
+            obs=t["obs"],
+            actions=t["actions"],
+            logprobs=t["logprobs"],
+            values=t["values"],
+            rewards=t["rewards"],
+            dones=t["dones"],
+            links=t.get("links"),  # a team network's alone
+        )
 
     def weights(self) -> dict:
         return {k[2:]: v for k, v in self.tensors.items() if k.startswith("w.")}
@@ -265,6 +277,7 @@ class AsyncPipeline:
         layout = _layout(weights, cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim), len(env.action_nvec), team)
         self.shared = SharedTensors(layout)
         self.slots = [self.shared.rollout(0), self.shared.rollout(1)]
+        self.learn_buf: Rollout | None
         if self.device.type != "cpu":  # the update runs where the network is; collection on the CPU
             self.learn_buf = allocate_rollout(
                 cfg.ppo, n_envs, cfg.world.n_robots, int(env.obs_dim), len(env.action_nvec), team, self.device
@@ -311,7 +324,7 @@ class AsyncPipeline:
             return ""
         return f" (exit status {code})"
 
-    def _request(self, version: int) -> None:
+    def _request(self, version: int) -> tuple[int, int]:
         """Collect the next buffer with the weights as they are now, in the free slot."""
         with torch.no_grad():
             for k, v in self.net.state_dict().items():
@@ -320,11 +333,11 @@ class AsyncPipeline:
         self._send(("collect", {"slot": self.slot, "value_norm": norm, "threads": self.threads}))
         self.pending = (self.slot, version)
         self.slot = 1 - self.slot
+        return self.pending
 
     def next_batch(self, version: int) -> Batch:
-        if self.pending is None:  # the first, or the first after a live change: no overlap
-            self._request(version)
-        slot, used = self.pending
+        # None: the first, or the first after a live change: no overlap
+        slot, used = self.pending if self.pending is not None else self._request(version)
         reply = self._take_collected()
         self.pending = None
         self._request(version)  # the next one is collected while this one is learned
@@ -369,7 +382,7 @@ class AsyncPipeline:
 
     def rebuild(self, cfg, n_envs: int, seed: int) -> None:
         self.drop_in_flight()
-        self.env = self.shared = self.slots = None
+        del self.env, self.shared, self.slots  # drop the old worlds and buffers before building the new
         self.env = self._build_env(cfg, 1, seed)
         self.dist = MultiCategorical(self.env.action_nvec, device=self.device)
         self._setup(cfg, n_envs, seed, None)
@@ -403,7 +416,16 @@ class CollectorSide:
     value normalisation it acts with, and its view of the shared memory."""
 
     def __init__(self) -> None:
-        self.net = self.collector = self.shared = None
+        self.net: Policy | None = None
+        self.collector: Collector | None = None
+        self.shared: SharedTensors | None = None
+        self.env: BatchEnv | None = None
+
+    def _ready(self) -> tuple[Collector, SharedTensors, BatchEnv]:
+        """The collector, the shared memory and the worlds, which `setup` (always the
+        learner's first message) made."""
+        assert self.collector is not None and self.shared is not None and self.env is not None, "setup comes first"
+        return self.collector, self.shared, self.env
 
     def setup(self, args: dict, fd: int) -> None:
         from ism_lab.config import ExperimentConfig
@@ -413,38 +435,40 @@ class CollectorSide:
         cfg = ExperimentConfig.model_validate(args["config"])
         self.cfg = cfg
         self.collector = self.env = None  # the old worlds go first
-        self.env = make_env(cfg, args["n_envs"], args["env_seed"])
+        self.env = env = make_env(cfg, args["n_envs"], args["env_seed"])
         if self.net is None:  # the network outlives a rebuild
             torch.set_num_threads(max(1, int(args["threads"])))
-            self.net = make_network(cfg.ppo, self.env.obs_layout, self.env.action_nvec, cfg.mode)
+            self.net = make_network(cfg.ppo, env.obs_layout, env.action_nvec, cfg.mode)
             self.params = self.net.state_dict()  # views of the parameters
             self.value_norm = RunningMeanStd() if cfg.ppo.normalize_value else IdentityNorm()
             torch.manual_seed(args["rng_seed"])  # the actions' generator
-        self.collector = Collector(self.env, self.net, self.value_norm, cfg.ppo.gamma, torch.device("cpu"))
+        self.collector = Collector(env, self.net, self.value_norm, cfg.ppo.gamma, torch.device("cpu"))
         self.shared = SharedTensors(args["layout"], fd)
         os.close(fd)
 
     def collect(self, args: dict) -> dict:
+        collector, shared, _ = self._ready()
         if args["threads"] != torch.get_num_threads():
             torch.set_num_threads(args["threads"])
         with torch.no_grad():
-            for k, v in self.shared.weights().items():
+            for k, v in shared.weights().items():
                 self.params[k].copy_(v)
         self.value_norm.load_state_dict(
             {k: torch.tensor(v, dtype=torch.float64) for k, v in args["value_norm"].items()}
         )
-        buf = self.shared.rollout(args["slot"])
-        self.collector.log = EpisodeLog()
-        self.collector.collect(buf)
+        buf = shared.rollout(args["slot"])
+        collector.log = EpisodeLog()
+        collector.collect(buf)
+        assert buf.next_value is not None  # collect sets it
         return {
             "next_value": buf.next_value.numpy().copy(),
             "finite": bool(buf.finite),
-            "log": self.collector.log,
+            "log": collector.log,
             "threads": torch.get_num_threads(),
         }
 
     def describe(self) -> dict:
-        env = self.env
+        env = self._ready()[2]
         return {
             "n_envs": env.n_envs,
             "n_robots": env.n_robots,

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.networks import MultiCategorical, Policy
 from ism_lab.rl.normalise import RunningMeanStd
 
 EPISODE_KEYS = ("reward", "length", "packages", "trash_cleaned", "robots_shot", "trash_touched")
@@ -101,7 +101,7 @@ class Collector:
     whose weights are handed over once per update (at the start of `collect`), fills a
     CPU copy of the buffer and hands the buffer over in one transfer at the end."""
 
-    def __init__(self, env, net: ActorCritic, value_norm: RunningMeanStd, gamma: float, device):
+    def __init__(self, env, net: Policy, value_norm: RunningMeanStd, gamma: float, device):
         self.env, self.net, self.value_norm, self.gamma = env, net, value_norm, gamma
         self.device = torch.device(device)
         self.dist = MultiCategorical(env.action_nvec, device=device)  # the update's (on the network's device)
@@ -155,10 +155,10 @@ class Collector:
             s is None
             or s.obs.shape != buf.obs.shape
             or (s.links is None) != (buf.links is None)
-            or (s.links is not None and s.links.shape != buf.links.shape)
+            or (s.links is not None and buf.links is not None and s.links.shape != buf.links.shape)
         ):
             T, A, D = buf.obs.shape
-            team = None if buf.links is None else tuple(buf.links.shape[1:3])
+            team = None if buf.links is None else (buf.links.shape[1], buf.links.shape[2])
             s = self._staging = Rollout.allocate(T, A, D, buf.actions.shape[-1], "cpu", team=team)
         return s
 
@@ -175,7 +175,7 @@ class Collector:
                 out.finite = False
                 obs = torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
             actions, logprob, value = self._act(obs, self.links)
-            if out.links is not None:
+            if out.links is not None and self.links is not None:  # a team buffer: a team network's links
                 out.links[t] = self.links
             out.obs[t] = obs
             out.actions[t] = actions

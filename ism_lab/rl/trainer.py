@@ -120,6 +120,7 @@ def snapshot(net, optimizer, value_norm, counters: Counters) -> dict:
     `torch.load(weights_only=True)` can read it back and it stays valid while training
     goes on)."""
     np_state = np.random.get_state()
+    assert isinstance(np_state, tuple)  # the legacy global generator's state: (name, keys, pos, ...)
     return {
         "spec": net.spec(),
         "model": copy.deepcopy(net.state_dict()),
@@ -187,7 +188,7 @@ class Trainer:
         # that uses the global generator, the worlds get their own seed
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed % 2**32)
-        state, ckpt_path = checkpoint if checkpoint is not None else (None, None)
+        state = checkpoint[0] if checkpoint is not None else None
 
         self.n_envs = self.pc.envs_for(cfg.world.n_robots)
         self.overlap = self.pc.pipeline == "async"
@@ -199,13 +200,13 @@ class Trainer:
         self.optimizer = make_optimizer(self.net, self.pc)
         self.value_norm = RunningMeanStd() if self.pc.normalize_value else IdentityNorm()
         self.counters = Counters(next_summary=self.pc.summary_freq, next_checkpoint=self.pc.checkpoint_interval)
-        if state is not None:
-            self._restore_checkpoint(state, ckpt_path)
+        if checkpoint is not None:
+            self._restore_checkpoint(*checkpoint)
         if config_to_write is not None:
             run.write_config(config_to_write)
-        if state is not None:
+        if checkpoint is not None:
             run.truncate_metrics(self.counters.steps)
-            run.log(f"resumed from {ckpt_path.name} at {self.counters.steps} steps")
+            run.log(f"resumed from {checkpoint[1].name} at {self.counters.steps} steps")
 
         self._build_pipeline(env)
         self.window = EpisodeLog()  # robot-episodes since the last metrics row
@@ -263,6 +264,7 @@ class Trainer:
         whatever the team."""
         self.batch_steps = self.n_envs * self.cfg.world.n_robots * self.pc.time_horizon
         build = lambda cfg, n_envs, seed: make_env(cfg, n_envs, seed)  # noqa: E731 - looked up when called
+        self.pipeline: AsyncPipeline | SyncPipeline
         if self.overlap:
             steps = self.counters.steps
             self.pipeline = AsyncPipeline(

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from ism_lab.ppo_config import PPOConfig
-from ism_lab.rl.networks import ActorCritic, MultiCategorical
+from ism_lab.rl.networks import MultiCategorical, Policy
 from ism_lab.rl.normalise import RunningMeanStd
 from ism_lab.rl.rollout import Rollout
 
@@ -40,11 +40,14 @@ def decayed(schedule: str, initial: float, minimum: float, step: int, max_steps:
 def compute_gae(buf: Rollout, gamma: float, lambd: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Generalised advantage estimation over the [T, A] rollout (real return units).
     A done at step t cuts the trace after t (its bootstrap is already in the reward)."""
+    if buf.next_value is None:
+        raise ValueError("the rollout has no bootstrap value: collect it first (Collector.collect sets next_value)")
+    next_value = buf.next_value
     horizon = buf.rewards.shape[0]
     advantages = torch.zeros_like(buf.rewards)
-    last = torch.zeros_like(buf.next_value)
+    last = torch.zeros_like(next_value)
     for t in reversed(range(horizon)):
-        next_values = buf.next_value if t == horizon - 1 else buf.values[t + 1]
+        next_values = next_value if t == horizon - 1 else buf.values[t + 1]
         nonterminal = 1.0 - buf.dones[t]
         delta = buf.rewards[t] + gamma * next_values * nonterminal - buf.values[t]
         last = delta + gamma * lambd * nonterminal * last
@@ -74,7 +77,7 @@ class UpdateStats:
 
 
 def ppo_update(
-    net: ActorCritic,
+    net: Policy,
     optimizer: torch.optim.Optimizer,
     dist: MultiCategorical,
     value_norm: RunningMeanStd,

@@ -81,11 +81,13 @@ class PolicyEntry:
         if self.problem is not None:
             raise UserError(f"{self.name} cannot be played: {self.problem}")
 
-    def check_trainable(self) -> None:
+    def check_trainable(self) -> Path:
+        """The run folder to train further, or why there is none."""
         if self.kind != "trained" or self.path is None:
             raise UserError(f"{self.name} is a scripted policy: there is nothing to train")
         if self.problem is not None:
             raise UserError(f"{self.name} cannot be continued: {self.problem}")
+        return self.path
 
     def row(self) -> dict:
         """The Runs tab's row: plain values (paths as text, no config)."""
@@ -404,9 +406,9 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
     To train past the run's own `ppo.max_steps`, give the trainer a config with more."""
     from ism_lab.rl.runs import RunDir
 
-    entry.check_trainable()
-    root = ensure_outside(runs_root, [entry.source, entry.path, *watched])
-    original = RunDir.from_cli(str(entry.path.resolve()))
+    path = entry.check_trainable()
+    root = ensure_outside(runs_root, [entry.source, path, *watched])
+    original = RunDir.from_cli(str(path.resolve()))
     _, ckpt = original.load_last_checkpoint()  # refuses a run without one, or a corrupt one
     root.mkdir(parents=True, exist_ok=True)
     name = fresh_run_name(root, entry.name)
@@ -427,7 +429,7 @@ def copy_run_for_training(entry: PolicyEntry, runs_root: str | Path, watched=())
         raise
     run = RunDir(name, root)
     run.log(
-        f"copied from {entry.path.resolve()} at {ckpt.name} to be trained further "
+        f"copied from {path.resolve()} at {ckpt.name} to be trained further "
         f"({time.strftime('%Y-%m-%d %H:%M:%S')}); that checkpoint stays as checkpoints/{STARTED_FROM}{ckpt.name}"
     )
     return run

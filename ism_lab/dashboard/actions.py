@@ -155,7 +155,7 @@ class TrainController(Controller):
 
     def load_checkpoint(self, client, path: str | None = None) -> None:
         label = path or self.state.checkpoint
-        full = self.checkpoint_paths[self.state.mode].get(label, label)
+        full = self.checkpoint_paths[self.state.mode].get(label, label) if label is not None else None
         if not full or not Path(full).is_file():
             raise UserError("no checkpoint selected: save one first, then pick it in the list")
         self._need_training()

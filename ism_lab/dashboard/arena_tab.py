@@ -17,6 +17,7 @@ import viser
 from ism_lab.dashboard.arena_view import MAX_FLOORS
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.settings import layout_labels
 from ism_lab.theatre.arena import SCORES_DIFFER, team_note
 
@@ -180,10 +181,11 @@ class ArenaTab:
     def show_state(self, state, pick_names: list[str], running: list[str] | None) -> None:
         t = state.theatre
         self.picks.content = picks_markdown(pick_names, running)
-        self.layout.value = (
-            label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT
+        set_value(
+            self.layout,
+            (label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT),
         )
-        self.ism_floor.value = label_of(ISM_FLOORS, t.arena_ism_floor)
+        set_value(self.ism_floor, label_of(ISM_FLOORS, t.arena_ism_floor))
         self.stop.visible = running is not None  # the arena is on screen
 
     def show_numbers(self, board: list[dict], summary: list[dict], results: list[dict], confidence: float) -> None:

@@ -99,7 +99,7 @@ def command_name(name: Cmd | str) -> Cmd:
         raise UnknownCommand(f"unknown dashboard command {name!r}; the commands are: {known}") from None
 
 
-@dataclass
+@dataclass(init=False)
 class Command:
     """One queued command. Built with an unknown name it raises (see `command_name`)."""
 
@@ -107,5 +107,7 @@ class Command:
     client: viser.ClientHandle | None
     args: dict
 
-    def __post_init__(self) -> None:
-        self.name = command_name(self.name)
+    def __init__(self, name: Cmd | str, client: viser.ClientHandle | None, args: dict) -> None:
+        self.name = command_name(name)
+        self.client = client
+        self.args = args

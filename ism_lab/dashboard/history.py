@@ -32,7 +32,7 @@ class ModeHistory:
         self.rows: list[dict] = []
         self.last: dict = {}
         self.max_reward = -math.inf
-        self.max_reward_step = 0
+        self.max_reward_step: float | None = 0
         self.episodes_total = 0
 
     def add(self, row: dict) -> None:

@@ -105,7 +105,7 @@ class LiveWorld:
 
     def load_weights(self, mode: str, spec: dict, state: dict, step: int) -> None:
         net = self.nets.get(mode)
-        if net is None or net.spec() != spec:
+        if net is None or net.spec() != spec:  # type: ignore[operator]  # rl/networks.py's make_network and network_from_spec return nn.Module, whose spec() mypy reads as a Tensor attribute
             net = network_from_spec(spec).eval()
             self.nets[mode] = net
         net.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()})

@@ -16,8 +16,9 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import gc
+from typing import Literal
 
-_libc = None
+_libc: ctypes.CDLL | Literal[False] | None = None  # False: no glibc here
 
 
 def release_memory() -> None:

@@ -14,6 +14,7 @@ import atexit
 import shutil
 import tempfile
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 # Submit the form around a field when the focus leaves it after a change (typing, the
@@ -89,7 +90,7 @@ def install() -> None:
         return
     from viser import infra
 
-    original_init = infra.WebsockServer.__init__
+    original_init: Callable[..., None] = infra.WebsockServer.__init__
     page = Path(infra.__file__).resolve().parent.parent / "client" / "build" / "index.html"
     try:
         html = page.read_text(encoding="utf-8")
@@ -109,5 +110,5 @@ def install() -> None:
             http_server_root = folder
         original_init(self, *args, http_server_root=http_server_root, **kwargs)
 
-    infra.WebsockServer.__init__ = __init__
+    infra.WebsockServer.__init__ = __init__  # type: ignore[method-assign]  # a patch of viser's class, on purpose
     _installed = True

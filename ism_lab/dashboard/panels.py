@@ -21,6 +21,7 @@ from ism_lab.dashboard.replay import ReplayBar
 from ism_lab.dashboard.runs_tab import RunsTab
 from ism_lab.dashboard.scene_bar import SceneBar
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.ism_panel import LAYERS
 from ism_lab.dashboard.settings import (
     GUI_MAX_TEAM,
@@ -268,13 +269,15 @@ class Panels:
                 self._submit(binding.command, event.client)
 
             return
+        args = binding.args
+        assert args is not None  # not a button (is_button above)
         if binding.form is not None:  # the value as committed (Enter, or leaving the field), whole
 
             @binding.form.on_submit
             def _(event: viser.GuiEvent) -> None:
                 if event.client is not None:
                     self.fields.committed(binding.handle)
-                    self._submit(binding.command, event.client, **binding.args(binding.handle.value))
+                    self._submit(binding.command, event.client, **args(binding.handle.value))
 
             return
 
@@ -282,27 +285,27 @@ class Panels:
         def _(event: viser.GuiEvent) -> None:
             if event.client is None:  # the loop reflecting state, not a user
                 return
-            self._submit(binding.command, event.client, **binding.args(event.target.value))
+            self._submit(binding.command, event.client, **args(event.target.value))
 
     # -- the loop writes state back ------------------------------------------------------
     def show_state(self, state: LiveState) -> None:
         """Make every control show the server's state (after a command was applied or
         refused). Assignments of an unchanged value send nothing."""
-        self.mode.value = MODE_LABELS[state.mode]
+        set_value(self.mode, MODE_LABELS[state.mode])
         self.train_note.content = train_note(state.view)
         self.fields.show(self.team, state.team_size)
-        self.layout.value = self.layouts.get(state.layout, state.layout)
-        self.speed.value = label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value
+        set_value(self.layout, self.layouts.get(state.layout, state.layout))
+        set_value(self.speed, label_of(SPEEDS, state.speed) if state.speed in SPEEDS.values() else self.speed.value)
         self.fields.show(self.seed, state.seed)
-        self.train_all.value = state.train_all
-        self.tool.value = label_of(TOOLS, state.tool)
-        self.overlay.value = label_of(OVERLAYS, state.overlay)
-        self.overlay_layer.value = state.overlay_layer
+        set_value(self.train_all, state.train_all)
+        set_value(self.tool, label_of(TOOLS, state.tool))
+        set_value(self.overlay, label_of(OVERLAYS, state.overlay))
+        set_value(self.overlay_layer, state.overlay_layer)
         self._show_network(state)
         self.runs.show_state(state)
-        self.video_format.value = state.theatre.video_format
+        set_value(self.video_format, state.theatre.video_format)
         self.fields.show(self.video_decisions, state.theatre.video_decisions)
-        self.video_ism.value = state.theatre.video_ism
+        set_value(self.video_ism, state.theatre.video_ism)
         if not state.theatre.training_started:
             self.pause.label, self.pause.icon = "Start training", viser.Icon.PLAYER_PLAY
         elif state.paused:
@@ -325,7 +328,7 @@ class Panels:
             except UserError:
                 same = False
             self.fields.show(handle, handle.value if same else fmt(wanted))
-        self.occlusion.value = state.occlusion
+        set_value(self.occlusion, state.occlusion)
         note = (
             ""
             if METHODS[state.mode].radio
@@ -340,4 +343,4 @@ class Panels:
         options = tuple(names) if names else (NO_CHECKPOINT,)
         if tuple(self.ckpt.options) != options:
             self.ckpt.options = options
-        self.ckpt.value = selected if selected in options else options[-1]
+        set_value(self.ckpt, selected if selected in options else options[-1])

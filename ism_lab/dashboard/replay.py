@@ -14,6 +14,7 @@ import viser
 
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.viser_fixes import set_value
 
 REPLAY_SPEEDS = {"0.25x": 0.25, "0.5x": 0.5, "1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
 
@@ -97,13 +98,13 @@ class ReplayBar:
         if self.slider.max != top:
             self.slider.max = top
         if position != self._pushed:  # moved by playing or a step button, not by a drag
-            self.slider.value = position
+            set_value(self.slider, position)
             self._pushed = position
         label = "Pause replay" if playing else "Play replay"
         if self.play.label != label:
             self.play.label = label
             self.play.icon = viser.Icon.PLAYER_PAUSE if playing else viser.Icon.PLAYER_PLAY
         if speed in REPLAY_SPEEDS.values():
-            self.speed.value = label_of(REPLAY_SPEEDS, speed)
+            set_value(self.speed, label_of(REPLAY_SPEEDS, speed))
         if self.info.content != info:
             self.info.content = info

@@ -17,6 +17,7 @@ import viser
 
 from ism_lab.dashboard.bindings import Binding, label_of, value
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, layout_label, layout_labels
 
 if TYPE_CHECKING:
@@ -165,8 +166,9 @@ def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
     if e.kind == "trained":
         comm = e.comm or {}
         net = ", ".join(f"{k} {v}" for k, v in comm.items() if v not in (0, 0.0, None, [])) or "perfect"
+        mode = MODE_LABELS.get(e.mode, e.mode) if e.mode is not None else None
         parts.append(
-            f"{MODE_LABELS.get(e.mode, e.mode)} on {e.layout}, {e.encoder} {e.network}, "
+            f"{mode} on {e.layout}, {e.encoder} {e.network}, "
             f"occlusion {'on' if e.occlusion else 'off'}, network {net}, seed {e.seed}, "
             f"{e.n_robots} robots, {_num(e.steps)} steps ({e.status or 'no summary'})"
         )
@@ -272,12 +274,13 @@ class RunsTab:
         if selected_entry is not None and selected not in self.labels.values():
             # the filter hides the policy picked: Policy still shows it, so that Play, Add to
             # arena and Train from here act on what is shown (and the scene plays)
+            assert selected is not None  # selected_entry is the entry of the key selected
             self.labels = {f"{selected_entry.name} (hidden by the filter)": selected, **self.labels}
         options = tuple(self.labels) or (NO_POLICY,)
         if tuple(self.policy.options) != options:
             self.policy.options = options
         chosen = next((label for label, key in self.labels.items() if key == selected), None)
-        self.policy.value = chosen or options[0]
+        set_value(self.policy, chosen or options[0])
         self.details.content = details_markdown(selected_entry, own_root)
         self.info.content = info
 
@@ -285,19 +288,21 @@ class RunsTab:
         options = tuple(names) or (NO_RECORDING,)
         if tuple(self.recording.options) != options:
             self.recording.options = options
-        self.recording.value = selected if selected in options else options[-1]
+        set_value(self.recording, selected if selected in options else options[-1])
         self.recordings_info.content = info
 
     def show_state(self, state: LiveState) -> None:
         t: TheatreState = state.theatre
-        self.filter_layout.value = (
-            label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS
+        set_value(
+            self.filter_layout,
+            (label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS),
         )
-        self.filter_mode.value = (
-            label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES
+        set_value(
+            self.filter_mode,
+            (label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES),
         )
-        self.sort.value = t.sort if t.sort in SORTS else "name"
+        set_value(self.sort, t.sort if t.sort in SORTS else "name")
         # none chosen yet: each policy plays with its own team, and the field keeps what it showed
         self.fields.show(self.robots, t.robots if t.robots is not None else self.fields.shown(self.robots))
         self.fields.show(self.world_seed, t.world_seed)
-        self.deterministic.value = t.deterministic
+        set_value(self.deterministic, t.deterministic)

@@ -59,6 +59,7 @@ from ism_lab.dashboard.trainer_messages import TrainerMessage
 from ism_lab.dashboard.trainers import TrainerPool
 from ism_lab.dashboard.views import ReplayView, Take, View
 from ism_lab.dashboard.viser_fixes import install as install_viser_fixes
+from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.watch_actions import RunsController
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
@@ -480,7 +481,7 @@ class Dashboard:
                 "**Not training** (`--watch`): *Start training* (Train tab) trains here, *Train from here* "
                 f"(Runs tab) goes on with a watched run; runs go to `{self.runs_root}`."
             )
-            self.panels.progress.value = 0.0
+            set_value(self.panels.progress, 0.0)
             self.panels.run_info.content = "Run folder: (none yet)"
             return
         snap = self.live.snapshot()
@@ -496,7 +497,7 @@ class Dashboard:
             others={m: self.trainers.info[m].status.get("steps") for m in MODES if m != mode},
         )
         self.panels.status.content = text
-        self.panels.progress.value = progress
+        set_value(self.panels.progress, progress)
         self.panels.run_info.content = f"Run folder: `{info.run_path or '(starting)'}`"
 
     def describe(self) -> dict:

@@ -12,7 +12,9 @@ import queue
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
@@ -22,12 +24,15 @@ from ism_lab.dashboard.training_session import TrainingSession
 from ism_lab.errors import UserError
 from ism_lab.rl.trainer import set_threads
 
+if TYPE_CHECKING:
+    import multiprocessing.queues
+
 STATUS_EVERY_S = 0.5
 
 
 class TrainerChild:
     session: TrainingSession
-    messages: object  # the multiprocessing queue to the dashboard
+    messages: multiprocessing.queues.Queue  # the multiprocessing queue to the dashboard
     running: bool  # training between commands (else paused)
     weights_every: float  # seconds between two weight messages for the live world
 
@@ -207,7 +212,7 @@ class TrainerChild:
 
 
 # Every command a trainer takes, to the method that carries it out (STOP ends the loop).
-HANDLERS = {
+HANDLERS: dict[TrainerCommand, Callable[..., None]] = {
     TrainerCommand.PAUSE: TrainerChild.pause,
     TrainerCommand.RESUME: TrainerChild.resume,
     TrainerCommand.CONFIGURE: TrainerChild.configure,

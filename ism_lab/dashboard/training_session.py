@@ -39,12 +39,18 @@ class TrainingSession:
         here"'s copy) that run going on with `cfg`, its own experiment."""
         self.root = Path(runs_root)
         self.device = device
-        self.trainer: Trainer | None = None
+        self._trainer: Trainer | None = None  # new_run or continue_run sets it before __init__ returns
         self._cfg = cfg
         if resume is not None:
             self.continue_run(Path(resume))
         else:
             self.new_run(cfg.seed)
+
+    @property
+    def trainer(self) -> Trainer:
+        """The one trainer (there is one once __init__ has returned)."""
+        assert self._trainer is not None
+        return self._trainer
 
     # what the trainer process reports, read from the one trainer
     @property
@@ -73,19 +79,19 @@ class TrainingSession:
 
     def new_run(self, seed: int) -> None:
         """A fresh network and run folder (the previous run is closed with a checkpoint)."""
-        cfg = (self.trainer.cfg if self.trainer else self._cfg).model_copy(update={"seed": int(seed)})
-        if self.trainer is not None:
+        cfg = (self._trainer.cfg if self._trainer else self._cfg).model_copy(update={"seed": int(seed)})
+        if self._trainer is not None:
             self.close("stopped")
         check_trainable(cfg)  # before a run folder is made (CommNet where no message arrives)
         run = RunDir(new_run_name(self.root, cfg.mode, cfg.layout), root=self.root)
         run.create(cfg.model_dump(mode="json"))
-        self.trainer = Trainer(cfg, run, device=self.device, source=SOURCE)
+        self._trainer = Trainer(cfg, run, device=self.device, source=SOURCE)
 
     def continue_run(self, path: Path) -> None:
         """Go on with the run that holds the checkpoint `path` (in the runs folder), with
         this session's experiment, as `ism-lab train --resume` would."""
         run, state = self._own_checkpoint(path)
-        self.trainer = Trainer(
+        self._trainer = Trainer(
             self._cfg,
             run,
             device=self.device,
@@ -154,7 +160,7 @@ class TrainingSession:
         network. Every check is made before the running trainer is touched."""
         path = Path(path)
         run, state = self._own_checkpoint(path)
-        net_spec = self.trainer.net.spec()
+        net_spec = self.trainer.net.spec()  # type: ignore[operator]  # Trainer.net (rl/trainer.py) is make_network's nn.Module, whose spec() mypy reads as a Tensor attribute
         check_method(state.get("spec") or {}, self.cfg.mode, path.name)  # another method: both named
         if not _fits(state.get("spec"), net_spec):
             raise UserError(
@@ -163,7 +169,7 @@ class TrainingSession:
             )
         # the new trainer first: if the checkpoint cannot be restored, the running one goes on
         old = self.trainer
-        self.trainer = Trainer(
+        self._trainer = Trainer(
             old.cfg,
             run,
             device=self.device,
@@ -185,7 +191,7 @@ class TrainingSession:
         of the run training now (a copy from "Train from here" keeps its own name)."""
         out = []
         folders = sorted(d for d in self.root.glob(f"{self.cfg.mode}_*") if d.is_dir())
-        if self.trainer is not None and self.run.path not in folders:
+        if self._trainer is not None and self.run.path not in folders:
             folders.append(self.run.path)
         for d in folders:
             out += sorted((d / "checkpoints").glob("ckpt_*.pt"))

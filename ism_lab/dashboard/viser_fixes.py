@@ -22,6 +22,10 @@ dashboard's start went on its 25 icons. The zip is now opened once per process.
 3. What the page lacks (`page_scripts.py`): number and text fields committed when the
 user leaves them (`committed_fields.py`), a click on a Runs table row picking it, and the
 replay's timeline scrolled into view when it opens.
+
+4. A typing gap: viser 1.1.1 defines the `value` setter of its input handles two methods
+after the getter, so mypy reads `value` as read-only. `set_value` assigns it, typed, in one
+place.
 """
 
 from __future__ import annotations
@@ -31,8 +35,19 @@ import functools
 import threading
 import warnings
 import zipfile
+from typing import TYPE_CHECKING, TypeVar
 
 from ism_lab.dashboard import page_scripts
+
+if TYPE_CHECKING:
+    from viser._gui_handles import _GuiInputHandle
+
+T = TypeVar("T")
+
+
+def set_value(handle: _GuiInputHandle[T], value: T) -> None:
+    """`handle.value = value` (the GUI shows it; an unchanged value sends nothing)."""
+    handle.value = value  # type: ignore[misc]  # viser 1.1.1's setter is not next to its getter: mypy sees no setter
 
 
 class LoopSafeEvent(asyncio.Event):
@@ -111,4 +126,4 @@ def _read_icons_once() -> None:
             return opened[0].read(f"{icon_name}.svg").decode("utf-8")
 
     for module in modules:
-        module.svg_from_icon = svg_from_icon
+        module.svg_from_icon = svg_from_icon  # type: ignore[attr-defined]  # a patch of viser's modules, on purpose

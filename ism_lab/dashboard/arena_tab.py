@@ -183,7 +183,7 @@ class ArenaTab:
         self.picks.content = picks_markdown(pick_names, running)
         set_value(
             self.layout,
-            (label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT),
+            label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT,
         )
         set_value(self.ism_floor, label_of(ISM_FLOORS, t.arena_ism_floor))
         self.stop.visible = running is not None  # the arena is on screen

@@ -295,11 +295,11 @@ class RunsTab:
         t: TheatreState = state.theatre
         set_value(
             self.filter_layout,
-            (label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS),
+            label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS,
         )
         set_value(
             self.filter_mode,
-            (label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES),
+            label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES,
         )
         set_value(self.sort, t.sort if t.sort in SORTS else "name")
         # none chosen yet: each policy plays with its own team, and the field keeps what it showed

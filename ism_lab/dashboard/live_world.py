@@ -14,7 +14,7 @@ import torch
 
 from ism_lab.env import BatchEnv, observation_layout
 from ism_lab.rl.evaluate import TrainedPolicy
-from ism_lab.rl.networks import make_network, network_from_spec
+from ism_lab.rl.networks import Policy, make_network, network_from_spec
 
 
 def hub_view(env) -> dict | None:
@@ -58,7 +58,7 @@ class LiveWorld:
         if player is not None:
             player.check_fits(self.env)  # UserError before anything is shown
         self.obs = self.env.reset()
-        self.nets: dict[str, torch.nn.Module] = {}
+        self.nets: dict[str, Policy] = {}
         self._policies: dict[str, TrainedPolicy] = {}  # each mode's network as a sampling policy
         self.weights_step: dict[str, int] = {}
         self.decisions = 0
@@ -96,7 +96,7 @@ class LiveWorld:
         return hub_view(self.env)
 
     # -- policies ----------------------------------------------------------------------
-    def _net(self, mode: str) -> torch.nn.Module:
+    def _net(self, mode: str) -> Policy:
         """The mode's network; a fresh (untrained) one until its trainer sends weights."""
         if mode not in self.nets:
             layout = observation_layout(self.env.world_cfg, self.env.ism_cfg, mode)
@@ -105,7 +105,7 @@ class LiveWorld:
 
     def load_weights(self, mode: str, spec: dict, state: dict, step: int) -> None:
         net = self.nets.get(mode)
-        if net is None or net.spec() != spec:  # type: ignore[operator]  # rl/networks.py's make_network and network_from_spec return nn.Module, whose spec() mypy reads as a Tensor attribute
+        if net is None or net.spec() != spec:
             net = network_from_spec(spec).eval()
             self.nets[mode] = net
         net.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()})

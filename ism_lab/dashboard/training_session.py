@@ -160,7 +160,7 @@ class TrainingSession:
         network. Every check is made before the running trainer is touched."""
         path = Path(path)
         run, state = self._own_checkpoint(path)
-        net_spec = self.trainer.net.spec()  # type: ignore[operator]  # Trainer.net (rl/trainer.py) is make_network's nn.Module, whose spec() mypy reads as a Tensor attribute
+        net_spec = self.trainer.net.spec()
         check_method(state.get("spec") or {}, self.cfg.mode, path.name)  # another method: both named
         if not _fits(state.get("spec"), net_spec):
             raise UserError(

@@ -34,7 +34,7 @@ import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator, Literal, Sequence, cast
 
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_text, json_ready
@@ -43,6 +43,7 @@ TRACKERS_FILE = "trackers.json"
 SCALARS_CSV = "scalars.csv"
 EXTRAS = {"wandb": ("wandb", "wandb"), "mlflow": ("mlflow", "mlflow")}  # logger -> (module, extra)
 MLFLOW_DIR = "mlruns"
+WandbMode = Literal["online", "offline", "disabled", "shared"]  # what wandb.init takes as mode
 
 
 def check_loggers(names: Sequence[str]) -> None:
@@ -194,7 +195,7 @@ class WandbTracker:
             tags=[f"{k}:{v}" for k, v in info.tags.items()],
             config=info.params,
             dir=None if "WANDB_DIR" in os.environ else str(info.path),
-            mode=os.environ.get("WANDB_MODE") or "offline",  # W&B checks the value
+            mode=cast(WandbMode, os.environ.get("WANDB_MODE") or "offline"),  # W&B checks the value
             reinit="create_new",
             settings=wandb.Settings(silent=True, console="off"),
         )

@@ -166,3 +166,17 @@ def scene_canvas(page):
     canvas = page.locator("canvas").first
     canvas.wait_for()
     return canvas
+
+
+def close_notifications(page) -> None:
+    """Close every notification shown, as a user does before clicking under one:
+    viser stacks them over the scene's top-left corner, where they take the click."""
+    from playwright.sync_api import Error as PlaywrightError
+
+    buttons = page.locator(".mantine-Notification-closeButton")
+    for button in buttons.all():
+        try:
+            button.click(timeout=1000)
+        except PlaywrightError:  # it closed itself meanwhile
+            pass
+    wait_for(lambda: buttons.count() == 0, timeout=10, what="the notifications to close")

@@ -27,7 +27,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, VIEWPORT  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_ARGS, VIEWPORT, close_notifications  # noqa: E402
 from tests.dashboard_helpers import free_port, settle, wait_for  # noqa: E402
 
 
@@ -112,14 +112,6 @@ def _open(browser, dash):
     return page
 
 
-def _close_notifications(page) -> None:
-    for button in page.locator(".mantine-Notification-closeButton").all():
-        try:
-            button.click(timeout=1000)
-        except Exception:  # noqa: BLE001 - it closed itself meanwhile
-            pass
-
-
 def theatre(sweep: str) -> None:
     from playwright.sync_api import sync_playwright
 
@@ -149,7 +141,7 @@ def theatre(sweep: str) -> None:
                 page.get_by_role("tab", name="Runs").click()
                 settle(dash, ticks=2)
                 page.wait_for_timeout(6000)
-                _close_notifications(page)
+                close_notifications(page)
                 page.wait_for_timeout(1000)
                 page.screenshot(path=str(docs / "dashboard_runs.png"))
                 # 2. the arena: three policies on the same world, until the tables fill
@@ -169,7 +161,7 @@ def theatre(sweep: str) -> None:
                 dash.submit("record")
                 settle(dash, ticks=2)
                 page.wait_for_timeout(12_000)  # a dozen seconds of the arena, recorded
-                _close_notifications(page)
+                close_notifications(page)
                 page.wait_for_timeout(1000)
                 page.screenshot(path=str(docs / "dashboard_arena.png"))
                 # 3. the replay of that recording, held at one decision
@@ -182,7 +174,7 @@ def theatre(sweep: str) -> None:
                 page.get_by_role("tab", name="Runs").click()
                 settle(dash, ticks=2)
                 page.wait_for_timeout(4000)
-                _close_notifications(page)
+                close_notifications(page)
                 page.wait_for_timeout(1000)
                 page.screenshot(path=str(docs / "dashboard_replay.png"))
                 browser.close()

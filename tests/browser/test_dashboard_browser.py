@@ -19,6 +19,7 @@ pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import Error as PlaywrightError  # noqa: E402
 
 from tests.browser.conftest import (
+    close_notifications,
     open_dashboard,
     scene_canvas,
     select,
@@ -118,9 +119,13 @@ def test_a_number_field_acts_once_when_committed_whole_or_not_at_all(page, dash)
 def floor_click(page, dash, fx: float, fy: float):
     """Click the scene at fractions (fx, fy) of the canvas; the floor point the server
     computed from the browser's ray."""
-    box = scene_canvas(page).bounding_box()
+    canvas = scene_canvas(page)
+    close_notifications(page)  # an earlier test's notifications would take the click
+    box = canvas.bounding_box()
+    at = (box["x"] + fx * box["width"], box["y"] + fy * box["height"])
+    assert page.evaluate("([x, y]) => document.elementFromPoint(x, y)?.tagName", at) == "CANVAS", at
     dash.last_click = None
-    page.mouse.click(box["x"] + fx * box["width"], box["y"] + fy * box["height"])
+    page.mouse.click(*at)
     return wait_for(lambda: dash.last_click, what="the click to reach the server")
 
 

@@ -103,6 +103,46 @@ def test_every_number_and_text_field_acts_when_committed_not_per_keystroke(panel
         )
 
 
+def test_every_control_shows_the_state_it_sends():
+    """What a control shows is what its command sets: change the state, show it, and each
+    control's value sends back exactly that state (a control left out of the table, or
+    shown from the wrong field, fails here)."""
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        state = LiveState(mode="shared", layout="open", team_size=4, seed=0)
+        panels = Panels(server, lambda *args, **kwargs: None, state)
+        state.mode, state.layout, state.team_size, state.seed = "mappo", "office", 7, 5
+        state.speed, state.train_all, state.tool, state.overlay = 4.0, True, "trash", "global"
+        state.overlay_layer, state.occlusion = "robots", True
+        state.comm = {**state.comm, "drop": 0.25, "delay": 3, "max_age": 12, "offline": [1, 3]}
+        t = state.theatre
+        t.sort, t.robots, t.world_seed, t.deterministic, t.filter_mode = "seed", 6, 9, True, "global"
+        t.video_format, t.video_decisions, t.video_ism, t.arena_ism_floor = "gif", 120, True, 2
+        panels.show_state(state)
+        sent = {}
+        for b in panels.bindings:
+            if b.show is not None:
+                sent.update({(b.command, k): v for k, v in b.args(b.handle.value).items()})
+        assert sent[(Cmd.MODE, "value")] == "mappo" and sent[(Cmd.LAYOUT, "value")] == "office"
+        assert sent[(Cmd.TEAM_SIZE, "value")] == 7 and sent[(Cmd.SEED, "value")] == 5
+        assert sent[(Cmd.SPEED, "value")] == 4.0 and sent[(Cmd.TRAIN_ALL, "value")] is True
+        assert sent[(Cmd.TOOL, "value")] == "trash" and sent[(Cmd.OVERLAY, "value")] == "global"
+        assert sent[(Cmd.OVERLAY_LAYER, "value")] == "robots" and sent[(Cmd.OCCLUSION, "value")] is True
+        assert sent[(Cmd.COMM, "drop")] == 0.25 and sent[(Cmd.COMM, "delay")] == 3
+        assert panels.max_age.value == "12" and panels.offline.value == "1, 3"
+        assert sent[(Cmd.RUNS_SORT, "value")] == "seed" and sent[(Cmd.WATCH_ROBOTS, "value")] == 6
+        assert sent[(Cmd.WORLD_SEED, "value")] == 9 and sent[(Cmd.DETERMINISTIC, "value")] is True
+        assert sent[(Cmd.RUNS_FILTER, "mode")] == "global" and sent[(Cmd.RUNS_FILTER, "layout")] is None
+        assert sent[(Cmd.VIDEO_FORMAT, "value")] == "gif" and sent[(Cmd.VIDEO_LENGTH, "value")] == 120
+        assert sent[(Cmd.VIDEO_ISM, "value")] is True and sent[(Cmd.ARENA_ISM_FLOOR, "value")] == 2
+        # A value no label shows leaves the control as it was (a speed typed by a script).
+        state.speed = 3.0
+        panels.show_state(state)
+        assert panels.speed.value == "4x"
+    finally:
+        server.stop()
+
+
 def test_every_dropdown_option_becomes_a_value_the_handlers_know(panels):
     """Labels in the dropdowns, values in the commands: no option is left without one."""
     sent = {}

@@ -15,9 +15,8 @@ import math
 import viser
 
 from ism_lab.dashboard.arena_view import MAX_FLOORS
-from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.controls import Controls
 from ism_lab.dashboard.commands import Cmd
-from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.settings import layout_labels
 from ism_lab.theatre.arena import SCORES_DIFFER, team_note
 
@@ -141,26 +140,31 @@ def picks_markdown(names: list[str], running: list[str] | None) -> str:
 
 
 class ArenaTab:
-    def __init__(self, gui: viser.GuiApi) -> None:
+    def __init__(self, gui: viser.GuiApi, c: Controls) -> None:
         gui.add_markdown(
             "Two to four policies, one floor each, side by side on the same seeded world "
             "(the same starts, items and respawns), stepping in lockstep at the watch speed."
         )
         self.picks = gui.add_markdown(picks_markdown([], None))
-        self.layout = gui.add_dropdown(
+        self.layout = c.dropdown(
             "Arena layout",
-            tuple(ARENA_LAYOUTS),
-            initial_value=OWN_LAYOUT,
+            ARENA_LAYOUTS,
+            Cmd.ARENA_LAYOUT,
+            # a layout not offered (or none): the policies' own
+            shows=lambda s: s.theatre.arena_layout if s.theatre.arena_layout in ARENA_LAYOUTS.values() else None,
             hint="The policies' own layout (they must agree), or one for all floors",
         )
-        self.start = gui.add_button("Start arena", icon=viser.Icon.PLAYER_PLAY)
-        self.stop = gui.add_button("Stop arena", icon=viser.Icon.PLAYER_STOP)
-        self.clear = gui.add_button("Clear picks", icon=viser.Icon.TRASH)
-        self.ism_floor = gui.add_dropdown("ISM panel shows", tuple(ISM_FLOORS), initial_value="floor 1")
+        self.start = c.button("Start arena", Cmd.ARENA_START, icon=viser.Icon.PLAYER_PLAY)
+        self.stop = c.button("Stop arena", Cmd.ARENA_STOP, icon=viser.Icon.PLAYER_STOP)
+        self.clear = c.button("Clear picks", Cmd.ARENA_CLEAR, icon=viser.Icon.TRASH)
+        self.ism_floor = c.dropdown(
+            "ISM panel shows", ISM_FLOORS, Cmd.ARENA_ISM_FLOOR, shows=lambda s: s.theatre.arena_ism_floor
+        )
         # above the scoreboard and the results, which grow as episodes end: a button
         # below them would move under the pointer while the arena plays
-        self.export = gui.add_button(
+        self.export = c.button(
             "Export arena results",
+            Cmd.ARENA_EXPORT,
             icon=viser.Icon.TABLE_EXPORT,
             hint="JSON and Markdown, like a run summary, in the runs folder's arena/",
         )
@@ -168,24 +172,9 @@ class ArenaTab:
         self.scoreboard = gui.add_html("")
         self.results = gui.add_html("")
 
-    def bindings(self) -> tuple[Binding, ...]:
-        return (
-            Binding(self.layout, Cmd.ARENA_LAYOUT, value(lambda v: ARENA_LAYOUTS[v])),
-            Binding(self.ism_floor, Cmd.ARENA_ISM_FLOOR, value(lambda v: ISM_FLOORS[v])),
-            Binding(self.start, Cmd.ARENA_START),
-            Binding(self.stop, Cmd.ARENA_STOP),
-            Binding(self.clear, Cmd.ARENA_CLEAR),
-            Binding(self.export, Cmd.ARENA_EXPORT),
-        )
-
-    def show_state(self, state, pick_names: list[str], running: list[str] | None) -> None:
-        t = state.theatre
+    def show_state(self, pick_names: list[str], running: list[str] | None) -> None:
+        """What the controls (`Controls.show`) do not show: the picks, and Stop."""
         self.picks.content = picks_markdown(pick_names, running)
-        set_value(
-            self.layout,
-            label_of(ARENA_LAYOUTS, t.arena_layout) if t.arena_layout in ARENA_LAYOUTS.values() else OWN_LAYOUT,
-        )
-        set_value(self.ism_floor, label_of(ISM_FLOORS, t.arena_ism_floor))
         self.stop.visible = running is not None  # the arena is on screen
 
     def show_numbers(self, board: list[dict], summary: list[dict], results: list[dict], confidence: float) -> None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import viser
 
-from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.controls import Controls, label_of, value
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.viser_fixes import set_value
 
@@ -49,18 +49,30 @@ class ReplayCursor:
 class ReplayBar:
     """The timeline's controls, hidden unless a replay is on screen."""
 
-    def __init__(self, gui: viser.GuiApi) -> None:
+    def __init__(self, gui: viser.GuiApi, c: Controls) -> None:
         self.folder = gui.add_folder("Replay", visible=False)
         with self.folder:
             self.info = gui.add_markdown("")
-            self.slider = gui.add_slider(
-                "Decision", min=0, max=1, step=1, initial_value=0, hint="Drag to any decision of the recording"
+            self.slider = c.slider(
+                "Decision",
+                Cmd.REPLAY_SEEK,
+                send=value(int),
+                min=0,
+                max=1,
+                step=1,
+                initial_value=0,
+                hint="Drag to any decision of the recording",
             )
-            self.play = gui.add_button("Pause replay", icon=viser.Icon.PLAYER_PAUSE)
-            self.back = gui.add_button("Step back", icon=viser.Icon.PLAYER_SKIP_BACK, hint="One decision back")
-            self.forward = gui.add_button("Step forward", icon=viser.Icon.PLAYER_SKIP_FORWARD, hint="One decision on")
-            self.speed = gui.add_dropdown("Replay speed", tuple(REPLAY_SPEEDS), initial_value="1x (real time)")
-            self.close = gui.add_button("Close replay", icon=viser.Icon.X)
+            self.play = c.button("Pause replay", Cmd.REPLAY_PLAY, icon=viser.Icon.PLAYER_PAUSE)
+            self.back = c.button(
+                "Step back", Cmd.REPLAY_BACK, icon=viser.Icon.PLAYER_SKIP_BACK, hint="One decision back"
+            )
+            self.forward = c.button(
+                "Step forward", Cmd.REPLAY_FORWARD, icon=viser.Icon.PLAYER_SKIP_FORWARD, hint="One decision on"
+            )
+            # shown by `show`, from the replay (not from the dashboard's state)
+            self.speed = c.dropdown("Replay speed", REPLAY_SPEEDS, Cmd.REPLAY_SPEED, initial_value="1x (real time)")
+            self.close = c.button("Close replay", Cmd.REPLAY_CLOSE, icon=viser.Icon.X)
         self._pushed: int | None = None  # the decision the loop last put into the slider
 
     def moved_by_user(self, position: int) -> None:
@@ -68,16 +80,6 @@ class ReplayBar:
         while later drags are still on their way would pull the slider back under the
         user's hand.)"""
         self._pushed = position
-
-    def bindings(self) -> tuple[Binding, ...]:
-        return (
-            Binding(self.slider, Cmd.REPLAY_SEEK, value(int)),
-            Binding(self.speed, Cmd.REPLAY_SPEED, value(lambda v: REPLAY_SPEEDS[v])),
-            Binding(self.play, Cmd.REPLAY_PLAY),
-            Binding(self.back, Cmd.REPLAY_BACK),
-            Binding(self.forward, Cmd.REPLAY_FORWARD),
-            Binding(self.close, Cmd.REPLAY_CLOSE),
-        )
 
     def show(
         self,

@@ -15,14 +15,12 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from ism_lab.dashboard.bindings import Binding, label_of, value
+from ism_lab.dashboard.controls import Controls
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, layout_label, layout_labels
 
 if TYPE_CHECKING:
-    from ism_lab.dashboard.committed_fields import CommittedFields
-    from ism_lab.dashboard.state import LiveState, TheatreState
     from ism_lab.theatre.catalog import PolicyEntry
 
 ALL_LAYOUTS = "all layouts"
@@ -187,77 +185,89 @@ def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
 class RunsTab:
     """The Runs tab's controls (built inside the tab by `Panels`)."""
 
-    def __init__(self, gui: viser.GuiApi, state: LiveState, fields: CommittedFields) -> None:
-        t = state.theatre
-        self.fields = fields  # the dashboard's committed fields (Robots per floor, World seed among them)
+    def __init__(self, gui: viser.GuiApi, c: Controls) -> None:
         self.info = gui.add_markdown("Looking for policies...")
-        self.filter_layout = gui.add_dropdown("Show layout", tuple(LAYOUT_FILTERS), initial_value=ALL_LAYOUTS)
-        self.filter_mode = gui.add_dropdown("Show mode", tuple(MODE_FILTERS), initial_value=ALL_MODES)
-        self.sort = gui.add_dropdown("Sort by", tuple(SORTS), initial_value=t.sort if t.sort in SORTS else "name")
+        self.filter_layout = c.dropdown(
+            "Show layout",
+            LAYOUT_FILTERS,
+            Cmd.RUNS_FILTER,
+            shows=lambda s: s.theatre.filter_layout,
+            send=lambda v: {"layout": LAYOUT_FILTERS[v]},
+        )
+        self.filter_mode = c.dropdown(
+            "Show mode",
+            MODE_FILTERS,
+            Cmd.RUNS_FILTER,
+            shows=lambda s: s.theatre.filter_mode,
+            send=lambda v: {"mode": MODE_FILTERS[v]},
+        )
+        self.sort = c.dropdown(
+            "Sort by",
+            tuple(SORTS),
+            Cmd.RUNS_SORT,
+            shows=lambda s: s.theatre.sort if s.theatre.sort in SORTS else "name",
+        )
         self.table = gui.add_html(listing_html([]))
-        self.policy = gui.add_dropdown("Policy", (NO_POLICY,), hint="The policy the buttons below act on")
+        self.labels: dict[str, str] = {}  # Policy dropdown: label -> key
+        self.policy = c.dropdown(  # its options and value: show_listing
+            "Policy",
+            (NO_POLICY,),
+            Cmd.SELECT_POLICY,
+            send=lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)},
+            hint="The policy the buttons below act on",
+        )
         self.details = gui.add_markdown("")
-        self.play = gui.add_button(
+        self.play = c.button(
             "Play in the live world",
+            Cmd.PLAY,
             icon=viser.Icon.PLAYER_PLAY,
             hint="Run this policy in a world of its own experiment",
         )
-        self.add_arena = gui.add_button(
-            "Add to arena", icon=viser.Icon.LAYOUT_COLUMNS, hint="Up to four policies play side by side (Arena tab)"
+        self.add_arena = c.button(
+            "Add to arena",
+            Cmd.ARENA_ADD,
+            icon=viser.Icon.LAYOUT_COLUMNS,
+            hint="Up to four policies play side by side (Arena tab)",
         )
-        self.train_here = gui.add_button(
+        self.train_here = c.button(
             "Train from here",
+            Cmd.TRAIN_FROM_HERE,
             icon=viser.Icon.COPY,
             hint="Copy this run into the dashboard's runs folder and train the copy",
         )
-        self.robots, self.robots_form = self.fields.add(
-            gui.add_number,
+        self.robots = c.number(
             "Robots per floor",
-            state.team_size,
+            Cmd.WATCH_ROBOTS,
+            # none chosen yet: each policy plays with its own team, and the field keeps what it showed
+            shows=lambda s: s.theatre.robots,
+            initial=c.start.team_size,
             step=1,
             hint=f"Team of the watched world and of every arena floor (1 to {GUI_MAX_TEAM})",
         )
-        self.world_seed, self.world_seed_form = self.fields.add(
-            gui.add_number,
+        self.world_seed = c.number(
             "World seed",
-            t.world_seed,
+            Cmd.WORLD_SEED,
+            shows=lambda s: s.theatre.world_seed,
             step=1,
             hint="Seed of the watched world and of the arena's floors",
         )
-        self.deterministic = gui.add_checkbox(
+        self.deterministic = c.checkbox(
             "Most likely actions",
-            t.deterministic,
+            Cmd.DETERMINISTIC,
+            shows=lambda s: s.theatre.deterministic,
             hint="Off: actions sampled from the policy, as in training. On: each branch's most likely action",
         )
-        self.show_training = gui.add_button(
-            "Back to training", icon=viser.Icon.ARROW_BACK, hint="The live world shows the trainers' policy again"
+        self.show_training = c.button(
+            "Back to training",
+            Cmd.SHOW_TRAINING,
+            icon=viser.Icon.ARROW_BACK,
+            hint="The live world shows the trainers' policy again",
         )
-        self.refresh = gui.add_button("Look for new runs", icon=viser.Icon.REFRESH)
+        self.refresh = c.button("Look for new runs", Cmd.RESCAN, icon=viser.Icon.REFRESH)
         with gui.add_folder("Recordings"):
             self.recordings_info = gui.add_markdown("")
-            self.recording = gui.add_dropdown("Recording", (NO_RECORDING,))
-            self.replay = gui.add_button("Replay", icon=viser.Icon.PLAYER_TRACK_NEXT)
-        self.labels: dict[str, str] = {}  # Policy dropdown: label -> key
-
-    def bindings(self) -> tuple[Binding, ...]:
-        return (
-            Binding(self.filter_layout, Cmd.RUNS_FILTER, lambda v: {"layout": LAYOUT_FILTERS[v]}),
-            Binding(self.filter_mode, Cmd.RUNS_FILTER, lambda v: {"mode": MODE_FILTERS[v]}),
-            Binding(self.sort, Cmd.RUNS_SORT, value()),
-            Binding(
-                self.policy, Cmd.SELECT_POLICY, lambda v: {"key": None if v == NO_POLICY else self.labels.get(v, v)}
-            ),
-            Binding(self.robots, Cmd.WATCH_ROBOTS, value(), form=self.robots_form),
-            Binding(self.world_seed, Cmd.WORLD_SEED, value(), form=self.world_seed_form),
-            Binding(self.deterministic, Cmd.DETERMINISTIC, value()),
-            Binding(self.recording, Cmd.SELECT_RECORDING, value()),
-            Binding(self.play, Cmd.PLAY),
-            Binding(self.add_arena, Cmd.ARENA_ADD),
-            Binding(self.train_here, Cmd.TRAIN_FROM_HERE),
-            Binding(self.show_training, Cmd.SHOW_TRAINING),
-            Binding(self.refresh, Cmd.RESCAN),
-            Binding(self.replay, Cmd.REPLAY),
-        )
+            self.recording = c.dropdown("Recording", (NO_RECORDING,), Cmd.SELECT_RECORDING)  # show_recordings
+            self.replay = c.button("Replay", Cmd.REPLAY, icon=viser.Icon.PLAYER_TRACK_NEXT)
 
     # -- the loop writes back ------------------------------------------------------------
     def show_listing(
@@ -290,19 +300,3 @@ class RunsTab:
             self.recording.options = options
         set_value(self.recording, selected if selected in options else options[-1])
         self.recordings_info.content = info
-
-    def show_state(self, state: LiveState) -> None:
-        t: TheatreState = state.theatre
-        set_value(
-            self.filter_layout,
-            label_of(LAYOUT_FILTERS, t.filter_layout) if t.filter_layout in LAYOUT_FILTERS.values() else ALL_LAYOUTS,
-        )
-        set_value(
-            self.filter_mode,
-            label_of(MODE_FILTERS, t.filter_mode) if t.filter_mode in MODE_FILTERS.values() else ALL_MODES,
-        )
-        set_value(self.sort, t.sort if t.sort in SORTS else "name")
-        # none chosen yet: each policy plays with its own team, and the field keeps what it showed
-        self.fields.show(self.robots, t.robots if t.robots is not None else self.fields.shown(self.robots))
-        self.fields.show(self.world_seed, t.world_seed)
-        set_value(self.deterministic, t.deterministic)

@@ -6,22 +6,20 @@ from __future__ import annotations
 
 import viser
 
-from ism_lab.dashboard.bindings import Binding
 from ism_lab.dashboard.commands import Cmd
+from ism_lab.dashboard.controls import Controls
 
 
 class SceneBar:
-    def __init__(self, gui: viser.GuiApi) -> None:
+    def __init__(self, gui: viser.GuiApi, controls: Controls) -> None:
         self.info = gui.add_markdown("")
-        self.record = gui.add_button(
+        self.record = controls.button(
             "Record",
+            Cmd.RECORD,
             icon=viser.Icon.PLAYER_RECORD,
             hint="Record what the scene plays, decision by decision, into the runs "
             "folder's recordings/ (press again to stop and save)",
         )
-
-    def bindings(self) -> tuple[Binding, ...]:
-        return (Binding(self.record, Cmd.RECORD),)
 
     def show(self, text: str, recording: bool, can_record: bool) -> None:
         if self.info.content != text:

@@ -143,11 +143,11 @@ class Stage:
     def show_theatre(self, names: dict[str, str]) -> None:
         """The Arena tab and the Runs tab's robots, and the scene line, from the state.
         `names`: catalog key -> policy name."""
-        s, t = self.state, self.state.theatre
-        self.panels.arena.show_state(s, [names.get(k, k) for k in t.arena], self.shown.arena_labels())
+        t = self.state.theatre
+        self.panels.arena.show_state([names.get(k, k) for k in t.arena], self.shown.arena_labels())
         team = self.shown.own_team()
-        if t.robots is None and team is not None:
-            self.panels.runs.robots.value = team
+        if t.robots is None and team is not None:  # none chosen: the field shows the policy's own team
+            self.panels.controls.fields.show(self.panels.runs.robots, team)
         self.panels.runs.show_training.visible = self.shown is not self.training
         self.show_scene_line()
 

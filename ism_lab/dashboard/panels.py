@@ -34,16 +34,14 @@ SPEEDS = {"1x (real time)": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
 OVERLAY_LAYERS = LAYERS[1:] + LAYERS[:1]  # the ISM's layers, packages first (what one overlays most)
 NO_CHECKPOINT = "(no checkpoint yet)"
 
-# what the scene plays when it is not the training the Train tab's controls set
-NOT_TRAINING = {"watching": "a watched policy", "arena": "the arena", "replay": "a replay"}
 
-
-def train_note(view: str) -> str:
-    """The Train tab's first line: empty while the scene shows the training."""
-    if view not in NOT_TRAINING:
+def train_note(instead: str | None) -> str:
+    """The Train tab's first line: what the scene plays `instead` of the training the
+    tab's controls set (`View.instead`); empty while the scene shows the training."""
+    if instead is None:
         return ""
     return (
-        f"**The scene plays {NOT_TRAINING[view]}, not this training** (the line over the tabs says "
+        f"**The scene plays {instead}, not this training** (the line over the tabs says "
         "which). These controls set the training; *Back to training* (Runs tab) shows it."
     )
 
@@ -228,7 +226,6 @@ class Panels:
         """Make every control show the server's state (after a command was applied or
         refused). Assignments of an unchanged value send nothing."""
         self.controls.show(state)
-        self.train_note.content = train_note(state.view)
         if not state.theatre.training_started:
             self.pause.label, self.pause.icon = "Start training", viser.Icon.PLAYER_PLAY
         elif state.paused:

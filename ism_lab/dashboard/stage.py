@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ism_lab.dashboard.ism_panel import LAYERS, compute_isms, in_panel_order
+from ism_lab.dashboard.panels import train_note
 from ism_lab.dashboard.scene import set_camera
 from ism_lab.dashboard.views import ArenaPlayView, ReplayView, TrainingView, View, WatchingView
 
@@ -78,6 +79,7 @@ class Stage:
         was_wide = self.arena_view.shown > 0
         self.shown = view
         self.state.view = view.kind
+        self.panels.train_note.content = train_note(view.instead)
         self.geom = view.geometry()
         self.scene.geom = self.arena_view.geom = self.geom
         for floor in self.arena_view.floors:

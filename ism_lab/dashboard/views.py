@@ -112,6 +112,9 @@ class View:
     """The protocol; each method's default is what a view without that thing answers."""
 
     kind = ""  # what `LiveState.view` and `describe()` say (for tests and scripts; never compared here)
+    # what the scene plays instead of the training, in words (the Train tab says it, and
+    # "Train from here" says it is left); None: the training itself
+    instead: str | None = None
     can_record = True
     world: LiveWorld | None = None  # the live world the World tab's tools edit, if this view has one
 
@@ -261,6 +264,7 @@ class TrainingView(WorldView):
 
 class WatchingView(WorldView):
     kind = "watching"
+    instead = "the watched policy"
 
     def label(self) -> str:
         return self.world.player.name
@@ -295,6 +299,7 @@ class WatchingView(WorldView):
 
 class ArenaPlayView(View):
     kind = "arena"
+    instead = "the arena"
 
     def __init__(self, arena: Arena, rebuild: Callable[..., Arena]) -> None:
         """`rebuild(n_robots=, seed=)`: the same picks as a new arena (the Arena tab's)."""
@@ -380,6 +385,7 @@ class ReplayView(View):
     """A recording on screen and where its timeline is; `back`: the view Close goes back to."""
 
     kind = "replay"
+    instead = "the replay"
     can_record = False
 
     def __init__(self, recording: Recording, name: str, theatre: TheatreState, back: View) -> None:

@@ -29,14 +29,6 @@ if TYPE_CHECKING:
 FILTERS = {"layout": tuple(v for v in LAYOUT_FILTERS.values() if v), "mode": MODES}
 
 
-# "Train from here" puts the copy's training on screen; what it replaces is said
-LEFT_VIEW = {
-    "arena": "; the scene shows the training now, no longer the arena",
-    "watching": "; the scene shows the training now, no longer the watched policy",
-    "replay": "; the scene shows the training now, no longer the replay",
-}
-
-
 class RunsController(Controller):
     """The Runs tab: what is listed, what plays, and training from a listed run."""
 
@@ -133,7 +125,8 @@ class RunsController(Controller):
         run = cat.copy_run_for_training(entry, self.runs_root, self.watch_paths)
         _, ckpt = run.load_last_checkpoint()
         mode = cfg.mode
-        left = LEFT_VIEW.get(self.state.view, "")  # what the scene showed, said when it switches
+        instead = self.stage.shown.instead  # what the scene showed, said when it switches
+        left = "" if instead is None else f"; the scene shows the training now, no longer {instead}"
         # the state, the training world and the trainers follow the run's experiment
         self.ctx.experiments.copied[mode] = cfg
         s = self.state

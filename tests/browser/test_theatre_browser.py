@@ -84,7 +84,7 @@ def test_what_is_chosen_is_what_plays_and_the_runs_table_fits(page, dash):
     on a row picks that policy; a filter that hides the picked policy leaves it picked,
     and Policy says so; the table fits the panel, with what its scores mean under it."""
     tab(page, "Train")
-    page.get_by_text("The scene plays a watched policy, not this training").first.wait_for()
+    page.get_by_text("The scene plays the watched policy, not this training").first.wait_for()
     tab(page, "Runs")
     table = page.locator("[data-testid=runs-table]")
     assert fits(table), "the Runs table is wider than the panel"

@@ -3,6 +3,8 @@ viser's index.html, made once per process; viser's own files are left alone).
 
 - LEAVE_COMMITS: a committed field (committed_fields.py) is submitted when the user
   leaves it after changing it, as Enter submits it.
+- SUBMITS_AFTER_VALUES: a form's submit waits until the field's last value has been
+  sent, which viser's page can otherwise drop.
 - ROW_PICKS: a click on a row of the Runs tab's table picks that policy in *Policy*, as
   choosing it there does (the table is HTML, which sends nothing to the server itself).
 - TIMELINE_IN_VIEW: the replay's timeline is scrolled into view when *Replay* opens it.
@@ -35,6 +37,28 @@ LEAVE_COMMITS = """<script>
     if (!form || !changed.has(form) || form.contains(e.relatedTarget)) return;
     changed.delete(form);
     form.requestSubmit();
+  }, true);
+})();
+</script>"""
+
+# viser's page sends every control's messages through one 50 ms throttle that keeps only
+# the latest message (ControlPanel/Generated.tsx, WebsocketUtils.ts): a form's submit
+# within 50 ms of the last keystroke took the place of that keystroke's value, so the
+# server committed what the field held before ("3" for "33" typed fast, then Enter).
+# Each submit is held back past the throttle's window, so the value goes first and the
+# submit after it; a submit made while one is held is the same commit.
+SUBMITS_AFTER_VALUES = """<script>
+(() => {
+  const THROTTLE_MS = 50, HOLD_MS = 3 * THROTTLE_MS;
+  const held = new WeakSet(), released = new WeakSet();
+  window.addEventListener("submit", (e) => {
+    const form = e.target;
+    if (released.has(form)) { released.delete(form); return; }
+    e.preventDefault();
+    e.stopImmediatePropagation();
+    if (held.has(form)) return;
+    held.add(form);
+    setTimeout(() => { held.delete(form); released.add(form); form.requestSubmit(); }, HOLD_MS);
   }, true);
 })();
 </script>"""
@@ -78,7 +102,7 @@ TIMELINE_IN_VIEW = """<script>
 })();
 </script>"""
 
-SCRIPTS = (LEAVE_COMMITS, ROW_PICKS, TIMELINE_IN_VIEW)
+SCRIPTS = (LEAVE_COMMITS, SUBMITS_AFTER_VALUES, ROW_PICKS, TIMELINE_IN_VIEW)
 _installed = False
 
 

@@ -299,6 +299,28 @@ def test_network_controls_act_and_the_ism_panel_shows_the_hub(page, dash):
     assert text_input(page, "Max age").input_value() == ""
 
 
+def test_a_field_committed_within_moments_of_typing_keeps_what_was_typed(page, dash):
+    """viser's page sends every control's messages through one 50 ms throttle that keeps
+    only the latest: Enter within 50 ms of the last keystroke sent the submit and dropped
+    the value typed, so the field committed what it held before (a fast typist's Enter;
+    a loaded machine's). Typed and submitted in one moment, the value arrives whole."""
+    tab(page, "Network")
+    text_input(page, "Max age").evaluate(
+        """(input) => {
+            const set = Object.getOwnPropertyDescriptor(HTMLInputElement.prototype, "value").set;
+            for (const typed of ["3", "33"]) {  // two keystrokes and Enter, as fast as a script types
+                set.call(input, typed);
+                input.dispatchEvent(new Event("input", {bubbles: true}));
+            }
+            input.form.requestSubmit();
+        }"""
+    )
+    wait_for(lambda: dash.state.comm["max_age"] == 33, what="max age 33, as typed")
+    text_input(page, "Max age").fill("")
+    text_input(page, "Max age").press("Enter")
+    wait_for(lambda: dash.state.comm["max_age"] is None, what="max age back to never")
+
+
 def test_an_offline_robot_is_drawn_dark(page, dash):
     from ism_lab.dashboard.scene import OFFLINE
 

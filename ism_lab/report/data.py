@@ -58,6 +58,8 @@ class SweepData:
     runs: list[dict] = field(default_factory=list)
     evals: list[dict] = field(default_factory=list)
     conditions: list[dict] = field(default_factory=list)  # evaluations under other settings
+    # the same evaluation of the trials' checkpoints (eval.checkpoints); "at": the steps asked for
+    checkpoint_evals: list[dict] = field(default_factory=list)
     curves: dict = field(default_factory=dict)  # (layout, mode) -> {seed: [(steps, avg_reward)]}
     missing: list[str] = field(default_factory=list)
 
@@ -160,6 +162,15 @@ def load(out: Path) -> SweepData:
                     data.evals += _eval_rows(
                         record, {"layout": stem, "method": mode, "seed": seed, "source": "trained"}, rel
                     )
+                    for c in record.get("checkpoints", []):
+                        data.checkpoint_evals += [
+                            {**row, "at": c["wanted"], "policy_steps": c["policy_steps"]}
+                            for row in _eval_rows(
+                                {**record, "rows": c["rows"]},
+                                {"layout": stem, "method": mode, "seed": seed, "source": "trained"},
+                                rel,
+                            )
+                        ]
                     data.conditions += [
                         {**row, "condition": c["condition"], "set": c["set"]}
                         for c, row in zip(

@@ -93,6 +93,8 @@ def load_tables(folder: Path, old_report: str) -> SweepData:
     sweep.config.first_seed = seeds[0]
     described = sweep.describe(folder)
     data = SweepData(folder, described, runs=runs, evals=evals)
+    at = folder / "tables" / "checkpoint_evaluations.csv"
+    data.checkpoint_evals = read_table(at) if at.is_file() else []
     per_seed = folder / "tables" / "condition_evaluations.csv"
     if per_seed.is_file():
         data.conditions = [
@@ -139,7 +141,7 @@ def rerender(folder: Path) -> Path:
     from ism_lab.report.markdown import render
     from ism_lab.report.primary import primary_rows
     from ism_lab.report.tables import claims, coverage_table, radio_table, table1, table2
-    from ism_lab.report.write import csv_text
+    from ism_lab.report.write import checkpoint_tables, csv_text
 
     folder = Path(folder)
     path = folder / "REPORT.md"
@@ -152,6 +154,7 @@ def rerender(folder: Path) -> Path:
     t1, t2 = table1(data, paper), table2(data, paper)
     cl, prim = claims(data, t2), primary_rows(data)
     cov, radio = coverage_table(data), radio_table(data)
+    at_checkpoints = checkpoint_tables(data, paper)
     tables = folder / "tables"
     for name, rows in (
         ("table1", t1),
@@ -163,6 +166,8 @@ def rerender(folder: Path) -> Path:
     ):
         if rows or (tables / f"{name}.csv").is_file():
             atomic_write_text(tables / f"{name}.csv", csv_text(rows))
+    for steps, rows in at_checkpoints:
+        atomic_write_text(tables / f"table2_at_{steps}.csv", csv_text(rows))
     figures = "figures" if (folder / "figures").is_dir() else ""
     fig4_score_per_robot(data, t2, folder / figures / "fig4_score_per_robot.png")
     if data.conditions:
@@ -210,6 +215,7 @@ def rerender(folder: Path) -> Path:
         cov,
         radio,
         prim,
+        at_checkpoints,
         header=header,
         what_was_run=[*what] if what else [],
         figures=figures,

@@ -163,9 +163,16 @@ def _table1_md(t1: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def _table2_md(t2: list[dict], actions: str) -> list[str]:
+def _table2_md(t2: list[dict], actions: str, at: int | None = None) -> list[str]:
+    """Table II of the final policies, or (`at`) of the trials' checkpoints at `at` steps."""
+    title = f"## Table II: evaluation with 3, 4 and 5 robots (trained with 4; {actions} actions)"
+    if at is not None:
+        title = (
+            f"## Table II at {at:,} agent steps (secondary): the checkpoints of the same trials, evaluated alike "
+            f"(`tables/table2_at_{at}.csv`)"
+        )
     lines = [
-        f"## Table II: evaluation with 3, 4 and 5 robots (trained with 4; {actions} actions)",
+        title,
         "",
         "Per episode of the whole team (evaluation totals / episodes), mean over seeds [95% t CI]. *inc* is "
         "the % increase of the mean team score over Local-MARL's, with Welch's interval in % of Local's mean (uncorrected). *Best seed* "
@@ -252,6 +259,7 @@ def render(
     coverage: Sequence[dict] = (),
     radio: Sequence[dict] = (),
     primary: Sequence[dict] = (),
+    at_checkpoints: Sequence[tuple[int, list[dict]]] = (),
     *,
     header: list[str] | None = None,
     what_was_run: list[str] | None = None,
@@ -284,6 +292,8 @@ def render(
     lines += _claims_md(data, cl)
     lines += _table1_md(t1)
     lines += _table2_md(t2, data.config["report"]["actions"])
+    for steps, rows in at_checkpoints:
+        lines += _table2_md(rows, data.config["report"]["actions"], at=steps)
     lines += _coverage_md(list(coverage))
     lines += _radio_md(list(radio))
     lines += [

@@ -20,13 +20,15 @@ or of a sweep still running (`ism-lab reproduce --report-only`), is always curre
 
 from __future__ import annotations
 
+
 import csv
+import dataclasses
 import io
 import json
 from pathlib import Path
 
 from ism_lab.report import conditions
-from ism_lab.report.data import load, paper_numbers
+from ism_lab.report.data import SweepData, load, paper_numbers
 from ism_lab.report.markdown import render
 from ism_lab.report.primary import primary_rows
 from ism_lab.report.tables import claims, coverage_table, radio_table, table1, table2
@@ -44,6 +46,19 @@ def csv_text(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def checkpoint_tables(data: SweepData, paper: dict) -> list[tuple[int, list[dict]]]:
+    """Table II of the trials' checkpoints at each of eval.checkpoints' steps (the paper's
+    2.5 M beside a longer budget), computed as the final policies' is; the scripted
+    baselines stay as they are (they do not train)."""
+    out = []
+    for at in sorted({e["at"] for e in data.checkpoint_evals}):
+        then = [e for e in data.checkpoint_evals if e["at"] == at] + [
+            e for e in data.evals if e["source"] == "scripted"
+        ]
+        out.append((at, table2(dataclasses.replace(data, evals=then), paper)))
+    return out
+
+
 def write_report(out: Path) -> Path:
     """Recompute every table and figure from the run folders in `out`; returns REPORT.md."""
     from ism_lab.report.figures import fig3_training_curves, fig4_score_per_robot
@@ -54,6 +69,7 @@ def write_report(out: Path) -> Path:
     t1, t2 = table1(data, paper), table2(data, paper)
     cl = claims(data, t2)
     prim = primary_rows(data)
+    at_checkpoints = checkpoint_tables(data, paper)
     cov = coverage_table(data)
     radio = radio_table(data)
     tables = out / "tables"
@@ -69,6 +85,10 @@ def write_report(out: Path) -> Path:
         ("radio", radio),
     ):
         atomic_write_text(tables / f"{name}.csv", csv_text(rows))
+    for at, rows in at_checkpoints:
+        atomic_write_text(tables / f"table2_at_{at}.csv", csv_text(rows))
+    if data.checkpoint_evals:
+        atomic_write_text(tables / "checkpoint_evaluations.csv", csv_text(data.checkpoint_evals))
     fig3_training_curves(data, out / "figures" / "fig3_training_curves.png")
     fig4_score_per_robot(data, t2, out / "figures" / "fig4_score_per_robot.png")
     cond = conditions.condition_table(data)
@@ -87,11 +107,13 @@ def write_report(out: Path) -> Path:
         "coverage": cov,
         "radio": radio,
         "conditions": cond,
+        "checkpoint_evaluations": data.checkpoint_evals,
+        "table2_at_checkpoints": {str(at): rows for at, rows in at_checkpoints},
         "missing": data.missing,
         "paper": paper,
     }
     atomic_write_text(out / "results.json", json.dumps(json_ready(results), indent=1) + "\n")
     path = out / "REPORT.md"
     cond_md = conditions.markdown(data, cond, fig.relative_to(out).as_posix() if fig else None)
-    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov, radio, prim))
+    atomic_write_text(path, render(data, t1, t2, cl, paper, cond_md, cov, radio, prim, at_checkpoints))
     return path

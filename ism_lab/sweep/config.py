@@ -41,6 +41,18 @@ class EvalSection(Strict):
     sampled: bool = Field(True, description="also evaluate with sampled actions (ML-Agents' default inference)")
     baselines: list[Literal["random", "greedy"]] = ["random", "greedy"]
     seed_offset: int = Field(100_000, ge=0, description="evaluation worlds of seed s use seed_offset + s")
+    checkpoints: list[int] = Field(
+        [],
+        description="also evaluate each trial's checkpoint at these agent steps (e.g. [2500000], the paper's "
+        "budget, beside the final policy of a longer run); each a multiple of ppo.checkpoint_interval",
+    )
+
+    @field_validator("checkpoints")
+    @classmethod
+    def _checkpoints(cls, v: list[int]) -> list[int]:
+        if any(n < 1 for n in v):
+            raise ValueError("every checkpoint's agent steps must be at least 1")
+        return sorted(set(v))
 
     @field_validator("robots")
     @classmethod
@@ -248,6 +260,20 @@ def load_sweep(
             f"{source}: primary.episodes is {declared.primary.episodes} but eval.steps "
             f"{declared.eval.steps} / episode length {length} gives {declared.eval.steps / length:g}"
         )
+    for at in cfg.eval.checkpoints:  # a checkpoint the trials will have written, before the end
+        if at % first.ppo.checkpoint_interval or at >= first.ppo.max_steps:
+            raise UserError(
+                f"{source}: eval.checkpoints asks for the checkpoint at {at:,} agent steps, but the trials write "
+                f"one every ppo.checkpoint_interval = {first.ppo.checkpoint_interval:,} and end at "
+                f"ppo.max_steps = {first.ppo.max_steps:,}: give multiples of the interval below the budget"
+            )
+        written = (first.ppo.max_steps - at) // first.ppo.checkpoint_interval + 1  # it and those after it
+        if written > first.ppo.keep_checkpoints:
+            raise UserError(
+                f"{source}: eval.checkpoints asks for the checkpoint at {at:,} agent steps, but a trial keeps "
+                f"only its newest ppo.keep_checkpoints = {first.ppo.keep_checkpoints} and writes {written} from "
+                f"there to the end: set ppo.keep_checkpoints to at least {written}"
+            )
     sweep.departures = check_against(declared.primary, cfg, first.world.episode_length)
     if first.ppo.torch_threads is None:
         # a trial declares the CPUs it uses to Ray, so the number of threads must be known

@@ -65,6 +65,8 @@ def eval_spec(sweep: Sweep, seed: int, trained: bool, mode: str | None = None) -
         "sampled": e.sampled if trained else False,
         "baselines": [] if trained else list(e.baselines),
     }
+    if trained and e.checkpoints:  # only then: the specs of sweeps without keep their old form
+        spec["checkpoints"] = list(e.checkpoints)
     cond = for_mode(sweep.config.conditions, mode) if trained else []
     if cond:
         spec["conditions"] = cond
@@ -230,7 +232,9 @@ def payload(task: Task, threads: int) -> dict:
         shutil.rmtree(task.folder)  # a start that left no checkpoint (or stale baselines)
     files = {}
     if task.action in ("resume", "eval"):
-        files = pack_folder(task.folder, checkpoints=task.action == "resume")
+        files = pack_folder(
+            task.folder, checkpoints=task.action == "resume", at_steps=task.eval_spec.get("checkpoints", ())
+        )
         files.pop(EVAL_FILE, None)
     train = {"fresh": "fresh", "resume": "resume"}.get(task.action) if task.kind == "trial" else None
     return {

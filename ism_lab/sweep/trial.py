@@ -43,15 +43,25 @@ def read_json(path: Path) -> dict:
         return {}
 
 
-def pack_folder(folder: Path, checkpoints: bool = True) -> dict[str, bytes]:
+def checkpoint_at(folder: Path, steps: int) -> Path | None:
+    """The checkpoint a run wrote at `steps` agent steps: the first at or after it (the
+    trainer checkpoints at the first update that reaches each interval)."""
+    found = [(int(p.stem.split("_")[-1]), p) for p in Path(folder).glob("checkpoints/ckpt_*.pt")]
+    later = sorted((n, p) for n, p in found if n >= steps)
+    return later[0][1] if later else None
+
+
+def pack_folder(folder: Path, checkpoints: bool = True, at_steps=()) -> dict[str, bytes]:
     """Every file of a run folder as {relative posix path: bytes}; of the checkpoints only
-    the newest (the one a resume starts from), or none."""
+    the newest (the one a resume starts from), or none, and those an evaluation asks for
+    (`at_steps`, see `checkpoint_at`)."""
     folder = Path(folder)
     out: dict[str, bytes] = {}
     if not folder.is_dir():
         return out
     ckpts = sorted(folder.glob("checkpoints/ckpt_*.pt"))
     keep = {ckpts[-1]} if (checkpoints and ckpts) else set()
+    keep |= {p for p in (checkpoint_at(folder, n) for n in at_steps) if p is not None}
     for path in sorted(folder.rglob("*")):
         if not path.is_file() or path.name.startswith("."):
             continue  # atomic writes' temp files
@@ -71,8 +81,9 @@ def safe_relpath(rel: str) -> PurePosixPath:
 
 
 def write_files(folder: Path, files: dict[str, bytes]) -> None:
-    """Write shipped files into `folder` atomically; when they hold a checkpoint, older
-    checkpoints there go (the folder keeps only the one a resume needs)."""
+    """Write shipped files into `folder` atomically; when they hold a checkpoint, the
+    checkpoints there that were not shipped go (the folder keeps the one a resume needs,
+    and those an evaluation asks for: `pack_folder`'s `at_steps`)."""
     folder = Path(folder)
     for rel, data in files.items():
         atomic_write_bytes(folder / safe_relpath(rel), data)
@@ -88,11 +99,14 @@ def write_files(folder: Path, files: dict[str, bytes]) -> None:
 
 class StreamingRunDir(RunDir):
     """A RunDir that also reports what the trainer writes: its step count as it goes and
-    the whole folder at every checkpoint (the trainer's own hooks, no change to it)."""
+    the whole folder at every checkpoint (the trainer's own hooks, no change to it), with
+    the checkpoints the evaluation will ask for (`keep_at`: agent steps), which the
+    sweep's copy would otherwise drop for the newest."""
 
-    def __init__(self, name: str, root: Path, notify):
+    def __init__(self, name: str, root: Path, notify, keep_at=()):
         super().__init__(name, root)
         self._notify = notify
+        self._keep_at = tuple(keep_at)
         self._last_progress = 0.0
         self.stop = threading.Event()  # set: the trainer stops at its next metrics row
 
@@ -109,7 +123,8 @@ class StreamingRunDir(RunDir):
 
     def save_checkpoint(self, state: dict, keep: int) -> Path:
         path = super().save_checkpoint(state, keep)
-        self._notify({"event": "files", "steps": int(state["steps"]), "files": pack_folder(self.path)})
+        files = pack_folder(self.path, at_steps=self._keep_at)
+        self._notify({"event": "files", "steps": int(state["steps"]), "files": files})
         return path
 
 
@@ -124,7 +139,7 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
 
     cfg = validate_section(ExperimentConfig, task["config"], f"trial {task['name']}")
     events: queue.Queue = queue.Queue()
-    run = StreamingRunDir(folder.name, folder.parent, events.put)
+    run = StreamingRunDir(folder.name, folder.parent, events.put, task["eval"].get("checkpoints", ()))
     resume = task["train"] == "resume"
     if not resume:
         run.create(task["config"])
@@ -174,6 +189,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
         net, policy_steps = None, None
         total = len(spec["robots"]) * len(spec["baselines"])
     total += len(expand(spec.get("conditions")))
+    total += len(spec.get("checkpoints", ())) * len(spec["robots"]) * (2 if spec["sampled"] else 1)
     t0 = time.perf_counter()
     rows = []
     for row in evaluate_policies(
@@ -195,6 +211,26 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
         for row in run_conditions(cfg, net, spec, deterministic=spec["condition_actions"] == "deterministic"):
             conditions.append(row)
             yield {"event": "progress", "phase": "eval", "done": len(rows) + len(conditions), "total": total}
+    at: list[dict] = []
+    for wanted in spec.get("checkpoints", ()):  # the same evaluation of a checkpoint of the run
+        net_then, steps_then = _checkpoint_policy(folder, wanted, task["name"])
+        rows_then = []
+        for row in evaluate_policies(
+            cfg,
+            net_then,
+            robots=spec["robots"],
+            steps=spec["steps"],
+            layout=cfg.layout,
+            mode=cfg.mode,
+            seed=spec["seed"],
+            n_envs=spec["n_envs"],
+            baselines=[],
+            sampled=spec["sampled"],
+        ):
+            rows_then.append(row)
+            done = len(rows) + (len(conditions) if spec.get("conditions") else 0) + sum(len(a["rows"]) for a in at)
+            yield {"event": "progress", "phase": "eval", "done": done + len(rows_then), "total": total}
+        at.append({"wanted": wanted, "policy_steps": steps_then, "rows": rows_then})
     record = {
         "spec": spec,
         "policy_steps": policy_steps,
@@ -204,8 +240,28 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     }
     if spec.get("conditions"):
         record["conditions"] = conditions
+    if at:
+        record["checkpoints"] = at
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / EVAL_FILE, json.dumps(record, indent=1) + "\n")
+
+
+def _checkpoint_policy(folder: Path, wanted: int, name: str):
+    """(network, agent steps) of the run's checkpoint at `wanted` steps."""
+    from ism_lab.errors import UserError
+    from ism_lab.rl.networks import network_from_spec
+    from ism_lab.rl.runs import load_torch_file
+
+    path = checkpoint_at(folder, wanted)
+    if path is None:
+        raise UserError(
+            f"{name}: no checkpoint at or after {wanted:,} agent steps in {folder / 'checkpoints'} "
+            "(eval.checkpoints: was it deleted, or written by a run with another checkpoint interval?)"
+        )
+    state = load_torch_file(path, "checkpoint")
+    net = network_from_spec(state["spec"])
+    net.load_state_dict(state["model"])
+    return net, int(state["steps"])
 
 
 # ----------------------------------------------------------------------------- the task
@@ -244,5 +300,6 @@ def run_task(task: dict) -> Generator[dict, None, None]:
         yield from _evaluate(task, folder)
         times["eval_s"] = round(time.perf_counter() - t0, 3)
         # an evaluation-only task did not get (and need not send back) the checkpoint
-        files = pack_folder(folder, checkpoints=bool(task.get("train")))
+        keep_at = task["eval"].get("checkpoints", ()) if task.get("train") else ()  # an eval: ours has them
+        files = pack_folder(folder, checkpoints=bool(task.get("train")), at_steps=keep_at)
     yield {"event": "finished", "files": files, **times}

@@ -10,7 +10,7 @@ experiment: default.yaml
 overrides:
   world.n_robots: 4
   ppo.max_steps: 10000000
-  ppo.checkpoint_interval: 2500000   # a checkpoint at the paper's 2.5 M, so it can be evaluated there too
+  ppo.checkpoint_interval: 2500000   # a checkpoint at the paper's 2.5 M, evaluated there too (eval.checkpoints)
   ppo.keep_checkpoints: 4
   ppo.torch_threads: 1
 layouts: [open, simple_walls, office]
@@ -24,6 +24,7 @@ eval:
   sampled: true
   baselines: []
   seed_offset: 100000
+  checkpoints: [2500000]         # the paper's budget too, beside the final policy (drop it if the budget is 2.5 M)
 report:
   final_windows: 3
   bootstrap_samples: 10000

@@ -26,6 +26,7 @@ eval:
   sampled: true
   baselines: [random, greedy]
   seed_offset: 100000
+  checkpoints: [2500000]         # the paper's budget too, beside the final policy (drop it if the budget is 2.5 M)
 report:
   final_windows: 3
   bootstrap_samples: 10000

@@ -170,13 +170,18 @@ def scene_canvas(page):
 
 def close_notifications(page) -> None:
     """Close every notification shown, as a user does before clicking under one:
-    viser stacks them over the scene's top-left corner, where they take the click."""
+    viser stacks them over the scene's top-left corner, where they take the click. Each
+    pass closes what is shown (a closing one slides out, a new one may come meanwhile)."""
     from playwright.sync_api import Error as PlaywrightError
 
     buttons = page.locator(".mantine-Notification-closeButton")
-    for button in buttons.all():
-        try:
-            button.click(timeout=1000)
-        except PlaywrightError:  # it closed itself meanwhile
-            pass
-    wait_for(lambda: buttons.count() == 0, timeout=10, what="the notifications to close")
+
+    def none_left() -> bool:
+        for button in buttons.all():
+            try:
+                button.click(timeout=1000)
+            except PlaywrightError:  # it closed itself meanwhile
+                pass
+        return buttons.count() == 0
+
+    wait_for(none_left, timeout=60, every=0.3, what="the notifications to close")

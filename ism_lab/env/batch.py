@@ -78,6 +78,7 @@ class BatchEnv:
         self.world = BatchWorld(
             world_cfg, self.layout, n_envs, n_robots or world_cfg.n_robots, seed, respawn_seed=respawn_seed
         )
+        self.layout = self.world.layout  # the walls as they stand now (a changing layout moves on)
         self._make_sensor()
         self.grid_size = self.sensor.size_flat
         self.ism_size = len(ism_cfg.layers) * ism_cfg.grid**2 if self.method.ism is not None else 0
@@ -124,6 +125,20 @@ class BatchEnv:
             seed=seed,
         )
 
+    def _follow_walls(self) -> None:
+        """The world's walls changed (a door, a moving wall, a switch): the sensors read
+        the new ones; after a switch to another floor plan the hub starts afresh."""
+        switched = self.world.layout.source != self.layout.source
+        self.layout = self.world.layout
+        self._make_sensor()
+        if switched:
+            self._make_hub()
+
+    @property
+    def clock(self) -> int:
+        """Decisions of these worlds since they were built: the time of a changing layout."""
+        return self.world.clock
+
     def set_occlusion(self, on: bool) -> np.ndarray:
         """Walls block the view from now on (or stop blocking it): a live change."""
         sensing = self.world_cfg.sensing.model_copy(update={"occlusion": bool(on)})
@@ -155,8 +170,10 @@ class BatchEnv:
         if seed is not None:
             self.seed = seed
             self.world = BatchWorld(
-                self.world_cfg, self.layout, self.n_envs, self.n_robots, seed, respawn_seed=self.respawn_seed
+                self.world_cfg, self.world.base_layout, self.n_envs, self.n_robots, seed, respawn_seed=self.respawn_seed
             )
+            self.layout = self.world.layout
+            self._make_sensor()
         else:
             self.world.reset_worlds(np.ones(self.n_envs, dtype=bool))
         self._make_hub()
@@ -172,7 +189,8 @@ class BatchEnv:
             "robots_shot": ev.robots_shot,
             "trash_touched": ev.trash_touched,
         }
-        if ev.done.any():
+        ended = ev.done.any()
+        if ended:
             # Auto-reset: keep the last observation of each ended episode (for bootstrapping
             # a truncated episode), then start the next one. (With a hub, that observation
             # holds the matrices of the decision before: the hub takes this decision's
@@ -180,6 +198,9 @@ class BatchEnv:
             info["final_obs"] = self.observe()[ev.done]
             if self.links is not None:  # and who heard whom in it
                 info["final_links"] = self.links[ev.done]
+        if self.world.next_change is not None and self.world.follow_changes():
+            self._follow_walls()  # the layout changed: from this decision on, robots sense it
+        if ended:
             self.world.reset_worlds(ev.done)
         return self.observe(tick=True), ev.reward, ev.done, info
 
@@ -290,8 +311,8 @@ class BatchEnv:
         return self.observe(tick=True)
 
     def set_layout(self, layout: str | Layout) -> np.ndarray:
-        self.layout = layout if isinstance(layout, Layout) else load_layout(layout, self.world_cfg.floor)
-        self.world.set_layout(self.layout)
+        self.world.set_layout(layout if isinstance(layout, Layout) else load_layout(layout, self.world_cfg.floor))
+        self.layout = self.world.layout  # a changing layout as it stands at the world's clock
         self._make_sensor()
         self._make_hub()
         return self.observe(tick=True)

@@ -9,12 +9,18 @@ two of these folders is refused (which file it meant would depend on where it ra
 A layout is validated when loaded: walls inside the floor, no zero-length or overlapping
 walls, and every free region reachable from every other (a flood fill on a fine raster,
 with the clearance a robot needs).
+
+A layout may change with time (`changes:`: doors, moving walls, item density, switches to
+another layout; `changes.py`). A `Layout` is then the layout as it stands at one clock:
+`load_layout` gives it at clock 0, `layout.at(t)` at clock t (one object per distinct
+state, shared, with its rasters cached), and reachability is checked with every door open
+and every moving wall at home (a closed door may shut a room: that is what doors do).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -23,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ism_lab.files import STATIC_CONFIGS, format_validation_error, read_yaml, shipped_path
 from ism_lab.errors import ConfigError
+from ism_lab.layouts.changes import ChangesSpec, LayoutChanges, resolve
 
 LAYOUT_DIR = STATIC_CONFIGS / "layouts"
 LAYOUT_PATH_VAR = "ISM_LAB_LAYOUTS"
@@ -35,6 +42,7 @@ class LayoutFile(BaseModel):
     thickness: float = Field(1.0, gt=0, le=10)
     walls: list[tuple[tuple[float, float], tuple[float, float]]] = []
     description: str = ""
+    changes: ChangesSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -42,9 +50,23 @@ class Layout:
     name: str
     thickness: float
     floor: float
-    interior: np.ndarray  # (W, 2, 2) interior wall segments
+    interior: np.ndarray  # (W, 2, 2) interior wall segments (as they stand at this layout's clock)
     source: str = ""
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
+    changes: LayoutChanges | None = field(default=None, compare=False, repr=False)
+    state: tuple = ()  # a changing layout's state: (each door closed, each moving wall moved)
+
+    def at(self, t: int) -> Layout:
+        """The layout's walls as they stand at clock t (decisions of the world): this
+        object itself for a layout that never changes. A layout switched to is not
+        followed here (`changes.switch_at`): the world does that."""
+        if self.changes is None:
+            return self
+        state = self.changes.state_at(t)
+        states = self.changes.states
+        if state not in states:
+            states[state] = replace(self, interior=self.changes.walls_at(state), state=state, _cache={})
+        return states[state]
 
     @property
     def walls(self) -> np.ndarray:
@@ -189,11 +211,38 @@ def _load_cached(path: str, _mtime: int, floor: float, robot_clearance: float) -
         raise ConfigError(format_validation_error(exc, path)) from None
     walls = np.array(spec.walls, dtype=float).reshape(-1, 2, 2)
     layout = Layout(spec.name, spec.thickness, floor, walls, source=path)
-    validate_layout(layout, robot_clearance, source=path)
-    return layout
+    if spec.changes is None:
+        validate_layout(layout, robot_clearance, source=path)
+        return layout
+    _check_walls(layout, path)
+    changes = resolve(
+        spec.changes,
+        walls,
+        spec.thickness,
+        floor,
+        path,
+        load=lambda name: load_layout(_beside(name, path), floor, robot_clearance),
+        overlap=_collinear_overlap,
+    )
+    all_open = ((False,) * len(changes.doors), (False,) * len(changes.movers))
+    _check_reachable(replace(layout, interior=changes.walls_at(all_open), _cache={}), robot_clearance, path)
+    return replace(layout, changes=changes, _cache={}).at(0)
+
+
+def _beside(name: str, source: str) -> str:
+    """A layout a file names: a relative path to a file is taken from that file's folder."""
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml") and not path.is_absolute() and path.parts[:1] != ("static_configs",):
+        return str(Path(source).parent / path)
+    return name
 
 
 def validate_layout(layout: Layout, robot_clearance: float = 1.0, source: str = "layout") -> None:
+    _check_walls(layout, source)
+    _check_reachable(layout, robot_clearance, source)
+
+
+def _check_walls(layout: Layout, source: str) -> None:
     h = layout.floor / 2
     for i, seg in enumerate(layout.interior):
         (x1, y1), (x2, y2) = seg
@@ -208,7 +257,6 @@ def validate_layout(layout: Layout, robot_clearance: float = 1.0, source: str = 
         for j in range(i + 1, len(layout.interior)):
             if _collinear_overlap(layout.interior[i], layout.interior[j]):
                 raise ConfigError(f"{source}: walls {i} and {j} overlap (they lie on one line and share a stretch)")
-    _check_reachable(layout, robot_clearance, source)
 
 
 def _collinear_overlap(s1: np.ndarray, s2: np.ndarray) -> bool:

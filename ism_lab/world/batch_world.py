@@ -5,7 +5,8 @@ FoodCollector's movement rule (`motion.py`) with walls guarded at speed (`wall_g
 everything else runs in numpy over all worlds at once: pickups swept over the decision
 (`touch.py`), the laser (`laser.py`), Eq. 1 rewards (`rewards.py`), respawns (`items.py`)
 and per-robot episode bookkeeping. Every robot's state lives in `robots.py`; the
-dashboard's edits between decisions live in `editing.py`.
+dashboard's edits between decisions live in `editing.py`; a layout that changes with the
+world's clock (doors, moving walls, density, switches) is followed by `changing.py`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from ism_lab.config import WorldConfig
 from ism_lab.errors import UserError
 from ism_lab.layouts import Layout
-from ism_lab.world import laser, motion, touch
+from ism_lab.world import changing, laser, motion, touch
 from ism_lab.world.items import ItemSlots, sample_free, slot_stream_points
 from ism_lab.world.physics import RobotPhysics
 from ism_lab.world.rewards import eq1_reward
@@ -72,24 +73,40 @@ class BatchWorld:
         self.n_envs = n_envs
         self.rng = np.random.default_rng(seed)
         self.respawn_seed = respawn_seed
-        self._set_layout(layout)
-        self.physics = RobotPhysics(n_envs, self.walls, layout.thickness, cfg.robot_size, cfg.robot_mass)
-        self.wall_guard = WallGuard(self.walls, layout.thickness, cfg.robot_size / 2)
-        self.packages = ItemSlots(n_envs, cfg.n_packages, kind=0)
-        self.trash = ItemSlots(n_envs, cfg.n_trash, kind=1)
+        # The world's clock: decisions since it was built, never reset by an episode. A
+        # changing layout is followed when it reaches `next_change` (None: never).
+        self.clock = 0
+        self.base_layout = layout
+        self.next_change: int | None = None
+        self._set_layout(changing.layout_at(layout, 0))
+        self.physics = RobotPhysics(n_envs, self.walls, self.layout.thickness, cfg.robot_size, cfg.robot_mass)
+        self.wall_guard = WallGuard(self.walls, self.layout.thickness, cfg.robot_size / 2)
+        most_p, most_t = changing.most_items(layout)
+        self.packages = ItemSlots(n_envs, max(cfg.n_packages, most_p), kind=0)
+        self.trash = ItemSlots(n_envs, max(cfg.n_trash, most_t), kind=1)
         self._build_team(n_robots)
         for slots in (self.packages, self.trash):
             slots.pos[:] = self.sample_item_points(slots.pos.shape[:2])
+        if layout.changes is not None:
+            changing.follow_clock(self)
 
     # ----- layout and team ---------------------------------------------------------------
     def _set_layout(self, layout: Layout) -> None:
+        half = self.cfg.spawn_half
+        robot_cells = layout.spawn_cells(self.robot_radius * 1.05, half)
+        item_cells = layout.spawn_cells(self.cfg.item_radius, half)
+        if len(robot_cells) == 0 or len(item_cells) == 0:
+            raise UserError(f"layout {layout.name!r} leaves no free space to spawn robots or items")
         self.layout = layout
         self.walls = layout.walls
-        half = self.cfg.spawn_half
-        self._robot_cells = layout.spawn_cells(self.robot_radius * 1.05, half)
-        self._item_cells = layout.spawn_cells(self.cfg.item_radius, half)
-        if len(self._robot_cells) == 0 or len(self._item_cells) == 0:
-            raise UserError(f"layout {layout.name!r} leaves no free space to spawn robots or items")
+        self.robot_cells, self.item_cells = robot_cells, item_cells
+
+    def install_walls(self, layout: Layout) -> None:
+        """The walls of `layout` in every world (physics, the guard, where things spawn);
+        robots and items stay where they are."""
+        self._set_layout(layout)
+        self.physics.set_walls(self.walls, layout.thickness)
+        self.wall_guard = WallGuard(self.walls, layout.thickness, self.cfg.robot_size / 2)
 
     @property
     def robot_radius(self) -> float:
@@ -139,19 +156,32 @@ class BatchWorld:
         self._build_team(check_team_size(n))
 
     def set_layout(self, layout: Layout) -> None:
-        """Swap the walls of every world, then start fresh episodes with new items."""
-        self._set_layout(layout)
-        self.physics.set_walls(self.walls, layout.thickness)
-        self.wall_guard = WallGuard(self.walls, layout.thickness, self.cfg.robot_size / 2)
+        """Swap the walls of every world, then start fresh episodes with new items. A
+        changing layout stands as it does at the world's clock, and changes on from there."""
+        was_changing = self.base_layout.changes is not None
+        self.base_layout = layout
+        self.next_change = None
+        self.install_walls(changing.layout_at(layout, self.clock))
         for slots in (self.packages, self.trash):
             slots.pos[:] = self.sample_item_points(slots.pos.shape[:2])
             slots.timer[:] = 0
+        if was_changing or layout.changes is not None:
+            changing.set_density(self, *changing.density_at(self.layout, self.clock))
+            self.next_change = changing.next_change(layout, self.clock)
         self.reset_worlds(np.ones(self.n_envs, dtype=bool))
+
+    def follow_changes(self) -> bool:
+        """Apply what the layout says for the clock now, if anything is due (the env calls
+        it after each decision, between the episodes' last observations and their resets).
+        Returns whether the walls changed."""
+        if self.next_change is None or self.clock < self.next_change:
+            return False
+        return changing.follow_clock(self)
 
     # ----- placement ---------------------------------------------------------------------
     def sample_item_points(self, shape) -> np.ndarray:
         n = int(np.prod(shape))
-        return sample_free(self.rng, self._item_cells, self.layout_res, n).reshape(*shape, 2)
+        return sample_free(self.rng, self.item_cells, self.layout_res, n).reshape(*shape, 2)
 
     @property
     def layout_res(self) -> float:
@@ -164,7 +194,7 @@ class BatchWorld:
         if len(idx) == 0:
             return
         r, n = self.robots, self.n_robots
-        pts = sample_free(self.rng, self._robot_cells, self.layout_res, len(idx) * n).reshape(len(idx), n, 2)
+        pts = sample_free(self.rng, self.robot_cells, self.layout_res, len(idx) * n).reshape(len(idx), n, 2)
         min_gap = 2 * self.robot_radius
         for _ in range(200):
             d = np.linalg.norm(pts[:, :, None] - pts[:, None, :], axis=-1)
@@ -174,7 +204,7 @@ class BatchWorld:
             if not clash.any():
                 break
             k = int(clash.sum())
-            pts[clash] = sample_free(self.rng, self._robot_cells, self.layout_res, k)
+            pts[clash] = sample_free(self.rng, self.robot_cells, self.layout_res, k)
         r.reset(idx)
         r.pos[idx] = pts
         r.angle[idx] = self.rng.uniform(-np.pi, np.pi, size=(len(idx), n))
@@ -212,7 +242,10 @@ class BatchWorld:
         st["robots_shot"] += robots_shot
         st["trash_touched"] += trash_touched
         self.t += 1
+        self.clock += 1
         done = self.t >= cfg.episode_length
+        if self.next_change == self.clock and changing.switch_now(self.base_layout, self.clock):
+            done[:] = True  # a new layout from the next decision on: every episode ends here
         episodes = {k: v[done].ravel().copy() for k, v in st.items()}
         return StepEvents(reward, packages, trash_cleaned, robots_shot, trash_touched, done, episodes)
 
@@ -308,7 +341,7 @@ class BatchWorld:
         if delay > 0:
             slots.timer[taken] = delay
         else:
-            slots.pos[taken] = self._respawn_points(slots, taken)
+            slots.pos[taken] = self.respawn_points(slots, taken)
 
     def _tick_respawns(self) -> None:
         if self.cfg.respawn_delay <= 0:
@@ -319,13 +352,13 @@ class BatchWorld:
                 slots.timer[waiting] -= self.cfg.decision_dt
                 due = waiting & (slots.timer <= 1e-9)
                 slots.timer[due] = 0.0
-                slots.pos[due] = self._respawn_points(slots, due)
+                slots.pos[due] = self.respawn_points(slots, due)
 
-    def _respawn_points(self, slots: ItemSlots, due: np.ndarray) -> np.ndarray:
+    def respawn_points(self, slots: ItemSlots, due: np.ndarray) -> np.ndarray:
         """Where the items of the slots `due` reappear (items.py says from which stream)."""
         if self.respawn_seed is None:
             return self.sample_item_points((int(due.sum()),))
-        return slot_stream_points(self.respawn_seed, slots, due, self._item_cells, self.layout_res)
+        return slot_stream_points(self.respawn_seed, slots, due, self.item_cells, self.layout_res)
 
     # ----- looking ----------------------------------------------------------------------
     def snapshot(self, e: int = 0) -> dict:

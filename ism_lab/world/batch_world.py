@@ -78,6 +78,7 @@ class BatchWorld:
         self.clock = 0
         self.base_layout = layout
         self.next_change: int | None = None
+        self.density: tuple[int | None, int | None] = (None, None)  # the counts set last (None: the config's)
         self._set_layout(changing.layout_at(layout, 0))
         self.physics = RobotPhysics(n_envs, self.walls, self.layout.thickness, cfg.robot_size, cfg.robot_mass)
         self.wall_guard = WallGuard(self.walls, self.layout.thickness, cfg.robot_size / 2)
@@ -166,7 +167,9 @@ class BatchWorld:
             slots.pos[:] = self.sample_item_points(slots.pos.shape[:2])
             slots.timer[:] = 0
         if was_changing or layout.changes is not None:
-            changing.set_density(self, *changing.density_at(self.layout, self.clock))
+            density = changing.density_at(self.layout, self.clock)
+            if density != self.density:
+                changing.set_density(self, *density)
             self.next_change = changing.next_change(layout, self.clock)
         self.reset_worlds(np.ones(self.n_envs, dtype=bool))
 

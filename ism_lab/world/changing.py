@@ -89,7 +89,9 @@ def follow_clock(world: BatchWorld) -> bool:
             if len(fresh):
                 _settle_robots(world, fresh)
                 _settle_items(world, fresh)
-    set_density(world, *density_at(new, t))
+    density = density_at(new, t)
+    if density != world.density:  # only a step of the density changes the counts (edits stay)
+        set_density(world, *density)
     world.next_change = next_change(base, t)
     return changed
 
@@ -148,6 +150,7 @@ def _settle_items(world: BatchWorld, fresh: np.ndarray) -> None:
 
 def set_density(world: BatchWorld, packages: int | None, trash: int | None) -> None:
     """Every world holds `packages` and `trash` items (None: the world config's count)."""
+    world.density = (packages, trash)
     cfg = world.cfg
     _set_count(world, world.packages, cfg.n_packages if packages is None else packages)
     _set_count(world, world.trash, cfg.n_trash if trash is None else trash)

@@ -161,7 +161,9 @@ def test_the_ism_counts_follow_the_density(tmp_path):
 
 
 def test_a_switch_ends_every_episode_and_the_world_becomes_the_other_layout(tmp_path):
-    env = env_for(tmp_path, "name: first\nwalls: []\nchanges:\n  switches: [{at: 20, layout: office}]\n", n_robots=3, n_envs=2)
+    env = env_for(
+        tmp_path, "name: first\nwalls: []\nchanges:\n  switches: [{at: 20, layout: office}]\n", n_robots=3, n_envs=2
+    )
     _, _, done, info = run(env, STILL, 19)
     assert not done.any() and env.layout.name == "first"
     _, _, done, info = run(env, STILL, 1)

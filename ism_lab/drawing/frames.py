@@ -6,7 +6,8 @@ running score) over it, and on request the ISM layers beside it as small heatmap
 
 Several floors are drawn side by side in one picture. The static part of each floor
 (floor and walls) is drawn once and copied for every frame, so a frame costs a few
-milliseconds. The picture's width and height are even (what yuv420p video needs), and
+milliseconds; a snapshot whose walls differ (a changing layout's door or moving wall)
+redraws it once. The picture's width and height are even (what yuv420p video needs), and
 every flat colour drawn is in `PALETTE`, the GIF's palette, so a GIF keeps them exactly
 (the soft edges of text go to the nearest of them).
 """
@@ -129,6 +130,9 @@ class Painter:
         self.origins = [(self.GAP + k * (self.column_w + self.GAP), self.GAP + self.HEADER) for k in range(len(scenes))]
         self.background = self._background()
         self.floors = [self._floor_picture(k) for k in range(len(self.scenes))]
+        # the walls each floor's picture shows: a state whose walls differ (a door that
+        # closed, a wall that moved) redraws that floor's picture once, then reuses it
+        self._drawn_walls = [np.asarray(s.walls, float).tobytes() for s in self.scenes]
 
     @property
     def size(self) -> tuple[int, int]:
@@ -163,14 +167,15 @@ class Painter:
                     d.text((x, y - self.HEAT_TITLE), f"ISM {layer}", fill=MUTED, font=self.small_font)
         return im
 
-    def _floor_picture(self, k: int) -> Image.Image:
-        """Floor k with its walls, drawn once; every frame draws on a copy (which also
-        keeps what reaches past the walls, a sensing square, inside the floor)."""
+    def _floor_picture(self, k: int, walls: np.ndarray | None = None) -> Image.Image:
+        """Floor k with its walls (the scene's, or `walls`), drawn once; every frame draws
+        on a copy (which also keeps what reaches past the walls, a sensing square, inside
+        the floor)."""
         s = self.scenes[k]
         im = Image.new("RGB", (self.floor_px, self.floor_px), FLOOR)
         d = ImageDraw.Draw(im)
         half = s.thickness / 2
-        for a, b in np.asarray(s.walls, float):
+        for a, b in np.asarray(s.walls if walls is None else walls, float).reshape(-1, 2, 2):
             u = b - a
             length = float(np.hypot(*u))
             if length < 1e-9:
@@ -180,6 +185,15 @@ class Painter:
             ends = np.array([a - u * half + n, b + u * half + n, b + u * half - n, a - u * half - n])
             d.polygon([tuple(p) for p in self._to_px(k, ends)], fill=WALL)
         return im
+
+    def _follow_walls(self, k: int, walls) -> None:
+        """Floor k's picture shows `walls` (a state's, from its snapshot) from now on."""
+        if walls is None:
+            return
+        key = np.asarray(walls, float).tobytes()
+        if key != self._drawn_walls[k]:
+            self.floors[k] = self._floor_picture(k, np.asarray(walls, float))
+            self._drawn_walls[k] = key
 
     def _heat_origin(self, k: int, j: int) -> tuple[int, int]:
         ox, oy = self.origins[k]
@@ -192,6 +206,7 @@ class Painter:
         im = self.background.copy()
         d = ImageDraw.Draw(im)
         for k, st in enumerate(states):
+            self._follow_walls(k, st.get("walls"))
             floor = self.floors[k].copy()
             self._floor(ImageDraw.Draw(floor), k, st)
             ox, oy = self.origins[k]

@@ -8,7 +8,11 @@ with `allow_pickle=False` so a file never runs code. It holds
                          floor what it takes to draw it (label, policy, layout, floor and
                          wall thickness, robot and item sizes, sensing square, laser, ISM
                          grid and layers, mode, network, occlusion, seeds)
-    f<k>/walls           float64 (W, 2, 2): the floor's walls (a recording has one layout)
+    f<k>/walls           float64 (W, 2, 2): the floor's walls as the recording started
+    f<k>/wall_sets       float64 (S, W', 2, 2), NaN-padded, and f<k>/wall_set int16 (T,):
+                         only where the walls changed (a changing layout's doors, moving
+                         walls, switch): each distinct set of walls, and which one stood
+                         at each decision
     f<k>/n_robots        int16 (T,): the team on the floor at each decision
     f<k>/robots          float32 (T, N, 2)     f<k>/headings        float32 (T, N)
     f<k>/frozen          bool (T, N)           f<k>/lasers          bool (T, N)
@@ -24,8 +28,9 @@ with `allow_pickle=False` so a file never runs code. It holds
 Frame t is the world after t decisions (frame 0: as the recording started). A team or an
 item count that changes mid-recording (the dashboard's edits) does not break it: arrays
 are padded to the largest team and slot count, and `n_robots` and the active masks say
-what was there, so one timeline spans any edit. A new layout, mode or floor size is a
-new recording: `Recorder.add` refuses to go on across one, naming what changed.
+what was there, so one timeline spans any edit, and so do walls that change with the
+layout's clock (`wall_sets`). A new layout chosen by hand, mode or floor size is a new
+recording: `Recorder.add` refuses to go on across one, naming what changed.
 
 Size: 1000 decisions of 4 robots (25 packages, 10 trash, office layout) take 0.05 MB
 with the greedy policy and 0.07 MB with random actions in shared or global mode, 0.03 to
@@ -101,7 +106,7 @@ def floor_meta(env, label: str, policy: dict | None = None) -> dict:
     return {
         "label": label,
         "policy": policy or {},
-        "layout": env.layout.name,
+        "layout": env.world.base_layout.name,  # the layout the world is built on (through a switch)
         "mode": env.mode,
         "comm": env.comm.model_dump(mode="json") if env.method.radio else None,
         "occlusion": bool(w.sensing.occlusion),
@@ -131,6 +136,7 @@ class Recorder:
         self.label, self.policy = label, policy
         self.meta: dict | None = None
         self.walls: np.ndarray | None = None
+        self.wall_sets: list[np.ndarray] = []  # each distinct set of walls seen, in order
         self.frames: list[dict] = []
 
     def __len__(self) -> int:
@@ -147,8 +153,16 @@ class Recorder:
                     f"the {key.replace('_', ' ')} changed ({self.meta[key]} -> {meta[key]}) during the "
                     f"recording of {self.label}: save it and start a new one"
                 )
-        if self.walls is not None and not np.array_equal(np.asarray(env.layout.walls), self.walls):
-            raise UserError(f"the walls changed during the recording of {self.label}: save it and start a new one")
+
+    def _wall_set(self, walls: np.ndarray) -> int:
+        """The index of `walls` among the sets seen so far (a new one is added)."""
+        if self.wall_sets and np.array_equal(self.wall_sets[-1], walls):
+            return len(self.wall_sets) - 1
+        for i, seen in enumerate(self.wall_sets):
+            if np.array_equal(seen, walls):
+                return i
+        self.wall_sets.append(np.array(walls, dtype=np.float64))
+        return len(self.wall_sets) - 1
 
     def add(self, env, e: int = 0, reward=None) -> None:
         """World e of `env` as it is now; `reward` (N,): what each robot got for the
@@ -174,6 +188,7 @@ class Recorder:
                 "step": int(w.t[e]),
                 "n_robots": n,
                 "ism": None if isms is None else np.array(isms, np.float32),
+                "wall_set": self._wall_set(w.walls),
             }
         )
 
@@ -188,6 +203,13 @@ class Recorder:
             "n_robots": np.array([f["n_robots"] for f in fr], np.int16),
             "step": np.array([f["step"] for f in fr], np.int32),
         }
+        if len(self.wall_sets) > 1:
+            W = max(len(ws) for ws in self.wall_sets)
+            sets = np.full((len(self.wall_sets), W, 2, 2), np.nan)
+            for i, ws in enumerate(self.wall_sets):
+                sets[i, : len(ws)] = ws
+            out["wall_sets"] = sets
+            out["wall_set"] = np.array([f["wall_set"] for f in fr], np.int16)
         for key in PER_ROBOT:
             first = fr[0][key]
             arr = np.zeros((T, N, *first.shape[1:]), dtype=first.dtype)
@@ -296,7 +318,7 @@ class Recording:
             "laser_lengths": a("laser_lengths")[i, :n],
             "packages": a("packages")[i][a("packages_active")[i]],
             "trash": a("trash")[i][a("trash_active")[i]],
-            "walls": a("walls"),
+            "walls": self._walls(i, floor),
             "step": int(a("step")[i]),
             "reward": a("reward")[i, :n],
             "episode": {k: ep[:, j] for j, k in enumerate(EPISODE_STATS)},
@@ -305,6 +327,13 @@ class Recording:
         if f"f{floor}/ism" in self._a:
             out["isms"] = a("ism")[i, :n].astype(np.float32)
         return out
+
+    def _walls(self, i: int, floor: int) -> np.ndarray:
+        """The walls that stood at frame i (W, 2, 2)."""
+        if f"f{floor}/wall_set" not in self._a:
+            return self._a[f"f{floor}/walls"]
+        walls = self._a[f"f{floor}/wall_sets"][int(self._a[f"f{floor}/wall_set"][i])]
+        return walls[~np.isnan(walls).any(axis=(1, 2))]
 
 
 def _refuse(path: Path, why: str) -> UserError:
@@ -359,8 +388,19 @@ def _check_shapes(path: Path, meta: dict, arrays: dict) -> None:
         for kind in ITEMS:
             if a[kind].shape[:2] != a[f"{kind}_active"].shape:
                 bad.append(kind)
+        if _bad_wall_sets(arrays.get(f"f{k}/wall_sets"), arrays.get(f"f{k}/wall_set"), T):
+            bad.append("wall sets")
         ism = arrays.get(f"f{k}/ism")
         if ism is not None and (ism.ndim != 5 or ism.shape[:2] != (T, N)):
             bad.append("ism")
         if bad:
             raise _refuse(path, f"floor {k}'s {', '.join(sorted(set(bad)))} do not fit {T} decisions of {N} robots")
+
+
+def _bad_wall_sets(sets: np.ndarray | None, which: np.ndarray | None, T: int) -> bool:
+    """Whether a floor's changing walls (both arrays, or neither) do not fit T decisions."""
+    if sets is None or which is None:
+        return (sets is None) != (which is None)
+    if sets.ndim != 4 or sets.shape[2:] != (2, 2) or which.shape != (T,):
+        return True
+    return bool(which.size) and (int(which.min()) < 0 or int(which.max()) >= len(sets))

@@ -211,3 +211,14 @@ def test_a_fixed_layout_never_looks_at_the_clock():
     env = BatchEnv(cfg.world, cfg.ism, layout="office", n_envs=2, n_robots=2, seed=0)
     run(env, STILL, 3)
     assert env.world.next_change is None and env.clock == 3
+
+
+def test_a_world_set_to_a_later_clock_stands_as_the_layout_says_then():
+    cfg = load_experiment("static_configs/experiments/default.yaml")
+    env = BatchEnv(cfg.world, cfg.ism, layout="office_doors", n_envs=2, n_robots=3, seed=0)
+    env.reset()
+    env.set_clock(3260)  # a resumed run: the north-west door is closed over 250..499 of each 1000
+    assert env.clock == 3260 and len(env.snapshot()["walls"]) == 12
+    assert env.world.layout.is_free(env.world.pos.reshape(-1, 2), env.world.robot_radius).all()
+    run(env, STILL, 240)
+    assert len(env.snapshot()["walls"]) == 11 and env.world.next_change == 3750

@@ -139,6 +139,13 @@ class BatchEnv:
         """Decisions of these worlds since they were built: the time of a changing layout."""
         return self.world.clock
 
+    def set_clock(self, t: int) -> np.ndarray:
+        """The worlds' clock at t decisions (a resumed run's): a changing layout stands as
+        it does then. Returns the robots' observation of it."""
+        if self.world.set_clock(t):
+            self._follow_walls()
+        return self.observe(tick=True)
+
     def set_occlusion(self, on: bool) -> np.ndarray:
         """Walls block the view from now on (or stop blocking it): a live change."""
         sensing = self.world_cfg.sensing.model_copy(update={"occlusion": bool(on)})

@@ -173,6 +173,21 @@ class BatchWorld:
             self.next_change = changing.next_change(layout, self.clock)
         self.reset_worlds(np.ones(self.n_envs, dtype=bool))
 
+    def set_clock(self, t: int) -> bool:
+        """Set the world's clock (a resumed run goes on at the decision it stopped at):
+        a changing layout stands as it does at t (after a switch, every world starts a
+        fresh episode in the new layout). Returns whether the walls changed."""
+        if int(t) < 0:
+            raise UserError(f"the world's clock counts decisions from 0 (got {t})")
+        self.clock = int(t)
+        if self.base_layout.changes is None:
+            return False
+        source = self.layout.source
+        changed = changing.follow_clock(self)
+        if self.layout.source != source:
+            self.reset_worlds(np.ones(self.n_envs, dtype=bool))
+        return changed
+
     def follow_changes(self) -> bool:
         """Apply what the layout says for the clock now, if anything is due (the env calls
         it after each decision, between the episodes' last observations and their resets).

@@ -150,3 +150,15 @@ def test_a_fixed_layout_has_no_changes_and_is_its_own_state():
     office = load_layout("office")
     assert office.changes is None and office.at(12345) is office
     assert np.array_equal(office.walls, load_layout("office").walls)
+
+
+def test_train_takes_office_doors_by_name(tmp_path, monkeypatch):
+    from ism_lab.cli import main
+    from ism_lab.rl.runs import RunDir
+
+    monkeypatch.chdir(tmp_path)
+    flags = ["--set", "ppo.n_envs=2", "--set", "ppo.buffer_size=256", "--set", "ppo.batch_size=128"]
+    # 2 worlds of 2 robots: 1280 steps are 320 decisions, past the door closing at 250
+    args = ["train", "--layout", "office_doors", "--robots", "2", "--steps", "1280", *flags, "--quiet"]
+    assert main([*args, "--run-dir", "doors"]) == 0
+    assert RunDir("doors").read_config()["layout"] == "office_doors"

@@ -1,5 +1,5 @@
 """Where the lab finds its files, in a checkout as in an installed package
-(ism_lab/files.py, ism_lab/layouts.py; docs/PACKAGE.md): the shipped static_configs/, a
+(ism_lab/files.py, ism_lab/layouts/; docs/PACKAGE.md): the shipped static_configs/, a
 `static_configs/...` path from any folder, and the layouts a user adds without touching
 the package (ISM_LAB_LAYOUTS, or static_configs/layouts/ of the current folder)."""
 

@@ -2,12 +2,17 @@
 clock, as data. The format is read and refused here; what the world does with it is
 tests/test_world_changes.py."""
 
+import json
 import textwrap
 
 import numpy as np
 import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from ism_lab.config import load_experiment
+from ism_lab.env import BatchEnv
 from ism_lab.errors import ConfigError
 from ism_lab.layouts import available_layouts, load_layout
 
@@ -162,3 +167,49 @@ def test_train_takes_office_doors_by_name(tmp_path, monkeypatch):
     args = ["train", "--layout", "office_doors", "--robots", "2", "--steps", "1280", *flags, "--quiet"]
     assert main([*args, "--run-dir", "doors"]) == 0
     assert RunDir("doors").read_config()["layout"] == "office_doors"
+
+
+# mostly sound intervals, in order, now and then a bad one (from -1)
+interval = st.tuples(st.integers(-1, 40), st.integers(1, 15)).map(lambda t: [t[0], t[0] + t[1]])
+pair = st.tuples(st.integers(-1, 20), st.integers(1, 10), st.integers(0, 10), st.integers(1, 10)).map(
+    lambda t: [[t[0], t[0] + t[1]], [t[0] + t[1] + t[2], t[0] + t[1] + t[2] + t[3]]]
+)
+intervals = st.one_of(interval.map(lambda i: [i]), pair)
+door = st.fixed_dictionaries(
+    {"wall": st.integers(0, 4), "closed": intervals},
+    optional={
+        "period": st.integers(50, 90),
+        "segment": st.tuples(st.tuples(st.integers(-50, 50), st.just(0)), st.tuples(st.integers(-50, 50), st.just(0))),
+    },
+)
+mover = st.fixed_dictionaries(
+    {
+        "wall": st.integers(0, 4),
+        "to": st.tuples(
+            st.tuples(st.integers(-55, 55), st.integers(-55, 55)), st.tuples(st.integers(-55, 55), st.integers(-55, 55))
+        ),
+        "moved": intervals,
+    },
+    optional={"period": st.integers(50, 90)},
+)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(doors=st.lists(door, max_size=2), movers=st.lists(mover, max_size=1))
+def test_any_changes_load_and_run_or_are_refused_naming_the_field(tmp_path_factory, doors, movers):
+    f = tmp_path_factory.mktemp("changes") / "fuzz.yaml"
+    data = yaml.safe_load(FLOOR_SPLIT)
+    data["changes"] = {"doors": doors, "moving_walls": [{**m, "to": [list(p) for p in m["to"]]} for m in movers]}
+    f.write_text(json.dumps(data, default=list))
+    try:
+        layout = load_layout(f)
+    except ConfigError as exc:
+        assert "changes." in str(exc) or ": the walls cut off" in str(exc), str(exc)
+        return
+    cfg = load_experiment("static_configs/experiments/default.yaml")
+    env = BatchEnv(cfg.world, cfg.ism, layout=str(f), mode="shared", n_envs=1, n_robots=3, seed=0)
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(70):  # across every change the intervals can hold
+        env.step(rng.integers(0, env.action_nvec, size=(1, 3, 4)))
+        assert np.array_equal(env.snapshot()["walls"], layout.at(env.clock).walls)

@@ -86,6 +86,14 @@ changes:
     assert layout.changes.next_change(12) == 25
 
 
+def test_a_periodic_density_that_starts_late_goes_back_to_the_config_each_period(tmp_path):
+    path = write(tmp_path, FLOOR_SPLIT + "changes:\n  density: {steps: [{at: 10, packages: 3}], period: 30}\n")
+    changes = load_layout(path).changes
+    assert changes.density_at(5) == (None, None) and changes.density_at(12) == (3, None)
+    assert changes.density_at(31) == (None, None)  # the world config's count again
+    assert changes.next_change(12) == 30 and changes.next_change(30) == 40
+
+
 @pytest.mark.parametrize(
     "changes, words",
     [

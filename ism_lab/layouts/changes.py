@@ -229,7 +229,10 @@ class LayoutChanges:
         change; None: never again."""
         times = [s.next_change(t) for s in (*self.doors, *self.movers)]
         if self.density:
-            times.append(_next_boundary(tuple(at for at, _, _ in self.density), self.density_period, t))
+            # with a period, its start is a boundary too: before the first step of each
+            # period the world config's counts hold again
+            bounds = tuple(at for at, _, _ in self.density) + ((0,) if self.density_period else ())
+            times.append(_next_boundary(bounds, self.density_period, t))
         times += [at for at, _ in self.switches if at > t][:1]
         later = [x for x in times if x is not None]
         return min(later) if later else None

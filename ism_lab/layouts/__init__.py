@@ -34,6 +34,7 @@ from ism_lab.layouts.changes import ChangesSpec, LayoutChanges, resolve
 LAYOUT_DIR = STATIC_CONFIGS / "layouts"
 LAYOUT_PATH_VAR = "ISM_LAB_LAYOUTS"
 RASTER_RES = 0.25  # units per raster cell: fine enough for 1-unit walls and 2-unit robots
+MAX_STATES = 16  # a changing layout's states kept with their rasters (a few MB each)
 
 
 class LayoutFile(BaseModel):
@@ -65,6 +66,8 @@ class Layout:
         state = self.changes.state_at(t)
         states = self.changes.states
         if state not in states:
+            if len(states) >= MAX_STATES:  # many doors on unrelated periods: keep the recent
+                del states[next(iter(states))]
             states[state] = replace(self, interior=self.changes.walls_at(state), state=state, _cache={})
         return states[state]
 

@@ -222,3 +222,17 @@ def test_a_world_set_to_a_later_clock_stands_as_the_layout_says_then():
     assert env.world.layout.is_free(env.world.pos.reshape(-1, 2), env.world.robot_radius).all()
     run(env, STILL, 240)
     assert len(env.snapshot()["walls"]) == 11 and env.world.next_change == 3750
+
+
+def test_a_closed_door_stops_the_laser_and_an_open_one_lets_it_clean(tmp_path):
+    env = env_for(tmp_path, GATE)
+    fire = np.array([0, 0, 0, 1])
+    env.place_robot(0, 0, (0.0, -6.0), heading=np.pi / 2)
+    env.place_item(0, "trash", (0.0, 6.0))
+    _, _, _, info = run(env, fire, 1)
+    assert info["trash_cleaned"].sum() == 0
+    assert env.world.robots.laser_length[0, 0] < 6.0  # the beam ends at the door
+    run(env, STILL, 30 - env.clock)  # the first 30 decisions see it closed
+    env.place_robot(0, 0, (0.0, -6.0), heading=np.pi / 2)
+    _, _, _, info = run(env, fire, 1)  # the 31st: open
+    assert info["trash_cleaned"].sum() == 1

@@ -36,7 +36,10 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from typing import ParamSpec, TypeVar
+from typing import TYPE_CHECKING, ParamSpec, TypeVar
+
+if TYPE_CHECKING:
+    from ism_lab.rl.rollout import Collector
 
 PHASES = (
     "env: world step",
@@ -96,7 +99,6 @@ def time_phases(
     import ism_lab.rl.update as update_module
     from ism_lab.config import load_experiment
     from ism_lab.errors import UserError
-    from ism_lab.rl.pipeline import SyncPipeline
     from ism_lab.rl.rollout import EpisodeLog
     from ism_lab.rl.runs import RunDir
     from ism_lab.rl.trainer import Trainer, set_threads
@@ -108,13 +110,16 @@ def time_phases(
         run = RunDir("profile", root=tmp)
         run.create(cfg.model_dump(mode="json"))
         trainer = Trainer(cfg, run, device=device)
-        if trainer.pc.pipeline != "sync":
+        if getattr(trainer.pc, "pipeline", "sync") != "sync":
             raise UserError(
                 "bench profile times the sync pipeline's phases one after another: "
                 "run it with ppo.pipeline=sync (async overlaps them in two processes)"
             )
-        assert isinstance(trainer.pipeline, SyncPipeline)  # ppo.pipeline is sync (just checked)
-        pc, col, env = trainer.pc, trainer.pipeline.collector, trainer.env
+        # the sync pipeline's collector; code from before the pipelines (main at 91c82b4,
+        # the --baseline of issue 27) held it as trainer.collector
+        pipeline = getattr(trainer, "pipeline", None)
+        col: Collector = pipeline.collector if pipeline is not None else getattr(trainer, "collector")  # noqa: B009  (not on this Trainer)
+        pc, env = trainer.pc, trainer.env
 
         def one_update(t=None):
             col.log = EpisodeLog()

@@ -5,6 +5,7 @@ the run folders it writes, and evaluation.
     rollout.py    collecting a batch of decisions from BatchEnv
     normalise.py  value normalisation
     trainer.py    one training run, one update at a time (ism-lab train and the dashboard)
+    memory.py     a training process keeps the memory its minibatches free (no page faults)
     ppo.py        the PPO update and `train`, the loop of `ism-lab train`, read top to bottom
     ctrl_c.py     a Ctrl+C that is never lost
     export.py     ONNX export

@@ -49,6 +49,7 @@ from multiprocessing.reduction import recv_handle, send_handle
 
 import torch
 
+from ism_lab.rl.memory import keep_freed_memory
 from ism_lab.rl.networks import MultiCategorical, Policy
 from ism_lab.rl.rollout import Collector, EpisodeLog, Rollout
 
@@ -519,6 +520,7 @@ def main(argv: list[str]) -> int:
     """The collector process (CHILD_MAIN): argv = the socket's fd, the learner's pid."""
     fd, parent = int(argv[0]), int(argv[1])
     _die_with_parent(parent)
+    keep_freed_memory()  # as the learner does (ism_lab/rl/memory.py)
     conn = Connection(fd)
     try:
         serve(conn)

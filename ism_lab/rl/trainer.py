@@ -36,6 +36,7 @@ import torch
 from ism_lab.errors import UserError
 from ism_lab.methods import METHODS
 from ism_lab.rl.fits import SIZE, observation_misfit
+from ism_lab.rl.memory import keep_freed_memory
 from ism_lab.rl.networks import check_method, make_network, same_network
 from ism_lab.rl.normalise import IdentityNorm, RunningMeanStd
 from ism_lab.rl.pipeline import AsyncPipeline, Batch, SyncPipeline, make_env
@@ -181,6 +182,7 @@ class Trainer:
         extends the steps, a dashboard that goes on with its own settings) goes to
         config.yaml only once they have passed. `source` is the summary's "source"."""
         self.cfg, self.pc, self.run, self.source = cfg, cfg.ppo, run, source
+        keep_freed_memory()  # each minibatch reuses the last one's memory (ism_lab/rl/memory.py)
         self.dev = resolve_device(device or self.pc.device)
         check_trainable(cfg)
 

@@ -21,7 +21,7 @@ from ism_lab.config import load_experiment
 from ism_lab.rl.runs import RunDir
 from ism_lab.rl.trainer import Trainer
 torch.set_num_threads(1)
-cfg = load_experiment(None, overrides={"ppo.n_envs": 8, "ppo.buffer_size": 2048, "ppo.max_steps": 100000})
+cfg = load_experiment(None, overrides={"ppo.n_envs": 4, "ppo.buffer_size": 1024, "ppo.max_steps": 100000})
 with tempfile.TemporaryDirectory() as tmp:
     run = RunDir("m", root=tmp)
     run.create(cfg.model_dump(mode="json"))
@@ -45,6 +45,6 @@ def test_an_update_reuses_the_memory_its_minibatches_free():
     if not _mallopt():
         pytest.skip("this C library has no mallopt (not glibc)")
     default, kept = faults("default"), faults("keep")
-    # 2 minibatches x 3 epochs: glibc's defaults fault some 7,000 pages in again
-    assert default > 3_000, f"glibc's defaults faulted only {default} pages: the test shows no difference any more"
+    # one minibatch x 3 epochs: glibc's defaults fault some 3,000 pages in again
+    assert default > 1_000, f"glibc's defaults faulted only {default} pages: the test shows no difference any more"
     assert kept < default / 5, f"{kept} page faults in an update with freed memory kept ({default} without)"

@@ -10,7 +10,7 @@ import sys
 from ism_lab import __version__
 from ism_lab.errors import UserError
 
-COMMANDS = ["train", "eval", "export_onnx", "serve", "reproduce", "compare", "render", "bench", "soak"]
+COMMANDS = ["train", "schedule", "eval", "export_onnx", "serve", "reproduce", "compare", "render", "bench", "soak"]
 
 DESCRIPTION = """\
 ISM Lab: information sharing for cooperative multi-robot reinforcement learning. A team

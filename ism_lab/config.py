@@ -196,6 +196,21 @@ class CommConfig(Strict):
         if problem:
             raise UserError(problem)
 
+    def for_team(self, n_robots: int) -> tuple["CommConfig", list[int]]:
+        """The rule for a team that shrinks below an offline robot: the robots that leave
+        take their offline marks with them (a mark for a robot that is not there means
+        nothing). Returns the network for the new team and the marks that went."""
+        left = [i for i in self.offline if i >= n_robots]
+        if not left:
+            return self, []
+        return self.model_copy(update={"offline": [i for i in self.offline if i < n_robots]}), left
+
+    def without_robot(self, index: int) -> "CommConfig":
+        """Robot `index` left and the ones after it moved down one place: their offline
+        marks move with them, and the one that left takes its own."""
+        offline = [i - (i > index) for i in self.offline if i != index]
+        return self if offline == self.offline else self.model_copy(update={"offline": offline})
+
 
 LOGGERS = ("tensorboard", "csv", "wandb", "mlflow")  # ism_lab/rl/loggers.py, one tracker each
 Logger = Literal["tensorboard", "csv", "wandb", "mlflow"]

@@ -27,6 +27,7 @@ LAYERS = [
     ("sensing and ISM", ["ism_lab.ism"]),
     ("drawing", ["ism_lab.drawing"]),
     ("environment API", ["ism_lab.env"]),
+    ("interventions", ["ism_lab.interventions"]),
     ("learning", ["ism_lab.policies", "ism_lab.rl", "ism_lab.integrations"]),
     ("sweep", ["ism_lab.sweep"]),
     ("report", ["ism_lab.report"]),

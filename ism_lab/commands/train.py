@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ism_lab.errors import UserError
 from ism_lab.experiment_flags import OVERRIDES, add_experiment_args, add_logger_arg, experiment_overrides
+from ism_lab.interventions.schedule import SCHEDULE_FILE, load_schedule
 
 DESCRIPTION = """\
 Train one PPO policy shared by a team of robots, headless. The run folder gets the
@@ -23,7 +24,8 @@ examples:
   ism-lab train --layout office --mode shared --robots 4 --steps 2500000 --run-dir runs/office_shared
   ism-lab train --run-dir runs/office_shared --resume              # continue after a stop
   ism-lab train --run-dir /scratch/exp1 --set ppo.encoder=cnn      # any folder, any config key
-  ism-lab train --logger tensorboard wandb --run-dir runs/a        # W&B too (offline; wandb sync)"""
+  ism-lab train --logger tensorboard wandb --run-dir runs/a        # W&B too (offline; wandb sync)
+  ism-lab train --schedule changes.yaml --run-dir runs/b           # changes at given steps (docs/COMMAND_LINE.md)"""
 # what a resumed run may change: its length, where it runs and where it logs, nothing that
 # alters the problem
 RESUME_MAY_CHANGE = {"steps", "device", "logger"}
@@ -49,6 +51,12 @@ def register(sub) -> None:
         "--resume",
         action="store_true",
         help="continue the run in --run-dir from its last checkpoint (only --steps, --device and --logger may change)",
+    )
+    p.add_argument(
+        "--schedule",
+        metavar="FILE",
+        help="a schedule (YAML): changes of team, layout, network, occlusion and the worlds' items "
+        "at given steps, each landing before the next rollout (a resumed run keeps its own)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_train)
@@ -103,6 +111,22 @@ def resume_config(run, args):
     return validate_section(ExperimentConfig, apply_overrides(data, allowed), str(run.config_path))
 
 
+def resume_schedule(run, args):
+    """The schedule the run started with (its folder's copy); a --schedule on resume must
+    be the same one."""
+    kept = run.path / SCHEDULE_FILE
+    schedule = load_schedule(kept) if kept.is_file() else None
+    if args.schedule:
+        given = load_schedule(args.schedule)
+        if schedule is None or given.to_yaml() != schedule.to_yaml():
+            had = f"its own {kept}" if schedule is not None else "no schedule"
+            raise UserError(
+                f"--schedule {args.schedule}: a resumed run keeps the schedule it started with ({had}); "
+                "start a new --run-dir to train with another"
+            )
+    return schedule
+
+
 def run_train(args) -> int:
     from ism_lab.rl.ppo import train
     from ism_lab.rl.loggers import check_loggers
@@ -116,17 +140,31 @@ def run_train(args) -> int:
         if not run.path.is_dir():
             raise UserError(f"no run at {run.path} to resume")
         cfg = resume_config(run, args)
+        schedule = resume_schedule(run, args)
         check_loggers(cfg.log.loggers)
         run.load_last_checkpoint()  # refuse a missing or corrupt checkpoint before anything else
-        result = train(cfg, run, resume=True, progress=not args.quiet, config_to_write=cfg.model_dump(mode="json"))
+        result = train(
+            cfg,
+            run,
+            resume=True,
+            progress=not args.quiet,
+            config_to_write=cfg.model_dump(mode="json"),
+            schedule=schedule,
+        )
     else:
         cfg = load_config(args)
         run = RunDir.from_cli(args.run_dir) if args.run_dir else RunDir(default_run_name(cfg))
         resolve_device(cfg.ppo.device)  # refuse --device cuda without CUDA before making the folder
         check_trainable(cfg)  # and a method that could not learn here (CommNet, no message arrives)
         check_loggers(cfg.log.loggers)  # and a tracker that is not installed
+        schedule = None
+        if args.schedule:
+            schedule = load_schedule(args.schedule)
+            schedule.check(cfg)  # and a bad schedule, naming its line
         run.create(cfg.model_dump(mode="json"))
-        result = train(cfg, run, progress=not args.quiet)
+        if schedule is not None:
+            schedule.write(run.path / SCHEDULE_FILE)  # the run keeps what it ran (and its resume runs it)
+        result = train(cfg, run, progress=not args.quiet, schedule=schedule)
     reward = result.get("final_avg_reward")
     shown = f"{reward:.2f}" if isinstance(reward, float) and math.isfinite(reward) else "n/a (no episode ended yet)"
     print(

@@ -28,21 +28,10 @@ from ism_lab.dashboard.network import describe_comm  # noqa: E402
 from ism_lab.dashboard.plots import MODE_COLORS  # noqa: E402
 from ism_lab.dashboard.settings import MODE_LABELS  # noqa: E402
 from ism_lab.files import atomic_write_bytes  # noqa: E402
+from ism_lab.interventions.changes import KINDS  # noqa: E402
+from ism_lab.rl.runs import read_events  # noqa: E402
 
 FILES = ("summary.json", "summary.md", "metrics.csv", "curves.png")
-
-
-def read_events(run_path: Path) -> list[dict]:
-    path = Path(run_path) / "events.jsonl"
-    if not path.is_file():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue  # a line being written right now
-    return out
 
 
 def _fmt(v, digits: int = 2) -> str:
@@ -127,7 +116,7 @@ def curves_png(history: History, selected: str, events: list[dict]) -> bytes:
         if len(x):
             ax_r.plot(x, y, color=MODE_COLORS[mode], label=MODE_LABELS[mode])
     for e in events:
-        if e.get("kind") in ("team_size", "layout", "mode", "comm", "occlusion"):
+        if e.get("kind") in KINDS or e.get("kind") == "mode":  # every change, and the mode on screen
             ax_r.axvline(e.get("step", 0), color="0.6", lw=0.8, ls="--")
     ax_r.set(title="Average reward vs steps", xlabel="steps", ylabel="average reward")
     for k, (x, y) in items.items():

@@ -96,13 +96,9 @@ def comm_update(current: CommConfig, changes: dict, team: int, live: int) -> Com
 
 
 def offline_after_team(comm: CommConfig, n: int) -> tuple[CommConfig, list[int]]:
-    """The rule for a team that shrinks below an offline robot: the robots that leave
-    take their offline marks with them (a mark for a robot that is not there means
-    nothing). Returns the network for the new team and the marks that went."""
-    left = [i for i in comm.offline if i >= n]
-    if not left:
-        return comm, []
-    return comm.model_copy(update={"offline": [i for i in comm.offline if i < n]}), left
+    """The network for a team of n and the offline marks that left with their robots
+    (`CommConfig.for_team`, the one rule the trainer follows too)."""
+    return comm.for_team(n)
 
 
 def describe_comm(comm: dict) -> str:

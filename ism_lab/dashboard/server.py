@@ -377,6 +377,11 @@ class Dashboard:
     def _trainer_notice(self, mode: str, msg: dict) -> None:
         self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
 
+    def _trainer_changed(self, mode: str, msg: dict) -> None:
+        """An intervention landed in the mode's training worlds."""
+        self.trainers.info[mode].changes.append(msg["event"])
+        self.notify(msg.get("client"), f"{MODE_LABELS[mode]} training worlds: {msg['text']}")
+
     def _trainer_probe(self, mode: str, msg: dict) -> None:
         """The server sends no probe; the answer is for a test that asked the trainer."""
 
@@ -550,6 +555,7 @@ TRAINER_MESSAGES: dict[TrainerMessage, Callable[[Dashboard, str, dict], None]] =
     TrainerMessage.WEIGHTS: Dashboard._trainer_weights,
     TrainerMessage.CHECKPOINTS: Dashboard._trainer_checkpoints,
     TrainerMessage.NOTICE: Dashboard._trainer_notice,
+    TrainerMessage.CHANGED: Dashboard._trainer_changed,
     TrainerMessage.PROBE: Dashboard._trainer_probe,
     TrainerMessage.ERROR: Dashboard._trainer_error,
 }

@@ -22,6 +22,8 @@ from ism_lab.config import ExperimentConfig
 from ism_lab.dashboard.trainer_messages import TrainerCommand, TrainerMessage, trainer_message
 from ism_lab.dashboard.training_session import TrainingSession
 from ism_lab.errors import UserError
+from ism_lab.interventions.changes import describe_event
+from ism_lab.interventions.schedule import parse_schedule
 from ism_lab.rl.trainer import set_threads
 
 if TYPE_CHECKING:
@@ -113,6 +115,16 @@ class TrainerChild:
 
     def record_event(self, client, **event) -> None:
         self.session.record_event(event)
+
+    def change(self, client, change: dict, **extra) -> None:
+        """An intervention in the training worlds; the browser hears where it landed."""
+        event = self.session.apply_change(change, **extra)
+        self.send(TrainerMessage.CHANGED, client=client, event=event, text=describe_event(event))
+
+    def play_schedule(self, client, text: str, source: str = "schedule") -> None:
+        schedule = parse_schedule(text, source)
+        self.session.play_schedule(schedule)
+        self.notice(client, f"{self.session.cfg.mode}: playing {source} ({len(schedule)} changes)")
 
     def set_threads(self, client, n) -> None:
         self.session.trainer.set_threads(n)  # both sides of an async run
@@ -220,6 +232,8 @@ HANDLERS: dict[TrainerCommand, Callable[..., None]] = {
     TrainerCommand.SAVE: TrainerChild.save,
     TrainerCommand.LOAD: TrainerChild.load,
     TrainerCommand.EVENT: TrainerChild.record_event,
+    TrainerCommand.CHANGE: TrainerChild.change,
+    TrainerCommand.SCHEDULE: TrainerChild.play_schedule,
     TrainerCommand.THREADS: TrainerChild.set_threads,
     TrainerCommand.PROBE: TrainerChild.probe,
 }

@@ -31,6 +31,8 @@ class TrainerCommand(_Name):
     SAVE = "save"
     LOAD = "load"
     EVENT = "event"  # a live change, for the run's events.jsonl
+    CHANGE = "change"  # an intervention in the training worlds (interventions/changes.py)
+    SCHEDULE = "schedule"  # a schedule's text to play from now on
     THREADS = "threads"
     PROBE = "probe"  # which modules the child has loaded (tests: it never loads the GUI)
     STOP = "stop"
@@ -46,6 +48,7 @@ class TrainerMessage(_Name):
     HISTORY = "history"
     CHECKPOINTS = "checkpoints"
     NOTICE = "notice"
+    CHANGED = "changed"  # where an intervention landed (its event)
     PROBE = "probe"
     ERROR = "error"
 

@@ -26,6 +26,7 @@ class TrainerInfo:
     run: str | None = None
     run_path: str | None = None
     error: str | None = None
+    changes: list[dict] = field(default_factory=list)  # the interventions it made, as events
 
 
 class TrainerPool:

@@ -11,7 +11,6 @@ Runs in the trainer process: never imports viser.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -19,6 +18,8 @@ from ism_lab.config import ExperimentConfig
 from ism_lab.dashboard.memory import release_memory
 from ism_lab.errors import UserError
 from ism_lab.files import free_name
+from ism_lab.interventions.changes import parse_change
+from ism_lab.interventions.schedule import Schedule
 from ism_lab.rl.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
 from ism_lab.rl.networks import check_method, same_network
 from ism_lab.rl.trainer import Trainer, check_trainable
@@ -136,15 +137,26 @@ class TrainingSession:
 
     def record_event(self, event: dict) -> None:
         """events.jsonl: every live change with the step it happened at, so a curve can
-        be read against what changed in the world."""
-        row = {
-            "step": self.counters.steps,
-            "wall_time": round(self.counters.wall_time, 3),
-            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            **event,
-        }
-        with open(self.run.path / "events.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
+        be read against what changed in the world (the trainer's one record of changes)."""
+        self.trainer.record_event(event)
+
+    def apply_change(self, change: dict, **extra) -> dict:
+        """An intervention in the training worlds (`ism_lab/interventions/changes.py`),
+        between two updates like every live change; recorded with `extra` (where it came
+        from). Returns its event. A refusal (UserError) changes nothing."""
+        team, layout = self.cfg.world.n_robots, self.cfg.layout
+        event = {**self.trainer.apply(parse_change(change)), **extra}
+        if (self.cfg.world.n_robots, self.cfg.layout) != (team, layout):
+            release_memory()  # the worlds were rebuilt: give the old ones' memory back
+        self.record_event(event)
+        return event
+
+    def play_schedule(self, schedule: Schedule) -> None:
+        """A schedule played live: its entries land at their steps from now on, as in
+        `ism-lab train --schedule` (the ones at steps already passed land at once)."""
+        schedule.check(self.cfg)
+        self.trainer.schedule = schedule
+        self.trainer.counters.schedule_done = 0
 
     # -- checkpoints ----------------------------------------------------------------------------
     def save_checkpoint(self) -> Path:

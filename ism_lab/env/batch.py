@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ism_lab.config import CommConfig, ISMConfig, WorldConfig
+from ism_lab.env import batch_edits
 from ism_lab.errors import UserError
 from ism_lab.ism.hub import Hub
 from ism_lab.ism.relay import Relay
@@ -321,10 +322,21 @@ class BatchEnv:
         """Robot `index` is gone and the ones after it moved down one place: their offline
         marks move with them (the removed robot's leaves with it), and the hub restarts for
         the smaller team (its arrays are per robot)."""
-        offline = [i - (i > index) for i in self.comm.offline if i != index]
-        if offline != self.comm.offline:
-            self.comm = self.comm.model_copy(update={"offline": offline})
+        self.comm = self.comm.without_robot(index)
         self._make_hub()
 
     def respawn_items(self, e: int) -> None:
         editing.respawn_items(self.world, e)
+
+    # the same edits over the whole batch (batch_edits.py: what lands where, what is skipped)
+    def place_everywhere(self, kind: str, xy) -> batch_edits.Landed:
+        return batch_edits.place_item_everywhere(self, kind, xy)
+
+    def place_robot_everywhere(self, index: int, xy) -> batch_edits.Landed:
+        return batch_edits.place_robot_everywhere(self, index, xy)
+
+    def remove_nearest_everywhere(self, kind: str, xy) -> batch_edits.Landed:
+        return batch_edits.remove_nearest_everywhere(self, kind, xy)
+
+    def respawn_everywhere(self) -> batch_edits.Landed:
+        return batch_edits.respawn_everywhere(self)

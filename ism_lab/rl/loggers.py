@@ -136,6 +136,10 @@ class TensorBoardTracker:
             self.writer.add_scalar(tag, value, step)
         self.writer.flush()
 
+    def text(self, step: int, tag: str, text: str) -> None:
+        self.writer.add_text(tag, text, step)
+        self.writer.flush()
+
     def artifact(self, path: Path, kind: str) -> None:
         pass  # TensorBoard keeps no files; they are in the run folder
 
@@ -293,20 +297,30 @@ class Trackers:
 
     def _each(self, what: str, *args) -> None:
         for name, tracker in list(self.open.items()):
-            try:
-                getattr(tracker, what)(*args)
-            except Exception as exc:  # a tracker's failure must not end the training
-                message = f"logger {name} failed ({type(exc).__name__}: {exc}); it logs no more in this run"
-                warnings.warn(message, stacklevel=3)
-                if self.log is not None:
-                    self.log(message)
-                del self.open[name]
+            self._each_one(name, tracker, what, *args)
+
+    def _each_one(self, name: str, tracker, what: str, *args) -> None:
+        try:
+            getattr(tracker, what)(*args)
+        except Exception as exc:  # a tracker's failure must not end the training
+            message = f"logger {name} failed ({type(exc).__name__}: {exc}); it logs no more in this run"
+            warnings.warn(message, stacklevel=4)
+            if self.log is not None:
+                self.log(message)
+            del self.open[name]
 
     def scalars(self, step: int, values: dict[str, float]) -> None:
         self._each("scalars", int(step), values)
 
     def artifact(self, path: Path, kind: str) -> None:
         self._each("artifact", Path(path), kind)
+
+    def text(self, step: int, tag: str, text: str) -> None:
+        """A line of text at a step, for the trackers that show text (TensorBoard's Text tab);
+        the others have it in the run folder (events.jsonl)."""
+        for name, tracker in list(self.open.items()):
+            if hasattr(tracker, "text"):
+                self._each_one(name, tracker, "text", int(step), tag, text)
 
     def finish(self, summary: dict | None) -> None:
         summary = summary or {}

@@ -20,7 +20,8 @@ timing: a seed gives the same run every time. The collector has its own torch ge
 
 What lives where: the collector process holds the training worlds; the learner keeps a
 one-world copy (`env`) for the shapes, the observation layout and the settings the
-dashboard shows, and applies every live change to both.
+dashboard shows, and applies every live change of the config to both. An edit of the
+worlds (a placement, removal, respawn: `edit`) goes to the collector's worlds alone.
 
 Dying together. The collector ends when the learner's end of the socket closes (EOF at
 its next read or write) and, on Linux, at once when the process that started it dies,
@@ -42,7 +43,7 @@ import sys
 import tempfile
 import traceback
 import weakref
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 from multiprocessing.connection import Connection
 from multiprocessing.reduction import recv_handle, send_handle
@@ -95,6 +96,15 @@ def allocate_rollout(pc, n_envs: int, n_robots: int, obs_dim: int, branches: int
     )
 
 
+def edit_worlds(env, change, collector: Collector | None = None):
+    """A change's edit of running worlds (a placement, removal, respawn); the collector acts
+    next on what the robots see after it. Returns the change's `Landed` (or None)."""
+    landed = change.edit(env)
+    if landed is not None and collector is not None:
+        collector.replace_obs(env.observe())
+    return landed
+
+
 def retarget(env, cfg, collector: Collector | None = None) -> None:
     """A new network or occlusion on running worlds: their episodes go on, and the
     collector acts next on the observation the change gives."""
@@ -137,6 +147,10 @@ class SyncPipeline:
 
     def retarget(self, cfg) -> None:
         retarget(self.env, cfg, self.collector)
+
+    def edit(self, change):
+        """A change's edit of the training worlds (`interventions/changes.py`); its `Landed`."""
+        return edit_worlds(self.env, change, self.collector)
 
     def rebuild(self, cfg, n_envs: int, seed: int) -> None:
         del self.env, self.collector, self.buf  # drop the old worlds before building the new
@@ -380,6 +394,18 @@ class AsyncPipeline:
         self._send(("retarget", {"config": cfg.model_dump(mode="json")}))
         self._expect("done")
 
+    def edit(self, change):
+        """A change's edit of the collector's training worlds; the buffer in flight, collected
+        before it, is dropped. Its `Landed` (None for a change that edits no world)."""
+        from ism_lab.env.batch_edits import Landed
+
+        if not change.edits_worlds():  # nothing to send: a change of the config alone
+            return None
+        self.drop_in_flight()
+        self._send(("edit", {"change": change.model_dump(mode="json", exclude_unset=True)}))
+        landed = self._expect("edited")
+        return None if landed is None else Landed(**landed)
+
     def rebuild(self, cfg, n_envs: int, seed: int) -> None:
         self.drop_in_flight()
         del self.env, self.shared, self.slots  # drop the old worlds and buffers before building the new
@@ -477,6 +503,13 @@ class CollectorSide:
             "occlusion": env.world_cfg.sensing.occlusion,
         }
 
+    def edit(self, args: dict) -> dict | None:
+        from ism_lab.interventions.changes import parse_change
+
+        collector, _, env = self._ready()
+        landed = edit_worlds(env, parse_change(args["change"]), collector)
+        return None if landed is None else asdict(landed)
+
     def retarget(self, args: dict) -> None:
         from ism_lab.config import ExperimentConfig
 
@@ -509,6 +542,8 @@ def serve(conn: Connection) -> None:
         elif kind == "retarget":
             side.retarget(args)
             conn.send(("done", {}))
+        elif kind == "edit":
+            conn.send(("edited", side.edit(args)))
         elif kind == "describe":
             conn.send(("described", side.describe()))
         else:

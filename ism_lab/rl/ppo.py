@@ -38,6 +38,7 @@ def train(
     stop_at: int | None = None,
     time_limit: float | None = None,
     config_to_write: dict | None = None,
+    schedule=None,
 ) -> dict:
     """Train (or resume) the run in `run` (a `ism_lab.rl.runs.RunDir` whose config.yaml is
     already written). `cfg` is the ExperimentConfig.
@@ -46,13 +47,16 @@ def train(
     steps / seconds, with a checkpoint (status "stopped"; `--resume` continues it).
     config_to_write: written to the run's config.yaml once every check has passed (a
     resume that extends --steps), so a refused resume changes nothing.
+    schedule: an `ism_lab.interventions.schedule.Schedule`, its changes made at their steps.
     Returns the summary dict that is also written to summary.json."""
     from tqdm import tqdm
 
     set_threads(cfg.ppo.torch_threads, sides=2 if cfg.ppo.pipeline == "async" else 1)
     # a checkpoint first (on resume), so a bad run fails before anything is built or written
     checkpoint = run.load_last_checkpoint() if resume else None
-    trainer = Trainer(cfg, run, device=device, checkpoint=checkpoint, config_to_write=config_to_write)
+    trainer = Trainer(
+        cfg, run, device=device, checkpoint=checkpoint, config_to_write=config_to_write, schedule=schedule
+    )
     max_steps = cfg.ppo.max_steps
     bar = tqdm(
         total=max_steps,

@@ -118,6 +118,28 @@ def _complete(row: dict) -> bool:
     return None not in row and all(v is not None for v in row.values()) and bool(row.get("steps"))
 
 
+def read_events(run_path: Path) -> list[dict]:
+    """A run folder's events.jsonl (empty without one; a line being written is skipped)."""
+    path = Path(run_path) / "events.jsonl"
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def event_text(event: dict) -> str:
+    """An event in one line: its kind, then what it says (not when)."""
+    details = ", ".join(
+        f"{k}={v}" for k, v in event.items() if k not in ("step", "kind", "time", "wall_time", "entry", "source")
+    )
+    return f"{event.get('kind')}: {details}" if details else str(event.get("kind"))
+
+
 # ----------------------------------------------------------------------------- the run folder
 
 
@@ -255,6 +277,27 @@ class RunDir:
                 except (ValueError, KeyError, TypeError):
                     continue  # a torn last line from a crash
             atomic_write_text(self.metrics_jsonl, "".join(line + "\n" for line in lines))
+
+    # events: the changes made while it trained (a schedule's, the dashboard's)
+    @property
+    def events_path(self) -> Path:
+        return self.path / "events.jsonl"
+
+    def append_event(self, event: dict) -> None:
+        """One change as a line of events.jsonl (it names its `step`), and as TensorBoard text."""
+        with open(self.events_path, "a") as f:
+            f.write(json.dumps(event) + "\n")
+        if self._trackers is not None:
+            self._trackers.text(int(event.get("step", 0)), "changes", event_text(event))
+
+    def read_events(self) -> list[dict]:
+        return read_events(self.path)
+
+    def truncate_events(self, steps: int) -> None:
+        """Drop the changes past `steps` (a resumed run makes them again)."""
+        if self.events_path.is_file():
+            keep = [e for e in self.read_events() if float(e.get("step", 0)) <= steps]
+            atomic_write_text(self.events_path, "".join(json.dumps(e) + "\n" for e in keep))
 
     def open_loggers(self, cfg, purge_step: int | None = None) -> None:
         """The trackers of `cfg.log.loggers` (ism_lab/rl/loggers.py); `purge_step`: a

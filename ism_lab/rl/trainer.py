@@ -33,7 +33,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ism_lab.config import CommConfig
 from ism_lab.errors import UserError
+from ism_lab.interventions.schedule import Schedule
 from ism_lab.methods import METHODS
 from ism_lab.rl.fits import SIZE, observation_misfit
 from ism_lab.rl.networks import check_method, make_network, same_network
@@ -113,6 +115,7 @@ class Counters:
     wall_time: float = 0.0  # seconds of training, summed over resumes
     next_summary: int = 0
     next_checkpoint: int = 0
+    schedule_done: int = 0  # entries of the run's schedule that have landed
 
 
 def snapshot(net, optimizer, value_norm, counters: Counters) -> dict:
@@ -174,12 +177,16 @@ class Trainer:
         checkpoint: tuple[dict, Path] | None = None,
         config_to_write: dict | None = None,
         source: str = "ism-lab train",
+        schedule: Schedule | None = None,
     ) -> None:
         """Build the run in `run` (a RunDir whose config.yaml is already written) from the
         ExperimentConfig `cfg`, or continue it from `checkpoint` = (state, path): then every
         check is made before anything is written, and `config_to_write` (a resume that
         extends the steps, a dashboard that goes on with its own settings) goes to
-        config.yaml only once they have passed. `source` is the summary's "source"."""
+        config.yaml only once they have passed. `source` is the summary's "source".
+        `schedule`: the changes to make at their steps (`ism_lab/interventions/`), checked
+        here before anything is written; a resumed run makes only those its checkpoint has
+        not seen, and goes on from the team, layout and network the checkpoint recorded."""
         self.cfg, self.pc, self.run, self.source = cfg, cfg.ppo, run, source
         self.dev = resolve_device(device or self.pc.device)
         check_trainable(cfg)
@@ -189,6 +196,9 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed % 2**32)
         state = checkpoint[0] if checkpoint is not None else None
+        self.schedule = schedule
+        if schedule is not None:
+            cfg = self.cfg = self._schedule_start(cfg, state)
 
         self.n_envs = self.pc.envs_for(cfg.world.n_robots)
         self.overlap = self.pc.pipeline == "async"
@@ -206,6 +216,7 @@ class Trainer:
             run.write_config(config_to_write)
         if checkpoint is not None:
             run.truncate_metrics(self.counters.steps)
+            run.truncate_events(self.counters.steps)
             run.log(f"resumed from {checkpoint[1].name} at {self.counters.steps} steps")
 
         self._build_pipeline(env)
@@ -228,8 +239,30 @@ class Trainer:
         self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)  # last whole update
         self.completed = self.counters.steps >= self.pc.max_steps
         self.closed = False
+        if self._land_due():  # a schedule's changes at step 0: before the first rollout
+            self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)
         self.start_clock()
         self.write_summary("running")
+
+    def _schedule_start(self, cfg, state: dict | None):
+        """The config a schedule goes on from, checked: a resumed run's setting is the one
+        its checkpoint recorded (config.yaml may hold changes made after it), and only
+        the entries still to come are checked against it."""
+        assert self.schedule is not None
+        setting = (state or {}).get("setting")
+        if setting:
+            world = cfg.world.model_copy(
+                update={
+                    "n_robots": setting["n_robots"],
+                    "sensing": cfg.world.sensing.model_copy(update={"occlusion": setting["occlusion"]}),
+                }
+            )
+            cfg = cfg.model_copy(
+                update={"layout": setting["layout"], "world": world, "comm": CommConfig(**setting["comm"])}
+            )
+        done = int((state or {}).get("counters", {}).get("schedule_done", 0))
+        self.schedule.check(cfg, start=done)
+        return cfg
 
     def _restore_checkpoint(self, state: dict, path: Path) -> None:
         spec, obs_dim = state.get("spec", {}), int(self._env0.obs_dim)
@@ -375,12 +408,13 @@ class Trainer:
         due = c.steps >= c.next_checkpoint
         if due:
             c.next_checkpoint = (c.steps // pc.checkpoint_interval + 1) * pc.checkpoint_interval
+        self.completed = c.steps >= pc.max_steps
+        self._land_due()  # the schedule's changes due here, before the next rollout
         self.boundary = snapshot(self.net, self.optimizer, self.value_norm, c)
         self.checkpointed = None
         if due:
             self.checkpointed = self.save_checkpoint()
             self.write_summary("running")
-        self.completed = c.steps >= pc.max_steps
         return row
 
     def _close_window(self) -> dict:
@@ -419,6 +453,50 @@ class Trainer:
         return row
 
     # -- live changes --------------------------------------------------------------------------
+    def apply(self, change) -> dict:
+        """One intervention (`ism_lab/interventions/changes.py`), between two updates: checked
+        against the run as it is (a refusal changes nothing), then the config changes it
+        asks for (`reconfigure`), then its edit of the training worlds. Returns its event
+        (what events.jsonl records: the change and how many worlds took it)."""
+        from ism_lab.interventions.changes import Setting
+
+        change.check(Setting.of(self.cfg))
+        asked = change.reconfigure(self.cfg)
+        if asked:
+            self.reconfigure(**asked)
+        landed = self.pipeline.edit(change)
+        event = change.event()
+        if landed is not None:
+            event.update(landed.as_event())
+        return event
+
+    def _land_due(self) -> bool:
+        """Apply the schedule's entries due at this step (none once the run is complete:
+        no rollout follows); each is an event. Returns whether any landed."""
+        sched, c = self.schedule, self.counters
+        landed = False
+        while sched is not None and not self.completed and c.schedule_done < len(sched):
+            entry = sched.entries[c.schedule_done]
+            if entry.step > c.steps:
+                break
+            event = self.apply(entry.change)
+            self.record_event({**event, "scheduled": entry.step, "entry": c.schedule_done, "source": "schedule"})
+            c.schedule_done += 1
+            landed = True
+        return landed
+
+    def record_event(self, event: dict) -> None:
+        """A change, with the step and training time it landed at, in the run's events.jsonl
+        (and TensorBoard's text)."""
+        self.run.append_event(
+            {
+                "step": self.counters.steps,
+                "wall_time": round(self.counters.wall_time, 3),
+                "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                **event,
+            }
+        )
+
     def reconfigure(
         self,
         team_size: int | None = None,
@@ -430,7 +508,7 @@ class Trainer:
         nothing). A new team or layout rebuilds the worlds (the network and optimiser go
         on); a new network or occlusion alone retargets the running worlds, so their
         episodes go on. Returns whether the worlds were rebuilt."""
-        from ism_lab.config import CommConfig, validate_section
+        from ism_lab.config import validate_section
         from ism_lab.layouts import load_layout
 
         update, world = {}, self.cfg.world
@@ -466,8 +544,17 @@ class Trainer:
 
     # -- checkpoints, summary, the end ---------------------------------------------------------
     def save_checkpoint(self) -> Path:
-        """The state at the last whole update, as `--resume` reads it."""
-        return self.run.save_checkpoint({**self.boundary, **self.meta}, keep=self.pc.keep_checkpoints)
+        """The state at the last whole update, as `--resume` reads it, with the setting the
+        worlds had there (a schedule's resume goes on from it)."""
+        setting = {
+            "n_robots": self.cfg.world.n_robots,
+            "layout": self.cfg.layout,
+            "comm": self.cfg.comm.model_dump(mode="json"),
+            "occlusion": self.cfg.world.sensing.occlusion,
+        }
+        return self.run.save_checkpoint(
+            {**self.boundary, **self.meta, "setting": setting}, keep=self.pc.keep_checkpoints
+        )
 
     def rewind(self) -> None:
         """Back to the last whole update (an update may have been cut in half by a Ctrl+C),

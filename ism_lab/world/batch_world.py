@@ -25,6 +25,11 @@ from ism_lab.world.robots import RobotState, check_team_size
 from ism_lab.world.wall_guard import WallGuard
 
 
+def robot_radius(cfg: WorldConfig) -> float:
+    """Radius of the circle around a robot's square body (its clearance from walls)."""
+    return cfg.robot_size * 0.7072
+
+
 @dataclass
 class StepEvents:
     """What happened in one decision, per robot (E, N)."""
@@ -94,7 +99,7 @@ class BatchWorld:
     @property
     def robot_radius(self) -> float:
         """Radius of the circle around a robot's square body."""
-        return self.cfg.robot_size * 0.7072
+        return robot_radius(self.cfg)
 
     @property
     def n_robots(self) -> int:

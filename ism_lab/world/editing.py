@@ -14,6 +14,7 @@ from ism_lab.errors import UserError
 from ism_lab.world.items import ItemSlots
 
 if TYPE_CHECKING:
+    from ism_lab.layouts import Layout
     from ism_lab.world.batch_world import BatchWorld
 
 KINDS = ("package", "trash", "robot")
@@ -21,13 +22,21 @@ KINDS = ("package", "trash", "robot")
 
 def check_point(world: BatchWorld, xy, clearance: float) -> np.ndarray:
     """xy as a point on the floor at least `clearance` from every wall, or a UserError saying why not."""
-    p = np.asarray(xy, dtype=float).reshape(2)
+    return check_point_on(world.layout, world.cfg.floor, xy, clearance)
+
+
+def check_point_on(layout: Layout, floor: float, xy, clearance: float) -> np.ndarray:
+    """`check_point` for a layout and floor without a world (a schedule checked before it runs)."""
+    try:
+        p = np.asarray(xy, dtype=float).reshape(2)
+    except (TypeError, ValueError):
+        raise UserError(f"point {xy!r} is not a position (x, y)") from None
     if not np.all(np.isfinite(p)):
         raise UserError(f"point {tuple(p)} is not a finite position")
-    h = world.cfg.floor / 2
+    h = floor / 2
     if np.any(np.abs(p) > h):
         raise UserError(f"point ({p[0]:.1f}, {p[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
-    if not world.layout.is_free(p[None], clearance)[0]:
+    if not layout.is_free(p[None], clearance)[0]:
         raise UserError(f"point ({p[0]:.1f}, {p[1]:.1f}) is inside or too close to a wall")
     return p
 

@@ -178,7 +178,9 @@ def test_a_smaller_team_drops_the_marks_of_the_robots_that_leave(dash):
     last = wait_for(lambda: events(dash, "team_size"), what="the team_size event")[-1]
     assert last["value"] == 3 and last["offline"] == [1] and last["offline_left"] == [3]
 
-    # The remove tool takes a robot out of the live world: marks move with the robots.
+    # The remove tool takes a robot out of the live world alone: marks move with the
+    # robots, and the trainers follow the live world's network.
+    dash.submit("tool_target", value="live")
     dash.submit("tool", value="remove")
     x, y = dash.live.snapshot()["robots"][0]
     dash.submit("click", origin=(x, y, 80.0), direction=(0.0, 0.0, -1.0))
@@ -186,6 +188,22 @@ def test_a_smaller_team_drops_the_marks_of_the_robots_that_leave(dash):
     assert dash.live.n_robots == 2 and dash.state.comm["offline"] == [0] == dash.live.env.comm.offline
     moved = wait_for(lambda: [e for e in events(dash, "comm") if "reason" in e], what="the comm event")
     assert moved[-1]["reason"] == "robot 0 removed" and moved[-1]["offline"] == [0]
+    # And from the live and the training worlds: the trainer's team loses robot 0 too, and
+    # its marks move the same way (one `remove` event, no separate network change)
+    dash.submit("tool_target", value="both")
+    dash.submit("team_size", value=3)
+    dash.submit("comm", offline="1")
+    settle(dash)
+    x, y = dash.live.snapshot()["robots"][0]
+    dash.submit("click", origin=(x, y, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+    assert dash.live.n_robots == 2 and dash.state.team_size == 2 and dash.state.comm["offline"] == [0]
+    wait_for(
+        lambda: trainer(dash).get("team_size") == 2 and trainer(dash)["comm"]["offline"] == [0],
+        what="the trainer's team without robot 0",
+    )
+    removed = wait_for(lambda: [e for e in events(dash, "remove") if e.get("target") == "both"], what="the event")
+    assert removed[-1]["object"] == "robot" and removed[-1]["robot"] == 0
     dash.submit("speed", value=1.0)
 
     # The export carries the network of the run.

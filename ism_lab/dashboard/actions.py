@@ -23,7 +23,7 @@ from ism_lab.dashboard.context import Context, Controller
 from ism_lab.dashboard.inputs import whole
 from ism_lab.dashboard.ism_panel import LAYERS
 from ism_lab.dashboard.network import format_offline, offline_after_team
-from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, OVERLAYS, TOOLS
+from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, OVERLAYS, TOOL_TARGETS, TOOLS
 from ism_lab.dashboard.trainer_messages import TrainerCommand
 from ism_lab.errors import UserError
 from ism_lab.layouts import load_layout
@@ -184,17 +184,32 @@ class TrainController(Controller):
 
 
 class WorldController(Controller):
-    """The World tab and clicks on the scene: the tools edit the live world on screen."""
+    """The World tab and clicks on the scene: the tools edit the live world on screen, the
+    training worlds of the mode on screen, or both (`state.tool_target`).
+
+    An edit of the training worlds is an intervention (`ism_lab/interventions/changes.py`)
+    sent to the trainer, which makes it between two updates, before its next rollout,
+    and records it in its run's events.jsonl. It is checked here first, by the rules the
+    trainer applies, and the live world's part is made before it is sent: a click either
+    world cannot take is refused with a notification and changes neither. Items go to
+    the mode on screen's trainer; a robot placed or removed changes the team, which the
+    dashboard keeps the same for every mode, so it goes to every trainer."""
 
     def __init__(self, ctx: Context, network: NetworkController) -> None:
         super().__init__(ctx)
         self.network = network
+        self.experiments = ctx.experiments
         self.last_click: tuple[float, float] | None = None  # floor point of the latest click (tests wait for it)
 
     def set_tool(self, client, value) -> None:
         if value not in TOOLS.values():
             raise UserError(f"unknown tool {value!r}")
         self.state.tool = value
+
+    def set_tool_target(self, client, value) -> None:
+        if value not in TOOL_TARGETS.values():
+            raise UserError(f"unknown target {value!r}; use one of {', '.join(TOOL_TARGETS.values())}")
+        self.state.tool_target = value
 
     def set_overlay(self, client, value) -> None:
         self.state.overlay = value if value in OVERLAYS.values() else None
@@ -219,32 +234,112 @@ class WorldController(Controller):
                     "the offline tool sets the training network (Network tab); a watched policy "
                     "plays on its own network: go back to training to use it"
                 )
-            self.network._toggle_offline(client, xy)
+            self.network._toggle_offline(client, xy)  # the network: the live world and every trainer
             return
+        live, trained = self._targets(training)
+        x, y = round(float(xy[0]), 2), round(float(xy[1]), 2)
         if tool == "remove":
-            removed = world.remove_nearest(xy)
-            if removed is None:
+            picked = world.nearest(xy)
+            if picked is None:
                 raise UserError("nothing to remove")
-            if training:
-                self.trainers.record_event(
-                    [self.state.mode], kind="remove", object=removed[0], x=round(xy[0], 2), y=round(xy[1], 2)
-                )
-                if removed[0] == "robot":
-                    self.network._follow_live_comm(reason=f"robot {removed[1]} removed")
-            return
-        if tool == "robot" and world.n_robots >= GUI_MAX_TEAM:
-            raise UserError(f"the live world already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
-        world.place(tool, xy)
-        if training:
-            self.trainers.record_event(
-                [self.state.mode], kind="place", object=tool, x=round(xy[0], 2), y=round(xy[1], 2)
-            )
+            kind, index = picked
+            change = {"kind": "remove", "object": kind, **({"robot": index} if kind == "robot" else {"x": x, "y": y})}
+        else:
+            if tool == "robot" and live and world.n_robots >= GUI_MAX_TEAM:
+                raise UserError(f"the live world already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
+            if tool == "robot" and trained and self.state.team_size >= GUI_MAX_TEAM:
+                raise UserError(f"the team already has {GUI_MAX_TEAM} robots (the most the dashboard runs)")
+            change = {"kind": "place", "object": tool, "x": x, "y": y}
+        if trained:
+            self._check_training(change)  # before anything changes: a refusal leaves both as they were
+        if live:
+            if tool == "remove":
+                world.remove_nearest(xy)
+            else:
+                world.place(tool, xy)
+        if trained:
+            self._send_training(client, change, live)
+        elif training:  # the live world alone: an event of the run, which its training never saw
+            self.trainers.record_event([self.state.mode], **change, target="live")
+        if live and training and tool == "remove" and change["object"] == "robot":
+            self.network._follow_live_comm(reason=f"robot {change['robot']} removed")
 
     def respawn_items(self, client) -> None:
         world = self._editable_world()
-        world.respawn_items()
-        if world is self.live:
-            self.trainers.record_event([self.state.mode], kind="respawn_items")
+        live, trained = self._targets(world is self.live)
+        change = {"kind": "respawn_items"}
+        if live:
+            world.respawn_items()
+        if trained:
+            self._send_training(client, change, live)
+        elif world is self.live:
+            self.trainers.record_event([self.state.mode], **change, target="live")
+
+    def play_schedule(self, client, path: str | None = None) -> None:
+        """A schedule file played on the mode on screen's training worlds from now on: its
+        steps count from the trainer's step when it arrives (`TrainingSession.play_schedule`)."""
+        from ism_lab.interventions.schedule import load_schedule
+
+        path = (path or self.state.schedule_file or "").strip()
+        if not path:
+            raise UserError("no schedule file: type its path in Schedule file first")
+        self._need_training()
+        schedule = load_schedule(path)  # a ConfigError naming the line
+        cfg = self.experiments.for_mode(self.state.mode)
+        steps = int(self.trainers.info[self.state.mode].status.get("steps") or 0)
+        schedule.check(
+            cfg.model_copy(update={"ppo": cfg.ppo.model_copy(update={"max_steps": cfg.ppo.max_steps - steps})})
+        )
+        self.state.schedule_file = path
+        self.trainers.send(
+            self.state.mode, TrainerCommand.SCHEDULE, text=Path(path).read_text(), source=path, client=_cid(client)
+        )
+
+    def set_schedule_file(self, client, value) -> None:
+        self.state.schedule_file = str(value).strip() or None
+
+    def _targets(self, training: bool) -> tuple[bool, bool]:
+        """(the live world, the training worlds): which the World tab's tools act on. A watched
+        policy's world is not a training world: its edits stay in it."""
+        target = self.state.tool_target
+        if not training:
+            if target == "training":
+                raise UserError(
+                    "the tools are set to act on the training worlds, and the scene shows a watched "
+                    "policy: go back to training, or set Tools act on to the live world"
+                )
+            return True, False
+        if target != "live":
+            self._need_training()
+        return target != "training", target != "live"
+
+    def _check_training(self, change: dict) -> None:
+        """The intervention against the training worlds as the trainer will check it."""
+        from ism_lab.interventions.changes import Setting, parse_change
+
+        try:
+            parsed = parse_change(change)
+        except ValueError as exc:
+            raise UserError(f"the training worlds cannot take this: {exc}") from None
+        try:
+            parsed.check(Setting.of(self.experiments.for_mode(self.state.mode)))
+        except UserError as exc:
+            raise UserError(f"the training worlds cannot take this: {exc}") from None
+
+    def _send_training(self, client, change: dict, live: bool) -> None:
+        target = "both" if live else "training"
+        if change.get("object") == "robot":  # a team change: every mode's team stays the same
+            n = self.state.team_size + (1 if change["kind"] == "place" else -1)
+            self.state.team_size = n
+            for mode in self.trainers.procs:
+                self.trainers.broadcast_to(
+                    mode, TrainerCommand.CHANGE, change=change, target=target, client=_cid(client)
+                )
+            if change["kind"] == "remove":
+                comm = CommConfig(**self.state.comm).without_robot(int(change["robot"]))
+                self.state.comm = comm.model_dump(mode="json")
+            return
+        self.trainers.send(self.state.mode, TrainerCommand.CHANGE, change=change, target=target, client=_cid(client))
 
     def _editable_world(self) -> LiveWorld:
         """The world the World tab's tools edit: the live world on screen (training, or a

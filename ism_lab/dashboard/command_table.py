@@ -53,6 +53,9 @@ COMMANDS: dict[Cmd, Handler] = {
     Cmd.TOOL: WorldController.set_tool,
     Cmd.CLICK: WorldController.click,
     Cmd.RESPAWN: WorldController.respawn_items,
+    Cmd.TOOL_TARGET: WorldController.set_tool_target,
+    Cmd.SCHEDULE_FILE: WorldController.set_schedule_file,
+    Cmd.PLAY_SCHEDULE: WorldController.play_schedule,
     Cmd.OVERLAY: WorldController.set_overlay,
     Cmd.OVERLAY_LAYER: WorldController.set_overlay_layer,
     # the Network tab

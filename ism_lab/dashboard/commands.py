@@ -39,6 +39,9 @@ class Cmd(str, Enum):
     TOOL = "tool"
     CLICK = "click"
     RESPAWN = "respawn"
+    TOOL_TARGET = "tool_target"
+    SCHEDULE_FILE = "schedule_file"
+    PLAY_SCHEDULE = "play_schedule"
     OVERLAY = "overlay"
     OVERLAY_LAYER = "overlay_layer"
     # the Network tab

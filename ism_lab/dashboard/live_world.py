@@ -209,6 +209,9 @@ class LiveWorld:
         self.obs = self.env.observe()
         self._before = None
 
+    def nearest(self, xy):
+        return self.env.nearest(0, xy)
+
     def remove_nearest(self, xy):
         removed = self.env.remove_nearest(0, xy)
         self.obs = self.env.observe()

@@ -22,6 +22,7 @@ from ism_lab.dashboard.settings import (
     MAX_VIDEO_DECISIONS,
     MODE_LABELS,
     OVERLAYS,
+    TOOL_TARGETS,
     TOOLS,
     VIDEO_FORMATS,
     layout_labels,
@@ -105,8 +106,30 @@ class Panels:
                 self.run_info = gui.add_markdown("")
         with tabs.add_tab("World", viser.Icon.CLICK):
             self.tool = c.dropdown("Click tool", TOOLS, Cmd.TOOL, shows=lambda s: s.tool)
-            gui.add_markdown("Click on the floor to use the tool on the live world.")
+            self.tool_target = c.dropdown(
+                "Tools act on",
+                TOOL_TARGETS,
+                Cmd.TOOL_TARGET,
+                shows=lambda s: s.tool_target,
+                hint="The live world on screen, the training worlds of the mode on screen "
+                "(every world of its batch, before its next rollout), or both",
+            )
+            gui.add_markdown(
+                "Click on the floor to use the tool. In the training worlds a placement lands at "
+                "the same spot in every world (skipped where a robot stands); a robot placed or "
+                "removed changes every mode's team."
+            )
             self.respawn = c.button("Respawn all items", Cmd.RESPAWN, icon=viser.Icon.REFRESH)
+            with gui.add_folder("Schedule"):
+                self.schedule_file = c.text(
+                    "Schedule file",
+                    Cmd.SCHEDULE_FILE,
+                    shows=lambda s: s.schedule_file,
+                    parse=lambda v: v.strip() or None,
+                    fmt=lambda v: v or "",
+                    hint="A schedule (YAML, docs/COMMAND_LINE.md): its steps count from when it is played",
+                )
+                self.play_schedule = c.button("Play schedule", Cmd.PLAY_SCHEDULE, icon=viser.Icon.PLAYER_PLAY)
             self.overlay = c.dropdown("Floor overlay", OVERLAYS, Cmd.OVERLAY, shows=lambda s: s.overlay)
             self.overlay_layer = c.dropdown(
                 "Overlay layer", OVERLAY_LAYERS, Cmd.OVERLAY_LAYER, shows=lambda s: s.overlay_layer

@@ -29,6 +29,12 @@ TOOLS = {
     "Remove nearest": "remove",
     "Robot offline / online": "offline",
 }
+# what the World tab's tools act on (the default: both, so a click reaches the trainer and is seen)
+TOOL_TARGETS = {
+    "Live and training worlds": "both",
+    "Live world only": "live",
+    "Training worlds only": "training",
+}
 OVERLAYS = {"Off": None, "ISM-Global": "global", "ISM-Shared": "shared"}
 PAPER_LAYOUTS = ("open", "simple_walls", "office")  # listed first, in the paper's order
 

@@ -31,6 +31,8 @@ class LiveState:
     train_all: bool = False
     speed: float = 1.0
     tool: str = "package"
+    tool_target: str = "both"  # the World tab's tools act on: "both", "live" or "training" (worlds)
+    schedule_file: str | None = None  # the schedule the World tab plays
     overlay: str | None = None
     overlay_layer: str = "packages"
     checkpoint: str | None = None

@@ -203,6 +203,9 @@ class TrainerChild:
                     row = s.update()
                     if row is not None:
                         self.send(TrainerMessage.METRICS, row=row)
+                    for event in s.trainer.landed:  # a schedule's changes that landed in this update
+                        self.send(TrainerMessage.CHANGED, client=None, event=event, text=describe_event(event))
+                    s.trainer.landed.clear()
                     if s.completed:
                         self.notice(
                             None,

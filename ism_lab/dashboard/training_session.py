@@ -135,10 +135,10 @@ class TrainingSession:
         if self.trainer.reconfigure(**changes):
             release_memory()  # the old worlds sit in reference cycles: give their memory back now
 
-    def record_event(self, event: dict) -> None:
+    def record_event(self, event: dict) -> dict:
         """events.jsonl: every live change with the step it happened at, so a curve can
         be read against what changed in the world (the trainer's one record of changes)."""
-        self.trainer.record_event(event)
+        return self.trainer.record_event(event)
 
     def apply_change(self, change: dict, **extra) -> dict:
         """An intervention in the training worlds (`ism_lab/interventions/changes.py`),
@@ -148,14 +148,20 @@ class TrainingSession:
         event = {**self.trainer.apply(parse_change(change)), **extra}
         if (self.cfg.world.n_robots, self.cfg.layout) != (team, layout):
             release_memory()  # the worlds were rebuilt: give the old ones' memory back
-        self.record_event(event)
-        return event
+        return self.record_event(event)
 
     def play_schedule(self, schedule: Schedule) -> None:
-        """A schedule played live: its entries land at their steps from now on, as in
-        `ism-lab train --schedule` (the ones at steps already passed land at once)."""
-        schedule.check(self.cfg)
-        self.trainer.schedule = schedule
+        """A schedule played live, its steps counted from now: each entry lands at the first
+        update boundary at or past now + its step, as `ism-lab train --schedule` makes it
+        (the events record the run's own steps, so `ism-lab schedule --from-run` gives
+        the schedule as this run made it). It replaces a schedule still playing."""
+        now = self.counters.steps
+        ahead = self.cfg.model_copy(
+            update={"ppo": self.cfg.ppo.model_copy(update={"max_steps": self.cfg.ppo.max_steps - now})}
+        )
+        schedule.check(ahead)
+        shifted = [e.model_copy(update={"step": e.step + now}) for e in schedule.entries]
+        self.trainer.schedule = Schedule(shifted, schedule.source, schedule.lines)
         self.trainer.counters.schedule_done = 0
 
     # -- checkpoints ----------------------------------------------------------------------------

@@ -312,6 +312,10 @@ class BatchEnv:
     def place_item(self, e: int, kind: str, xy) -> int:
         return editing.place_item(self.world, e, kind, xy)
 
+    def nearest(self, e: int, xy):
+        """(kind, index) of what `remove_nearest` would remove, changing nothing."""
+        return editing.nearest(self.world, e, xy)
+
     def remove_nearest(self, e: int, xy):
         removed = editing.remove_nearest(self.world, e, xy)
         if removed is not None and removed[0] == "robot":

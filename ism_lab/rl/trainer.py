@@ -239,6 +239,7 @@ class Trainer:
         self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)  # last whole update
         self.completed = self.counters.steps >= self.pc.max_steps
         self.closed = False
+        self.landed: list[dict] = []  # the schedule's changes as they land (the dashboard takes them)
         if self._land_due():  # a schedule's changes at step 0: before the first rollout
             self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)
         self.start_clock()
@@ -479,23 +480,28 @@ class Trainer:
             entry = sched.entries[c.schedule_done]
             if entry.step > c.steps:
                 break
-            event = self.apply(entry.change)
-            self.record_event({**event, "scheduled": entry.step, "entry": c.schedule_done, "source": "schedule"})
+            event = {
+                **self.apply(entry.change),
+                "scheduled": entry.step,
+                "entry": c.schedule_done,
+                "source": "schedule",
+            }
+            self.landed.append(self.record_event(event))
             c.schedule_done += 1
             landed = True
         return landed
 
-    def record_event(self, event: dict) -> None:
+    def record_event(self, event: dict) -> dict:
         """A change, with the step and training time it landed at, in the run's events.jsonl
-        (and TensorBoard's text)."""
-        self.run.append_event(
-            {
-                "step": self.counters.steps,
-                "wall_time": round(self.counters.wall_time, 3),
-                "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                **event,
-            }
-        )
+        (and TensorBoard's text). Returns the line as written."""
+        row = {
+            "step": self.counters.steps,
+            "wall_time": round(self.counters.wall_time, 3),
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            **event,
+        }
+        self.run.append_event(row)
+        return row
 
     def reconfigure(
         self,

@@ -99,9 +99,9 @@ def place_item(world: BatchWorld, e: int, kind: str, xy) -> int:
     return k
 
 
-def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
-    """Remove the object nearest to xy in world e (a robot only if more than one is left).
-    Returns (kind, index) of what went, None if nothing of those kinds is there."""
+def nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
+    """(kind, index) of the object nearest to xy in world e (a robot only if more than
+    one is left), None if nothing of those kinds is there."""
     p = np.asarray(xy, dtype=float).reshape(2)
     best = None
     for kind in kinds:
@@ -118,9 +118,16 @@ def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int
         j = int(d.argmin())
         if best is None or d[j] < best[0]:
             best = (d[j], kind, j)
+    return None if best is None else (best[1], best[2])
+
+
+def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
+    """Remove the object nearest to xy in world e (a robot only if more than one is left).
+    Returns (kind, index) of what went, None if nothing of those kinds is there."""
+    best = nearest(world, e, xy, kinds)
     if best is None:
         return None
-    _, kind, j = best
+    kind, j = best
     if kind == "robot":
         remove_robot(world, e, j)
     else:

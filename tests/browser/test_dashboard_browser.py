@@ -154,6 +154,26 @@ def test_floor_click_places_a_package_where_clicked(page, dash):
     assert len(dash.live.snapshot()["packages"]) <= n
 
 
+def test_a_click_sent_to_the_training_worlds_reaches_the_trainers_next_rollout(page, dash):
+    tab(page, "World")
+    select(page, "Tools act on", "Training worlds only")
+    select(page, "Click tool", "Place package")
+    wait_for(lambda: dash.state.tool_target == "training" and dash.state.tool == "package", what="the target")
+    seen = len(dash.trainers.info["shared"].changes)
+    x, y = floor_click(page, dash, 0.6, 0.4)
+    # the trainer process took it in every world of its batch that had the spot free
+    landed = wait_for(lambda: dash.trainers.info["shared"].changes[seen:], what="the trainer to take it")[0]
+    assert landed["kind"] == "place" and landed["object"] == "package" and landed["target"] == "training"
+    assert (landed["x"], landed["y"]) == (round(x, 2), round(y, 2)) and landed["worlds"] > 0
+    # it landed between two updates, and the next rollout was collected after it
+    wait_for(lambda: dash.trainers.info["shared"].status["steps"] > landed["step"], what="the next rollout")
+    page.get_by_text(re.compile(r"training worlds: place package .* in (all|\d+ of) ")).first.wait_for()
+    # and the live world on screen was left as it was
+    assert not (np.linalg.norm(dash.live.snapshot()["packages"] - [x, y], axis=1) < 0.05).any()
+    select(page, "Tools act on", "Live and training worlds")
+    wait_for(lambda: dash.state.tool_target == "both", what="the default target back")
+
+
 def test_plots_draw_the_reward_curve(page, dash):
     wait_for(
         lambda: dash.history.modes["shared"].series("avg_reward")[0].size >= 2,

@@ -1,0 +1,85 @@
+"""The World tab's tools on the training worlds, through the dashboard's queue and a real
+trainer process: a click sent to the training worlds lands in the trainer (and only
+there), a click they cannot take changes nothing anywhere, a schedule file plays live,
+and `ism-lab schedule --from-run` writes what the session did."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ism_lab.cli import main
+from ism_lab.interventions.schedule import load_schedule
+from tests.dashboard_helpers import refused, running_dashboard, settle, wait_for
+
+
+@pytest.fixture(scope="module")
+def dash(tmp_path_factory):
+    yield from running_dashboard(tmp_path_factory.mktemp("dash"))
+
+
+def events(dash) -> list[dict]:
+    path = Path(dash.trainers.info["shared"].run_path) / "events.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+
+
+def click(dash, x, y):
+    dash.submit("click", origin=(x, y, 80.0), direction=(0.0, 0.0, -1.0))
+    settle(dash)
+
+
+def test_a_click_sent_to_the_training_worlds_lands_there_and_not_in_the_live_world(dash):
+    dash.submit("tool_target", value="training")
+    dash.submit("tool", value="package")
+    click(dash, 12.0, -21.0)
+    landed = wait_for(lambda: dash.trainers.info["shared"].changes, what="the trainer to make the change")[-1]
+    assert landed["kind"] == "place" and landed["object"] == "package" and (landed["x"], landed["y"]) == (12.0, -21.0)
+    assert landed["target"] == "training" and landed["worlds"] + landed["skipped"] == 4 and landed["worlds"] > 0
+    # the live world on screen did not get it
+    assert not (np.linalg.norm(dash.live.snapshot()["packages"] - [12.0, -21.0], axis=1) < 1e-6).any()
+    # one event in the run, at the step the trainer had when it took it (between two updates)
+    recorded = [e for e in events(dash) if e["kind"] == "place" and e.get("target") == "training"]
+    assert len(recorded) == 1 and recorded[0]["step"] <= dash.trainers.info["shared"].status["steps"]
+    assert any("training worlds: place package (12, -21) in" in n for n in map(str, dash.notices))
+
+
+def test_a_click_the_training_worlds_cannot_take_changes_neither_world(dash):
+    dash.submit("tool_target", value="both")
+    dash.submit("tool", value="package")
+    settle(dash)
+    before_live = dash.live.snapshot()["packages"].copy()
+    before_events = len(events(dash))
+    # next to the open floor's outer wall: on the floor, but inside the wall's clearance
+    message = refused(dash, "click", origin=(49.9, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
+    assert "the training worlds cannot take this" in message and "(49.9, 0.0)" in message
+    np.testing.assert_array_equal(dash.live.snapshot()["packages"], before_live)
+    assert len(events(dash)) == before_events
+    # a robot number the team does not have: the remove tool names robots by the live world's
+    dash.submit("tool", value="robot")
+    settle(dash)
+    n = dash.state.team_size
+    message = refused(dash, "click", origin=(49.9, 0.0, 80.0), direction=(0.0, 0.0, -1.0))
+    assert "cannot place a robot" in message and dash.state.team_size == n and dash.live.n_robots == n
+
+
+def test_a_schedule_plays_live_and_from_run_writes_what_the_session_did(dash, tmp_path):
+    path = tmp_path / "live.yaml"
+    path.write_text("- step: 0\n  change: {kind: respawn_items}\n- step: 600\n  change: {kind: comm, drop: 0.2}\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- step: 0\n  change: {kind: offline, robot: 9}\n")
+    assert "bad.yaml:1: entry 0: offline at step 0: no robot 9" in refused(dash, "play_schedule", path=str(bad))
+    start = dash.trainers.info["shared"].status["steps"]
+    seen = len(dash.trainers.info["shared"].changes)
+    dash.submit("play_schedule", path=str(path))
+    wait_for(lambda: len(dash.trainers.info["shared"].changes) >= seen + 2, timeout=120, what="both changes to land")
+    respawn, comm = dash.trainers.info["shared"].changes[seen : seen + 2]
+    assert respawn["kind"] == "respawn_items" and respawn["worlds"] == 4 and respawn["step"] >= start
+    assert comm["kind"] == "comm" and comm["drop"] == 0.2 and comm["step"] >= respawn["scheduled"] + 600
+    wait_for(lambda: dash.trainers.info["shared"].status["comm"]["drop"] == 0.2, what="the trainer's network")
+
+    # what the session did to the training worlds, as a schedule (the live-only edits left out)
+    out = tmp_path / "back.yaml"
+    assert main(["schedule", "--from-run", dash.trainers.info["shared"].run_path, "--out", str(out)]) == 0
+    kinds = [e.change.kind for e in load_schedule(out).entries]
+    assert kinds[-3:] == ["place", "respawn_items", "comm"], kinds

@@ -69,6 +69,11 @@ def test_a_schedule_plays_live_and_from_run_writes_what_the_session_did(dash, tm
     bad = tmp_path / "bad.yaml"
     bad.write_text("- step: 0\n  change: {kind: offline, robot: 9}\n")
     assert "bad.yaml:1: entry 0: offline at step 0: no robot 9" in refused(dash, "play_schedule", path=str(bad))
+    dash.submit("tool_target", value="live")
+    dash.submit("respawn")  # the live world alone: an event, but no change of the training
+    dash.submit("tool_target", value="both")
+    settle(dash)
+    wait_for(lambda: [e for e in events(dash) if e.get("target") == "live"], what="the live world's event")
     start = dash.trainers.info["shared"].status["steps"]
     seen = len(dash.trainers.info["shared"].changes)
     dash.submit("play_schedule", path=str(path))
@@ -77,9 +82,13 @@ def test_a_schedule_plays_live_and_from_run_writes_what_the_session_did(dash, tm
     assert respawn["kind"] == "respawn_items" and respawn["worlds"] == 4 and respawn["step"] >= start
     assert comm["kind"] == "comm" and comm["drop"] == 0.2 and comm["step"] >= respawn["scheduled"] + 600
     wait_for(lambda: dash.trainers.info["shared"].status["comm"]["drop"] == 0.2, what="the trainer's network")
+    # the Plots tab's reward chart marks the changes on the curve of the mode on screen
+    wait_for(lambda: np.isfinite(dash.plots.reward.data[-1]).sum() >= 1, timeout=120, what="a change marked")
 
     # what the session did to the training worlds, as a schedule (the live-only edits left out)
     out = tmp_path / "back.yaml"
     assert main(["schedule", "--from-run", dash.trainers.info["shared"].run_path, "--out", str(out)]) == 0
     kinds = [e.change.kind for e in load_schedule(out).entries]
-    assert kinds[-3:] == ["place", "respawn_items", "comm"], kinds
+    made = [e["kind"] for e in events(dash) if e["kind"] in ("place", "remove", "respawn_items", "comm")]
+    made_live = [e["kind"] for e in events(dash) if e.get("target") == "live"]
+    assert kinds[-2:] == ["respawn_items", "comm"] and len(kinds) == len(made) - len(made_live), (kinds, made)

@@ -15,6 +15,7 @@ from ism_lab.env import BatchEnv
 from ism_lab.errors import UserError
 from ism_lab.interventions.changes import parse_change
 from ism_lab.interventions.schedule import load_schedule, parse_schedule
+from ism_lab.report.training_curve import change_marks, plot_training_curve
 from ism_lab.rl.ppo import train
 from ism_lab.rl.runs import RunDir
 from ism_lab.rl.trainer import Trainer
@@ -223,6 +224,16 @@ def test_train_with_a_schedule_records_each_change_where_it_landed(in_tmp):
     acc = EventAccumulator(str(run.path), size_guidance={"tensors": 0})
     acc.Reload()
     assert len(acc.Tensors("changes/text_summary")) == 4
+    # and the run's curve marks each, with its words
+    marks = change_marks(run.path)
+    assert marks == [(0, "place package (2, 1)"), (512, "comm drop=0.25"), (768, "team 3"), (768, "robot 2 offline")]
+    assert plot_training_curve(run.metrics_csv, in_tmp / "curve.png", episode_length=100).read_bytes()[:4] == b"\x89PNG"
+    # the Runs tab lists them with the run
+    from ism_lab.dashboard.runs_tab import details_markdown
+    from ism_lab.theatre.catalog import scan_path
+
+    details = details_markdown(scan_path(run.path)[0])
+    assert "changes while it trained: 0: place package (2, 1); 512: comm drop=0.25; 768: team 3" in details
 
 
 def test_a_resumed_run_makes_only_the_changes_after_its_checkpoint(in_tmp):

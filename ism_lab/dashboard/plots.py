@@ -46,9 +46,11 @@ class Plots:
         self.modes = modes
         empty = np.zeros(0)
         axes = (uplot.Axis(label="steps"), uplot.Axis(label="average reward"))
+        # the mode on screen's changes (events.jsonl) as points on its curve
+        changes = uplot.Series(label="changes", stroke="#555555", width=0, points={"show": True, "size": 9})
         self.reward = gui.add_uplot(
-            (empty,) * (1 + len(modes)),
-            (_x_series(),) + tuple(_line(MODE_LABELS[m], MODE_COLORS[m]) for m in modes),
+            (empty,) * (2 + len(modes)),
+            (_x_series(),) + tuple(_line(MODE_LABELS[m], MODE_COLORS[m]) for m in modes) + (changes,),
             title="Average reward vs steps (Fig. 3)",
             scales={"x": uplot.Scale(time=False)},
             axes=axes,
@@ -76,7 +78,9 @@ class Plots:
         )
         self.updates = 0
 
-    def update(self, history: History, selected: str) -> None:
+    def update(self, history: History, selected: str, changes: list[int] | tuple[int, ...] = ()) -> None:
+        """Redraw from the history; `changes`: the steps at which the mode on screen's
+        run changed (a point on its curve marks each)."""
         with history.lock:
             curves = {m: history.modes[m].series("avg_reward") for m in self.modes}
             sel = history.modes[selected]
@@ -86,7 +90,7 @@ class Plots:
         if top > 0:
             grid = np.linspace(0.0, top, RESAMPLE)
             data = (grid,) + tuple(resample(*curves[m], grid) for m in self.modes)
-            self.reward.data = data
+            self.reward.data = data + (change_marks(data[1 + self.modes.index(selected)], grid, changes),)
             self.reward.scales = {"x": _range([grid], pad=False), "y": _range(data[1:])}
         data = _aligned(items)
         self.items.data = data
@@ -95,6 +99,21 @@ class Plots:
         self.losses.data = data
         self.losses.scales = {"x": _range(data[:1], pad=False), "y": _range(data[1:3]), "v": _range(data[3:])}
         self.updates += 1
+
+
+def change_marks(curve: np.ndarray, grid: np.ndarray, steps) -> np.ndarray:
+    """The curve's value at the grid point nearest each change's step, NaN elsewhere (a
+    point per change; a change before the curve starts sits at its first value)."""
+    out = np.full(len(grid), np.nan)
+    finite = np.flatnonzero(np.isfinite(curve))
+    if not len(finite):
+        return out
+    for step in steps:
+        if step > grid[-1]:
+            continue
+        i = int(np.argmin(np.abs(grid - step)))
+        out[i] = curve[i] if np.isfinite(curve[i]) else curve[finite[np.argmin(np.abs(finite - i))]]
+    return out
 
 
 def _range(series, pad: bool = True) -> uplot.Scale:

@@ -19,6 +19,8 @@ from ism_lab.dashboard.controls import Controls
 from ism_lab.dashboard.commands import Cmd
 from ism_lab.dashboard.viser_fixes import set_value
 from ism_lab.dashboard.settings import GUI_MAX_TEAM, MODE_LABELS, layout_label, layout_labels
+from ism_lab.interventions.schedule import schedule_lines
+from ism_lab.rl.runs import read_events
 
 if TYPE_CHECKING:
     from ism_lab.theatre.catalog import PolicyEntry
@@ -175,6 +177,10 @@ def details_markdown(e: PolicyEntry | None, own_root: str | None = None) -> str:
             "scripted policy: reads only the local grid, plays in any mode"
             + (f", on the sweep's {e.layout} world" if e.layout else ", on the training world's settings")
         )
+    if e.kind == "trained" and e.path is not None:
+        changes = schedule_lines(read_events(e.path))
+        if changes:  # the changes it trained through: a schedule's, or a dashboard session's
+            parts.append("changes while it trained: " + "; ".join(changes))
     if e.eval_note:
         parts.append(f"score {_num(e.eval_score)}: {e.eval_note}")
     if e.problem:

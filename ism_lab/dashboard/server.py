@@ -22,6 +22,7 @@ Both are looked up in explicit tables, never by name: a command's handler in
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
@@ -143,6 +144,7 @@ class Dashboard:
             self.ism_panel = IsmPanel(self.server.gui, exp.ism.grid)
         with self.panels.plots_tab:
             self.plots = Plots(self.server.gui, MODES)
+        self._changes_read: tuple = (None, -1, [])  # (run folder, events.jsonl's size, steps)
         self.panels.place()
         self.stage = Stage(
             live, self.state, self.server, self.scene, self.arena_view, self.ism_panel, self.panels, geom
@@ -428,12 +430,25 @@ class Dashboard:
             self._guarded(self._draw, owed)
             self._guarded(self._show_scene_line)
             if t0 >= next_plot:
-                self._guarded(self.plots.update, self.history, self.state.mode)
+                self._guarded(self.plots.update, self.history, self.state.mode, self._change_steps())
                 self._guarded(self._update_status)
                 self._guarded(self._update_arena_numbers)
                 next_plot = t0 + 1.0 / self.cfg.plot_hz
             self.ticks += 1
             time.sleep(max(0.0, period - (time.perf_counter() - t0)))
+
+    def _change_steps(self) -> list[int]:
+        """The steps at which the mode on screen's run changed (events.jsonl), read again
+        only when the file grew."""
+        from ism_lab.interventions.changes import KINDS
+        from ism_lab.rl.runs import read_events
+
+        path = self.trainers.info[self.state.mode].run_path
+        size = os.path.getsize(Path(path) / "events.jsonl") if path and (Path(path) / "events.jsonl").is_file() else -1
+        if (path, size) != self._changes_read[:2]:
+            steps = [int(e.get("step", 0)) for e in read_events(Path(path)) if e.get("kind") in KINDS] if path else []
+            self._changes_read = (path, size, steps)
+        return self._changes_read[2]
 
     def _guarded(self, fn, *args) -> None:
         try:

@@ -165,6 +165,23 @@ def _line_of(node, keys: list[str]) -> int:
     return line
 
 
+def schedule_lines(events: list[dict], most: int = 12) -> list[str]:
+    """The changes a run's events.jsonl records, one `step: what` line each (the step they
+    landed at), for the Runs tab; at most `most` lines and one that says how many more. A
+    line that is no change the lab knows is left out (the folder is the user's)."""
+    lines = []
+    for event in events:
+        try:
+            change = change_from_event(event)
+        except ValueError:
+            continue
+        if change is not None:
+            lines.append(f"{int(event.get('step', 0)):,}: {change.label()}")
+    if len(lines) > most:
+        lines = lines[:most] + [f"... and {len(lines) - most} more (events.jsonl)"]
+    return lines
+
+
 def schedule_from_events(events: list[dict], source: str = "events.jsonl") -> Schedule:
     """The changes a run's events.jsonl records, as the schedule that makes them again
     (each at the step it was scheduled at, or landed at)."""

@@ -17,6 +17,23 @@ def _read(metrics_csv: Path) -> dict[str, list[float]]:
     return cols
 
 
+def change_marks(run_path: Path) -> list[tuple[int, str]]:
+    """(step, label) of every change the run's events.jsonl records (a schedule's, the
+    dashboard's), for a dotted line on its curve."""
+    from ism_lab.interventions.changes import change_from_event
+    from ism_lab.rl.runs import read_events
+
+    out = []
+    for event in read_events(run_path):
+        try:
+            change = change_from_event(event)
+        except ValueError:
+            continue  # a line the lab did not write: no mark rather than no figure
+        if change is not None:
+            out.append((int(event.get("step", 0)), change.label()))
+    return out
+
+
 def plot_training_curve(
     metrics_csv,
     out_png,
@@ -28,7 +45,9 @@ def plot_training_curve(
     agent steps, with optional horizontal baselines, e.g. {"random": -20.5, "greedy": 31.4}
     (per-episode rewards from `ism-lab eval`'s episode_reward). With `episode_length`, a
     dense line of the windows' mean step reward x episode length is drawn too: it tracks
-    the same quantity between episode ends, which all worlds reach at the same step."""
+    the same quantity between episode ends, which all worlds reach at the same step.
+    Every change of the run (its events.jsonl: a schedule's, the dashboard's) is a dotted
+    line with its label."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,6 +76,11 @@ def plot_training_curve(
         )
     for i, (name, value) in enumerate((baselines or {}).items()):
         ax.axhline(value, ls="--", color=f"C{i + 1}", lw=1, label=f"{name} ({value:.1f})")
+    for step, label in change_marks(Path(metrics_csv).parent):
+        ax.axvline(step, color="0.5", lw=0.8, ls=":")
+        ax.annotate(
+            label, (step, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top", ha="right", fontsize=6
+        )
     ax.set_xlabel("agent steps (robot decisions)")
     ax.set_ylabel("average episode reward per robot")
     ax.set_title(title or Path(metrics_csv).parent.name)

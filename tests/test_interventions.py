@@ -259,3 +259,35 @@ def test_resume_refuses_another_schedule(in_tmp, capsys):
     assert main(["train", "--schedule", "s.yaml", "--run-dir", "runs/s", *TINY_ARGS]) == 0
     assert main(["train", "--run-dir", "runs/s", "--resume", "--schedule", "t.yaml", "--quiet"]) == 2
     assert "a resumed run keeps the schedule it started with" in capsys.readouterr().err
+
+
+# -- a schedule as a sweep's factor -------------------------------------------------------------
+
+
+def test_a_sweep_trains_every_trial_with_its_schedule_and_keeps_the_two_apart(in_tmp, capsys):
+    from ism_lab.sweep.config import load_sweep
+    from ism_lab.sweep.plan import plan
+    from tests.sweep_helpers import EVAL_STEPS
+
+    Path("s.yaml").write_text(
+        "- {step: 0, change: {kind: respawn_items}}\n- {step: 1024, change: {kind: team_size, value: 3}}\n"
+    )
+    Path("bad.yaml").write_text("- {step: 0, change: {kind: offline, robot: 9}}\n")
+    one = ["--quick", "--layouts", "open", "--modes", "local", "--seeds", "1", "--cpus", "1"]
+    assert main(["reproduce", *one, "--schedule", "bad.yaml", "--out", "bad"]) == 2
+    assert "bad.yaml:1: entry 0: offline at step 0: no robot 9" in capsys.readouterr().err
+    assert not Path("bad").exists()
+
+    assert main(["reproduce", *one, "--schedule", "s.yaml", "--out", "with", *EVAL_STEPS]) == 0
+    run = RunDir.from_cli("with/runs/open_local_seed0")
+    assert [(e["kind"], e["step"]) for e in run.read_events()] == [("respawn_items", 0), ("team_size", 1024)]
+    assert load_schedule(run.path / "schedule.yaml").to_yaml() == load_schedule("s.yaml").to_yaml()
+    described = json.loads(Path("with/sweep.json").read_text())
+    assert [e["change"]["kind"] for e in described["schedule"]] == ["respawn_items", "team_size"]
+    # the same sweep without the schedule is another trial: not continued from these folders
+    without = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
+    with pytest.raises(UserError, match="another config \\(its schedule of changes\\)"):
+        plan(without, Path("with"))
+    # and the same sweep again finds its trial done, though config.yaml followed the changes
+    again = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1, eval_steps=100, schedule="s.yaml")
+    assert {t.name: t.action for t in plan(again, Path("with"))}["open_local_seed0"] == "skip"

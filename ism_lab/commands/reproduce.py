@@ -41,6 +41,12 @@ def register(sub) -> None:
     )
     p.add_argument("--eval-steps", type=int, metavar="N", help="team decision steps per team size when evaluating")
     p.add_argument("--layouts", nargs="+", metavar="LAYOUT", help="layout names or files")
+    p.add_argument(
+        "--schedule",
+        metavar="FILE",
+        help="a schedule every trial trains with (docs/COMMAND_LINE.md), or 'none', in place of the "
+        "sweep file's `schedule:`; a sweep with and one without, same seeds, compare with `ism-lab compare`",
+    )
     p.add_argument("--modes", nargs="+", metavar="MODE", help=f"{MODE_CHOICES}")
     p.add_argument(
         "--set",
@@ -116,6 +122,7 @@ def run_reproduce(args) -> int:
         modes=args.modes,
         eval_steps=args.eval_steps,
         overrides=overrides,
+        schedule=args.schedule,
     )
     out = Path(args.out) if args.out else Path("runs") / "reproduce" / sweep.config.name
     if args.report_only:

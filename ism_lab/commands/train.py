@@ -163,7 +163,7 @@ def run_train(args) -> int:
             schedule.check(cfg)  # and a bad schedule, naming its line
         run.create(cfg.model_dump(mode="json"))
         if schedule is not None:
-            schedule.write(run.path / SCHEDULE_FILE)  # the run keeps what it ran (and its resume runs it)
+            run.keep_schedule(schedule)  # the run keeps what it ran (and its resume runs it)
         result = train(cfg, run, progress=not args.quiet, schedule=schedule)
     reward = result.get("final_avg_reward")
     shown = f"{reward:.2f}" if isinstance(reward, float) and math.isfinite(reward) else "n/a (no episode ended yet)"

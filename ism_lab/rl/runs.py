@@ -118,6 +118,9 @@ def _complete(row: dict) -> bool:
     return None not in row and all(v is not None for v in row.values()) and bool(row.get("steps"))
 
 
+START_CONFIG = "config_start.yaml"  # a run with a schedule: the config it started from
+
+
 def read_events(run_path: Path) -> list[dict]:
     """A run folder's events.jsonl (empty without one; a line being written is skipped)."""
     path = Path(run_path) / "events.jsonl"
@@ -221,6 +224,20 @@ class RunDir:
         if not self.config_path.is_file():
             raise UserError(f"no run at {self.path} (missing {self.config_path.name})")
         return read_yaml(self.config_path)
+
+    def keep_schedule(self, schedule) -> None:
+        """A new run that trains with a schedule keeps it (schedule.yaml: its resume runs
+        it) and the config it started from (config_start.yaml: config.yaml follows the
+        changes as they land)."""
+        from ism_lab.interventions.schedule import SCHEDULE_FILE
+
+        schedule.write(self.path / SCHEDULE_FILE)
+        atomic_write_text(self.path / START_CONFIG, self.config_path.read_text())
+
+    def read_start_config(self) -> dict:
+        """The config the run started from (config.yaml for a run without a schedule)."""
+        start = self.path / START_CONFIG
+        return read_yaml(start) if start.is_file() else self.read_config()
 
     # metrics
     def append_metrics(self, row: dict) -> None:

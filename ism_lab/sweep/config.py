@@ -26,6 +26,7 @@ from ism_lab.config import (
     validate_section,
 )
 from ism_lab.files import SHIPPED_ROOT, shipped_path
+from ism_lab.interventions.schedule import Schedule, load_schedule
 from ism_lab.sweep.conditions import ConditionsSection, condition_config, expand
 from ism_lab.sweep.endpoint import EVALUATION_MEASURES, PrimaryEndpoint, check_against, check_declaration
 from ism_lab.errors import UserError
@@ -69,6 +70,11 @@ class SweepConfig(Strict):
     conditions: list[ConditionsSection] = Field([], description="evaluation conditions (ism_lab/sweep/conditions.py)")
     report: ReportSection = ReportSection()
     primary: PrimaryEndpoint | None = Field(None, description="the declared primary endpoint (sweep/endpoint.py)")
+    schedule: str | None = Field(
+        None,
+        description="a schedule (YAML, docs/COMMAND_LINE.md) every trial trains with, relative to this file; "
+        "null: none. Two sweeps alike but for it compare with and without over the same seeds",
+    )
 
     @field_validator("conditions", mode="before")
     @classmethod
@@ -129,6 +135,7 @@ class Sweep:
     source: Path
     experiment_path: Path
     departures: list[str] = field(default_factory=list)  # how this run departs from its declared endpoint
+    schedule: Schedule | None = None  # the changes every trial makes (config.schedule, loaded)
 
     @property
     def seeds(self) -> list[int]:
@@ -154,6 +161,10 @@ class Sweep:
                 "seeds_list": self.seeds,
                 "max_steps": self.max_steps,
                 "primary_departures": self.departures,
+                "schedule": [
+                    {"step": e.step, "change": e.change.event()}
+                    for e in (self.schedule.entries if self.schedule else [])
+                ],
                 "experiment": self.trial_config(self.config.layouts[0], self.config.modes[0], self.seeds[0]).model_dump(
                     mode="json"
                 ),
@@ -179,9 +190,11 @@ def load_sweep(
     modes: list[str] | None = None,
     eval_steps: int | None = None,
     overrides: dict | None = None,
+    schedule: str | None = None,
 ) -> Sweep:
     """Read a sweep file (default paper.yaml; --quick: paper_quick.yaml) and apply the
     command-line changes (`overrides`: experiment keys for every trial, on top of the
+    file's; `schedule`: a schedule file for every trial, "none" for none, in place of the
     file's); refuse bad input with one clear message before anything runs."""
     if quick and path is not None:
         raise UserError("--quick runs its own tiny config; give either --quick or --config, not both")
@@ -213,8 +226,12 @@ def load_sweep(
         data["modes"] = list(dict.fromkeys(modes))
     if layouts:
         data["layouts"] = list(dict.fromkeys(layouts))
+    if schedule is not None:
+        data["schedule"] = None if schedule == "none" else str(Path(schedule).resolve())
     cfg = validate_section(SweepConfig, data, str(source))
     sweep = Sweep(cfg, source, _resolve_experiment(source, cfg.experiment))
+    if cfg.schedule is not None:
+        sweep.schedule = load_schedule(_resolve_experiment(source, cfg.schedule))
 
     from ism_lab.layouts import load_layout
 
@@ -234,6 +251,9 @@ def load_sweep(
 
     for mode in cfg.modes:  # and what each method needs to learn (CommNet: messages that can arrive)
         check_trainable(sweep.trial_config(cfg.layouts[0], mode, sweep.seeds[0]))
+    if sweep.schedule is not None:  # and the schedule on every layout (positions, walls, teams)
+        for layout in cfg.layouts:
+            sweep.schedule.check(sweep.trial_config(layout, cfg.modes[0], sweep.seeds[0]))
     from ism_lab.rl.loggers import check_loggers
 
     check_loggers(first.log.loggers)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ism_lab.config import ExperimentConfig, validate_section
 from ism_lab.errors import UserError
+from ism_lab.interventions.schedule import SCHEDULE_FILE, load_schedule
 from ism_lab.methods import METHODS
 from ism_lab.rl.runs import RunDir
 from ism_lab.sweep.conditions import for_mode
@@ -37,6 +38,7 @@ class Task:
     folder: Path
     config: ExperimentConfig
     eval_spec: dict
+    schedule: str | None = None  # the schedule a trial trains with, as its YAML (None: none)
     action: str = "fresh"  # skip | fresh | resume | eval
     steps_done: int = 0  # training steps the output folder already holds
     host: str = ""  # the machine it ran on
@@ -92,6 +94,7 @@ def tasks_of(sweep: Sweep, out: Path) -> list[Task]:
                         out / "runs" / name,
                         sweep.trial_config(layout, mode, seed),
                         eval_spec(sweep, seed, True, mode),
+                        sweep.schedule.to_yaml() if sweep.schedule else None,
                     )
                 )
     if c.eval.baselines:
@@ -141,6 +144,14 @@ def _training_differences(saved: ExperimentConfig, wanted: ExperimentConfig) -> 
     return _config_differences(saved_d, wanted_d)
 
 
+def _schedule_difference(run: RunDir, task: Task) -> list[str]:
+    """A trial trained with another schedule (or with one where none is wanted, or none
+    where one is) is another trial."""
+    kept = run.path / SCHEDULE_FILE
+    saved = load_schedule(kept).to_yaml() if kept.is_file() else None
+    return [] if saved == task.schedule else ["its schedule of changes"]
+
+
 def reuse_trials(tasks: list[Task], source: Path) -> list[str]:
     """Copy into the output folder the trials another sweep's output folder `source`
     already trained to the end with the same config, so only their evaluation runs here.
@@ -170,8 +181,12 @@ def reusable_trials(tasks: list[Task], source: Path) -> list[tuple[Task, Path]]:
             or int(summary.get("steps") or 0) < task.config.ppo.max_steps
         ):
             continue
-        saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
-        if saved.ppo.max_steps != task.config.ppo.max_steps or _training_differences(saved, task.config):
+        saved = validate_section(ExperimentConfig, run.read_start_config(), str(run.config_path))
+        if (
+            saved.ppo.max_steps != task.config.ppo.max_steps
+            or _training_differences(saved, task.config)
+            or _schedule_difference(run, task)
+        ):
             continue
         found.append((task, other))
     return found
@@ -181,10 +196,10 @@ def _plan_trial(task: Task) -> str:
     run = RunDir(task.folder.name, task.folder.parent)
     if not run.exists():
         return "fresh"
-    saved = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
+    saved = validate_section(ExperimentConfig, run.read_start_config(), str(run.config_path))
     wanted = task.config
     # the length may grow (the trainer's resume extends a run), nothing else may change
-    diffs = _training_differences(saved, wanted)
+    diffs = _training_differences(saved, wanted) + _schedule_difference(run, task)
     if diffs:
         raise UserError(
             f"{task.folder} was trained with another config ({'; '.join(diffs[:3])}); "
@@ -238,6 +253,7 @@ def payload(task: Task, threads: int) -> dict:
         "name": task.name,
         "config": task.config.model_dump(mode="json"),
         "train": train,
+        "schedule": task.schedule,
         "eval": task.eval_spec,
         "files": files,
         "threads": threads,

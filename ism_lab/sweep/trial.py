@@ -120,20 +120,29 @@ def _train(task: dict, folder: Path) -> Iterator[dict]:
     """Run the trainer in a thread and pass on what it reports as it reports it (a
     generator cannot yield from inside the trainer's callbacks)."""
     from ism_lab.config import ExperimentConfig, validate_section
+    from ism_lab.interventions.schedule import parse_schedule
     from ism_lab.rl.ppo import train
 
     cfg = validate_section(ExperimentConfig, task["config"], f"trial {task['name']}")
     events: queue.Queue = queue.Queue()
     run = StreamingRunDir(folder.name, folder.parent, events.put)
     resume = task["train"] == "resume"
+    schedule = parse_schedule(task["schedule"], f"the schedule of {task['name']}") if task.get("schedule") else None
     if not resume:
         run.create(task["config"])
+        if schedule is not None:
+            run.keep_schedule(schedule)  # the trial keeps what it ran (a rerun and `--reuse` compare it)
     outcome: dict = {}
 
     def body():
         try:
             outcome["summary"] = train(
-                cfg, run, resume=resume, progress=False, config_to_write=task["config"] if resume else None
+                cfg,
+                run,
+                resume=resume,
+                progress=False,
+                config_to_write=task["config"] if resume else None,
+                schedule=schedule,
             )
         except BaseException as exc:  # handed to the generator, which raises it
             outcome["error"] = exc

@@ -284,6 +284,10 @@ def test_a_sweep_trains_every_trial_with_its_schedule_and_keeps_the_two_apart(in
     assert load_schedule(run.path / "schedule.yaml").to_yaml() == load_schedule("s.yaml").to_yaml()
     described = json.loads(Path("with/sweep.json").read_text())
     assert [e["change"]["kind"] for e in described["schedule"]] == ["respawn_items", "team_size"]
+    from ism_lab.report.figures import schedule_marks
+
+    assert schedule_marks(described) == [(0, "respawn all items"), (1024, "team 3")]  # Fig. 3's lines
+    assert Path("with/figures/fig3_training_curves.png").is_file()
     # the same sweep without the schedule is another trial: not continued from these folders
     without = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1)
     with pytest.raises(UserError, match="another config \\(its schedule of changes\\)"):

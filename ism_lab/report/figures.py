@@ -43,6 +43,19 @@ def curve_band(per_seed: dict[int, list[tuple[int, float]]], confidence: float) 
     return steps, np.array(mean), np.array(low), np.array(high)
 
 
+def schedule_marks(sweep: dict) -> list[tuple[int, str]]:
+    """(step, label) of each change of the schedule every trial trained with (sweep.json;
+    each lands at the first update boundary at or past its step)."""
+    from ism_lab.interventions.changes import change_from_event
+
+    out = []
+    for entry in sweep.get("schedule") or []:
+        change = change_from_event(entry["change"])
+        if change is not None:
+            out.append((int(entry["step"]), change.label()))
+    return out
+
+
 def fig3_training_curves(data: SweepData, path: Path) -> Path:
     plt = _plt()
     conf = data.config["report"]["confidence"]
@@ -64,6 +77,11 @@ def fig3_training_curves(data: SweepData, path: Path) -> Path:
             ]
             if vals:
                 ax.axhline(float(np.mean(vals)), color=COLORS[base], ls="--", lw=1, label=f"{base} (4 robots)")
+        for step, label in schedule_marks(data.sweep):
+            ax.axvline(step, color="0.5", lw=0.8, ls=":")
+            ax.annotate(
+                label, (step, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top", ha="right", fontsize=6
+            )
         ax.set_title(layout)
         ax.set_xlabel("agent steps (robot decisions)")
         ax.grid(alpha=0.3)

@@ -138,6 +138,22 @@ def test_a_placement_reaches_the_trainers_next_rollout(tmp_path):
     trainer.close("stopped")
 
 
+def test_an_async_trainers_collector_takes_the_edit_and_the_next_batch_follows_it(tmp_path):
+    trainer = tiny_trainer(tmp_path, **{"ppo.pipeline": "async"})
+    try:
+        trainer.learn(trainer.collect())  # a buffer in flight, collected before the change
+        event = trainer.apply(parse_change({"kind": "place", "object": "robot", "x": -1.0, "y": 1.0}))
+        # the collector process's worlds took it (the learner keeps one world for the shapes)
+        assert event["worlds"] + event["skipped"] == trainer.n_envs and event["worlds"] > 0
+        assert trainer.pipeline.worlds()["n_robots"] == 3
+        event = trainer.apply(parse_change({"kind": "respawn_items"}))
+        assert event["worlds"] == trainer.n_envs
+        batch_ = trainer.collect()  # not the one in flight: collected by the new team
+        assert batch_.buf.obs.shape[1] == trainer.n_envs * 3
+    finally:
+        trainer.close("stopped")
+
+
 def test_a_refused_change_leaves_the_trainer_as_it_was(tmp_path):
     trainer = tiny_trainer(tmp_path, layout="office")
     pos = trainer.env.world.packages.pos.copy()

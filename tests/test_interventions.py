@@ -311,3 +311,17 @@ def test_a_sweep_trains_every_trial_with_its_schedule_and_keeps_the_two_apart(in
     # and the same sweep again finds its trial done, though config.yaml followed the changes
     again = load_sweep(quick=True, layouts=["open"], modes=["local"], seeds=1, eval_steps=100, schedule="s.yaml")
     assert {t.name: t.action for t in plan(again, Path("with"))}["open_local_seed0"] == "skip"
+
+
+def test_a_finished_dashboard_run_refuses_a_change_and_keeps_going(tmp_path):
+    from ism_lab.dashboard.training_session import TrainingSession
+
+    cfg = load_experiment(None, overrides={**TINY, "ppo.max_steps": 256})
+    session = TrainingSession(cfg, tmp_path / "runs")
+    event = session.apply_change({"kind": "respawn_items"}, target="training")
+    assert event["target"] == "training" and event["step"] == 0 and event["worlds"] == 4
+    session.update()
+    assert session.completed and session.trainer.closed
+    with pytest.raises(UserError, match="has finished its training \\(256 steps\\)"):
+        session.apply_change({"kind": "respawn_items"}, target="training")
+    assert [e["kind"] for e in session.run.read_events()] == ["respawn_items"]

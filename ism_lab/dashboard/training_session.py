@@ -144,6 +144,7 @@ class TrainingSession:
         """An intervention in the training worlds (`ism_lab/interventions/changes.py`),
         between two updates like every live change; recorded with `extra` (where it came
         from). Returns its event. A refusal (UserError) changes nothing."""
+        self._need_running("a change of the training worlds")
         team, layout = self.cfg.world.n_robots, self.cfg.layout
         event = {**self.trainer.apply(parse_change(change)), **extra}
         if (self.cfg.world.n_robots, self.cfg.layout) != (team, layout):
@@ -155,6 +156,7 @@ class TrainingSession:
         update boundary at or past now + its step, as `ism-lab train --schedule` makes it
         (the events record the run's own steps, so `ism-lab schedule --from-run` gives
         the schedule as this run made it). It replaces a schedule still playing."""
+        self._need_running("a schedule")
         now = self.counters.steps
         ahead = self.cfg.model_copy(
             update={"ppo": self.cfg.ppo.model_copy(update={"max_steps": self.cfg.ppo.max_steps - now})}
@@ -163,6 +165,13 @@ class TrainingSession:
         shifted = [e.model_copy(update={"step": e.step + now}) for e in schedule.entries]
         self.trainer.schedule = Schedule(shifted, schedule.source, schedule.lines)
         self.trainer.counters.schedule_done = 0
+
+    def _need_running(self, what: str) -> None:
+        if self.trainer.closed:
+            raise UserError(
+                f"{self.cfg.mode} has finished its training ({self.counters.steps} steps): {what} needs "
+                "a run that goes on (start a new run)"
+            )
 
     # -- checkpoints ----------------------------------------------------------------------------
     def save_checkpoint(self) -> Path:

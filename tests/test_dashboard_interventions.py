@@ -41,7 +41,8 @@ def test_a_click_sent_to_the_training_worlds_lands_there_and_not_in_the_live_wor
     # one event in the run, at the step the trainer had when it took it (between two updates)
     recorded = [e for e in events(dash) if e["kind"] == "place" and e.get("target") == "training"]
     assert len(recorded) == 1 and recorded[0]["step"] <= dash.trainers.info["shared"].status["steps"]
-    assert any("training worlds: place package (12, -21) in" in n for n in map(str, dash.notices))
+    shown = dash.panels.world_info.content  # the World tab says where it landed
+    assert "ISM-Shared training worlds, step" in shown and "place package (12, -21) in" in shown, shown
 
 
 def test_a_click_the_training_worlds_cannot_take_changes_neither_world(dash):

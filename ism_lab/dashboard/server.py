@@ -380,9 +380,15 @@ class Dashboard:
         self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
 
     def _trainer_changed(self, mode: str, msg: dict) -> None:
-        """An intervention landed in the mode's training worlds."""
-        self.trainers.info[mode].changes.append(msg["event"])
-        self.notify(msg.get("client"), f"{MODE_LABELS[mode]} training worlds: {msg['text']}")
+        """An intervention landed in the mode's training worlds: the World tab says where.
+        A notification too where it matters: some worlds could not take it, or it came
+        from a schedule (nobody clicked)."""
+        event = msg["event"]
+        self.trainers.info[mode].changes.append(event)
+        line = f"{MODE_LABELS[mode]} training worlds, step {int(event.get('step', 0)):,}: {msg['text']}"
+        self.panels.world_info.content = f"Last change: {line}"
+        if event.get("skipped") or event.get("source") == "schedule":
+            self.notify(msg.get("client"), line)
 
     def _trainer_probe(self, mode: str, msg: dict) -> None:
         """The server sends no probe; the answer is for a test that asked the trainer."""

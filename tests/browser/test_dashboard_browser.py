@@ -167,7 +167,8 @@ def test_a_click_sent_to_the_training_worlds_reaches_the_trainers_next_rollout(p
     assert (landed["x"], landed["y"]) == (round(x, 2), round(y, 2)) and landed["worlds"] > 0
     # it landed between two updates, and the next rollout was collected after it
     wait_for(lambda: dash.trainers.info["shared"].status["steps"] > landed["step"], what="the next rollout")
-    page.get_by_text(re.compile(r"training worlds: place package .* in (all|\d+ of) ")).first.wait_for()
+    # the World tab says where it landed
+    page.get_by_text(re.compile(r"training worlds, step [\d,]+: place package .* in (all|\d+ of) ")).first.wait_for()
     # and the live world on screen was left as it was
     assert not (np.linalg.norm(dash.live.snapshot()["packages"] - [x, y], axis=1) < 0.05).any()
     select(page, "Tools act on", "Live and training worlds")

@@ -11,7 +11,6 @@ Runs in the trainer process: never imports viser.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -19,6 +18,8 @@ from ism_lab.config import ExperimentConfig
 from ism_lab.dashboard.memory import release_memory
 from ism_lab.errors import UserError
 from ism_lab.files import free_name
+from ism_lab.interventions.changes import parse_change
+from ism_lab.interventions.schedule import Schedule
 from ism_lab.rl.runs import CHECKPOINT_FORMAT, RunDir, load_torch_file
 from ism_lab.rl.networks import check_method, same_network
 from ism_lab.rl.trainer import Trainer, check_trainable
@@ -134,17 +135,43 @@ class TrainingSession:
         if self.trainer.reconfigure(**changes):
             release_memory()  # the old worlds sit in reference cycles: give their memory back now
 
-    def record_event(self, event: dict) -> None:
+    def record_event(self, event: dict) -> dict:
         """events.jsonl: every live change with the step it happened at, so a curve can
-        be read against what changed in the world."""
-        row = {
-            "step": self.counters.steps,
-            "wall_time": round(self.counters.wall_time, 3),
-            "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            **event,
-        }
-        with open(self.run.path / "events.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
+        be read against what changed in the world (the trainer's one record of changes)."""
+        return self.trainer.record_event(event)
+
+    def apply_change(self, change: dict, **extra) -> dict:
+        """An intervention in the training worlds (`ism_lab/interventions/changes.py`),
+        between two updates like every live change; recorded with `extra` (where it came
+        from). Returns its event. A refusal (UserError) changes nothing."""
+        self._need_running("a change of the training worlds")
+        team, layout = self.cfg.world.n_robots, self.cfg.layout
+        event = {**self.trainer.apply(parse_change(change)), **extra}
+        if (self.cfg.world.n_robots, self.cfg.layout) != (team, layout):
+            release_memory()  # the worlds were rebuilt: give the old ones' memory back
+        return self.record_event(event)
+
+    def play_schedule(self, schedule: Schedule) -> None:
+        """A schedule played live, its steps counted from now: each entry lands at the first
+        update boundary at or past now + its step, as `ism-lab train --schedule` makes it
+        (the events record the run's own steps, so `ism-lab schedule --from-run` gives
+        the schedule as this run made it). It replaces a schedule still playing."""
+        self._need_running("a schedule")
+        now = self.counters.steps
+        ahead = self.cfg.model_copy(
+            update={"ppo": self.cfg.ppo.model_copy(update={"max_steps": self.cfg.ppo.max_steps - now})}
+        )
+        schedule.check(ahead)
+        shifted = [e.model_copy(update={"step": e.step + now}) for e in schedule.entries]
+        self.trainer.schedule = Schedule(shifted, schedule.source, schedule.lines)
+        self.trainer.counters.schedule_done = 0
+
+    def _need_running(self, what: str) -> None:
+        if self.trainer.closed:
+            raise UserError(
+                f"{self.cfg.mode} has finished its training ({self.counters.steps} steps): {what} needs "
+                "a run that goes on (start a new run)"
+            )
 
     # -- checkpoints ----------------------------------------------------------------------------
     def save_checkpoint(self) -> Path:

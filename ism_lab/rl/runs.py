@@ -118,6 +118,31 @@ def _complete(row: dict) -> bool:
     return None not in row and all(v is not None for v in row.values()) and bool(row.get("steps"))
 
 
+START_CONFIG = "config_start.yaml"  # a run with a schedule: the config it started from
+
+
+def read_events(run_path: Path) -> list[dict]:
+    """A run folder's events.jsonl (empty without one; a line being written is skipped)."""
+    path = Path(run_path) / "events.jsonl"
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def event_text(event: dict) -> str:
+    """An event in one line: its kind, then what it says (not when)."""
+    details = ", ".join(
+        f"{k}={v}" for k, v in event.items() if k not in ("step", "kind", "time", "wall_time", "entry", "source")
+    )
+    return f"{event.get('kind')}: {details}" if details else str(event.get("kind"))
+
+
 # ----------------------------------------------------------------------------- the run folder
 
 
@@ -200,6 +225,20 @@ class RunDir:
             raise UserError(f"no run at {self.path} (missing {self.config_path.name})")
         return read_yaml(self.config_path)
 
+    def keep_schedule(self, schedule) -> None:
+        """A new run that trains with a schedule keeps it (schedule.yaml: its resume runs
+        it) and the config it started from (config_start.yaml: config.yaml follows the
+        changes as they land)."""
+        from ism_lab.interventions.schedule import SCHEDULE_FILE
+
+        schedule.write(self.path / SCHEDULE_FILE)
+        atomic_write_text(self.path / START_CONFIG, self.config_path.read_text())
+
+    def read_start_config(self) -> dict:
+        """The config the run started from (config.yaml for a run without a schedule)."""
+        start = self.path / START_CONFIG
+        return read_yaml(start) if start.is_file() else self.read_config()
+
     # metrics
     def append_metrics(self, row: dict) -> None:
         """One summary window: a CSV row, a JSON line and the trackers' scalars."""
@@ -255,6 +294,27 @@ class RunDir:
                 except (ValueError, KeyError, TypeError):
                     continue  # a torn last line from a crash
             atomic_write_text(self.metrics_jsonl, "".join(line + "\n" for line in lines))
+
+    # events: the changes made while it trained (a schedule's, the dashboard's)
+    @property
+    def events_path(self) -> Path:
+        return self.path / "events.jsonl"
+
+    def append_event(self, event: dict) -> None:
+        """One change as a line of events.jsonl (it names its `step`), and as TensorBoard text."""
+        with open(self.events_path, "a") as f:
+            f.write(json.dumps(event) + "\n")
+        if self._trackers is not None:
+            self._trackers.text(int(event.get("step", 0)), "changes", event_text(event))
+
+    def read_events(self) -> list[dict]:
+        return read_events(self.path)
+
+    def truncate_events(self, steps: int) -> None:
+        """Drop the changes past `steps` (a resumed run makes them again)."""
+        if self.events_path.is_file():
+            keep = [e for e in self.read_events() if float(e.get("step", 0)) <= steps]
+            atomic_write_text(self.events_path, "".join(json.dumps(e) + "\n" for e in keep))
 
     def open_loggers(self, cfg, purge_step: int | None = None) -> None:
         """The trackers of `cfg.log.loggers` (ism_lab/rl/loggers.py); `purge_step`: a

@@ -14,6 +14,7 @@ from ism_lab.errors import UserError
 from ism_lab.world.items import ItemSlots
 
 if TYPE_CHECKING:
+    from ism_lab.layouts import Layout
     from ism_lab.world.batch_world import BatchWorld
 
 KINDS = ("package", "trash", "robot")
@@ -21,13 +22,21 @@ KINDS = ("package", "trash", "robot")
 
 def check_point(world: BatchWorld, xy, clearance: float) -> np.ndarray:
     """xy as a point on the floor at least `clearance` from every wall, or a UserError saying why not."""
-    p = np.asarray(xy, dtype=float).reshape(2)
+    return check_point_on(world.layout, world.cfg.floor, xy, clearance)
+
+
+def check_point_on(layout: Layout, floor: float, xy, clearance: float) -> np.ndarray:
+    """`check_point` for a layout and floor without a world (a schedule checked before it runs)."""
+    try:
+        p = np.asarray(xy, dtype=float).reshape(2)
+    except (TypeError, ValueError):
+        raise UserError(f"point {xy!r} is not a position (x, y)") from None
     if not np.all(np.isfinite(p)):
         raise UserError(f"point {tuple(p)} is not a finite position")
-    h = world.cfg.floor / 2
+    h = floor / 2
     if np.any(np.abs(p) > h):
         raise UserError(f"point ({p[0]:.1f}, {p[1]:.1f}) is outside the floor [-{h:g}, {h:g}]^2")
-    if not world.layout.is_free(p[None], clearance)[0]:
+    if not layout.is_free(p[None], clearance)[0]:
         raise UserError(f"point ({p[0]:.1f}, {p[1]:.1f}) is inside or too close to a wall")
     return p
 
@@ -90,9 +99,9 @@ def place_item(world: BatchWorld, e: int, kind: str, xy) -> int:
     return k
 
 
-def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
-    """Remove the object nearest to xy in world e (a robot only if more than one is left).
-    Returns (kind, index) of what went, None if nothing of those kinds is there."""
+def nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
+    """(kind, index) of the object nearest to xy in world e (a robot only if more than
+    one is left), None if nothing of those kinds is there."""
     p = np.asarray(xy, dtype=float).reshape(2)
     best = None
     for kind in kinds:
@@ -109,9 +118,16 @@ def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int
         j = int(d.argmin())
         if best is None or d[j] < best[0]:
             best = (d[j], kind, j)
+    return None if best is None else (best[1], best[2])
+
+
+def remove_nearest(world: BatchWorld, e: int, xy, kinds=KINDS) -> tuple[str, int] | None:
+    """Remove the object nearest to xy in world e (a robot only if more than one is left).
+    Returns (kind, index) of what went, None if nothing of those kinds is there."""
+    best = nearest(world, e, xy, kinds)
     if best is None:
         return None
-    _, kind, j = best
+    kind, j = best
     if kind == "robot":
         remove_robot(world, e, j)
     else:

@@ -344,3 +344,6 @@ class BatchEnv:
 
     def respawn_everywhere(self) -> batch_edits.Landed:
         return batch_edits.respawn_everywhere(self)
+
+    def help_idle_everywhere(self, kind: str = "package", distance: float | None = None) -> batch_edits.Landed:
+        return batch_edits.help_idle_everywhere(self, kind, distance)

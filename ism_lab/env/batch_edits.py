@@ -116,3 +116,46 @@ def respawn_everywhere(env) -> Landed:
     for e in range(env.n_envs):
         editing.respawn_items(env.world, e)
     return Landed(env.n_envs)
+
+
+def help_idle_everywhere(env, kind: str = "package", distance: float | None = None) -> Landed:
+    """A person's help: in every world, each robot that has no `kind` within its sensing
+    reach (half the sensing square's side) gets the item of that kind farthest from every
+    robot moved to a free point `distance` away from it (default a quarter of the sensing
+    square: in sight), at a random bearing. The item count stays the same; a world with
+    no idle robot, or no item to move, is skipped. Random bearings come from the world's
+    own generator, so a seed gives the same help."""
+    if kind not in ITEMS:
+        raise UserError(f"unknown item {kind!r}; use package or trash")
+    w = env.world
+    reach = env.world_cfg.sensing.size / 2
+    distance = reach / 2 if distance is None else float(distance)
+    if not 0 < distance <= env.world_cfg.floor:
+        raise UserError(f"help distance must be above 0 and at most the floor's side, got {distance:g}")
+    slots = w.packages if kind == "package" else w.trash
+    gap = clearance(env, kind)
+    helped = 0
+    for e in range(env.n_envs):
+        moved = False
+        for i in range(w.n_robots):
+            robots = w.robots.pos[e]
+            active = slots.active[e]
+            if not active.any():
+                break
+            d = np.linalg.norm(slots.pos[e][:, None, :] - robots[None, :, :], axis=2)  # (K, N)
+            if (d[active, i] < reach).any():
+                continue  # this robot has one in reach
+            far = np.where(active, d.min(axis=1), -np.inf)
+            k = int(far.argmax())
+            bearings = w.rng.uniform(-np.pi, np.pi, size=16)
+            points = robots[i] + distance * np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
+            h = env.world_cfg.floor / 2 - gap
+            ok = np.all(np.abs(points) <= h, axis=1) & w.layout.is_free(points, gap)
+            ok &= np.linalg.norm(points[:, None, :] - robots[None, :, :], axis=2).min(axis=1) > w.robot_radius + gap
+            if not ok.any():
+                continue  # walls all round at that distance
+            slots.pos[e, k] = points[int(np.flatnonzero(ok)[0])]
+            slots.timer[e, k] = 0.0
+            moved = True
+        helped += moved
+    return Landed(helped, env.n_envs - helped, f"no robot without a {kind} in reach")

@@ -10,6 +10,8 @@ change, told apart by `kind`, in the same words as the run's events.jsonl.
     remove {object, x, y}      the package (trash) nearest the position, in every world
     remove {object: robot, robot}      robot number `robot` leaves the team
     respawn_items {}           every item of every world at a new random free point
+    help_idle {object, distance}   a person's help: an item moved to within sight of each
+                               robot that has none in reach, in every world
 
 Where a change lands is the same everywhere (`ism-lab train --schedule`, the dashboard's
 live changes and its World tab): between two updates, before the next rollout
@@ -329,12 +331,52 @@ class Respawn(_Change):
         return "respawn all items"
 
 
+class HelpIdle(_Change):
+    """A person's help (issue 30's study): each robot with no package (trash) within its
+    sensing reach gets the one farthest from every robot moved to `distance` from it
+    (`env/batch_edits.help_idle_everywhere`); the item count stays as it is. A schedule
+    repeats it at a rate (`every`)."""
+
+    kind: Literal["help_idle"]
+    object: Literal["package", "trash"] = "package"
+    distance: float | None = Field(
+        None, gt=0, description="how far from the robot (default: a quarter of the sensing square)"
+    )
+
+    def check(self, s: Setting) -> None:
+        if self.distance is not None and self.distance > s.floor:
+            raise UserError(f"help distance {self.distance:g} is more than the floor's side {s.floor:g}")
+
+    def edits_worlds(self) -> bool:
+        return True
+
+    def edit(self, env):
+        return env.help_idle_everywhere(self.object, self.distance)
+
+    def label(self) -> str:
+        return f"help idle robots ({self.object})"
+
+    def event(self) -> dict:
+        return self.model_dump(mode="json", exclude_none=True)
+
+
 Change = Annotated[
-    Union[TeamSize, LayoutChange, CommChange, Occlusion, Offline, Place, Remove, Respawn],
+    Union[TeamSize, LayoutChange, CommChange, Occlusion, Offline, Place, Remove, Respawn, HelpIdle],
     Field(discriminator="kind"),
 ]
 CHANGE = TypeAdapter(Change)
-KINDS = ("team_size", "layout", "comm", "occlusion", "offline", "online", "place", "remove", "respawn_items")
+KINDS = (
+    "team_size",
+    "layout",
+    "comm",
+    "occlusion",
+    "offline",
+    "online",
+    "place",
+    "remove",
+    "respawn_items",
+    "help_idle",
+)
 
 
 def parse_change(data: dict):

@@ -6,6 +6,10 @@
       change: {kind: team_size, value: 6}
     - step: 400000
       change: {kind: comm, drop: 0.3}
+    - step: 0                   # a change repeated at a rate: steps 0, 20480, ... below 1 M
+      every: 20480
+      until: 1000000
+      change: {kind: help_idle}
 
 A change at step S lands at the first update boundary at or past S, before that
 update's rollout (`changes.py`). Entries run in step order (a tie keeps the file's
@@ -35,6 +39,31 @@ class Entry(BaseModel):
 
     step: int = Field(ge=0, description="the agent step at (or after) which the change lands")
     change: Change
+
+
+MAX_REPEATS = 10_000  # a repeated entry's changes at the most (a typo in `every` is not a million changes)
+
+
+class Repeated(BaseModel):
+    """An entry repeated at a rate: its change at `step`, `step + every`, ... below `until`."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    step: int = Field(ge=0, description="the first agent step it lands at (or after)")
+    every: int = Field(ge=1, description="agent steps between two of its changes")
+    until: int = Field(ge=1, description="no change at or after this agent step")
+    change: Change
+
+    def entries(self) -> list[Entry]:
+        if self.until <= self.step:
+            raise ValueError(f"until ({self.until:,}) must come after step ({self.step:,})")
+        steps = range(self.step, self.until, self.every)
+        if len(steps) > MAX_REPEATS:
+            raise ValueError(
+                f"every {self.every:,} from {self.step:,} until {self.until:,} makes {len(steps):,} "
+                f"changes, more than {MAX_REPEATS:,}"
+            )
+        return [Entry(step=n, change=self.change) for n in steps]
 
 
 @dataclass
@@ -118,10 +147,17 @@ def parse_schedule(text: str, source: str = "schedule") -> Schedule:
         node = root.value[i] if root is not None else None
         line = node.start_mark.line + 1 if node is not None else 0
         try:
-            entries.append(Entry.model_validate(item))
+            made = (
+                Repeated.model_validate(item).entries()
+                if isinstance(item, dict) and "every" in item
+                else [Entry.model_validate(item)]
+            )
         except ValidationError as exc:
             raise ConfigError(_message(exc, source, i, node, line)) from None
-        lines.append(line)
+        except ValueError as exc:  # a repeat that makes no change, or too many
+            raise ConfigError(f"{source}:{line}: entry {i}: {exc}") from None
+        entries += made
+        lines += [line] * len(made)
     return Schedule(entries, source, lines)
 
 

@@ -200,19 +200,23 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     total += len(expand(spec.get("conditions")))
     total += len(spec.get("checkpoints", ())) * len(spec["robots"]) * (2 if spec["sampled"] else 1)
     t0 = time.perf_counter()
+
+    def table2_rows(policy, baselines):  # Table II's evaluation of a policy (and the baselines)
+        return evaluate_policies(
+            cfg,
+            policy,
+            robots=spec["robots"],
+            steps=spec["steps"],
+            layout=cfg.layout,
+            mode=cfg.mode,
+            seed=spec["seed"],
+            n_envs=spec["n_envs"],
+            baselines=baselines,
+            sampled=spec["sampled"],
+        )
+
     rows = []
-    for row in evaluate_policies(
-        cfg,
-        net,
-        robots=spec["robots"],
-        steps=spec["steps"],
-        layout=cfg.layout,
-        mode=cfg.mode,
-        seed=spec["seed"],
-        n_envs=spec["n_envs"],
-        baselines=spec["baselines"],
-        sampled=spec["sampled"],
-    ):
+    for row in table2_rows(net, spec["baselines"]):
         rows.append(row)
         yield {"event": "progress", "phase": "eval", "done": len(rows), "total": total}
     if spec.get("conditions"):
@@ -224,18 +228,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     for wanted in spec.get("checkpoints", ()):  # the same evaluation of a checkpoint of the run
         net_then, steps_then = _checkpoint_policy(folder, wanted, task["name"])
         rows_then = []
-        for row in evaluate_policies(
-            cfg,
-            net_then,
-            robots=spec["robots"],
-            steps=spec["steps"],
-            layout=cfg.layout,
-            mode=cfg.mode,
-            seed=spec["seed"],
-            n_envs=spec["n_envs"],
-            baselines=[],
-            sampled=spec["sampled"],
-        ):
+        for row in table2_rows(net_then, []):
             rows_then.append(row)
             done = len(rows) + (len(conditions) if spec.get("conditions") else 0) + sum(len(a["rows"]) for a in at)
             yield {"event": "progress", "phase": "eval", "done": done + len(rows_then), "total": total}

@@ -25,10 +25,23 @@ OVERRIDES = {
 }
 
 
-def add_experiment_args(p: argparse.ArgumentParser) -> None:
+SET_HELP = "any config key, e.g. --set ppo.batch_size=512 (repeatable)"
+
+
+def add_config_arg(p: argparse.ArgumentParser) -> None:
+    """`--config YAML`: the experiment file every command and benchmark starts from."""
     p.add_argument(
         "--config", metavar="YAML", help="experiment config (default: static_configs/experiments/default.yaml)"
     )
+
+
+def add_set_arg(p: argparse.ArgumentParser, help: str = SET_HELP, **kwargs) -> None:
+    """`--set KEY=VALUE`, repeatable, into `set_items` (`experiment_overrides` reads it)."""
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", dest="set_items", help=help, **kwargs)
+
+
+def add_experiment_args(p: argparse.ArgumentParser) -> None:
+    add_config_arg(p)
     p.add_argument(
         "--layout",
         help="layout: a name (shipped, or in a folder of $ISM_LAB_LAYOUTS) or a layout file (default: the config's)",
@@ -43,13 +56,7 @@ def add_experiment_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, metavar="S", help="seed of the worlds and the network (default: the config's)")
     p.add_argument("--device", help="auto | cpu | cuda (default: the config's)")
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any config key, e.g. --set ppo.batch_size=512 (repeatable)",
-    )
+    add_set_arg(p)
 
 
 def add_logger_arg(p: argparse.ArgumentParser) -> None:

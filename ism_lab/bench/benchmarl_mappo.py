@@ -23,17 +23,14 @@ import tempfile
 import time
 import warnings
 
+from ism_lab.experiment_flags import add_config_arg, add_set_arg
+
 PROFILES = ("matched", "defaults")
 INSTALL = 'pip install -e ".[benchmarl]" (or bash scripts/setup.sh --benchmarl)'
 
 
 def add_benchmarl_bench_args(p) -> None:
-    p.add_argument(
-        "--config",
-        metavar="YAML",
-        default=None,
-        help="experiment config (default: static_configs/experiments/default.yaml)",
-    )
+    add_config_arg(p)
     p.add_argument("--layout", default=None, help="layout (default: the config's, open)")
     p.add_argument(
         "--modes",
@@ -64,12 +61,8 @@ def add_benchmarl_bench_args(p) -> None:
         metavar="S",
         help="our trainer's time per mode, in whole updates (default 20)",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any experiment key, e.g. --set ppo.torch_threads=2 (repeatable); torch_threads sets both sides' threads",
+    add_set_arg(
+        p, "any experiment key, e.g. --set ppo.torch_threads=2 (repeatable); torch_threads sets both sides' threads"
     )
     p.add_argument(
         "--pettingzoo",

@@ -20,17 +20,13 @@ import time
 
 import numpy as np
 
+from ism_lab.experiment_flags import add_config_arg, add_set_arg
 from ism_lab.config import MODES
 from ism_lab.methods import MODE_CHOICES
 
 
 def add_decision_bench_args(p) -> None:
-    p.add_argument(
-        "--config",
-        metavar="YAML",
-        default=None,
-        help="experiment config (default: static_configs/experiments/default.yaml)",
-    )
+    add_config_arg(p)
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument(
         "--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE", help=f"{MODE_CHOICES} (default: all)"
@@ -50,13 +46,7 @@ def add_decision_bench_args(p) -> None:
         metavar="N",
         help="decisions played (random actions) to collect observations and count items (default 50)",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any experiment key, e.g. --set ppo.encoder=mlp (repeatable)",
-    )
+    add_set_arg(p, "any experiment key, e.g. --set ppo.encoder=mlp (repeatable)")
     p.add_argument("--json", action="store_true", help="one JSON object per mode")
 
 

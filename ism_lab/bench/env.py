@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from ism_lab.experiment_flags import add_config_arg, add_set_arg
 from ism_lab.bench.timing import time_steps
 from ism_lab.config import MODES, load_experiment
 from ism_lab.methods import MODE_CHOICES
@@ -33,12 +34,7 @@ def _worker(args) -> dict:
 def add_env_bench_args(p) -> None:
     from ism_lab.bench.peers import PEERS
 
-    p.add_argument(
-        "--config",
-        metavar="YAML",
-        default=None,
-        help="experiment config (default: static_configs/experiments/default.yaml)",
-    )
+    add_config_arg(p)
     p.add_argument("--layout", default="office", help="layout name or file (default office)")
     p.add_argument(
         "--modes", nargs="+", default=list(MODES), choices=MODES, metavar="MODE", help=f"{MODE_CHOICES} (default: all)"
@@ -59,13 +55,7 @@ def add_env_bench_args(p) -> None:
         help="also measure a peer simulator the same way and print the ratio: vmas (VMAS's "
         'discovery scenario; needs pip install -e ".[peers]")',
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any experiment key, e.g. --set comm.drop=0.5 --set comm.delay=5 (repeatable)",
-    )
+    add_set_arg(p, "any experiment key, e.g. --set comm.drop=0.5 --set comm.delay=5 (repeatable)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
 
 

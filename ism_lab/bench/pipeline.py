@@ -15,15 +15,11 @@ import json
 import statistics
 import subprocess
 import sys
+from ism_lab.experiment_flags import add_config_arg, add_set_arg
 
 
 def add_pipeline_bench_args(p) -> None:
-    p.add_argument(
-        "--config",
-        metavar="YAML",
-        default=None,
-        help="experiment config (default: static_configs/experiments/default.yaml)",
-    )
+    add_config_arg(p)
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument("--mode", default=None, help="local | global | shared | mappo | commnet (default: the config's)")
     p.add_argument("--robots", type=int, default=None, metavar="N", help="robots per team (default: the config's)")
@@ -35,13 +31,7 @@ def add_pipeline_bench_args(p) -> None:
         help="how long each trial trains, in whole updates (default 30)",
     )
     p.add_argument("--rounds", type=int, default=3, metavar="R", help="rounds of both arms, alternating (default 3)")
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any config key, e.g. --set ppo.encoder=cnn (repeatable)",
-    )
+    add_set_arg(p, "any config key, e.g. --set ppo.encoder=cnn (repeatable)")
     p.add_argument("--no-save", action="store_true", help="do not keep the result for `ism-lab reproduce`")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 

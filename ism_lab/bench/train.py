@@ -19,16 +19,12 @@ from __future__ import annotations
 import json
 import tempfile
 
+from ism_lab.experiment_flags import add_config_arg, add_set_arg
 from ism_lab.methods import MODE_CHOICES
 
 
 def add_train_bench_args(p) -> None:
-    p.add_argument(
-        "--config",
-        metavar="YAML",
-        default=None,
-        help="experiment config (default: static_configs/experiments/default.yaml)",
-    )
+    add_config_arg(p)
     p.add_argument("--layout", default=None, help="layout (default: the config's)")
     p.add_argument("--mode", default=None, help=f"{MODE_CHOICES} (default: the config's)")
     p.add_argument(
@@ -50,13 +46,7 @@ def add_train_bench_args(p) -> None:
     p.add_argument(
         "--seconds", type=float, default=15.0, metavar="S", help="how long to train, in whole updates (default 15)"
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        dest="set_items",
-        help="any config key, e.g. --set ppo.batch_size=512 (repeatable)",
-    )
+    add_set_arg(p)
     p.add_argument("--json", action="store_true", help='print {"mode", "n_robots", "agent_steps_per_s", ...}')
     p.add_argument(
         "--baseline",

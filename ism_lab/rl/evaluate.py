@@ -83,20 +83,27 @@ def load_run(run_name: str, root=None):
     line gave (`RunDir.from_cli`)."""
     from ism_lab.config import ExperimentConfig, validate_section
     from ism_lab.rl.runs import RunDir
-    from ism_lab.rl.networks import check_method, network_from_spec
 
     run = RunDir(run_name, root) if root is not None else RunDir.from_cli(run_name)
     if not run.path.is_dir():
         raise UserError(f"no run at {run.path}")
     cfg = validate_section(ExperimentConfig, run.read_config(), str(run.config_path))
     record = run.load_policy()
-    check_method(record.get("spec") or {}, cfg.mode, f"the policy of {run.path}")
+    return cfg, network_of(record, cfg.mode, run.path), record
+
+
+def network_of(record: dict, mode: str, where) -> Policy:
+    """The network a policy record (policy.pt or a checkpoint) holds, for `mode`; clear
+    errors only, naming `where` the record came from."""
+    from ism_lab.rl.networks import check_method, network_from_spec
+
+    check_method(record.get("spec") or {}, mode, f"the policy of {where}")
     try:
         net = network_from_spec(record["spec"])
         net.load_state_dict(record["model"])
     except (KeyError, TypeError, RuntimeError) as exc:
-        raise UserError(f"the policy in {run.path} is corrupt ({type(exc).__name__}: {str(exc)[:200]})") from None
-    return cfg, net, record
+        raise UserError(f"the policy in {where} is corrupt ({type(exc).__name__}: {str(exc)[:200]})") from None
+    return net
 
 
 def rollout_totals(

@@ -226,7 +226,7 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
             yield {"event": "progress", "phase": "eval", "done": len(rows) + len(conditions), "total": total}
     at: list[dict] = []
     for wanted in spec.get("checkpoints", ()):  # the same evaluation of a checkpoint of the run
-        net_then, steps_then = _checkpoint_policy(folder, wanted, task["name"])
+        net_then, steps_then = _checkpoint_policy(folder, wanted, task["name"], cfg.mode)
         rows_then = []
         for row in table2_rows(net_then, []):
             rows_then.append(row)
@@ -248,10 +248,10 @@ def _evaluate(task: dict, folder: Path) -> Iterator[dict]:
     atomic_write_text(folder / EVAL_FILE, json.dumps(record, indent=1) + "\n")
 
 
-def _checkpoint_policy(folder: Path, wanted: int, name: str):
+def _checkpoint_policy(folder: Path, wanted: int, name: str, mode: str):
     """(network, agent steps) of the run's checkpoint at `wanted` steps."""
     from ism_lab.errors import UserError
-    from ism_lab.rl.networks import network_from_spec
+    from ism_lab.rl.evaluate import network_of
     from ism_lab.rl.runs import load_torch_file
 
     path = checkpoint_at(folder, wanted)
@@ -261,9 +261,7 @@ def _checkpoint_policy(folder: Path, wanted: int, name: str):
             "(eval.checkpoints: was it deleted, or written by a run with another checkpoint interval?)"
         )
     state = load_torch_file(path, "checkpoint")
-    net = network_from_spec(state["spec"])
-    net.load_state_dict(state["model"])
-    return net, int(state["steps"])
+    return network_of(state, mode, path), int(state["steps"])
 
 
 # ----------------------------------------------------------------------------- the task

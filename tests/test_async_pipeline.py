@@ -169,6 +169,7 @@ def test_live_changes_reach_the_collectors_worlds_between_two_updates(tmp_path):
             "layout": "open",
             "occlusion": False,
             "comm": CommConfig().model_dump(mode="json"),
+            "clock": 2 * cfg.ppo.time_horizon,  # the buffer learned from and the one in flight
         }
         lossy = {"drop": 0.4, "delay": 3, "offline": [2], "broadcast_drop": 0.1, "max_age": 50}
         session.configure(comm=lossy, occlusion=True)

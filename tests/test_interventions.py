@@ -15,6 +15,7 @@ from ism_lab.env import BatchEnv
 from ism_lab.errors import UserError
 from ism_lab.interventions.changes import parse_change
 from ism_lab.interventions.schedule import load_schedule, parse_schedule
+from ism_lab.layouts import load_layout
 from ism_lab.report.training_curve import change_marks, plot_training_curve
 from ism_lab.rl.ppo import train
 from ism_lab.rl.runs import RunDir
@@ -267,6 +268,37 @@ def test_a_resumed_run_makes_only_the_changes_after_its_checkpoint(in_tmp):
     assert landed(run) == [(0, 0, "place"), (1, 512, "comm"), (2, 768, "team_size"), (3, 768, "offline")]
     assert json.loads(run.summary_path.read_text())["n_robots"] == 3  # from the checkpoint's 2, not the 5
     assert "resumed from ckpt_000000000512.pt" in (run.path / "train.log").read_text()
+
+
+@pytest.mark.parametrize("pipeline", ["sync", "async"])
+def test_a_resumed_run_and_a_new_team_go_on_at_the_worlds_time(tmp_path, pipeline):
+    """A changing office's doors follow the training worlds' clock through a resume and
+    through a rebuild for a new team: a door closed at decisions 250..499 is closed there
+    whatever happened to the run in between (its clock used to start again at 0)."""
+    layout = load_layout("office_doors")
+    trainer = tiny_trainer(tmp_path, layout="office_doors", **{"ppo.pipeline": pipeline})
+    for _ in range(9):  # 9 updates of 32 decisions: the worlds are at decision 288, the door closed
+        trainer.learn(trainer.collect())
+    assert trainer.counters.clock == 288
+    trainer.close("stopped")
+    run = RunDir("t", root=tmp_path)
+    cfg = load_experiment(None, overrides={**TINY, "layout": "office_doors", "ppo.pipeline": pipeline})
+    resumed = Trainer(cfg, run, checkpoint=run.load_last_checkpoint())
+    try:
+
+        def worlds_clock() -> int:
+            return resumed.pipeline.worlds()["clock"] if pipeline == "async" else resumed.env.clock
+
+        assert worlds_clock() == 288
+        assert np.array_equal(resumed.env.snapshot()["walls"], layout.at(288).walls)  # the door stands closed
+        resumed.learn(resumed.collect())
+        assert resumed.counters.clock == 320
+        resumed.apply(parse_change({"kind": "team_size", "value": 3}))  # new worlds, the same time
+        assert worlds_clock() == 320
+        resumed.learn(resumed.collect())
+        assert resumed.counters.clock == 352
+    finally:
+        resumed.close("stopped")
 
 
 def test_resume_refuses_another_schedule(in_tmp, capsys):

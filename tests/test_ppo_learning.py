@@ -189,7 +189,7 @@ class PoisonedEnv(BatchEnv):
 
 
 def test_nan_observation_skips_the_update_and_never_reaches_a_checkpoint(tmp_path, monkeypatch):
-    def make_poisoned(cfg, n_envs, seed):
+    def make_poisoned(cfg, n_envs, seed, clock=0):
         return PoisonedEnv(
             cfg.world, cfg.ism, layout=cfg.layout, mode=cfg.mode, n_envs=n_envs, n_robots=cfg.world.n_robots, seed=seed
         )

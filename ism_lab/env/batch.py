@@ -140,12 +140,12 @@ class BatchEnv:
         """Decisions of these worlds since they were built: the time of a changing layout."""
         return self.world.clock
 
-    def set_clock(self, t: int) -> np.ndarray:
-        """The worlds' clock at t decisions (a resumed run's): a changing layout stands as
-        it does then. Returns the robots' observation of it."""
+    def set_clock(self, t: int) -> None:
+        """The worlds' clock at t decisions (a resumed run's, a rebuilt team's): a changing
+        layout stands as it does then. The robots look again with the next `reset`, `step`
+        or `observe` (a fixed layout changes nothing, so nothing random is drawn here)."""
         if self.world.set_clock(t):
             self._follow_walls()
-        return self.observe(tick=True)
 
     def set_occlusion(self, on: bool) -> np.ndarray:
         """Walls block the view from now on (or stop blocking it): a live change."""

@@ -72,13 +72,17 @@ class Batch:
     buf: Rollout  # valid until the next `next_batch`
     log: EpisodeLog  # the robot-episodes that ended while it was collected
     lag: int  # updates between the weights that collected it and the learner's
+    clock: int  # the worlds' clock (decisions since the run began) at its end
 
 
-def make_env(cfg, n_envs: int, seed: int):
-    """The batch of worlds a run trains in (the trainer's `make_env`, which tests replace)."""
+def make_env(cfg, n_envs: int, seed: int, clock: int = 0):
+    """The batch of worlds a run trains in (the trainer's `make_env`, which tests replace),
+    at `clock` decisions: a resumed run's worlds and a rebuilt team's go on at the time of
+    the worlds they replace, so a changing layout is where it would have been
+    (docs/WORLD.md). Their episodes start afresh, as a new batch's do."""
     from ism_lab.env import BatchEnv
 
-    return BatchEnv(
+    env = BatchEnv(
         cfg.world,
         cfg.ism,
         layout=cfg.layout,
@@ -88,6 +92,9 @@ def make_env(cfg, n_envs: int, seed: int):
         seed=seed,
         comm=cfg.comm,
     )
+    if clock:
+        env.set_clock(clock)
+    return env
 
 
 def allocate_rollout(pc, n_envs: int, n_robots: int, obs_dim: int, branches: int, team: bool, device) -> Rollout:
@@ -141,7 +148,7 @@ class SyncPipeline:
     def next_batch(self, version: int) -> Batch:
         self.collector.log = EpisodeLog()
         self.collector.collect(self.buf)
-        return Batch(self.buf, self.collector.log, 0)
+        return Batch(self.buf, self.collector.log, 0, self.env.clock)
 
     def drop_in_flight(self) -> None:
         pass  # nothing is collected between two updates
@@ -153,9 +160,9 @@ class SyncPipeline:
         """A change's edit of the training worlds (`interventions/changes.py`); its `Landed`."""
         return edit_worlds(self.env, change, self.collector)
 
-    def rebuild(self, cfg, n_envs: int, seed: int) -> None:
+    def rebuild(self, cfg, n_envs: int, seed: int, clock: int) -> None:
         del self.env, self.collector, self.buf  # drop the old worlds before building the new
-        self._attach(self._build_env(cfg, n_envs, seed))
+        self._attach(self._build_env(cfg, n_envs, seed, clock))
 
     def set_threads(self, n: int) -> None:
         torch.set_num_threads(max(1, int(n)))
@@ -258,9 +265,12 @@ class CollectorFailed(RuntimeError):
 class AsyncPipeline:
     """The learner's handle of its collector process."""
 
-    def __init__(self, cfg, n_envs: int, env_seed: int, rng_seed: int, net, value_norm, env, device, build_env) -> None:
+    def __init__(
+        self, cfg, n_envs: int, env_seed: int, rng_seed: int, net, value_norm, env, device, build_env, clock: int
+    ) -> None:
         """`env`: this process's one-world copy of the training worlds (built with
-        `build_env(cfg, 1, env_seed)`); the collector builds the `n_envs` worlds that train."""
+        `build_env(cfg, 1, env_seed, clock)`); the collector builds the `n_envs` worlds that
+        train, at `clock` decisions."""
         self.net, self.value_norm, self.device, self._build_env = net, value_norm, device, build_env
         self.env = env
         self.dist = MultiCategorical(env.action_nvec, device=device)
@@ -278,13 +288,13 @@ class AsyncPipeline:
         theirs.close()
         self.conn = Connection(ours.detach())
         self._closed = weakref.finalize(self, _end, self.process, self.conn)
-        self._setup(cfg, n_envs, env_seed, rng_seed)
+        self._setup(cfg, n_envs, env_seed, rng_seed, clock)
 
     @property
     def collector_pid(self) -> int:
         return self.process.pid
 
-    def _setup(self, cfg, n_envs: int, env_seed: int, rng_seed: int | None) -> None:
+    def _setup(self, cfg, n_envs: int, env_seed: int, rng_seed: int | None, clock: int) -> None:
         """Give the collector its worlds and a fresh block of shared memory (at the start,
         and after a new team or layout, when the buffers change shape)."""
         env, team = self.env, bool(self.net.team)
@@ -306,6 +316,7 @@ class AsyncPipeline:
                     "config": cfg.model_dump(mode="json"),
                     "n_envs": n_envs,
                     "env_seed": env_seed,
+                    "clock": clock,
                     "rng_seed": rng_seed,
                     "layout": layout,
                     "threads": self.threads,
@@ -367,7 +378,7 @@ class AsyncPipeline:
             self.learn_buf.next_value = buf.next_value.to(self.device)
             self.learn_buf.finite = buf.finite
             buf = self.learn_buf
-        return Batch(buf, reply["log"], version - used)
+        return Batch(buf, reply["log"], version - used, reply["clock"])
 
     def drop_in_flight(self) -> None:
         """Wait for the buffer being collected and throw it away (its worlds are about to
@@ -407,12 +418,12 @@ class AsyncPipeline:
         landed = self._expect("edited")
         return None if landed is None else Landed(**landed)
 
-    def rebuild(self, cfg, n_envs: int, seed: int) -> None:
+    def rebuild(self, cfg, n_envs: int, seed: int, clock: int) -> None:
         self.drop_in_flight()
         del self.env, self.shared, self.slots  # drop the old worlds and buffers before building the new
-        self.env = self._build_env(cfg, 1, seed)
+        self.env = self._build_env(cfg, 1, seed, clock)
         self.dist = MultiCategorical(self.env.action_nvec, device=self.device)
-        self._setup(cfg, n_envs, seed, None)
+        self._setup(cfg, n_envs, seed, None, clock)
 
     def set_threads(self, n: int) -> None:
         """Torch threads of each side (the collector takes them with its next buffer)."""
@@ -462,7 +473,7 @@ class CollectorSide:
         cfg = ExperimentConfig.model_validate(args["config"])
         self.cfg = cfg
         self.collector = self.env = None  # the old worlds go first
-        self.env = env = make_env(cfg, args["n_envs"], args["env_seed"])
+        self.env = env = make_env(cfg, args["n_envs"], args["env_seed"], args["clock"])
         if self.net is None:  # the network outlives a rebuild
             torch.set_num_threads(max(1, int(args["threads"])))
             self.net = make_network(cfg.ppo, env.obs_layout, env.action_nvec, cfg.mode)
@@ -474,7 +485,7 @@ class CollectorSide:
         os.close(fd)
 
     def collect(self, args: dict) -> dict:
-        collector, shared, _ = self._ready()
+        collector, shared, env = self._ready()
         if args["threads"] != torch.get_num_threads():
             torch.set_num_threads(args["threads"])
         with torch.no_grad():
@@ -491,6 +502,7 @@ class CollectorSide:
             "next_value": buf.next_value.numpy().copy(),
             "finite": bool(buf.finite),
             "log": collector.log,
+            "clock": env.clock,
             "threads": torch.get_num_threads(),
         }
 
@@ -502,6 +514,7 @@ class CollectorSide:
             "layout": self.cfg.layout,
             "comm": env.comm.model_dump(mode="json"),
             "occlusion": env.world_cfg.sensing.occlusion,
+            "clock": env.clock,
         }
 
     def edit(self, args: dict) -> dict | None:

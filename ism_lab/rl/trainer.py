@@ -117,6 +117,7 @@ class Counters:
     next_summary: int = 0
     next_checkpoint: int = 0
     schedule_done: int = 0  # entries of the run's schedule that have landed
+    clock: int = 0  # the training worlds' decisions so far: a changing layout's time, which a resume goes on from
 
 
 def snapshot(net, optimizer, value_norm, counters: Counters) -> dict:
@@ -206,7 +207,8 @@ class Trainer:
         self.overlap = self.pc.pipeline == "async"
         # async: this process keeps one world, for the shapes and settings; the collector trains n_envs
         steps0 = state["steps"] if state else 0
-        env = make_env(cfg, 1 if self.overlap else self.n_envs, env_seed(cfg.seed, steps0))
+        clock0 = int(state["counters"].get("clock", 0)) if state else 0
+        env = make_env(cfg, 1 if self.overlap else self.n_envs, env_seed(cfg.seed, steps0), clock0)
         self._env0 = env  # until the pipeline holds it
         self.net = make_network(self.pc, env.obs_layout, env.action_nvec, cfg.mode).to(self.dev)
         self.optimizer = make_optimizer(self.net, self.pc)
@@ -299,7 +301,7 @@ class Trainer:
         """The worlds, collector and buffers: about `buffer_size` agent steps per update
         whatever the team."""
         self.batch_steps = self.n_envs * self.cfg.world.n_robots * self.pc.time_horizon
-        build = lambda cfg, n_envs, seed: make_env(cfg, n_envs, seed)  # noqa: E731 - looked up when called
+        build = lambda cfg, n_envs, seed, clock: make_env(cfg, n_envs, seed, clock)  # noqa: E731 - looked up when called
         self.pipeline: AsyncPipeline | SyncPipeline
         if self.overlap:
             steps = self.counters.steps
@@ -313,6 +315,7 @@ class Trainer:
                 env,
                 self.dev,
                 build,
+                self.counters.clock,
             )
             self.run.log(f"async pipeline: collector process {self.pipeline.collector_pid}")
         else:
@@ -400,6 +403,7 @@ class Trainer:
         c.wall_time += now - self.t_last
         self.t_last = now
         c.steps += self.batch_steps
+        c.clock = batch.clock
         self.window.merge(batch.log)  # only now: an interrupted rollout never reaches the metrics
         self.episodes_total += sum(len(v) for v in batch.log.episodes["reward"])
 
@@ -544,7 +548,8 @@ class Trainer:
         if rebuild:
             self.n_envs = self.pc.envs_for(cfg.world.n_robots)
             self.batch_steps = self.n_envs * cfg.world.n_robots * self.pc.time_horizon
-            self.pipeline.rebuild(cfg, self.n_envs, env_seed(cfg.seed, self.counters.steps))
+            # the new worlds go on at the old ones' time: a door keeps its phase through a new team
+            self.pipeline.rebuild(cfg, self.n_envs, env_seed(cfg.seed, self.counters.steps), self.counters.clock)
         else:
             self.pipeline.retarget(cfg)
         self.run.write_config(cfg.model_dump(mode="json"))  # what eval and resume rebuild from

@@ -3,7 +3,11 @@
 # (--schedule static_configs/schedules/<arm>.yaml --out runs/reproduce/interventions_<arm>);
 # `ism-lab compare` sets each arm against this one over the same seeds.
 #   ism-lab reproduce --config static_configs/experiments/interventions_open.yaml \
-#       --out runs/reproduce/interventions_open
+#       --reuse runs/reproduce/factors_fast --out runs/reproduce/interventions_open
+# Its trials are factors_fast's Local-MARL and ISM-Shared trials (the same config, seeds
+# 30-34, tests/test_study_files.py), trained once and evaluated here with this sweep's
+# conditions; the arms train at a later commit, on which a run without a schedule gives
+# the same bits (docs/PLAN.md, section 4).
 name: interventions_open
 experiment: default.yaml
 overrides:
@@ -13,7 +17,7 @@ overrides:
 layouts: [open]
 modes: [local, shared]
 seeds: 5
-first_seed: 40                  # seeds no other sweep used
+first_seed: 30                  # factors_fast's seeds: its trials of these two modes are this sweep's (--reuse)
 eval:
   robots: [4]
   steps: 50000

@@ -86,8 +86,8 @@ def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
     for (layout, mode, condition, _), got in sides.items():
         if len(got) < 2 or shared[layout, mode]:
             continue
-        a = [c[SCORE] for c in got["base"].values()]
-        b = [c[SCORE] for c in got["other"].values()]
+        a = [got["base"][seed][SCORE] for seed in sorted(got["base"])]
+        b = [got["other"][seed][SCORE] for seed in sorted(got["other"])]
         first = next(iter(got["other"].values()))
         rows.append(
             {
@@ -101,6 +101,10 @@ def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
                 **mean_ci(a, **conf).as_dict("base"),
                 **mean_ci(b, **conf).as_dict("other"),
                 **difference_ci(b, a, **conf).as_dict("difference"),
+                "scores_base": a,  # per seed, in the order of the seeds (a study recomputes from them)
+                "scores_other": b,
+                "seed_numbers_base": sorted(got["base"]),
+                "seed_numbers_other": sorted(got["other"]),
                 "paths_base": sorted({c["path"] for c in got["base"].values()}),
                 "paths_other": sorted({c["path"] for c in got["other"].values()}),
             }

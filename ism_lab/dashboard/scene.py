@@ -14,7 +14,8 @@ import numpy as np
 import viser
 
 from ism_lab.dashboard import meshes
-from ism_lab.drawing.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
+from ism_lab.drawing.doors import doors_of, without_closed_doors
+from ism_lab.drawing.palette import DOOR, FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
 
 # The world's colours are the lab's one palette (drawing/palette.py). A robot the network
 # marks offline (its radio off: it uploads nothing, gets no matrix) is drawn near-black,
@@ -24,6 +25,12 @@ OFFLINE = (25, 25, 30)
 OFFLINE_SENSING = (140, 140, 150)
 SENSING = ROBOT
 WALL_HEIGHT = 3.0
+# A changing layout's door (drawing/doors.py): closed, a box in the door's colour set a
+# little into the wall (thinner and lower, so that no face of it meets a wall's face and
+# flickers); open, a translucent strip on the floor along its segment.
+CLOSED_DOOR = (0.7, 0.85)  # its width and height, as parts of the wall's
+OPEN_DOOR_HEIGHT = 0.1
+OPEN_DOOR_OPACITY = 0.45
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,8 @@ class FloorView:
         )
         box, flat = meshes.unit_box(), dict(cast_shadow=False, receive_shadow=False)
         self.walls = _Batch(scene, f"{prefix}/walls", box, WALL, **flat)
+        self.doors = _Batch(scene, f"{prefix}/doors", box, DOOR, **flat)
+        self.open_doors = _Batch(scene, f"{prefix}/open_doors", box, DOOR, opacity=OPEN_DOOR_OPACITY, **flat)
         self.overlay = _Batch(
             scene, f"{prefix}/ism_overlay", meshes.flat_tile(), (255, 255, 255), opacity=1.0, side="double", **flat
         )
@@ -174,22 +183,42 @@ class FloorView:
     def remove(self) -> None:
         self.root.remove()  # its children go with it
 
-    # -- walls only change with the layout ---------------------------------------
-    def _walls_arrays(self, walls: np.ndarray, thickness: float) -> dict[str, np.ndarray]:
+    # -- walls and doors only change with the layout ------------------------------
+    def _walls_arrays(
+        self, walls: np.ndarray, thickness: float, height: float = WALL_HEIGHT, extend: float | None = None
+    ) -> dict[str, np.ndarray]:
+        """Boxes along segments (K, 2, 2): `thickness` wide, `height` tall, on the floor,
+        `extend` longer than the segment (default: the thickness, so that walls meeting
+        at a corner close it)."""
         walls = np.asarray(walls, np.float64).reshape(-1, 2, 2)
         a, b = walls[:, 0], walls[:, 1]
         d = b - a
         length = np.hypot(d[:, 0], d[:, 1])
         mid = (a + b) / 2
         n = len(walls)
-        pos = np.column_stack([mid, np.full(n, WALL_HEIGHT / 2)]).astype(np.float32)
-        # + thickness so that walls meeting at a corner close it
-        scales = np.column_stack([length + thickness, np.full(n, thickness), np.full(n, WALL_HEIGHT)])
+        pos = np.column_stack([mid, np.full(n, height / 2)]).astype(np.float32)
+        extra = thickness if extend is None else extend
+        scales = np.column_stack([length + extra, np.full(n, thickness), np.full(n, height)])
         return dict(
             batched_positions=pos,
             batched_wxyzs=meshes.yaw_quaternions(np.arctan2(d[:, 1], d[:, 0])),
             batched_scales=scales.astype(np.float32),
         )
+
+    def _draw_layout(self, snap: dict, thickness: float) -> None:
+        """The walls and doors of `snap`, sent only when they differ from those drawn (a
+        door that opened, a wall that moved, another layout): between changes a frame
+        sends nothing of them."""
+        walls = np.asarray(snap["walls"], np.float64)
+        doors, closed = doors_of(snap)
+        key = b"|".join((walls.tobytes(), np.float64(thickness).tobytes(), doors.tobytes(), closed.tobytes()))
+        if key == self._wall_key:
+            return
+        self.walls.set(**self._walls_arrays(without_closed_doors(walls, doors, closed), thickness))
+        w, h = CLOSED_DOOR
+        self.doors.set(**self._walls_arrays(doors[closed], thickness * w, WALL_HEIGHT * h, extend=thickness))
+        self.open_doors.set(**self._walls_arrays(doors[~closed], thickness, OPEN_DOOR_HEIGHT, extend=0.0))
+        self._wall_key = key
 
     # -- one frame -----------------------------------------------------------------
     def draw(
@@ -213,10 +242,7 @@ class FloorView:
         s = g.robot_size
 
         with self.server.atomic():
-            key = np.asarray(snap["walls"], np.float64).tobytes() + np.float64(thickness).tobytes()
-            if key != self._wall_key:
-                self.walls.set(**self._walls_arrays(snap["walls"], thickness))
-                self._wall_key = key
+            self._draw_layout(snap, thickness)
 
             off = np.zeros(n, bool) if offline is None or len(offline) != n else np.asarray(offline, bool)
             colors = np.where(frozen[:, None], np.array(FROZEN, np.uint8), np.array(ROBOT, np.uint8))

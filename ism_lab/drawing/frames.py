@@ -15,13 +15,26 @@ every flat colour drawn is in `PALETTE`, the GIF's palette, so a GIF keeps them 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ism_lab.drawing.palette import FLOOR, FROZEN, HEADING, LASER, LAYER_COLOURS, PACKAGE, ROBOT, TRASH, WALL
+from ism_lab.drawing.doors import NO_DOORS, dashes, doors_of, without_closed_doors
+from ism_lab.drawing.palette import (
+    DOOR,
+    DOOR_OPEN,
+    FLOOR,
+    FROZEN,
+    HEADING,
+    LASER,
+    LAYER_COLOURS,
+    PACKAGE,
+    ROBOT,
+    TRASH,
+    WALL,
+)
 
 # the world's things in the dashboard's colours (palette.py); the rest is the pictures' own
 BACKGROUND = (250, 250, 250)
@@ -42,9 +55,13 @@ def heat_colour(layer: str, level: int) -> tuple[int, int, int]:
     return r, g, b
 
 
-PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED, (0, 0, 0)] + [
-    heat_colour(layer, k) for layer in LAYER_COLOURS for k in range(HEAT_LEVELS + 1)
-]
+PALETTE = [BACKGROUND, FLOOR, WALL, ROBOT, FROZEN, HEADING, SENSING, PACKAGE, TRASH, LASER, TEXT, MUTED, (0, 0, 0)]
+PALETTE += [heat_colour(layer, k) for layer in LAYER_COLOURS for k in range(HEAT_LEVELS + 1)]
+# The doors' colours come last and take only the pixels drawn in them exactly (a GIF maps
+# every other pixel to the nearest of the colours above, as it did before doors were
+# drawn, so the soft edges of text come out the same in a film of a fixed layout).
+EXACT_ONLY = [DOOR, DOOR_OPEN]
+PALETTE += EXACT_ONLY
 
 
 @dataclass(frozen=True)
@@ -59,6 +76,8 @@ class FloorScene:
     item_radius: float = 0.75
     sensing_size: float = 20.0
     ism_layers: tuple = ("robots", "packages", "trash")
+    doors: np.ndarray = field(default_factory=lambda: NO_DOORS)  # (D, 2, 2) a changing layout's doors
+    doors_closed: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (D,) which are closed
 
     @classmethod
     def of_env(cls, env, label: str) -> "FloorScene":
@@ -72,6 +91,8 @@ class FloorScene:
             float(w.item_radius),
             float(w.sensing.size),
             tuple(env.ism_cfg.layers),
+            np.asarray(env.layout.doors, float),
+            np.asarray(env.layout.doors_closed, bool),
         )
 
     @classmethod
@@ -130,9 +151,10 @@ class Painter:
         self.origins = [(self.GAP + k * (self.column_w + self.GAP), self.GAP + self.HEADER) for k in range(len(scenes))]
         self.background = self._background()
         self.floors = [self._floor_picture(k) for k in range(len(self.scenes))]
-        # the walls each floor's picture shows: a state whose walls differ (a door that
-        # closed, a wall that moved) redraws that floor's picture once, then reuses it
-        self._drawn_walls = [np.asarray(s.walls, float).tobytes() for s in self.scenes]
+        # the walls and doors each floor's picture shows: a state whose walls or doors
+        # differ (a door that closed, a wall that moved) redraws that floor's picture
+        # once, then reuses it
+        self._drawn = [_layout_key(s.walls, s.doors, s.doors_closed) for s in self.scenes]
 
     @property
     def size(self) -> tuple[int, int]:
@@ -167,33 +189,56 @@ class Painter:
                     d.text((x, y - self.HEAT_TITLE), f"ISM {layer}", fill=MUTED, font=self.small_font)
         return im
 
-    def _floor_picture(self, k: int, walls: np.ndarray | None = None) -> Image.Image:
-        """Floor k with its walls (the scene's, or `walls`), drawn once; every frame draws
-        on a copy (which also keeps what reaches past the walls, a sensing square, inside
-        the floor)."""
+    def _floor_picture(
+        self, k: int, walls: np.ndarray | None = None, doors: np.ndarray | None = None, closed: np.ndarray | None = None
+    ) -> Image.Image:
+        """Floor k with its walls and doors (the scene's, or these), drawn once; every
+        frame draws on a copy (which also keeps what reaches past the walls, a sensing
+        square, inside the floor). The doors go first, so the walls beside a door cover
+        its ends: a closed door is a wall in the door's colour, an open one a dashed
+        line along its segment, in a colour faint on the floor."""
         s = self.scenes[k]
+        walls = s.walls if walls is None else walls
+        if doors is None:
+            doors, closed = s.doors, s.doors_closed
+        closed = np.zeros(len(doors), bool) if closed is None else closed
         im = Image.new("RGB", (self.floor_px, self.floor_px), FLOOR)
         d = ImageDraw.Draw(im)
-        half = s.thickness / 2
-        for a, b in np.asarray(s.walls if walls is None else walls, float).reshape(-1, 2, 2):
-            u = b - a
-            length = float(np.hypot(*u))
-            if length < 1e-9:
-                continue
-            u = u / length
-            n = np.array([-u[1], u[0]]) * half
-            ends = np.array([a - u * half + n, b + u * half + n, b + u * half - n, a - u * half - n])
-            d.polygon([tuple(p) for p in self._to_px(k, ends)], fill=WALL)
+        for (a, b), shut in zip(np.asarray(doors, float).reshape(-1, 2, 2), np.asarray(closed, bool)):
+            if shut:
+                self._bar(d, k, a, b, DOOR)
+            else:
+                width = max(2, int(round(s.thickness * self._scale(k) / 2)))
+                for dash in self._to_px(k, dashes(a, b, 1.5 * s.thickness)):
+                    d.line([tuple(dash[0]), tuple(dash[1])], fill=DOOR_OPEN, width=width)
+        for a, b in without_closed_doors(walls, doors, closed):
+            self._bar(d, k, a, b, WALL)
         return im
 
-    def _follow_walls(self, k: int, walls) -> None:
-        """Floor k's picture shows `walls` (a state's, from its snapshot) from now on."""
-        if walls is None:
+    def _bar(self, d: ImageDraw.ImageDraw, k: int, a: np.ndarray, b: np.ndarray, colour) -> None:
+        """A wall's footprint on floor k: the segment a-b, the wall's thickness wide and
+        half of it longer at each end (so that walls meeting at a corner close it)."""
+        half = self.scenes[k].thickness / 2
+        u = b - a
+        length = float(np.hypot(*u))
+        if length < 1e-9:
             return
-        key = np.asarray(walls, float).tobytes()
-        if key != self._drawn_walls[k]:
-            self.floors[k] = self._floor_picture(k, np.asarray(walls, float))
-            self._drawn_walls[k] = key
+        u = u / length
+        n = np.array([-u[1], u[0]]) * half
+        ends = np.array([a - u * half + n, b + u * half + n, b + u * half - n, a - u * half - n])
+        d.polygon([tuple(p) for p in self._to_px(k, ends)], fill=colour)
+
+    def _follow_layout(self, k: int, st: dict) -> None:
+        """Floor k's picture shows the walls and doors of state `st` (its snapshot's)
+        from now on; a state without walls keeps what is drawn."""
+        if st.get("walls") is None:
+            return
+        walls = np.asarray(st["walls"], float)
+        doors, closed = doors_of(st)
+        key = _layout_key(walls, doors, closed)
+        if key != self._drawn[k]:
+            self.floors[k] = self._floor_picture(k, walls, doors, closed)
+            self._drawn[k] = key
 
     def _heat_origin(self, k: int, j: int) -> tuple[int, int]:
         ox, oy = self.origins[k]
@@ -206,7 +251,7 @@ class Painter:
         im = self.background.copy()
         d = ImageDraw.Draw(im)
         for k, st in enumerate(states):
-            self._follow_walls(k, st.get("walls"))
+            self._follow_layout(k, st)
             floor = self.floors[k].copy()
             self._floor(ImageDraw.Draw(floor), k, st)
             ox, oy = self.origins[k]
@@ -290,3 +335,16 @@ class Painter:
                         fill=TEXT,
                         font=self.small_font,
                     )
+
+
+def _layout_key(walls, doors, closed) -> bytes:
+    """What a floor's static picture depends on: its walls and its doors, each open or not."""
+    return b"".join(
+        (
+            np.asarray(walls, float).tobytes(),
+            b"|",
+            np.asarray(doors, float).tobytes(),
+            b"|",
+            np.asarray(closed, bool).tobytes(),
+        )
+    )

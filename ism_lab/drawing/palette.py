@@ -14,6 +14,12 @@ TRASH = (215, 35, 35)
 LASER = (240, 40, 200)
 WALL = (70, 75, 85)
 FLOOR = (228, 228, 232)
+# a changing layout's door (layouts/changes.py): closed, a wall in wood brown, so that a
+# door reads apart from the walls that never open; open, a faint line of the same hue
+# that nothing collides with (the pictures blend it with the floor, the 3D scene makes
+# it translucent)
+DOOR = (150, 95, 45)
+DOOR_OPEN = (190, 168, 152)  # DOOR 45 % over FLOOR
 
 # the ISM's three layers, drawn in the colour of what they count
 LAYER_COLOURS = {"robots": ROBOT, "packages": PACKAGE, "trash": TRASH}

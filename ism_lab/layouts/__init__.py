@@ -35,6 +35,8 @@ LAYOUT_DIR = STATIC_CONFIGS / "layouts"
 LAYOUT_PATH_VAR = "ISM_LAB_LAYOUTS"
 RASTER_RES = 0.25  # units per raster cell: fine enough for 1-unit walls and 2-unit robots
 MAX_STATES = 16  # a changing layout's states kept with their rasters (a few MB each)
+_NO_DOORS = np.zeros((0, 2, 2))
+_NO_DOORS.flags.writeable = False
 
 
 class LayoutFile(BaseModel):
@@ -70,6 +72,21 @@ class Layout:
                 del states[next(iter(states))]
             states[state] = replace(self, interior=self.changes.walls_at(state), state=state, _cache={})
         return states[state]
+
+    @property
+    def doors(self) -> np.ndarray:
+        """(D, 2, 2): the segments of this layout's doors, open or closed (none for a
+        layout without doors). A closed door's segment is also among `walls` (it stands,
+        and the physics and the sensors see it); an open one is not. For the painters,
+        which draw a door as a door."""
+        if self.changes is None or not self.changes.doors:
+            return _NO_DOORS
+        return self.changes.door_pieces
+
+    @property
+    def doors_closed(self) -> np.ndarray:
+        """(D,) bool: which of `doors` are closed at this layout's clock."""
+        return np.array(self.state[0] if self.state else (False,) * len(self.doors), dtype=bool)
 
     @property
     def walls(self) -> np.ndarray:

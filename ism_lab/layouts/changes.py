@@ -192,6 +192,12 @@ class LayoutChanges:
         """(each door closed, each moving wall moved) at clock t."""
         return tuple(d.on(t) for d in self.doors), tuple(m.on(t) for m in self.movers)
 
+    @property
+    def door_pieces(self) -> np.ndarray:
+        """(D, 2, 2): door d's stretch of wall, in the order of `changes.doors` (the very
+        rows `walls_at` puts among the walls while the door is closed)."""
+        return self.pieces[[self.door_of.index(d) for d in range(len(self.doors))]].reshape(-1, 2, 2)
+
     def walls_at(self, state: tuple[tuple[bool, ...], tuple[bool, ...]]) -> np.ndarray:
         """The interior walls (K', 2, 2) of a state: open doors' pieces left out, moved
         walls where they moved to."""

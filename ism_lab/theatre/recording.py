@@ -13,6 +13,11 @@ with `allow_pickle=False` so a file never runs code. It holds
                          only where the walls changed (a changing layout's doors, moving
                          walls, switch): each distinct set of walls, and which one stood
                          at each decision
+    f<k>/door_sets       float64 (S, D', 2, 2), NaN-padded, f<k>/door_set int16 (T,) and
+                         f<k>/doors_closed bool (T, D'): only where the floor had doors (a
+                         changing layout's, drawn as doors): each distinct set of door
+                         segments, which one the layout had at each decision, and which
+                         of them were closed; a recording without them has no doors
     f<k>/n_robots        int16 (T,): the team on the floor at each decision
     f<k>/robots          float32 (T, N, 2)     f<k>/headings        float32 (T, N)
     f<k>/frozen          bool (T, N)           f<k>/lasers          bool (T, N)
@@ -58,6 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ism_lab.drawing.doors import NO_DOORS
 from ism_lab.errors import UserError
 from ism_lab.files import atomic_write_bytes
 from ism_lab.world.robots import EPISODE_STATS
@@ -137,6 +143,7 @@ class Recorder:
         self.meta: dict | None = None
         self.walls: np.ndarray | None = None
         self.wall_sets: list[np.ndarray] = []  # each distinct set of walls seen, in order
+        self.door_sets: list[np.ndarray] = []  # each distinct set of door segments seen, in order
         self.frames: list[dict] = []
 
     def __len__(self) -> int:
@@ -154,15 +161,16 @@ class Recorder:
                     f"recording of {self.label}: save it and start a new one"
                 )
 
-    def _wall_set(self, walls: np.ndarray) -> int:
-        """The index of `walls` among the sets seen so far (a new one is added)."""
-        if self.wall_sets and np.array_equal(self.wall_sets[-1], walls):
-            return len(self.wall_sets) - 1
-        for i, seen in enumerate(self.wall_sets):
-            if np.array_equal(seen, walls):
+    @staticmethod
+    def _index_in(sets: list[np.ndarray], segments: np.ndarray) -> int:
+        """The index of `segments` among the `sets` seen so far (a new one is added)."""
+        if sets and np.array_equal(sets[-1], segments):
+            return len(sets) - 1
+        for i, seen in enumerate(sets):
+            if np.array_equal(seen, segments):
                 return i
-        self.wall_sets.append(np.array(walls, dtype=np.float64))
-        return len(self.wall_sets) - 1
+        sets.append(np.array(segments, dtype=np.float64))
+        return len(sets) - 1
 
     def add(self, env, e: int = 0, reward=None) -> None:
         """World e of `env` as it is now; `reward` (N,): what each robot got for the
@@ -188,7 +196,9 @@ class Recorder:
                 "step": int(w.t[e]),
                 "n_robots": n,
                 "ism": None if isms is None else np.array(isms, np.float32),
-                "wall_set": self._wall_set(w.walls),
+                "wall_set": self._index_in(self.wall_sets, w.walls),
+                "door_set": self._index_in(self.door_sets, w.layout.doors),
+                "doors_closed": w.layout.doors_closed,
             }
         )
 
@@ -204,12 +214,16 @@ class Recorder:
             "step": np.array([f["step"] for f in fr], np.int32),
         }
         if len(self.wall_sets) > 1:
-            W = max(len(ws) for ws in self.wall_sets)
-            sets = np.full((len(self.wall_sets), W, 2, 2), np.nan)
-            for i, ws in enumerate(self.wall_sets):
-                sets[i, : len(ws)] = ws
-            out["wall_sets"] = sets
+            out["wall_sets"] = _padded(self.wall_sets, max(len(ws) for ws in self.wall_sets))
             out["wall_set"] = np.array([f["wall_set"] for f in fr], np.int16)
+        D = max(len(ds) for ds in self.door_sets)
+        if D:
+            out["door_sets"] = _padded(self.door_sets, D)
+            out["door_set"] = np.array([f["door_set"] for f in fr], np.int16)
+            closed = np.zeros((T, D), bool)
+            for t, f in enumerate(fr):
+                closed[t, : len(f["doors_closed"])] = f["doors_closed"]
+            out["doors_closed"] = closed
         for key in PER_ROBOT:
             first = fr[0][key]
             arr = np.zeros((T, N, *first.shape[1:]), dtype=first.dtype)
@@ -232,6 +246,14 @@ class Recorder:
 
     def save(self, path: str | Path, watched=()) -> Path:
         return save_recording(path, [self], watched)
+
+
+def _padded(sets: list[np.ndarray], width: int) -> np.ndarray:
+    """Sets of segments (K_i, 2, 2) as one array (S, width, 2, 2), NaN past each set's end."""
+    out = np.full((len(sets), width, 2, 2), np.nan)
+    for i, segments in enumerate(sets):
+        out[i, : len(segments)] = segments
+    return out
 
 
 def _compact_counts(a: np.ndarray) -> np.ndarray:
@@ -319,6 +341,7 @@ class Recording:
             "packages": a("packages")[i][a("packages_active")[i]],
             "trash": a("trash")[i][a("trash_active")[i]],
             "walls": self._walls(i, floor),
+            **self._doors(i, floor),
             "step": int(a("step")[i]),
             "reward": a("reward")[i, :n],
             "episode": {k: ep[:, j] for j, k in enumerate(EPISODE_STATS)},
@@ -334,6 +357,16 @@ class Recording:
             return self._a[f"f{floor}/walls"]
         walls = self._a[f"f{floor}/wall_sets"][int(self._a[f"f{floor}/wall_set"][i])]
         return walls[~np.isnan(walls).any(axis=(1, 2))]
+
+    def _doors(self, i: int, floor: int) -> dict[str, np.ndarray]:
+        """The doors at frame i, as a snapshot has them: `doors` (D, 2, 2) and
+        `doors_closed` (D,); none in a recording of a floor without doors (or made before
+        doors were recorded, whose closed doors are drawn as the walls they were)."""
+        if f"f{floor}/door_set" not in self._a:
+            return {"doors": NO_DOORS, "doors_closed": np.zeros(0, bool)}
+        doors = self._a[f"f{floor}/door_sets"][int(self._a[f"f{floor}/door_set"][i])]
+        there = ~np.isnan(doors).any(axis=(1, 2))
+        return {"doors": doors[there], "doors_closed": self._a[f"f{floor}/doors_closed"][i][there]}
 
 
 def _refuse(path: Path, why: str) -> UserError:
@@ -390,6 +423,10 @@ def _check_shapes(path: Path, meta: dict, arrays: dict) -> None:
                 bad.append(kind)
         if _bad_wall_sets(arrays.get(f"f{k}/wall_sets"), arrays.get(f"f{k}/wall_set"), T):
             bad.append("wall sets")
+        if _bad_door_sets(
+            arrays.get(f"f{k}/door_sets"), arrays.get(f"f{k}/door_set"), arrays.get(f"f{k}/doors_closed"), T
+        ):
+            bad.append("door sets")
         ism = arrays.get(f"f{k}/ism")
         if ism is not None and (ism.ndim != 5 or ism.shape[:2] != (T, N)):
             bad.append("ism")
@@ -404,3 +441,12 @@ def _bad_wall_sets(sets: np.ndarray | None, which: np.ndarray | None, T: int) ->
     if sets.ndim != 4 or sets.shape[2:] != (2, 2) or which.shape != (T,):
         return True
     return bool(which.size) and (int(which.min()) < 0 or int(which.max()) >= len(sets))
+
+
+def _bad_door_sets(sets: np.ndarray | None, which: np.ndarray | None, closed: np.ndarray | None, T: int) -> bool:
+    """Whether a floor's doors (all three arrays, or none) do not fit T decisions."""
+    if sets is None or which is None or closed is None:
+        return not (sets is None and which is None and closed is None)
+    if _bad_wall_sets(sets, which, T):
+        return True
+    return closed.dtype != bool or closed.shape != (T, sets.shape[1])

@@ -45,12 +45,11 @@ def check_video_path(path: str | Path) -> Path:
     return path
 
 
-def _gif_palette() -> Image.Image:
-    from ism_lab.drawing.frames import PALETTE
-
-    flat = [v for colour in PALETTE for v in colour]
+def _gif_palette(colours: list, fill: tuple[int, int, int] = (0, 0, 0)) -> Image.Image:
+    """A palette image of `colours`, the rest of its 256 entries `fill`."""
+    flat = [v for colour in colours for v in colour]
     pal = Image.new("P", (1, 1))
-    pal.putpalette(flat + [0] * (768 - len(flat)))
+    pal.putpalette(flat + list(fill) * (256 - len(colours)))
     return pal
 
 
@@ -80,13 +79,30 @@ class _Mp4:
 
 class _Gif:
     def __init__(self, path: Path, fps: float):
+        from ism_lab.drawing.frames import EXACT_ONLY, PALETTE
+
         self.fp = open(path, "wb")
-        self.palette = _gif_palette()
+        self.palette = _gif_palette(PALETTE)
+        self.palette_entries = self.palette.getpalette() or []
+        # the colours a pixel goes to the nearest of; a pixel exactly of one of EXACT_ONLY
+        # (a door's) takes that one's entry (the rest filled with entry 0, which wins a tie)
+        nearest = PALETTE[: len(PALETTE) - len(EXACT_ONLY)]
+        self.nearest = _gif_palette(nearest, fill=nearest[0])
+        self.exact = [(np.array(c, np.uint8), PALETTE.index(c)) for c in EXACT_ONLY]
         self.duration = max(10, int(round(1000 / fps / 10)) * 10)  # GIF delays are in 1/100 s
         self.started = False
 
     def append(self, frame: np.ndarray) -> None:
-        im = Image.fromarray(frame).quantize(palette=self.palette, dither=Image.Dither.NONE)
+        im = Image.fromarray(frame).quantize(palette=self.nearest, dither=Image.Dither.NONE)
+        index = None
+        for colour, entry in self.exact:
+            mask = (frame == colour).all(axis=-1)
+            if mask.any():
+                index = np.array(im) if index is None else index
+                index[mask] = entry
+        if index is not None:
+            im = Image.fromarray(index, "P")
+        im.putpalette(self.palette_entries)
         if not self.started:
             header, _ = GifImagePlugin.getheader(im, None, {"loop": 0, "duration": self.duration})
             self.fp.writelines(header)

@@ -396,5 +396,9 @@ class BatchWorld:
             "packages": self.packages.pos[e][self.packages.active[e]].copy(),
             "trash": self.trash.pos[e][self.trash.active[e]].copy(),
             "walls": self.walls.copy(),
+            # a changing layout's doors, for the painters: each door's segment and whether
+            # it is closed now (a closed one is also among `walls`); (0, 2, 2) and (0,) if none
+            "doors": self.layout.doors.copy(),
+            "doors_closed": self.layout.doors_closed,
             "step": int(self.t[e]),
         }

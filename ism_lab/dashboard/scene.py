@@ -28,7 +28,7 @@ WALL_HEIGHT = 3.0
 # A changing layout's door (drawing/doors.py): closed, a box in the door's colour set a
 # little into the wall (thinner and lower, so that no face of it meets a wall's face and
 # flickers); open, a translucent strip on the floor along its segment.
-CLOSED_DOOR = (0.7, 0.85)  # its width and height, as parts of the wall's
+CLOSED_DOOR = (0.85, 0.9)  # its width and height, as parts of the wall's
 OPEN_DOOR_HEIGHT = 0.1
 OPEN_DOOR_OPACITY = 0.45
 

@@ -1,15 +1,18 @@
 """Top-down pictures of floors as RGB arrays, drawn with Pillow's ImageDraw from snapshot
-dicts (`BatchEnv.snapshot`, `Recording.frame`, `Arena.snapshots`): walls, robots as
-rotated squares with a heading stripe (grey while frozen), their rotated sensing squares,
-packages, trash, laser beams as far as they went, each floor's label and a caption (its
-running score) over it, and on request the ISM layers beside it as small heatmaps.
+dicts (`BatchEnv.snapshot`, `Recording.frame`, `Arena.snapshots`): walls, a changing
+layout's doors (closed: in the door's colour; open: a faint dashed line; `doors.py`),
+robots as rotated squares with a heading stripe (grey while frozen), their rotated
+sensing squares, packages, trash, laser beams as far as they went, each floor's label
+and a caption (its running score) over it, and on request the ISM layers beside it as
+small heatmaps.
 
 Several floors are drawn side by side in one picture. The static part of each floor
-(floor and walls) is drawn once and copied for every frame, so a frame costs a few
-milliseconds; a snapshot whose walls differ (a changing layout's door or moving wall)
-redraws it once. The picture's width and height are even (what yuv420p video needs), and
-every flat colour drawn is in `PALETTE`, the GIF's palette, so a GIF keeps them exactly
-(the soft edges of text go to the nearest of them).
+(floor, walls and doors) is drawn once and copied for every frame, so a frame costs a
+few milliseconds; a snapshot whose walls or doors differ (a door that opened or closed,
+a moving wall) redraws it once. The picture's width and height are even (what yuv420p
+video needs), and every flat colour drawn is in `PALETTE`, the GIF's palette, so a GIF
+keeps them exactly (the soft edges of text go to the nearest of them, doors' colours
+aside).
 """
 
 from __future__ import annotations

@@ -61,7 +61,7 @@ def test_a_misspelt_command_is_refused_where_it_is_written():
 def panels():
     """The real panels on a real viser server (no browser: nothing gets submitted)."""
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    state = LiveState(mode="shared", layout="open", team_size=4, seed=0)
+    state = LiveState.start(mode="shared", layout="open", team_size=4, seed=0)
     try:
         yield Panels(server, lambda *args, **kwargs: None, state)
     finally:
@@ -109,7 +109,7 @@ def test_every_control_shows_the_state_it_sends():
     shown from the wrong field, fails here)."""
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
-        state = LiveState(mode="shared", layout="open", team_size=4, seed=0)
+        state = LiveState.start(mode="shared", layout="open", team_size=4, seed=0)
         panels = Panels(server, lambda *args, **kwargs: None, state)
         state.mode, state.layout, state.team_size, state.seed = "mappo", "office", 7, 5
         state.speed, state.train_all, state.tool, state.overlay = 4.0, True, "trash", "global"
@@ -186,7 +186,7 @@ def test_the_layout_controls_offer_every_layout_and_show_the_one_served():
     assert "warehouse_aisles" in available_layouts()
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
-        state = LiveState(mode="shared", layout="warehouse_aisles", team_size=4, seed=0)
+        state = LiveState.start(mode="shared", layout="warehouse_aisles", team_size=4, seed=0)
         p = Panels(server, lambda *args, **kwargs: None, state)
         binding = next(b for b in p.bindings if b.handle is p.layout)
         sent = {option: binding.args(option)["value"] for option in p.layout.options}

@@ -11,7 +11,7 @@ import pytest
 
 from ism_lab.cli import main
 from ism_lab.interventions.schedule import load_schedule
-from tests.dashboard_helpers import refused, running_dashboard, settle, wait_for
+from tests.dashboard_helpers import refused, running_dashboard, settle, trainers_reported, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +93,44 @@ def test_a_schedule_plays_live_and_from_run_writes_what_the_session_did(dash, tm
     made = [e["kind"] for e in events(dash) if e["kind"] in ("place", "remove", "respawn_items", "comm")]
     made_live = [e["kind"] for e in events(dash) if e.get("target") == "live"]
     assert kinds[-2:] == ["respawn_items", "comm"] and len(kinds) == len(made) - len(made_live), (kinds, made)
+
+
+def test_a_schedule_played_live_moves_the_dashboards_state_and_controls_with_the_trainer(dash, tmp_path):
+    """A scheduled change of team, layout, network or occlusion lands in the trainer; the
+    dashboard's state for that mode, the experiment it would start the mode's next
+    trainer with, the live world and the Train and Network tabs' controls follow it,
+    and nothing goes back to the trainer (no second event, no new run)."""
+    shared = dash.trainers.info["shared"]
+    assert (dash.state.team_size, dash.state.layout, dash.state.occlusion) == (4, "open", False)
+    path = tmp_path / "grow.yaml"
+    path.write_text(
+        "- step: 0\n  change: {kind: team_size, value: 6}\n"
+        "- step: 0\n  change: {kind: layout, value: office}\n"
+        "- step: 0\n  change: {kind: comm, drop: 0.35}\n"
+        "- step: 0\n  change: {kind: occlusion, value: true}\n"
+    )
+    run, seen = shared.run_path, len(shared.changes)
+    dash.submit("play_schedule", path=str(path))
+    wait_for(lambda: len(shared.changes) >= seen + 4, timeout=120, what="the schedule's four changes to land")
+    settle(dash)
+    # the state, for the mode on screen
+    s = dash.describe()["state"]
+    assert (s["team_size"], s["layout"], s["comm"]["drop"], s["occlusion"]) == (6, "office", 0.35, True)
+    exp = dash.experiments.for_mode("shared")  # what the mode's next trainer would start with
+    assert (exp.world.n_robots, exp.layout, exp.comm.drop, exp.world.sensing.occlusion) == (6, "office", 0.35, True)
+    # the controls: the Train tab's team size and layout, the Network tab's drop and occlusion
+    p = dash.panels
+    assert p.team.value == 6 and p.layouts[p.layout.value] == "office", (p.team.value, p.layout.value)
+    assert p.drop.value == 0.35 and p.occlusion.value is True
+    # the live world on screen runs the same
+    assert dash.live.n_robots == 6 and dash.live.layout_name == "office" and dash.live.occlusion
+    assert dash.live.env.comm.drop == 0.35
+    # no echo: the trainer made each change once, in the same run, and heard nothing back
+    wait_for(lambda: shared.status.get("team_size") == 6, what="the trainer's status")
+    trainers_reported(dash)
+    assert shared.run_path == run and len(shared.changes) == seen + 4
+    mine = [e for e in events(dash) if e["kind"] in ("team_size", "layout", "occlusion")]
+    assert [e.get("source") for e in mine[-3:]] == ["schedule"] * 3 and len(mine) == 3, mine
+    # another mode keeps its own: its trainer never played the schedule
+    other = dash.experiments.for_mode("local")
+    assert (other.world.n_robots, other.layout, other.world.sensing.occlusion) == (4, "open", False)

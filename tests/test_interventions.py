@@ -350,8 +350,9 @@ def test_a_finished_dashboard_run_refuses_a_change_and_keeps_going(tmp_path):
 
     cfg = load_experiment(None, overrides={**TINY, "ppo.max_steps": 256})
     session = TrainingSession(cfg, tmp_path / "runs")
-    event = session.apply_change({"kind": "respawn_items"}, target="training")
+    event, setting = session.apply_change({"kind": "respawn_items"}, target="training")
     assert event["target"] == "training" and event["step"] == 0 and event["worlds"] == 4
+    assert setting == {}  # the team, layout, network and occlusion are as they were
     session.update()
     assert session.completed and session.trainer.closed
     with pytest.raises(UserError, match="has finished its training \\(256 steps\\)"):

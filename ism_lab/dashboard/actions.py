@@ -10,7 +10,7 @@ each one applies.
 from __future__ import annotations
 
 import threading
-from dataclasses import asdict
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -58,9 +58,10 @@ class TrainController(Controller):
         if value == self.state.mode:
             return
         self.mode_experiment(value)  # refuses an experiment this mode cannot run, before anything changes
-        previous = self.state.mode
+        previous, before = self.state.mode, self.state.setting
         self.state.mode = value
         self.live.set_mode(value)
+        self.live.follow(before, self.state.setting)  # a schedule may have changed one mode's alone
         self._apply_trainers()
         self.trainers.record_event(MODES, kind="mode", shown=value, previous=previous)
         self._show_checkpoints()
@@ -95,6 +96,21 @@ class TrainController(Controller):
         else:
             self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n)
             self.trainers.record_event(MODES, kind="team_size", value=n)
+
+    def _adopt(self, mode: str, changed: dict) -> None:
+        """A change landed in `mode`'s training worlds (a schedule, a click, another
+        browser's command) and changed `changed` of its trainer's setting
+        (`Trainer.land`): the state takes it for that mode, and where the mode is on
+        screen the live world follows and the controls show it (the loop's
+        `show_state`, as after any command). Nothing goes back to the trainers: they
+        have it already."""
+        before = self.state.settings[mode]
+        after = before.adopted(changed)
+        if after == before:
+            return  # what the dashboard sent, come back
+        self.state.adopt(mode, after)
+        if mode == self.state.mode:
+            self.live.follow(before, after)
 
     def set_layout(self, client, value) -> None:
         load_layout(value, floor=self.exp.world.floor)  # UserError for an unknown or broken one
@@ -328,16 +344,17 @@ class WorldController(Controller):
 
     def _send_training(self, client, change: dict, live: bool) -> None:
         target = "both" if live else "training"
-        if change.get("object") == "robot":  # a team change: every mode's team stays the same
-            n = self.state.team_size + (1 if change["kind"] == "place" else -1)
-            self.state.team_size = n
+        if change.get("object") == "robot":  # a team change: it goes to every mode's team
+            for mode, s in self.state.settings.items():
+                if change["kind"] == "place":
+                    self.state.adopt(mode, replace(s, team_size=s.team_size + 1))
+                else:
+                    comm = CommConfig(**s.comm).without_robot(int(change["robot"]))
+                    self.state.adopt(mode, replace(s, team_size=s.team_size - 1, comm=comm.model_dump(mode="json")))
             for mode in self.trainers.procs:
                 self.trainers.broadcast_to(
                     mode, TrainerCommand.CHANGE, change=change, target=target, client=_cid(client)
                 )
-            if change["kind"] == "remove":
-                comm = CommConfig(**self.state.comm).without_robot(int(change["robot"]))
-                self.state.comm = comm.model_dump(mode="json")
             return
         self.trainers.send(self.state.mode, TrainerCommand.CHANGE, change=change, target=target, client=_cid(client))
 
@@ -374,7 +391,7 @@ class ExportController(Controller):
             run_name=info.run,
             run_path=Path(info.run_path),
             history=self.history,
-            settings={k: v for k, v in asdict(self.state).items()},
+            settings=self.state.plain(),
             selected=self.state.mode,
             live={"robots": len(snap["robots"]), "packages": len(snap["packages"]), "trash": len(snap["trash"])},
             runs_by_mode={m: self.trainers.info[m].run for m in MODES},

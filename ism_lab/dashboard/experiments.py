@@ -21,15 +21,22 @@ class Experiments:
 
     def for_mode(self, mode: str) -> ExperimentConfig:
         """The experiment `mode` trains and plays with here: the dashboard's (after "Train
-        from here", that run's own) with the live team size, layout, seed, network and
-        occlusion. Validated, since a copy with fields changed is not: an experiment that
+        from here", that run's own) with the mode's team size, layout, network and
+        occlusion (as its trainer runs them: a schedule changes them in one mode) and the
+        dashboard's seed. Validated, since a copy with fields changed is not: an experiment that
         cannot run a mode (a CommNet needs two layers) is refused with the reason."""
         base = self.copied.get(mode, self.base)
-        s = self.state
+        s = self.state.settings[mode]  # what the mode's trainer runs with (state.py)
         sensing = base.world.sensing.model_copy(update={"occlusion": s.occlusion})
         world = base.world.model_copy(update={"n_robots": s.team_size, "sensing": sensing})
         exp = base.model_copy(
-            update={"mode": mode, "layout": s.layout, "seed": s.seed, "world": world, "comm": CommConfig(**s.comm)}
+            update={
+                "mode": mode,
+                "layout": s.layout,
+                "seed": self.state.seed,
+                "world": world,
+                "comm": CommConfig(**s.comm),
+            }
         )
         return validate_section(
             ExperimentConfig, exp.model_dump(mode="json"), f"the experiment {MODE_LABELS[mode]} would run with here"

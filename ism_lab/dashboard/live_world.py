@@ -197,6 +197,25 @@ class LiveWorld:
     def set_occlusion(self, on: bool) -> None:
         self.obs = self.env.set_occlusion(on)
 
+    def follow(self, before, after) -> None:
+        """The training setting went from `before` to `after` (`state.TrainingSetting`s: a
+        change landed in the mode on screen's training worlds, or another mode came on
+        screen): the live world makes the same change. What the two agree on it keeps as
+        it is, a robot placed in the live world alone included."""
+        from ism_lab.config import CommConfig
+
+        if after.layout != before.layout and after.layout != self.layout_name:
+            self.set_layout(after.layout)
+        if after.team_size != before.team_size and after.team_size != self.n_robots:
+            fits, left = self.env.comm.for_team(after.team_size)  # robots that leave take their offline marks
+            if left:
+                self.set_comm(fits)
+            self.set_team_size(after.team_size)
+        if after.comm != before.comm:
+            self.set_comm(CommConfig(**after.comm).for_team(self.n_robots)[0])
+        if after.occlusion != before.occlusion:
+            self.set_occlusion(after.occlusion)
+
     def reset(self, seed: int) -> None:
         self.obs = self.env.reset(seed=seed)
         self._before = None

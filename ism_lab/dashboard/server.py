@@ -28,7 +28,6 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -87,14 +86,6 @@ class Dashboard:
         any, no trainer starts until the user asks for training (as `start_trainers=False`),
         and the scene opens playing the first policy of the first folder."""
         self.cfg = cfg
-        self.state = LiveState(
-            mode=cfg.mode,
-            layout=cfg.layout,
-            team_size=cfg.team_size,
-            seed=cfg.seed,
-            train_all=cfg.train_all_modes,
-            speed=cfg.watch_speed,
-        )
         load_layout(cfg.layout)  # refuse a bad layout before anything starts
         exp = load_experiment(
             cfg.resolve(cfg.experiment),
@@ -114,10 +105,18 @@ class Dashboard:
         cat.ensure_outside(self.runs_root, self.watch_paths)
         if self.watch_paths:
             start_trainers = False
+        # every mode starts with the team and layout asked for, and the experiment's network and occlusion
+        self.state = LiveState.start(
+            mode=cfg.mode,
+            layout=cfg.layout,
+            team_size=cfg.team_size,
+            seed=cfg.seed,
+            comm=exp.comm.model_dump(mode="json"),
+            occlusion=exp.world.sensing.occlusion,
+            train_all=cfg.train_all_modes,
+            speed=cfg.watch_speed,
+        )
         self.state.theatre.training_started = start_trainers
-        # the experiment's network and occlusion are where the controls start
-        self.state.comm = exp.comm.model_dump(mode="json")
-        self.state.occlusion = exp.world.sensing.occlusion
         self.experiments = Experiments(exp, self.state)
         # refuse, before anything starts, a mode to show or train that this experiment cannot run
         for mode in dict.fromkeys([cfg.mode, *cfg.start_modes, *(MODES if cfg.train_all_modes else ())]):
@@ -380,9 +379,14 @@ class Dashboard:
         self.notify(msg.get("client"), f"{MODE_LABELS[mode]}: {msg['text']}", error=bool(msg.get("error")))
 
     def _trainer_changed(self, mode: str, msg: dict) -> None:
-        """An intervention landed in the mode's training worlds: the World tab says where.
-        A notification too where it matters: some worlds could not take it, or it came
+        """An intervention landed in the mode's training worlds: the state takes what it
+        changed of the trainer's setting (team, layout, network, occlusion) for that
+        mode, and the controls show it; the World tab says where it landed. A
+        notification too where it matters: some worlds could not take it, or it came
         from a schedule (nobody clicked)."""
+        if msg.get("setting"):
+            self.train._adopt(mode, msg["setting"])
+            self.panels.show_state(self.state)
         event = msg["event"]
         self.trainers.info[mode].changes.append(event)
         line = f"{MODE_LABELS[mode]} training worlds, step {int(event.get('step', 0)):,}: {msg['text']}"
@@ -530,7 +534,7 @@ class Dashboard:
         """The server's state, for tests and the CLI: plain values only."""
         snap = self.live.snapshot()
         return {
-            "state": asdict(self.state),
+            "state": self.state.plain(),
             "live_mode": self.live.mode,
             "live_robots": len(snap["robots"]),
             "live_packages": snap["packages"].copy(),

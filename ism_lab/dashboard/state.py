@@ -14,19 +14,58 @@ draws, and nothing compares this name):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from copy import deepcopy
+from dataclasses import asdict, dataclass, field, replace
 
-from ism_lab.config import CommConfig
+from ism_lab.config import MODES, CommConfig
+
+# `Trainer.setting()`'s names (a checkpoint's "setting") -> TrainingSetting's
+FROM_TRAINER = {"n_robots": "team_size", "layout": "layout", "comm": "comm", "occlusion": "occlusion"}
+
+
+@dataclass(frozen=True)
+class TrainingSetting:
+    """What one mode's training worlds run with of what the controls and a schedule
+    change: the team, the layout, ISM-Shared's network (CommConfig as plain values) and
+    whether walls block the view."""
+
+    team_size: int
+    layout: str
+    comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
+    occlusion: bool = False
+
+    def adopted(self, trainer: dict) -> TrainingSetting:
+        """This setting with what a trainer reported of its own (`Trainer.setting()`'s
+        names, all of it or the part a change changed)."""
+        return replace(self, **{FROM_TRAINER[k]: deepcopy(v) for k, v in trainer.items()})
+
+
+class _OfTheModeOnScreen:
+    """A field of the mode on screen's `TrainingSetting`, read as the state's own. Set,
+    it is set for every mode: a change made with the controls goes to every trainer
+    (`trainers.broadcast`), and a mode not training yet starts with it. A change that
+    landed in one mode's training worlds alone is that mode's (`LiveState.adopt`)."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, state, owner=None):
+        return self if state is None else getattr(state.settings[state.mode], self.name)
+
+    def __set__(self, state, value) -> None:
+        state.settings = {m: replace(s, **{self.name: deepcopy(value)}) for m, s in state.settings.items()}
 
 
 @dataclass
 class LiveState:
-    """What the user set; the single source the controls are drawn from."""
+    """What the user set; the single source the controls are drawn from.
+
+    Each mode's training setting is in `settings` (and nowhere else); `team_size`,
+    `layout`, `comm` and `occlusion` are the mode on screen's, which the controls show."""
 
     mode: str
-    layout: str
-    team_size: int
     seed: int
+    settings: dict[str, TrainingSetting]  # each mode's (see `_OfTheModeOnScreen`)
     paused: bool = False
     train_all: bool = False
     speed: float = 1.0
@@ -36,12 +75,35 @@ class LiveState:
     overlay: str | None = None
     overlay_layer: str = "packages"
     checkpoint: str | None = None
-    # ISM-Shared's network (CommConfig as plain values) and whether walls block the view
-    comm: dict = field(default_factory=lambda: CommConfig().model_dump(mode="json"))
-    occlusion: bool = False
     # What the scene shows (the module's docstring; written by stage.Stage.show); the theatre's settings.
     view: str = "training"
     theatre: TheatreState = field(default_factory=lambda: TheatreState())
+
+    team_size = _OfTheModeOnScreen()
+    layout = _OfTheModeOnScreen()
+    comm = _OfTheModeOnScreen()  # ISM-Shared's network (CommConfig as plain values)
+    occlusion = _OfTheModeOnScreen()  # whether walls block the view
+
+    @classmethod
+    def start(cls, mode: str, layout: str, team_size: int, seed: int, **rest) -> LiveState:
+        """The state at the start: every mode with the same team and layout (the
+        experiment's network and occlusion: `comm`, `occlusion` in `rest`)."""
+        setting = TrainingSetting(team_size, layout, **{k: rest.pop(k) for k in ("comm", "occlusion") if k in rest})
+        return cls(mode=mode, seed=seed, settings={m: setting for m in MODES}, **rest)
+
+    @property
+    def setting(self) -> TrainingSetting:
+        """The mode on screen's training setting."""
+        return self.settings[self.mode]
+
+    def adopt(self, mode: str, setting: TrainingSetting) -> None:
+        """`mode`'s training worlds now run with `setting` (a change landed in them alone)."""
+        self.settings = {**self.settings, mode: setting}
+
+    def plain(self) -> dict:
+        """Plain values (describe(), an export's settings): every field, and the mode on
+        screen's setting as the state's own."""
+        return {**asdict(self), **asdict(self.setting)}
 
 
 @dataclass

@@ -118,8 +118,12 @@ class TrainerChild:
 
     def change(self, client, change: dict, **extra) -> None:
         """An intervention in the training worlds; the browser hears where it landed."""
-        event = self.session.apply_change(change, **extra)
-        self.send(TrainerMessage.CHANGED, client=client, event=event, text=describe_event(event))
+        self.changed(client, *self.session.apply_change(change, **extra))
+
+    def changed(self, client, event: dict, setting: dict) -> None:
+        """A change landed: its event, its words, and the part of the trainer's setting it
+        changed (`Trainer.land`), which the dashboard's state adopts for this mode."""
+        self.send(TrainerMessage.CHANGED, client=client, event=event, text=describe_event(event), setting=setting)
 
     def play_schedule(self, client, text: str, source: str = "schedule") -> None:
         schedule = parse_schedule(text, source)
@@ -203,8 +207,8 @@ class TrainerChild:
                     row = s.update()
                     if row is not None:
                         self.send(TrainerMessage.METRICS, row=row)
-                    for event in s.trainer.landed:  # a schedule's changes that landed in this update
-                        self.send(TrainerMessage.CHANGED, client=None, event=event, text=describe_event(event))
+                    for event, setting in s.trainer.landed:  # a schedule's changes that landed in this update
+                        self.changed(None, event, setting)
                     s.trainer.landed.clear()
                     if s.completed:
                         self.notice(

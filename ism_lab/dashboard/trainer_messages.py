@@ -48,7 +48,7 @@ class TrainerMessage(_Name):
     HISTORY = "history"
     CHECKPOINTS = "checkpoints"
     NOTICE = "notice"
-    CHANGED = "changed"  # where an intervention landed (its event)
+    CHANGED = "changed"  # where an intervention landed (its event), and the setting it changed
     PROBE = "probe"
     ERROR = "error"
 

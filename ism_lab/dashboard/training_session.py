@@ -140,16 +140,16 @@ class TrainingSession:
         be read against what changed in the world (the trainer's one record of changes)."""
         return self.trainer.record_event(event)
 
-    def apply_change(self, change: dict, **extra) -> dict:
+    def apply_change(self, change: dict, **extra) -> tuple[dict, dict]:
         """An intervention in the training worlds (`ism_lab/interventions/changes.py`),
         between two updates like every live change; recorded with `extra` (where it came
-        from). Returns its event. A refusal (UserError) changes nothing."""
+        from). Returns its event and the setting it changed (`Trainer.land`). A refusal
+        (UserError) changes nothing."""
         self._need_running("a change of the training worlds")
-        team, layout = self.cfg.world.n_robots, self.cfg.layout
-        event = {**self.trainer.apply(parse_change(change)), **extra}
-        if (self.cfg.world.n_robots, self.cfg.layout) != (team, layout):
+        event, setting = self.trainer.land(parse_change(change), **extra)
+        if "n_robots" in setting or "layout" in setting:
             release_memory()  # the worlds were rebuilt: give the old ones' memory back
-        return self.record_event(event)
+        return event, setting
 
     def play_schedule(self, schedule: Schedule) -> None:
         """A schedule played live, its steps counted from now: each entry lands at the first

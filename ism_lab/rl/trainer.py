@@ -243,7 +243,8 @@ class Trainer:
         self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)  # last whole update
         self.completed = self.counters.steps >= self.pc.max_steps
         self.closed = False
-        self.landed: list[dict] = []  # the schedule's changes as they land (the dashboard takes them)
+        # the schedule's changes as they land, each (its event, the setting it changed): the dashboard takes them
+        self.landed: list[tuple[dict, dict]] = []
         if self._land_due():  # a schedule's changes at step 0: before the first rollout
             self.boundary = snapshot(self.net, self.optimizer, self.value_norm, self.counters)
         self.start_clock()
@@ -477,6 +478,15 @@ class Trainer:
             event.update(landed.as_event())
         return event
 
+    def land(self, change, **extra) -> tuple[dict, dict]:
+        """`apply` the change and record its event with `extra` (where it came from).
+        Returns (the event as written, the part of `setting()` it changed, as it is now):
+        what the dashboard's state adopts for this mode, and only that, so a change the
+        dashboard sent meanwhile is not overwritten by a value from before it."""
+        before = self.setting()
+        event = self.record_event({**self.apply(change), **extra})
+        return event, {k: v for k, v in self.setting().items() if v != before[k]}
+
     def _land_due(self) -> bool:
         """Apply the schedule's entries due at this step (none once the run is complete:
         no rollout follows); each is an event. Returns whether any landed."""
@@ -486,13 +496,7 @@ class Trainer:
             entry = sched.entries[c.schedule_done]
             if entry.step > c.steps:
                 break
-            event = {
-                **self.apply(entry.change),
-                "scheduled": entry.step,
-                "entry": c.schedule_done,
-                "source": "schedule",
-            }
-            self.landed.append(self.record_event(event))
+            self.landed.append(self.land(entry.change, scheduled=entry.step, entry=c.schedule_done, source="schedule"))
             c.schedule_done += 1
             landed = True
         return landed
@@ -556,17 +560,22 @@ class Trainer:
         return rebuild
 
     # -- checkpoints, summary, the end ---------------------------------------------------------
-    def save_checkpoint(self) -> Path:
-        """The state at the last whole update, as `--resume` reads it, with the setting the
-        worlds had there (a schedule's resume goes on from it)."""
-        setting = {
+    def setting(self) -> dict:
+        """What the worlds run with of what a live change can change: the team, the layout,
+        ISM-Shared's network and occlusion, as plain values (a checkpoint's `setting`; the
+        dashboard's state follows it)."""
+        return {
             "n_robots": self.cfg.world.n_robots,
             "layout": self.cfg.layout,
             "comm": self.cfg.comm.model_dump(mode="json"),
             "occlusion": self.cfg.world.sensing.occlusion,
         }
+
+    def save_checkpoint(self) -> Path:
+        """The state at the last whole update, as `--resume` reads it, with the setting the
+        worlds had there (a schedule's resume goes on from it)."""
         return self.run.save_checkpoint(
-            {**self.boundary, **self.meta, "setting": setting}, keep=self.pc.keep_checkpoints
+            {**self.boundary, **self.meta, "setting": self.setting()}, keep=self.pc.keep_checkpoints
         )
 
     def rewind(self) -> None:

@@ -134,3 +134,12 @@ def test_a_schedule_played_live_moves_the_dashboards_state_and_controls_with_the
     # another mode keeps its own: its trainer never played the schedule
     other = dash.experiments.for_mode("local")
     assert (other.world.n_robots, other.layout, other.world.sensing.occlusion) == (4, "open", False)
+    # and the controls show each mode's own when it comes on screen, the live world too
+    dash.submit("mode", value="local")
+    settle(dash)
+    assert (p.team.value, p.layouts[p.layout.value], p.occlusion.value) == (4, "open", False)
+    assert dash.live.n_robots == 4 and dash.live.layout_name == "open" and not dash.live.occlusion
+    dash.submit("mode", value="shared")
+    settle(dash)
+    assert (p.team.value, p.layouts[p.layout.value], p.drop.value) == (6, "office", 0.35)
+    assert dash.live.n_robots == 6 and dash.live.layout_name == "office" and dash.live.env.comm.drop == 0.35

@@ -178,3 +178,37 @@ def test_live_world_glides_robots_between_decisions():
     assert np.allclose(live.view(0.5)["robots"], (before + now) / 2)
     live.set_team_size(6)  # an edit: nothing to glide from, draw what is there
     assert np.allclose(live.view(0.5)["robots"], live.snapshot()["robots"]) and live.n_robots == 6
+
+
+def test_each_mode_has_its_own_training_setting_and_a_control_sets_every_modes():
+    """A change that landed in one mode's training worlds is that mode's (a schedule plays
+    in one trainer); the controls show the mode on screen's; a control's change goes to
+    every mode, as it goes to every trainer."""
+    from dataclasses import replace
+
+    from ism_lab.config import load_experiment
+    from ism_lab.dashboard.experiments import Experiments
+    from ism_lab.dashboard.live_world import LiveWorld
+    from ism_lab.dashboard.state import LiveState
+
+    state = LiveState.start(mode="shared", layout="open", team_size=4, seed=0)
+    experiments = Experiments(load_experiment(None), state)
+    before = state.setting
+    state.adopt("shared", before.adopted({"n_robots": 6, "layout": "office", "comm": {**before.comm, "drop": 0.3}}))
+    assert (state.team_size, state.layout, state.comm["drop"]) == (6, "office", 0.3)
+    assert experiments.for_mode("shared").world.n_robots == 6 and experiments.for_mode("shared").comm.drop == 0.3
+    assert experiments.for_mode("local").world.n_robots == 4 and experiments.for_mode("local").layout == "open"
+    assert state.plain()["team_size"] == 6 and state.plain()["settings"]["local"]["team_size"] == 4
+    state.mode = "local"
+    assert (state.team_size, state.layout, state.comm["drop"]) == (4, "open", 0.0)
+    state.occlusion = True
+    assert all(s.occlusion for s in state.settings.values()) and state.settings["shared"].team_size == 6
+
+    # the live world makes the change the setting made, and keeps what the two agree on
+    live = LiveWorld(experiments.for_mode("shared"), "open", "shared", 4, 0)
+    live.place("robot", (30.0, 30.0))  # a robot of the live world alone
+    live.follow(before, replace(before, comm={**before.comm, "offline": [4]}, occlusion=True))
+    assert live.n_robots == 5 and live.env.comm.offline == [4] and live.occlusion
+    after = replace(before, team_size=3, layout="office", comm={**before.comm, "offline": [4]})
+    live.follow(before, after)
+    assert live.n_robots == 3 and live.layout_name == "office" and live.env.comm.offline == []

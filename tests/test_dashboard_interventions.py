@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ism_lab.cli import main
+from ism_lab.errors import UserError
 from ism_lab.interventions.schedule import load_schedule
 from tests.dashboard_helpers import refused, running_dashboard, settle, trainers_reported, wait_for
 
@@ -143,3 +144,34 @@ def test_a_schedule_played_live_moves_the_dashboards_state_and_controls_with_the
     settle(dash)
     assert (p.team.value, p.layouts[p.layout.value], p.drop.value) == (6, "office", 0.35)
     assert dash.live.n_robots == 6 and dash.live.layout_name == "office" and dash.live.env.comm.drop == 0.35
+
+
+def test_a_change_reported_after_the_dashboard_changed_the_same_again_leaves_the_dashboards(dash):
+    """A robot placed in the training worlds, and at once a new team size: the trainer
+    reports the placement's team (one more) before it takes the new size, and the
+    dashboard keeps the size it sent last, as the trainer ends up with."""
+    from ism_lab.interventions.changes import Setting, parse_change
+
+    shared = dash.trainers.info["shared"]
+    setting = Setting.of(dash.experiments.for_mode("shared"))
+
+    def fits(x, y) -> bool:
+        try:
+            parse_change({"kind": "place", "object": "robot", "x": x, "y": y}).check(setting)
+            return True
+        except UserError:
+            return False
+
+    spot = next((x, y) for x in range(-40, 41, 5) for y in range(-40, 41, 5) if fits(float(x), float(y)))
+    n, seen = dash.state.team_size, len(shared.changes)
+    dash.submit("tool_target", value="training")
+    dash.submit("tool", value="robot")
+    dash.submit("click", origin=(*spot, 80.0), direction=(0.0, 0.0, -1.0))
+    dash.submit("team_size", value=n - 1)
+    wait_for(lambda: len(shared.changes) > seen, what="the placement to land")
+    assert shared.changes[seen]["kind"] == "place"
+    wait_for(lambda: shared.status.get("team_size") == n - 1, what="the trainer's new team")
+    settle(dash)
+    assert dash.state.team_size == n - 1 and dash.panels.team.value == n - 1 and dash.live.n_robots == n - 1
+    dash.submit("tool_target", value="both")
+    settle(dash)

@@ -10,6 +10,7 @@ each one applies.
 from __future__ import annotations
 
 import threading
+from collections.abc import Collection
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -97,15 +98,17 @@ class TrainController(Controller):
             self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n)
             self.trainers.record_event(MODES, kind="team_size", value=n)
 
-    def _adopt(self, mode: str, changed: dict) -> None:
+    def _adopt(self, mode: str, changed: dict, keep: Collection[str] = ()) -> None:
         """A change landed in `mode`'s training worlds (a schedule, a click, another
         browser's command) and changed `changed` of its trainer's setting
         (`Trainer.land`): the state takes it for that mode, and where the mode is on
         screen the live world follows and the controls show it (the loop's
         `show_state`, as after any command). Nothing goes back to the trainers: they
-        have it already."""
+        have it already. `keep`: fields the dashboard set after the change, in a
+        CONFIGURE still on its way to the trainer (`trainer_process.InFlight`), which
+        will overwrite the change's value there, so the state keeps its own."""
         before = self.state.settings[mode]
-        after = before.adopted(changed)
+        after = replace(before.adopted(changed), **{f: getattr(before, f) for f in keep})
         if after == before:
             return  # what the dashboard sent, come back
         self.state.adopt(mode, after)

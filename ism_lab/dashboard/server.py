@@ -360,6 +360,8 @@ class Dashboard:
         info = self.trainers.info[mode]
         info.status = msg
         info.run, info.run_path = msg["run"], msg["run_path"]
+        if mode in self.trainers.procs:
+            self.trainers.procs[mode].in_flight.fields_after(msg["handled"])  # forget what it has taken
 
     def _trainer_metrics(self, mode: str, msg: dict) -> None:
         self.history.add_metrics(mode, msg["row"])
@@ -385,7 +387,9 @@ class Dashboard:
         notification too where it matters: some worlds could not take it, or it came
         from a schedule (nobody clicked)."""
         if msg.get("setting"):
-            self.train._adopt(mode, msg["setting"])
+            proc = self.trainers.procs.get(mode)
+            later = proc.in_flight.fields_after(msg["handled"]) if proc is not None else set()
+            self.train._adopt(mode, msg["setting"], keep=later)
             self.panels.show_state(self.state)
         event = msg["event"]
         self.trainers.info[mode].changes.append(event)

@@ -36,6 +36,7 @@ class TrainerChild:
     session: TrainingSession
     messages: multiprocessing.queues.Queue  # the multiprocessing queue to the dashboard
     running: bool  # training between commands (else paused)
+    handled: int  # commands taken so far (the dashboard's `InFlight` counts those it sent)
     weights_every: float  # seconds between two weight messages for the live world
 
     @classmethod
@@ -52,6 +53,7 @@ class TrainerChild:
             child.send(TrainerMessage.ERROR, text=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
             return None
         child.running = bool(spec.get("running", True))
+        child.handled = 0
         child.weights_every = float(spec.get("weights_every_s", 2.0))
         child.send(TrainerMessage.READY, run=child.session.run.name, run_path=str(child.session.run.path))
         child.weights()
@@ -89,6 +91,7 @@ class TrainerChild:
             comm=s.env.comm.model_dump(mode="json"),
             occlusion=s.env.world_cfg.sensing.occlusion,
             hub=s.env.hub is not None,
+            handled=self.handled,  # the commands taken so far (trainer_process.InFlight)
         )
 
     def checkpoints(self, saved: Path | None = None) -> None:
@@ -122,8 +125,16 @@ class TrainerChild:
 
     def changed(self, client, event: dict, setting: dict) -> None:
         """A change landed: its event, its words, and the part of the trainer's setting it
-        changed (`Trainer.land`), which the dashboard's state adopts for this mode."""
-        self.send(TrainerMessage.CHANGED, client=client, event=event, text=describe_event(event), setting=setting)
+        changed (`Trainer.land`), which the dashboard's state adopts for this mode, with
+        the commands taken so far (`trainer_process.InFlight`)."""
+        self.send(
+            TrainerMessage.CHANGED,
+            client=client,
+            event=event,
+            text=describe_event(event),
+            setting=setting,
+            handled=self.handled,
+        )
 
     def play_schedule(self, client, text: str, source: str = "schedule") -> None:
         schedule = parse_schedule(text, source)
@@ -163,6 +174,7 @@ class TrainerChild:
     def handle(self, kind: str, args: dict) -> bool:
         """Apply one command; False means stop the process."""
         command = TrainerCommand(kind)
+        self.handled += 1
         if command is TrainerCommand.STOP:
             return False
         client = args.pop("client", None)

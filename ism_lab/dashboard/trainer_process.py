@@ -97,6 +97,30 @@ def give_way(nice: int) -> None:
 # ----------------------------------------------------------------------------- parent side
 
 
+class InFlight:
+    """The commands sent to one trainer, counted, and the fields of its setting each
+    CONFIGURE among them sets (team_size, layout, comm, occlusion). The trainer counts
+    the commands it has taken (`TrainerChild.handled`) and says how many with each
+    change it reports; a field a CONFIGURE it had not taken yet sets was changed by the
+    dashboard after the change, and the trainer will take the dashboard's value: the
+    dashboard keeps it rather than adopt the trainer's older one."""
+
+    def __init__(self) -> None:
+        self.sent = 0
+        self._configures: list[tuple[int, frozenset[str]]] = []  # (its number, the fields it sets)
+
+    def sent_one(self, command: TrainerCommand, args: dict) -> None:
+        self.sent += 1
+        if command is TrainerCommand.CONFIGURE:
+            self._configures.append((self.sent, frozenset(args)))
+
+    def fields_after(self, handled: int) -> set[str]:
+        """The fields set by the CONFIGUREs the trainer had not taken when it had taken
+        `handled` commands (those it had are forgotten)."""
+        self._configures = [(n, f) for n, f in self._configures if n > handled]
+        return set().union(*(f for _, f in self._configures))
+
+
 class TrainerProcess:
     """Parent-side handle of one mode's trainer process."""
 
@@ -111,9 +135,12 @@ class TrainerProcess:
             target=_child, args=(spec, self.commands, self.messages), name=f"ism-lab-trainer-{mode}", daemon=True
         )
         self.process.start()
+        self.in_flight = InFlight()
 
     def send(self, command: TrainerCommand, **args) -> None:
-        self.commands.put((trainer_command(command).value, args))
+        command = trainer_command(command)
+        self.in_flight.sent_one(command, args)
+        self.commands.put((command.value, args))
 
     def poll(self, limit: int = 1000) -> list[tuple[TrainerMessage, dict]]:
         out = []

@@ -369,3 +369,21 @@ def test_an_offline_robot_is_drawn_dark(page, dash):
     assert dash.state.comm["offline"] == [0, 2]
     page.get_by_role("button", name="Perfect network").click()
     wait_for(lambda: dash.state.comm["offline"] == [] and dash.live.env.hub is None, what="everyone online")
+
+
+def test_a_schedule_played_in_the_world_tab_shows_its_team_in_the_train_tab(page, dash, tmp_path):
+    """The Train tab's Team size shows what a schedule played live made of the trainer's team."""
+    team = 3 if dash.state.team_size != 3 else 5
+    path = tmp_path / "team.yaml"
+    path.write_text(f"- step: 0\n  change: {{kind: team_size, value: {team}}}\n")
+    tab(page, "World")
+    text_input(page, "Schedule file").fill(str(path))
+    text_input(page, "Schedule file").press("Enter")
+    wait_for(lambda: dash.state.schedule_file == str(path), what="the schedule file")
+    page.get_by_role("button", name="Play schedule").click()
+    wait_for(lambda: dash.trainers.info["shared"].status.get("team_size") == team, timeout=120, what="the trainer")
+    tab(page, "Train")
+    wait_for(
+        lambda: page.get_by_label("Team size", exact=True).input_value() == str(team), what="the Train tab's team size"
+    )
+    assert dash.state.team_size == team and dash.live.n_robots == team

@@ -99,11 +99,12 @@ def give_way(nice: int) -> None:
 
 class InFlight:
     """The commands sent to one trainer, counted, and the fields of its setting each
-    CONFIGURE among them sets (team_size, layout, comm, occlusion). The trainer counts
-    the commands it has taken (`TrainerChild.handled`) and says how many with each
-    change it reports; a field a CONFIGURE it had not taken yet sets was changed by the
-    dashboard after the change, and the trainer will take the dashboard's value: the
-    dashboard keeps it rather than adopt the trainer's older one."""
+    CONFIGURE among them sets (team_size, layout, comm, occlusion).
+
+    The trainer counts the commands it has taken (`TrainerChild.handled`) and says how
+    many with each change it reports. A field set by a CONFIGURE it had not taken then
+    was set by the dashboard after the change, and the trainer takes that value next:
+    the dashboard's state keeps it rather than adopt the trainer's from before."""
 
     def __init__(self) -> None:
         self.sent = 0

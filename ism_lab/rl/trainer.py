@@ -481,8 +481,8 @@ class Trainer:
     def land(self, change, **extra) -> tuple[dict, dict]:
         """`apply` the change and record its event with `extra` (where it came from).
         Returns (the event as written, the part of `setting()` it changed, as it is now):
-        what the dashboard's state adopts for this mode, and only that, so a change the
-        dashboard sent meanwhile is not overwritten by a value from before it."""
+        what one who keeps a copy of the setting (the dashboard) takes, and only that, so
+        the rest of the copy stays as its keeper last set it."""
         before = self.setting()
         event = self.record_event({**self.apply(change), **extra})
         return event, {k: v for k, v in self.setting().items() if v != before[k]}

@@ -17,6 +17,26 @@ from ism_lab.sweep.plan import trial_name
 EVAL_STEPS = ["--eval-steps", "100"]
 
 
+REPO = Path(__file__).resolve().parent.parent
+QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
+
+
+def tiny_sweep_text(name: str) -> str:
+    """The quick sweep's file renamed `name`, its experiment an absolute path (so the file
+    may live anywhere), evaluated with the training team of 4 for one episode of 100
+    decisions (Table II's own rows, and the declared endpoint's count, follow)."""
+    text = (
+        QUICK.read_text()
+        .replace("name: paper_quick", f"name: {name}")
+        .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
+        .replace("robots: [3, 4, 5]", "robots: [4]")
+        .replace("  steps: 400 ", "  steps: 100 ")
+        .replace("  episodes: 4\n", "  episodes: 1\n")
+    )
+    assert "robots: [4]" in text and "  steps: 100 " in text and "  episodes: 1\n" in text
+    return text
+
+
 def read_csv(path) -> list[dict]:
     with open(path, newline="") as f:
         return list(csv.DictReader(f))

@@ -14,22 +14,14 @@ from ism_lab.cli import main
 from ism_lab.errors import UserError
 from ism_lab.sweep.config import load_sweep
 
-from tests.sweep_helpers import read_csv
-
-REPO = Path(__file__).resolve().parent.parent
-QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
+from tests.sweep_helpers import read_csv, tiny_sweep_text
 
 
 def sweep_file(tmp_path, checkpoints: str, keep: int = 2) -> Path:
     """The quick sweep (4,096 steps, a checkpoint every 2,048), evaluated with the
     training team for one episode, asking for the checkpoints `checkpoints`."""
     text = (
-        QUICK.read_text()
-        .replace("name: paper_quick", "name: at_checkpoints")
-        .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
-        .replace("robots: [3, 4, 5]", "robots: [4]")
-        .replace("  steps: 400 ", "  steps: 100 ")
-        .replace("  episodes: 4\n", "  episodes: 1\n")
+        tiny_sweep_text("at_checkpoints")
         .replace("  seed_offset: 100000", f"  seed_offset: 100000\n  checkpoints: {checkpoints}")
         .replace("  ppo.torch_threads: 1", f"  ppo.torch_threads: 1\n  ppo.keep_checkpoints: {keep}")
     )

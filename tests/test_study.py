@@ -13,10 +13,8 @@ import pytest
 from ism_lab.cli import main
 from ism_lab.report.stats import holm
 
-from tests.sweep_helpers import read_csv
+from tests.sweep_helpers import read_csv, tiny_sweep_text
 
-REPO = Path(__file__).resolve().parent.parent
-QUICK = REPO / "static_configs" / "experiments" / "paper_quick.yaml"
 CONDITIONS = """
 conditions:
   - grid: {layout: [open]}
@@ -35,15 +33,7 @@ comparisons:
 
 
 def _sweep_file(tmp: Path) -> Path:
-    text = (
-        QUICK.read_text()
-        .replace("name: paper_quick", "name: tiny")
-        .replace("experiment: default.yaml", f"experiment: {REPO / 'static_configs/experiments/default.yaml'}")
-        .replace("robots: [3, 4, 5]", "robots: [4]")
-        .replace("baselines: [random, greedy]", "baselines: []")
-        .replace("  episodes: 4\n", "  episodes: 1\n")
-        .replace("  steps: 400 ", "  steps: 100 ")  # one episode of 100 decisions per evaluation
-    )
+    text = tiny_sweep_text("tiny").replace("baselines: [random, greedy]", "baselines: []")
     f = tmp / "tiny.yaml"
     f.write_text(text + CONDITIONS)
     return f

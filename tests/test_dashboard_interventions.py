@@ -175,3 +175,36 @@ def test_a_change_reported_after_the_dashboard_changed_the_same_again_leaves_the
     assert dash.state.team_size == n - 1 and dash.panels.team.value == n - 1 and dash.live.n_robots == n - 1
     dash.submit("tool_target", value="both")
     settle(dash)
+
+
+def test_a_smaller_team_takes_its_leaving_robots_offline_mark_in_the_dashboards_state_too(dash, tmp_path):
+    """A schedule marks ISM-Shared's last robot offline; a smaller team, sent to every
+    mode while Local is on screen, makes that robot leave, and its trainer drops the mark with it (a network may
+    not name a robot the team lacks). The dashboard's state for ISM-Shared follows the
+    trainer's whole setting, so it does not keep the mark either: the next network sent
+    from the controls would otherwise name a robot the team lacks and be refused."""
+    shared = dash.trainers.info["shared"]
+    dash.submit("mode", value="shared")
+    settle(dash)
+    n, seen = dash.state.team_size, len(shared.changes)
+    path = tmp_path / "offline.yaml"
+    path.write_text(f"- step: 0\n  change: {{kind: offline, robot: {n - 1}}}\n")
+    dash.submit("play_schedule", path=str(path))
+    wait_for(lambda: len(shared.changes) > seen, timeout=120, what="robot offline to land")
+    settle(dash)
+    assert dash.state.comm["offline"] == [n - 1]
+    dash.submit("mode", value="local")  # the smaller team sent with another mode on screen
+    dash.submit("team_size", value=n - 1)
+    wait_for(lambda: shared.status.get("team_size") == n - 1, timeout=120, what="ISM-Shared's new team")
+    trainers_reported(dash)
+    dash.submit("mode", value="shared")
+    settle(dash)
+    assert shared.status["comm"]["offline"] == []  # the trainer dropped the leaving robot's mark
+    assert dash.state.team_size == n - 1 and dash.state.comm["offline"] == []
+    assert dash.experiments.for_mode("shared").comm.offline == []
+    # so a network sent from the controls now is taken, not refused for robot n - 1
+    dash.submit("comm", drop=0.1)
+    wait_for(lambda: shared.status["comm"]["drop"] == 0.1, timeout=120, what="the new network")
+    dash.submit("comm", drop=0.0)
+    dash.submit("team_size", value=n)
+    wait_for(lambda: shared.status.get("team_size") == n, timeout=120, what="the team back")

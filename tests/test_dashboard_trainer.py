@@ -195,8 +195,11 @@ def test_a_network_or_occlusion_change_reaches_the_training_worlds(tmp_path):
             session.configure(comm=bad, occlusion=False)
         assert session.env is env and env.comm == CommConfig(**lossy) and env.world_cfg.sensing.occlusion
     with pytest.raises(UserError, match="robot 2"):
-        session.configure(team_size=2)  # robot 2 offline: the dashboard drops the mark first
+        session.configure(team_size=2, comm=lossy)  # a network that names a robot the new team lacks
     assert session.cfg.world.n_robots == 4 and session.env is env
+    # a smaller team alone: robot 2 leaves and takes its offline mark with it
+    session.configure(team_size=2)
+    assert session.env.n_robots == 2 and session.env.comm.offline == [] and session.cfg.comm.offline == []
 
     session.configure(team_size=2, comm={**lossy, "offline": [1]})
     assert session.env.n_robots == 2 and session.env.comm.offline == [1] and session.env.hub.N == 2

@@ -98,7 +98,7 @@ class TrainController(Controller):
             self.trainers.broadcast(TrainerCommand.CONFIGURE, team_size=n)
             self.trainers.record_event(MODES, kind="team_size", value=n)
 
-    def _adopt(self, mode: str, changed: dict, keep: Collection[str] = ()) -> None:
+    def _adopt(self, mode: str, changed: dict, keep: Collection[str] = ()) -> bool:
         """A change landed in `mode`'s training worlds (a schedule, a click, another
         browser's command) and changed `changed` of its trainer's setting
         (`Trainer.land`): the state takes it for that mode, and where the mode is on
@@ -106,14 +106,16 @@ class TrainController(Controller):
         `show_state`, as after any command). Nothing goes back to the trainers: they
         have it already. `keep`: fields the dashboard set after the change, in a
         CONFIGURE still on its way to the trainer (`trainer_process.InFlight`), which
-        will overwrite the change's value there, so the state keeps its own."""
+        will overwrite the change's value there, so the state keeps its own. Returns
+        whether the state changed."""
         before = self.state.settings[mode]
         after = replace(before.adopted(changed), **{f: getattr(before, f) for f in keep})
         if after == before:
-            return  # what the dashboard sent, come back
+            return False  # what the dashboard sent, come back
         self.state.adopt(mode, after)
         if mode == self.state.mode:
             self.live.follow(before, after)
+        return True
 
     def set_layout(self, client, value) -> None:
         load_layout(value, floor=self.exp.world.floor)  # UserError for an unknown or broken one

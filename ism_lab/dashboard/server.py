@@ -360,8 +360,19 @@ class Dashboard:
         info = self.trainers.info[mode]
         info.status = msg
         info.run, info.run_path = msg["run"], msg["run_path"]
-        if mode in self.trainers.procs:
-            self.trainers.procs[mode].in_flight.fields_after(msg["handled"])  # forget what it has taken
+        # the trainer's whole setting: what the state holds for this mode follows it (a
+        # command the trainer refused, or carried out its own way, such as a smaller team
+        # that took its leaving robots' offline marks with them)
+        self._adopt_setting(mode, msg)
+
+    def _adopt_setting(self, mode: str, msg: dict) -> None:
+        """The trainer's setting in `msg` (all of it, or what a change changed) for that
+        mode's state and controls, but for the fields of commands still on their way to it
+        (`trainer_process.InFlight`), whose values will overwrite the trainer's."""
+        proc = self.trainers.procs.get(mode)
+        later = proc.in_flight.fields_after(msg["handled"]) if proc is not None else set()
+        if self.train._adopt(mode, msg["setting"], keep=later):
+            self.panels.show_state(self.state)
 
     def _trainer_metrics(self, mode: str, msg: dict) -> None:
         self.history.add_metrics(mode, msg["row"])
@@ -387,10 +398,7 @@ class Dashboard:
         notification too where it matters: some worlds could not take it, or it came
         from a schedule (nobody clicked)."""
         if msg.get("setting"):
-            proc = self.trainers.procs.get(mode)
-            later = proc.in_flight.fields_after(msg["handled"]) if proc is not None else set()
-            self.train._adopt(mode, msg["setting"], keep=later)
-            self.panels.show_state(self.state)
+            self._adopt_setting(mode, msg)
         event = msg["event"]
         self.trainers.info[mode].changes.append(event)
         line = f"{MODE_LABELS[mode]} training worlds, step {int(event.get('step', 0)):,}: {msg['text']}"

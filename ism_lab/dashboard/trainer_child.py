@@ -92,6 +92,7 @@ class TrainerChild:
             occlusion=s.env.world_cfg.sensing.occlusion,
             hub=s.env.hub is not None,
             handled=self.handled,  # the commands taken so far (trainer_process.InFlight)
+            setting=s.trainer.setting(),  # the dashboard's state for this mode follows it
         )
 
     def checkpoints(self, saved: Path | None = None) -> None:

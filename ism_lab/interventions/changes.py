@@ -125,8 +125,7 @@ class TeamSize(_Change):
         return replace(s, n_robots=self.value, offline=tuple(i for i in s.offline if i < self.value))
 
     def reconfigure(self, cfg) -> dict:
-        comm, left = cfg.comm.for_team(self.value)
-        return {"team_size": self.value, **({"comm": comm.model_dump(mode="json")} if left else {})}
+        return {"team_size": self.value}  # the leaving robots' offline marks go with them (Trainer.reconfigure)
 
     def label(self) -> str:
         return f"team {self.value}"

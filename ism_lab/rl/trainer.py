@@ -523,7 +523,8 @@ class Trainer:
         """Live changes between updates, all checked before any is made (a refusal changes
         nothing). A new team or layout rebuilds the worlds (the network and optimiser go
         on); a new network or occlusion alone retargets the running worlds, so their
-        episodes go on. Returns whether the worlds were rebuilt."""
+        episodes go on. A smaller team without a network takes its leaving robots'
+        offline marks with it. Returns whether the worlds were rebuilt."""
         from ism_lab.config import validate_section
         from ism_lab.layouts import load_layout
 
@@ -543,6 +544,13 @@ class Trainer:
             new_comm = validate_section(CommConfig, comm, "comm")
             if new_comm != self.cfg.comm:
                 update["comm"] = new_comm
+        elif world.n_robots < self.cfg.world.n_robots:
+            # robots that leave take their offline marks with them (CommConfig.for_team), as
+            # a schedule's team_size and the env's remove_robot do: a smaller team is not
+            # refused for a mark that means nothing once its robot is gone
+            fits, left = self.cfg.comm.for_team(world.n_robots)
+            if left:
+                update["comm"] = fits
         if not update:
             return False
         cfg = self.cfg.model_copy(update=update)

@@ -44,7 +44,12 @@ def test_an_update_reuses_the_memory_its_minibatches_free():
 
     if not _mallopt():
         pytest.skip("this C library has no mallopt (not glibc)")
-    default, kept = faults("default"), faults("keep")
+    default = faults("default")
+    # the best of three: on a busy machine a thread that finds malloc's main arena locked
+    # gets another arena, whose pages are fresh (measured under a load of 5 on 2 cores:
+    # 27 to 1,228 faults, against 2,404 without the setting); the setting shows where
+    # the threads keep to their arenas, and a setting that did nothing fails all three
+    kept = min(faults("keep") for _ in range(3))
     # one minibatch x 3 epochs: glibc's defaults fault some 3,000 pages in again
     assert default > 1_000, f"glibc's defaults faulted only {default} pages: the test shows no difference any more"
     assert kept < default / 5, f"{kept} page faults in an update with freed memory kept ({default} without)"

@@ -97,26 +97,40 @@ def give_way(nice: int) -> None:
 # ----------------------------------------------------------------------------- parent side
 
 
+SETTING_FIELDS = frozenset({"team_size", "layout", "comm", "occlusion"})
+# The fields of a trainer's setting each command may set (the dashboard's state set them
+# already when it sent it): a CONFIGURE those it names; an intervention (a robot placed or
+# removed, one taken offline), a new run and a loaded checkpoint any of them.
+SETS_FIELDS = {
+    TrainerCommand.CONFIGURE: lambda args: SETTING_FIELDS & frozenset(args),
+    TrainerCommand.CHANGE: lambda args: SETTING_FIELDS,
+    TrainerCommand.NEW_RUN: lambda args: SETTING_FIELDS,
+    TrainerCommand.LOAD: lambda args: SETTING_FIELDS,
+}
+
+
 class InFlight:
-    """The commands sent to one trainer, counted, and the fields of its setting each
-    CONFIGURE among them sets (team_size, layout, comm, occlusion).
+    """The commands sent to one trainer, counted, and the fields of its setting each one
+    among them may set (team_size, layout, comm, occlusion: `SETS_FIELDS`).
 
     The trainer counts the commands it has taken (`TrainerChild.handled`) and says how
-    many with each change it reports. A field set by a CONFIGURE it had not taken then
-    was set by the dashboard after the change, and the trainer takes that value next:
-    the dashboard's state keeps it rather than adopt the trainer's from before."""
+    many with each change and status it reports. A field set by a command it had not
+    taken then was set by the dashboard after what the trainer reports, and the trainer
+    takes that value next: the dashboard's state keeps it rather than adopt the
+    trainer's from before."""
 
     def __init__(self) -> None:
         self.sent = 0
-        self._configures: list[tuple[int, frozenset[str]]] = []  # (its number, the fields it sets)
+        self._configures: list[tuple[int, frozenset[str]]] = []  # (its number, the fields it may set)
 
     def sent_one(self, command: TrainerCommand, args: dict) -> None:
         self.sent += 1
-        if command is TrainerCommand.CONFIGURE:
-            self._configures.append((self.sent, frozenset(args)))
+        sets = SETS_FIELDS.get(command)
+        if sets is not None:
+            self._configures.append((self.sent, sets(args)))
 
     def fields_after(self, handled: int) -> set[str]:
-        """The fields set by the CONFIGUREs the trainer had not taken when it had taken
+        """The fields set by the commands the trainer had not taken when it had taken
         `handled` commands (those it had are forgotten)."""
         self._configures = [(n, f) for n, f in self._configures if n > handled]
         return set().union(*(f for _, f in self._configures))

@@ -1,13 +1,12 @@
-# Issue 30, point 4 (planned, not run yet: docs/PLAN.md, "Interventions"): the study's
+# Issue 30, point 4 (running: docs/PLAN.md, "Interventions"): the study's
 # sweep in the office layout, without a schedule, and each arm the same sweep with one
 # (--schedule static_configs/schedules/<arm>.yaml --out runs/reproduce/interventions_<arm>);
 # `ism-lab compare` sets each arm against this one over the same seeds.
 #   ism-lab reproduce --config static_configs/experiments/interventions_office.yaml \
-#       --reuse runs/reproduce/factors_fast --out runs/reproduce/interventions_office
-# Its trials are factors_fast's Local-MARL and ISM-Shared trials (the same config, seeds
-# 30-34, tests/test_study_files.py), trained once and evaluated here with this sweep's
-# conditions; the arms train at a later commit, on which a run without a schedule gives
-# the same bits (docs/PLAN.md, section 4).
+#       --out runs/reproduce/interventions_office
+# Its trials are also factors_fast's Local-MARL and ISM-Shared trials (the same config,
+# seeds 30-34, tests/test_study_files.py): trained here at the arms' commit, they are
+# taken into factors_fast with --reuse and evaluated there with its conditions.
 name: interventions_office
 experiment: default.yaml
 overrides:
@@ -17,7 +16,7 @@ overrides:
 layouts: [office]
 modes: [local, shared]
 seeds: 5
-first_seed: 30                  # factors_fast's seeds: its trials of these two modes are this sweep's (--reuse)
+first_seed: 30                  # factors_fast's seeds: these trials are its trials of these two modes (--reuse)
 eval:
   robots: [4]
   steps: 50000

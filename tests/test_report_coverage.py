@@ -137,8 +137,11 @@ def test_the_report_function_is_the_simulated_one():
 def test_holm_keeps_the_family_wise_rate_with_a_shared_local_reference(lab):
     """Four methods against one Local (the occlusion question), 10 seeds, no
     difference anywhere: Holm keeps the chance of any false resolution in the family at
-    or below 6 % (binomial bound as above); uncorrected, it is about three times that.
-    (Holm holds under any dependence, here the one a shared reference makes.)"""
+    or below 6 % (binomial bound as above); uncorrected, it is more than twice alpha (12 %
+    with the committed tables' spreads: the shared reference makes the four tests
+    agree more often, the more so where Local's seeds spread more than the method's, so
+    it stays below the 19 % of four independent tests). Holm holds under any dependence.
+    """
     pairs, _ = lab
     rng = np.random.default_rng(4)
     sd = pairs[rng.integers(0, len(pairs), N)]
@@ -147,7 +150,7 @@ def test_holm_keeps_the_family_wise_rate_with_a_shared_local_reference(lab):
     p = welch(methods, np.broadcast_to(local, methods.shape))[3]
     adjusted = np.apply_along_axis(holm, 1, p)
     assert (adjusted < ALPHA).any(axis=1).mean() <= BOUND
-    assert (p < ALPHA).any(axis=1).mean() > 0.12
+    assert (p < ALPHA).any(axis=1).mean() > 2 * ALPHA
 
 
 def test_holm_by_hand():

@@ -211,7 +211,7 @@ def test_conditions_evaluate_reused_policies_and_report_them(tmp_path, reused):
         other_score = next(c["episode_reward"] for c in other["conditions"] if c["condition"] == r["condition"])
         assert float(r["difference"]) == pytest.approx(other_score - base_score)
     text = (cmp_dir / "COMPARE.md").read_text()
-    assert "comm.drop=0.5" in text and "| office | ISM-Shared | comm.drop=0.9, comm.delay=3 | 1 / 1 |" in text
+    assert "comm.drop=0.5" in text and "| office | ISM-Shared | comm.drop=0.9, comm.delay=3 | 3 | 1 / 1 |" in text
     assert (cmp_dir / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["compare", str(out), str(out)]) == 2  # one sweep against itself says nothing
     assert not (out / "compare_cond").exists()

@@ -4,6 +4,7 @@ and an arm trained with a schedule, over the same seeds."""
 
 import contextlib
 import io
+import json
 import math
 import shutil
 from pathlib import Path
@@ -112,3 +113,32 @@ def test_a_bad_study_is_one_message_and_writes_nothing(tmp_path, capsys):
     assert "holds no sweep.json" in capsys.readouterr().err
     assert main(["compare", "--study", str(tmp_path / "good.yaml"), "a", "b"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_each_team_size_of_a_condition_is_its_own_row(root, tmp_path):
+    # the base sweep runs the same grid with teams of 4 and 3: its report and `compare`
+    # show one row for each, with that team's own score (they were once one row, labelled
+    # with the first team, scored with the last)
+    base = root / "sweeps" / "base"
+    evaluated = {}
+    for run in sorted((base / "runs").iterdir()):
+        for c in json.loads((run / "eval.json").read_text())["conditions"]:
+            evaluated.setdefault(c["n_robots"], []).append(c["episode_reward"])  # per robot and episode
+    assert set(evaluated) == {3, 4}
+    rows = read_csv(base / "tables" / "conditions.csv")
+    assert sorted(r["robots"] for r in rows) == ["3", "4"]
+    for r in rows:
+        assert float(r["score"]) == pytest.approx(sum(evaluated[int(r["robots"])]) / 2)
+    report = (base / "REPORT.md").read_text()
+    assert (
+        "| open | Local-MARL | layout=open | 4 | 2 |" in report
+        and "| open | Local-MARL | layout=open | 3 | 2 |" in report
+    )
+    out = tmp_path / "cmp"
+    assert main(["compare", str(base), str(root / "sweeps" / "arm"), "--out", str(out)]) == 0
+    text = (out / "COMPARE.md").read_text()
+    assert (
+        "| open | Local-MARL | layout=open | 4 | 2 / 2 |" in text
+        and "| open | Local-MARL | layout=open | 3 | 2 / 2 |" in text
+    )

@@ -152,19 +152,19 @@ def markdown(base: SweepData, other: SweepData, rows: list[dict], figure: str | 
     if figure:
         lines += [f"![both sweeps against the drop rate]({figure})", ""]
     lines += [
-        "| layout | method | condition | seeds | base [95% CI] | other [95% CI] | difference [95% CI] | p "
-        "| Holm p | verdict |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| layout | method | condition | robots | seeds | base [95% CI] | other [95% CI] | difference [95% CI] "
+        "| p | Holm p | verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         lines.append(
-            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | "
+            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['robots']} | "
             f"{r['seeds_base']} / {r['seeds_other']} | {conditions.fmt(r, 'base')} | "
             f"{conditions.fmt(r, 'other')} | {conditions.fmt(r, 'difference')} | "
             f"{fmt_p(r.get('difference_p'))} | {fmt_p(r.get('difference_p_holm'))} | {_verdict(r)} |"
         )
     if not rows:
-        lines.append("| (no condition that both sweeps evaluated with policies of their own) | | | | | | | | | |")
+        lines.append("| (no condition that both sweeps evaluated with policies of their own) |" + " |" * 10)
     return "\n".join(lines) + "\n"
 
 

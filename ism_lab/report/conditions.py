@@ -46,18 +46,22 @@ def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> 
 
 def condition_table(data: SweepData) -> list[dict]:
     rows = []
-    names = list(dict.fromkeys(c["condition"] for c in data.conditions))
+    # one row per condition and team size: a sweep may run one grid with several teams
+    # (the interventions study's 3, 4 and 5 robots), each its own evaluation
+    keys = list(dict.fromkeys((c["condition"], int(c["n_robots"])) for c in data.conditions))
     for layout in data.layouts:
         for mode in data.modes:
-            for name in names:
+            for name, robots in keys:
                 got = [
                     c
                     for c in data.conditions
-                    if c["layout"] == layout and c["method"] == mode and c["condition"] == name
+                    if c["layout"] == layout
+                    and c["method"] == mode
+                    and c["condition"] == name
+                    and int(c["n_robots"]) == robots
                 ]
                 if not got:
                     continue
-                robots = got[0]["n_robots"]
                 base = own_setting_scores(data, layout, mode, robots)
                 by_seed = {c["seed"]: c[SCORE] for c in got}
                 est = mean_ci(list(by_seed.values()), **_conf(data))
@@ -89,6 +93,7 @@ def transfer_table(data: SweepData, rows: list[dict]) -> list[dict]:
                     "trained_on": r["layout"],
                     "evaluated_on": Path(str(r["set"]["layout"])).stem,
                     "method": r["method"],
+                    "robots": r["robots"],
                     **{k: v for k, v in r.items() if k.startswith(("score", "vs_own"))},
                 }
             )
@@ -128,37 +133,41 @@ def markdown(data: SweepData, rows: list[dict], figure: str | None) -> list[str]
     if figure:
         lines += [f"![score against drop rate]({figure})", ""]
     lines += [
-        "| layout | method | condition | seeds | score [95% CI] | vs own [95% CI] |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| layout | method | condition | robots | seeds | score [95% CI] | vs own [95% CI] |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         lines.append(
-            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['seeds']} | "
+            f"| {r['layout']} | {METHOD_NAMES[r['method']]} | {r['condition']} | {r['robots']} | {r['seeds']} | "
             f"{fmt(r, 'score')} | {fmt(r, 'vs_own')} |"
         )
     return lines + [""]
 
 
 def _transfer_md(transfer: list[dict]) -> list[str]:
+    """One table per method: rows trained on (and the team, where the conditions ran
+    several), columns evaluated on."""
     lines = []
     evaluated = list(dict.fromkeys(t["evaluated_on"] for t in transfer))
     for method in dict.fromkeys(t["method"] for t in transfer):
+        mine = [t for t in transfer if t["method"] == method]
+        rows = list(dict.fromkeys((t["trained_on"], t["robots"]) for t in mine))
+        several = len({robots for _, robots in rows}) > 1
         lines += [
-            f"**Layout transfer, {METHOD_NAMES[method]}** (rows: trained on; columns: evaluated on):",
+            f"**Layout transfer, {METHOD_NAMES[method]}** (rows: trained on"
+            + (", the team evaluated" if several else "")
+            + "; columns: evaluated on):",
             "",
             "| trained on | " + " | ".join(evaluated) + " |",
             "| --- |" + " --- |" * len(evaluated),
         ]
-        for trained in dict.fromkeys(t["trained_on"] for t in transfer):
+        for trained, robots in rows:
             cells = []
             for ev in evaluated:
-                hit = [
-                    t
-                    for t in transfer
-                    if t["method"] == method and t["trained_on"] == trained and t["evaluated_on"] == ev
-                ]
+                hit = [t for t in mine if (t["trained_on"], t["robots"], t["evaluated_on"]) == (trained, robots, ev)]
                 cells.append(fmt(hit[0], "score") if hit else "—")
-            lines.append(f"| {trained} | " + " | ".join(cells) + " |")
+            label = f"{trained}, {robots} robots" if several else trained
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
 

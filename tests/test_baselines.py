@@ -514,6 +514,6 @@ conditions:
         paired = list(csv.DictReader(fh))
     assert {r["method"] for r in paired} == {"commnet"} and len(paired) == 4
     assert (
-        "| office | CommNet | comm.drop=0.9, comm.delay=3 | 1 / 1 |"
+        "| office | CommNet | comm.drop=0.9, comm.delay=3 | 3 | 1 / 1 |"
         in (lossy / "compare_base" / "COMPARE.md").read_text()
     )

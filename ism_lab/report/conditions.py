@@ -1,11 +1,11 @@
 """The report's part for evaluation conditions (`ism_lab/sweep/conditions.py`): how the trained
 policies fare when they run under other settings than they were trained with.
 
-* `condition_table`: one row per (layout trained on, mode, condition): the score per
+* `condition_table`: one row per (layout trained on, mode, condition, team): the score per
   robot and episode (the training curve's unit), mean over seeds with a t
   interval, and its change against the same policies under their own training settings.
-* `transfer_table`: when the grid varies `layout`: trained on (rows) x evaluated on
-  (columns), per mode.
+* `transfer_table`: when the grid varies `layout`: trained on (rows, one per team where
+  the conditions ran several) x evaluated on (columns), per mode.
 * `fig_network`: when the grid varies `comm.drop`: score against the drop rate, one
   line per method with a radio (ISM-Shared, CommNet) and other setting (e.g. delay), a
   band for the interval, with the sweep's methods without a radio (Local-MARL,

@@ -76,8 +76,7 @@ def paired_rows(base: SweepData, other: SweepData) -> list[dict]:
     sides: dict[tuple, dict[str, dict[int, dict]]] = {}
     for which, data in (("base", base), ("other", other)):
         for c in data.conditions:
-            key = (c["layout"], c["method"], c["condition"], c["n_robots"])
-            sides.setdefault(key, {}).setdefault(which, {})[c["seed"]] = c
+            sides.setdefault(conditions.condition_key(c), {}).setdefault(which, {})[c["seed"]] = c
     shared = {
         (layout, mode): bool(_policies(base, layout, mode) & _policies(other, layout, mode))
         for layout, mode, _, _ in sides

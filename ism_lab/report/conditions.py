@@ -44,22 +44,23 @@ def own_setting_scores(data: SweepData, layout: str, mode: str, robots: int) -> 
     }
 
 
+def condition_key(c: dict) -> tuple[str, str, str, int]:
+    """What tells one condition's per-seed rows from another's: the layout trained on, the
+    mode, the condition and the team (a sweep may run one grid with several teams, as the
+    interventions study's 3, 4 and 5 robots, each its own evaluation)."""
+    return (c["layout"], c["method"], c["condition"], int(c["n_robots"]))
+
+
 def condition_table(data: SweepData) -> list[dict]:
     rows = []
-    # one row per condition and team size: a sweep may run one grid with several teams
-    # (the interventions study's 3, 4 and 5 robots), each its own evaluation
-    keys = list(dict.fromkeys((c["condition"], int(c["n_robots"])) for c in data.conditions))
+    groups: dict[tuple, list[dict]] = {}
+    for c in data.conditions:
+        groups.setdefault(condition_key(c), []).append(c)
+    conditions = list(dict.fromkeys((name, robots) for _, _, name, robots in groups))
     for layout in data.layouts:
         for mode in data.modes:
-            for name, robots in keys:
-                got = [
-                    c
-                    for c in data.conditions
-                    if c["layout"] == layout
-                    and c["method"] == mode
-                    and c["condition"] == name
-                    and int(c["n_robots"]) == robots
-                ]
+            for name, robots in conditions:
+                got = groups.get((layout, mode, name, robots))
                 if not got:
                     continue
                 base = own_setting_scores(data, layout, mode, robots)
